@@ -1,0 +1,115 @@
+"""Controller configuration: every parameter of the paper and every reading of DESIGN section 2.
+
+Presets are TOML files in `agents/presets/` (`paper`, `calibrated`); a preset may also be given
+as a path to a TOML file of the same shape.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, Literal
+
+from bus_schema.toml_schema import ConfigError, apply_overrides, bounded, from_dict, to_dict
+
+PRESETS = ("paper", "calibrated")
+
+
+@dataclass(frozen=True, slots=True)
+class Weights:
+    """Weights of the four terms of the control vector (eq. 9)."""
+
+    alpha: float = bounded(2.0, min=0.0, doc="heading alignment h_i")
+    beta: float = bounded(5.0, min=0.0, doc="position term p_i")
+    gamma: float = bounded(10.0, min=0.0, doc="pairing term d_i")
+    eta: float = bounded(50.0, min=0.0, doc="stimulus term s_i")
+
+
+@dataclass(frozen=True, slots=True)
+class Force:
+    """Distance force f(d) of eq. 12 (DESIGN 2.1)."""
+
+    law: Literal["paper", "glj"] = bounded(
+        "paper", doc="paper: -k(2s^4/x^5 - s^4/x^3) as printed; glj: -k(2s^4/x^5 - s^2/x^3) (Ferrante 2012)"
+    )
+    units: Literal["m", "cm"] = bounded("m", doc="units in which x = d - 2r and sigma enter the law")
+    sigma_m: float = bounded(0.01, min=1e-5, max=1.0)
+    k_f: float = bounded(4.0, min=0.0)
+    min_gap_m: float = bounded(0.001, min=1e-6, max=0.1, doc="x is clamped to this: f is finite at contact")
+
+
+@dataclass(frozen=True, slots=True)
+class Pairing:
+    """Self-organized pairing (eq. 8, 13) and DESIGN 2.2-2.3."""
+
+    c_star: float = bounded(1.0, min=0.0, doc="threshold c* of eq. 8, rad/s (not given in the paper)")
+    term: Literal["difference", "follow"] = bounded(
+        "difference", doc="difference: d = a_l - a_ic (eq. 13 literal); follow: d = a_l"
+    )
+    require_more_excited: bool = bounded(False, doc="pair only with a neighbour with c_l > c_i")
+    avoid_mutual: bool = bounded(False, doc="never pair with a neighbour that is paired with me")
+    sticky_s: float = bounded(0.0, min=0.0, doc="keep the leader up to this long while in range (0: re-pick each tick)")
+
+
+@dataclass(frozen=True, slots=True)
+class Motion:
+    """Speed and turn-rate laws (eq. 15-16)."""
+
+    v_max: float = bounded(0.01, min=0.0, max=0.2, doc="m/s")
+    w_max: float = bounded(6.28, min=0.0, max=20.0, doc="rad/s")
+    k_w: float = bounded(5.0, min=0.0)
+
+
+@dataclass(frozen=True, slots=True)
+class Perception:
+    """How the robot turns what its board received into neighbour estimates."""
+
+    dt: float = bounded(0.064, min=1e-3, max=1.0, doc="control period, s")
+    neighbor_memory_ticks: int = bounded(
+        0, min=0, max=1000, doc="keep a neighbour this many ticks after its last packet"
+    )
+    heading_lag_compensation: bool = bounded(
+        False, doc="correct the neighbour's one-tick-old bearing of me by its commanded turn (eq. 3)"
+    )
+
+
+@dataclass(frozen=True, slots=True)
+class ControllerConfig:
+    """A complete controller configuration (one preset)."""
+
+    name: str = "custom"
+    description: str = ""
+    weights: Weights = field(default_factory=Weights)
+    force: Force = field(default_factory=Force)
+    pairing: Pairing = field(default_factory=Pairing)
+    motion: Motion = field(default_factory=Motion)
+    perception: Perception = field(default_factory=Perception)
+
+    def to_dict(self) -> dict:
+        return to_dict(self)
+
+
+def load_preset(name_or_path: str, overrides: dict[str, Any] | None = None) -> ControllerConfig:
+    """A preset by name (`paper`, `calibrated`) or a path to a preset TOML file, with dotted overrides."""
+    if name_or_path in PRESETS:
+        where = f"preset {name_or_path}"
+        data = tomllib.loads(resources.files("agents").joinpath(f"presets/{name_or_path}.toml").read_text())
+    else:
+        p = Path(name_or_path)
+        if not (p.suffix == ".toml" or p.exists()):
+            raise ConfigError(f"preset {name_or_path!r}: not one of {list(PRESETS)} and not a TOML file")
+        where = str(p)
+        try:
+            data = tomllib.loads(p.read_text())
+        except FileNotFoundError:
+            raise ConfigError(f"{p}: no such file") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"{p}: not valid TOML ({exc})") from None
+    if overrides:
+        data = apply_overrides(data, overrides)
+    try:
+        return from_dict(ControllerConfig, data)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None

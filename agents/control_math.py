@@ -1,0 +1,142 @@
+"""The paper's control law as small pure functions, in robot i's body frame.
+
+Body frame: x forward, y left, angles counter-clockwise, wrapped to (-pi, pi]. Vectors are
+(x, y) tuples; plain `math` keeps an agent process small (no numpy needed for ~10 neighbours).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+
+Vec = tuple[float, float]
+HEADING: Vec = (1.0, 0.0)  # a_ic, the robot's current heading, in its own body frame
+
+
+def wrap(angle: float) -> float:
+    """Angle wrapped to (-pi, pi]."""
+    a = math.fmod(angle + math.pi, 2.0 * math.pi)
+    if a <= 0.0:
+        a += 2.0 * math.pi
+    return a - math.pi
+
+
+def unit(angle: float) -> Vec:
+    """e^{i angle} as a vector."""
+    return (math.cos(angle), math.sin(angle))
+
+
+def rotate(v: Vec, angle: float) -> Vec:
+    c, s = math.cos(angle), math.sin(angle)
+    return (c * v[0] - s * v[1], s * v[0] + c * v[1])
+
+
+def normalize(v: Vec) -> Vec:
+    """v / |v|, or (0, 0) for a zero vector."""
+    n = math.hypot(v[0], v[1])
+    if n < 1e-12:
+        return (0.0, 0.0)
+    return (v[0] / n, v[1] / n)
+
+
+def relative_heading(bearing_ij: float, bearing_ji: float) -> float:
+    # eq. 3: heading of j in i's frame from the two bearings, phi_ij = wrap(beta_ij - beta_ji + pi)
+    return wrap(bearing_ij - bearing_ji + math.pi)
+
+
+def turn_rate(dtheta: float, dt: float) -> float:
+    # eq. 7: stimulus intensity c = |wrap(theta(t) - theta(t - dt))| / dt
+    return abs(wrap(dtheta)) / dt
+
+
+def select_leader(candidates: Iterable[tuple[int, float]], c_star: float, c_self: float | None = None) -> int | None:
+    # eq. 8: l_i = argmax_j c_j over neighbours with c_j >= c* (and c_j > c_i when c_self is given)
+    best, best_c = None, -math.inf
+    for rid, c in candidates:
+        if c < c_star or (c_self is not None and c <= c_self):
+            continue
+        if c > best_c or (c == best_c and best is not None and rid < best):
+            best, best_c = rid, c
+    return best
+
+
+def alignment(relative_headings: Sequence[float]) -> Vec:
+    # eq. 10: h_i = normalize(sum_j e^{i phi_ij})
+    sx = sum(math.cos(p) for p in relative_headings)
+    sy = sum(math.sin(p) for p in relative_headings)
+    return normalize((sx, sy))
+
+
+def force(
+    distance: float, *, law: str, units: str, sigma_m: float, k_f: float, robot_radius_m: float, min_gap_m: float
+) -> float:
+    # eq. 12: f(d) with x = d - 2r; positive attracts, negative repels
+    x = max(distance - 2.0 * robot_radius_m, min_gap_m)
+    s = sigma_m
+    if units == "cm":
+        x, s = 100.0 * x, 100.0 * s
+    if law == "paper":
+        return -k_f * (2.0 * s**4 / x**5 - s**4 / x**3)
+    if law == "glj":
+        return -k_f * (2.0 * s**4 / x**5 - s**2 / x**3)
+    raise ValueError(f"force law {law!r}: expected 'paper' or 'glj'")
+
+
+def force_zero_gap(*, law: str, units: str, sigma_m: float) -> float:
+    """Gap x = d - 2r (metres) at which eq. 12 balances."""
+    if law == "glj":
+        return math.sqrt(2.0) * sigma_m
+    # paper: 2 s^4 / x^5 = s^4 / x^3  ->  x^2 = 2 in the law's units
+    return math.sqrt(2.0) * (0.01 if units == "cm" else 1.0)
+
+
+def position_term(neighbours: Iterable[tuple[float, float]], **force_kw: float | str) -> Vec:
+    # eq. 11: p_i = sum_j f(d_ij) e^{i beta_ij}, along the bearing of j
+    px = py = 0.0
+    for distance, bearing in neighbours:
+        f = force(distance, **force_kw)  # type: ignore[arg-type]
+        px += f * math.cos(bearing)
+        py += f * math.sin(bearing)
+    return (px, py)
+
+
+def pairing_term(leader_vector: Vec | None, term: str) -> Vec:
+    # eq. 13: d_i = a_l - a_ic ("difference", literal) or a_l ("follow", DESIGN 2.2); 0 without a leader
+    if leader_vector is None:
+        return (0.0, 0.0)
+    if term == "difference":
+        return (leader_vector[0] - HEADING[0], leader_vector[1] - HEADING[1])
+    if term == "follow":
+        return leader_vector
+    raise ValueError(f"pairing term {term!r}: expected 'difference' or 'follow'")
+
+
+def stimulus_term(stimulus: Vec | None) -> Vec:
+    # eq. 14: s_i = g_i a^e_i; g_i = 1 exactly when the board delivered a stimulus vector
+    return (0.0, 0.0) if stimulus is None else stimulus
+
+
+def control_vector(h: Vec, p: Vec, d: Vec, s: Vec, *, alpha: float, beta: float, gamma: float, eta: float) -> Vec:
+    # eq. 9: a_i = normalize(alpha h + beta p + gamma d + eta s); keep the heading if all terms cancel
+    ax = alpha * h[0] + beta * p[0] + gamma * d[0] + eta * s[0]
+    ay = alpha * h[1] + beta * p[1] + gamma * d[1] + eta * s[1]
+    a = normalize((ax, ay))
+    return HEADING if a == (0.0, 0.0) else a
+
+
+def linear_speed(a: Vec, v_max: float) -> float:
+    # eq. 15: v = (a_i . a_ic) v_max if a_i . a_ic >= 0 else 0
+    dot = a[0] * HEADING[0] + a[1] * HEADING[1]
+    return dot * v_max if dot >= 0.0 else 0.0
+
+
+def angular_speed(a: Vec, k_w: float, w_max: float) -> float:
+    # eq. 16: w = k_w * (angle from a_ic to a_i), turning towards a_i, clipped to w_max
+    w = k_w * math.atan2(a[1], a[0])
+    return max(-w_max, min(w_max, w))
+
+
+def wheel_rpm(v: float, w: float, wheel_base_m: float, wheel_radius_m: float) -> tuple[float, float]:
+    # eq. 17-18: v_L, v_R = (v -/+ w l / 2) * 60 / (2 pi r_w); counter-clockwise w speeds the right wheel
+    k = 60.0 / (2.0 * math.pi * wheel_radius_m)
+    return ((v - 0.5 * w * wheel_base_m) * k, (v + 0.5 * w * wheel_base_m) * k)

@@ -1,0 +1,143 @@
+"""The flock-splitting controller of one robot: perception (Rx) -> wheel command and broadcast (Tx).
+
+It sees only what its range-and-bearing board received, its wheel odometry and, when it senses
+it, the stimulus; it never learns a global position. It knows nothing of zenoh: the agent process
+(`agents.process`) or the in-process transport feeds it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from agents import control_math as cm
+from agents.config import ControllerConfig
+from bus_schema.messages import Packet, Payload, Rx, Tx
+from bus_schema.platform import EPUCK, Platform
+
+
+@dataclass(slots=True)
+class _Neighbour:
+    packet: Packet
+    arrived_tick: int
+
+
+@dataclass(frozen=True, slots=True)
+class Decision:
+    """What the controller decided this tick, for logs and tests."""
+
+    c_self: float
+    leader: int | None
+    h: cm.Vec
+    p: cm.Vec
+    d: cm.Vec
+    s: cm.Vec
+    a: cm.Vec
+    v: float
+    w: float
+
+
+class Controller:
+    """State and control step of one robot (ARGoS-style: reset / step)."""
+
+    def __init__(self, robot_id: int, config: ControllerConfig, platform: Platform = EPUCK) -> None:
+        self.robot_id = int(robot_id)
+        self.config = config
+        self.platform = platform
+        self._force_kw = {
+            "law": config.force.law,
+            "units": config.force.units,
+            "sigma_m": config.force.sigma_m,
+            "k_f": config.force.k_f,
+            "robot_radius_m": platform.robot_radius_m,
+            "min_gap_m": config.force.min_gap_m,
+        }
+        self.reset()
+
+    def reset(self) -> None:
+        self._neighbours: dict[int, _Neighbour] = {}
+        self._leader: int | None = None
+        self._leader_since: float = 0.0
+        self.last: Decision | None = None
+
+    # ------------------------------------------------------------------ perception
+
+    def _update_neighbours(self, rx: Rx) -> None:
+        for pk in rx.packets:
+            if pk.sender == self.robot_id:
+                continue
+            old = self._neighbours.get(pk.sender)
+            if old is None or pk.tick >= old.packet.tick:  # packets may arrive out of order
+                self._neighbours[pk.sender] = _Neighbour(pk, rx.tick)
+        memory = self.config.perception.neighbor_memory_ticks
+        for rid in [r for r, n in self._neighbours.items() if rx.tick - n.arrived_tick > memory]:
+            del self._neighbours[rid]
+
+    def _relative_heading(self, pk: Packet) -> float | None:
+        """phi_ij of eq. 3, or None when j did not report a bearing of me."""
+        beta_ji = pk.payload.bearing_of(self.robot_id)
+        if beta_ji is None:
+            return None
+        if self.config.perception.heading_lag_compensation:
+            # j measured me one tick before it sent; since then it turned by its commanded w * dt
+            beta_ji -= pk.payload.w * self.config.perception.dt
+        return cm.relative_heading(pk.bearing, beta_ji)
+
+    # ------------------------------------------------------------------ control step
+
+    def step(self, rx: Rx) -> Tx:
+        """One control period: eq. 3 and 7-18."""
+        cfg = self.config
+        self._update_neighbours(rx)
+        c_self = cm.turn_rate(rx.odometry[1], cfg.perception.dt)
+
+        packets = [n.packet for n in self._neighbours.values()]
+        phis = {pk.sender: self._relative_heading(pk) for pk in packets}
+        known = {rid: phi for rid, phi in phis.items() if phi is not None}
+
+        h = cm.alignment(list(known.values()))
+        p = cm.position_term(((pk.range_m, pk.bearing) for pk in packets), **self._force_kw)
+
+        leader = self._pick_leader(packets, known, c_self, rx.t)
+        leader_vec = None
+        if leader is not None:
+            pl = self._neighbours[leader].packet.payload
+            leader_vec = cm.rotate(pl.a, known[leader])  # a_l from l's frame into mine (DESIGN 2.3)
+        d = cm.pairing_term(leader_vec, cfg.pairing.term)
+        s = cm.stimulus_term(rx.stimulus)
+
+        w8 = cfg.weights
+        a = cm.control_vector(h, p, d, s, alpha=w8.alpha, beta=w8.beta, gamma=w8.gamma, eta=w8.eta)
+        v = cm.linear_speed(a, cfg.motion.v_max)
+        w = cm.angular_speed(a, cfg.motion.k_w, cfg.motion.w_max)
+        wl, wr = cm.wheel_rpm(v, w, self.platform.wheel_base_m, self.platform.wheel_radius_m)
+        self.last = Decision(c_self, leader, h, p, d, s, a, v, w)
+
+        fresh = [pk for pk in rx.packets if pk.sender != self.robot_id]
+        payload = Payload(
+            c=c_self,
+            w=w,
+            a=a,
+            bearings=tuple((pk.sender, pk.bearing) for pk in fresh),
+            partner=-1 if leader is None else leader,
+        )
+        return Tx(robot_id=self.robot_id, tick=rx.tick, wheel_left_rpm=wl, wheel_right_rpm=wr, payload=payload)
+
+    def _pick_leader(self, packets: list[Packet], known: dict[int, float], c_self: float, t: float) -> int | None:
+        pc = self.config.pairing
+        if (
+            pc.sticky_s > 0.0
+            and self._leader is not None
+            and self._leader in known
+            and t - self._leader_since < pc.sticky_s
+        ):
+            return self._leader
+        candidates = [
+            (pk.sender, pk.payload.c)
+            for pk in packets
+            if pk.sender in known and not (pc.avoid_mutual and pk.payload.partner == self.robot_id)
+        ]
+        leader = cm.select_leader(candidates, pc.c_star, c_self if pc.require_more_excited else None)
+        if leader != self._leader:
+            self._leader_since = t
+        self._leader = leader
+        return leader

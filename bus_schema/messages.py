@@ -1,0 +1,301 @@
+"""Typed bus messages and their MessagePack wire form.
+
+`encode` turns a message into bytes; `decode_rx`, `decode_tx` and `decode_control` turn bytes
+back into a message or raise `SchemaError` naming the offending field. A decoder never raises
+anything else, whatever the bytes: receivers count the rejection and carry on.
+
+Wire form (short keys keep packets small):
+
+    Payload  {"c": turn rate >= 0, "w": commanded turn rate, "a": [x, y] control vector (body frame),
+              "b": [[neighbour id, bearing], ...], "l": paired neighbour id or -1}
+    Packet   [sender, range_m, bearing_rad, measured_tick, Payload]
+    Rx       {"v", "k": "rx", "id", "tick", "t", "odo": [distance_m, dtheta_rad], "pk": [Packet...],
+              "stim": [x, y] | None}
+    Tx       {"v", "k": "tx", "id", "tick", "wl": rpm, "wr": rpm, "p": Payload}
+    Control  {"v", "k": "ctl", "cmd": "end", "reason": str}
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import msgpack
+
+SCHEMA_VERSION = 1
+
+MAX_MESSAGE_BYTES = 1 << 20
+MAX_PACKETS = 4096
+MAX_BEARINGS = 4096
+MAX_ROBOT_ID = 1_000_000
+MAX_TICK = 1 << 40
+MAX_ABS_VALUE = 1e9
+MAX_REASON_CHARS = 256
+CONTROL_COMMANDS = ("end",)
+
+
+class SchemaError(ValueError):
+    """A message that does not follow the schema; the message names the field."""
+
+
+@dataclass(frozen=True, slots=True)
+class Payload:
+    """What a robot broadcasts over IR: what its neighbours learn about it."""
+
+    c: float = 0.0  # own turn rate |dtheta| / dt from odometry (eq. 7)
+    w: float = 0.0  # own commanded angular velocity for the coming tick, rad/s (signed)
+    a: tuple[float, float] = (1.0, 0.0)  # own control vector a_i (eq. 9), body frame
+    bearings: tuple[tuple[int, float], ...] = ()  # (neighbour id, bearing at which it was received)
+    partner: int = -1  # paired neighbour l_i, -1 for none
+
+    def bearing_of(self, robot_id: int) -> float | None:
+        for rid, b in self.bearings:
+            if rid == robot_id:
+                return b
+        return None
+
+
+@dataclass(frozen=True, slots=True)
+class Packet:
+    """One IR message as robot i's range-and-bearing board decoded it."""
+
+    sender: int
+    range_m: float
+    bearing: float  # rad, in the receiver's body frame
+    tick: int  # tick at which the board measured it
+    payload: Payload
+
+
+@dataclass(frozen=True, slots=True)
+class Rx:
+    """World -> robot i, once per tick: everything robot i senses."""
+
+    robot_id: int
+    tick: int
+    t: float
+    odometry: tuple[float, float]  # (distance travelled, heading change) over the last tick
+    packets: tuple[Packet, ...] = ()
+    stimulus: tuple[float, float] | None = None  # a^e_i in the body frame when g_i = 1
+
+
+@dataclass(frozen=True, slots=True)
+class Tx:
+    """Robot i -> world, once per tick: the wheel command and the payload to broadcast."""
+
+    robot_id: int
+    tick: int
+    wheel_left_rpm: float
+    wheel_right_rpm: float
+    payload: Payload = field(default_factory=Payload)
+
+
+@dataclass(frozen=True, slots=True)
+class Control:
+    """World -> every process of the run."""
+
+    cmd: str
+    reason: str = ""
+
+
+# --------------------------------------------------------------------------- encoding
+
+
+def _payload_wire(p: Payload) -> dict[str, Any]:
+    return {
+        "c": float(p.c),
+        "w": float(p.w),
+        "a": [float(p.a[0]), float(p.a[1])],
+        "b": [[int(i), float(b)] for i, b in p.bearings],
+        "l": int(p.partner),
+    }
+
+
+def _wire(msg: Rx | Tx | Control) -> dict[str, Any]:
+    if isinstance(msg, Rx):
+        return {
+            "v": SCHEMA_VERSION,
+            "k": "rx",
+            "id": int(msg.robot_id),
+            "tick": int(msg.tick),
+            "t": float(msg.t),
+            "odo": [float(msg.odometry[0]), float(msg.odometry[1])],
+            "pk": [
+                [int(p.sender), float(p.range_m), float(p.bearing), int(p.tick), _payload_wire(p.payload)]
+                for p in msg.packets
+            ],
+            "stim": None if msg.stimulus is None else [float(msg.stimulus[0]), float(msg.stimulus[1])],
+        }
+    if isinstance(msg, Tx):
+        return {
+            "v": SCHEMA_VERSION,
+            "k": "tx",
+            "id": int(msg.robot_id),
+            "tick": int(msg.tick),
+            "wl": float(msg.wheel_left_rpm),
+            "wr": float(msg.wheel_right_rpm),
+            "p": _payload_wire(msg.payload),
+        }
+    if isinstance(msg, Control):
+        return {"v": SCHEMA_VERSION, "k": "ctl", "cmd": str(msg.cmd), "reason": str(msg.reason)}
+    raise TypeError(f"not a bus message: {type(msg).__name__}")
+
+
+def encode(msg: Rx | Tx | Control) -> bytes:
+    """Wire bytes of a message."""
+    return msgpack.packb(_wire(msg), use_bin_type=True)
+
+
+def encode_payload_wire(p: Payload) -> dict[str, Any]:
+    """The wire dict of a payload, for a world that relays it without re-validating."""
+    return _payload_wire(p)
+
+
+# --------------------------------------------------------------------------- decoding
+
+
+def _int(v: Any, name: str, lo: int = 0, hi: int = MAX_TICK) -> int:
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise SchemaError(f"{name}: expected an integer, got {type(v).__name__}")
+    if not lo <= v <= hi:
+        raise SchemaError(f"{name}: {v} outside [{lo}, {hi}]")
+    return v
+
+
+def _float(v: Any, name: str, lo: float = -MAX_ABS_VALUE, hi: float = MAX_ABS_VALUE) -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise SchemaError(f"{name}: expected a number, got {type(v).__name__}")
+    f = float(v)
+    if not math.isfinite(f):
+        raise SchemaError(f"{name}: not finite ({f})")
+    if not lo <= f <= hi:
+        raise SchemaError(f"{name}: {f} outside [{lo}, {hi}]")
+    return f
+
+
+def _list(v: Any, name: str, max_len: int, exact: int | None = None) -> list[Any]:
+    if not isinstance(v, list):
+        raise SchemaError(f"{name}: expected a list, got {type(v).__name__}")
+    if exact is not None and len(v) != exact:
+        raise SchemaError(f"{name}: expected {exact} items, got {len(v)}")
+    if len(v) > max_len:
+        raise SchemaError(f"{name}: {len(v)} items, more than the limit {max_len}")
+    return v
+
+
+def _vec2(v: Any, name: str) -> tuple[float, float]:
+    lst = _list(v, name, 2, exact=2)
+    return (_float(lst[0], f"{name}[0]"), _float(lst[1], f"{name}[1]"))
+
+
+def _map(v: Any, name: str, required: tuple[str, ...]) -> dict[str, Any]:
+    if not isinstance(v, dict):
+        raise SchemaError(f"{name}: expected a map, got {type(v).__name__}")
+    for key in required:
+        if key not in v:
+            raise SchemaError(f"{name}.{key}: missing")
+    extra = set(v) - set(required)
+    if extra:
+        raise SchemaError(f"{name}: unknown field(s) {sorted(map(str, extra))}")
+    return v
+
+
+_ANGLE = 4 * math.pi  # bound on any angle on the wire; honest encoders send (-pi, pi]
+
+
+def _payload(v: Any, name: str) -> Payload:
+    m = _map(v, name, ("c", "w", "a", "b", "l"))
+    bearings = []
+    for n, item in enumerate(_list(m["b"], f"{name}.b", MAX_BEARINGS)):
+        pair = _list(item, f"{name}.b[{n}]", 2, exact=2)
+        bearings.append(
+            (_int(pair[0], f"{name}.b[{n}][0]", 0, MAX_ROBOT_ID), _float(pair[1], f"{name}.b[{n}][1]", -_ANGLE, _ANGLE))
+        )
+    return Payload(
+        c=_float(m["c"], f"{name}.c", 0.0),
+        w=_float(m["w"], f"{name}.w"),
+        a=_vec2(m["a"], f"{name}.a"),
+        bearings=tuple(bearings),
+        partner=_int(m["l"], f"{name}.l", -1, MAX_ROBOT_ID),
+    )
+
+
+def _unpack(data: Any, kind: str, required: tuple[str, ...]) -> dict[str, Any]:
+    if not isinstance(data, bytes | bytearray | memoryview):
+        raise SchemaError(f"{kind}: expected bytes, got {type(data).__name__}")
+    if len(data) > MAX_MESSAGE_BYTES:
+        raise SchemaError(f"{kind}: {len(data)} bytes, more than the limit {MAX_MESSAGE_BYTES}")
+    try:
+        obj = msgpack.unpackb(
+            bytes(data),
+            raw=False,
+            strict_map_key=True,
+            max_str_len=MAX_MESSAGE_BYTES,
+            max_bin_len=MAX_MESSAGE_BYTES,
+            max_array_len=MAX_PACKETS * 8,
+            max_map_len=64,
+        )
+    except Exception as exc:  # msgpack raises several types, all mean "not a message"
+        raise SchemaError(f"{kind}: not valid MessagePack ({type(exc).__name__}: {exc})") from None
+    if not isinstance(obj, dict):
+        raise SchemaError(f"{kind}: expected a map at top level, got {type(obj).__name__}")
+    if "v" not in obj:
+        raise SchemaError(f"{kind}.v: missing")
+    if obj["v"] != SCHEMA_VERSION or isinstance(obj["v"], bool):
+        raise SchemaError(f"{kind}.v: unknown schema version {obj['v']!r} (this build speaks {SCHEMA_VERSION})")
+    if obj.get("k") != kind:
+        raise SchemaError(f"{kind}.k: expected {kind!r}, got {obj.get('k')!r}")
+    return _map(obj, kind, ("v", "k", *required))
+
+
+def decode_payload(v: Any, name: str = "payload") -> Payload:
+    """Validate a payload given in wire form (a dict)."""
+    return _payload(v, name)
+
+
+def decode_rx(data: bytes) -> Rx:
+    """Bytes -> Rx, or SchemaError naming the field."""
+    m = _unpack(data, "rx", ("id", "tick", "t", "odo", "pk", "stim"))
+    packets = []
+    for n, item in enumerate(_list(m["pk"], "rx.pk", MAX_PACKETS)):
+        pk = _list(item, f"rx.pk[{n}]", 5, exact=5)
+        packets.append(
+            Packet(
+                sender=_int(pk[0], f"rx.pk[{n}].sender", 0, MAX_ROBOT_ID),
+                range_m=_float(pk[1], f"rx.pk[{n}].range", 0.0),
+                bearing=_float(pk[2], f"rx.pk[{n}].bearing", -_ANGLE, _ANGLE),
+                tick=_int(pk[3], f"rx.pk[{n}].tick"),
+                payload=_payload(pk[4], f"rx.pk[{n}].payload"),
+            )
+        )
+    stim = None if m["stim"] is None else _vec2(m["stim"], "rx.stim")
+    return Rx(
+        robot_id=_int(m["id"], "rx.id", 0, MAX_ROBOT_ID),
+        tick=_int(m["tick"], "rx.tick"),
+        t=_float(m["t"], "rx.t", 0.0),
+        odometry=_vec2(m["odo"], "rx.odo"),
+        packets=tuple(packets),
+        stimulus=stim,
+    )
+
+
+def decode_tx(data: bytes) -> Tx:
+    """Bytes -> Tx, or SchemaError naming the field."""
+    m = _unpack(data, "tx", ("id", "tick", "wl", "wr", "p"))
+    return Tx(
+        robot_id=_int(m["id"], "tx.id", 0, MAX_ROBOT_ID),
+        tick=_int(m["tick"], "tx.tick"),
+        wheel_left_rpm=_float(m["wl"], "tx.wl"),
+        wheel_right_rpm=_float(m["wr"], "tx.wr"),
+        payload=_payload(m["p"], "tx.p"),
+    )
+
+
+def decode_control(data: bytes) -> Control:
+    """Bytes -> Control, or SchemaError naming the field."""
+    m = _unpack(data, "ctl", ("cmd", "reason"))
+    if m["cmd"] not in CONTROL_COMMANDS:
+        raise SchemaError(f"ctl.cmd: unknown command {m['cmd']!r}")
+    if not isinstance(m["reason"], str) or len(m["reason"]) > MAX_REASON_CHARS:
+        raise SchemaError(f"ctl.reason: expected a string of at most {MAX_REASON_CHARS} characters")
+    return Control(cmd=m["cmd"], reason=m["reason"])

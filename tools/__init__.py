@@ -1,0 +1,1 @@
+"""The swarmsplit command line and its tools."""

@@ -1,0 +1,257 @@
+"""The `swarmsplit` command line.
+
+swarmsplit run    stage one run: the world and N robot processes on a zenoh bus
+swarmsplit view   open the rerun viewer on a run's recording
+swarmsplit agent  run robot processes that join a world (other hosts, or by hand)
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from bus_schema.toml_schema import ConfigError, parse_sets
+
+EPILOG_RUN = """\
+examples:
+  swarmsplit run                                   the paper's scenario, 10 robot processes, 120 s
+  swarmsplit run --robots 20 --seed 3 --loss 0.3   20 robots, 30 %% packet loss
+  swarmsplit run --set stimulus.t_on=30 --set rab.bearing_noise_deg=5
+  swarmsplit view runs/latest                      review it in the rerun viewer
+
+outputs in --out: summary.json (metrics, comms counters, timing), trajectory.npz (true poses),
+run.rrd (rerun recording, unless --no-record), agents.log (the robot processes' messages).
+exit status: 0 completed, 1 failed (message on stderr), 130 interrupted (partial outputs kept).
+"""
+
+
+def _add_run_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--robots", type=int, metavar="N", help="number of robots (default: the scenario's, 10)")
+    p.add_argument("--seed", type=int, metavar="S", help="run seed: initial poses, sensor noise, channel (default: 0)")
+    p.add_argument(
+        "--preset",
+        default="calibrated",
+        metavar="NAME",
+        help="controller preset: paper, calibrated, or a preset TOML file (default: calibrated)",
+    )
+    p.add_argument("--scenario", metavar="FILE.toml", help="scenario file (default: the paper's experiment)")
+    p.add_argument("--duration", type=float, metavar="SECONDS", help="simulated duration (default: 120)")
+    p.add_argument("--loss", type=float, metavar="P", help="per-packet loss probability in [0, 1]")
+    p.add_argument("--latency-ms", type=float, metavar="MS", help="channel latency, rounded to whole ticks of 64 ms")
+    p.add_argument("--jitter-ms", type=float, metavar="MS", help="std of Gaussian latency jitter")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scenario field (--set rab.bearing_noise_deg=5) or, with the prefix controller., "
+        "a preset field (--set controller.pairing.c_star=2); repeatable",
+    )
+    p.add_argument("--out", type=Path, metavar="DIR", help="output directory (default: runs/<time>-seed<S>)")
+    p.add_argument("--no-record", action="store_true", help="do not write the rerun recording")
+
+
+def scenario_from_args(args: argparse.Namespace) -> Any:
+    from world.scenario import load_scenario
+
+    overrides = {k: v for k, v in parse_sets(args.set).items() if not k.startswith("controller.")}
+    for flag, key in (
+        ("robots", "run.robots"),
+        ("seed", "run.seed"),
+        ("duration", "run.duration_s"),
+        ("loss", "channel.loss"),
+        ("latency_ms", "channel.latency_ms"),
+        ("jitter_ms", "channel.jitter_ms"),
+    ):
+        value = getattr(args, flag)
+        if value is not None:
+            overrides[key] = value
+    return load_scenario(args.scenario, overrides)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from tools.launch import RunRequest, run
+
+    scenario = scenario_from_args(args)
+    controller = {
+        k.removeprefix("controller."): v for k, v in parse_sets(args.set).items() if k.startswith("controller.")
+    }
+    out = args.out or Path("runs") / f"{time.strftime('%Y%m%d-%H%M%S')}-seed{scenario.run.seed}"
+    print(
+        f"swarmsplit run: {scenario.run.robots} robots, preset {args.preset}, seed {scenario.run.seed}, "
+        f"{scenario.run.duration_s:g} s ({scenario.ticks} ticks), transport {args.transport} -> {out}",
+        file=sys.stderr,
+    )
+    result = run(
+        RunRequest(
+            scenario=scenario,
+            preset=args.preset,
+            out=out,
+            record=not args.no_record,
+            transport=args.transport,
+            progress=not args.quiet,
+            controller_overrides=controller,
+        )
+    )
+    print_summary(result.summary, out)
+    if result.exit_code != 0:
+        print(f"swarmsplit run: {result.message}", file=sys.stderr)
+    if args.out is None:
+        latest = Path("runs") / "latest"
+        try:
+            if latest.is_symlink() or not latest.exists():
+                latest.unlink(missing_ok=True)
+                latest.symlink_to(out.name)
+        except OSError:
+            pass
+    return result.exit_code
+
+
+def print_summary(s: dict[str, Any], out: Path) -> None:
+    def fmt(v: Any, spec: str = ".2f") -> str:
+        return "n/a" if v is None else format(v, spec)
+
+    c = s["comms"]
+    lines = [
+        f"{'completed' if s['completed'] else 'NOT completed: ' + s['reason']} — "
+        f"{s['ticks']} ticks, {s['duration_s']:.1f} s simulated in {s['wall_s']:.1f} s "
+        f"({s['ticks_per_s']:.0f} ticks/s, {s['realtime_factor']:.1f}x real time)",
+        f"stimulated robots {s['stimulated']}; polarization at t_on {fmt(s['polarization_at_stimulus'])}, "
+        f"groups at t_on {s['groups_at_stimulus']}",
+        f"final groups {s['final_groups']} (polarization {[round(p, 2) for p in s['final_group_polarization']]}); "
+        f"split {'YES' if s['split'] else 'no'} (time {fmt(s['split_time_s'], '.1f')} s); "
+        f"mean |w| last 10 s {s['mean_abs_omega_final']:.3f} rad/s",
+        f"packets sent {c['sent']}, delivered {c['delivered']}, dropped {c['dropped']}; "
+        f"missed commands {s['missed_commands']}; collisions {s['collisions']}",
+        f"outputs: {out}/summary.json"
+        + (f", {out}/run.rrd  (swarmsplit view {out})" if s["outputs"]["recording"] else ""),
+    ]
+    if not s["split"]:
+        failed = [k for k, ok in s["split_checks"].items() if not ok]
+        lines.insert(3, f"split criteria not met: {', '.join(failed)}")
+    print("\n".join(lines))
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    path = Path(args.dir)
+    rrd = path / "run.rrd" if path.is_dir() else path
+    if not rrd.exists():
+        print(f"swarmsplit view: {rrd}: no recording (was the run made with --no-record?)", file=sys.stderr)
+        return 1
+    rerun = shutil.which("rerun")
+    cmd = [rerun] if rerun else [sys.executable, "-m", "rerun"]
+    if args.web:
+        cmd += ["--web-viewer", "--web-viewer-port", str(args.port), "--bind", "127.0.0.1"]
+    cmd.append(str(rrd))
+    print(" ".join(cmd), file=sys.stderr)
+    try:
+        return subprocess.call(cmd)
+    except KeyboardInterrupt:
+        return 130
+
+
+def cmd_agent(args: argparse.Namespace) -> int:
+    from agents.process import main as agent_main
+
+    ids = _parse_ids(args.ids) if args.ids else [args.id]
+    passthrough = ["--run", args.run, "--preset", args.preset, "--mode", args.mode]
+    for e in args.connect:
+        passthrough += ["--connect", e]
+    if args.zenoh_config:
+        passthrough += ["--zenoh-config", args.zenoh_config]
+    if len(ids) == 1:
+        return agent_main(["--id", str(ids[0]), *passthrough])
+    from tools.launch import stop_processes
+
+    procs = [subprocess.Popen([sys.executable, "-m", "agents.process", "--id", str(i), *passthrough]) for i in ids]
+    try:
+        codes = [p.wait() for p in procs]
+    except KeyboardInterrupt:
+        stop_processes(procs)
+        return 130
+    return max(codes, default=0)
+
+
+def _parse_ids(text: str) -> list[int]:
+    ids: list[int] = []
+    for part in text.split(","):
+        lo, sep, hi = part.partition("-")
+        try:
+            ids.extend(range(int(lo), int(hi) + 1) if sep else [int(lo)])
+        except ValueError:
+            raise ConfigError(f"--ids {text!r}: expected ids like 0-4 or 0,2,5") from None
+    return ids
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="swarmsplit",
+        description="Flock splitting of E-puck robots by self-organized pairing: every robot its own process "
+        "on a zenoh bus, one world process, every run recorded with rerun.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser(
+        "run",
+        help="stage one run (world + N robot processes)",
+        epilog=EPILOG_RUN,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Start the world and N robot processes on a local zenoh bus, run the scenario "
+        "in lockstep, record it, and print a short summary.",
+    )
+    _add_run_args(p)
+    p.add_argument(
+        "--transport",
+        choices=("zenoh", "inproc"),
+        default="zenoh",
+        help="zenoh: one OS process per robot (default); inproc: all controllers in this process "
+        "(same results, for quick studies)",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser(
+        "view", help="open the rerun viewer on a run", description="Open a run's recording in the rerun viewer."
+    )
+    p.add_argument("dir", help="run directory (or an .rrd file)")
+    p.add_argument("--web", action="store_true", help="serve the web viewer on 127.0.0.1 instead of a native window")
+    p.add_argument("--port", type=int, default=9090, help="web viewer port (default: 9090)")
+    p.set_defaults(func=cmd_view)
+
+    p = sub.add_parser(
+        "agent",
+        help="run robot process(es) that join a world",
+        description="Run one robot (--id) or several (--ids 0-4) that connect to a world's endpoint.",
+    )
+    g = p.add_mutually_exclusive_group(required=True)
+    g.add_argument("--id", type=int, help="robot id")
+    g.add_argument("--ids", help="several robot ids, e.g. 0-4 or 0,2,5")
+    p.add_argument("--run", required=True, help="run id the world printed")
+    p.add_argument("--preset", default="calibrated", help="controller preset (default: calibrated)")
+    p.add_argument("--mode", default="client", choices=("peer", "client", "router"))
+    p.add_argument("--connect", action="append", default=[], metavar="ENDPOINT", help="the world's endpoint")
+    p.add_argument("--zenoh-config", default=None, metavar="FILE.json5")
+    p.set_defaults(func=cmd_agent)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except ConfigError as exc:
+        print(f"swarmsplit {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
+
+
+__all__ = ["build_parser", "main"]

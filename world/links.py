@@ -1,0 +1,161 @@
+"""How the world reaches its robots: one small interface, two transports.
+
+`exchange(tick, rx_bytes, timeout)` sends every robot its tick-k Rx bytes and returns the valid
+tick-k Tx replies that came back in time. Both transports carry the same encoded bytes, so a run
+is identical whether the controllers live in this process (`InprocLink`, for tests and sweeps) or
+in their own processes on a zenoh bus (`ZenohWorldLink`).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+from bus_schema.keys import Keys
+from bus_schema.messages import Control, SchemaError, Tx, decode_tx, encode
+
+
+@dataclass(slots=True)
+class LinkStats:
+    rejected: int = 0  # undecodable, spoofed (id does not match the key) or otherwise invalid
+    late: int = 0  # valid replies for a tick that is already over
+
+
+class WorldLink(Protocol):
+    stats: LinkStats
+
+    def exchange(self, tick: int, rx: dict[int, bytes], timeout_s: float) -> dict[int, Tx]: ...
+
+    def close(self, reason: str = "") -> None: ...
+
+
+class InprocLink:
+    """Every controller in this process; messages still cross as bytes through bus_schema."""
+
+    def __init__(self, handlers: dict[int, Any]) -> None:
+        """`handlers[i].handle(rx_bytes) -> tx_bytes | None`, e.g. `agents.process.Agent`."""
+        self.handlers = handlers
+        self.stats = LinkStats()
+
+    def exchange(self, tick: int, rx: dict[int, bytes], timeout_s: float) -> dict[int, Tx]:
+        replies: dict[int, Tx] = {}
+        for rid, data in rx.items():
+            handler = self.handlers.get(rid)
+            out = handler.handle(data) if handler is not None else None
+            if out is None:
+                continue
+            tx = _accept(out, rid, tick, self.stats)
+            if tx is not None:
+                replies[rid] = tx
+        return replies
+
+    def close(self, reason: str = "") -> None:
+        pass
+
+
+def _accept(data: bytes, key_id: int | None, tick: int, stats: LinkStats) -> Tx | None:
+    try:
+        tx = decode_tx(data)
+    except SchemaError:
+        stats.rejected += 1
+        return None
+    if key_id is None or tx.robot_id != key_id:
+        stats.rejected += 1  # a robot may only speak for itself
+        return None
+    if tx.tick != tick:
+        stats.late += 1
+        return None
+    return tx
+
+
+class ZenohWorldLink:
+    """The world's side of the bus: publishes rx/<i>, collects tx/<i>, tracks liveliness."""
+
+    def __init__(self, session: Any, keys: Keys, robots: int) -> None:
+        import zenoh
+
+        self._zenoh = zenoh
+        self.session = session
+        self.keys = keys
+        self.robots = robots
+        self.stats = LinkStats()
+        self.alive: set[int] = set()
+        self.joined_at: dict[int, float] = {}
+        self.left_at: dict[int, float] = {}
+        self._cond = threading.Condition()
+        self._tick = -1
+        self._replies: dict[int, Tx] = {}
+        self._pubs = [session.declare_publisher(keys.rx(i)) for i in range(robots)]
+        self._control = session.declare_publisher(keys.control)
+        self._sub = session.declare_subscriber(keys.tx_all, self._on_tx)
+        self._live_sub = session.liveliness().declare_subscriber(keys.alive_robots, self._on_alive, history=True)
+        self._token = session.liveliness().declare_token(keys.alive_world)
+
+    # callbacks run on zenoh's threads
+    def _on_tx(self, sample: Any) -> None:
+        data = sample.payload.to_bytes()
+        key_id = self.keys.robot_id_of(str(sample.key_expr))
+        with self._cond:
+            tx = _accept(data, key_id, self._tick, self.stats)
+            if tx is None or not 0 <= tx.robot_id < self.robots:
+                return
+            self._replies[tx.robot_id] = tx
+            if self.alive.issubset(self._replies):
+                self._cond.notify_all()
+
+    def _on_alive(self, sample: Any) -> None:
+        rid = self.keys.robot_id_of(str(sample.key_expr))
+        if rid is None or not 0 <= rid < self.robots:
+            return
+        with self._cond:
+            if sample.kind == self._zenoh.SampleKind.DELETE:
+                self.alive.discard(rid)
+                self.left_at[rid] = time.monotonic()
+            else:
+                self.alive.add(rid)
+                self.joined_at[rid] = time.monotonic()
+            self._cond.notify_all()
+
+    def wait_for_robots(self, timeout_s: float, should_stop: Any = None) -> list[int]:
+        """Wait until every robot's liveliness token is seen; returns the ids still missing."""
+        deadline = time.monotonic() + timeout_s
+        want = set(range(self.robots))
+        with self._cond:
+            while not want.issubset(self.alive):
+                left = deadline - time.monotonic()
+                if left <= 0 or (should_stop is not None and should_stop()):
+                    break
+                self._cond.wait(min(left, 0.1))
+            return sorted(want - self.alive)
+
+    def exchange(self, tick: int, rx: dict[int, bytes], timeout_s: float) -> dict[int, Tx]:
+        with self._cond:
+            self._tick = tick
+            self._replies = {}
+        for rid, data in rx.items():
+            self._pubs[rid].put(data)
+        deadline = time.monotonic() + timeout_s
+        with self._cond:
+            while not self.alive.issubset(self._replies):
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    break
+                self._cond.wait(left)
+            replies = self._replies
+            self._replies = {}
+            self._tick = -1
+        return replies
+
+    def announce_end(self, reason: str = "") -> None:
+        """Tell every process of the run that it is over (they exit on it)."""
+        self._control.put(encode(Control(cmd="end", reason=reason)))
+
+    def close(self, reason: str = "") -> None:
+        """Undeclare everything this link declared (the session stays open for its owner to close)."""
+        for d in (self._token, self._live_sub, self._sub, self._control, *self._pubs):
+            try:
+                d.undeclare()
+            except Exception:
+                pass

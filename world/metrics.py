@@ -1,0 +1,150 @@
+"""Flock metrics from true state, shared by the world's summary, the recording and every tool.
+
+Group: connected component of the "within R" graph on true positions. Polarization: norm of the
+mean heading unit vector. The `split` verdict follows the reproduction issue: one aligned group at
+t_on; at the end one group per stimulus direction, each with exactly one stimulated robot, at least
+2 robots and polarization >= 0.9; membership unchanged over the last 20 s; mean |w| < 0.1 rad/s
+over the last 10 s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from world.kinematics import close_pairs
+
+POLARIZATION_MIN = 0.9
+STABLE_WINDOW_S = 20.0
+OMEGA_WINDOW_S = 10.0
+OMEGA_MAX = 0.1
+MIN_GROUP_SIZE = 2
+
+
+def group_labels(xy: np.ndarray, radius: float) -> np.ndarray:
+    """Canonical component labels: each robot gets the smallest id of its group."""
+    n = len(xy)
+    parent = np.arange(n)
+
+    def find(a: int) -> int:
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    i, j = close_pairs(xy, radius)
+    for a, b in zip(i.tolist(), j.tolist(), strict=True):
+        ra, rb = find(a), find(b)
+        if ra != rb:
+            parent[max(ra, rb)] = min(ra, rb)
+    return np.array([find(a) for a in range(n)], dtype=np.int64)
+
+
+def groups_from_labels(labels: np.ndarray) -> list[list[int]]:
+    """Groups as sorted id lists, ordered by their smallest id."""
+    out: dict[int, list[int]] = {}
+    for rid, lab in enumerate(labels.tolist()):
+        out.setdefault(lab, []).append(rid)
+    return [out[k] for k in sorted(out)]
+
+
+def polarization(theta: np.ndarray) -> float:
+    """|mean of e^{i theta}|: 1 when all headings agree, about 0 when random."""
+    if len(theta) == 0:
+        return float("nan")
+    return float(np.abs(np.exp(1j * np.asarray(theta)).mean()))
+
+
+@dataclass(frozen=True, slots=True)
+class SplitReport:
+    """The split verdict with every criterion, for `summary.json`."""
+
+    split: bool
+    checks: dict[str, bool]
+    split_time_s: float | None
+    polarization_at_stimulus: float | None
+    groups_at_stimulus: list[list[int]] | None
+    final_groups: list[list[int]]
+    final_group_polarization: list[float]
+    final_polarization: float
+    mean_abs_omega_final: float
+    stable_last_s: float
+
+    def as_dict(self) -> dict:
+        return {
+            "split": self.split,
+            "split_checks": self.checks,
+            "split_time_s": self.split_time_s,
+            "polarization_at_stimulus": self.polarization_at_stimulus,
+            "groups_at_stimulus": self.groups_at_stimulus,
+            "final_groups": self.final_groups,
+            "final_group_polarization": self.final_group_polarization,
+            "final_polarization": self.final_polarization,
+            "mean_abs_omega_final": self.mean_abs_omega_final,
+            "stable_last_s": self.stable_last_s,
+        }
+
+
+def evaluate_split(
+    *,
+    labels: np.ndarray,
+    theta: np.ndarray,
+    omega: np.ndarray,
+    dt: float,
+    t_on: float,
+    stimulated: list[int] | None,
+    directions: int,
+) -> SplitReport:
+    """Split verdict from per-tick history: labels and theta of shape (T+1, N), omega of shape (T, N)."""
+    ticks = labels.shape[0] - 1
+    k_on = int(round(t_on / dt))
+    final = labels[-1]
+    final_groups = groups_from_labels(final)
+    final_pol = [polarization(theta[-1][g]) for g in final_groups]
+
+    have_on = k_on <= ticks
+    pol_on = polarization(theta[k_on]) if have_on else None
+    groups_on = groups_from_labels(labels[k_on]) if have_on else None
+
+    # stability: how long the final partition has held
+    same = np.all(labels == final[None, :], axis=1)
+    changed = np.flatnonzero(~same)
+    stable_from = int(changed[-1]) + 1 if len(changed) else 0
+    stable_last_s = (ticks - stable_from) * dt
+
+    w_ticks = max(1, int(round(OMEGA_WINDOW_S / dt)))
+    mean_w = float(np.abs(omega[-w_ticks:]).mean()) if omega.size else 0.0
+
+    split_time = None
+    if stimulated and have_on and len(stimulated) >= 2:
+        sep = np.array([len(set(lab[stimulated].tolist())) == len(stimulated) for lab in labels])
+        not_sep = np.flatnonzero(~sep[k_on:])
+        if sep[-1]:
+            first = k_on + (int(not_sep[-1]) + 1 if len(not_sep) else 0)
+            split_time = first * dt
+
+    stim = set(stimulated or [])
+    checks = {
+        "aligned_single_group_at_t_on": bool(
+            have_on and len(groups_on or []) == 1 and (pol_on or 0.0) >= POLARIZATION_MIN
+        ),
+        "one_group_per_direction": len(final_groups) == directions,
+        "one_stimulated_robot_per_group": bool(stim) and all(len(stim.intersection(g)) == 1 for g in final_groups),
+        "groups_of_at_least_two": all(len(g) >= MIN_GROUP_SIZE for g in final_groups),
+        "groups_polarized": all(p >= POLARIZATION_MIN for p in final_pol),
+        "membership_stable": stable_last_s >= STABLE_WINDOW_S - 1e-9,
+        "omega_settled": mean_w < OMEGA_MAX,
+    }
+    return SplitReport(
+        split=all(checks.values()),
+        checks=checks,
+        split_time_s=split_time,
+        polarization_at_stimulus=pol_on,
+        groups_at_stimulus=groups_on,
+        final_groups=final_groups,
+        final_group_polarization=final_pol,
+        final_polarization=polarization(theta[-1]),
+        mean_abs_omega_final=mean_w,
+        stable_last_s=stable_last_s,
+    )

@@ -1,0 +1,123 @@
+"""Emulation of the E-puck IR range-and-bearing board (paper eq. 2, 4-6).
+
+Robot i carries K receivers evenly spaced on its rim (30 degrees apart for K = 12; receiver 0 faces
+forward). An emitting robot j radiates from the point of its rim that faces i. Receiver k sees power
+
+    mu_k = P * g(alpha_k) / rho_k^2 * exp(sigma * N(0, 1))
+
+where rho_k is the distance from the receiver to the source, alpha_k the angle between the
+receiver's axis and the source's bearing from the robot's centre (a far-field response: the real
+board's receivers sit behind a common diffuser) and g a triangular angular response of half-width
+`fov_deg`. With the default half-width of one receiver spacing (30 degrees) the two strongest
+receivers split the power linearly in angle, so that eq. 2 and eq. 4-6 invert the noise-free model
+exactly; every measurement error then comes from the noise model (bearing noise, lognormal power),
+which makes range error grow with distance as on the real board. The board then does
+what the paper says: bearing from the two strongest receivers (eq. 2), a distance rho_k per
+receiver from its power (inverting the model at the estimated bearing), eq. 4 per receiver, their
+mean (eq. 5) and the centre distance d = lambda + r (eq. 6).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+EMITTER_POWER = 1.0
+MIN_RANGING_GAIN = 0.25  # a receiver at the edge of its response gives no usable range (eq. 4)
+
+
+@dataclass(frozen=True, slots=True)
+class RabModel:
+    """Parameters of the board model."""
+
+    robot_radius_m: float
+    receivers: int = 12
+    fov_deg: float = 30.0
+    bearing_noise_deg: float = 0.0
+    power_noise_sigma: float = 0.0
+
+    @property
+    def receiver_angles(self) -> np.ndarray:
+        return 2.0 * np.pi * np.arange(self.receivers) / self.receivers
+
+    def gain(self, alpha: np.ndarray) -> np.ndarray:
+        """Angular response of one receiver: 1 on axis, falling linearly to 0 at +-fov."""
+        return np.clip(1.0 - np.abs(alpha) / math.radians(self.fov_deg), 0.0, None)
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    return np.angle(np.exp(1j * a))
+
+
+def received_power(
+    model: RabModel, pose_rx: np.ndarray, xy_tx: np.ndarray, rng: np.random.Generator | None
+) -> np.ndarray:
+    """Power on each receiver of each receiving robot, shape (M, K), from M receiver poses and emitter positions."""
+    r = model.robot_radius_m
+    centre = pose_rx[:, :2]
+    to_rx = centre - xy_tx
+    d = np.linalg.norm(to_rx, axis=1, keepdims=True)
+    source = xy_tx + r * to_rx / np.maximum(d, 1e-12)
+    axes = pose_rx[:, 2:3] + model.receiver_angles[None, :]  # (M, K) world angle of each receiver axis
+    qx = centre[:, 0:1] + r * np.cos(axes)
+    qy = centre[:, 1:2] + r * np.sin(axes)
+    ux = source[:, 0:1] - qx
+    uy = source[:, 1:2] - qy
+    rho2 = np.maximum(ux * ux + uy * uy, 1e-12)
+    # far-field response: the incidence angle is the source's bearing from the centre minus the axis
+    bearing = np.arctan2(source[:, 1:2] - centre[:, 1:2], source[:, 0:1] - centre[:, 0:1])
+    alpha = _wrap(bearing - axes)
+    mu = EMITTER_POWER * model.gain(alpha) / rho2
+    if rng is not None and model.power_noise_sigma > 0.0:
+        mu = mu * np.exp(model.power_noise_sigma * rng.standard_normal(mu.shape))
+    return mu
+
+
+def decode(model: RabModel, mu: np.ndarray, rng: np.random.Generator | None) -> tuple[np.ndarray, np.ndarray]:
+    """The board's range and bearing estimates from receiver powers (M, K) -> (range_m, bearing) of shape (M,)."""
+    m = mu.shape[0]
+    if m == 0:
+        return np.empty(0), np.empty(0)
+    phi = model.receiver_angles
+    rows = np.arange(m)
+    order = np.argsort(-mu, axis=1)
+    k1, k2 = order[:, 0], order[:, 1]
+    mu1, mu2 = mu[rows, k1], mu[rows, k2]
+    # eq. 2: xi = (phi1 mu1 + phi2 mu2) / (mu1 + mu2), interpolated on the circle
+    frac = np.where(mu1 + mu2 > 0, mu2 / np.maximum(mu1 + mu2, 1e-300), 0.0)
+    xi = phi[k1] + frac * _wrap(phi[k2] - phi[k1])
+    if rng is not None and model.bearing_noise_deg > 0.0:
+        xi = xi + math.radians(model.bearing_noise_deg) * rng.standard_normal(m)
+    xi = _wrap(xi)
+
+    r = model.robot_radius_m
+    lam_sum = np.zeros(m)
+    lam_n = np.zeros(m)
+    for k, mu_k in ((k1, mu1), (k2, mu2)):
+        delta = np.abs(_wrap(xi - phi[k]))
+        g = model.gain(delta)
+        ok = (mu_k > 0) & (g >= MIN_RANGING_GAIN)
+        rho = np.sqrt(EMITTER_POWER * g / np.where(ok, mu_k, 1.0))  # distance rho_k from signal strength
+        # eq. 4: lambda^2 - 2 r lambda cos|xi - phi_k| + (r^2 - rho_k^2) = 0, positive root
+        disc = np.maximum(rho * rho - (r * np.sin(delta)) ** 2, 0.0)
+        lam = r * np.cos(delta) + np.sqrt(disc)
+        lam_sum += np.where(ok, lam, 0.0)
+        lam_n += ok
+    lam_mean = lam_sum / np.maximum(lam_n, 1)  # eq. 5
+    rng_est = np.where(lam_n > 0, lam_mean + r, np.nan)  # eq. 6: d = lambda + r
+    return rng_est, xi
+
+
+def measure(
+    model: RabModel, pose_rx: np.ndarray, xy_tx: np.ndarray, rng: np.random.Generator | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Range and bearing of each emitter as each receiver's board reports them."""
+    return decode(model, received_power(model, pose_rx, xy_tx, rng), rng)
+
+
+def true_range_bearing(pose_rx: np.ndarray, xy_tx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Exact centre distance and body-frame bearing, for tests and metrics."""
+    delta = xy_tx - pose_rx[:, :2]
+    return np.linalg.norm(delta, axis=1), _wrap(np.arctan2(delta[:, 1], delta[:, 0]) - pose_rx[:, 2])

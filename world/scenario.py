@@ -1,0 +1,126 @@
+"""Scenario: everything the world needs to stage a run, as validated TOML data.
+
+The default is `world/scenarios/paper.toml`, the paper's experiment; command-line flags and
+`key=value` overrides (dotted, e.g. `channel.loss=0.3`) change single fields.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from bus_schema.toml_schema import ConfigError, apply_overrides, bounded, from_dict, to_dict
+
+
+@dataclass(frozen=True, slots=True)
+class RunSection:
+    robots: int = bounded(10, min=1, max=5000)
+    seed: int = bounded(0, min=0, max=2**32 - 1)
+    duration_s: float = bounded(120.0, min=0.0, max=1e6)
+    dt: float = bounded(0.064, min=1e-3, max=1.0)
+
+
+@dataclass(frozen=True, slots=True)
+class InitSection:
+    square_m: float = bounded(0.5, min=0.01, max=1000.0, doc="robots start uniform in a square this wide")
+    min_separation_m: float = bounded(0.045, min=0.0, max=1.0, doc="centre distance kept at start (> 2r)")
+
+
+@dataclass(frozen=True, slots=True)
+class StimulusSection:
+    t_on: float = bounded(40.0, min=0.0)
+    t_off: float = bounded(60.0, min=0.0)
+    vectors: list[tuple[float, float]] = bounded([(5.0, 5.0), (5.0, -5.0)], doc="a^e per direction, world frame")
+    robots: str | list[int] = bounded("edge", doc="'edge' (DESIGN 2.5) or one robot id per vector")
+
+    def __post_init__(self) -> None:
+        if self.t_off < self.t_on:
+            raise ConfigError(f"stimulus.t_off: {self.t_off} is before stimulus.t_on {self.t_on}")
+        if isinstance(self.robots, str) and self.robots != "edge":
+            raise ConfigError(f"stimulus.robots: {self.robots!r} is neither 'edge' nor a list of ids")
+        if isinstance(self.robots, list):
+            if len(self.robots) != len(self.vectors):
+                raise ConfigError(f"stimulus.robots: {len(self.robots)} ids for {len(self.vectors)} stimulus vectors")
+            if len(set(self.robots)) != len(self.robots):
+                raise ConfigError(f"stimulus.robots: ids repeat in {self.robots}")
+
+
+@dataclass(frozen=True, slots=True)
+class RabSection:
+    """The IR range-and-bearing board (eq. 2-6)."""
+
+    receivers: int = bounded(12, min=3, max=64)
+    fov_deg: float = bounded(30.0, min=5.0, max=180.0, doc="half-width of a receiver's triangular angular response")
+    bearing_noise_deg: float = bounded(2.0, min=0.0, max=180.0, doc="Gaussian noise added to eq. 2")
+    power_noise_sigma: float = bounded(0.05, min=0.0, max=3.0, doc="lognormal sigma of received power")
+
+
+@dataclass(frozen=True, slots=True)
+class ChannelSection:
+    """The radio channel between boards."""
+
+    loss: float = bounded(0.0, min=0.0, max=1.0, doc="Bernoulli loss per packet")
+    latency_ms: float = bounded(0.0, min=0.0, max=60000.0, doc="delay, rounded to whole ticks")
+    jitter_ms: float = bounded(0.0, min=0.0, max=60000.0, doc="std of Gaussian jitter added to the delay")
+
+
+@dataclass(frozen=True, slots=True)
+class LockstepSection:
+    reply_timeout_s: float = bounded(0.5, min=0.001, max=60.0, doc="wait this long for a robot's tick-k reply")
+    watchdog_ticks: int = bounded(3, min=0, max=1000, doc="keep the last command this many missed ticks, then stop")
+    join_timeout_s: float = bounded(60.0, min=0.1, max=3600.0, doc="wait this long for every robot to join")
+
+
+@dataclass(frozen=True, slots=True)
+class Scenario:
+    name: str = "custom"
+    description: str = ""
+    run: RunSection = field(default_factory=RunSection)
+    init: InitSection = field(default_factory=InitSection)
+    stimulus: StimulusSection = field(default_factory=StimulusSection)
+    rab: RabSection = field(default_factory=RabSection)
+    channel: ChannelSection = field(default_factory=ChannelSection)
+    lockstep: LockstepSection = field(default_factory=LockstepSection)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.stimulus.robots, list):
+            bad = [r for r in self.stimulus.robots if not 0 <= r < self.run.robots]
+            if bad:
+                raise ConfigError(f"stimulus.robots: ids {bad} outside 0..{self.run.robots - 1}")
+        elif len(self.stimulus.vectors) > self.run.robots:
+            raise ConfigError(f"stimulus.vectors: {len(self.stimulus.vectors)} directions need at least as many robots")
+
+    @property
+    def ticks(self) -> int:
+        return int(round(self.run.duration_s / self.run.dt))
+
+    def to_dict(self) -> dict[str, Any]:
+        return to_dict(self)
+
+
+def default_scenario_data() -> dict[str, Any]:
+    return tomllib.loads(resources.files("world").joinpath("scenarios/paper.toml").read_text())
+
+
+def load_scenario(path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> Scenario:
+    """The scenario in `path` (default: the paper's), with dotted-key overrides applied."""
+    if path is None:
+        data, where = default_scenario_data(), "scenario paper"
+    else:
+        p = Path(path)
+        try:
+            data = tomllib.loads(p.read_text())
+        except FileNotFoundError:
+            raise ConfigError(f"{p}: no such file") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"{p}: not valid TOML ({exc})") from None
+        where = str(p)
+    if overrides:
+        data = apply_overrides(data, overrides)
+    try:
+        return from_dict(Scenario, data)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
