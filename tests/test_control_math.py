@@ -1,0 +1,132 @@
+"""The paper's equations as pure functions: each term on hand-built cases."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from agents import control_math as cm
+from bus_schema.platform import EPUCK
+from world.kinematics import wheel_speeds_to_unicycle
+
+R = EPUCK.robot_radius_m
+
+
+def test_wrap_maps_every_angle_into_minus_pi_exclusive_to_pi_inclusive():
+    for a in np.linspace(-20, 20, 2001):
+        w = cm.wrap(a)
+        assert -math.pi < w <= math.pi
+        assert math.isclose(math.cos(w), math.cos(a), abs_tol=1e-9)
+    assert cm.wrap(math.pi) == pytest.approx(math.pi)
+    assert cm.wrap(-math.pi) == pytest.approx(math.pi)
+
+
+def test_relative_heading_from_two_bearings_is_the_true_heading_difference():
+    rng = np.random.default_rng(1)
+    for _ in range(500):
+        pi_, pj = rng.uniform(-1, 1, 2), rng.uniform(-1, 1, 2)
+        ti, tj = rng.uniform(-math.pi, math.pi, 2)
+        psi = math.atan2(*(pj - pi_)[::-1])
+        beta_ij = cm.wrap(psi - ti)  # bearing of j seen by i
+        beta_ji = cm.wrap(psi + math.pi - tj)  # bearing of i seen by j
+        phi = cm.relative_heading(beta_ij, beta_ji)  # eq. 3
+        assert math.isclose(math.cos(phi - (tj - ti)), 1.0, abs_tol=1e-9)
+
+
+def test_turn_rate_is_the_absolute_wrapped_heading_change_per_second():
+    assert cm.turn_rate(0.064, 0.064) == pytest.approx(1.0)
+    assert cm.turn_rate(-0.128, 0.064) == pytest.approx(2.0)
+    assert cm.turn_rate(2 * math.pi + 0.064, 0.064) == pytest.approx(1.0)
+
+
+def test_glj_force_repels_below_and_attracts_above_its_zero_at_sqrt2_sigma():
+    kw = dict(law="glj", units="cm", sigma_m=0.02, k_f=4.0, robot_radius_m=R, min_gap_m=1e-4)
+    gap0 = cm.force_zero_gap(law="glj", units="cm", sigma_m=0.02)
+    assert gap0 == pytest.approx(math.sqrt(2) * 0.02)
+    d0 = 2 * R + gap0
+    assert abs(cm.force(d0, **kw)) < 1e-9
+    assert cm.force(d0 - 0.005, **kw) < 0 < cm.force(d0 + 0.005, **kw)
+    assert cm.force(2 * R, **kw) < -1e3  # near contact the repulsion is huge but finite
+
+
+def test_paper_force_as_printed_balances_at_sqrt2_in_its_units():
+    kw = dict(law="paper", units="m", sigma_m=0.01, k_f=4.0, robot_radius_m=R, min_gap_m=1e-4)
+    d0 = 2 * R + math.sqrt(2)
+    assert abs(cm.force(d0, **kw)) < 1e-12
+    assert cm.force(d0 - 0.1, **kw) < 0 < cm.force(d0 + 0.1, **kw)
+    # so within the 0.4 m sensing radius the printed law only ever repels
+    assert all(cm.force(d, **kw) < 0 for d in np.linspace(2 * R, 0.4, 50))
+
+
+def test_force_units_cm_equals_si_glj_force_scaled():
+    si = dict(law="glj", units="m", sigma_m=0.02, k_f=4.0, robot_radius_m=R, min_gap_m=1e-4)
+    cmu = dict(si, units="cm")
+    for d in (0.05, 0.08, 0.2):
+        # f_cm(x) = -k (2 (100 s)^4 / (100 x)^5 - (100 s)^2 / (100 x)^3) = f_si(x) / 100
+        assert cm.force(d, **cmu) == pytest.approx(cm.force(d, **si) / 100.0)
+
+
+def test_alignment_points_along_the_mean_of_neighbour_headings():
+    h = cm.alignment([0.5, 0.5, 0.5])
+    assert h == pytest.approx(cm.unit(0.5))
+    assert cm.alignment([]) == (0.0, 0.0)
+    assert math.hypot(*cm.alignment([0.1, 2.0, -1.0])) == pytest.approx(1.0)
+
+
+def test_position_term_pulls_towards_far_neighbours_and_pushes_from_near_ones():
+    kw = dict(law="glj", units="cm", sigma_m=0.02, k_f=4.0, robot_radius_m=R, min_gap_m=1e-4)
+    far = cm.position_term([(0.3, 0.7)], **kw)
+    near = cm.position_term([(0.045, 0.7)], **kw)
+    assert math.atan2(far[1], far[0]) == pytest.approx(0.7)
+    assert math.atan2(near[1], near[0]) == pytest.approx(cm.wrap(0.7 + math.pi))
+
+
+def test_pairing_term_literal_subtracts_the_heading_and_follow_does_not():
+    a_l = cm.unit(1.0)
+    assert cm.pairing_term(a_l, "difference") == pytest.approx((a_l[0] - 1.0, a_l[1]))
+    assert cm.pairing_term(a_l, "follow") == a_l
+    assert cm.pairing_term(None, "follow") == (0.0, 0.0)
+    with pytest.raises(ValueError):
+        cm.pairing_term(a_l, "other")
+
+
+def test_leader_is_the_most_excited_neighbour_above_threshold():
+    cands = [(1, 0.5), (2, 3.5), (3, 2.0)]
+    assert cm.select_leader(cands, c_star=1.0) == 2
+    assert cm.select_leader(cands, c_star=4.0) is None
+    assert cm.select_leader(cands, c_star=1.0, c_self=3.5) is None  # must be more excited than me
+    assert cm.select_leader([(5, 2.0), (4, 2.0)], c_star=1.0) == 4  # ties: lowest id, deterministic
+
+
+def test_stimulus_term_is_the_vector_only_when_sensed():
+    assert cm.stimulus_term(None) == (0.0, 0.0)
+    assert cm.stimulus_term((5.0, -5.0)) == (5.0, -5.0)
+
+
+def test_control_vector_is_the_normalised_weighted_sum_or_the_heading():
+    a = cm.control_vector((1, 0), (0, 1), (0, 0), (0, 0), alpha=1, beta=1, gamma=1, eta=1)
+    assert a == pytest.approx((math.sqrt(0.5), math.sqrt(0.5)))
+    assert cm.control_vector((0, 0), (0, 0), (0, 0), (0, 0), alpha=1, beta=1, gamma=1, eta=1) == cm.HEADING
+
+
+def test_speed_is_the_projection_on_the_heading_and_zero_behind():
+    assert cm.linear_speed(cm.unit(0.0), 0.03) == pytest.approx(0.03)
+    assert cm.linear_speed(cm.unit(math.pi / 3), 0.03) == pytest.approx(0.015)
+    assert cm.linear_speed(cm.unit(2.0), 0.03) == 0.0
+
+
+def test_turn_rate_turns_towards_the_control_vector_and_saturates():
+    assert cm.angular_speed(cm.unit(0.1), 5.0, 6.28) == pytest.approx(0.5)
+    assert cm.angular_speed(cm.unit(-0.1), 5.0, 6.28) == pytest.approx(-0.5)
+    assert cm.angular_speed(cm.unit(3.0), 5.0, 6.28) == 6.28
+
+
+def test_wheel_speeds_invert_to_the_commanded_unicycle_within_limits():
+    for v, w in [(0.01, 0.0), (0.0, 1.0), (0.02, -2.0)]:
+        wl, wr = cm.wheel_rpm(v, w, EPUCK.wheel_base_m, EPUCK.wheel_radius_m)
+        vv, ww = wheel_speeds_to_unicycle(np.array([wl]), np.array([wr]), EPUCK)
+        assert vv[0] == pytest.approx(v) and ww[0] == pytest.approx(w)
+    wl, wr = cm.wheel_rpm(0.0, 1.0, EPUCK.wheel_base_m, EPUCK.wheel_radius_m)
+    assert wr > 0 > wl  # counter-clockwise: right wheel forward

@@ -1,0 +1,99 @@
+"""Flock metrics and the split verdict on hand-built histories."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from world.metrics import evaluate_split, group_labels, groups_from_labels, polarization
+
+DT = 0.064
+R = 0.4
+
+
+def history(xy_per_tick, theta_per_tick, omega=None):
+    labels = np.array([group_labels(np.asarray(xy), R) for xy in xy_per_tick])
+    theta = np.asarray(theta_per_tick, dtype=float)
+    if omega is None:
+        omega = np.zeros((len(labels) - 1, labels.shape[1]))
+    return labels, theta, np.asarray(omega, dtype=float)
+
+
+def test_two_far_groups_are_two_groups():
+    xy = np.array([[0, 0], [0.1, 0], [0.2, 0], [5, 5], [5.1, 5]])
+    assert groups_from_labels(group_labels(xy, R)) == [[0, 1, 2], [3, 4]]
+
+
+def test_a_chain_within_range_is_one_group():
+    xy = np.column_stack([np.arange(6) * 0.35, np.zeros(6)])
+    assert groups_from_labels(group_labels(xy, R)) == [[0, 1, 2, 3, 4, 5]]
+
+
+def test_polarization_is_one_for_agreement_and_small_for_opposition():
+    assert polarization(np.full(5, 1.2)) == 1.0
+    assert polarization(np.array([0.0, np.pi])) < 1e-12
+
+
+def _split_history(ticks=1875, t_on=40.0, spin=False):
+    """One aligned group until t_on, then two aligned groups of 5 moving apart."""
+    n = 10
+    k_on = int(round(t_on / DT))
+    xy = []
+    for k in range(ticks + 1):
+        base = np.column_stack([np.arange(n) * 0.05, np.zeros(n)])
+        if k > k_on + 100:
+            base[5:] += [0, 10.0]
+        xy.append(base)
+    theta = np.zeros((ticks + 1, n))
+    theta[k_on + 100 :, 5:] = 1.0
+    omega = np.zeros((ticks, n))
+    if spin:
+        omega[:, 3] = 3.0
+    return history(xy, theta, omega)
+
+
+def test_clean_split_is_a_split_with_its_time():
+    labels, theta, omega = _split_history()
+    rep = evaluate_split(labels=labels, theta=theta, omega=omega, dt=DT, t_on=40.0, stimulated=[0, 9], directions=2)
+    assert rep.split, rep.checks
+    assert rep.final_groups == [[0, 1, 2, 3, 4], [5, 6, 7, 8, 9]]
+    assert abs(rep.split_time_s - (int(round(40 / DT)) + 101) * DT) < 1e-9
+    assert rep.polarization_at_stimulus == 1.0
+
+
+def test_a_spinning_robot_fails_the_settled_omega_criterion():
+    labels, theta, omega = _split_history(spin=True)
+    rep = evaluate_split(labels=labels, theta=theta, omega=omega, dt=DT, t_on=40.0, stimulated=[0, 9], directions=2)
+    assert not rep.split
+    assert rep.checks["omega_settled"] is False
+    assert rep.mean_abs_omega_final > 0.1
+
+
+def test_both_stimulated_robots_in_one_group_is_not_a_split():
+    labels, theta, omega = _split_history()
+    rep = evaluate_split(labels=labels, theta=theta, omega=omega, dt=DT, t_on=40.0, stimulated=[0, 1], directions=2)
+    assert not rep.split and rep.checks["one_stimulated_robot_per_group"] is False
+    assert rep.split_time_s is None
+
+
+def test_a_lone_robot_leaving_is_not_a_split():
+    n, ticks = 10, 1875
+    xy = [np.column_stack([np.arange(n) * 0.05, np.zeros(n)]) for _ in range(ticks + 1)]
+    for k in range(800, ticks + 1):
+        xy[k] = xy[k].copy()
+        xy[k][9] = [20, 20]
+    labels, theta, omega = history(xy, np.zeros((ticks + 1, n)))
+    rep = evaluate_split(labels=labels, theta=theta, omega=omega, dt=DT, t_on=40.0, stimulated=[0, 9], directions=2)
+    assert not rep.split and rep.checks["groups_of_at_least_two"] is False
+
+
+def test_membership_that_changed_recently_is_not_stable():
+    labels, theta, omega = _split_history(ticks=1875)
+    labels[-10:, 4] = 5  # robot 4 hops to the other group in the last ticks
+    rep = evaluate_split(labels=labels, theta=theta, omega=omega, dt=DT, t_on=40.0, stimulated=[0, 9], directions=2)
+    assert rep.checks["membership_stable"] is False and not rep.split
+
+
+def test_a_run_shorter_than_t_on_has_no_stimulus_polarization():
+    labels, theta, omega = _split_history(ticks=100)
+    rep = evaluate_split(labels=labels, theta=theta, omega=omega, dt=DT, t_on=40.0, stimulated=None, directions=2)
+    assert rep.polarization_at_stimulus is None and not rep.split

@@ -1,0 +1,72 @@
+"""The emulated range-and-bearing board: error bounds over a grid of poses, noise statistics."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from bus_schema.platform import EPUCK
+from world.rab import RabModel, measure, true_range_bearing
+
+R = EPUCK.robot_radius_m
+
+
+def grid(d: float) -> tuple[np.ndarray, np.ndarray]:
+    """Emitters at distance d all round a receiver, for 13 receiver headings."""
+    ang = np.linspace(-np.pi, np.pi, 721)
+    th = np.linspace(-np.pi, np.pi, 13)
+    a, t = (x.ravel() for x in np.meshgrid(ang, th))
+    pose = np.column_stack([np.full_like(a, 0.3), np.full_like(a, -0.2), t])
+    xy = pose[:, :2] + d * np.column_stack([np.cos(a), np.sin(a)])
+    return pose, xy
+
+
+def errors(model: RabModel, d: float, rng=None) -> tuple[np.ndarray, np.ndarray]:
+    pose, xy = grid(d)
+    rng_m, brg_m = measure(model, pose, xy, rng)
+    tr, tb = true_range_bearing(pose, xy)
+    return np.abs(np.angle(np.exp(1j * (brg_m - tb)))), rng_m - tr
+
+
+@pytest.mark.parametrize(
+    "d, max_bearing_deg, max_range_mm",
+    [(2 * R, 7.0, 4.0), (0.045, 3.5, 1.5), (0.06, 1.0, 0.6), (0.1, 0.3, 0.5), (0.2, 0.1, 0.4), (0.4, 0.05, 0.4)],
+)
+def test_noise_free_board_is_accurate_over_a_grid_of_poses(d, max_bearing_deg, max_range_mm):
+    """Without noise the eq. 2 / eq. 4-6 decoder inverts the board model; errors are near-field only."""
+    eb, er = errors(RabModel(robot_radius_m=R), d)
+    assert np.all(np.isfinite(er))
+    assert math.degrees(eb.max()) < max_bearing_deg
+    assert np.abs(er).max() * 1000 < max_range_mm
+
+
+def test_bearing_noise_has_the_configured_spread():
+    model = RabModel(robot_radius_m=R, bearing_noise_deg=5.0)
+    pose, xy = grid(0.2)
+    _, brg = measure(model, pose, xy, np.random.default_rng(0))
+    _, tb = true_range_bearing(pose, xy)
+    err = np.degrees(np.angle(np.exp(1j * (brg - tb))))
+    assert abs(err.mean()) < 0.2
+    assert err.std() == pytest.approx(5.0, rel=0.05)
+
+
+def test_power_noise_makes_range_error_grow_with_distance():
+    model = RabModel(robot_radius_m=R, power_noise_sigma=0.2)
+    spread = []
+    for d in (0.08, 0.2, 0.4):
+        _, er = errors(model, d, np.random.default_rng(1))
+        spread.append(er.std())
+    assert spread[0] < spread[1] < spread[2]
+    # lognormal power with sigma s gives about s/2 relative error in range (mu ~ 1/rho^2)
+    assert spread[2] / 0.4 == pytest.approx(0.1, rel=0.35)
+
+
+def test_the_two_strongest_receivers_bracket_the_source():
+    model = RabModel(robot_radius_m=R)
+    pose = np.array([[0.0, 0.0, 0.0]])
+    for deg in (0.0, 10.0, 15.0, 29.0, 100.0, -170.0):
+        b = math.radians(deg)
+        _, brg = measure(model, pose, 0.2 * np.array([[math.cos(b), math.sin(b)]]), None)
+        assert math.degrees(brg[0]) == pytest.approx(deg, abs=0.1)

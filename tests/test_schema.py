@@ -1,0 +1,155 @@
+"""bus_schema: round trips, and rejection of everything that is not a valid message."""
+
+from __future__ import annotations
+
+import math
+
+import msgpack
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from bus_schema.keys import Keys
+from bus_schema.messages import (
+    MAX_PACKETS,
+    SCHEMA_VERSION,
+    Control,
+    Packet,
+    Payload,
+    Rx,
+    SchemaError,
+    Tx,
+    decode_control,
+    decode_rx,
+    decode_tx,
+    encode,
+)
+
+PAYLOAD = Payload(c=1.5, w=-0.7, a=(0.6, 0.8), bearings=((2, 0.3), (7, -2.9)), partner=7)
+RX = Rx(
+    robot_id=3,
+    tick=42,
+    t=2.688,
+    odometry=(0.0019, -0.01),
+    packets=(Packet(sender=2, range_m=0.12, bearing=1.1, tick=42, payload=PAYLOAD),),
+    stimulus=(3.2, -1.0),
+)
+TX = Tx(robot_id=3, tick=42, wheel_left_rpm=12.5, wheel_right_rpm=-3.0, payload=PAYLOAD)
+
+
+def wire(msg) -> dict:
+    return msgpack.unpackb(encode(msg), raw=False)
+
+
+def pack(obj) -> bytes:
+    return msgpack.packb(obj, use_bin_type=True)
+
+
+def test_rx_tx_and_control_survive_a_round_trip_exactly():
+    assert decode_rx(encode(RX)) == RX
+    assert decode_tx(encode(TX)) == TX
+    assert decode_control(encode(Control("end", "done"))) == Control("end", "done")
+    assert decode_rx(encode(Rx(robot_id=0, tick=0, t=0.0, odometry=(0.0, 0.0)))).stimulus is None
+
+
+def test_every_message_carries_the_schema_version():
+    assert wire(RX)["v"] == wire(TX)["v"] == SCHEMA_VERSION
+
+
+@pytest.mark.parametrize(
+    "mutate, field",
+    [
+        (lambda m: m.pop("tick"), "rx.tick: missing"),
+        (lambda m: m.update(tick="7"), "rx.tick"),
+        (lambda m: m.update(tick=True), "rx.tick"),
+        (lambda m: m.update(tick=-1), "rx.tick"),
+        (lambda m: m.update(t=math.nan), "rx.t"),
+        (lambda m: m.update(odo=[math.inf, 0.0]), "rx.odo[0]"),
+        (lambda m: m.update(odo=[1.0]), "rx.odo"),
+        (lambda m: m.update(stim=[1.0, "x"]), "rx.stim[1]"),
+        (lambda m: m.update(v=99), "rx.v"),
+        (lambda m: m.update(k="tx"), "rx.k"),
+        (lambda m: m.update(extra=1), "unknown field"),
+        (lambda m: m["pk"][0].__setitem__(1, math.nan), "rx.pk[0].range"),
+        (lambda m: m["pk"][0][4].update(c=-1.0), "rx.pk[0].payload.c"),
+        (lambda m: m["pk"][0][4].update(a=[0.0, math.inf]), "rx.pk[0].payload.a[1]"),
+        (lambda m: m["pk"][0][4]["b"].append([1]), "rx.pk[0].payload.b[2]"),
+        (lambda m: m.update(pk=[m["pk"][0]] * (MAX_PACKETS + 1)), "rx.pk"),
+    ],
+)
+def test_rx_decoder_rejects_bad_fields_naming_them(mutate, field):
+    m = wire(RX)
+    mutate(m)
+    with pytest.raises(SchemaError, match=field.replace("[", r"\[").replace("]", r"\]")):
+        decode_rx(pack(m))
+
+
+@pytest.mark.parametrize(
+    "mutate, field",
+    [
+        (lambda m: m.update(wl=math.nan), "tx.wl"),
+        (lambda m: m.update(wr=None), "tx.wr"),
+        (lambda m: m.update(id=-3), "tx.id"),
+        (lambda m: m.pop("p"), "tx.p: missing"),
+        (lambda m: m["p"].update(l="me"), "tx.p.l"),
+        (lambda m: m["p"].update(b=[[1, 0.0]] * 5000), "tx.p.b"),
+    ],
+)
+def test_tx_decoder_rejects_bad_fields_naming_them(mutate, field):
+    m = wire(TX)
+    mutate(m)
+    with pytest.raises(SchemaError, match=field):
+        decode_tx(pack(m))
+
+
+@pytest.mark.parametrize("data", [b"", b"\xc1", b"\x93\x01\x02", pack([1, 2]), pack({"v": 1}), b"x" * (2 << 20)])
+def test_garbage_is_rejected_with_a_schema_error(data):
+    for decode in (decode_rx, decode_tx, decode_control):
+        with pytest.raises(SchemaError):
+            decode(data)
+
+
+def test_control_rejects_unknown_commands():
+    with pytest.raises(SchemaError, match=r"ctl\.cmd"):
+        decode_control(pack({"v": SCHEMA_VERSION, "k": "ctl", "cmd": "self-destruct", "reason": ""}))
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.binary(max_size=512))
+def test_random_bytes_never_raise_anything_but_schema_error(data):
+    for decode in (decode_rx, decode_tx, decode_control):
+        try:
+            decode(data)
+        except SchemaError:
+            pass
+
+
+json_like = st.recursive(
+    st.none() | st.booleans() | st.integers(-(2**63), 2**63 - 1) | st.floats() | st.text(max_size=8),
+    lambda children: st.lists(children, max_size=4) | st.dictionaries(st.text(max_size=4), children, max_size=4),
+    max_leaves=30,
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.dictionaries(st.sampled_from(["v", "k", "id", "tick", "t", "odo", "pk", "stim", "wl", "wr", "p"]), json_like))
+def test_structured_nonsense_never_raises_anything_but_schema_error(obj):
+    obj.setdefault("v", SCHEMA_VERSION)
+    data = pack(obj)
+    for decode in (decode_rx, decode_tx):
+        try:
+            decode(data)
+        except SchemaError:
+            pass
+
+
+def test_keys_name_one_robot_and_parse_back():
+    k = Keys("abc123")
+    assert k.rx(4) == "swarmsplit/abc123/robot/4/rx"
+    assert k.tx(4) == "swarmsplit/abc123/robot/4/tx"
+    assert k.robot_id_of(k.tx(4)) == 4
+    assert k.robot_id_of(k.alive_robot(9)) == 9
+    assert k.robot_id_of("swarmsplit/other/robot/4/tx") is None
+    assert k.robot_id_of("swarmsplit/abc123/robot/x/tx") is None
+    with pytest.raises(ValueError):
+        Keys("bad/run")

@@ -1,0 +1,171 @@
+"""The world and the controller together, in one process (the in-process transport)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from agents.config import ControllerConfig, load_preset
+from agents.controller import Controller
+from agents.process import Agent
+from bus_schema.messages import Packet, Payload, Rx, Tx, encode
+from bus_schema.toml_schema import ConfigError
+from world.links import InprocLink
+from world.lockstep import run_lockstep
+from world.scenario import load_scenario
+from world.sim import World
+from world.stimulus import edge_robots, in_body_frame
+
+
+def inproc_world(preset="calibrated", **overrides):
+    sc = load_scenario(None, overrides)
+    cfg = load_preset(preset)
+    world = World(sc)
+    return world, InprocLink({i: Agent(i, Controller(i, cfg)) for i in range(world.n)})
+
+
+def test_two_lockstep_runs_with_one_seed_are_identical_and_another_seed_differs():
+    runs = []
+    for seed in (5, 5, 6):
+        world, link = inproc_world(**{"run.seed": seed, "run.duration_s": 8.0})
+        assert run_lockstep(world, link).completed
+        runs.append(world.history_pose)
+    assert np.array_equal(runs[0], runs[1])
+    assert not np.allclose(runs[0], runs[2])
+
+
+def test_the_paper_preset_runs_to_the_end_too():
+    world, link = inproc_world("paper", **{"run.duration_s": 5.0})
+    assert run_lockstep(world, link).completed
+    assert np.all(np.isfinite(world.history_pose))
+
+
+def test_a_silent_robot_keeps_its_command_for_the_watchdog_then_stops():
+    world, link = inproc_world(**{"run.robots": 3, "run.duration_s": 2.0, "lockstep.watchdog_ticks": 3})
+    del link.handlers[1]
+    world._cmd[1] = (30.0, 30.0)  # it was driving straight when it went silent
+    xs = []
+    for _ in range(8):
+        rx = world.sense()
+        world.step(_replies(link, world, rx))
+        xs.append(world.pose[1, 0])
+    moved = np.abs(np.diff(xs))
+    assert np.all(moved[:2] > 1e-4)  # ticks 2-3 of silence: still driving on the last command
+    assert np.all(moved[3:] < 1e-12)  # then the motor watchdog stopped it
+    assert world.counters.missed_commands == 8
+    assert world.counters.missed_by_robot[1] == 8 and world.counters.watchdog_stops == 1
+
+
+def _replies(link, world, rx):
+    return link.exchange(world.tick, {r: encode(m) for r, m in rx.items()}, 0.1)
+
+
+def test_full_loss_delivers_nothing_and_counts_every_drop():
+    world, link = inproc_world(**{"run.duration_s": 1.0, "channel.loss": 1.0})
+    run_lockstep(world, link)
+    c = world.channel.counters
+    assert c.sent > 0 and c.delivered == 0 and c.dropped == c.sent
+
+
+def test_latency_delays_packets_by_whole_ticks():
+    world, _ = inproc_world(**{"run.robots": 2, "init.square_m": 0.1, "channel.latency_ms": 128.0})
+    got = []
+    for _ in range(4):
+        got.append(len(world.sense()[0].packets))
+        world.step({})
+    assert got[:2] == [0, 0] and got[2] > 0  # sent at tick 0, delivered at tick 2
+
+
+def test_packets_carry_the_senders_last_broadcast():
+    world, _ = inproc_world(**{"run.robots": 2, "init.square_m": 0.1})
+    world.sense()
+    payload = Payload(c=2.0, w=0.1, a=(0.0, 1.0), bearings=((1, 0.2),), partner=1)
+    world.step({0: Tx(robot_id=0, tick=0, wheel_left_rpm=0, wheel_right_rpm=0, payload=payload)})
+    rx = world.sense()
+    assert rx[1].packets[0].sender == 0 and rx[1].packets[0].payload == payload
+
+
+def test_edge_rule_picks_the_robot_furthest_along_each_direction():
+    xy = np.array([[0, 0], [1, 1], [1, -1], [-1, 0]], dtype=float)
+    assert edge_robots(xy, np.array([[5, 5], [5, -5]], dtype=float)) == [1, 2]
+    assert edge_robots(np.array([[0, 0], [1, 0]], dtype=float), np.array([[1, 0], [1, 0]], dtype=float)) == [1, 0]
+
+
+def test_stimulus_is_delivered_in_the_body_frame_only_to_stimulated_robots_in_its_window():
+    assert in_body_frame(np.array([5.0, 5.0]), math.pi / 4) == pytest.approx((math.sqrt(50), 0.0))
+    world, _ = inproc_world(**{"run.robots": 4, "stimulus.robots": [2, 3], "stimulus.t_on": 0.1, "stimulus.t_off": 0.2})
+    seen = []
+    for _ in range(5):
+        rx = world.sense()
+        seen.append(sorted(r for r, m in rx.items() if m.stimulus is not None))
+        world.step({})
+    assert seen == [[], [], [2, 3], [2, 3], []]  # ticks 2 and 3 are t = 0.128 s and 0.192 s
+
+
+def test_the_controller_turns_a_stimulated_robot_towards_the_stimulus():
+    ctl = Controller(0, load_preset("calibrated"))
+    tx = ctl.step(Rx(robot_id=0, tick=0, t=0.0, odometry=(0.0, 0.0), stimulus=(0.0, 5.0)))
+    assert tx.wheel_right_rpm > tx.wheel_left_rpm  # stimulus on the left: turn left
+    assert ctl.last.w == pytest.approx(ctl.config.motion.w_max)
+
+
+def _packet(sender, c, bearing_of_me, a=(1.0, 0.0), partner=-1, tick=0):
+    return Packet(
+        sender=sender,
+        range_m=0.1,
+        bearing=0.5,
+        tick=tick,
+        payload=Payload(c=c, a=a, bearings=((0, bearing_of_me),), partner=partner),
+    )
+
+
+def test_the_controller_pairs_with_the_most_excited_neighbour_and_sticks_to_it():
+    ctl = Controller(0, load_preset("calibrated"))  # c* = 3, sticky 20 s, more-excited, avoid mutual
+    rx = Rx(robot_id=0, tick=0, t=0.0, odometry=(0.0, 0.0), packets=(_packet(1, 4.0, 2.0), _packet(2, 5.0, 2.0)))
+    assert ctl.step(rx).payload.partner == 2
+    calm = (_packet(1, 4.0, 2.0, tick=1), _packet(2, 0.0, 2.0, tick=1))
+    assert ctl.step(Rx(robot_id=0, tick=1, t=0.064, odometry=(0.0, 0.0), packets=calm)).payload.partner == 2
+    later = tuple(_packet(p.sender, p.payload.c, 2.0, tick=2) for p in calm)
+    assert ctl.step(Rx(robot_id=0, tick=2, t=25.0, odometry=(0.0, 0.0), packets=later)).payload.partner == 1
+
+
+def test_the_controller_never_pairs_with_a_neighbour_that_follows_it():
+    ctl = Controller(0, load_preset("calibrated"))
+    rx = Rx(robot_id=0, tick=0, t=0.0, odometry=(0.0, 0.0), packets=(_packet(1, 5.0, 2.0, partner=0),))
+    assert ctl.step(rx).payload.partner == -1
+
+
+def test_the_controller_broadcasts_the_bearings_it_received():
+    ctl = Controller(0, load_preset("paper"))
+    tx = ctl.step(Rx(robot_id=0, tick=0, t=0.0, odometry=(0.0, 0.0), packets=(_packet(4, 0.0, 1.0),)))
+    assert tx.payload.bearings == ((4, 0.5),)
+
+
+def test_bad_configuration_is_rejected_naming_the_field():
+    with pytest.raises(ConfigError, match=r"run\.robots"):
+        load_scenario(None, {"run.robots": 0})
+    with pytest.raises(ConfigError, match=r"channel\.loss"):
+        load_scenario(None, {"channel.loss": 1.5})
+    with pytest.raises(ConfigError, match="chanel"):
+        load_scenario(None, {"chanel.loss": 0.1})
+    with pytest.raises(ConfigError, match=r"stimulus\.robots"):
+        load_scenario(None, {"stimulus.robots": [0, 99]})
+    with pytest.raises(ConfigError, match=r"stimulus\.t_off"):
+        load_scenario(None, {"stimulus.t_off": 1.0})
+    with pytest.raises(ConfigError, match=r"pairing\.term"):
+        load_preset("paper", {"pairing.term": "hug"})
+    with pytest.raises(ConfigError, match="not one of"):
+        load_preset("nonexistent")
+    assert isinstance(load_preset("paper"), ControllerConfig)
+
+
+def test_scenario_files_are_validated_with_the_file_named(tmp_path):
+    bad = tmp_path / "s.toml"
+    bad.write_text("[run]\nrobots = 'ten'\n")
+    with pytest.raises(ConfigError, match=r"s\.toml: run\.robots"):
+        load_scenario(bad)
+    bad.write_text("[run\n")
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        load_scenario(bad)
