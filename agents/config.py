@@ -60,6 +60,12 @@ class Motion:
     v_max: float = bounded(0.01, min=0.0, max=0.2, doc="m/s")
     w_max: float = bounded(6.28, min=0.0, max=20.0, doc="rad/s")
     k_w: float = bounded(5.0, min=0.0)
+    control_filter: float = bounded(
+        1.0, min=0.01, max=1.0, doc="weight of the new a_i in a moving average of the control vector (1: none)"
+    )
+    turn_deadband_deg: float = bounded(
+        0.0, min=0.0, max=90.0, doc="no turn while a_i is within this angle of the heading (rides out sensor noise)"
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -69,6 +75,12 @@ class Perception:
     dt: float = bounded(0.064, min=1e-3, max=1.0, doc="control period, s")
     neighbor_memory_ticks: int = bounded(
         0, min=0, max=1000, doc="keep a neighbour this many ticks after its last packet"
+    )
+    range_filter: float = bounded(
+        1.0, min=0.01, max=1.0, doc="weight of a new range in each neighbour's moving average (1: no filter)"
+    )
+    alignment_radius_m: float = bounded(
+        0.0, min=0.0, max=10.0, doc="align only with neighbours measured within this range (0: every neighbour)"
     )
     heading_lag_compensation: bool = bounded(
         False, doc="correct the neighbour's one-tick-old bearing of me by its commanded turn (eq. 3)"

@@ -130,9 +130,12 @@ def linear_speed(a: Vec, v_max: float) -> float:
     return dot * v_max if dot >= 0.0 else 0.0
 
 
-def angular_speed(a: Vec, k_w: float, w_max: float) -> float:
-    # eq. 16: w = k_w * (angle from a_ic to a_i), turning towards a_i, clipped to w_max
-    w = k_w * math.atan2(a[1], a[0])
+def angular_speed(a: Vec, k_w: float, w_max: float, deadband: float = 0.0) -> float:
+    # eq. 16: w = k_w * (angle from a_ic to a_i), turning towards a_i, clipped to w_max (no turn inside deadband)
+    angle = math.atan2(a[1], a[0])
+    if abs(angle) < deadband:
+        return 0.0
+    w = k_w * angle
     return max(-w_max, min(w_max, w))
 
 

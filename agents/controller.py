@@ -7,6 +7,7 @@ it, the stimulus; it never learns a global position. It knows nothing of zenoh: 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from agents import control_math as cm
@@ -19,6 +20,7 @@ from bus_schema.platform import EPUCK, Platform
 class _Neighbour:
     packet: Packet
     arrived_tick: int
+    range_m: float  # moving average of the measured range (perception.range_filter)
 
 
 @dataclass(frozen=True, slots=True)
@@ -51,23 +53,28 @@ class Controller:
             "robot_radius_m": platform.robot_radius_m,
             "min_gap_m": config.force.min_gap_m,
         }
+        self._deadband = math.radians(config.motion.turn_deadband_deg)
         self.reset()
 
     def reset(self) -> None:
         self._neighbours: dict[int, _Neighbour] = {}
         self._leader: int | None = None
         self._leader_since: float = 0.0
+        self._a_prev: cm.Vec | None = None
         self.last: Decision | None = None
 
     # ------------------------------------------------------------------ perception
 
     def _update_neighbours(self, rx: Rx) -> None:
+        lam = self.config.perception.range_filter
         for pk in rx.packets:
             if pk.sender == self.robot_id:
                 continue
             old = self._neighbours.get(pk.sender)
-            if old is None or pk.tick >= old.packet.tick:  # packets may arrive out of order
-                self._neighbours[pk.sender] = _Neighbour(pk, rx.tick)
+            if old is None:
+                self._neighbours[pk.sender] = _Neighbour(pk, rx.tick, pk.range_m)
+            elif pk.tick > old.packet.tick:  # packets may arrive out of order: keep the newest
+                self._neighbours[pk.sender] = _Neighbour(pk, rx.tick, lam * pk.range_m + (1.0 - lam) * old.range_m)
         memory = self.config.perception.neighbor_memory_ticks
         for rid in [r for r, n in self._neighbours.items() if rx.tick - n.arrived_tick > memory]:
             del self._neighbours[rid]
@@ -90,12 +97,14 @@ class Controller:
         self._update_neighbours(rx)
         c_self = cm.turn_rate(rx.odometry[1], cfg.perception.dt)
 
-        packets = [n.packet for n in self._neighbours.values()]
+        neighbours = list(self._neighbours.values())
+        packets = [n.packet for n in neighbours]
         phis = {pk.sender: self._relative_heading(pk) for pk in packets}
         known = {rid: phi for rid, phi in phis.items() if phi is not None}
 
-        h = cm.alignment(list(known.values()))
-        p = cm.position_term(((pk.range_m, pk.bearing) for pk in packets), **self._force_kw)
+        radius = cfg.perception.alignment_radius_m
+        h = cm.alignment([phi for rid, phi in known.items() if radius <= 0.0 or self._neighbours[rid].range_m <= radius])
+        p = cm.position_term(((n.range_m, n.packet.bearing) for n in neighbours), **self._force_kw)
 
         leader = self._pick_leader(packets, known, c_self, rx.t)
         leader_vec = None
@@ -107,8 +116,16 @@ class Controller:
 
         w8 = cfg.weights
         a = cm.control_vector(h, p, d, s, alpha=w8.alpha, beta=w8.beta, gamma=w8.gamma, eta=w8.eta)
+        lam = cfg.motion.control_filter
+        if lam < 1.0 and self._a_prev is not None:
+            # moving average in a fixed frame: last tick's vector, turned back by my own odometry
+            prev = cm.rotate(self._a_prev, -rx.odometry[1])
+            a = cm.normalize((lam * a[0] + (1.0 - lam) * prev[0], lam * a[1] + (1.0 - lam) * prev[1]))
+            if a == (0.0, 0.0):
+                a = cm.HEADING
+        self._a_prev = a
         v = cm.linear_speed(a, cfg.motion.v_max)
-        w = cm.angular_speed(a, cfg.motion.k_w, cfg.motion.w_max)
+        w = cm.angular_speed(a, cfg.motion.k_w, cfg.motion.w_max, self._deadband)
         wl, wr = cm.wheel_rpm(v, w, self.platform.wheel_base_m, self.platform.wheel_radius_m)
         self.last = Decision(c_self, leader, h, p, d, s, a, v, w)
 
