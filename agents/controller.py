@@ -103,7 +103,8 @@ class Controller:
         known = {rid: phi for rid, phi in phis.items() if phi is not None}
 
         radius = cfg.perception.alignment_radius_m
-        h = cm.alignment([phi for rid, phi in known.items() if radius <= 0.0 or self._neighbours[rid].range_m <= radius])
+        near = [phi for rid, phi in known.items() if radius <= 0.0 or self._neighbours[rid].range_m <= radius]
+        h = cm.alignment(near)
         p = cm.position_term(((n.range_m, n.packet.bearing) for n in neighbours), **self._force_kw)
 
         leader = self._pick_leader(packets, known, c_self, rx.t)

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from bus_schema.toml_schema import ConfigError, parse_sets
+from tools.sweep import default_jobs
 
 EPILOG_RUN = """\
 examples:
@@ -137,6 +138,29 @@ def print_summary(s: dict[str, Any], out: Path) -> None:
     print("\n".join(lines))
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from tools.sweep import SweepRequest, cells_of, format_table, parse_grid, sweep
+
+    grid = parse_grid(args.set)
+    if not grid:
+        grid = {"run.robots": [10]}
+    req = SweepRequest(
+        out=args.out, grid=grid, seeds=args.seeds, seed_start=args.seed_start, jobs=args.jobs, preset=args.preset,
+        scenario=args.scenario, fixed=parse_sets(args.fix), transport=args.transport, record=args.record,
+        progress=not args.quiet,
+    )  # fmt: skip
+    print(f"swarmsplit sweep: {len(cells_of(req))} runs ({len(cells_of(req)) // max(1, args.seeds)} combinations "
+          f"x {args.seeds} seeds), "
+          f"{args.jobs} jobs, transport {args.transport} -> {args.out}", file=sys.stderr)  # fmt: skip
+    _rows, agg, failed = sweep(req)
+    print(format_table(agg, list(grid)))
+    print(f"results: {args.out}/results.csv, {args.out}/aggregate.csv, {args.out}/aggregate.md")
+    if failed:
+        print(f"swarmsplit sweep: {failed} runs failed; rerun the same command to retry them", file=sys.stderr)
+        return 1
+    return 0
+
+
 def cmd_view(args: argparse.Namespace) -> int:
     path = Path(args.dir)
     rrd = path / "run.rrd" if path.is_dir() else path
@@ -188,6 +212,52 @@ def _parse_ids(text: str) -> list[int]:
     return ids
 
 
+def _add_sweep_parser(sub: Any) -> None:
+    p = sub.add_parser(
+        "sweep",
+        help="grid of runs over any field x seeds, in parallel, resumable",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Run every combination of the --set values for each seed. Finished runs are kept in "
+        "OUT/cells and never rerun: run the same command again to resume.",
+        epilog="examples:\n"
+        "  swarmsplit sweep --out sweeps/loss --set channel.loss=0,0.3,0.5 --seeds 20\n"
+        "  swarmsplit sweep --out sweeps/cstar --set controller.pairing.c_star=1,2,3,4 --seeds 10 --jobs 2\n"
+        "  swarmsplit sweep --out sweeps/angles --set 'stimulus.vectors=[[5,2.9],[5,-2.9]],[[2.9,5],[2.9,-5]]'\n"
+        "outputs: results.csv (one row per run), aggregate.csv and aggregate.md (split rate with 95 %% Wilson "
+        "interval per combination), cells/<id>/summary.json",
+    )
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="sweep directory (resumable)")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=V1,V2,...",
+        help="a field and its values: a scenario field, or a preset field with the prefix controller. "
+        "(repeatable: the grid is their product)",
+    )
+    p.add_argument(
+        "--fix",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a field held at one value in every run, e.g. run.robots=20 (repeatable)",
+    )
+    p.add_argument("--seeds", type=int, default=10, metavar="N", help="seeds per combination (default: 10)")
+    p.add_argument("--seed-start", type=int, default=0, metavar="S", help="first seed (default: 0)")
+    p.add_argument("--jobs", type=int, default=default_jobs(), metavar="J", help="runs in parallel (default: cores)")
+    p.add_argument("--preset", default="calibrated", help="controller preset (default: calibrated)")
+    p.add_argument("--scenario", metavar="FILE.toml", help="scenario file (default: the paper's experiment)")
+    p.add_argument(
+        "--transport",
+        choices=("inproc", "zenoh"),
+        default="inproc",
+        help="inproc (default, fast; the tests prove it identical to zenoh) or zenoh (real processes)",
+    )
+    p.add_argument("--record", action="store_true", help="keep a rerun recording and trajectory of every run")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_sweep)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="swarmsplit",
@@ -214,6 +284,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_run)
+    _add_sweep_parser(sub)
 
     p = sub.add_parser(
         "view", help="open the rerun viewer on a run", description="Open a run's recording in the rerun viewer."

@@ -1,0 +1,310 @@
+"""`swarmsplit sweep`: a grid over any scenario or preset field times seeds, in parallel, resumable.
+
+Each cell (one combination of values, one seed) is one complete run whose `summary.json` is kept in
+`OUT/cells/<cell>/`; a cell with a completed summary is never rerun, so an interrupted sweep picks up
+where it stopped. `results.csv` has one row per run (every varied field, the seed, every scalar
+summary metric); `aggregate.csv` and `aggregate.md` have one row per combination with the split
+success rate and its 95 % Wilson interval.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import itertools
+import json
+import math
+import multiprocessing
+import os
+import statistics
+import sys
+from collections.abc import Iterable
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from bus_schema.toml_schema import ConfigError, parse_value
+
+CONTROLLER_PREFIX = "controller."
+
+
+def split_values(text: str) -> list[str]:
+    """`a,b,[1,2]` -> `["a", "b", "[1,2]"]`: commas inside brackets do not split."""
+    out, depth, cur = [], 0, []
+    for ch in text:
+        if ch in "[{":
+            depth += 1
+        elif ch in "]}":
+            depth -= 1
+        if ch == "," and depth == 0:
+            out.append("".join(cur).strip())
+            cur = []
+        else:
+            cur.append(ch)
+    out.append("".join(cur).strip())
+    return [v for v in out if v]
+
+
+def parse_grid(items: Iterable[str]) -> dict[str, list[Any]]:
+    """`["channel.loss=0,0.1", "controller.pairing.c_star=2,3"]` -> ordered dict of value lists."""
+    grid: dict[str, list[Any]] = {}
+    for item in items:
+        key, sep, values = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ConfigError(f"--set {item!r}: expected key=v1,v2,... e.g. channel.loss=0,0.1,0.3")
+        vals = [parse_value(v) for v in split_values(values)]
+        if not vals:
+            raise ConfigError(f"--set {item!r}: no values")
+        if key in grid:
+            raise ConfigError(f"--set {key}: given twice")
+        grid[key] = vals
+    return grid
+
+
+def wilson(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """95 % Wilson score interval of a binomial proportion."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = successes / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+@dataclass(frozen=True, slots=True)
+class Cell:
+    combo: tuple[tuple[str, Any], ...]
+    seed: int
+
+    @property
+    def combo_id(self) -> str:
+        return hashlib.sha1(json.dumps(self.combo, sort_keys=True).encode()).hexdigest()[:10]
+
+    @property
+    def name(self) -> str:
+        return f"{self.combo_id}-s{self.seed}"
+
+
+@dataclass(slots=True)
+class SweepRequest:
+    out: Path
+    grid: dict[str, list[Any]]
+    seeds: int = 10
+    seed_start: int = 0
+    jobs: int = 2
+    preset: str = "calibrated"
+    scenario: str | None = None
+    fixed: dict[str, Any] = field(default_factory=dict)  # --fix key=value applied to every cell
+    transport: str = "inproc"
+    record: bool = False
+    progress: bool = True
+
+
+def cells_of(req: SweepRequest) -> list[Cell]:
+    keys = list(req.grid)
+    combos = [tuple(zip(keys, vals, strict=True)) for vals in itertools.product(*(req.grid[k] for k in keys))]
+    return [Cell(c, s) for c in combos for s in range(req.seed_start, req.seed_start + req.seeds)]
+
+
+def _overrides(req: SweepRequest, cell: Cell) -> tuple[dict[str, Any], dict[str, Any]]:
+    values = {**req.fixed, **dict(cell.combo)}
+    scen = {k: v for k, v in values.items() if not k.startswith(CONTROLLER_PREFIX)}
+    ctl = {k.removeprefix(CONTROLLER_PREFIX): v for k, v in values.items() if k.startswith(CONTROLLER_PREFIX)}
+    scen["run.seed"] = cell.seed
+    return scen, ctl
+
+
+def validate(req: SweepRequest) -> None:
+    """Load every combination's scenario and preset once, so a bad value fails before any run starts."""
+    from agents.config import load_preset
+    from world.scenario import load_scenario
+
+    seen = set()
+    for cell in cells_of(req):
+        if cell.combo in seen:
+            continue
+        seen.add(cell.combo)
+        scen, ctl = _overrides(req, cell)
+        load_scenario(req.scenario, scen)
+        load_preset(req.preset, ctl)
+
+
+def run_cell(req: SweepRequest, cell: Cell) -> dict[str, Any]:
+    """One run in this (worker) process; returns its summary."""
+    from tools.launch import RunRequest, run
+    from world.scenario import load_scenario
+
+    scen, ctl = _overrides(req, cell)
+    out = req.out / "cells" / cell.name
+    result = run(
+        RunRequest(
+            scenario=load_scenario(req.scenario, scen),
+            preset=req.preset,
+            out=out,
+            record=req.record,
+            transport=req.transport,
+            progress=False,
+            controller_overrides=ctl,
+        )
+    )
+    summary = result.summary
+    if not req.record:
+        (out / "trajectory.npz").unlink(missing_ok=True)  # a 1000-run sweep keeps only what it reports
+    summary["sweep_cell"] = {"combo": dict(cell.combo), "seed": cell.seed, "combo_id": cell.combo_id}
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary
+
+
+def _done(req: SweepRequest, cell: Cell) -> dict[str, Any] | None:
+    path = req.out / "cells" / cell.name / "summary.json"
+    try:
+        s = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return s if s.get("completed") and "sweep_cell" in s else None
+
+
+SCALARS = (
+    "split", "split_time_s", "polarization_at_stimulus", "final_polarization", "mean_abs_omega_final",
+    "stable_last_s", "collisions", "missed_commands", "rejected_messages", "ticks", "duration_s", "wall_s",
+    "ticks_per_s",
+)  # fmt: skip
+
+
+def row_of(summary: dict[str, Any], keys: list[str]) -> dict[str, Any]:
+    """One results.csv row: the varied fields, the seed and every scalar metric."""
+    cell = summary["sweep_cell"]
+    row: dict[str, Any] = {k: json.dumps(cell["combo"][k]) if isinstance(cell["combo"][k], list) else cell["combo"][k]
+                           for k in keys}
+    row["seed"] = cell["seed"]
+    row["combo_id"] = cell["combo_id"]
+    for k in SCALARS:
+        row[k] = summary.get(k)
+    row["final_groups"] = len(summary["final_groups"])
+    row["final_group_sizes"] = "-".join(str(len(g)) for g in sorted(summary["final_groups"], key=len, reverse=True))
+    row["min_group_polarization"] = min(summary["final_group_polarization"], default=None)
+    for k, v in summary["comms"].items():
+        row[f"comms_{k}"] = v
+    for k, v in summary["split_checks"].items():
+        row[f"check_{k}"] = v
+    return row
+
+
+def aggregate(rows: list[dict[str, Any]], keys: list[str]) -> list[dict[str, Any]]:
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for r in rows:
+        groups.setdefault(r["combo_id"], []).append(r)
+    out = []
+    for rs in groups.values():
+        n = len(rs)
+        k = sum(bool(r["split"]) for r in rs)
+        lo, hi = wilson(k, n)
+        times = [r["split_time_s"] for r in rs if r["split"] and r["split_time_s"] is not None]
+        agg = {key: rs[0][key] for key in keys}
+        agg.update(
+            runs=n, splits=k, split_rate=k / n, ci95_low=lo, ci95_high=hi,
+            median_split_time_s=statistics.median(times) if times else None,
+            mean_final_polarization=statistics.fmean(r["final_polarization"] for r in rs),
+            mean_abs_omega_final=statistics.fmean(r["mean_abs_omega_final"] for r in rs),
+            mean_polarization_at_stimulus=_mean(r["polarization_at_stimulus"] for r in rs),
+            common_sizes=statistics.mode(r["final_group_sizes"] for r in rs),
+        )  # fmt: skip
+        out.append(agg)
+    return out
+
+
+def _mean(values: Iterable[Any]) -> float | None:
+    vals = [v for v in values if v is not None]
+    return statistics.fmean(vals) if vals else None
+
+
+def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    cols: list[str] = []
+    for r in rows:
+        cols.extend(k for k in r if k not in cols)
+    tmp = path.with_suffix(".tmp")
+    with tmp.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=cols)
+        w.writeheader()
+        w.writerows(rows)
+    tmp.replace(path)
+
+
+def format_table(agg: list[dict[str, Any]], keys: list[str]) -> str:
+    def f(v: Any, spec: str) -> str:
+        return "-" if v is None else format(v, spec)
+
+    head = [*keys, "runs", "split rate", "95 % CI", "median split time (s)", "final polarization",
+            "final mean abs(w) (rad/s)", "typical sizes"]  # fmt: skip
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for a in agg:
+        cells = [str(a[k]) for k in keys] + [
+            str(a["runs"]), f"{a['splits']}/{a['runs']} = {a['split_rate']:.0%}",
+            f"[{a['ci95_low']:.2f}, {a['ci95_high']:.2f}]", f(a["median_split_time_s"], ".1f"),
+            f(a["mean_final_polarization"], ".2f"), f(a["mean_abs_omega_final"], ".3f"), a["common_sizes"],
+        ]  # fmt: skip
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def collect(req: SweepRequest) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """Rebuild results.csv, aggregate.csv and aggregate.md from the finished cells."""
+    keys = list(req.grid)
+    rows = [row_of(s, keys) for c in cells_of(req) if (s := _done(req, c)) is not None]
+    if not rows:
+        return [], []
+    agg = aggregate(rows, keys)
+    _write_csv(req.out / "results.csv", rows)
+    _write_csv(req.out / "aggregate.csv", agg)
+    (req.out / "aggregate.md").write_text(format_table(agg, keys) + "\n")
+    return rows, agg
+
+
+def sweep(req: SweepRequest) -> tuple[list[dict[str, Any]], list[dict[str, Any]], int]:
+    """Run every cell not yet done; returns (rows, aggregate, number of cells that failed)."""
+    from tqdm import tqdm
+
+    validate(req)
+    req.out.mkdir(parents=True, exist_ok=True)
+    (req.out / "sweep.json").write_text(
+        json.dumps({"grid": req.grid, "seeds": req.seeds, "seed_start": req.seed_start, "preset": req.preset,
+                    "scenario": req.scenario, "fixed": req.fixed, "transport": req.transport}, indent=2) + "\n"
+    )  # fmt: skip
+    todo = [c for c in cells_of(req) if _done(req, c) is None]
+    total = len(cells_of(req))
+    failed = 0
+    bar = tqdm(total=total, initial=total - len(todo), unit="run", desc="sweep", file=sys.stderr,
+               disable=not req.progress, dynamic_ncols=True, mininterval=0.5)  # fmt: skip
+    ctx = multiprocessing.get_context("spawn")  # never fork a process that may hold a zenoh session
+    with ProcessPoolExecutor(max_workers=max(1, req.jobs), mp_context=ctx) as pool:
+        pending = set()
+        it = iter(todo)
+        for cell in itertools.islice(it, max(1, req.jobs) * 2):
+            pending.add(pool.submit(run_cell, req, cell))
+        splits = 0
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                try:
+                    s = fut.result()
+                    splits += bool(s.get("split"))
+                    if not s.get("completed"):
+                        failed += 1
+                except Exception as exc:  # a broken cell is reported, the sweep goes on
+                    failed += 1
+                    print(f"sweep: a run failed: {exc}", file=sys.stderr)
+                bar.update(1)
+                bar.set_postfix_str(f"splits {splits}, failed {failed}")
+                nxt = next(it, None)
+                if nxt is not None:
+                    pending.add(pool.submit(run_cell, req, nxt))
+    bar.close()
+    rows, agg = collect(req)
+    return rows, agg, failed
+
+
+def default_jobs() -> int:
+    return max(1, len(os.sched_getaffinity(0)))
