@@ -149,12 +149,17 @@ class Controller:
             and t - self._leader_since < pc.sticky_s
         ):
             return self._leader
+        score_range = pc.score == "intensity_over_range"
         candidates = [
-            (pk.sender, pk.payload.c)
+            (pk.sender, pk.payload.c / max(self._neighbours[pk.sender].range_m, 1e-3) if score_range else pk.payload.c)
             for pk in packets
-            if pk.sender in known and not (pc.avoid_mutual and pk.payload.partner == self.robot_id)
+            if pk.sender in known
+            and not (pc.avoid_mutual and pk.payload.partner == self.robot_id)
+            and (pc.radius_m <= 0.0 or self._neighbours[pk.sender].range_m <= pc.radius_m)
+            and pk.payload.c >= pc.c_star
+            and not (pc.require_more_excited and pk.payload.c <= c_self)
         ]
-        leader = cm.select_leader(candidates, pc.c_star, c_self if pc.require_more_excited else None)
+        leader = cm.select_leader(candidates, -math.inf)
         if leader != self._leader:
             self._leader_since = t
         self._leader = leader

@@ -31,7 +31,7 @@ exit status: 0 completed, 1 failed (message on stderr), 130 interrupted (partial
 """
 
 
-def _add_run_args(p: argparse.ArgumentParser) -> None:
+def _add_run_args(p: argparse.ArgumentParser, out_default: str = "runs/<time>-seed<S>") -> None:
     p.add_argument("--robots", type=int, metavar="N", help="number of robots (default: the scenario's, 10)")
     p.add_argument("--seed", type=int, metavar="S", help="run seed: initial poses, sensor noise, channel (default: 0)")
     p.add_argument(
@@ -53,7 +53,7 @@ def _add_run_args(p: argparse.ArgumentParser) -> None:
         help="override a scenario field (--set rab.bearing_noise_deg=5) or, with the prefix controller., "
         "a preset field (--set controller.pairing.c_star=2); repeatable",
     )
-    p.add_argument("--out", type=Path, metavar="DIR", help="output directory (default: runs/<time>-seed<S>)")
+    p.add_argument("--out", type=Path, metavar="DIR", help=f"output directory (default: {out_default})")
     p.add_argument("--no-record", action="store_true", help="do not write the rerun recording")
 
 
@@ -73,6 +73,12 @@ def scenario_from_args(args: argparse.Namespace) -> Any:
         if value is not None:
             overrides[key] = value
     return load_scenario(args.scenario, overrides)
+
+
+def controller_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """The `--set controller.x=v` items, as preset overrides."""
+    sets = parse_sets(args.set)
+    return {k.removeprefix("controller."): v for k, v in sets.items() if k.startswith("controller.")}
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -136,6 +142,37 @@ def print_summary(s: dict[str, Any], out: Path) -> None:
         failed = [k for k, ok in s["split_checks"].items() if not ok]
         lines.insert(3, f"split criteria not met: {', '.join(failed)}")
     print("\n".join(lines))
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from tools.figures import make_figures
+    from tools.launch import RunRequest, run
+    from world.recording import save_paper_blueprint
+
+    scenario = scenario_from_args(args)
+    controller = {
+        k.removeprefix("controller."): v for k, v in parse_sets(args.set).items() if k.startswith("controller.")
+    }
+    out = args.out
+    print(
+        f"swarmsplit reproduce: the paper's scenario, {scenario.run.robots} robot processes, preset {args.preset}, "
+        f"seed {scenario.run.seed} -> {out}",
+        file=sys.stderr,
+    )
+    result = run(
+        RunRequest(scenario=scenario, preset=args.preset, out=out, record=not args.no_record,
+                   transport=args.transport, progress=not args.quiet, controller_overrides=controller)
+    )  # fmt: skip
+    print_summary(result.summary, out)
+    if result.exit_code != 0:
+        print(f"swarmsplit reproduce: {result.message}", file=sys.stderr)
+        return result.exit_code
+    figures = make_figures(out)
+    blueprint = out / "reproduce.rbl"
+    save_paper_blueprint(blueprint)
+    print("figures: " + ", ".join(str(f) for f in figures))
+    print(f"blueprint: {blueprint}  (rerun {out / 'run.rrd'} {blueprint})")
+    return 0
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
@@ -285,6 +322,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_run)
     _add_sweep_parser(sub)
+
+    p = sub.add_parser(
+        "reproduce",
+        help="run the paper's scenario and draw its Fig. 4-6",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Run the paper's scenario (10 robot processes, 120 s) and write PNG figures in the style of "
+        "the paper's Fig. 4 (trajectories), Fig. 5 (headings) and Fig. 6 (angular velocities), plus a rerun "
+        "blueprint with the same three panels.",
+        epilog="outputs in --out: fig4_trajectories.png, fig5_headings.png, fig6_omega.png, reproduce.rbl, "
+        "and everything `swarmsplit run` writes",
+    )
+    _add_run_args(p, out_default="runs/reproduce")
+    p.set_defaults(out=Path("runs/reproduce"))
+    p.add_argument("--transport", choices=("zenoh", "inproc"), default="zenoh", help="default: zenoh")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser(
         "view", help="open the rerun viewer on a run", description="Open a run's recording in the rerun viewer."

@@ -177,8 +177,9 @@ SCALARS = (
 def row_of(summary: dict[str, Any], keys: list[str]) -> dict[str, Any]:
     """One results.csv row: the varied fields, the seed and every scalar metric."""
     cell = summary["sweep_cell"]
-    row: dict[str, Any] = {k: json.dumps(cell["combo"][k]) if isinstance(cell["combo"][k], list) else cell["combo"][k]
-                           for k in keys}
+    row: dict[str, Any] = {
+        k: json.dumps(cell["combo"][k]) if isinstance(cell["combo"][k], list) else cell["combo"][k] for k in keys
+    }
     row["seed"] = cell["seed"]
     row["combo_id"] = cell["combo_id"]
     for k in SCALARS:

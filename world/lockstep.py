@@ -95,6 +95,7 @@ def build_summary(
         "transport": transport,
         "agents": agents,
         "stimulated": world.stimulated,
+        "stimulus_window": {"t_on": sc.stimulus.t_on, "t_off": sc.stimulus.t_off, "vectors": sc.stimulus.vectors},
         **report.as_dict(),
         "comms": comms,
         "channel": {"loss": sc.channel.loss, "latency_ms": sc.channel.latency_ms, "jitter_ms": sc.channel.jitter_ms},

@@ -61,6 +61,26 @@ def blueprint() -> rrb.Blueprint:
     )
 
 
+def paper_blueprint() -> rrb.Blueprint:
+    """Just the paper's three panels: trajectories (Fig. 4), headings (Fig. 5), angular velocities (Fig. 6)."""
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial2DView(name="Fig. 4: trajectories", origin="world"),
+            rrb.Vertical(
+                rrb.TimeSeriesView(name="Fig. 5: headings", origin="series/heading"),
+                rrb.TimeSeriesView(name="Fig. 6: angular velocity", origin="series/omega"),
+            ),
+            column_shares=[1, 1],
+        ),
+        collapse_panels=True,
+    )
+
+
+def save_paper_blueprint(path: str | Path) -> None:
+    """Write the three-panel blueprint as an .rbl file (`rerun run.rrd reproduce.rbl`)."""
+    paper_blueprint().save(APP_ID, str(path))
+
+
 def group_colors(labels: np.ndarray) -> np.ndarray:
     """One palette colour per group, stable by the group's smallest member id."""
     uniq = {lab: n for n, lab in enumerate(sorted(set(labels.tolist())))}

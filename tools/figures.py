@@ -1,0 +1,133 @@
+"""Figures in the style of the paper's Fig. 4 (trajectories), Fig. 5 (headings) and Fig. 6 (angular velocities).
+
+Everything is drawn from a run directory's `trajectory.npz` and `summary.json`: true state only.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f"]
+
+
+def _plt() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def load_run(run_dir: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    traj = dict(np.load(run_dir / "trajectory.npz"))
+    summary = json.loads((run_dir / "summary.json").read_text())
+    return traj, summary
+
+
+def group_color_of(summary: dict[str, Any], n: int) -> list[str]:
+    """Each robot's colour: the colour of its final subgroup."""
+    colors = ["#333333"] * n
+    for g, members in enumerate(summary["final_groups"]):
+        for rid in members:
+            colors[rid] = COLORS[g % len(COLORS)]
+    return colors
+
+
+def _window(ax: Any, summary: dict[str, Any]) -> None:
+    sc = summary.get("stimulus_window") or {}
+    t_on, t_off = sc.get("t_on"), sc.get("t_off")
+    if t_on is not None and t_off is not None and t_on < summary["duration_s"]:
+        ax.axvspan(t_on, min(t_off, summary["duration_s"]), color="#f4c542", alpha=0.25, lw=0, label="stimulus")
+
+
+def _break_wraps(values: np.ndarray, jump: float) -> np.ndarray:
+    """Insert NaN where a wrapped series jumps, so lines are not drawn across the wrap."""
+    out = values.astype(float).copy()
+    out[1:][np.abs(np.diff(values)) > jump] = np.nan
+    return out
+
+
+def fig4_trajectories(traj: dict[str, np.ndarray], summary: dict[str, Any], path: Path) -> None:
+    plt = _plt()
+    pose, t = traj["pose"], traj["t"]
+    n = pose.shape[1]
+    colors = group_color_of(summary, n)
+    win = summary.get("stimulus_window") or {}
+    on = t >= win.get("t_on", np.inf)
+    during = on & (t < win.get("t_off", np.inf))
+    fig, ax = plt.subplots(figsize=(7, 6), dpi=120)
+    for i in range(n):
+        ax.plot(pose[:, i, 0], pose[:, i, 1], color=colors[i], lw=0.8, alpha=0.8)
+        if during.any():
+            ax.plot(pose[during, i, 0], pose[during, i, 1], color=colors[i], lw=2.2)
+        ax.plot(*pose[0, i, :2], "o", color=colors[i], ms=4, mfc="white")
+        ax.plot(*pose[-1, i, :2], "o", color=colors[i], ms=5)
+    for rid in summary.get("stimulated") or []:
+        ax.annotate(f"stimulated {rid}", pose[-1, rid, :2], textcoords="offset points", xytext=(5, 5), fontsize=8)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    sizes = "+".join(str(len(g)) for g in summary["final_groups"])
+    ax.set_title(
+        f"Trajectories (Fig. 4): {summary['robots']} robots, preset {summary['preset']}, seed {summary['seed']}\n"
+        f"open circle: start, dot: end, thick: stimulus window; final groups {sizes}, "
+        f"split {'yes' if summary['split'] else 'no'}",
+        fontsize=9,
+    )
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def fig5_headings(traj: dict[str, np.ndarray], summary: dict[str, Any], path: Path) -> None:
+    plt = _plt()
+    pose, t = traj["pose"], traj["t"]
+    colors = group_color_of(summary, pose.shape[1])
+    fig, ax = plt.subplots(figsize=(8, 4), dpi=120)
+    _window(ax, summary)
+    for i in range(pose.shape[1]):
+        ax.plot(t, _break_wraps(np.degrees(pose[:, i, 2]), 180.0), color=colors[i], lw=0.9)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("heading (deg)")
+    ax.set_ylim(-180, 180)
+    ax.set_yticks(range(-180, 181, 90))
+    ax.set_title("Headings (Fig. 5), coloured by final subgroup", fontsize=9)
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def fig6_omega(traj: dict[str, np.ndarray], summary: dict[str, Any], path: Path) -> None:
+    plt = _plt()
+    omega, t = traj["omega"], traj["t"][1:]
+    colors = group_color_of(summary, omega.shape[1])
+    fig, ax = plt.subplots(figsize=(8, 4), dpi=120)
+    _window(ax, summary)
+    for i in range(omega.shape[1]):
+        ax.plot(t, omega[:, i], color=colors[i], lw=0.7)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("angular velocity (rad/s)")
+    ax.set_title(
+        f"Angular velocities (Fig. 6); mean abs(w) over the last 10 s: {summary['mean_abs_omega_final']:.3f} rad/s",
+        fontsize=9,
+    )
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def make_figures(run_dir: Path) -> list[Path]:
+    """The three figures of one run, as PNG files in the run directory."""
+    traj, summary = load_run(run_dir)
+    out = [run_dir / "fig4_trajectories.png", run_dir / "fig5_headings.png", run_dir / "fig6_omega.png"]
+    fig4_trajectories(traj, summary, out[0])
+    fig5_headings(traj, summary, out[1])
+    fig6_omega(traj, summary, out[2])
+    return out
