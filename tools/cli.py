@@ -85,9 +85,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from tools.launch import RunRequest, run
 
     scenario = scenario_from_args(args)
-    controller = {
-        k.removeprefix("controller."): v for k, v in parse_sets(args.set).items() if k.startswith("controller.")
-    }
+    controller = controller_overrides(args)
     out = args.out or Path("runs") / f"{time.strftime('%Y%m%d-%H%M%S')}-seed{scenario.run.seed}"
     print(
         f"swarmsplit run: {scenario.run.robots} robots, preset {args.preset}, seed {scenario.run.seed}, "
@@ -150,9 +148,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     from world.recording import save_paper_blueprint
 
     scenario = scenario_from_args(args)
-    controller = {
-        k.removeprefix("controller."): v for k, v in parse_sets(args.set).items() if k.startswith("controller.")
-    }
+    controller = controller_overrides(args)
     out = args.out
     print(
         f"swarmsplit reproduce: the paper's scenario, {scenario.run.robots} robot processes, preset {args.preset}, "
