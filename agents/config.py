@@ -51,6 +51,9 @@ class Pairing:
     require_more_excited: bool = bounded(False, doc="pair only with a neighbour with c_l > c_i")
     avoid_mutual: bool = bounded(False, doc="never pair with a neighbour that is paired with me")
     sticky_s: float = bounded(0.0, min=0.0, doc="keep the leader up to this long while in range (0: re-pick each tick)")
+    sticky_yields: bool = bounded(
+        False, doc="a sticky pairing still yields to a neighbour more excited than the leader was when paired"
+    )
     radius_m: float = bounded(
         0.0, min=0.0, max=10.0, doc="pair only with neighbours measured within this range (0: any)"
     )

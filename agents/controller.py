@@ -60,6 +60,7 @@ class Controller:
         self._neighbours: dict[int, _Neighbour] = {}
         self._leader: int | None = None
         self._leader_since: float = 0.0
+        self._leader_score: float = 0.0
         self._a_prev: cm.Vec | None = None
         self.last: Decision | None = None
 
@@ -142,13 +143,6 @@ class Controller:
 
     def _pick_leader(self, packets: list[Packet], known: dict[int, float], c_self: float, t: float) -> int | None:
         pc = self.config.pairing
-        if (
-            pc.sticky_s > 0.0
-            and self._leader is not None
-            and self._leader in known
-            and t - self._leader_since < pc.sticky_s
-        ):
-            return self._leader
         score_range = pc.score == "intensity_over_range"
         candidates = [
             (pk.sender, pk.payload.c / max(self._neighbours[pk.sender].range_m, 1e-3) if score_range else pk.payload.c)
@@ -156,11 +150,16 @@ class Controller:
             if pk.sender in known
             and not (pc.avoid_mutual and pk.payload.partner == self.robot_id)
             and (pc.radius_m <= 0.0 or self._neighbours[pk.sender].range_m <= pc.radius_m)
-            and pk.payload.c >= pc.c_star
             and not (pc.require_more_excited and pk.payload.c <= c_self)
         ]
-        leader = cm.select_leader(candidates, -math.inf)
-        if leader != self._leader:
+        best = cm.select_leader(candidates, pc.c_star)  # eq. 8
+        sticky = pc.sticky_s > 0.0 and self._leader in known and t - self._leader_since < pc.sticky_s
+        if sticky:
+            stronger = pc.sticky_yields and best is not None and dict(candidates)[best] > self._leader_score
+            if not stronger:
+                return self._leader
+        if best != self._leader:
             self._leader_since = t
-        self._leader = leader
-        return leader
+            self._leader_score = dict(candidates)[best] if best is not None else 0.0
+        self._leader = best
+        return best

@@ -8,12 +8,13 @@ swarmsplit agent  run robot processes that join a world (other hosts, or by hand
 from __future__ import annotations
 
 import argparse
-import shutil
 import subprocess
 import sys
 import time
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from bus_schema.toml_schema import ConfigError, parse_sets
 from tools.sweep import default_jobs
@@ -195,21 +196,50 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def cmd_view(args: argparse.Namespace) -> int:
+    from tools.viewer import rerun_command
+
     path = Path(args.dir)
     rrd = path / "run.rrd" if path.is_dir() else path
     if not rrd.exists():
         print(f"swarmsplit view: {rrd}: no recording (was the run made with --no-record?)", file=sys.stderr)
         return 1
-    rerun = shutil.which("rerun")
-    cmd = [rerun] if rerun else [sys.executable, "-m", "rerun"]
+    extra = [rrd.parent / "reproduce.rbl"] if (rrd.parent / "reproduce.rbl").exists() else []
+    if args.screenshot:
+        return _screenshot(rrd, extra, args.screenshot)
+    cmd = rerun_command()
     if args.web:
-        cmd += ["--web-viewer", "--web-viewer-port", str(args.port), "--bind", "127.0.0.1"]
-    cmd.append(str(rrd))
+        cmd += ["--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(args.port)]
+    cmd += [str(rrd), *map(str, extra)]
     print(" ".join(cmd), file=sys.stderr)
+    if args.web:
+        print(f"open http://127.0.0.1:{args.port}/ (Ctrl-C to stop)", file=sys.stderr)
     try:
         return subprocess.call(cmd)
     except KeyboardInterrupt:
         return 130
+
+
+def _screenshot(rrd: Path, extra: list[Path], png: Path) -> int:
+    import tempfile
+
+    from tools.viewer import find_chromium, paper_panels_drawn, screenshot, serve_web
+    from world.recording import save_paper_blueprint
+
+    if find_chromium() is None:
+        print("swarmsplit view: --screenshot needs Debian's chromium (apt-get install chromium)", file=sys.stderr)
+        return 1
+    robots = (
+        int(np.load(rrd.parent / "trajectory.npz")["pose"].shape[1]) if (rrd.parent / "trajectory.npz").exists() else 1
+    )
+    with tempfile.TemporaryDirectory() as tmp:
+        if not extra:  # the paper's three panels, whatever blueprint the recording carries
+            extra = [Path(tmp) / "paper.rbl"]
+            save_paper_blueprint(extra[0])
+        with serve_web(rrd, *extra) as viewer:
+            _title, image = screenshot(viewer.url, png, ready=lambda im: paper_panels_drawn(im, robots))
+    ok = paper_panels_drawn(image, robots)
+    print(f"screenshot: {png}" + ("" if ok else " (the panels did not all appear before the timeout)"))
+    return 0 if ok else 1
 
 
 def cmd_agent(args: argparse.Namespace) -> int:
@@ -341,6 +371,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("dir", help="run directory (or an .rrd file)")
     p.add_argument("--web", action="store_true", help="serve the web viewer on 127.0.0.1 instead of a native window")
     p.add_argument("--port", type=int, default=9090, help="web viewer port (default: 9090)")
+    p.add_argument(
+        "--screenshot",
+        type=Path,
+        metavar="PNG",
+        help="serve the web viewer on loopback, screenshot it with headless Chromium, and exit",
+    )
     p.set_defaults(func=cmd_view)
 
     p = sub.add_parser(

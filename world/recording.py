@@ -105,6 +105,7 @@ class Recorder:
             self.rec.log(f"series/heading/{i}", rr.SeriesLines(colors=[color], names=[f"robot {i}"]), static=True)
             self.rec.log(f"series/omega/{i}", rr.SeriesLines(colors=[color], names=[f"robot {i}"]), static=True)
         self._labels = ids
+        self._last_heading = world.pose[:, 2].copy()
         self.log(world)
 
     def _buffer(self, path: str, value: float) -> None:
@@ -139,7 +140,9 @@ class Recorder:
 
         self._series_t.append(world.t)
         for i in range(self.n):
-            self._buffer(f"series/heading/{i}", th[i])
+            # a wrapped heading that jumps across +-pi is logged as NaN: a gap in the line, not a vertical stroke
+            jump = abs(th[i] - self._last_heading[i]) > np.pi
+            self._buffer(f"series/heading/{i}", np.nan if jump else th[i])
             self._buffer(f"series/omega/{i}", world.history_omega[world.tick - 1, i] if world.tick else 0.0)
         self._buffer("series/flock/polarization", world.polarization())
         self._buffer("series/flock/groups", len(set(labels.tolist())))
@@ -147,6 +150,7 @@ class Recorder:
         self._buffer("series/comms/sent", c.sent)
         self._buffer("series/comms/dropped", c.dropped)
         self._buffer("series/comms/missed_commands", world.counters.missed_commands)
+        self._last_heading = th.copy()
         if len(self._series_t) >= FLUSH_EVERY or world.done:
             self.flush_series()
 
