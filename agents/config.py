@@ -51,6 +51,10 @@ class Pairing:
     require_more_excited: bool = bounded(False, doc="pair only with a neighbour with c_l > c_i")
     avoid_mutual: bool = bounded(False, doc="never pair with a neighbour that is paired with me")
     sticky_s: float = bounded(0.0, min=0.0, doc="keep the leader up to this long while in range (0: re-pick each tick)")
+    relay_decay: float = bounded(
+        0.0, min=0.0, max=0.999, doc="broadcast max(own c, decay x leader's c): intensity relayed down the chain"
+    )
+    hold_s: float = bounded(0.0, min=0.0, max=1000.0, doc="time constant of a decaying peak-hold of own c (0: none)")
     sticky_yields: bool = bounded(
         False, doc="a sticky pairing still yields to a neighbour more excited than the leader was when paired"
     )

@@ -61,6 +61,8 @@ class Controller:
         self._leader: int | None = None
         self._leader_since: float = 0.0
         self._leader_score: float = 0.0
+        self._c_hold = 0.0
+        self._c_sent = 0.0
         self._a_prev: cm.Vec | None = None
         self.last: Decision | None = None
 
@@ -96,7 +98,14 @@ class Controller:
         """One control period: eq. 3 and 7-18."""
         cfg = self.config
         self._update_neighbours(rx)
-        c_self = cm.turn_rate(rx.odometry[1], cfg.perception.dt)
+        c_turn = cm.turn_rate(rx.odometry[1], cfg.perception.dt)  # eq. 7, own
+        pc = cfg.pairing
+        if pc.hold_s > 0.0:
+            self._c_hold = max(c_turn, self._c_hold * math.exp(-cfg.perception.dt / pc.hold_s))
+        else:
+            self._c_hold = c_turn
+        # compare candidates with what I broadcast last (relayed intensity included), not only my own turn
+        c_self = max(self._c_hold, self._c_sent)
 
         neighbours = list(self._neighbours.values())
         packets = [n.packet for n in neighbours]
@@ -131,9 +140,13 @@ class Controller:
         wl, wr = cm.wheel_rpm(v, w, self.platform.wheel_base_m, self.platform.wheel_radius_m)
         self.last = Decision(c_self, leader, h, p, d, s, a, v, w)
 
+        c_out = self._c_hold
+        if leader is not None and pc.relay_decay > 0.0:
+            c_out = max(c_out, pc.relay_decay * self._neighbours[leader].packet.payload.c)
+        self._c_sent = c_out
         fresh = [pk for pk in rx.packets if pk.sender != self.robot_id]
         payload = Payload(
-            c=c_self,
+            c=c_out,
             w=w,
             a=a,
             bearings=tuple((pk.sender, pk.bearing) for pk in fresh),

@@ -151,3 +151,17 @@ def test_bad_input_gives_a_clear_error_and_starts_nothing(cli, tmp_path, args, c
     assert r.returncode == code
     assert message in r.stderr
     assert "Traceback" not in r.stderr
+
+
+def test_a_run_with_90_percent_loss_and_10_ticks_of_latency_finishes_and_writes_its_summary(cli, tmp_path):
+    out = tmp_path / "run"
+    r = cli.run("run", "--robots", "10", "--duration", "10", "--loss", "0.9", "--latency-ms", "640",
+                "--out", str(out), "--quiet", "--no-record")  # fmt: skip
+    assert r.returncode == 0, r.stderr[-3000:]
+    cli.track_agents(out / "summary.json")
+    s, traj = load(out)
+    assert s["completed"] and s["missed_commands"] == 0
+    c = s["comms"]
+    assert abs(c["dropped"] / c["sent"] - 0.9) < 0.02
+    assert c["sent"] == c["delivered"] + c["dropped"] + c["in_flight"]
+    assert np.all(np.isfinite(traj["pose"]))

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from bus_schema.messages import SCHEMA_VERSION, encode
+from bus_schema.toml_schema import to_dict
 from world.links import WorldLink
 from world.metrics import evaluate_split
 from world.sim import World
@@ -98,7 +99,7 @@ def build_summary(
         "stimulus_window": {"t_on": sc.stimulus.t_on, "t_off": sc.stimulus.t_off, "vectors": sc.stimulus.vectors},
         **report.as_dict(),
         "comms": comms,
-        "channel": {"loss": sc.channel.loss, "latency_ms": sc.channel.latency_ms, "jitter_ms": sc.channel.jitter_ms},
+        "channel": {**to_dict(sc.channel), "mean_loss": sc.channel.mean_loss},
         "missed_commands": world.counters.missed_commands,
         "missed_by_robot": {str(r): n for r, n in world.counters.missed_by_robot.items() if n},
         "watchdog_stops": world.counters.watchdog_stops,

@@ -10,7 +10,7 @@ import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from bus_schema.toml_schema import ConfigError, apply_overrides, bounded, from_dict, to_dict
 
@@ -60,11 +60,34 @@ class RabSection:
 
 @dataclass(frozen=True, slots=True)
 class ChannelSection:
-    """The radio channel between boards."""
+    """The radio channel between boards (models documented in `world/channel.py`)."""
 
-    loss: float = bounded(0.0, min=0.0, max=1.0, doc="Bernoulli loss per packet")
+    model: Literal["bernoulli", "gilbert_elliott"] = bounded("bernoulli", doc="packet loss model")
+    loss: float = bounded(0.0, min=0.0, max=1.0, doc="bernoulli: loss probability per packet")
+    ge_p_gb: float = bounded(0.0, min=0.0, max=1.0, doc="gilbert_elliott: P(good -> bad) per packet on a link")
+    ge_p_bg: float = bounded(1.0, min=0.0, max=1.0, doc="gilbert_elliott: P(bad -> good) per packet on a link")
+    ge_loss_good: float = bounded(0.0, min=0.0, max=1.0, doc="gilbert_elliott: loss probability in the good state")
+    ge_loss_bad: float = bounded(1.0, min=0.0, max=1.0, doc="gilbert_elliott: loss probability in the bad state")
     latency_ms: float = bounded(0.0, min=0.0, max=60000.0, doc="delay, rounded to whole ticks")
-    jitter_ms: float = bounded(0.0, min=0.0, max=60000.0, doc="std of Gaussian jitter added to the delay")
+    jitter_ms: float = bounded(0.0, min=0.0, max=60000.0, doc="scale of the jitter added to the delay")
+    jitter: Literal["normal", "exponential", "uniform"] = bounded("normal", doc="jitter distribution")
+    reorder: bool = bounded(True, doc="false: each link delivers in order (FIFO)")
+    rx_cap: int = bounded(0, min=0, max=100000, doc="packets a board decodes per tick; the excess collide (0: no cap)")
+    range_spread: float = bounded(
+        0.0, min=0.0, max=0.9, doc="each sender's range is R (1 + spread U(-1, 1)): one-way links (0: symmetric R)"
+    )
+
+    def __post_init__(self) -> None:
+        if self.model == "gilbert_elliott" and self.ge_p_gb + self.ge_p_bg <= 0.0:
+            raise ConfigError("channel.ge_p_bg: ge_p_gb + ge_p_bg must be positive")
+
+    @property
+    def mean_loss(self) -> float:
+        """Stationary loss probability of the configured model."""
+        if self.model == "bernoulli":
+            return self.loss
+        pi_b = self.ge_p_gb / (self.ge_p_gb + self.ge_p_bg)
+        return pi_b * self.ge_loss_bad + (1.0 - pi_b) * self.ge_loss_good
 
 
 @dataclass(frozen=True, slots=True)

@@ -62,8 +62,8 @@ class World:
         self.platform = platform
         self.n = scenario.run.robots
         self.dt = scenario.run.dt
-        seeds = np.random.SeedSequence(scenario.run.seed).spawn(3)
-        self._rng_init, self._rng_rab, self._rng_chan = (np.random.default_rng(s) for s in seeds)
+        seeds = np.random.SeedSequence(scenario.run.seed).spawn(4)
+        self._rng_init, self._rng_rab, self._rng_chan, rng_links = (np.random.default_rng(s) for s in seeds)
         self.pose = initial_poses(self.n, scenario.init.square_m, scenario.init.min_separation_m, self._rng_init)
         self.tick = 0
         self.rab = RabModel(
@@ -75,8 +75,12 @@ class World:
         )
         ch = scenario.channel
         self.channel = Channel(
-            loss=ch.loss, latency_ms=ch.latency_ms, jitter_ms=ch.jitter_ms, dt=self.dt, rng=self._rng_chan
-        )
+            loss=ch.loss, latency_ms=ch.latency_ms, jitter_ms=ch.jitter_ms, dt=self.dt, rng=self._rng_chan,
+            model=ch.model, ge_p_gb=ch.ge_p_gb, ge_p_bg=ch.ge_p_bg, ge_loss_good=ch.ge_loss_good,
+            ge_loss_bad=ch.ge_loss_bad, jitter=ch.jitter, reorder=ch.reorder, rx_cap=ch.rx_cap,
+        )  # fmt: skip
+        # one-way links: each sender's range, drawn once per run (all R when range_spread = 0)
+        self.tx_range = platform.sensing_radius_m * (1.0 + ch.range_spread * rng_links.uniform(-1.0, 1.0, self.n))
         self.counters = Counters(missed_by_robot={i: 0 for i in range(self.n)})
         self._cmd = np.zeros((self.n, 2))  # last wheel command (rpm), per robot
         self._streak = np.zeros(self.n, dtype=np.int64)  # consecutive missed ticks
@@ -128,17 +132,19 @@ class World:
         if self.stimulated is None and self.stimulus_active():
             self.stimulated = edge_robots(self.pose[:, :2], self._stim_vectors)
         broadcasting = self._streak <= self.scenario.lockstep.watchdog_ticks
-        i, j = close_pairs(self.pose[:, :2], self.platform.sensing_radius_m)
+        xy = self.pose[:, :2]
+        i, j = close_pairs(xy, float(self.tx_range.max()))
         rx_idx = np.concatenate([i, j])
         tx_idx = np.concatenate([j, i])
-        on = broadcasting[tx_idx]
+        dist = np.linalg.norm(xy[rx_idx] - xy[tx_idx], axis=1)
+        on = broadcasting[tx_idx] & (dist <= self.tx_range[tx_idx])
         rx_idx, tx_idx = rx_idx[on], tx_idx[on]
         rng_m, brg_m = measure(self.rab, self.pose[rx_idx], self.pose[tx_idx, :2], self._rng_rab)
         packets = [
             Packet(sender=int(s), range_m=float(r), bearing=float(b), tick=self.tick, payload=self._payloads[s])
             for s, r, b in zip(tx_idx.tolist(), rng_m.tolist(), brg_m.tolist(), strict=True)
         ]
-        self.channel.send(self.tick, rx_idx, packets)
+        self.channel.send(self.tick, tx_idx, rx_idx, packets)
         arrived = self.channel.deliver(self.tick)
         stim_of: dict[int, tuple[float, float]] = {}
         if self.stimulated is not None and self.stimulus_active():

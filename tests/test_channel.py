@@ -1,0 +1,119 @@
+"""The channel models against their parameters: loss, bursts, latency, reordering, the receiver cap."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from world.channel import Channel
+from world.scenario import load_scenario
+from world.sim import World
+
+DT = 0.064
+
+
+def channel(**kw) -> Channel:
+    base = dict(loss=0.0, latency_ms=0.0, jitter_ms=0.0, dt=DT, rng=np.random.default_rng(7))
+    return Channel(**{**base, **kw})
+
+
+def pump(ch: Channel, ticks: int, links: int = 20) -> list[list[tuple[int, int]]]:
+    """Send one packet per link per tick; return what arrived per tick as (link, sent tick)."""
+    senders = np.arange(links)
+    receivers = np.full(links, 999)
+    got = []
+    for k in range(ticks):
+        ch.send(k, senders, receivers, [(n, k) for n in range(links)])
+        got.append(ch.deliver(k).get(999, []))
+    return got
+
+
+def test_bernoulli_drop_rate_is_within_a_binomial_tolerance_of_the_configured_one():
+    for p in (0.1, 0.5, 0.9):
+        ch = channel(loss=p)
+        pump(ch, 2000)
+        n = ch.counters.sent
+        assert abs(ch.counters.dropped / n - p) < 4 * math.sqrt(p * (1 - p) / n)
+
+
+def test_gilbert_elliott_bursts_have_the_configured_length_and_mean_loss():
+    p_gb, p_bg = 0.05, 0.25  # mean burst 1 / p_bg = 4 packets, stationary loss p_gb / (p_gb + p_bg) = 1/6
+    ch = channel(model="gilbert_elliott", ge_p_gb=p_gb, ge_p_bg=p_bg, ge_loss_good=0.0, ge_loss_bad=1.0)
+    got = pump(ch, 5000, links=10)
+    arrived = np.zeros((5000, 10), dtype=bool)
+    for k, pks in enumerate(got):
+        for link, _ in pks:
+            arrived[k, link] = True
+    bursts = []
+    for link in range(10):
+        run = 0
+        for ok in arrived[:, link]:
+            if not ok:
+                run += 1
+            elif run:
+                bursts.append(run)
+                run = 0
+    bursts = np.array(bursts)
+    assert bursts.mean() == pytest.approx(1 / p_bg, rel=0.1)
+    # geometric: P(length = 1) = p_bg
+    assert (bursts == 1).mean() == pytest.approx(p_bg, abs=0.05)
+    assert (~arrived).mean() == pytest.approx(p_gb / (p_gb + p_bg), rel=0.1)
+
+
+def test_latency_is_whole_ticks_and_jitter_has_the_configured_histogram():
+    ch = channel(latency_ms=2 * 64.0)
+    got = pump(ch, 50)
+    assert all(k - sent == 2 for k, pks in enumerate(got) for _, sent in pks)
+    ch = channel(latency_ms=4 * 64.0, jitter_ms=64.0)
+    got = pump(ch, 3000)
+    delays = np.array([k - sent for k, pks in enumerate(got) for _, sent in pks])
+    # round(4 + N(0, 1)) ticks: P(4) = P(|z| < 0.5) = 0.383, P(3) = P(5) = 0.242
+    hist = {d: (delays == d).mean() for d in (3, 4, 5)}
+    assert hist[4] == pytest.approx(0.383, abs=0.02)
+    assert hist[3] == pytest.approx(0.242, abs=0.02) and hist[5] == pytest.approx(0.242, abs=0.02)
+
+
+def test_without_reordering_each_link_delivers_in_order():
+    ch = channel(latency_ms=3 * 64.0, jitter_ms=128.0, reorder=False)
+    got = pump(ch, 500, links=5)
+    last = {}
+    for pks in got:
+        for link, sent in pks:
+            assert sent >= last.get(link, -1)
+            last[link] = sent
+    ch = channel(latency_ms=3 * 64.0, jitter_ms=128.0, reorder=True)
+    got = pump(ch, 500, links=5)
+    last, reordered = {}, 0
+    for pks in got:
+        for link, sent in pks:
+            reordered += sent < last.get(link, -1)
+            last[link] = max(sent, last.get(link, -1))
+    assert reordered > 0
+
+
+def test_a_board_never_decodes_more_than_its_cap_per_tick():
+    ch = channel(rx_cap=3)
+    got = pump(ch, 100, links=10)
+    assert max(len(p) for p in got) == 3
+    assert ch.counters.collided == 100 * 7 and ch.counters.delivered == 300
+
+
+def test_one_way_links_follow_the_senders_range():
+    sc = load_scenario(None, {"run.robots": 30, "init.square_m": 1.2, "channel.range_spread": 0.5})
+    world = World(sc)
+    rx = world.sense()
+    heard = {(pk.sender, r) for r, m in rx.items() for pk in m.packets}
+    xy = world.pose[:, :2]
+    one_way = 0
+    for s, r in heard:
+        assert np.linalg.norm(xy[s] - xy[r]) <= world.tx_range[s] + 1e-12
+        one_way += (r, s) not in heard
+    assert one_way > 0
+
+
+def test_mean_loss_of_the_burst_model_is_its_stationary_loss():
+    sc = load_scenario(None, {"channel.model": "gilbert_elliott", "channel.ge_p_gb": 0.1, "channel.ge_p_bg": 0.3,
+                              "channel.ge_loss_bad": 0.8, "channel.ge_loss_good": 0.1})  # fmt: skip
+    assert sc.channel.mean_loss == pytest.approx(0.25 * 0.8 + 0.75 * 0.1)
