@@ -188,7 +188,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
           f"{args.jobs} jobs, transport {args.transport} -> {args.out}", file=sys.stderr)  # fmt: skip
     _rows, agg, failed = sweep(req)
     print(format_table(agg, list(grid)))
-    print(f"results: {args.out}/results.csv, {args.out}/aggregate.csv, {args.out}/aggregate.md")
+    print(f"results: {args.out}/results.csv, {args.out}/aggregate.csv, {args.out}/aggregate.md"
+          + (f", {args.out}/*.png" if 1 <= len(grid) <= 2 else ""))
     if failed:
         print(f"swarmsplit sweep: {failed} runs failed; rerun the same command to retry them", file=sys.stderr)
         return 1

@@ -24,6 +24,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from bus_schema.toml_schema import ConfigError, parse_value
 
 CONTROLLER_PREFIX = "controller."
@@ -261,6 +263,7 @@ def collect(req: SweepRequest) -> tuple[list[dict[str, Any]], list[dict[str, Any
     _write_csv(req.out / "results.csv", rows)
     _write_csv(req.out / "aggregate.csv", agg)
     (req.out / "aggregate.md").write_text(format_table(agg, keys) + "\n")
+    plot(agg, keys, req.out, title=f"preset {req.preset}, {req.seeds} seeds per point")
     return rows, agg
 
 
@@ -309,3 +312,61 @@ def sweep(req: SweepRequest) -> tuple[list[dict[str, Any]], list[dict[str, Any]]
 
 def default_jobs() -> int:
     return max(1, len(os.sched_getaffinity(0)))
+
+
+def plot(agg: list[dict[str, Any]], keys: list[str], out_dir: Path, title: str = "") -> list[Path]:
+    """PNG plots of a 1- or 2-key sweep: split rate with its 95 % interval, split time, final polarization,
+    each against the first key, one line per value of the second key."""
+    if not agg or not 1 <= len(keys) <= 2:
+        return []
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    x_key = keys[0]
+    series_key = keys[1] if len(keys) == 2 else None
+    lines: dict[Any, list[dict[str, Any]]] = {}
+    for a in agg:
+        lines.setdefault(a[series_key] if series_key else "", []).append(a)
+    numeric = all(isinstance(a[x_key], int | float) and not isinstance(a[x_key], bool) for a in agg)
+    labels = sorted({str(a[x_key]) for a in agg}) if not numeric else None
+
+    def xs(rows: list[dict[str, Any]]) -> list[Any]:
+        return [r[x_key] if numeric else labels.index(str(r[x_key])) for r in rows]  # type: ignore[union-attr]
+
+    panels = [
+        ("split_rate", "split success rate (95 % Wilson interval)", "split_rate.png"),
+        ("median_split_time_s", "median split time (s), split runs only", "split_time.png"),
+        ("mean_final_polarization", "mean final polarization", "final_polarization.png"),
+    ]
+    paths = []
+    for metric, ylabel, name in panels:
+        fig, ax = plt.subplots(figsize=(6.5, 4), dpi=120)
+        for label, rows in sorted(lines.items(), key=lambda kv: str(kv[0])):
+            rows = sorted(rows, key=lambda r: r[x_key] if numeric else str(r[x_key]))
+            y = [np.nan if r[metric] is None else r[metric] for r in rows]
+            kw = {"marker": "o", "label": f"{series_key} = {label}" if series_key else None}
+            if metric == "split_rate":
+                lo = [r["split_rate"] - r["ci95_low"] for r in rows]
+                hi = [r["ci95_high"] - r["split_rate"] for r in rows]
+                ax.errorbar(xs(rows), y, yerr=[lo, hi], capsize=3, **kw)
+            else:
+                ax.plot(xs(rows), y, **kw)
+        if not numeric:
+            ax.set_xticks(range(len(labels)), labels, rotation=20, fontsize=7)  # type: ignore[arg-type]
+        if metric == "split_rate":
+            ax.set_ylim(-0.02, 1.02)
+        ax.set_xlabel(x_key)
+        ax.set_ylabel(ylabel)
+        if title:
+            ax.set_title(title, fontsize=9)
+        if series_key:
+            ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        path = out_dir / name
+        fig.savefig(path)
+        plt.close(fig)
+        paths.append(path)
+    return paths
