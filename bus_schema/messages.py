@@ -203,7 +203,54 @@ def _map(v: Any, name: str, required: tuple[str, ...]) -> dict[str, Any]:
 _ANGLE = 4 * math.pi  # bound on any angle on the wire; honest encoders send (-pi, pi]
 
 
+class _Invalid(Exception):
+    """Raised by the fast path; the checked path then says exactly what is wrong."""
+
+
+_PAYLOAD_KEYS = frozenset(("c", "w", "a", "b", "l"))
+_NUM = (float, int)
+
+
+def _num(v: Any, lo: float, hi: float) -> float:
+    if type(v) not in _NUM or not lo <= v <= hi:  # NaN fails the comparison; bool is not int here
+        raise _Invalid
+    return float(v)
+
+
+def _payload_fast(v: Any) -> Payload:
+    if type(v) is not dict or v.keys() != _PAYLOAD_KEYS:
+        raise _Invalid
+    a, b, lid = v["a"], v["b"], v["l"]
+    if type(a) is not list or len(a) != 2 or type(b) is not list or len(b) > MAX_BEARINGS:
+        raise _Invalid
+    if type(lid) is not int or not -1 <= lid <= MAX_ROBOT_ID:
+        raise _Invalid
+    bearings = []
+    for item in b:
+        if type(item) is not list or len(item) != 2:
+            raise _Invalid
+        rid, br = item
+        if type(rid) is not int or not 0 <= rid <= MAX_ROBOT_ID:
+            raise _Invalid
+        bearings.append((rid, _num(br, -_ANGLE, _ANGLE)))
+    return Payload(
+        c=_num(v["c"], 0.0, MAX_ABS_VALUE),
+        w=_num(v["w"], -MAX_ABS_VALUE, MAX_ABS_VALUE),
+        a=(_num(a[0], -MAX_ABS_VALUE, MAX_ABS_VALUE), _num(a[1], -MAX_ABS_VALUE, MAX_ABS_VALUE)),
+        bearings=tuple(bearings),
+        partner=lid,
+    )
+
+
 def _payload(v: Any, name: str) -> Payload:
+    try:
+        return _payload_fast(v)
+    except _Invalid:
+        return _payload_checked(v, name)
+
+
+def _payload_checked(v: Any, name: str) -> Payload:
+    """The validating decoder that names the offending field (the slow path)."""
     m = _map(v, name, ("c", "w", "a", "b", "l"))
     bearings = []
     for n, item in enumerate(_list(m["b"], f"{name}.b", MAX_BEARINGS)):
@@ -253,21 +300,35 @@ def decode_payload(v: Any, name: str = "payload") -> Payload:
     return _payload(v, name)
 
 
+def _packet_fast(item: Any) -> Packet:
+    if type(item) is not list or len(item) != 5:
+        raise _Invalid
+    sender, rng, brg, tick, payload = item
+    if type(sender) is not int or not 0 <= sender <= MAX_ROBOT_ID or type(tick) is not int or not 0 <= tick <= MAX_TICK:
+        raise _Invalid
+    return Packet(sender, _num(rng, 0.0, MAX_ABS_VALUE), _num(brg, -_ANGLE, _ANGLE), tick, _payload_fast(payload))
+
+
+def _packet_checked(item: Any, n: int) -> Packet:
+    pk = _list(item, f"rx.pk[{n}]", 5, exact=5)
+    return Packet(
+        sender=_int(pk[0], f"rx.pk[{n}].sender", 0, MAX_ROBOT_ID),
+        range_m=_float(pk[1], f"rx.pk[{n}].range", 0.0),
+        bearing=_float(pk[2], f"rx.pk[{n}].bearing", -_ANGLE, _ANGLE),
+        tick=_int(pk[3], f"rx.pk[{n}].tick"),
+        payload=_payload(pk[4], f"rx.pk[{n}].payload"),
+    )
+
+
 def decode_rx(data: bytes) -> Rx:
     """Bytes -> Rx, or SchemaError naming the field."""
     m = _unpack(data, "rx", ("id", "tick", "t", "odo", "pk", "stim"))
     packets = []
     for n, item in enumerate(_list(m["pk"], "rx.pk", MAX_PACKETS)):
-        pk = _list(item, f"rx.pk[{n}]", 5, exact=5)
-        packets.append(
-            Packet(
-                sender=_int(pk[0], f"rx.pk[{n}].sender", 0, MAX_ROBOT_ID),
-                range_m=_float(pk[1], f"rx.pk[{n}].range", 0.0),
-                bearing=_float(pk[2], f"rx.pk[{n}].bearing", -_ANGLE, _ANGLE),
-                tick=_int(pk[3], f"rx.pk[{n}].tick"),
-                payload=_payload(pk[4], f"rx.pk[{n}].payload"),
-            )
-        )
+        try:
+            packets.append(_packet_fast(item))
+        except _Invalid:
+            packets.append(_packet_checked(item, n))
     stim = None if m["stim"] is None else _vec2(m["stim"], "rx.stim")
     return Rx(
         robot_id=_int(m["id"], "rx.id", 0, MAX_ROBOT_ID),
