@@ -111,7 +111,7 @@ def _payload_wire(p: Payload) -> dict[str, Any]:
     }
 
 
-def _wire(msg: Rx | Tx | Control) -> dict[str, Any]:
+def _wire(msg: Rx | Tx | Control, memo: dict[int, dict[str, Any]] | None = None) -> dict[str, Any]:
     if isinstance(msg, Rx):
         return {
             "v": SCHEMA_VERSION,
@@ -121,7 +121,7 @@ def _wire(msg: Rx | Tx | Control) -> dict[str, Any]:
             "t": float(msg.t),
             "odo": [float(msg.odometry[0]), float(msg.odometry[1])],
             "pk": [
-                [int(p.sender), float(p.range_m), float(p.bearing), int(p.tick), _payload_wire(p.payload)]
+                [int(p.sender), float(p.range_m), float(p.bearing), int(p.tick), _payload_memo(p.payload, memo)]
                 for p in msg.packets
             ],
             "stim": None if msg.stimulus is None else [float(msg.stimulus[0]), float(msg.stimulus[1])],
@@ -141,14 +141,25 @@ def _wire(msg: Rx | Tx | Control) -> dict[str, Any]:
     raise TypeError(f"not a bus message: {type(msg).__name__}")
 
 
+def _payload_memo(p: Payload, memo: dict[int, dict[str, Any]] | None) -> dict[str, Any]:
+    if memo is None:
+        return _payload_wire(p)
+    wire = memo.get(id(p))
+    if wire is None:
+        wire = memo[id(p)] = _payload_wire(p)
+    return wire
+
+
 def encode(msg: Rx | Tx | Control) -> bytes:
     """Wire bytes of a message."""
     return msgpack.packb(_wire(msg), use_bin_type=True)
 
 
-def encode_payload_wire(p: Payload) -> dict[str, Any]:
-    """The wire dict of a payload, for a world that relays it without re-validating."""
-    return _payload_wire(p)
+def encode_all(msgs: dict[int, Rx]) -> dict[int, bytes]:
+    """Wire bytes of many Rx at once: a payload relayed to several receivers is converted once."""
+    memo: dict[int, dict[str, Any]] = {}
+    packer = msgpack.Packer(use_bin_type=True)
+    return {k: packer.pack(_wire(m, memo)) for k, m in msgs.items()}
 
 
 # --------------------------------------------------------------------------- decoding

@@ -153,3 +153,10 @@ def test_keys_name_one_robot_and_parse_back():
     assert k.robot_id_of("swarmsplit/abc123/robot/x/tx") is None
     with pytest.raises(ValueError):
         Keys("bad/run")
+
+
+def test_batch_encoding_gives_the_same_bytes_as_one_by_one():
+    from bus_schema.messages import encode_all
+
+    other = Rx(robot_id=4, tick=42, t=2.688, odometry=(0.0, 0.0), packets=RX.packets)
+    assert encode_all({3: RX, 4: other}) == {3: encode(RX), 4: encode(other)}
