@@ -45,6 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="exit when the process that started this one is gone (used by `swarmsplit run`)",
     )
+    p.add_argument("--echo-bytes", type=int, default=0, metavar="N", help=argparse.SUPPRESS)  # bench floor only
     p.add_argument(
         "--set",
         action="append",
@@ -119,6 +120,14 @@ def main(argv: list[str] | None = None) -> int:
             out = agent.handle(sample.payload.to_bytes())
             if out is not None and not stop.is_set():
                 pub.put(out)
+
+        if args.echo_bytes > 0:  # the bare-bus floor of `swarmsplit bench`: no decoding, no controller
+            pad = bytes(max(0, args.echo_bytes - 8))
+
+            def on_rx(sample: zenoh.Sample) -> None:
+                agent.last_message = time.monotonic()
+                agent.received += 1
+                pub.put(sample.payload.to_bytes()[:8] + pad)
 
         def on_control(sample: zenoh.Sample) -> None:
             try:

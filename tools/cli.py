@@ -188,11 +188,30 @@ def cmd_sweep(args: argparse.Namespace) -> int:
           f"{args.jobs} jobs, transport {args.transport} -> {args.out}", file=sys.stderr)  # fmt: skip
     _rows, agg, failed = sweep(req)
     print(format_table(agg, list(grid)))
-    print(f"results: {args.out}/results.csv, {args.out}/aggregate.csv, {args.out}/aggregate.md"
-          + (f", {args.out}/*.png" if 1 <= len(grid) <= 2 else ""))
+    print(
+        f"results: {args.out}/results.csv, {args.out}/aggregate.csv, {args.out}/aggregate.md"
+        + (f", {args.out}/*.png" if 1 <= len(grid) <= 2 else "")
+    )
     if failed:
         print(f"swarmsplit sweep: {failed} runs failed; rerun the same command to retry them", file=sys.stderr)
         return 1
+    return 0
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from tools.bench import format_report, run_bench, save
+
+    robots = [int(x) for x in args.robots.split(",") if x]
+    scaling = [int(x) for x in args.world_scaling.split(",") if x]
+    if any(n < 1 for n in robots + scaling) or args.ticks < 1 or args.repeats < 1:
+        raise ConfigError("--robots, --world-scaling, --ticks and --repeats take positive integers")
+    print(f"swarmsplit bench: N in {robots} x {args.repeats} repeats of {args.ticks} ticks (system and floor), "
+          f"world scaling at N in {scaling}", file=sys.stderr)  # fmt: skip
+    res = run_bench(robots=robots, ticks=args.ticks, warmup=args.warmup, repeats=args.repeats, scaling=scaling,
+                    preset=args.preset, progress=not args.quiet)  # fmt: skip
+    save(res, args.out)
+    print(format_report(res))
+    print(f"saved: {args.out}")
     return 0
 
 
@@ -349,6 +368,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_run)
     _add_sweep_parser(sub)
+
+    p = sub.add_parser(
+        "bench",
+        help="measure the distributed run against the bare bus, and the world's scaling",
+        description="Lockstep ticks per second, CPU per tick and peak RSS of the world and N agent processes, the "
+        "bare-bus floor with the same processes and message sizes, and the world's per-tick cost for large N. "
+        "Medians over --repeats. Run it on a quiet machine.",
+    )
+    p.add_argument("--robots", default="10,50,100", metavar="N,N,...", help="robot counts (default: 10,50,100)")
+    p.add_argument("--ticks", type=int, default=300, help="measured ticks per repetition (default: 300)")
+    p.add_argument("--warmup", type=int, default=30, help="ticks before measuring (default: 30)")
+    p.add_argument("--repeats", type=int, default=3, help="repetitions; medians are reported (default: 3)")
+    p.add_argument(
+        "--world-scaling",
+        default="10,100,1000,3000",
+        metavar="N,N,...",
+        help="robot counts for the world-alone measurement (default: 10,100,1000,3000)",
+    )
+    p.add_argument("--preset", default="calibrated")
+    p.add_argument("--out", type=Path, default=Path("bench.json"), help="JSON results (default: bench.json)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser(
         "reproduce",

@@ -159,3 +159,43 @@ class ZenohWorldLink:
                 d.undeclare()
             except Exception:
                 pass
+
+
+class FloorLink:
+    """The bare bus, for `swarmsplit bench`: opaque messages of given sizes, tagged with the tick, not decoded.
+
+    Agents run with `--echo-bytes N` and answer each message at once with its 8-byte tick tag and N - 8
+    bytes of padding: what remains is the cost of one world -> agents -> world exchange.
+    """
+
+    def __init__(self, session: Any, keys: Keys, robots: int) -> None:
+        self.inner = ZenohWorldLink(session, keys, robots)
+        self.inner._sub.undeclare()
+        self.inner._sub = session.declare_subscriber(keys.tx_all, self._on_tx)
+        self.stats = self.inner.stats
+        self._count = 0
+        self._tick = -1
+
+    def _on_tx(self, sample: Any) -> None:
+        tag = int.from_bytes(sample.payload.to_bytes()[:8], "little")
+        with self.inner._cond:
+            if tag == self._tick:
+                self._count += 1
+                if self._count >= len(self.inner.alive):
+                    self.inner._cond.notify_all()
+
+    def exchange_opaque(self, tick: int, size: int, timeout_s: float) -> int:
+        """Send every robot `size` bytes tagged with `tick`; returns how many answered in time."""
+        with self.inner._cond:
+            self._tick, self._count = tick, 0
+        msg = tick.to_bytes(8, "little") + bytes(max(0, size - 8))
+        for pub in self.inner._pubs:
+            pub.put(msg)
+        deadline = time.monotonic() + timeout_s
+        with self.inner._cond:
+            while self._count < len(self.inner.alive):
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    break
+                self.inner._cond.wait(left)
+            return self._count
