@@ -126,9 +126,9 @@ def validate(req: SweepRequest) -> None:
 
     seen = set()
     for cell in cells_of(req):
-        if cell.combo in seen:
+        if cell.combo_id in seen:
             continue
-        seen.add(cell.combo)
+        seen.add(cell.combo_id)
         scen, ctl = _overrides(req, cell)
         load_scenario(req.scenario, scen)
         load_preset(req.preset, ctl)

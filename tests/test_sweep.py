@@ -1,0 +1,67 @@
+"""The sweep tool: grids, resuming, aggregates with Wilson intervals."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+
+from bus_schema.toml_schema import ConfigError
+from tools.sweep import SweepRequest, cells_of, parse_grid, split_values, sweep, wilson
+
+pytestmark = pytest.mark.timeout(300)
+
+
+def test_values_split_on_commas_outside_brackets():
+    assert split_values("0,0.1, 0.3") == ["0", "0.1", "0.3"]
+    assert split_values("[[5,5],[5,-5]],[[1,2],[3,4]]") == ["[[5,5],[5,-5]]", "[[1,2],[3,4]]"]
+    assert parse_grid(["channel.loss=0,0.5", "controller.pairing.term=follow"]) == {
+        "channel.loss": [0, 0.5],
+        "controller.pairing.term": ["follow"],
+    }
+    with pytest.raises(ConfigError, match="key=v1"):
+        parse_grid(["channel.loss"])
+
+
+def test_wilson_interval_matches_known_values():
+    lo, hi = wilson(45, 50)
+    assert lo == pytest.approx(0.7864, abs=1e-3) and hi == pytest.approx(0.9565, abs=1e-3)
+    assert wilson(0, 20)[0] == 0.0 and wilson(20, 20)[1] == 1.0
+
+
+def test_a_sweep_runs_every_cell_once_resumes_and_aggregates(tmp_path):
+    req = SweepRequest(
+        out=tmp_path / "sw",
+        grid={"channel.loss": [0.0, 0.5], "stimulus.vectors": [[[5, 5], [5, -5]]]},
+        seeds=2,
+        jobs=2,
+        fixed={"run.duration_s": 3.0, "run.robots": 4},
+        progress=False,
+    )
+    rows, agg, failed = sweep(req)
+    assert failed == 0 and len(rows) == 4 and len(agg) == 2
+    assert {(r["channel.loss"], r["seed"]) for r in rows} == {(0.0, 0), (0.0, 1), (0.5, 0), (0.5, 1)}
+    with (req.out / "results.csv").open() as f:
+        table = list(csv.DictReader(f))
+    assert len(table) == 4 and "check_omega_settled" in table[0] and "comms_dropped" in table[0]
+    assert all(a["runs"] == 2 and 0.0 <= a["ci95_low"] <= a["split_rate"] <= a["ci95_high"] <= 1.0 for a in agg)
+    assert (req.out / "aggregate.md").read_text().count("\n") == 4
+    assert (req.out / "split_rate.png").stat().st_size > 0
+
+    # resuming: a finished cell is not rerun; a new seed is
+    stamp = {c.name: (req.out / "cells" / c.name / "summary.json").stat().st_mtime_ns for c in cells_of(req)}
+    req.seeds = 3
+    rows, agg, failed = sweep(req)
+    assert len(rows) == 6
+    for name, mtime in stamp.items():
+        assert (req.out / "cells" / name / "summary.json").stat().st_mtime_ns == mtime
+    s = json.loads((req.out / "cells" / cells_of(req)[0].name / "summary.json").read_text())
+    assert s["sweep_cell"]["combo"]["channel.loss"] == 0.0
+
+
+def test_a_bad_value_fails_before_any_run(tmp_path):
+    req = SweepRequest(out=tmp_path / "bad", grid={"channel.loss": [0.1, 7.0]}, seeds=1, progress=False)
+    with pytest.raises(ConfigError, match=r"channel\.loss"):
+        sweep(req)
+    assert not (tmp_path / "bad" / "cells").exists()
