@@ -97,3 +97,24 @@ def test_a_run_shorter_than_t_on_has_no_stimulus_polarization():
     labels, theta, omega = _split_history(ticks=100)
     rep = evaluate_split(labels=labels, theta=theta, omega=omega, dt=DT, t_on=40.0, stimulated=None, directions=2)
     assert rep.polarization_at_stimulus is None and not rep.split
+
+
+def test_group_labels_equal_a_union_find_reference_on_random_swarms():
+    from world.kinematics import close_pairs
+
+    rng = np.random.default_rng(0)
+    for n in (30, 300, 1500):
+        xy = rng.uniform(0, 0.25 * np.sqrt(n), (n, 2))
+        parent = list(range(n))
+
+        def find(a):
+            while parent[a] != a:
+                a = parent[a]
+            return a
+
+        i, j = close_pairs(xy, R)
+        for a, b in zip(i.tolist(), j.tolist(), strict=True):
+            ra, rb = find(a), find(b)
+            if ra != rb:
+                parent[max(ra, rb)] = min(ra, rb)
+        assert np.array_equal(group_labels(xy, R), [find(a) for a in range(n)])

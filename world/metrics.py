@@ -25,20 +25,20 @@ MIN_GROUP_SIZE = 2
 def group_labels(xy: np.ndarray, radius: float) -> np.ndarray:
     """Canonical component labels: each robot gets the smallest id of its group."""
     n = len(xy)
-    parent = np.arange(n)
-
-    def find(a: int) -> int:
-        while parent[a] != a:
-            parent[a] = parent[parent[a]]
-            a = parent[a]
-        return a
-
+    labels = np.arange(n)
     i, j = close_pairs(xy, radius)
-    for a, b in zip(i.tolist(), j.tolist(), strict=True):
-        ra, rb = find(a), find(b)
-        if ra != rb:
-            parent[max(ra, rb)] = min(ra, rb)
-    return np.array([find(a) for a in range(n)], dtype=np.int64)
+    if len(i) == 0:
+        return labels
+    # min-label propagation with pointer jumping: each pass halves path lengths, a few passes suffice
+    while True:
+        low = np.minimum(labels[i], labels[j])
+        new = labels.copy()
+        np.minimum.at(new, i, low)
+        np.minimum.at(new, j, low)
+        new = new[new]  # pointer jumping
+        if np.array_equal(new, labels):
+            return labels
+        labels = new
 
 
 def groups_from_labels(labels: np.ndarray) -> list[list[int]]:

@@ -140,8 +140,9 @@ class World:
         on = broadcasting[tx_idx] & (dist <= self.tx_range[tx_idx])
         rx_idx, tx_idx = rx_idx[on], tx_idx[on]
         rng_m, brg_m = measure(self.rab, self.pose[rx_idx], self.pose[tx_idx, :2], self._rng_rab)
+        tick, payloads = self.tick, self._payloads
         packets = [
-            Packet(sender=int(s), range_m=float(r), bearing=float(b), tick=self.tick, payload=self._payloads[s])
+            Packet(s, r, b, tick, payloads[s])
             for s, r, b in zip(tx_idx.tolist(), rng_m.tolist(), brg_m.tolist(), strict=True)
         ]
         self.channel.send(self.tick, tx_idx, rx_idx, packets)
