@@ -107,7 +107,7 @@ def test_group_labels_equal_a_union_find_reference_on_random_swarms():
         xy = rng.uniform(0, 0.25 * np.sqrt(n), (n, 2))
         parent = list(range(n))
 
-        def find(a):
+        def find(a, parent=parent):
             while parent[a] != a:
                 a = parent[a]
             return a

@@ -65,3 +65,12 @@ def test_a_bad_value_fails_before_any_run(tmp_path):
     with pytest.raises(ConfigError, match=r"channel\.loss"):
         sweep(req)
     assert not (tmp_path / "bad" / "cells").exists()
+
+
+def test_a_sweep_without_a_grid_is_one_combination_of_the_fixed_values(tmp_path):
+    req = SweepRequest(out=tmp_path / "one", grid={}, seeds=2, jobs=1,
+                       fixed={"run.duration_s": 2.0, "run.robots": 3}, progress=False)  # fmt: skip
+    rows, agg, failed = sweep(req)
+    assert failed == 0 and len(rows) == 2 and len(agg) == 1 and agg[0]["runs"] == 2
+    s = json.loads((req.out / "cells" / cells_of(req)[0].name / "summary.json").read_text())
+    assert s["robots"] == 3

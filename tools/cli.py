@@ -175,9 +175,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 def cmd_sweep(args: argparse.Namespace) -> int:
     from tools.sweep import SweepRequest, cells_of, format_table, parse_grid, sweep
 
-    grid = parse_grid(args.set)
-    if not grid:
-        grid = {"run.robots": [10]}
+    grid = parse_grid(args.set)  # no --set: one combination (the --fix values), many seeds
     req = SweepRequest(
         out=args.out, grid=grid, seeds=args.seeds, seed_start=args.seed_start, jobs=args.jobs, preset=args.preset,
         scenario=args.scenario, fixed=parse_sets(args.fix), transport=args.transport, record=args.record,
