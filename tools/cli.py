@@ -85,11 +85,12 @@ def controller_overrides(args: argparse.Namespace) -> dict[str, Any]:
 def cmd_run(args: argparse.Namespace) -> int:
     from tools.launch import RunRequest, run
 
+    world_only = args.command == "world"
     scenario = scenario_from_args(args)
     controller = controller_overrides(args)
     out = args.out or Path("runs") / f"{time.strftime('%Y%m%d-%H%M%S')}-seed{scenario.run.seed}"
     print(
-        f"swarmsplit run: {scenario.run.robots} robots, preset {args.preset}, seed {scenario.run.seed}, "
+        f"swarmsplit {args.command}: {scenario.run.robots} robots, preset {args.preset}, seed {scenario.run.seed}, "
         f"{scenario.run.duration_s:g} s ({scenario.ticks} ticks), transport {args.transport} -> {out}",
         file=sys.stderr,
     )
@@ -102,11 +103,15 @@ def cmd_run(args: argparse.Namespace) -> int:
             transport=args.transport,
             progress=not args.quiet,
             controller_overrides=controller,
+            spawn_agents=not world_only,
+            listen=getattr(args, "listen", None),
+            run_id=getattr(args, "run_id", None),
+            zenoh_config=getattr(args, "zenoh_config", None),
         )
     )
     print_summary(result.summary, out)
     if result.exit_code != 0:
-        print(f"swarmsplit run: {result.message}", file=sys.stderr)
+        print(f"swarmsplit {args.command}: {result.message}", file=sys.stderr)
     if args.out is None:
         latest = Path("runs") / "latest"
         try:
@@ -273,7 +278,10 @@ def cmd_agent(args: argparse.Namespace) -> int:
         return agent_main(["--id", str(ids[0]), *passthrough])
     from tools.launch import stop_processes
 
-    procs = [subprocess.Popen([sys.executable, "-m", "agents.process", "--id", str(i), *passthrough]) for i in ids]
+    procs = [
+        subprocess.Popen([sys.executable, "-m", "agents.process", "--id", str(i), *passthrough, "--exit-with-parent"])
+        for i in ids
+    ]
     try:
         codes = [p.wait() for p in procs]
     except KeyboardInterrupt:
@@ -365,6 +373,28 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_run)
+    p = sub.add_parser(
+        "world",
+        help="run the world alone; robots join from this or other hosts with `swarmsplit agent`",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Open the world's zenoh session on --listen, wait for the N robots to join (liveliness), run "
+        "the scenario in lockstep and write the same outputs as `swarmsplit run`.",
+        epilog="example (two hosts):\n"
+        "  host A: swarmsplit world --listen tcp/192.0.2.10:7447 --robots 10 --run-id demo\n"
+        "  host B: swarmsplit agent --ids 0-9 --run demo --connect tcp/192.0.2.10:7447",
+    )
+    _add_run_args(p)
+    p.add_argument(
+        "--listen",
+        default="tcp/127.0.0.1:7447",
+        metavar="ENDPOINT",
+        help="endpoint the robots connect to (default: tcp/127.0.0.1:7447)",
+    )
+    p.add_argument("--run-id", metavar="RUN", help="run id the robots must be given (default: random, printed)")
+    p.add_argument("--zenoh-config", metavar="FILE.json5", help="a full zenoh configuration for the world's session")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_run, transport="zenoh")
+
     _add_sweep_parser(sub)
 
     p = sub.add_parser(

@@ -50,6 +50,8 @@ class RunRequest:
     progress: bool = True
     run_id: str | None = None
     controller_overrides: dict[str, Any] = field(default_factory=dict)  # dotted keys of the preset
+    spawn_agents: bool = True  # False: `swarmsplit world`, the robots come from elsewhere
+    zenoh_config: str | None = None  # a full zenoh configuration file for the world's session
 
 
 @dataclass(slots=True)
@@ -155,6 +157,7 @@ def run(req: RunRequest) -> RunResult:
     recorder = None
     link: WorldLink | None = None
     outcome = Outcome(False, "not started", 0.0, 0)
+    events: list[dict[str, Any]] | None = None
     message = ""
     try:
         with ExitStack() as stack:
@@ -167,22 +170,24 @@ def run(req: RunRequest) -> RunResult:
                 import zenoh
 
                 endpoint = req.listen or f"tcp/127.0.0.1:{free_tcp_port()}"
-                session = zenoh.open(make_config(mode="router", listen=[endpoint]))
+                session = zenoh.open(make_config(mode="router", listen=[endpoint], config_file=req.zenoh_config))
                 stack.callback(session.close)
                 link = ZenohWorldLink(session, Keys(run_id), world.n)
                 stack.callback(link.close)
                 log = stack.enter_context(open(req.out / "agents.log", "ab"))
-                procs = [
-                    spawn_agent(
-                        i,
-                        run_id=run_id,
-                        preset=req.preset,
-                        endpoint=endpoint,
-                        log=log,
-                        overrides=req.controller_overrides,
+                if req.spawn_agents:
+                    procs = [
+                        spawn_agent(i, run_id=run_id, preset=req.preset, endpoint=endpoint, log=log,
+                                    overrides=req.controller_overrides)
+                        for i in range(world.n)
+                    ]  # fmt: skip
+                else:
+                    print(
+                        f"world: run {run_id} listening on {endpoint}; start the robots with\n"
+                        f"  swarmsplit agent --ids 0-{world.n - 1} --run {run_id} --connect {endpoint}",
+                        file=sys.stderr,
+                        flush=True,
                     )
-                    for i in range(world.n)
-                ]
                 stack.callback(stop_processes, procs)
                 stack.callback(link.announce_end, "world finished")
                 missing = link.wait_for_robots(req.scenario.lockstep.join_timeout_s, should_stop=stop)
@@ -202,9 +207,14 @@ def run(req: RunRequest) -> RunResult:
                 recorder = Recorder(req.out / "run.rrd", run_id=run_id, world=world)
             bar = stack.enter_context(_progress(world.ticks, req.progress))
 
+            seen_events = [0]
+
             def on_tick(w: World) -> None:
                 if recorder is not None:
                     recorder.log(w)
+                    for e in link.events[seen_events[0] :]:
+                        recorder.log_event(w.t, f"robot {e['id']} {e['event']} at tick {e['tick']}")
+                    seen_events[0] = len(link.events)
                 bar.update(1)
                 if w.tick % 16 == 0:
                     bar.set_postfix_str(
@@ -212,6 +222,7 @@ def run(req: RunRequest) -> RunResult:
                     )
 
             outcome = run_lockstep(world, link, on_tick=on_tick, should_stop=stop)
+            events = list(link.events)  # before shutdown: agents leaving at the end are not losses
             if not outcome.completed:
                 outcome.reason = f"interrupted by {stop.signal_name or 'signal'}"
     except RunError as exc:
@@ -230,6 +241,7 @@ def run(req: RunRequest) -> RunResult:
             link=link or InprocLink({}),
             agents=agents,
             transport=req.transport,
+            events=events,
         )
         summary["run_id"] = run_id
         summary["controller"] = preset.to_dict()

@@ -23,8 +23,12 @@ class LinkStats:
     late: int = 0  # valid replies for a tick that is already over
 
 
+SILENT_AFTER = 3  # consecutive missed replies after which a live robot is no longer waited for
+
+
 class WorldLink(Protocol):
     stats: LinkStats
+    events: list[dict[str, Any]]  # robots joining and leaving, with the tick
 
     def exchange(self, tick: int, rx: dict[int, bytes], timeout_s: float) -> dict[int, Tx]: ...
 
@@ -38,6 +42,7 @@ class InprocLink:
         """`handlers[i].handle(rx_bytes) -> tx_bytes | None`, e.g. `agents.process.Agent`."""
         self.handlers = handlers
         self.stats = LinkStats()
+        self.events: list[dict[str, Any]] = []
 
     def exchange(self, tick: int, rx: dict[int, bytes], timeout_s: float) -> dict[int, Tx]:
         replies: dict[int, Tx] = {}
@@ -82,10 +87,11 @@ class ZenohWorldLink:
         self.robots = robots
         self.stats = LinkStats()
         self.alive: set[int] = set()
-        self.joined_at: dict[int, float] = {}
-        self.left_at: dict[int, float] = {}
+        self.events: list[dict[str, Any]] = []
+        self._misses = [0] * robots
         self._cond = threading.Condition()
         self._tick = -1
+        self._last_tick = -1
         self._replies: dict[int, Tx] = {}
         self._pubs = [session.declare_publisher(keys.rx(i)) for i in range(robots)]
         self._control = session.declare_publisher(keys.control)
@@ -102,7 +108,7 @@ class ZenohWorldLink:
             if tx is None or not 0 <= tx.robot_id < self.robots:
                 return
             self._replies[tx.robot_id] = tx
-            if self.alive.issubset(self._replies):
+            if self._awaited().issubset(self._replies):
                 self._cond.notify_all()
 
     def _on_alive(self, sample: Any) -> None:
@@ -110,13 +116,18 @@ class ZenohWorldLink:
         if rid is None or not 0 <= rid < self.robots:
             return
         with self._cond:
-            if sample.kind == self._zenoh.SampleKind.DELETE:
+            left = sample.kind == self._zenoh.SampleKind.DELETE
+            if left:
                 self.alive.discard(rid)
-                self.left_at[rid] = time.monotonic()
             else:
                 self.alive.add(rid)
-                self.joined_at[rid] = time.monotonic()
+                self._misses[rid] = 0
+            self.events.append({"id": rid, "event": "left" if left else "joined", "tick": self._last_tick + 1})
             self._cond.notify_all()
+
+    def _awaited(self) -> set[int]:
+        """Live robots that have not gone silent (a silent one is awaited again once it answers)."""
+        return {r for r in self.alive if self._misses[r] < SILENT_AFTER}
 
     def wait_for_robots(self, timeout_s: float, should_stop: Any = None) -> list[int]:
         """Wait until every robot's liveliness token is seen; returns the ids still missing."""
@@ -138,7 +149,7 @@ class ZenohWorldLink:
             self._pubs[rid].put(data)
         deadline = time.monotonic() + timeout_s
         with self._cond:
-            while not self.alive.issubset(self._replies):
+            while not self._awaited().issubset(self._replies):
                 left = deadline - time.monotonic()
                 if left <= 0:
                     break
@@ -146,11 +157,15 @@ class ZenohWorldLink:
             replies = self._replies
             self._replies = {}
             self._tick = -1
+            self._last_tick = tick
+            for r in range(self.robots):
+                self._misses[r] = 0 if r in replies else self._misses[r] + 1
         return replies
 
     def announce_end(self, reason: str = "") -> None:
         """Tell every process of the run that it is over (they exit on it)."""
         self._control.put(encode(Control(cmd="end", reason=reason)))
+        time.sleep(0.2)  # let it leave before the world's token goes: robots then exit on "end", not on loss
 
     def close(self, reason: str = "") -> None:
         """Undeclare everything this link declared (the session stays open for its owner to close)."""

@@ -63,10 +63,12 @@ def build_summary(
     agents: list[dict[str, int]],
     mode: str = "lockstep",
     transport: str = "zenoh",
+    events: list[dict[str, Any]] | None = None,
 ) -> dict[str, Any]:
     """Everything `summary.json` reports; the metrics come from true state only."""
     sc = world.scenario
     k = world.tick
+    events = list(link.events if events is None else events)
     report = evaluate_split(
         labels=world.history_labels[: k + 1],
         theta=world.history_pose[: k + 1, :, 2],
@@ -103,6 +105,8 @@ def build_summary(
         "missed_commands": world.counters.missed_commands,
         "missed_by_robot": {str(r): n for r, n in world.counters.missed_by_robot.items() if n},
         "watchdog_stops": world.counters.watchdog_stops,
+        "robot_events": events,
+        "robots_lost": robots_lost(events),
         "rejected_messages": link.stats.rejected,
         "late_replies": link.stats.late,
         "collisions": world.counters.collisions,
@@ -129,3 +133,11 @@ def write_outputs(out_dir: Path, world: World, summary: dict[str, Any]) -> None:
     tmp = out_dir / "summary.json.tmp"
     tmp.write_text(json.dumps(summary, indent=2, sort_keys=False) + "\n")
     tmp.replace(out_dir / "summary.json")
+
+
+def robots_lost(events: list[dict[str, Any]]) -> list[int]:
+    """Robots whose last liveliness event is a departure: gone at the end of the run."""
+    last: dict[int, str] = {}
+    for e in events:
+        last[e["id"]] = e["event"]
+    return sorted(r for r, ev in last.items() if ev == "left")

@@ -54,6 +54,8 @@ def blueprint() -> rrb.Blueprint:
                 rrb.TimeSeriesView(name="Angular velocity (Fig. 6)", origin="series/omega"),
                 rrb.TimeSeriesView(name="Flock", origin="series/flock"),
                 rrb.TimeSeriesView(name="Comms", origin="series/comms"),
+                rrb.TextLogView(name="Events", origin="events"),
+                row_shares=[3, 3, 2, 2, 1],
             ),
             column_shares=[3, 2],
         ),
@@ -153,6 +155,11 @@ class Recorder:
         self._last_heading = th.copy()
         if len(self._series_t) >= FLUSH_EVERY or world.done:
             self.flush_series()
+
+    def log_event(self, t: float, text: str, level: str = "WARN") -> None:
+        """A line in the recording's `events` log (robots leaving, joining, ...)."""
+        self.rec.set_time("sim_time", duration=t)
+        self.rec.log("events", rr.TextLog(text, level=level))
 
     def flush_series(self) -> None:
         if not self._series_t:
