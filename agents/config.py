@@ -55,6 +55,15 @@ class Pairing:
         0.0, min=0.0, max=0.999, doc="broadcast max(own c, decay x leader's c): intensity relayed down the chain"
     )
     hold_s: float = bounded(0.0, min=0.0, max=1000.0, doc="time constant of a decaying peak-hold of own c (0: none)")
+    intensity_source: Literal["broadcast", "relative"] = bounded(
+        "broadcast",
+        doc="broadcast: c_j is j's own turn rate from its odometry (DESIGN 2.4); relative: c_j is the rate of "
+        "change of j's relative heading phi_ij as I measure it (eq. 7 with eq. 3's relative heading)",
+    )
+    relative_window_ticks: int = bounded(4, min=1, max=100, doc="relative: differentiate phi_ij over this many ticks")
+    threshold_on: Literal["score", "intensity"] = bounded(
+        "score", doc="apply c* to the pairing score (c_j or c_j / d_ij) or to the intensity c_j itself (eq. 8)"
+    )
     sticky_yields: bool = bounded(
         False, doc="a sticky pairing still yields to a neighbour more excited than the leader was when paired"
     )

@@ -21,6 +21,7 @@ class _Neighbour:
     packet: Packet
     arrived_tick: int
     range_m: float  # moving average of the measured range (perception.range_filter)
+    phi_history: list[tuple[int, float]] | None = None  # (tick, phi_ij) for pairing.intensity_source = relative
 
 
 @dataclass(frozen=True, slots=True)
@@ -77,7 +78,8 @@ class Controller:
             if old is None:
                 self._neighbours[pk.sender] = _Neighbour(pk, rx.tick, pk.range_m)
             elif pk.tick > old.packet.tick:  # packets may arrive out of order: keep the newest
-                self._neighbours[pk.sender] = _Neighbour(pk, rx.tick, lam * pk.range_m + (1.0 - lam) * old.range_m)
+                rng = lam * pk.range_m + (1.0 - lam) * old.range_m
+                self._neighbours[pk.sender] = _Neighbour(pk, rx.tick, rng, old.phi_history)
         memory = self.config.perception.neighbor_memory_ticks
         for rid in [r for r, n in self._neighbours.items() if rx.tick - n.arrived_tick > memory]:
             del self._neighbours[rid]
@@ -111,6 +113,8 @@ class Controller:
         packets = [n.packet for n in neighbours]
         phis = {pk.sender: self._relative_heading(pk) for pk in packets}
         known = {rid: phi for rid, phi in phis.items() if phi is not None}
+        if cfg.pairing.intensity_source == "relative":
+            self._record_relative(known)
 
         radius = cfg.perception.alignment_radius_m
         near = [phi for rid, phi in known.items() if radius <= 0.0 or self._neighbours[rid].range_m <= radius]
@@ -154,18 +158,40 @@ class Controller:
         )
         return Tx(robot_id=self.robot_id, tick=rx.tick, wheel_left_rpm=wl, wheel_right_rpm=wr, payload=payload)
 
+    def _record_relative(self, known: dict[int, float]) -> None:
+        window = self.config.pairing.relative_window_ticks
+        for rid, phi in known.items():
+            nb = self._neighbours[rid]
+            hist = nb.phi_history if nb.phi_history is not None else []
+            if not hist or hist[-1][0] != nb.packet.tick:
+                hist.append((nb.packet.tick, phi))
+            nb.phi_history = hist[-(window + 1) :]
+
+    def _intensity(self, pk: Packet) -> float:
+        """c_j of eq. 7 as this robot sees it (pairing.intensity_source)."""
+        if self.config.pairing.intensity_source == "broadcast":
+            return pk.payload.c
+        hist = self._neighbours[pk.sender].phi_history or []
+        if len(hist) < 2 or hist[-1][0] == hist[0][0]:
+            return 0.0
+        (t0, p0), (t1, p1) = hist[0], hist[-1]
+        return abs(cm.wrap(p1 - p0)) / ((t1 - t0) * self.config.perception.dt)
+
     def _pick_leader(self, packets: list[Packet], known: dict[int, float], c_self: float, t: float) -> int | None:
         pc = self.config.pairing
         score_range = pc.score == "intensity_over_range"
-        candidates = [
-            (pk.sender, pk.payload.c / max(self._neighbours[pk.sender].range_m, 1e-3) if score_range else pk.payload.c)
-            for pk in packets
-            if pk.sender in known
-            and not (pc.avoid_mutual and pk.payload.partner == self.robot_id)
-            and (pc.radius_m <= 0.0 or self._neighbours[pk.sender].range_m <= pc.radius_m)
-            and not (pc.require_more_excited and pk.payload.c <= c_self)
-        ]
-        best = cm.select_leader(candidates, pc.c_star)  # eq. 8
+        candidates = []
+        for pk in packets:
+            if pk.sender not in known or (pc.avoid_mutual and pk.payload.partner == self.robot_id):
+                continue
+            rng = self._neighbours[pk.sender].range_m
+            if (pc.radius_m > 0.0 and rng > pc.radius_m) or (pc.require_more_excited and pk.payload.c <= c_self):
+                continue
+            c = self._intensity(pk)
+            if pc.threshold_on == "intensity" and c < pc.c_star:
+                continue
+            candidates.append((pk.sender, c / max(rng, 1e-3) if score_range else c))
+        best = cm.select_leader(candidates, pc.c_star if pc.threshold_on == "score" else -math.inf)  # eq. 8
         sticky = pc.sticky_s > 0.0 and self._leader in known and t - self._leader_since < pc.sticky_s
         if sticky:
             stronger = pc.sticky_yields and best is not None and dict(candidates)[best] > self._leader_score
