@@ -1,0 +1,84 @@
+"""Thousands of malformed messages on the world's and an agent's keys during a live run."""
+
+from __future__ import annotations
+
+import json
+import math
+import random
+import time
+
+import msgpack
+import numpy as np
+import pytest
+
+from bus_schema.keys import Keys
+from bus_schema.messages import SCHEMA_VERSION
+from bus_schema.zenoh_config import free_tcp_port, make_config
+from tests.conftest import wait_until
+
+pytestmark = pytest.mark.timeout(180)
+
+
+def garbage(rng: random.Random, kind: str) -> bytes:
+    choice = rng.randrange(7)
+    if choice == 0:
+        return rng.randbytes(rng.randrange(0, 200))
+    if choice == 1:
+        return msgpack.packb({"v": SCHEMA_VERSION, "k": kind, "id": 3, "tick": "x"})
+    if choice == 2:
+        return msgpack.packb({"v": SCHEMA_VERSION, "k": kind, "id": 3, "tick": 5, "wl": math.nan, "wr": 0.0,
+                              "p": {"c": 0.0, "w": 0.0, "a": [1.0, 0.0], "b": [], "l": -1}})  # fmt: skip
+    if choice == 3:
+        return msgpack.packb({"v": 999, "k": kind})
+    if choice == 4:
+        return msgpack.packb([[[[[]]]]] * 50)
+    if choice == 5:  # robot 5's reply sent on robot 3's key: a spoof
+        return msgpack.packb({"v": SCHEMA_VERSION, "k": "tx", "id": 5, "tick": 5, "wl": 1e300, "wr": 0.0,
+                              "p": {"c": 0.0, "w": 0.0, "a": [1.0, 0.0], "b": [], "l": -1}})  # fmt: skip
+    return msgpack.packb({"v": SCHEMA_VERSION, "k": kind, "pk": [[1, math.inf, 0.0, 0, {}]] * 10})
+
+
+def test_world_and_agents_survive_thousands_of_malformed_messages(cli, tmp_path):
+    import zenoh
+
+    port = free_tcp_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    out = tmp_path / "run"
+    world = cli.start("world", "--listen", endpoint, "--robots", "4", "--duration", "120", "--run-id", "fuzz",
+                      "--out", str(out), "--quiet", "--no-record")  # fmt: skip
+    agents = cli.start("agent", "--ids", "0-3", "--run", "fuzz", "--connect", endpoint)
+    keys = Keys("fuzz")
+    session = None
+    rng = random.Random(0)
+    sent = 0
+    try:
+        time.sleep(1.0)
+        session = zenoh.open(make_config(mode="client", connect=[endpoint]))
+        pubs = [session.declare_publisher(keys.tx(3)), session.declare_publisher(keys.rx(2))]
+        deadline = time.monotonic() + 4.0
+        while time.monotonic() < deadline and sent < 6000:
+            pubs[0].put(garbage(rng, "tx"))
+            pubs[1].put(garbage(rng, "rx"))
+            sent += 2
+            if sent % 200 == 0:
+                time.sleep(0.01)
+        for p in pubs:
+            p.undeclare()
+    finally:
+        if session is not None:
+            session.close()
+    assert world.poll() is None, "the run ended before the injection did: lengthen it"
+    world.wait(timeout=120)
+    agents.wait(timeout=20)
+    _, err = agents.communicate()
+    assert world.returncode == 0, world.stderr.read().decode()[-2000:]
+    s = json.loads((out / "summary.json").read_text())
+    assert s["completed"] and sent >= 2000
+    assert s["rejected_messages"] >= 0.9 * sent / 2  # nearly every tx-key message arrived and was rejected
+    assert s["robots_lost"] == []
+    traj = np.load(out / "trajectory.npz")
+    assert np.all(np.isfinite(traj["pose"])) and np.all(np.isfinite(traj["omega"]))
+    assert wait_until(lambda: agents.poll() is not None, 5)
+    assert agents.returncode == 0
+    line = next(ln for ln in err.decode().splitlines() if ln.startswith("agent 2:"))
+    assert int(line.split(",")[-1].split()[0]) >= 0.9 * sent / 2  # agent 2 rejected what came on its rx key
