@@ -19,7 +19,7 @@ import time
 from agents.config import load_preset
 from agents.controller import Controller
 from bus_schema.keys import Keys
-from bus_schema.messages import SchemaError, decode_control, decode_rx, encode
+from bus_schema.messages import Rx, SchemaError, Tx, decode_control, decode_rx, encode
 from bus_schema.toml_schema import ConfigError, parse_sets
 from bus_schema.zenoh_config import add_zenoh_args, config_from_args
 
@@ -77,13 +77,18 @@ class Agent:
         except SchemaError:
             self.rejected += 1
             return None
+        tx = self.handle_rx(rx)
+        return None if tx is None else encode(tx)
+
+    def handle_rx(self, rx: Rx) -> Tx | None:
+        """A decoded Rx -> the controller's Tx, or None for a message that is not mine or is old."""
         with self._lock:
             if rx.robot_id != self.robot_id or rx.tick <= self.last_tick:
                 self.rejected += 1
                 return None
             self.received += 1
             self.last_tick = rx.tick
-            return encode(self.controller.step(rx))
+            return self.controller.step(rx)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -10,7 +10,7 @@ import pytest
 from agents.config import ControllerConfig, load_preset
 from agents.controller import Controller
 from agents.process import Agent
-from bus_schema.messages import Packet, Payload, Rx, Tx, encode
+from bus_schema.messages import Packet, Payload, Rx, Tx
 from bus_schema.toml_schema import ConfigError
 from world.links import InprocLink
 from world.lockstep import run_lockstep
@@ -36,6 +36,18 @@ def test_two_lockstep_runs_with_one_seed_are_identical_and_another_seed_differs(
     assert not np.allclose(runs[0], runs[2])
 
 
+def test_in_process_runs_are_identical_with_messages_as_bytes_or_as_objects():
+    poses = []
+    for wire in (True, False):
+        sc = load_scenario(None, {"run.seed": 9, "run.duration_s": 45.0})
+        cfg = load_preset("calibrated")
+        world = World(sc)
+        link = InprocLink({i: Agent(i, Controller(i, cfg)) for i in range(world.n)}, wire=wire)
+        assert run_lockstep(world, link).completed
+        poses.append(world.history_pose)
+    assert np.array_equal(poses[0], poses[1])
+
+
 def test_the_paper_preset_runs_to_the_end_too():
     world, link = inproc_world("paper", **{"run.duration_s": 5.0})
     assert run_lockstep(world, link).completed
@@ -59,7 +71,7 @@ def test_a_silent_robot_keeps_its_command_for_the_watchdog_then_stops():
 
 
 def _replies(link, world, rx):
-    return link.exchange(world.tick, {r: encode(m) for r, m in rx.items()}, 0.1)
+    return link.exchange(world.tick, rx, 0.1)
 
 
 def test_full_loss_delivers_nothing_and_counts_every_drop():

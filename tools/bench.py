@@ -70,8 +70,8 @@ def message_sizes(n: int, preset: str, ticks: int = 40) -> tuple[float, float]:
     link = InprocLink(agents)
     rx_sizes, tx_sizes = [], []
     while not world.done:
-        rx = encode_all(world.sense())
-        rx_sizes.extend(len(b) for b in rx.values())
+        rx = world.sense()
+        rx_sizes.extend(len(b) for b in encode_all(rx).values())
         replies = link.exchange(world.tick, rx, 1.0)
         tx_sizes.extend(len(encode(tx)) for tx in replies.values())
         world.step(replies)

@@ -50,6 +50,7 @@ class RunRequest:
     progress: bool = True
     run_id: str | None = None
     controller_overrides: dict[str, Any] = field(default_factory=dict)  # dotted keys of the preset
+    inproc_wire: bool = False  # inproc: pass messages as bytes (True) or as objects (False, same results)
     spawn_agents: bool = True  # False: `swarmsplit world`, the robots come from elsewhere
     zenoh_config: str | None = None  # a full zenoh configuration file for the world's session
 
@@ -165,7 +166,8 @@ def run(req: RunRequest) -> RunResult:
                 from agents.controller import Controller
                 from agents.process import Agent
 
-                link = InprocLink({i: Agent(i, Controller(i, preset)) for i in range(world.n)})
+                handlers = {i: Agent(i, Controller(i, preset)) for i in range(world.n)}
+                link = InprocLink(handlers, wire=req.inproc_wire)
             elif req.transport == "zenoh":
                 import zenoh
 

@@ -1,9 +1,10 @@
 """How the world reaches its robots: one small interface, two transports.
 
-`exchange(tick, rx_bytes, timeout)` sends every robot its tick-k Rx bytes and returns the valid
-tick-k Tx replies that came back in time. Both transports carry the same encoded bytes, so a run
-is identical whether the controllers live in this process (`InprocLink`, for tests and sweeps) or
-in their own processes on a zenoh bus (`ZenohWorldLink`).
+`exchange(tick, rx, timeout)` sends every robot its tick-k Rx and returns the valid tick-k Tx replies
+that came back in time. `ZenohWorldLink` encodes them (bus_schema) and carries the bytes to robot
+processes; `InprocLink` hands them to controllers in this process, as bytes (`wire=True`) or, since
+decode(encode(m)) == m exactly, as the message objects themselves (faster, for sweeps). The tests
+check that all three give bit-identical trajectories.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 from bus_schema.keys import Keys
-from bus_schema.messages import Control, SchemaError, Tx, decode_tx, encode
+from bus_schema.messages import Control, Rx, SchemaError, Tx, decode_tx, encode, encode_all
 
 
 @dataclass(slots=True)
@@ -30,29 +31,34 @@ class WorldLink(Protocol):
     stats: LinkStats
     events: list[dict[str, Any]]  # robots joining and leaving, with the tick
 
-    def exchange(self, tick: int, rx: dict[int, bytes], timeout_s: float) -> dict[int, Tx]: ...
+    def exchange(self, tick: int, rx: dict[int, Rx], timeout_s: float) -> dict[int, Tx]: ...
 
     def close(self, reason: str = "") -> None: ...
 
 
 class InprocLink:
-    """Every controller in this process; messages still cross as bytes through bus_schema."""
+    """Every controller in this process (`handlers[i]` is an `agents.process.Agent`)."""
 
-    def __init__(self, handlers: dict[int, Any]) -> None:
-        """`handlers[i].handle(rx_bytes) -> tx_bytes | None`, e.g. `agents.process.Agent`."""
+    def __init__(self, handlers: dict[int, Any], *, wire: bool = True) -> None:
         self.handlers = handlers
+        self.wire = wire
         self.stats = LinkStats()
         self.events: list[dict[str, Any]] = []
 
-    def exchange(self, tick: int, rx: dict[int, bytes], timeout_s: float) -> dict[int, Tx]:
+    def exchange(self, tick: int, rx: dict[int, Rx], timeout_s: float) -> dict[int, Tx]:
         replies: dict[int, Tx] = {}
-        for rid, data in rx.items():
+        if self.wire:
+            for rid, data in encode_all(rx).items():
+                handler = self.handlers.get(rid)
+                out = handler.handle(data) if handler is not None else None
+                tx = _accept(out, rid, tick, self.stats) if out is not None else None
+                if tx is not None:
+                    replies[rid] = tx
+            return replies
+        for rid, msg in rx.items():
             handler = self.handlers.get(rid)
-            out = handler.handle(data) if handler is not None else None
-            if out is None:
-                continue
-            tx = _accept(out, rid, tick, self.stats)
-            if tx is not None:
+            tx = handler.handle_rx(msg) if handler is not None else None
+            if tx is not None and tx.robot_id == rid and tx.tick == tick:
                 replies[rid] = tx
         return replies
 
@@ -141,11 +147,12 @@ class ZenohWorldLink:
                 self._cond.wait(min(left, 0.1))
             return sorted(want - self.alive)
 
-    def exchange(self, tick: int, rx: dict[int, bytes], timeout_s: float) -> dict[int, Tx]:
+    def exchange(self, tick: int, rx: dict[int, Rx], timeout_s: float) -> dict[int, Tx]:
+        data_by_id = encode_all(rx)
         with self._cond:
             self._tick = tick
             self._replies = {}
-        for rid, data in rx.items():
+        for rid, data in data_by_id.items():
             self._pubs[rid].put(data)
         deadline = time.monotonic() + timeout_s
         with self._cond:

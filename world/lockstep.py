@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from bus_schema.messages import SCHEMA_VERSION, encode_all
+from bus_schema.messages import SCHEMA_VERSION
 from bus_schema.toml_schema import to_dict
 from world.links import WorldLink
 from world.metrics import evaluate_split
@@ -47,7 +47,7 @@ def run_lockstep(
         if should_stop is not None and should_stop():
             return Outcome(False, "interrupted", time.perf_counter() - start, world.tick)
         rx = world.sense()
-        replies = link.exchange(world.tick, encode_all(rx), timeout)
+        replies = link.exchange(world.tick, rx, timeout)
         world.step(replies)
         if on_tick is not None:
             on_tick(world)
