@@ -74,3 +74,40 @@ def test_a_sweep_without_a_grid_is_one_combination_of_the_fixed_values(tmp_path)
     assert failed == 0 and len(rows) == 2 and len(agg) == 1 and agg[0]["runs"] == 2
     s = json.loads((req.out / "cells" / cells_of(req)[0].name / "summary.json").read_text())
     assert s["robots"] == 3
+
+
+def test_terminating_a_sweep_stops_its_workers_and_it_resumes(cli, tmp_path):
+    import os
+    import signal
+    import time
+    from pathlib import Path
+
+    from tests.conftest import pid_alive, wait_until
+
+    out = tmp_path / "sw"
+    p = cli.start("sweep", "--out", str(out), "--set", "channel.loss=0,0.2", "--seeds", "3", "--jobs", "2",
+                  "--fix", "run.duration_s=60", "--quiet")  # fmt: skip
+
+    def workers() -> list[int]:
+        try:
+            kids = Path(f"/proc/{p.pid}/task/{p.pid}/children").read_text().split()
+        except OSError:
+            return []
+        return [int(k) for k in kids]
+
+    assert wait_until(lambda: len(workers()) >= 2, timeout=30)
+    kids = workers()
+    cli.extra_pids.extend(kids)
+    time.sleep(1.0)
+    os.kill(p.pid, signal.SIGTERM)
+    p.wait(timeout=30)
+    assert p.returncode == 130
+    assert wait_until(lambda: not any(pid_alive(k) for k in kids), timeout=10)
+    r = cli.run("sweep", "--out", str(out), "--set", "channel.loss=0,0.2", "--seeds", "3", "--jobs", "2",
+                "--fix", "run.duration_s=3", "--quiet")  # fmt: skip
+    assert r.returncode == 0, r.stderr[-2000:]
+    # other --fix values are other cells: nothing of the interrupted 60 s sweep is mixed into this one
+    import csv
+
+    with (out / "results.csv").open() as f:
+        assert all(float(row["duration_s"]) < 4.0 for row in csv.DictReader(f))

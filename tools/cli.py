@@ -189,7 +189,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     print(f"swarmsplit sweep: {len(cells_of(req))} runs ({len(cells_of(req)) // max(1, args.seeds)} combinations "
           f"x {args.seeds} seeds), "
           f"{args.jobs} jobs, transport {args.transport} -> {args.out}", file=sys.stderr)  # fmt: skip
-    _rows, agg, failed = sweep(req)
+    try:
+        _rows, agg, failed = sweep(req)
+    except KeyboardInterrupt:
+        print("swarmsplit sweep: interrupted; finished runs are kept, rerun the command to resume", file=sys.stderr)
+        return 130
     print(format_table(agg, list(grid)))
     print(
         f"results: {args.out}/results.csv, {args.out}/aggregate.csv, {args.out}/aggregate.md"

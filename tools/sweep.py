@@ -16,6 +16,7 @@ import json
 import math
 import multiprocessing
 import os
+import signal
 import statistics
 import sys
 from collections.abc import Iterable
@@ -80,10 +81,11 @@ def wilson(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
 class Cell:
     combo: tuple[tuple[str, Any], ...]
     seed: int
+    context: str = ""  # preset, scenario and --fix values: a change makes new cells, never mixes results
 
     @property
     def combo_id(self) -> str:
-        return hashlib.sha1(json.dumps(self.combo, sort_keys=True).encode()).hexdigest()[:10]
+        return hashlib.sha1(json.dumps([self.context, self.combo], sort_keys=True).encode()).hexdigest()[:10]
 
     @property
     def name(self) -> str:
@@ -108,7 +110,9 @@ class SweepRequest:
 def cells_of(req: SweepRequest) -> list[Cell]:
     keys = list(req.grid)
     combos = [tuple(zip(keys, vals, strict=True)) for vals in itertools.product(*(req.grid[k] for k in keys))]
-    return [Cell(c, s) for c in combos for s in range(req.seed_start, req.seed_start + req.seeds)]
+    context = json.dumps({"preset": req.preset, "scenario": req.scenario, "fixed": req.fixed,
+                          "transport": req.transport}, sort_keys=True)  # fmt: skip
+    return [Cell(c, s, context) for c in combos for s in range(req.seed_start, req.seed_start + req.seeds)]
 
 
 def _overrides(req: SweepRequest, cell: Cell) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -283,7 +287,9 @@ def sweep(req: SweepRequest) -> tuple[list[dict[str, Any]], list[dict[str, Any]]
     bar = tqdm(total=total, initial=total - len(todo), unit="run", desc="sweep", file=sys.stderr,
                disable=not req.progress, dynamic_ncols=True, mininterval=0.5)  # fmt: skip
     ctx = multiprocessing.get_context("spawn")  # never fork a process that may hold a zenoh session
-    with ProcessPoolExecutor(max_workers=max(1, req.jobs), mp_context=ctx) as pool:
+    pool = ProcessPoolExecutor(max_workers=max(1, req.jobs), mp_context=ctx)
+    old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+    try:
         pending = set()
         it = iter(todo)
         for cell in itertools.islice(it, max(1, req.jobs) * 2):
@@ -305,9 +311,28 @@ def sweep(req: SweepRequest) -> tuple[list[dict[str, Any]], list[dict[str, Any]]
                 nxt = next(it, None)
                 if nxt is not None:
                     pending.add(pool.submit(run_cell, req, nxt))
+    except KeyboardInterrupt:
+        # stop every worker by pid; unfinished cells have no completed summary and are rerun on resume
+        workers = list(getattr(pool, "_processes", {}) or {})
+        pool.shutdown(wait=False, cancel_futures=True)
+        for pid in workers:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        bar.close()
+        collect(req)
+        raise
+    finally:
+        signal.signal(signal.SIGTERM, old_term)
+    pool.shutdown(wait=True)
     bar.close()
     rows, agg = collect(req)
     return rows, agg, failed
+
+
+def _raise_interrupt(_signum: int, _frame: Any) -> None:
+    raise KeyboardInterrupt
 
 
 def default_jobs() -> int:
