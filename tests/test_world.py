@@ -181,3 +181,23 @@ def test_scenario_files_are_validated_with_the_file_named(tmp_path):
     bad.write_text("[run\n")
     with pytest.raises(ConfigError, match="not valid TOML"):
         load_scenario(bad)
+
+
+def test_relative_intensity_is_the_rate_of_change_of_the_measured_relative_heading():
+    cfg = load_preset(
+        "calibrated",
+        {"pairing.intensity_source": "relative", "pairing.relative_window_ticks": 2, "pairing.c_star": 1.0,
+         "pairing.require_more_excited": False, "pairing.threshold_on": "intensity", "pairing.sticky_s": 0.0},
+    )  # fmt: skip
+    ctl = Controller(0, cfg)
+    dt = cfg.perception.dt
+    # neighbour 1 turns at 3 rad/s (its bearing of me changes), neighbour 2 holds its heading
+    for k in range(4):
+        packets = (
+            _packet(1, 0.0, 2.0 - 3.0 * dt * k, tick=k),
+            _packet(2, 0.0, 2.0, tick=k),
+        )
+        tx = ctl.step(Rx(robot_id=0, tick=k, t=k * dt, odometry=(0.0, 0.0), packets=packets))
+    assert ctl._intensity(ctl._neighbours[1].packet) == pytest.approx(3.0)
+    assert ctl._intensity(ctl._neighbours[2].packet) == pytest.approx(0.0)
+    assert tx.payload.partner == 1
