@@ -133,8 +133,12 @@ def _packet(sender, c, bearing_of_me, a=(1.0, 0.0), partner=-1, tick=0):
     )
 
 
+BROADCAST = {"pairing.intensity_source": "broadcast", "pairing.require_more_excited": True, "pairing.c_star": 3.0,
+             "pairing.score": "intensity", "pairing.threshold_on": "intensity", "pairing.sticky_s": 20.0}  # fmt: skip
+
+
 def test_the_controller_pairs_with_the_most_excited_neighbour_and_sticks_to_it():
-    ctl = Controller(0, load_preset("calibrated"))  # c* = 3, sticky 20 s, more-excited, avoid mutual
+    ctl = Controller(0, load_preset("calibrated", BROADCAST))  # c* = 3, sticky 20 s, more-excited, avoid mutual
     rx = Rx(robot_id=0, tick=0, t=0.0, odometry=(0.0, 0.0), packets=(_packet(1, 4.0, 2.0), _packet(2, 5.0, 2.0)))
     assert ctl.step(rx).payload.partner == 2
     calm = (_packet(1, 4.0, 2.0, tick=1), _packet(2, 0.0, 2.0, tick=1))
@@ -144,7 +148,7 @@ def test_the_controller_pairs_with_the_most_excited_neighbour_and_sticks_to_it()
 
 
 def test_the_controller_never_pairs_with_a_neighbour_that_follows_it():
-    ctl = Controller(0, load_preset("calibrated"))
+    ctl = Controller(0, load_preset("calibrated", BROADCAST))
     rx = Rx(robot_id=0, tick=0, t=0.0, odometry=(0.0, 0.0), packets=(_packet(1, 5.0, 2.0, partner=0),))
     assert ctl.step(rx).payload.partner == -1
 
