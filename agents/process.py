@@ -20,6 +20,7 @@ from agents.config import load_preset
 from agents.controller import Controller
 from bus_schema.keys import Keys
 from bus_schema.messages import Rx, SchemaError, Tx, decode_control, decode_rx, encode
+from bus_schema.security import authenticate, load_credentials
 from bus_schema.toml_schema import ConfigError, parse_sets
 from bus_schema.zenoh_config import add_zenoh_args, config_from_args
 
@@ -27,6 +28,7 @@ EXIT_OK = 0
 EXIT_USAGE = 2
 EXIT_WORLD_GONE = 3
 EXIT_IDLE = 4
+EXIT_CONNECT = 5
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -44,6 +46,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--exit-with-parent",
         action="store_true",
         help="exit when the process that started this one is gone (used by `swarmsplit run`)",
+    )
+    p.add_argument(
+        "--credentials",
+        metavar="FILE",
+        help="credentials file (JSON user/password, mode 0600) for a world that requires them",
     )
     p.add_argument("--echo-bytes", type=int, default=0, metavar="N", help=argparse.SUPPRESS)  # bench floor only
     p.add_argument(
@@ -115,7 +122,18 @@ def main(argv: list[str] | None = None) -> int:
 
     agent = Agent(args.id, controller)
     parent = os.getppid()
-    session = zenoh.open(config_from_args(args))
+    conf = config_from_args(args)
+    if args.credentials:
+        try:
+            authenticate(conf, load_credentials(args.credentials))
+        except ValueError as exc:
+            print(f"agent {args.id}: {exc}", file=sys.stderr)
+            return EXIT_USAGE
+    try:
+        session = zenoh.open(conf)
+    except Exception as exc:  # zenoh raises ZError for refused or unauthenticated connections
+        print(f"agent {args.id}: cannot join the world ({type(exc).__name__}: {exc})", file=sys.stderr)
+        return EXIT_CONNECT
     declared = []
     try:
         pub = session.declare_publisher(keys.tx(args.id))
@@ -156,6 +174,8 @@ def main(argv: list[str] | None = None) -> int:
         while not stop.wait(0.1):
             if args.exit_with_parent and os.getppid() != parent:
                 finish(EXIT_WORLD_GONE, "parent process gone")
+            elif agent.received and time.monotonic() - agent.last_message > args.world_timeout_s:
+                finish(EXIT_WORLD_GONE, f"no tick for {args.world_timeout_s:g} s: the world is gone")
             elif time.monotonic() - agent.last_message > args.idle_timeout_s:
                 finish(EXIT_IDLE, f"nothing received for {args.idle_timeout_s:g} s")
     finally:

@@ -1,4 +1,8 @@
-"""Thousands of malformed messages on the world's and an agent's keys during a live run."""
+"""Thousands of malformed messages on the world's and an agent's keys during a live run.
+
+Access control is off here (`--insecure`) so that the garbage reaches the decoders: defence in depth.
+With it on, an intruder cannot publish on these keys at all (tests/test_security.py).
+"""
 
 from __future__ import annotations
 
@@ -45,7 +49,7 @@ def test_world_and_agents_survive_thousands_of_malformed_messages(cli, tmp_path)
     endpoint = f"tcp/127.0.0.1:{port}"
     out = tmp_path / "run"
     world = cli.start("world", "--listen", endpoint, "--robots", "4", "--duration", "120", "--run-id", "fuzz",
-                      "--out", str(out), "--quiet", "--no-record")  # fmt: skip
+                      "--out", str(out), "--quiet", "--no-record", "--insecure")  # fmt: skip
     agents = cli.start("agent", "--ids", "0-3", "--run", "fuzz", "--connect", endpoint)
     keys = Keys("fuzz")
     session = None

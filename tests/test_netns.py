@@ -87,9 +87,12 @@ def test_world_and_robots_on_two_hosts_complete_a_run(two_hosts, tmp_path):
     world_ns, agent_ns, world_ip = two_hosts
     endpoint = f"tcp/{world_ip}:7447"
     out = tmp_path / "run"
+    creds = tmp_path / "credentials"  # the world generates them; robot i's file is all its host needs
     world = _in_ns(world_ns, "world", "--listen", endpoint, "--robots", "4", "--duration", "4", "--run-id", "twohost",
-                   "--out", str(out), "--quiet", "--no-record")  # fmt: skip
-    agents = _in_ns(agent_ns, "agent", "--ids", "0-3", "--run", "twohost", "--connect", endpoint)
+                   "--out", str(out), "--quiet", "--no-record", "--credentials-dir", str(creds))  # fmt: skip
+    assert wait_until(lambda: (creds / "robot-3.json").exists(), timeout=30)
+    agents = _in_ns(agent_ns, "agent", "--ids", "0-3", "--run", "twohost", "--connect", endpoint,
+                    "--credentials-dir", str(creds))  # fmt: skip
     try:
         world.wait(timeout=90)
         agents.wait(timeout=20)
@@ -104,9 +107,13 @@ def test_world_and_robots_on_two_hosts_complete_a_run(two_hosts, tmp_path):
 def test_robots_on_another_host_exit_within_3_s_when_the_world_is_killed(two_hosts, tmp_path):
     world_ns, agent_ns, world_ip = two_hosts
     endpoint = f"tcp/{world_ip}:7447"
-    world = _in_ns(world_ns, "world", "--listen", endpoint, "--robots", "3", "--duration", "120", "--run-id", "kill",
-                   "--out", str(tmp_path / "run"), "--quiet", "--no-record")  # fmt: skip
-    agents = _in_ns(agent_ns, "agent", "--ids", "0-2", "--run", "kill", "--connect", endpoint)
+    creds = tmp_path / "credentials"
+    world = _in_ns(world_ns, "world", "--listen", endpoint, "--robots", "3", "--duration", "2000", "--run-id", "kill",
+                   "--out", str(tmp_path / "run"), "--quiet", "--no-record",
+                   "--credentials-dir", str(creds))  # fmt: skip
+    assert wait_until(lambda: (creds / "robot-2.json").exists(), timeout=30)
+    agents = _in_ns(agent_ns, "agent", "--ids", "0-2", "--run", "kill", "--connect", endpoint,
+                    "--credentials-dir", str(creds))  # fmt: skip
     try:
         assert wait_until(lambda: (tmp_path / "run" / "agents.log").exists(), timeout=30)
         time.sleep(3.0)  # running now

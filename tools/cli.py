@@ -104,6 +104,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             progress=not args.quiet,
             controller_overrides=controller,
             spawn_agents=not world_only,
+            secure=not args.insecure,
+            credentials_dir=getattr(args, "credentials_dir", None),
             listen=getattr(args, "listen", None),
             run_id=getattr(args, "run_id", None),
             zenoh_config=getattr(args, "zenoh_config", None),
@@ -278,12 +280,18 @@ def cmd_agent(args: argparse.Namespace) -> int:
         passthrough += ["--connect", e]
     if args.zenoh_config:
         passthrough += ["--zenoh-config", args.zenoh_config]
+
+    def creds(i: int) -> list[str]:
+        return ["--credentials", str(args.credentials_dir / f"robot-{i}.json")] if args.credentials_dir else []
+
     if len(ids) == 1:
-        return agent_main(["--id", str(ids[0]), *passthrough])
+        return agent_main(["--id", str(ids[0]), *passthrough, *creds(ids[0])])
     from tools.launch import stop_processes
 
     procs = [
-        subprocess.Popen([sys.executable, "-m", "agents.process", "--id", str(i), *passthrough, "--exit-with-parent"])
+        subprocess.Popen(
+            [sys.executable, "-m", "agents.process", "--id", str(i), *passthrough, *creds(i), "--exit-with-parent"]
+        )
         for i in ids
     ]
     try:
@@ -376,6 +384,11 @@ def build_parser() -> argparse.ArgumentParser:
         "(same results, for quick studies)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--insecure",
+        action="store_true",
+        help="no per-robot credentials or access control on the bus (default: both on)",
+    )
     p.set_defaults(func=cmd_run)
     p = sub.add_parser(
         "world",
@@ -396,6 +409,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--run-id", metavar="RUN", help="run id the robots must be given (default: random, printed)")
     p.add_argument("--zenoh-config", metavar="FILE.json5", help="a full zenoh configuration for the world's session")
+    p.add_argument(
+        "--credentials-dir",
+        type=Path,
+        metavar="DIR",
+        help="the run's credentials (world.json, robot-<i>.json; generated if missing, mode 0600); copy "
+        "robot-<i>.json to the host of robot i (default: a private temporary directory)",
+    )
+    p.add_argument("--insecure", action="store_true", help="no credentials or access control (trusted networks)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_run, transport="zenoh")
 
@@ -466,6 +487,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mode", default="client", choices=("peer", "client", "router"))
     p.add_argument("--connect", action="append", default=[], metavar="ENDPOINT", help="the world's endpoint")
     p.add_argument("--zenoh-config", default=None, metavar="FILE.json5")
+    p.add_argument(
+        "--credentials-dir",
+        type=Path,
+        metavar="DIR",
+        help="directory with robot-<i>.json credentials files, as `swarmsplit world` printed",
+    )
     p.set_defaults(func=cmd_agent)
     return parser
 

@@ -10,9 +10,11 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 import uuid
@@ -23,6 +25,7 @@ from typing import Any
 
 from agents.config import load_preset
 from bus_schema.keys import Keys
+from bus_schema.security import credentials_path, robot_user, secure_world
 from bus_schema.zenoh_config import free_tcp_port, make_config
 from world.links import InprocLink, WorldLink, ZenohWorldLink
 from world.lockstep import Outcome, build_summary, run_lockstep, write_outputs
@@ -52,6 +55,8 @@ class RunRequest:
     controller_overrides: dict[str, Any] = field(default_factory=dict)  # dotted keys of the preset
     inproc_wire: bool = False  # inproc: pass messages as bytes (True) or as objects (False, same results)
     spawn_agents: bool = True  # False: `swarmsplit world`, the robots come from elsewhere
+    secure: bool = True  # zenoh: per-robot credentials and access control (bus_schema.security)
+    credentials_dir: Path | None = None  # where the credentials are (generated if missing); default: a temp dir
     zenoh_config: str | None = None  # a full zenoh configuration file for the world's session
 
 
@@ -78,7 +83,14 @@ class _StopFlag:
 
 
 def spawn_agent(
-    robot_id: int, *, run_id: str, preset: str, endpoint: str, log: Any, overrides: dict[str, Any] | None = None
+    robot_id: int,
+    *,
+    run_id: str,
+    preset: str,
+    endpoint: str,
+    log: Any,
+    overrides: dict[str, Any] | None = None,
+    credentials: Path | None = None,
 ) -> subprocess.Popen:
     """One robot process, connected to the world's endpoint."""
     cmd = [
@@ -99,6 +111,8 @@ def spawn_agent(
     ]
     for key, value in (overrides or {}).items():
         cmd += ["--set", f"{key}={json.dumps(value)}"]
+    if credentials is not None:
+        cmd += ["--credentials", str(credentials)]  # a path: the password never appears on a command line
     return subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log, stderr=log, start_new_session=True)
 
 
@@ -172,7 +186,15 @@ def run(req: RunRequest) -> RunResult:
                 import zenoh
 
                 endpoint = req.listen or f"tcp/127.0.0.1:{free_tcp_port()}"
-                session = zenoh.open(make_config(mode="router", listen=[endpoint], config_file=req.zenoh_config))
+                conf = make_config(mode="router", listen=[endpoint], config_file=req.zenoh_config)
+                cred_dir = None
+                if req.secure:
+                    cred_dir = req.credentials_dir
+                    if cred_dir is None:
+                        cred_dir = Path(tempfile.mkdtemp(prefix="swarmsplit-credentials-"))
+                        stack.callback(shutil.rmtree, cred_dir, True)
+                    secure_world(conf, keys=Keys(run_id), robots=world.n, directory=cred_dir)
+                session = zenoh.open(conf)
                 stack.callback(session.close)
                 link = ZenohWorldLink(session, Keys(run_id), world.n)
                 stack.callback(link.close)
@@ -180,13 +202,15 @@ def run(req: RunRequest) -> RunResult:
                 if req.spawn_agents:
                     procs = [
                         spawn_agent(i, run_id=run_id, preset=req.preset, endpoint=endpoint, log=log,
-                                    overrides=req.controller_overrides)
+                                    overrides=req.controller_overrides,
+                                    credentials=credentials_path(cred_dir, robot_user(i)) if cred_dir else None)
                         for i in range(world.n)
                     ]  # fmt: skip
                 else:
+                    creds = f" --credentials-dir {cred_dir}" if cred_dir else ""
                     print(
                         f"world: run {run_id} listening on {endpoint}; start the robots with\n"
-                        f"  swarmsplit agent --ids 0-{world.n - 1} --run {run_id} --connect {endpoint}",
+                        f"  swarmsplit agent --ids 0-{world.n - 1} --run {run_id} --connect {endpoint}{creds}",
                         file=sys.stderr,
                         flush=True,
                     )

@@ -101,7 +101,8 @@ class ZenohWorldLink:
         self._replies: dict[int, Tx] = {}
         self._pubs = [session.declare_publisher(keys.rx(i)) for i in range(robots)]
         self._control = session.declare_publisher(keys.control)
-        self._sub = session.declare_subscriber(keys.tx_all, self._on_tx)
+        # one subscriber per robot key (not a wildcard): access control can then grant robot i its own key only
+        self._subs = [session.declare_subscriber(keys.tx(i), self._on_tx) for i in range(robots)]
         self._live_sub = session.liveliness().declare_subscriber(keys.alive_robots, self._on_alive, history=True)
         self._token = session.liveliness().declare_token(keys.alive_world)
 
@@ -176,7 +177,7 @@ class ZenohWorldLink:
 
     def close(self, reason: str = "") -> None:
         """Undeclare everything this link declared (the session stays open for its owner to close)."""
-        for d in (self._token, self._live_sub, self._sub, self._control, *self._pubs):
+        for d in (self._token, self._live_sub, *self._subs, self._control, *self._pubs):
             try:
                 d.undeclare()
             except Exception:
@@ -192,8 +193,9 @@ class FloorLink:
 
     def __init__(self, session: Any, keys: Keys, robots: int) -> None:
         self.inner = ZenohWorldLink(session, keys, robots)
-        self.inner._sub.undeclare()
-        self.inner._sub = session.declare_subscriber(keys.tx_all, self._on_tx)
+        for sub in self.inner._subs:
+            sub.undeclare()
+        self.inner._subs = [session.declare_subscriber(keys.tx(i), self._on_tx) for i in range(robots)]
         self.stats = self.inner.stats
         self._count = 0
         self._tick = -1

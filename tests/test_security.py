@@ -1,0 +1,99 @@
+"""Per-robot credentials and access control on the world's zenoh session."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import msgpack
+import pytest
+
+from bus_schema.keys import Keys
+from bus_schema.messages import SCHEMA_VERSION
+from bus_schema.security import Credentials, authenticate, load_credentials
+from bus_schema.zenoh_config import free_tcp_port, make_config
+from tests.conftest import wait_until
+
+pytestmark = pytest.mark.timeout(180)
+
+
+def _client(endpoint: str, creds: Credentials | None):
+    import zenoh
+
+    conf = make_config(mode="client", connect=[endpoint])
+    if creds is not None:
+        authenticate(conf, creds)
+    return zenoh.open(conf)
+
+
+@pytest.fixture
+def secure_run(cli, tmp_path):
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    creds = tmp_path / "credentials"
+    out = tmp_path / "run"
+    world = cli.start("world", "--listen", endpoint, "--robots", "6", "--duration", "120", "--run-id", "sec",
+                      "--out", str(out), "--quiet", "--credentials-dir", str(creds))  # fmt: skip
+    assert wait_until(lambda: (creds / "robot-5.json").exists(), timeout=30)
+    agents = cli.start("agent", "--ids", "0-5", "--run", "sec", "--connect", endpoint, "--credentials-dir", str(creds))
+    assert wait_until(lambda: (out / "run.rrd").exists(), timeout=30)
+    time.sleep(1.0)
+    return endpoint, creds, out, world, agents
+
+
+def test_robot_3_cannot_read_robot_5s_rx_nor_publish_on_robot_5s_tx(secure_run):
+    endpoint, creds, out, world, agents = secure_run
+    keys = Keys("sec")
+    session = _client(endpoint, load_credentials(creds / "robot-3.json"))
+    got_5, got_3 = [], []
+    try:
+        subs = [session.declare_subscriber(keys.rx(5), lambda s: got_5.append(1)),
+                session.declare_subscriber(keys.rx(3), lambda s: got_3.append(1))]  # fmt: skip
+        spoof = msgpack.packb({"v": SCHEMA_VERSION, "k": "tx", "id": 5, "tick": 0, "wl": 60.0, "wr": -60.0,
+                               "p": {"c": 0.0, "w": 0.0, "a": [1.0, 0.0], "b": [], "l": -1}})  # fmt: skip
+        pub5 = session.declare_publisher(keys.tx(5))
+        pub3 = session.declare_publisher(keys.tx(3))
+        for _ in range(200):
+            pub5.put(spoof)
+            time.sleep(0.005)
+        pub3.put(b"not a message")  # its own key: allowed through, and rejected by the decoder
+        time.sleep(1.0)
+        for d in (*subs, pub5, pub3):
+            d.undeclare()
+    finally:
+        session.close()
+    assert got_5 == []  # robot 5's rx never reached robot 3's credentials
+    assert got_3  # while its own did: the session itself worked
+    world.wait(timeout=120)
+    agents.wait(timeout=20)
+    s = json.loads((out / "summary.json").read_text())
+    assert s["completed"] and s["missed_commands"] == 0
+    assert s["rejected_messages"] == 1  # only the garbage on robot 3's own key reached the world
+
+
+def test_wrong_or_missing_credentials_cannot_connect(secure_run):
+    endpoint, creds, _out, _world, _agents = secure_run
+    good = load_credentials(creds / "robot-3.json")
+    with pytest.raises(Exception, match=r"(?i)unable to connect"):
+        _client(endpoint, Credentials(good.user, good.password + "x"))
+    with pytest.raises(Exception, match=r"(?i)unable to connect"):
+        _client(endpoint, None)
+
+
+def test_an_agent_without_credentials_cannot_join(cli, secure_run):
+    endpoint, _creds, _out, _world, _agents = secure_run
+    r = cli.run("agent", "--id", "2", "--run", "sec", "--connect", endpoint, timeout=60)
+    assert r.returncode == 5
+    assert "cannot join the world" in r.stderr
+
+
+def test_secrets_never_appear_in_outputs_or_logs(secure_run):
+    _endpoint, creds, out, world, agents = secure_run
+    world.wait(timeout=120)
+    agents.wait(timeout=20)
+    secrets = [load_credentials(p).password for p in creds.glob("*.json")]
+    assert len(secrets) == 7
+    blobs = [p.read_bytes() for p in out.iterdir() if p.is_file()]
+    blobs += [world.stdout.read(), world.stderr.read(), agents.stdout.read(), agents.stderr.read()]
+    for secret in secrets:
+        assert all(secret.encode() not in b for b in blobs)
+    assert all((p.stat().st_mode & 0o077) == 0 for p in creds.iterdir())
