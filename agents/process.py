@@ -43,6 +43,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="exit when no message has arrived for this long (default: 60)",
     )
     p.add_argument(
+        "--world-timeout-s",
+        type=float,
+        default=2.5,
+        help="once ticks have come, exit when none has come for this long: the world is gone (default: 2.5)",
+    )
+    p.add_argument(
         "--exit-with-parent",
         action="store_true",
         help="exit when the process that started this one is gone (used by `swarmsplit run`)",
