@@ -265,7 +265,9 @@ def _screenshot(rrd: Path, extra: list[Path], png: Path) -> int:
             extra = [Path(tmp) / "paper.rbl"]
             save_paper_blueprint(extra[0])
         with serve_web(rrd, *extra) as viewer:
-            _title, image = screenshot(viewer.url, png, ready=lambda im: paper_panels_drawn(im, robots))
+            _title, image = screenshot(
+                viewer.url, png, ready=lambda im: paper_panels_drawn(im, robots), settle=True, timeout_s=120.0
+            )
     ok = paper_panels_drawn(image, robots)
     print(f"screenshot: {png}" + ("" if ok else " (the panels did not all appear before the timeout)"))
     return 0 if ok else 1

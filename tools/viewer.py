@@ -101,8 +101,10 @@ def screenshot(
     timeout_s: float = 60.0,
     size: tuple[int, int] = (1400, 900),
     chromium: str | None = None,
+    settle: bool = False,
 ) -> tuple[str, np.ndarray]:
-    """Open `url` in headless Chromium and screenshot it once `ready(image)` holds; returns (title, image)."""
+    """Open `url` in headless Chromium and screenshot it once `ready(image)` holds (and, with `settle`, once
+    two screenshots a second apart are identical); returns (title, image)."""
     from playwright.sync_api import sync_playwright
 
     exe = chromium or find_chromium()
@@ -115,12 +117,18 @@ def screenshot(
             page.goto(url)
             page.wait_for_selector("canvas", timeout=timeout_s * 1000)
             deadline = time.monotonic() + timeout_s
+            previous = None
             while True:
                 time.sleep(1.0)  # the viewer streams the recording in, then draws it
                 page.screenshot(path=str(path))
                 image = read_png(path)
-                if ready is None or ready(image) or time.monotonic() > deadline:
+                if time.monotonic() > deadline:
                     return page.title(), image
+                if ready is not None and not ready(image):
+                    continue
+                if not settle or (previous is not None and np.array_equal(previous, image)):
+                    return page.title(), image  # ready, and (if asked) no longer changing: fully loaded
+                previous = image
         finally:
             browser.close()
 
