@@ -55,6 +55,13 @@ def _add_run_args(p: argparse.ArgumentParser, out_default: str = "runs/<time>-se
         "a preset field (--set controller.pairing.c_star=2); repeatable",
     )
     p.add_argument("--out", type=Path, metavar="DIR", help=f"output directory (default: {out_default})")
+    p.add_argument(
+        "--mode",
+        choices=("lockstep", "realtime"),
+        default="lockstep",
+        help="lockstep: wait for every robot each tick, deterministic (default); realtime: tick on the "
+        "wall clock every dt with the commands that have arrived",
+    )
     p.add_argument("--no-record", action="store_true", help="do not write the rerun recording")
 
 
@@ -105,6 +112,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             controller_overrides=controller,
             spawn_agents=not world_only,
             secure=not args.insecure,
+            mode=args.mode,
             credentials_dir=getattr(args, "credentials_dir", None),
             listen=getattr(args, "listen", None),
             run_id=getattr(args, "run_id", None),
@@ -144,6 +152,12 @@ def print_summary(s: dict[str, Any], out: Path) -> None:
         f"outputs: {out}/summary.json"
         + (f", {out}/run.rrd  (swarmsplit view {out})" if s["outputs"]["recording"] else ""),
     ]
+    if s.get("mode") == "realtime" and "tick_period_error_p99_ms" in s:
+        lines.insert(
+            1,
+            f"realtime: tick-period error p50 {s['tick_period_error_p50_ms']:.2f} ms, "
+            f"p99 {s['tick_period_error_p99_ms']:.2f} ms; late replies {s['late_replies']}",
+        )
     if not s["split"]:
         failed = [k for k, ok in s["split_checks"].items() if not ok]
         lines.insert(3, f"split criteria not met: {', '.join(failed)}")
@@ -165,7 +179,9 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     )
     result = run(
         RunRequest(scenario=scenario, preset=args.preset, out=out, record=not args.no_record,
-                   transport=args.transport, progress=not args.quiet, controller_overrides=controller)
+                   transport=args.transport, progress=not args.quiet, controller_overrides=controller,
+            mode=args.mode,
+        )
     )  # fmt: skip
     print_summary(result.summary, out)
     if result.exit_code != 0:

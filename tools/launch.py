@@ -28,7 +28,7 @@ from bus_schema.keys import Keys
 from bus_schema.security import credentials_path, robot_user, secure_world
 from bus_schema.zenoh_config import free_tcp_port, make_config
 from world.links import InprocLink, WorldLink, ZenohWorldLink
-from world.lockstep import Outcome, build_summary, run_lockstep, write_outputs
+from world.lockstep import Outcome, build_summary, run_lockstep, run_realtime, write_outputs
 from world.scenario import Scenario
 from world.sim import World
 
@@ -55,6 +55,7 @@ class RunRequest:
     controller_overrides: dict[str, Any] = field(default_factory=dict)  # dotted keys of the preset
     inproc_wire: bool = False  # inproc: pass messages as bytes (True) or as objects (False, same results)
     spawn_agents: bool = True  # False: `swarmsplit world`, the robots come from elsewhere
+    mode: str = "lockstep"  # or "realtime": tick on the wall clock
     secure: bool = True  # zenoh: per-robot credentials and access control (bus_schema.security)
     credentials_dir: Path | None = None  # where the credentials are (generated if missing); default: a temp dir
     zenoh_config: str | None = None  # a full zenoh configuration file for the world's session
@@ -247,7 +248,8 @@ def run(req: RunRequest) -> RunResult:
                         f"t={w.t:5.1f}s pol={w.polarization():.2f} groups={len(set(w.labels().tolist()))}"
                     )
 
-            outcome = run_lockstep(world, link, on_tick=on_tick, should_stop=stop)
+            loop = run_realtime if req.mode == "realtime" else run_lockstep
+            outcome = loop(world, link, on_tick=on_tick, should_stop=stop)
             events = list(link.events)  # before shutdown: agents leaving at the end are not losses
             if not outcome.completed:
                 outcome.reason = f"interrupted by {stop.signal_name or 'signal'}"
@@ -268,6 +270,7 @@ def run(req: RunRequest) -> RunResult:
             agents=agents,
             transport=req.transport,
             events=events,
+            mode=req.mode,
         )
         summary["run_id"] = run_id
         summary["controller"] = preset.to_dict()

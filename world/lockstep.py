@@ -54,6 +54,48 @@ def run_lockstep(
     return Outcome(True, "completed", time.perf_counter() - start, world.tick)
 
 
+def run_realtime(
+    world: World,
+    link: WorldLink,
+    *,
+    on_tick: Callable[[World], None] | None = None,
+    should_stop: Callable[[], bool] | None = None,
+) -> Outcome:
+    """Tick on the wall clock every dt and use the commands that have arrived by then.
+
+    A reply that comes after its tick's deadline is late (counted by the link) and the robot keeps its
+    last command, as in lockstep. `extra` of the outcome has the tick-period statistics.
+    """
+    dt = world.dt
+    margin = min(0.002, dt / 10)  # leave time to integrate and record before the next tick
+    start = time.perf_counter()
+    next_tick = start
+    starts = []
+    while not world.done:
+        if should_stop is not None and should_stop():
+            break
+        starts.append(time.perf_counter())
+        rx = world.sense()
+        replies = link.exchange(world.tick, rx, max(0.0, next_tick + dt - margin - time.perf_counter()))
+        world.step(replies)
+        if on_tick is not None:
+            on_tick(world)
+        next_tick += dt
+        pause = next_tick - time.perf_counter()
+        if pause > 0:
+            time.sleep(pause)
+    wall = time.perf_counter() - start
+    periods = np.diff(np.asarray(starts))
+    err = np.abs(periods - dt) * 1000.0 if len(periods) else np.zeros(1)
+    extra = {
+        "tick_period_error_p50_ms": float(np.percentile(err, 50)),
+        "tick_period_error_p99_ms": float(np.percentile(err, 99)),
+        "tick_period_error_max_ms": float(err.max()),
+    }
+    done = world.done
+    return Outcome(done, "completed" if done else "interrupted", wall, world.tick, extra)
+
+
 def build_summary(
     world: World,
     outcome: Outcome,
