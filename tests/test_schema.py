@@ -160,3 +160,27 @@ def test_batch_encoding_gives_the_same_bytes_as_one_by_one():
 
     other = Rx(robot_id=4, tick=42, t=2.688, odometry=(0.0, 0.0), packets=RX.packets)
     assert encode_all({3: RX, 4: other}) == {3: encode(RX), 4: encode(other)}
+
+
+@pytest.mark.parametrize("depth", [100, 100_000])
+def test_deeply_nested_input_is_rejected_not_crashing(depth):
+    data = b"\x91" * depth + b"\xc0"  # [[[...[nil]...]]]
+    for decode in (decode_rx, decode_tx, decode_control):
+        with pytest.raises(SchemaError):
+            decode(data)
+
+
+def test_a_huge_declared_array_is_rejected_before_it_is_built():
+    data = b"\xdd\xff\xff\xff\xff"  # array32 claiming 4 billion items, with none following
+    with pytest.raises(SchemaError):
+        decode_rx(data)
+
+
+def test_a_reply_for_another_tick_or_from_a_spoofed_sender_is_not_accepted():
+    from world.links import LinkStats, _accept
+
+    stats = LinkStats()
+    assert _accept(encode(TX), 3, 42, stats) == TX
+    assert _accept(encode(TX), 3, 43, stats) is None and stats.late == 1  # wrong tick
+    assert _accept(encode(TX), 5, 42, stats) is None and stats.rejected == 1  # robot 3 speaking on 5's key
+    assert _accept(b"\x00", 3, 42, stats) is None and stats.rejected == 2
