@@ -12,8 +12,10 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import statistics
 import sys
+import tempfile
 import time
 import uuid
 from pathlib import Path
@@ -26,8 +28,9 @@ from agents.controller import Controller
 from agents.process import Agent
 from bus_schema.keys import Keys
 from bus_schema.messages import encode, encode_all
+from bus_schema.security import credentials_path, robot_user, secure_world
 from bus_schema.zenoh_config import free_tcp_port, make_config
-from tools.launch import _agent_id, stop_processes
+from tools.launch import _agent_id, spawn_agent, stop_processes
 from world.links import FloorLink, InprocLink, ZenohWorldLink
 from world.lockstep import run_lockstep
 from world.scenario import load_scenario
@@ -78,33 +81,26 @@ def message_sizes(n: int, preset: str, ticks: int = 40) -> tuple[float, float]:
     return statistics.fmean(rx_sizes[-n * 10 :]), statistics.fmean(tx_sizes[-n * 10 :])
 
 
-def _spawn(n: int, run_id: str, endpoint: str, preset: str, echo: int, log: Any) -> list[Any]:
-    import subprocess
-
-    procs = []
-    for i in range(n):
-        cmd = [sys.executable, "-m", "agents.process", "--id", str(i), "--run", run_id, "--preset", preset,
-               "--mode", "client", "--connect", endpoint, "--exit-with-parent"]  # fmt: skip
-        if echo:
-            cmd += ["--echo-bytes", str(echo)]
-        procs.append(subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log, stderr=log, start_new_session=True))
-    return procs
-
-
 def bench_one(n: int, *, ticks: int, warmup: int, preset: str, floor_sizes: tuple[int, int] | None) -> dict[str, Any]:
     """One measurement: the system (floor_sizes None) or the bare-bus floor with those message sizes."""
     import zenoh
 
     run_id = uuid.uuid4().hex[:12]
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
-    session = zenoh.open(make_config(mode="router", listen=[endpoint]))
+    conf = make_config(mode="router", listen=[endpoint])
+    cred_dir = Path(tempfile.mkdtemp(prefix="swarmsplit-bench-"))  # as `swarmsplit run`: credentials and ACL on
+    secure_world(conf, keys=Keys(run_id), robots=n, directory=cred_dir)
+    session = zenoh.open(conf)
     procs: list[Any] = []
     try:
         keys = Keys(run_id)
         link: Any = FloorLink(session, keys, n) if floor_sizes else ZenohWorldLink(session, keys, n)
         inner = link.inner if floor_sizes else link
         with open(os.environ.get("SWARMSPLIT_BENCH_LOG", os.devnull), "ab") as log:
-            procs = _spawn(n, run_id, endpoint, preset, floor_sizes[1] if floor_sizes else 0, log)
+            echo = floor_sizes[1] if floor_sizes else 0
+            procs = [spawn_agent(i, run_id=run_id, preset=preset, endpoint=endpoint, log=log, echo_bytes=echo,
+                                 credentials=credentials_path(cred_dir, robot_user(i)))
+                     for i in range(n)]  # fmt: skip
             missing = inner.wait_for_robots(120.0)
             if missing:
                 raise RuntimeError(f"bench: robots {missing} did not join")
@@ -142,6 +138,7 @@ def bench_one(n: int, *, ticks: int, warmup: int, preset: str, floor_sizes: tupl
         except Exception:
             pass
         session.close()
+        shutil.rmtree(cred_dir, ignore_errors=True)
     (w0, c0, a0), (w1, c1, a1) = marks["start"], marks["end"]
     wall = w1 - w0
     return {

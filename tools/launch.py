@@ -92,6 +92,7 @@ def spawn_agent(
     log: Any,
     overrides: dict[str, Any] | None = None,
     credentials: Path | None = None,
+    echo_bytes: int = 0,
 ) -> subprocess.Popen:
     """One robot process, connected to the world's endpoint."""
     cmd = [
@@ -114,6 +115,8 @@ def spawn_agent(
         cmd += ["--set", f"{key}={json.dumps(value)}"]
     if credentials is not None:
         cmd += ["--credentials", str(credentials)]  # a path: the password never appears on a command line
+    if echo_bytes:
+        cmd += ["--echo-bytes", str(echo_bytes)]  # the bare-bus floor of `swarmsplit bench`
     return subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log, stderr=log, start_new_session=True)
 
 
