@@ -115,6 +115,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             mode=args.mode,
             credentials_dir=getattr(args, "credentials_dir", None),
             listen=getattr(args, "listen", None),
+            connect=getattr(args, "connect", None),
             run_id=getattr(args, "run_id", None),
             zenoh_config=getattr(args, "zenoh_config", None),
         )
@@ -424,6 +425,12 @@ def build_parser() -> argparse.ArgumentParser:
         default="tcp/127.0.0.1:7447",
         metavar="ENDPOINT",
         help="endpoint the robots connect to (default: tcp/127.0.0.1:7447)",
+    )
+    p.add_argument(
+        "--connect",
+        metavar="ENDPOINT",
+        help="join an existing zenoh router (e.g. zenohd) instead of being the router; the robots connect "
+        "to it too, and its configuration does authentication and access control",
     )
     p.add_argument("--run-id", metavar="RUN", help="run id the robots must be given (default: random, printed)")
     p.add_argument("--zenoh-config", metavar="FILE.json5", help="a full zenoh configuration for the world's session")

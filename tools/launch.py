@@ -50,6 +50,7 @@ class RunRequest:
     record: bool = True
     transport: str = "zenoh"  # or "inproc"
     listen: str | None = None  # zenoh endpoint of the world; default: a free loopback port
+    connect: str | None = None  # an existing zenoh router (zenohd) to join instead of being the router
     progress: bool = True
     run_id: str | None = None
     controller_overrides: dict[str, Any] = field(default_factory=dict)  # dotted keys of the preset
@@ -189,10 +190,16 @@ def run(req: RunRequest) -> RunResult:
             elif req.transport == "zenoh":
                 import zenoh
 
-                endpoint = req.listen or f"tcp/127.0.0.1:{free_tcp_port()}"
-                conf = make_config(mode="router", listen=[endpoint], config_file=req.zenoh_config)
+                if req.connect:
+                    # an existing router carries the bus; its own configuration does authentication and
+                    # access control (bus_schema.security.acl gives the list to put there)
+                    endpoint = req.connect
+                    conf = make_config(mode="client", connect=[endpoint], config_file=req.zenoh_config)
+                else:
+                    endpoint = req.listen or f"tcp/127.0.0.1:{free_tcp_port()}"
+                    conf = make_config(mode="router", listen=[endpoint], config_file=req.zenoh_config)
                 cred_dir = None
-                if req.secure:
+                if req.secure and not req.connect:
                     cred_dir = req.credentials_dir
                     if cred_dir is None:
                         cred_dir = Path(tempfile.mkdtemp(prefix="swarmsplit-credentials-"))
