@@ -8,10 +8,8 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -19,20 +17,13 @@ import numpy as np
 import pytest
 
 from tests.conftest import pid_alive, wait_until
+from tools.viewer import rerun_command
 
 pytestmark = pytest.mark.timeout(240)
 
 
-def rerun_cmd() -> list[str]:
-    exe = Path(sys.executable).parent / "rerun"
-    if exe.exists():
-        return [str(exe)]
-    found = shutil.which("rerun")
-    return [found] if found else [sys.executable, "-m", "rerun"]
-
-
 def verify_rrd(path: Path) -> None:
-    r = subprocess.run([*rerun_cmd(), "rrd", "verify", str(path)], capture_output=True, text=True, timeout=120)
+    r = subprocess.run([*rerun_command(), "rrd", "verify", str(path)], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stdout + r.stderr
 
 
