@@ -135,10 +135,11 @@ def test_when_the_world_is_killed_every_robot_process_exits_within_3_s(cli, tmp_
         (("run", "--set", "nofield=1"), 2, "nofield"),
         (("run", "--scenario", "/nonexistent.toml"), 2, "no such file"),
         (("view", "/nonexistent-dir"), 1, "no recording"),
+        (("world", "--listen", "tcp/203.0.113.300:1"), 1, "cannot open the world's zenoh session"),
     ],
 )
 def test_bad_input_gives_a_clear_error_and_starts_nothing(cli, tmp_path, args, code, message):
-    r = cli.run(*args, "--out", str(tmp_path / "x")) if args[0] == "run" else cli.run(*args)
+    r = cli.run(*args, "--out", str(tmp_path / "x")) if args[0] in ("run", "world") else cli.run(*args)
     assert r.returncode == code
     assert message in r.stderr
     assert "Traceback" not in r.stderr

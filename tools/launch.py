@@ -205,7 +205,10 @@ def run(req: RunRequest) -> RunResult:
                         cred_dir = Path(tempfile.mkdtemp(prefix="swarmsplit-credentials-"))
                         stack.callback(shutil.rmtree, cred_dir, True)
                     secure_world(conf, keys=Keys(run_id), robots=world.n, directory=cred_dir)
-                session = zenoh.open(conf)
+                try:
+                    session = zenoh.open(conf)
+                except Exception as exc:  # zenoh.ZError: endpoint in use, unreachable router, bad config
+                    raise RunError(f"cannot open the world's zenoh session on {endpoint}: {exc}") from None
                 stack.callback(session.close)
                 link = ZenohWorldLink(session, Keys(run_id), world.n)
                 stack.callback(link.close)
