@@ -416,8 +416,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Open the world's zenoh session on --listen, wait for the N robots to join (liveliness), run "
         "the scenario in lockstep and write the same outputs as `swarmsplit run`.",
         epilog="example (two hosts):\n"
-        "  host A: swarmsplit world --listen tcp/192.0.2.10:7447 --robots 10 --run-id demo\n"
-        "  host B: swarmsplit agent --ids 0-9 --run demo --connect tcp/192.0.2.10:7447",
+        "  host A: swarmsplit world --listen tcp/192.0.2.10:7447 --robots 10 --run-id demo --credentials-dir creds\n"
+        "          (copy creds/robot-<i>.json of the robots of host B to host B's creds/)\n"
+        "  host B: swarmsplit agent --ids 0-9 --run demo --connect tcp/192.0.2.10:7447 --credentials-dir creds",
     )
     _add_run_args(p)
     p.add_argument(
