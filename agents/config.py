@@ -12,7 +12,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
 
-from bus_schema.toml_schema import ConfigError, apply_overrides, bounded, from_dict, to_dict
+from bus_schema.toml_schema import ConfigError, bounded, build, read_toml, to_dict
 
 PRESETS = ("paper", "calibrated")
 
@@ -134,16 +134,5 @@ def load_preset(name_or_path: str, overrides: dict[str, Any] | None = None) -> C
         p = Path(name_or_path)
         if not (p.suffix == ".toml" or p.exists()):
             raise ConfigError(f"preset {name_or_path!r}: not one of {list(PRESETS)} and not a TOML file")
-        where = str(p)
-        try:
-            data = tomllib.loads(p.read_text())
-        except FileNotFoundError:
-            raise ConfigError(f"{p}: no such file") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"{p}: not valid TOML ({exc})") from None
-    if overrides:
-        data = apply_overrides(data, overrides)
-    try:
-        return from_dict(ControllerConfig, data)
-    except ConfigError as exc:
-        raise ConfigError(f"{where}: {exc}") from None
+        where, data = str(p), read_toml(p)
+    return build(ControllerConfig, data, where=where, overrides=overrides)

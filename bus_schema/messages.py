@@ -306,11 +306,6 @@ def _unpack(data: Any, kind: str, required: tuple[str, ...]) -> dict[str, Any]:
     return _map(obj, kind, ("v", "k", *required))
 
 
-def decode_payload(v: Any, name: str = "payload") -> Payload:
-    """Validate a payload given in wire form (a dict)."""
-    return _payload(v, name)
-
-
 def _packet_fast(item: Any) -> Packet:
     if type(item) is not list or len(item) != 5:
         raise _Invalid

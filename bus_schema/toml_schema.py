@@ -133,19 +133,25 @@ def to_dict(obj: Any) -> Any:
     return obj
 
 
-def load_toml(cls: type[T], path: str | Path) -> T:
-    """Read and validate a TOML file; errors name the file and the field."""
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """The tables of a TOML file; a missing or malformed file is an error naming it."""
     p = Path(path)
     try:
-        data = tomllib.loads(p.read_text())
+        return tomllib.loads(p.read_text())
     except FileNotFoundError:
         raise ConfigError(f"{p}: no such file") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p}: not valid TOML ({exc})") from None
+
+
+def build(cls: type[T], data: dict[str, Any], *, where: str, overrides: dict[str, Any] | None = None) -> T:
+    """Validate `data` (with dotted-key overrides applied) into `cls`; errors start with `where`."""
+    if overrides:
+        data = apply_overrides(data, overrides)
     try:
         return from_dict(cls, data)
     except ConfigError as exc:
-        raise ConfigError(f"{p}: {exc}") from None
+        raise ConfigError(f"{where}: {exc}") from None
 
 
 def apply_overrides(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:

@@ -12,7 +12,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
 
-from bus_schema.toml_schema import ConfigError, apply_overrides, bounded, from_dict, to_dict
+from bus_schema.toml_schema import ConfigError, bounded, build, read_toml, to_dict
 
 
 @dataclass(frozen=True, slots=True)
@@ -131,19 +131,5 @@ def default_scenario_data() -> dict[str, Any]:
 def load_scenario(path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> Scenario:
     """The scenario in `path` (default: the paper's), with dotted-key overrides applied."""
     if path is None:
-        data, where = default_scenario_data(), "scenario paper"
-    else:
-        p = Path(path)
-        try:
-            data = tomllib.loads(p.read_text())
-        except FileNotFoundError:
-            raise ConfigError(f"{p}: no such file") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"{p}: not valid TOML ({exc})") from None
-        where = str(p)
-    if overrides:
-        data = apply_overrides(data, overrides)
-    try:
-        return from_dict(Scenario, data)
-    except ConfigError as exc:
-        raise ConfigError(f"{where}: {exc}") from None
+        return build(Scenario, default_scenario_data(), where="scenario paper", overrides=overrides)
+    return build(Scenario, read_toml(path), where=str(Path(path)), overrides=overrides)
