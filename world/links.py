@@ -84,7 +84,8 @@ def _accept(data: bytes, key_id: int | None, tick: int, stats: LinkStats) -> Tx 
 class ZenohWorldLink:
     """The world's side of the bus: publishes rx/<i>, collects tx/<i>, tracks liveliness."""
 
-    def __init__(self, session: Any, keys: Keys, robots: int) -> None:
+    def __init__(self, session: Any, keys: Keys, robots: int, *, on_tx: Any = None) -> None:
+        """`on_tx` replaces the reply handler (the bench's floor counts opaque replies instead)."""
         import zenoh
 
         self._zenoh = zenoh
@@ -102,7 +103,7 @@ class ZenohWorldLink:
         self._pubs = [session.declare_publisher(keys.rx(i)) for i in range(robots)]
         self._control = session.declare_publisher(keys.control)
         # one subscriber per robot key (not a wildcard): access control can then grant robot i its own key only
-        self._subs = [session.declare_subscriber(keys.tx(i), self._on_tx) for i in range(robots)]
+        self._subs = [session.declare_subscriber(keys.tx(i), on_tx or self._on_tx) for i in range(robots)]
         self._live_sub = session.liveliness().declare_subscriber(keys.alive_robots, self._on_alive, history=True)
         self._token = session.liveliness().declare_token(keys.alive_world)
 
@@ -192,13 +193,10 @@ class FloorLink:
     """
 
     def __init__(self, session: Any, keys: Keys, robots: int) -> None:
-        self.inner = ZenohWorldLink(session, keys, robots)
-        for sub in self.inner._subs:
-            sub.undeclare()
-        self.inner._subs = [session.declare_subscriber(keys.tx(i), self._on_tx) for i in range(robots)]
-        self.stats = self.inner.stats
         self._count = 0
         self._tick = -1
+        self.inner = ZenohWorldLink(session, keys, robots, on_tx=self._on_tx)
+        self.stats = self.inner.stats
 
     def _on_tx(self, sample: Any) -> None:
         tag = int.from_bytes(sample.payload.to_bytes()[:8], "little")
