@@ -145,18 +145,17 @@ def main(argv: list[str] | None = None) -> int:
         pub = session.declare_publisher(keys.tx(args.id))
         declared.append(pub)
 
+        pad = bytes(max(0, args.echo_bytes - 8))
+
         def on_rx(sample: zenoh.Sample) -> None:
-            out = agent.handle(sample.payload.to_bytes())
-            if out is not None and not stop.is_set():
-                pub.put(out)
-
-        if args.echo_bytes > 0:  # the bare-bus floor of `swarmsplit bench`: no decoding, no controller
-            pad = bytes(max(0, args.echo_bytes - 8))
-
-            def on_rx(sample: zenoh.Sample) -> None:
+            if args.echo_bytes > 0:  # the bare-bus floor of `swarmsplit bench`: no decoding, no controller
                 agent.last_message = time.monotonic()
                 agent.received += 1
                 pub.put(sample.payload.to_bytes()[:8] + pad)
+                return
+            out = agent.handle(sample.payload.to_bytes())
+            if out is not None and not stop.is_set():
+                pub.put(out)
 
         def on_control(sample: zenoh.Sample) -> None:
             try:
