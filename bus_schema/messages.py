@@ -7,7 +7,8 @@ anything else, whatever the bytes: receivers count the rejection and carry on.
 Wire form (short keys keep packets small):
 
     Payload  {"c": turn rate >= 0, "w": commanded turn rate, "a": [x, y] control vector (body frame),
-              "b": [[neighbour id, bearing], ...], "l": paired neighbour id or -1}
+              "b": bin, one 12-byte record per neighbour heard: uint32 id, float64 bearing (little-endian),
+              "l": paired neighbour id or -1}
     Packet   [sender, range_m, bearing_rad, measured_tick, Payload]
     Rx       {"v", "k": "rx", "id", "tick", "t", "odo": [distance_m, dtheta_rad], "pk": [Packet...],
               "stim": [x, y] | None}
@@ -18,12 +19,13 @@ Wire form (short keys keep packets small):
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass, field
 from typing import Any
 
 import msgpack
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: a payload's bearings travel as one binary block (decoded in C, not item by item)
 
 MAX_MESSAGE_BYTES = 1 << 20
 MAX_PACKETS = 4096
@@ -101,17 +103,66 @@ class Control:
 # --------------------------------------------------------------------------- encoding
 
 
+_BEARING = struct.Struct("<Id")
+_BEARING_STRUCTS: dict[int, struct.Struct] = {}
+
+
+def _bearings_struct(n: int) -> struct.Struct:
+    s = _BEARING_STRUCTS.get(n)
+    if s is None:
+        s = struct.Struct("<" + "Id" * n)
+        if n <= 64:
+            _BEARING_STRUCTS[n] = s
+    return s
+
+
+def _bearings_bin(bearings: tuple[tuple[int, float], ...]) -> bytes:
+    flat = [x for i, b in bearings for x in (int(i), float(b))]
+    return _bearings_struct(len(bearings)).pack(*flat)
+
+
 def _payload_wire(p: Payload) -> dict[str, Any]:
     return {
         "c": float(p.c),
         "w": float(p.w),
         "a": [float(p.a[0]), float(p.a[1])],
-        "b": [[int(i), float(b)] for i, b in p.bearings],
+        "b": _bearings_bin(p.bearings),
         "l": int(p.partner),
     }
 
 
-def _wire(msg: Rx | Tx | Control, memo: dict[int, dict[str, Any]] | None = None) -> dict[str, Any]:
+_PACK = msgpack.Packer(use_bin_type=True).pack
+
+
+def _rx_bytes(msg: Rx, payload_bytes: Any) -> bytes:
+    """An Rx on the wire, assembled from pieces: each relayed payload is packed once (`payload_bytes`) and
+    copied into every Rx that carries it. Byte for byte what msgpack makes of the `_wire` map."""
+    packets = msg.packets
+    odo = _PACK([float(msg.odometry[0]), float(msg.odometry[1])])
+    parts = [_RX_HEAD, _PACK(int(msg.robot_id)), _K_TICK, _PACK(int(msg.tick)), _K_T, _PACK(float(msg.t)),
+             _K_ODO, odo, _K_PK, _array_header(len(packets))]  # fmt: skip
+    for p in packets:
+        parts.append(_PACKET5 + _PACK([int(p.sender), float(p.range_m), float(p.bearing), int(p.tick)])[1:])
+        parts.append(payload_bytes(p.payload))
+    parts.append(_K_STIM)
+    parts.append(_PACK(None if msg.stimulus is None else [float(msg.stimulus[0]), float(msg.stimulus[1])]))
+    return b"".join(parts)
+
+
+def _array_header(n: int) -> bytes:
+    if n <= 15:
+        return bytes((0x90 | n,))
+    if n <= 0xFFFF:
+        return b"\xdc" + n.to_bytes(2, "big")
+    return b"\xdd" + n.to_bytes(4, "big")
+
+
+_RX_HEAD = b"\x88" + _PACK("v") + _PACK(SCHEMA_VERSION) + _PACK("k") + _PACK("rx") + _PACK("id")
+_K_TICK, _K_T, _K_ODO, _K_PK, _K_STIM = (_PACK(k) for k in ("tick", "t", "odo", "pk", "stim"))
+_PACKET5 = b"\x95"  # fixarray of 5: [sender, range, bearing, tick, payload]; the first 4 packed as a fixarray of 4
+
+
+def _wire(msg: Rx | Tx | Control) -> dict[str, Any]:
     if isinstance(msg, Rx):
         return {
             "v": SCHEMA_VERSION,
@@ -121,7 +172,7 @@ def _wire(msg: Rx | Tx | Control, memo: dict[int, dict[str, Any]] | None = None)
             "t": float(msg.t),
             "odo": [float(msg.odometry[0]), float(msg.odometry[1])],
             "pk": [
-                [int(p.sender), float(p.range_m), float(p.bearing), int(p.tick), _payload_memo(p.payload, memo)]
+                [int(p.sender), float(p.range_m), float(p.bearing), int(p.tick), _payload_wire(p.payload)]
                 for p in msg.packets
             ],
             "stim": None if msg.stimulus is None else [float(msg.stimulus[0]), float(msg.stimulus[1])],
@@ -141,25 +192,23 @@ def _wire(msg: Rx | Tx | Control, memo: dict[int, dict[str, Any]] | None = None)
     raise TypeError(f"not a bus message: {type(msg).__name__}")
 
 
-def _payload_memo(p: Payload, memo: dict[int, dict[str, Any]] | None) -> dict[str, Any]:
-    if memo is None:
-        return _payload_wire(p)
-    wire = memo.get(id(p))
-    if wire is None:
-        wire = memo[id(p)] = _payload_wire(p)
-    return wire
-
-
 def encode(msg: Rx | Tx | Control) -> bytes:
     """Wire bytes of a message."""
     return msgpack.packb(_wire(msg), use_bin_type=True)
 
 
 def encode_all(msgs: dict[int, Rx]) -> dict[int, bytes]:
-    """Wire bytes of many Rx at once: a payload relayed to several receivers is converted once."""
-    memo: dict[int, dict[str, Any]] = {}
-    packer = msgpack.Packer(use_bin_type=True)
-    return {k: packer.pack(_wire(m, memo)) for k, m in msgs.items()}
+    """Wire bytes of many Rx at once (the same bytes as `encode`): a payload relayed to several receivers
+    is packed once and copied."""
+    memo: dict[int, bytes] = {}
+
+    def payload_bytes(p: Payload) -> bytes:
+        b = memo.get(id(p))
+        if b is None:
+            b = memo[id(p)] = _PACK(_payload_wire(p))
+        return b
+
+    return {k: _rx_bytes(m, payload_bytes) for k, m in msgs.items()}
 
 
 # --------------------------------------------------------------------------- decoding
@@ -222,35 +271,45 @@ _PAYLOAD_KEYS = frozenset(("c", "w", "a", "b", "l"))
 _NUM = (float, int)
 
 
-def _num(v: Any, lo: float, hi: float) -> float:
-    if type(v) not in _NUM or not lo <= v <= hi:  # NaN fails the comparison; bool is not int here
-        raise _Invalid
-    return float(v)
+def _bearings_of_bin(b: bytes) -> tuple[tuple[int, float], ...] | str:
+    """The (id, bearing) records of a payload's "b", or what is wrong with them. Checked with C-level
+    builtins over the whole block (min, max, fsum), not item by item."""
+    n, rest = divmod(len(b), _BEARING.size)
+    if rest:
+        return f"{len(b)} bytes, not a whole number of {_BEARING.size}-byte (id, bearing) records"
+    if n > MAX_BEARINGS:
+        return f"{n} records, more than the limit {MAX_BEARINGS}"
+    if n == 0:
+        return ()
+    flat = _bearings_struct(n).unpack(b)
+    ids, values = flat[0::2], flat[1::2]
+    if max(ids) > MAX_ROBOT_ID:
+        return f"record {ids.index(max(ids))}: id {max(ids)} above {MAX_ROBOT_ID}"
+    lo, hi = min(values), max(values)
+    # an infinity shows as min or max; only NaN can pass both comparisons' negation, and fsum finds it
+    if not (lo >= -_ANGLE and hi <= _ANGLE) or math.isnan(math.fsum(values)):
+        bad = next(k for k, x in enumerate(values) if not -_ANGLE <= x <= _ANGLE)
+        return f"record {bad}: bearing {values[bad]} not a finite angle in [-4 pi, 4 pi]"
+    return tuple(zip(ids, values, strict=True))
 
 
 def _payload_fast(v: Any) -> Payload:
     if type(v) is not dict or v.keys() != _PAYLOAD_KEYS:
         raise _Invalid
     a, b, lid = v["a"], v["b"], v["l"]
-    if type(a) is not list or len(a) != 2 or type(b) is not list or len(b) > MAX_BEARINGS:
+    if type(a) is not list or len(a) != 2 or type(b) is not bytes:
         raise _Invalid
     if type(lid) is not int or not -1 <= lid <= MAX_ROBOT_ID:
         raise _Invalid
-    bearings = []
-    for item in b:
-        if type(item) is not list or len(item) != 2:
-            raise _Invalid
-        rid, br = item
-        if type(rid) is not int or not 0 <= rid <= MAX_ROBOT_ID:
-            raise _Invalid
-        bearings.append((rid, _num(br, -_ANGLE, _ANGLE)))
-    return Payload(
-        c=_num(v["c"], 0.0, MAX_ABS_VALUE),
-        w=_num(v["w"], -MAX_ABS_VALUE, MAX_ABS_VALUE),
-        a=(_num(a[0], -MAX_ABS_VALUE, MAX_ABS_VALUE), _num(a[1], -MAX_ABS_VALUE, MAX_ABS_VALUE)),
-        bearings=tuple(bearings),
-        partner=lid,
-    )
+    bearings = _bearings_of_bin(b)
+    if type(bearings) is str:
+        raise _Invalid
+    c, w, (a0, a1) = v["c"], v["w"], a
+    m = MAX_ABS_VALUE  # the checks of _num, inlined: this runs for every packet of every Rx
+    if (type(c) not in _NUM or not 0.0 <= c <= m or type(w) not in _NUM or not -m <= w <= m
+            or type(a0) not in _NUM or not -m <= a0 <= m or type(a1) not in _NUM or not -m <= a1 <= m):  # fmt: skip
+        raise _Invalid
+    return Payload(float(c), float(w), (float(a0), float(a1)), bearings, lid)  # type: ignore[arg-type]
 
 
 def _payload(v: Any, name: str) -> Payload:
@@ -263,17 +322,16 @@ def _payload(v: Any, name: str) -> Payload:
 def _payload_checked(v: Any, name: str) -> Payload:
     """The validating decoder that names the offending field (the slow path)."""
     m = _map(v, name, ("c", "w", "a", "b", "l"))
-    bearings = []
-    for n, item in enumerate(_list(m["b"], f"{name}.b", MAX_BEARINGS)):
-        pair = _list(item, f"{name}.b[{n}]", 2, exact=2)
-        bearings.append(
-            (_int(pair[0], f"{name}.b[{n}][0]", 0, MAX_ROBOT_ID), _float(pair[1], f"{name}.b[{n}][1]", -_ANGLE, _ANGLE))
-        )
+    if not isinstance(m["b"], bytes):
+        raise SchemaError(f"{name}.b: expected bytes (12-byte id, bearing records), got {type(m['b']).__name__}")
+    bearings = _bearings_of_bin(m["b"])
+    if isinstance(bearings, str):
+        raise SchemaError(f"{name}.b: {bearings}")
     return Payload(
         c=_float(m["c"], f"{name}.c", 0.0),
         w=_float(m["w"], f"{name}.w"),
         a=_vec2(m["a"], f"{name}.a"),
-        bearings=tuple(bearings),
+        bearings=bearings,
         partner=_int(m["l"], f"{name}.l", -1, MAX_ROBOT_ID),
     )
 
@@ -310,9 +368,11 @@ def _packet_fast(item: Any) -> Packet:
     if type(item) is not list or len(item) != 5:
         raise _Invalid
     sender, rng, brg, tick, payload = item
-    if type(sender) is not int or not 0 <= sender <= MAX_ROBOT_ID or type(tick) is not int or not 0 <= tick <= MAX_TICK:
+    if (type(sender) is not int or not 0 <= sender <= MAX_ROBOT_ID or type(tick) is not int or not 0 <= tick <= MAX_TICK
+            or type(rng) not in _NUM or not 0.0 <= rng <= MAX_ABS_VALUE or type(brg) not in _NUM
+            or not -_ANGLE <= brg <= _ANGLE):  # fmt: skip
         raise _Invalid
-    return Packet(sender, _num(rng, 0.0, MAX_ABS_VALUE), _num(brg, -_ANGLE, _ANGLE), tick, _payload_fast(payload))
+    return Packet(sender, float(rng), float(brg), tick, _payload_fast(payload))
 
 
 def _packet_checked(item: Any, n: int) -> Packet:

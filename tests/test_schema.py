@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import struct
 
 import msgpack
 import pytest
@@ -73,7 +74,12 @@ def test_every_message_carries_the_schema_version():
         (lambda m: m["pk"][0].__setitem__(1, math.nan), "rx.pk[0].range"),
         (lambda m: m["pk"][0][4].update(c=-1.0), "rx.pk[0].payload.c"),
         (lambda m: m["pk"][0][4].update(a=[0.0, math.inf]), "rx.pk[0].payload.a[1]"),
-        (lambda m: m["pk"][0][4]["b"].append([1]), "rx.pk[0].payload.b[2]"),
+        (lambda m: m["pk"][0][4].update(b=m["pk"][0][4]["b"] + b"\x00"), "rx.pk[0].payload.b: 25 bytes"),
+        (lambda m: m["pk"][0][4].update(b=[[2, 0.3]]), "rx.pk[0].payload.b: expected bytes"),
+        (lambda m: m["pk"][0][4].update(b=struct.pack("<IdId", 2, 0.3, 7, math.nan)), "payload.b: record 1"),
+        (lambda m: m["pk"][0][4].update(b=struct.pack("<Id", 2, -math.inf)), "payload.b: record 0"),
+        (lambda m: m["pk"][0][4].update(b=struct.pack("<Id", 2, 13.0)), "payload.b: record 0"),
+        (lambda m: m["pk"][0][4].update(b=struct.pack("<Id", 2**31, 0.0)), "payload.b: record 0: id"),
         (lambda m: m.update(pk=[m["pk"][0]] * (MAX_PACKETS + 1)), "rx.pk"),
     ],
 )
@@ -92,7 +98,7 @@ def test_rx_decoder_rejects_bad_fields_naming_them(mutate, field):
         (lambda m: m.update(id=-3), "tx.id"),
         (lambda m: m.pop("p"), "tx.p: missing"),
         (lambda m: m["p"].update(l="me"), "tx.p.l"),
-        (lambda m: m["p"].update(b=[[1, 0.0]] * 5000), "tx.p.b"),
+        (lambda m: m["p"].update(b=struct.pack("<Id", 1, 0.0) * 5000), "tx.p.b: 5000 records"),
     ],
 )
 def test_tx_decoder_rejects_bad_fields_naming_them(mutate, field):
@@ -184,3 +190,26 @@ def test_a_reply_for_another_tick_or_from_a_spoofed_sender_is_not_accepted():
     assert _accept(encode(TX), 3, 43, stats) is None and stats.late == 1  # wrong tick
     assert _accept(encode(TX), 5, 42, stats) is None and stats.rejected == 1  # robot 3 speaking on 5's key
     assert _accept(b"\x00", 3, 42, stats) is None and stats.rejected == 2
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.binary(max_size=600))
+def test_any_bearing_block_decodes_to_finite_bounded_records_or_is_rejected(block):
+    m = wire(TX)
+    m["p"]["b"] = block
+    try:
+        tx = decode_tx(pack(m))
+    except SchemaError:
+        return
+    assert len(block) % 12 == 0
+    assert all(0 <= rid <= 1_000_000 and math.isfinite(b) and abs(b) <= 4 * math.pi for rid, b in tx.payload.bearings)
+
+
+def test_a_nan_bearing_is_found_wherever_it_hides():
+    m = wire(TX)
+    for k in range(4):
+        values = [0.1, -0.2, 0.3, 0.4]
+        values[k] = math.nan
+        m["p"]["b"] = struct.pack("<" + "Id" * 4, *[x for i, v in enumerate(values) for x in (i, v)])
+        with pytest.raises(SchemaError, match=f"tx.p.b: record {k}"):
+            decode_tx(pack(m))

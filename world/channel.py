@@ -103,8 +103,15 @@ class Channel:
         self.counters.sent += m
         lost = self._lost(senders, receivers)
         self.counters.dropped += int(lost.sum())
+        kept = np.flatnonzero(~lost).tolist()
+        if self.jitter_ms <= 0.0:
+            # one delay for every packet: links stay FIFO by themselves, queue the lot in one go
+            due = tick + int(self._delays(1)[0])
+            rx_list = receivers.tolist()
+            self._queue[due].extend([(rx_list[n], packets[n]) for n in kept])
+            return
         delay = self._delays(m)
-        for n in np.flatnonzero(~lost).tolist():
+        for n in kept:
             due = tick + int(delay[n])
             if not self.reorder:
                 link = (int(senders[n]), int(receivers[n]))

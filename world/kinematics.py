@@ -11,8 +11,9 @@ def wheel_speeds_to_unicycle(
     left_rpm: np.ndarray, right_rpm: np.ndarray, platform: Platform
 ) -> tuple[np.ndarray, np.ndarray]:
     # eq. 17-18 inverted: v = (v_R + v_L) / 2, w = (v_R - v_L) / l, wheel rim speeds from rpm
-    vl = np.clip(left_rpm, -platform.max_wheel_rpm, platform.max_wheel_rpm) / platform.rpm_per_mps
-    vr = np.clip(right_rpm, -platform.max_wheel_rpm, platform.max_wheel_rpm) / platform.rpm_per_mps
+    m = platform.max_wheel_rpm  # np.minimum/maximum: the same values as np.clip, without its wrapper's cost
+    vl = np.minimum(np.maximum(left_rpm, -m), m) / platform.rpm_per_mps
+    vr = np.minimum(np.maximum(right_rpm, -m), m) / platform.rpm_per_mps
     return 0.5 * (vr + vl), (vr - vl) / platform.wheel_base_m
 
 
@@ -39,8 +40,9 @@ def close_pairs(xy: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
         return empty, empty
     if n <= 64:
         d2 = ((xy[:, None, :] - xy[None, :, :]) ** 2).sum(-1)
-        i, j = np.nonzero(np.triu(d2 < radius * radius, k=1))
-        return i, j
+        i, j = np.nonzero(d2 < radius * radius)  # row-major, as np.triu(...) would give them
+        keep = i < j
+        return i[keep], j[keep]
     cell = np.floor(xy / radius).astype(np.int64)
     cell -= cell.min(axis=0)
     width = int(cell[:, 1].max()) + 3
