@@ -100,24 +100,29 @@ class ZenohWorldLink:
         self._tick = -1
         self._last_tick = -1
         self._replies: dict[int, Tx] = {}
+        self._pending: set[int] = set()  # awaited robots that have not answered this tick
         self._pubs = [session.declare_publisher(keys.rx(i)) for i in range(robots)]
         self._control = session.declare_publisher(keys.control)
-        # one subscriber per robot key (not a wildcard): access control can then grant robot i its own key only
-        self._subs = [session.declare_subscriber(keys.tx(i), on_tx or self._on_tx) for i in range(robots)]
+        # one subscriber per robot key (not a wildcard): access control can then grant robot i its own key only,
+        # and the key's robot id is bound to its callback instead of parsed from every sample
+        self._subs = [session.declare_subscriber(keys.tx(i), on_tx or self._tx_handler(i)) for i in range(robots)]
         self._live_sub = session.liveliness().declare_subscriber(keys.alive_robots, self._on_alive, history=True)
         self._token = session.liveliness().declare_token(keys.alive_world)
 
     # callbacks run on zenoh's threads
-    def _on_tx(self, sample: Any) -> None:
-        data = sample.payload.to_bytes()
-        key_id = self.keys.robot_id_of(str(sample.key_expr))
-        with self._cond:
-            tx = _accept(data, key_id, self._tick, self.stats)
-            if tx is None or not 0 <= tx.robot_id < self.robots:
-                return
-            self._replies[tx.robot_id] = tx
-            if self._awaited().issubset(self._replies):
-                self._cond.notify_all()
+    def _tx_handler(self, key_id: int) -> Any:
+        def on_tx(sample: Any) -> None:
+            data = sample.payload.to_bytes()
+            with self._cond:
+                tx = _accept(data, key_id, self._tick, self.stats)
+                if tx is None:
+                    return
+                self._replies[key_id] = tx
+                self._pending.discard(key_id)
+                if not self._pending:
+                    self._cond.notify_all()
+
+        return on_tx
 
     def _on_alive(self, sample: Any) -> None:
         rid = self.keys.robot_id_of(str(sample.key_expr))
@@ -131,6 +136,8 @@ class ZenohWorldLink:
                 self.alive.add(rid)
                 self._misses[rid] = 0
             self.events.append({"id": rid, "event": "left" if left else "joined", "tick": self._last_tick + 1})
+            if self._tick >= 0:
+                self._pending = self._awaited() - self._replies.keys()
             self._cond.notify_all()
 
     def _awaited(self) -> set[int]:
@@ -154,11 +161,12 @@ class ZenohWorldLink:
         with self._cond:
             self._tick = tick
             self._replies = {}
+            self._pending = self._awaited()
         for rid, data in data_by_id.items():
             self._pubs[rid].put(data)
         deadline = time.monotonic() + timeout_s
         with self._cond:
-            while not self._awaited().issubset(self._replies):
+            while self._pending:
                 left = deadline - time.monotonic()
                 if left <= 0:
                     break
