@@ -64,15 +64,32 @@ class Pairing:
     threshold_on: Literal["score", "intensity"] = bounded(
         "score", doc="apply c* to the pairing score (c_j or c_j / d_ij) or to the intensity c_j itself (eq. 8)"
     )
+    sticky_grace_s: float = bounded(
+        0.0, min=0.0, max=1000.0, doc="a new leader is re-picked freely for this long before the sticky hold starts"
+    )
     sticky_yields: bool = bounded(
         False, doc="a sticky pairing still yields to a neighbour more excited than the leader was when paired"
     )
     radius_m: float = bounded(
         0.0, min=0.0, max=10.0, doc="pair only with neighbours measured within this range (0: any)"
     )
-    score: Literal["intensity", "intensity_over_range"] = bounded(
-        "intensity", doc="intensity: argmax c_j (eq. 8); intensity_over_range: argmax c_j / d_ij (nearer wins ties)"
+    score: Literal["intensity", "intensity_over_range", "nearest"] = bounded(
+        "intensity",
+        doc="intensity: argmax c_j (eq. 8); intensity_over_range: argmax c_j / d_ij (nearer wins ties); "
+        "nearest: the nearest neighbour with c_j >= c* (with threshold_on = intensity)",
     )
+    exclusive: bool = bounded(
+        False, doc="pairs, not stars: never follow a neighbour that another neighbour follows (lower id keeps it)"
+    )
+    stimulated_leads: bool = bounded(
+        False, doc="a robot that senses the stimulus follows no one while it does (it leads, eq. 14 alone)"
+    )
+
+    def __post_init__(self) -> None:
+        if self.score == "nearest" and self.threshold_on != "intensity":
+            raise ConfigError(
+                "pairing.score: 'nearest' ranks by range alone, so it needs pairing.threshold_on = 'intensity'"
+            )
 
 
 @dataclass(frozen=True, slots=True)

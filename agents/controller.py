@@ -121,7 +121,10 @@ class Controller:
         h = cm.alignment(near)
         p = cm.position_term(((n.range_m, n.packet.bearing) for n in neighbours), **self._force_kw)
 
-        leader = self._pick_leader(packets, known, c_self, rx.t)
+        if cfg.pairing.stimulated_leads and rx.stimulus is not None:
+            leader = self._leader = None
+        else:
+            leader = self._pick_leader(packets, known, c_self, rx.t)
         leader_vec = None
         if leader is not None:
             pl = self._neighbours[leader].packet.payload
@@ -177,12 +180,27 @@ class Controller:
         (t0, p0), (t1, p1) = hist[0], hist[-1]
         return abs(cm.wrap(p1 - p0)) / ((t1 - t0) * self.config.perception.dt)
 
+    def _taken(self, packets: list[Packet]) -> set[int]:
+        """Neighbours I may not follow (pairing.exclusive): those another neighbour already follows, except my
+        own leader while no neighbour with a lower id follows it too (two picked it at once: the lower keeps it)."""
+        me = self.robot_id
+        lowest: dict[int, int] = {}  # leader -> lowest id among the others that follow it
+        for pk in packets:
+            lead = pk.payload.partner
+            if lead >= 0 and lead != me:
+                lowest[lead] = min(lowest.get(lead, pk.sender), pk.sender)
+        return {lead for lead, k in lowest.items() if lead != self._leader or k < me}
+
     def _pick_leader(self, packets: list[Packet], known: dict[int, float], c_self: float, t: float) -> int | None:
         pc = self.config.pairing
-        score_range = pc.score == "intensity_over_range"
+        taken = self._taken(packets) if pc.exclusive else set()
+        if self._leader in taken:
+            self._leader = None  # a lower id follows my leader too: it keeps it, I pick again
         candidates = []
         for pk in packets:
             if pk.sender not in known or (pc.avoid_mutual and pk.payload.partner == self.robot_id):
+                continue
+            if pk.sender in taken:
                 continue
             rng = self._neighbours[pk.sender].range_m
             if (pc.radius_m > 0.0 and rng > pc.radius_m) or (pc.require_more_excited and pk.payload.c <= c_self):
@@ -190,9 +208,14 @@ class Controller:
             c = self._intensity(pk)
             if pc.threshold_on == "intensity" and c < pc.c_star:
                 continue
-            candidates.append((pk.sender, c / max(rng, 1e-3) if score_range else c))
+            if pc.score == "intensity_over_range":
+                c = c / max(rng, 1e-3)
+            elif pc.score == "nearest":
+                c = 1.0 / max(rng, 1e-3)
+            candidates.append((pk.sender, c))
         best = cm.select_leader(candidates, pc.c_star if pc.threshold_on == "score" else -math.inf)  # eq. 8
-        sticky = pc.sticky_s > 0.0 and self._leader in known and t - self._leader_since < pc.sticky_s
+        held = t - self._leader_since
+        sticky = pc.sticky_s > 0.0 and self._leader in known and pc.sticky_grace_s <= held < pc.sticky_s
         if sticky:
             stronger = pc.sticky_yields and best is not None and dict(candidates)[best] > self._leader_score
             if not stronger:

@@ -147,6 +147,51 @@ def test_the_controller_pairs_with_the_most_excited_neighbour_and_sticks_to_it()
     assert ctl.step(Rx(robot_id=0, tick=2, t=25.0, odometry=(0.0, 0.0), packets=later)).payload.partner == 1
 
 
+def test_nearest_scoring_pairs_with_the_closest_excited_neighbour():
+    ctl = Controller(0, load_preset("calibrated", BROADCAST | {"pairing.score": "nearest"}))
+    near = Packet(sender=1, range_m=0.05, bearing=0.5, tick=0, payload=Payload(c=4.0, bearings=((0, 2.0),)))
+    far = Packet(sender=2, range_m=0.3, bearing=0.5, tick=0, payload=Payload(c=9.0, bearings=((0, 2.0),)))
+    calm = Packet(sender=3, range_m=0.02, bearing=0.5, tick=0, payload=Payload(c=0.5, bearings=((0, 2.0),)))
+    rx = Rx(robot_id=0, tick=0, t=0.0, odometry=(0.0, 0.0), packets=(near, far, calm))
+    assert ctl.step(rx).payload.partner == 1  # 3 is nearer but below c*; 2 is more excited but further
+    with pytest.raises(ConfigError, match=r"pairing\.score"):
+        load_preset("calibrated", {"pairing.score": "nearest", "pairing.threshold_on": "score"})
+
+
+def test_a_stimulated_robot_that_leads_follows_no_one_while_it_senses_the_stimulus():
+    ctl = Controller(0, load_preset("calibrated", BROADCAST | {"pairing.stimulated_leads": True}))
+    rx = Rx(robot_id=0, tick=0, t=0.0, odometry=(0.0, 0.0), packets=(_packet(1, 5.0, 2.0),), stimulus=(0.0, 5.0))
+    assert ctl.step(rx).payload.partner == -1 and ctl.last.d == (0.0, 0.0)
+    after = Rx(robot_id=0, tick=1, t=0.064, odometry=(0.0, 0.0), packets=(_packet(1, 5.0, 2.0, tick=1),))
+    assert ctl.step(after).payload.partner == 1  # the stimulus is gone: it pairs again
+
+
+def test_exclusive_pairing_skips_a_leader_that_another_neighbour_follows():
+    ctl = Controller(5, load_preset("calibrated", BROADCAST | {"pairing.exclusive": True}))
+
+    def pk(sender, c, partner, tick=0):
+        pl = Payload(c=c, bearings=((5, 2.0),), partner=partner)
+        return Packet(sender=sender, range_m=0.1, bearing=0.5, tick=tick, payload=pl)
+
+    rx = Rx(robot_id=5, tick=0, t=0.0, odometry=(0.0, 0.0), packets=(pk(1, 9.0, -1), pk(2, 4.0, -1), pk(7, 0.0, 1)))
+    assert ctl.step(rx).payload.partner == 2  # 1 is the most excited, but 7 already follows it
+    both = (pk(1, 9.0, -1, 1), pk(2, 4.0, -1, 1), pk(3, 0.0, 2, 1))
+    nxt = Rx(robot_id=5, tick=1, t=0.064, odometry=(0.0, 0.0), packets=both)
+    # 3 (a lower id) took 2 at the same time: 5 lets it go; 1 is still followed by 7 (remembered from tick 0)
+    assert ctl.step(nxt).payload.partner == -1
+
+
+def test_a_sticky_grace_period_lets_a_new_pairing_change_before_it_holds():
+    cfg = BROADCAST | {"pairing.sticky_grace_s": 0.5}
+    ctl = Controller(0, load_preset("calibrated", cfg))
+    first = Rx(robot_id=0, tick=0, t=0.0, odometry=(0.0, 0.0), packets=(_packet(1, 4.0, 2.0), _packet(2, 3.5, 2.0)))
+    assert ctl.step(first).payload.partner == 1
+    swap = (_packet(1, 3.5, 2.0, tick=1), _packet(2, 4.0, 2.0, tick=1))
+    assert ctl.step(Rx(robot_id=0, tick=1, t=0.1, odometry=(0.0, 0.0), packets=swap)).payload.partner == 2
+    back = (_packet(1, 4.0, 2.0, tick=2), _packet(2, 3.5, 2.0, tick=2))
+    assert ctl.step(Rx(robot_id=0, tick=2, t=0.7, odometry=(0.0, 0.0), packets=back)).payload.partner == 2  # held
+
+
 def test_the_controller_never_pairs_with_a_neighbour_that_follows_it():
     ctl = Controller(0, load_preset("calibrated", BROADCAST))
     rx = Rx(robot_id=0, tick=0, t=0.0, odometry=(0.0, 0.0), packets=(_packet(1, 5.0, 2.0, partner=0),))
