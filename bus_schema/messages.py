@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 import struct
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import msgpack
 
@@ -41,9 +41,11 @@ class SchemaError(ValueError):
     """A message that does not follow the schema; the message names the field."""
 
 
-@dataclass(frozen=True, slots=True)
-class Payload:
-    """What a robot broadcasts over IR: what its neighbours learn about it."""
+class Payload(NamedTuple):
+    """What a robot broadcasts over IR: what its neighbours learn about it.
+
+    Payload and Packet are named tuples, not dataclasses: an Rx decodes a dozen of each every tick, and a
+    tuple is built in a third of the time of a frozen dataclass while staying just as immutable."""
 
     c: float = 0.0  # own turn rate |dtheta| / dt from odometry (eq. 7)
     w: float = 0.0  # own commanded angular velocity for the coming tick, rad/s (signed)
@@ -58,8 +60,7 @@ class Payload:
         return None
 
 
-@dataclass(frozen=True, slots=True)
-class Packet:
+class Packet(NamedTuple):
     """One IR message as robot i's range-and-bearing board decoded it."""
 
     sender: int
