@@ -70,3 +70,22 @@ def test_the_two_strongest_receivers_bracket_the_source():
         b = math.radians(deg)
         _, brg = measure(model, pose, 0.2 * np.array([[math.cos(b), math.sin(b)]]), None)
         assert math.degrees(brg[0]) == pytest.approx(deg, abs=0.1)
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_the_two_receiver_fast_path_gives_the_general_models_numbers_exactly(seed):
+    from world.rab import decode, received_power
+
+    model = RabModel(robot_radius_m=EPUCK.robot_radius_m, bearing_noise_deg=2.0, power_noise_sigma=0.05)
+    g = np.random.default_rng(seed)
+    m = int(g.integers(1, 2000))
+    pose = np.column_stack([g.uniform(-1, 1, m), g.uniform(-1, 1, m), g.uniform(-np.pi, np.pi, m)])
+    ang, dist = g.uniform(-np.pi, np.pi, m), g.uniform(2 * EPUCK.robot_radius_m, 0.4, m)
+    xy = pose[:, :2] + np.column_stack([dist * np.cos(ang), dist * np.sin(ang)])
+    pose[:3, 2] = 0.0  # three sources right on receiver axes 0, 3 and 6: one receiver alone sees them
+    xy[:3] = pose[:3, :2] + 0.1 * np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0]])
+    ra, rb = np.random.default_rng(seed), np.random.default_rng(seed)
+    general = decode(model, received_power(model, pose, xy, ra), ra)
+    fast = measure(model, pose, xy, rb)
+    assert np.array_equal(general[0], fast[0], equal_nan=True) and np.array_equal(general[1], fast[1])
+    assert ra.random() == rb.random()  # and the same random draws, so the rest of the run is the same too

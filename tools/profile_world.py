@@ -2,6 +2,7 @@
 
 python -m tools.profile_world --robots 1000 --ticks 10
 python -m tools.profile_world --agent --ticks 300
+python -m tools.profile_world --agent-wakeup 3 --ticks 600
 """
 
 from __future__ import annotations
@@ -61,6 +62,39 @@ def profile_agent(ticks: int) -> str:
     return _run(go)
 
 
+def agent_wakeup(ticks: int, sleep_ms: float) -> str:
+    """CPU per Agent.handle for one robot, called back to back (hot caches) and with a sleep between calls,
+    as an agent process lives: it wakes once per tick while other processes run."""
+    import time
+
+    from agents.config import load_preset
+    from agents.controller import Controller
+    from agents.process import Agent
+    from bus_schema.messages import decode_tx
+    from tools.bench import scenario_for
+    from world.sim import World
+
+    world = World(scenario_for(10, ticks))
+    cfg = load_preset("calibrated")
+    agents = {i: Agent(i, Controller(i, cfg)) for i in range(world.n)}
+    frames = []
+    while not world.done:  # robot 3's Rx bytes of a real run
+        data = encode_all(world.sense())
+        frames.append(data[3])
+        world.step({rid: decode_tx(agents[rid].handle(b)) for rid, b in data.items()})
+    out = []
+    for label, pause in (("back to back", 0.0), (f"{sleep_ms:g} ms sleep between calls", sleep_ms / 1000.0)):
+        agent, cpu = Agent(3, Controller(3, cfg)), 0.0
+        for b in frames:
+            if pause:
+                time.sleep(pause)
+            c0 = time.thread_time()
+            agent.handle(b)
+            cpu += time.thread_time() - c0
+        out.append(f"{label}: {1e6 * cpu / len(frames):.0f} us of CPU per tick (decode, control step, encode)")
+    return "\n".join(out)
+
+
 def _run(fn) -> str:
     prof = cProfile.Profile()
     prof.enable()
@@ -76,8 +110,18 @@ def main() -> None:
     p.add_argument("--robots", type=int, default=1000)
     p.add_argument("--ticks", type=int, default=10)
     p.add_argument("--agent", action="store_true", help="profile the agents' per-tick work instead of the world")
+    p.add_argument(
+        "--agent-wakeup",
+        type=float,
+        default=None,
+        metavar="MS",
+        help="compare one agent's CPU per tick back to back and with a sleep of MS between ticks",
+    )
     args = p.parse_args()
-    print(profile_agent(args.ticks) if args.agent else profile_world(args.robots, args.ticks))
+    if args.agent_wakeup is not None:
+        print(agent_wakeup(args.ticks, args.agent_wakeup))
+    else:
+        print(profile_agent(args.ticks) if args.agent else profile_world(args.robots, args.ticks))
 
 
 if __name__ == "__main__":

@@ -80,11 +80,18 @@ def decode(model: RabModel, mu: np.ndarray, rng: np.random.Generator | None) -> 
     m = mu.shape[0]
     if m == 0:
         return np.empty(0), np.empty(0)
-    phi = model.receiver_angles
     rows = np.arange(m)
     order = np.argsort(-mu, axis=1)
     k1, k2 = order[:, 0], order[:, 1]
-    mu1, mu2 = mu[rows, k1], mu[rows, k2]
+    return _decode_top2(model, k1, k2, mu[rows, k1], mu[rows, k2], rng)
+
+
+def _decode_top2(
+    model: RabModel, k1: np.ndarray, k2: np.ndarray, mu1: np.ndarray, mu2: np.ndarray, rng: np.random.Generator | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. 2 and 4-6 from the two strongest receivers (indices k1, k2 and their powers)."""
+    m = len(k1)
+    phi = model.receiver_angles
     # eq. 2: xi = (phi1 mu1 + phi2 mu2) / (mu1 + mu2), interpolated on the circle
     frac = np.where(mu1 + mu2 > 0, mu2 / np.maximum(mu1 + mu2, 1e-300), 0.0)
     xi = phi[k1] + frac * _wrap(phi[k2] - phi[k1])
@@ -114,7 +121,55 @@ def measure(
     model: RabModel, pose_rx: np.ndarray, xy_tx: np.ndarray, rng: np.random.Generator | None
 ) -> tuple[np.ndarray, np.ndarray]:
     """Range and bearing of each emitter as each receiver's board reports them."""
+    if model.fov_deg * model.receivers == 360.0 and model.receivers >= 3:
+        return _measure_two(model, pose_rx, xy_tx, rng)
     return decode(model, received_power(model, pose_rx, xy_tx, rng), rng)
+
+
+def _measure_two(
+    model: RabModel, pose_rx: np.ndarray, xy_tx: np.ndarray, rng: np.random.Generator | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """`decode(received_power(...))` when the response's half-width is one receiver spacing (the default).
+
+    Then only the two receivers either side of the source's bearing see any power, so the model and the
+    decoder need only those two columns: the same expressions element by element and the same random
+    draws (all K powers' noise is drawn and two columns used), hence the same numbers as the general
+    path (tests/test_rab.py checks it), at a fraction of the cost for thousands of pairs.
+    """
+    m = pose_rx.shape[0]
+    if m == 0:
+        return np.empty(0), np.empty(0)
+    k_n, r = model.receivers, model.robot_radius_m
+    phi = model.receiver_angles
+    rows = np.arange(m)
+    centre = pose_rx[:, :2]
+    to_rx = centre - xy_tx
+    d = np.linalg.norm(to_rx, axis=1, keepdims=True)
+    source = xy_tx + r * to_rx / np.maximum(d, 1e-12)
+    bearing = np.arctan2(source[:, 1] - centre[:, 1], source[:, 0] - centre[:, 0])
+    # the receiver just clockwise of the bearing and the next one (which two see power; not a measurement)
+    rel = np.mod(bearing - pose_rx[:, 2], 2.0 * np.pi)
+    k_lo = np.floor(rel / (2.0 * np.pi / k_n)).astype(np.int64) % k_n
+    cols = np.stack([k_lo, (k_lo + 1) % k_n], axis=1)  # (M, 2)
+    axes = pose_rx[:, 2:3] + phi[cols]
+    qx = centre[:, 0:1] + r * np.cos(axes)
+    qy = centre[:, 1:2] + r * np.sin(axes)
+    ux = source[:, 0:1] - qx
+    uy = source[:, 1:2] - qy
+    rho2 = np.maximum(ux * ux + uy * uy, 1e-12)
+    alpha = _wrap(bearing[:, None] - axes)
+    mu = EMITTER_POWER * model.gain(alpha) / rho2
+    if rng is not None and model.power_noise_sigma > 0.0:
+        z = rng.standard_normal((m, k_n))
+        mu = mu * np.exp(model.power_noise_sigma * z[rows[:, None], cols])
+    # the decoder's two strongest: by power, a tie to the lower receiver index (as argsort gives it)
+    a, b = mu[:, 0], mu[:, 1]
+    first_b = (b > a) | ((b == a) & (cols[:, 1] < cols[:, 0]))
+    k1 = np.where(first_b, cols[:, 1], cols[:, 0])
+    k2 = np.where(first_b, cols[:, 0], cols[:, 1])
+    mu1 = np.where(first_b, b, a)
+    mu2 = np.where(first_b, a, b)
+    return _decode_top2(model, k1, k2, mu1, mu2, rng)
 
 
 def true_range_bearing(pose_rx: np.ndarray, xy_tx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
