@@ -12,6 +12,7 @@ The world never runs a controller; it only sees the bytes robots send (decoded b
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from operator import attrgetter
 
 import numpy as np
 
@@ -52,6 +53,9 @@ class Counters:
     collisions: int = 0  # new body contacts (pair that was not touching at the previous tick)
     contact_ticks: int = 0  # pair-ticks spent in contact
     missed_by_robot: dict[int, int] = field(default_factory=dict)
+
+
+_BY_TICK_SENDER = attrgetter("tick", "sender")  # the order in which a robot's packets reach it
 
 
 class World:
@@ -157,7 +161,7 @@ class World:
                 tick=self.tick,
                 t=self.t,
                 odometry=(float(self._odometry[rid, 0]), float(self._odometry[rid, 1])),
-                packets=tuple(sorted(arrived.get(rid, ()), key=lambda p: (p.tick, p.sender))),
+                packets=tuple(sorted(arrived.get(rid, ()), key=_BY_TICK_SENDER)),
                 stimulus=stim_of.get(rid),
             )
             for rid in range(self.n)
