@@ -35,3 +35,11 @@ def test_an_agent_process_imports_neither_rerun_nor_numpy():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "[]"
+
+
+def test_medians_of_an_even_number_of_runs_keep_counts_as_integers():
+    from tools.bench import _median_row
+
+    rows = [{"robots": 10, "missed": 0, "tick_ms": 4.0}, {"robots": 10, "missed": 2, "tick_ms": 5.0}]
+    out = _median_row(rows)
+    assert out == {"robots": 10, "missed": 0, "tick_ms": 4.5} and type(out["robots"]) is int

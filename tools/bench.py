@@ -225,8 +225,10 @@ def run_bench(*, robots: list[int], ticks: int, warmup: int, repeats: int, scali
 def _median_row(rows: list[dict[str, Any]]) -> dict[str, Any]:
     out = dict(rows[0])
     for k, v in rows[0].items():
-        if isinstance(v, int | float) and not isinstance(v, bool):
+        if isinstance(v, float):
             out[k] = statistics.median(r[k] for r in rows)
+        elif isinstance(v, int) and not isinstance(v, bool):
+            out[k] = statistics.median_low(r[k] for r in rows)  # counts stay integers with an even number of runs
     return out
 
 
