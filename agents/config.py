@@ -45,8 +45,9 @@ class Pairing:
     """Self-organized pairing (eq. 8, 13) and DESIGN 2.2-2.3."""
 
     c_star: float = bounded(1.0, min=0.0, doc="threshold c* of eq. 8, rad/s (not given in the paper)")
-    term: Literal["difference", "follow"] = bounded(
-        "difference", doc="difference: d = a_l - a_ic (eq. 13 literal); follow: d = a_l"
+    term: Literal["difference", "follow", "pursue"] = bounded(
+        "difference",
+        doc="difference: d = a_l - a_ic (eq. 13 literal); follow: d = a_l; pursue: d = a_l + unit vector towards l",
     )
     require_more_excited: bool = bounded(False, doc="pair only with a neighbour with c_l > c_i")
     avoid_mutual: bool = bounded(False, doc="never pair with a neighbour that is paired with me")

@@ -100,15 +100,18 @@ def position_term(neighbours: Iterable[tuple[float, float]], **force_kw: float |
     return (px, py)
 
 
-def pairing_term(leader_vector: Vec | None, term: str) -> Vec:
-    # eq. 13: d_i = a_l - a_ic ("difference", literal) or a_l ("follow", DESIGN 2.2); 0 without a leader
+def pairing_term(leader_vector: Vec | None, term: str, leader_bearing: float = 0.0) -> Vec:
+    # eq. 13: d_i = a_l - a_ic ("difference", literal), a_l ("follow", DESIGN 2.2) or a_l + e^{i beta_il}
+    # ("pursue": follow and close in on the leader); 0 without a leader
     if leader_vector is None:
         return (0.0, 0.0)
     if term == "difference":
         return (leader_vector[0] - HEADING[0], leader_vector[1] - HEADING[1])
     if term == "follow":
         return leader_vector
-    raise ValueError(f"pairing term {term!r}: expected 'difference' or 'follow'")
+    if term == "pursue":
+        return (leader_vector[0] + math.cos(leader_bearing), leader_vector[1] + math.sin(leader_bearing))
+    raise ValueError(f"pairing term {term!r}: expected 'difference', 'follow' or 'pursue'")
 
 
 def stimulus_term(stimulus: Vec | None) -> Vec:

@@ -125,11 +125,12 @@ class Controller:
             leader = self._leader = None
         else:
             leader = self._pick_leader(packets, known, c_self, rx.t)
-        leader_vec = None
+        leader_vec, leader_bearing = None, 0.0
         if leader is not None:
-            pl = self._neighbours[leader].packet.payload
-            leader_vec = cm.rotate(pl.a, known[leader])  # a_l from l's frame into mine (DESIGN 2.3)
-        d = cm.pairing_term(leader_vec, cfg.pairing.term)
+            lpk = self._neighbours[leader].packet
+            leader_vec = cm.rotate(lpk.payload.a, known[leader])  # a_l from l's frame into mine (DESIGN 2.3)
+            leader_bearing = lpk.bearing
+        d = cm.pairing_term(leader_vec, cfg.pairing.term, leader_bearing)
         s = cm.stimulus_term(rx.stimulus)
 
         w8 = cfg.weights

@@ -87,6 +87,8 @@ def test_pairing_term_literal_subtracts_the_heading_and_follow_does_not():
     a_l = cm.unit(1.0)
     assert cm.pairing_term(a_l, "difference") == pytest.approx((a_l[0] - 1.0, a_l[1]))
     assert cm.pairing_term(a_l, "follow") == a_l
+    # pursue adds a unit vector towards the leader (here straight to the left)
+    assert cm.pairing_term(a_l, "pursue", math.pi / 2) == pytest.approx((a_l[0], a_l[1] + 1.0))
     assert cm.pairing_term(None, "follow") == (0.0, 0.0)
     with pytest.raises(ValueError):
         cm.pairing_term(a_l, "other")
