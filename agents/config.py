@@ -65,6 +65,9 @@ class Pairing:
     threshold_on: Literal["score", "intensity"] = bounded(
         "score", doc="apply c* to the pairing score (c_j or c_j / d_ij) or to the intensity c_j itself (eq. 8)"
     )
+    keep_lost_leader: bool = bounded(
+        False, doc="a leader lost from sight within the sticky hold is still followed, on its last seen direction"
+    )
     sticky_grace_s: float = bounded(
         0.0, min=0.0, max=1000.0, doc="a new leader is re-picked freely for this long before the sticky hold starts"
     )

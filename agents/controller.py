@@ -65,6 +65,7 @@ class Controller:
         self._c_hold = 0.0
         self._c_sent = 0.0
         self._a_prev: cm.Vec | None = None
+        self._lost_vec: cm.Vec | None = None  # the leader's last seen control vector, in my frame
         self.last: Decision | None = None
 
     # ------------------------------------------------------------------ perception
@@ -121,15 +122,29 @@ class Controller:
         h = cm.alignment(near)
         p = cm.position_term(((n.range_m, n.packet.bearing) for n in neighbours), **self._force_kw)
 
+        ghost = (
+            pc.keep_lost_leader
+            and self._leader is not None
+            and self._leader not in known
+            and self._lost_vec is not None
+            and rx.t - self._leader_since < pc.sticky_s
+        )
         if cfg.pairing.stimulated_leads and rx.stimulus is not None:
             leader = self._leader = None
+        elif ghost:
+            leader = self._leader
         else:
             leader = self._pick_leader(packets, known, c_self, rx.t)
         leader_vec, leader_bearing = None, 0.0
-        if leader is not None:
+        if ghost and leader is not None and self._lost_vec is not None:
+            # out of sight within the hold: keep its last known direction, turned back by my own rotation
+            leader_vec = cm.rotate(self._lost_vec, -rx.odometry[1])
+            self._lost_vec = leader_vec
+        elif leader is not None:
             lpk = self._neighbours[leader].packet
             leader_vec = cm.rotate(lpk.payload.a, known[leader])  # a_l from l's frame into mine (DESIGN 2.3)
             leader_bearing = lpk.bearing
+            self._lost_vec = leader_vec
         d = cm.pairing_term(leader_vec, cfg.pairing.term, leader_bearing)
         s = cm.stimulus_term(rx.stimulus)
 

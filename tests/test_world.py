@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from agents import control_math as cm
 from agents.config import ControllerConfig, load_preset
 from agents.controller import Controller
 from agents.process import Agent
@@ -190,6 +191,18 @@ def test_a_sticky_grace_period_lets_a_new_pairing_change_before_it_holds():
     assert ctl.step(Rx(robot_id=0, tick=1, t=0.1, odometry=(0.0, 0.0), packets=swap)).payload.partner == 2
     back = (_packet(1, 4.0, 2.0, tick=2), _packet(2, 3.5, 2.0, tick=2))
     assert ctl.step(Rx(robot_id=0, tick=2, t=0.7, odometry=(0.0, 0.0), packets=back)).payload.partner == 2  # held
+
+
+def test_a_lost_leader_is_followed_on_its_last_seen_direction_within_the_hold():
+    ctl = Controller(0, load_preset("calibrated", BROADCAST | {"pairing.keep_lost_leader": True}))
+    seen = Rx(robot_id=0, tick=0, t=0.0, odometry=(0.0, 0.0), packets=(_packet(1, 5.0, 2.0, a=(0.0, 1.0)),))
+    assert ctl.step(seen).payload.partner == 1
+    d_seen = ctl.last.d
+    gone = Rx(robot_id=0, tick=20, t=1.3, odometry=(0.0, 0.1), packets=())  # out of range; I turned by 0.1 rad
+    assert ctl.step(gone).payload.partner == 1
+    assert ctl.last.d == pytest.approx(cm.rotate(d_seen, -0.1))
+    late = Rx(robot_id=0, tick=400, t=25.6, odometry=(0.0, 0.0), packets=())  # the 20 s hold is over
+    assert ctl.step(late).payload.partner == -1
 
 
 def test_the_controller_never_pairs_with_a_neighbour_that_follows_it():
