@@ -274,7 +274,7 @@ _NUM = (float, int)
 
 def _bearings_of_bin(b: bytes) -> tuple[tuple[int, float], ...] | str:
     """The (id, bearing) records of a payload's "b", or what is wrong with them. Checked with C-level
-    builtins over the whole block (min, max, fsum), not item by item."""
+    builtins over the whole block (min, max, sum), not item by item."""
     n, rest = divmod(len(b), _BEARING.size)
     if rest:
         return f"{len(b)} bytes, not a whole number of {_BEARING.size}-byte (id, bearing) records"
@@ -287,8 +287,9 @@ def _bearings_of_bin(b: bytes) -> tuple[tuple[int, float], ...] | str:
     if max(ids) > MAX_ROBOT_ID:
         return f"record {ids.index(max(ids))}: id {max(ids)} above {MAX_ROBOT_ID}"
     lo, hi = min(values), max(values)
-    # an infinity shows as min or max; only NaN can pass both comparisons' negation, and fsum finds it
-    if not (lo >= -_ANGLE and hi <= _ANGLE) or math.isnan(math.fsum(values)):
+    # an infinity shows as min or max; only NaN can pass both range checks, and it makes the sum NaN
+    # (the sum of at most MAX_BEARINGS values within 4 pi cannot overflow)
+    if not (lo >= -_ANGLE and hi <= _ANGLE) or math.isnan(sum(values)):
         bad = next(k for k, x in enumerate(values) if not -_ANGLE <= x <= _ANGLE)
         return f"record {bad}: bearing {values[bad]} not a finite angle in [-4 pi, 4 pi]"
     return tuple(zip(ids, values, strict=True))
