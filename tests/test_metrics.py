@@ -118,3 +118,20 @@ def test_group_labels_equal_a_union_find_reference_on_random_swarms():
             if ra != rb:
                 parent[max(ra, rb)] = min(ra, rb)
         assert np.array_equal(group_labels(xy, R), [find(a) for a in range(n)])
+
+
+def test_recruits_counts_the_robots_whose_partner_chains_end_at_each_stimulated_robot():
+    from world.metrics import recruitment, recruits
+
+    partners = np.array([-1, 0, 1, 0, -1, 4, 4, 5, 9, 8])  # 8 and 9 follow each other: a cycle, no root
+    assert recruits(partners, [0, 4]) == [4, 4]
+    assert recruits(partners, [5]) == [2]  # 5 follows 4 but still leads 7 (and itself)
+    assert recruits(partners, [4, 5]) == [2, 2]  # 4 and 6 are 4's; 5 and 7 (which reaches 5 first) are 5's
+    assert recruits(partners, [8]) == [2]  # 9 follows 8 (their cycle is cut at the stimulated robot)
+    history = np.full((200, 10), -1)
+    history[int(round(2.0 / 0.064)) :] = partners  # the forest forms 2 s into the run
+    out = recruitment(history, 0.064, t_on=1.5, t_off=12.0, stimulated=[0, 4])
+    assert out == {"recruits_after_t_on": [4, 4], "recruits_at_t_off": [4, 4]}
+    early = recruitment(history, 0.064, t_on=0.0, t_off=12.0, stimulated=[0, 4])
+    assert early["recruits_after_t_on"] == [1, 1]  # at 1 s nobody follows yet: each leads only itself
+    assert recruitment(history, 0.064, t_on=1.5, t_off=12.0, stimulated=None)["recruits_at_t_off"] is None

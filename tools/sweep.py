@@ -193,6 +193,9 @@ def row_of(summary: dict[str, Any], keys: list[str]) -> dict[str, Any]:
     row["final_groups"] = len(summary["final_groups"])
     row["final_group_sizes"] = "-".join(str(len(g)) for g in sorted(summary["final_groups"], key=len, reverse=True))
     row["min_group_polarization"] = min(summary["final_group_polarization"], default=None)
+    for k in ("recruits_after_t_on", "recruits_at_t_off"):  # per stimulated robot, e.g. "4-6"
+        v = summary.get(k)
+        row[k] = "-".join(map(str, v)) if v else None
     for k, v in summary["comms"].items():
         row[f"comms_{k}"] = v
     for k, v in summary["split_checks"].items():

@@ -86,6 +86,39 @@ class SplitReport:
         }
 
 
+RECRUIT_AFTER_S = 1.0  # recruitment is read this long after t_on (the pairing forest has formed by then)
+
+
+def recruits(partners: np.ndarray, stimulated: list[int]) -> list[int]:
+    """For each stimulated robot, how many robots it leads (itself included): those whose chain of
+    leaders (`partners[i]`, -1 for none) reaches it before any other stimulated robot."""
+    n = len(partners)
+    counts = dict.fromkeys(stimulated, 0)
+    for i in range(n):
+        j, seen = i, set()
+        while j not in counts and 0 <= partners[j] < n and j not in seen:
+            seen.add(j)
+            j = int(partners[j])
+        if j in counts:
+            counts[j] += 1
+    return [counts[s] for s in stimulated]
+
+
+def recruitment(
+    partners: np.ndarray, dt: float, t_on: float, t_off: float, stimulated: list[int] | None
+) -> dict[str, list[int] | None]:
+    """Robots led by each stimulated robot (through the pairing chains) 1 s after t_on and at t_off: a
+    stimulated robot that recruits no one has failed at once; one whose count falls by t_off lost followers."""
+    out: dict[str, list[int] | None] = {"recruits_after_t_on": None, "recruits_at_t_off": None}
+    if not stimulated or len(partners) == 0:
+        return out
+    for key, t in (("recruits_after_t_on", t_on + RECRUIT_AFTER_S), ("recruits_at_t_off", t_off - dt)):
+        k = int(round(t / dt))
+        if 0 <= k < len(partners):
+            out[key] = recruits(partners[k], stimulated)
+    return out
+
+
 def evaluate_split(
     *,
     labels: np.ndarray,
