@@ -51,25 +51,37 @@ def _wrap(a: np.ndarray) -> np.ndarray:
     return np.angle(np.exp(1j * a))
 
 
-def received_power(
-    model: RabModel, pose_rx: np.ndarray, xy_tx: np.ndarray, rng: np.random.Generator | None
-) -> np.ndarray:
-    """Power on each receiver of each receiving robot, shape (M, K), from M receiver poses and emitter positions."""
-    r = model.robot_radius_m
+def _source(pose_rx: np.ndarray, xy_tx: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
+    """The emitting point (the rim of j facing i) and its bearing from i's centre, world frame, shape (M, 1)."""
     centre = pose_rx[:, :2]
     to_rx = centre - xy_tx
     d = np.linalg.norm(to_rx, axis=1, keepdims=True)
     source = xy_tx + r * to_rx / np.maximum(d, 1e-12)
-    axes = pose_rx[:, 2:3] + model.receiver_angles[None, :]  # (M, K) world angle of each receiver axis
-    qx = centre[:, 0:1] + r * np.cos(axes)
-    qy = centre[:, 1:2] + r * np.sin(axes)
+    return source, np.arctan2(source[:, 1:2] - centre[:, 1:2], source[:, 0:1] - centre[:, 0:1])
+
+
+def _powers(
+    model: RabModel, pose_rx: np.ndarray, source: np.ndarray, bearing: np.ndarray, phi: np.ndarray
+) -> np.ndarray:
+    """Noise-free power on receivers at body angles `phi` ((1, K) for all, or (M, c) per row)."""
+    r = model.robot_radius_m
+    axes = pose_rx[:, 2:3] + phi  # world angle of each receiver axis
+    qx = pose_rx[:, 0:1] + r * np.cos(axes)
+    qy = pose_rx[:, 1:2] + r * np.sin(axes)
     ux = source[:, 0:1] - qx
     uy = source[:, 1:2] - qy
     rho2 = np.maximum(ux * ux + uy * uy, 1e-12)
     # far-field response: the incidence angle is the source's bearing from the centre minus the axis
-    bearing = np.arctan2(source[:, 1:2] - centre[:, 1:2], source[:, 0:1] - centre[:, 0:1])
     alpha = _wrap(bearing - axes)
-    mu = EMITTER_POWER * model.gain(alpha) / rho2
+    return EMITTER_POWER * model.gain(alpha) / rho2
+
+
+def received_power(
+    model: RabModel, pose_rx: np.ndarray, xy_tx: np.ndarray, rng: np.random.Generator | None
+) -> np.ndarray:
+    """Power on each receiver of each receiving robot, shape (M, K), from M receiver poses and emitter positions."""
+    source, bearing = _source(pose_rx, xy_tx, model.robot_radius_m)
+    mu = _powers(model, pose_rx, source, bearing, model.receiver_angles[None, :])
     if rng is not None and model.power_noise_sigma > 0.0:
         mu = mu * np.exp(model.power_noise_sigma * rng.standard_normal(mu.shape))
     return mu
@@ -139,29 +151,16 @@ def _measure_two(
     m = pose_rx.shape[0]
     if m == 0:
         return np.empty(0), np.empty(0)
-    k_n, r = model.receivers, model.robot_radius_m
-    phi = model.receiver_angles
-    rows = np.arange(m)
-    centre = pose_rx[:, :2]
-    to_rx = centre - xy_tx
-    d = np.linalg.norm(to_rx, axis=1, keepdims=True)
-    source = xy_tx + r * to_rx / np.maximum(d, 1e-12)
-    bearing = np.arctan2(source[:, 1] - centre[:, 1], source[:, 0] - centre[:, 0])
+    k_n = model.receivers
+    source, bearing = _source(pose_rx, xy_tx, model.robot_radius_m)
     # the receiver just clockwise of the bearing and the next one (which two see power; not a measurement)
-    rel = np.mod(bearing - pose_rx[:, 2], 2.0 * np.pi)
+    rel = np.mod(bearing[:, 0] - pose_rx[:, 2], 2.0 * np.pi)
     k_lo = np.floor(rel / (2.0 * np.pi / k_n)).astype(np.int64) % k_n
     cols = np.stack([k_lo, (k_lo + 1) % k_n], axis=1)  # (M, 2)
-    axes = pose_rx[:, 2:3] + phi[cols]
-    qx = centre[:, 0:1] + r * np.cos(axes)
-    qy = centre[:, 1:2] + r * np.sin(axes)
-    ux = source[:, 0:1] - qx
-    uy = source[:, 1:2] - qy
-    rho2 = np.maximum(ux * ux + uy * uy, 1e-12)
-    alpha = _wrap(bearing[:, None] - axes)
-    mu = EMITTER_POWER * model.gain(alpha) / rho2
+    mu = _powers(model, pose_rx, source, bearing, model.receiver_angles[cols])
     if rng is not None and model.power_noise_sigma > 0.0:
         z = rng.standard_normal((m, k_n))
-        mu = mu * np.exp(model.power_noise_sigma * z[rows[:, None], cols])
+        mu = mu * np.exp(model.power_noise_sigma * z[np.arange(m)[:, None], cols])
     # the decoder's two strongest: by power, a tie to the lower receiver index (as argsort gives it)
     a, b = mu[:, 0], mu[:, 1]
     first_b = (b > a) | ((b == a) & (cols[:, 1] < cols[:, 0]))
