@@ -137,7 +137,12 @@ _PACK = msgpack.Packer(use_bin_type=True).pack
 
 def _rx_bytes(msg: Rx, payload_bytes: Any) -> bytes:
     """An Rx on the wire, assembled from pieces: each relayed payload is packed once (`payload_bytes`) and
-    copied into every Rx that carries it. Byte for byte what msgpack makes of the `_wire` map."""
+    copied into every Rx that carries it. Byte for byte what msgpack makes of the map
+
+        {"v", "k": "rx", "id", "tick", "t", "odo": [d, dtheta], "pk": [[sender, range, bearing, tick, payload]...],
+         "stim": [x, y] | None}
+
+    (tests/test_schema.py checks it against msgpack itself)."""
     packets = msg.packets
     odo = _PACK([float(msg.odometry[0]), float(msg.odometry[1])])
     parts = [_RX_HEAD, _PACK(int(msg.robot_id)), _K_TICK, _PACK(int(msg.tick)), _K_T, _PACK(float(msg.t)),
@@ -163,21 +168,7 @@ _K_TICK, _K_T, _K_ODO, _K_PK, _K_STIM = (_PACK(k) for k in ("tick", "t", "odo", 
 _PACKET5 = b"\x95"  # fixarray of 5: [sender, range, bearing, tick, payload]; the first 4 packed as a fixarray of 4
 
 
-def _wire(msg: Rx | Tx | Control) -> dict[str, Any]:
-    if isinstance(msg, Rx):
-        return {
-            "v": SCHEMA_VERSION,
-            "k": "rx",
-            "id": int(msg.robot_id),
-            "tick": int(msg.tick),
-            "t": float(msg.t),
-            "odo": [float(msg.odometry[0]), float(msg.odometry[1])],
-            "pk": [
-                [int(p.sender), float(p.range_m), float(p.bearing), int(p.tick), _payload_wire(p.payload)]
-                for p in msg.packets
-            ],
-            "stim": None if msg.stimulus is None else [float(msg.stimulus[0]), float(msg.stimulus[1])],
-        }
+def _wire(msg: Tx | Control) -> dict[str, Any]:
     if isinstance(msg, Tx):
         return {
             "v": SCHEMA_VERSION,
@@ -195,6 +186,8 @@ def _wire(msg: Rx | Tx | Control) -> dict[str, Any]:
 
 def encode(msg: Rx | Tx | Control) -> bytes:
     """Wire bytes of a message."""
+    if isinstance(msg, Rx):
+        return _rx_bytes(msg, lambda p: _PACK(_payload_wire(p)))
     return msgpack.packb(_wire(msg), use_bin_type=True)
 
 

@@ -161,10 +161,22 @@ def test_keys_name_one_robot_and_parse_back():
         Keys("bad/run")
 
 
-def test_batch_encoding_gives_the_same_bytes_as_one_by_one():
+def test_rx_bytes_are_what_msgpack_makes_of_the_rx_map_and_batch_encoding_gives_the_same():
     from bus_schema.messages import encode_all
 
-    other = Rx(robot_id=4, tick=42, t=2.688, odometry=(0.0, 0.0), packets=RX.packets)
+    def canonical(rx: Rx) -> bytes:
+        packets = [
+            [p.sender, p.range_m, p.bearing, p.tick,
+             {"c": p.payload.c, "w": p.payload.w, "a": list(p.payload.a),
+              "b": b"".join(struct.pack("<Id", i, b) for i, b in p.payload.bearings), "l": p.payload.partner}]
+            for p in rx.packets
+        ]  # fmt: skip
+        stim = None if rx.stimulus is None else list(rx.stimulus)
+        return pack({"v": SCHEMA_VERSION, "k": "rx", "id": rx.robot_id, "tick": rx.tick, "t": rx.t,
+                     "odo": list(rx.odometry), "pk": packets, "stim": stim})  # fmt: skip
+
+    other = Rx(robot_id=4, tick=42, t=2.688, odometry=(0.0, 0.0), packets=RX.packets * 20)  # 16+ packets
+    assert encode(RX) == canonical(RX) and encode(other) == canonical(other)
     assert encode_all({3: RX, 4: other}) == {3: encode(RX), 4: encode(other)}
 
 
