@@ -74,6 +74,9 @@ class Pairing:
     sticky_yields: bool = bounded(
         False, doc="a sticky pairing still yields to a neighbour more excited than the leader was when paired"
     )
+    sticky_yield_factor: float = bounded(
+        1.0, min=1.0, max=1000.0, doc="sticky_yields: yield only to a score this many times the leader's at pairing"
+    )
     radius_m: float = bounded(
         0.0, min=0.0, max=10.0, doc="pair only with neighbours measured within this range (0: any)"
     )

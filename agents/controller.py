@@ -233,7 +233,11 @@ class Controller:
         held = t - self._leader_since
         sticky = pc.sticky_s > 0.0 and self._leader in known and pc.sticky_grace_s <= held < pc.sticky_s
         if sticky:
-            stronger = pc.sticky_yields and best is not None and dict(candidates)[best] > self._leader_score
+            stronger = (
+                pc.sticky_yields
+                and best is not None
+                and dict(candidates)[best] > pc.sticky_yield_factor * self._leader_score
+            )
             if not stronger:
                 return self._leader
         if best != self._leader:

@@ -205,6 +205,19 @@ def test_a_lost_leader_is_followed_on_its_last_seen_direction_within_the_hold():
     assert ctl.step(late).payload.partner == -1
 
 
+def test_a_sticky_pairing_yields_only_to_a_score_the_factor_times_the_leaders():
+    cfg = BROADCAST | {"pairing.sticky_yields": True, "pairing.sticky_yield_factor": 2.0}
+    ctl = Controller(0, load_preset("calibrated", cfg))
+    assert (
+        ctl.step(Rx(robot_id=0, tick=0, t=0.0, odometry=(0.0, 0.0), packets=(_packet(1, 4.0, 2.0),))).payload.partner
+        == 1
+    )
+    weak = (_packet(1, 4.0, 2.0, tick=1), _packet(2, 7.0, 2.0, tick=1))  # 7 < 2 x 4: keep 1
+    assert ctl.step(Rx(robot_id=0, tick=1, t=0.064, odometry=(0.0, 0.0), packets=weak)).payload.partner == 1
+    strong = (_packet(1, 4.0, 2.0, tick=2), _packet(2, 9.0, 2.0, tick=2))  # 9 > 2 x 4: yield to 2
+    assert ctl.step(Rx(robot_id=0, tick=2, t=0.128, odometry=(0.0, 0.0), packets=strong)).payload.partner == 2
+
+
 def test_the_controller_never_pairs_with_a_neighbour_that_follows_it():
     ctl = Controller(0, load_preset("calibrated", BROADCAST))
     rx = Rx(robot_id=0, tick=0, t=0.0, odometry=(0.0, 0.0), packets=(_packet(1, 5.0, 2.0, partner=0),))
