@@ -135,3 +135,15 @@ def test_recruits_counts_the_robots_whose_partner_chains_end_at_each_stimulated_
     early = recruitment(history, 0.064, t_on=0.0, t_off=12.0, stimulated=[0, 4])
     assert early["recruits_after_t_on"] == [1, 1]  # at 1 s nobody follows yet: each leads only itself
     assert recruitment(history, 0.064, t_on=1.5, t_off=12.0, stimulated=None)["recruits_at_t_off"] is None
+
+
+def test_geometry_at_t_on_gives_the_flock_heading_and_the_stimulated_robots_distance():
+    from world.metrics import geometry_at
+
+    pose = np.zeros((10, 3, 3))
+    pose[5, :, 2] = np.radians([170.0, -170.0, 180.0])  # headings around 180 degrees: the mean wraps
+    pose[5, 0, :2], pose[5, 2, :2] = (0.0, 0.0), (0.3, 0.4)
+    out = geometry_at(pose, 0.1, 0.5, [0, 2])
+    assert abs(abs(out["flock_heading_at_t_on_deg"]) - 180.0) < 1e-9
+    assert abs(out["stimulated_separation_m"] - 0.5) < 1e-12
+    assert geometry_at(pose, 0.1, 5.0, [0, 2])["flock_heading_at_t_on_deg"] is None  # t_on after the run

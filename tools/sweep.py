@@ -176,7 +176,7 @@ def _done(req: SweepRequest, cell: Cell) -> dict[str, Any] | None:
 SCALARS = (
     "split", "split_time_s", "polarization_at_stimulus", "final_polarization", "mean_abs_omega_final",
     "stable_last_s", "collisions", "missed_commands", "rejected_messages", "ticks", "duration_s", "wall_s",
-    "ticks_per_s",
+    "ticks_per_s", "flock_heading_at_t_on_deg", "stimulated_separation_m",
 )  # fmt: skip
 
 

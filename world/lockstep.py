@@ -18,7 +18,7 @@ import numpy as np
 from bus_schema.messages import SCHEMA_VERSION
 from bus_schema.toml_schema import to_dict
 from world.links import WorldLink
-from world.metrics import evaluate_split, recruitment
+from world.metrics import evaluate_split, geometry_at, recruitment
 from world.sim import World
 
 SUMMARY_SCHEMA = "swarmsplit.summary/1"
@@ -143,6 +143,7 @@ def build_summary(
         "stimulus_window": {"t_on": sc.stimulus.t_on, "t_off": sc.stimulus.t_off, "vectors": sc.stimulus.vectors},
         **report.as_dict(),
         **recruitment(world.history_partner[:k], world.dt, sc.stimulus.t_on, sc.stimulus.t_off, world.stimulated),
+        **geometry_at(world.history_pose[: k + 1], world.dt, sc.stimulus.t_on, world.stimulated),
         "comms": comms,
         "channel": {**to_dict(sc.channel), "mean_loss": sc.channel.mean_loss},
         "missed_commands": world.counters.missed_commands,

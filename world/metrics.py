@@ -104,6 +104,21 @@ def recruits(partners: np.ndarray, stimulated: list[int]) -> list[int]:
     return [counts[s] for s in stimulated]
 
 
+def geometry_at(pose: np.ndarray, dt: float, t: float, stimulated: list[int] | None) -> dict[str, float | None]:
+    """The flock's mean heading (world frame, degrees) at time t and, for two stimulated robots, their
+    distance: where the stimulus found the flock, to relate outcomes to the flock's heading."""
+    k = int(round(t / dt))
+    out: dict[str, float | None] = {"flock_heading_at_t_on_deg": None, "stimulated_separation_m": None}
+    if not 0 <= k < len(pose):
+        return out
+    theta = pose[k, :, 2]
+    out["flock_heading_at_t_on_deg"] = float(np.degrees(np.arctan2(np.sin(theta).mean(), np.cos(theta).mean())))
+    if stimulated is not None and len(stimulated) == 2:
+        a, b = stimulated
+        out["stimulated_separation_m"] = float(np.hypot(*(pose[k, a, :2] - pose[k, b, :2])))
+    return out
+
+
 def recruitment(
     partners: np.ndarray, dt: float, t_on: float, t_off: float, stimulated: list[int] | None
 ) -> dict[str, list[int] | None]:
