@@ -111,3 +111,16 @@ def test_terminating_a_sweep_stops_its_workers_and_it_resumes(cli, tmp_path):
 
     with (out / "results.csv").open() as f:
         assert all(float(row["duration_s"]) < 4.0 for row in csv.DictReader(f))
+
+
+def test_the_heading_plot_shows_every_run_that_reached_t_on(tmp_path):
+    from tools.sweep import plot_by_heading
+
+    rows = [
+        {"k": 1, "seed": 0, "split": True, "flock_heading_at_t_on_deg": 10.0},
+        {"k": 1, "seed": 1, "split": False, "flock_heading_at_t_on_deg": -170.0},
+        {"k": 2, "seed": 0, "split": True, "flock_heading_at_t_on_deg": 95.0},
+    ]
+    path = plot_by_heading(rows, ["k"], tmp_path)
+    assert path == tmp_path / "split_by_heading.png" and path.stat().st_size > 0
+    assert plot_by_heading([{"k": 1, "split": False, "flock_heading_at_t_on_deg": None}], ["k"], tmp_path / "x") is None

@@ -271,6 +271,7 @@ def collect(req: SweepRequest) -> tuple[list[dict[str, Any]], list[dict[str, Any
     _write_csv(req.out / "aggregate.csv", agg)
     (req.out / "aggregate.md").write_text(format_table(agg, keys) + "\n")
     plot(agg, keys, req.out, title=f"preset {req.preset}, {req.seeds} seeds per point")
+    plot_by_heading(rows, keys, req.out)
     return rows, agg
 
 
@@ -398,3 +399,39 @@ def plot(agg: list[dict[str, Any]], keys: list[str], out_dir: Path, title: str =
         plt.close(fig)
         paths.append(path)
     return paths
+
+
+def plot_by_heading(rows: list[dict[str, Any]], keys: list[str], out_dir: Path) -> Path | None:
+    """`split_by_heading.png`: every run at the flock's heading when the stimulus began (world frame), one
+    ring per combination of the varied fields, filled when it split: does the outcome depend on where the
+    stimulus finds the flock? None when no run reached t_on."""
+    runs = [r for r in rows if r.get("flock_heading_at_t_on_deg") is not None]
+    if not runs:
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    combos = sorted({tuple(str(r[k]) for k in keys) for r in runs})
+    fig = plt.figure(figsize=(6.5, 5.5), dpi=120)
+    ax = fig.add_subplot(projection="polar")
+    for ring, combo in enumerate(combos, start=1):
+        mine = [r for r in runs if tuple(str(r[k]) for k in keys) == combo]
+        for split, style in (
+            (True, {"marker": "o", "color": "tab:green"}),
+            (False, {"marker": "x", "color": "tab:red"}),
+        ):
+            th = [np.radians(r["flock_heading_at_t_on_deg"]) for r in mine if bool(r["split"]) == split]
+            ax.scatter(th, [ring] * len(th), s=28, label="split" if split else "no split", **style)
+    handles, labels = ax.get_legend_handles_labels()
+    ax.legend(handles[:2], labels[:2], loc="lower left", bbox_to_anchor=(-0.15, -0.12), fontsize=8)
+    ax.set_rticks(range(1, len(combos) + 1))
+    ax.set_yticklabels([", ".join(c) if keys else "" for c in combos], fontsize=6)
+    ax.set_rlim(0, len(combos) + 0.5)
+    ax.set_title("flock heading at t_on (world frame), one ring per combination", fontsize=9)
+    fig.tight_layout()
+    path = out_dir / "split_by_heading.png"
+    fig.savefig(path)
+    plt.close(fig)
+    return path
