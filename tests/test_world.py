@@ -117,6 +117,25 @@ def test_stimulus_is_delivered_in_the_body_frame_only_to_stimulated_robots_in_it
     assert seen == [[], [], [2, 3], [2, 3], []]  # ticks 2 and 3 are t = 0.128 s and 0.192 s
 
 
+def test_stimulus_in_the_flock_frame_is_turned_by_the_flock_heading_at_t_on():
+    kw = {"run.robots": 4, "stimulus.robots": [2, 3], "stimulus.t_on": 0.1, "stimulus.t_off": 0.2,
+          "stimulus.vectors": [[5.0, 0.0], [0.0, 5.0]]}  # fmt: skip
+    world, _ = inproc_world(**kw, **{"stimulus.frame": "flock"})
+    world.pose[:, 2] = math.pi / 2  # the flock heads along +y
+    for _ in range(2):
+        world.sense()
+        world.step({})
+    world.pose[:, 2] = math.pi / 2
+    rx = world.sense()
+    assert world.stimulus_vectors == pytest.approx(np.array([[0.0, 5.0], [-5.0, 0.0]]))  # "ahead" is now +y
+    assert rx[2].stimulus == pytest.approx((5.0, 0.0)) and rx[3].stimulus == pytest.approx((0.0, 5.0))
+    plain, _ = inproc_world(**kw)
+    for _ in range(3):
+        plain.sense()
+        plain.step({})
+    assert plain.stimulus_vectors == pytest.approx(np.array([[5.0, 0.0], [0.0, 5.0]]))
+
+
 def test_the_controller_turns_a_stimulated_robot_towards_the_stimulus():
     ctl = Controller(0, load_preset("calibrated"))
     tx = ctl.step(Rx(robot_id=0, tick=0, t=0.0, odometry=(0.0, 0.0), stimulus=(0.0, 5.0)))

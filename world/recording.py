@@ -126,7 +126,7 @@ class Recorder:
         links = [[xy[i], xy[p]] for i, p in enumerate(partners) if 0 <= p < self.n and p != i]
         rec.log("world/pairing", rr.LineStrips2D(links, colors=[[255, 215, 0]], radii=0.002))
         if world.stimulated is not None and world.stimulus_active():
-            vec = np.asarray(world.scenario.stimulus.vectors, dtype=float)
+            vec = world.stimulus_vectors
             vec = 0.1 * vec / np.linalg.norm(vec, axis=1, keepdims=True)
             rec.log("world/stimulus", rr.Arrows2D(origins=xy[world.stimulated], vectors=vec, colors=[[220, 20, 60]]))
         else:

@@ -35,6 +35,9 @@ class StimulusSection:
     t_off: float = bounded(60.0, min=0.0)
     vectors: list[tuple[float, float]] = bounded([(5.0, 5.0), (5.0, -5.0)], doc="a^e per direction, world frame")
     robots: str | list[int] = bounded("edge", doc="'edge' (DESIGN 2.5) or one robot id per vector")
+    frame: Literal["world", "flock"] = bounded(
+        "world", doc="world: vectors as given; flock: turned by the flock's mean heading at t_on (x = its heading)"
+    )
 
     def __post_init__(self) -> None:
         if self.t_off < self.t_on:

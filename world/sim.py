@@ -95,6 +95,7 @@ class World:
             list(scenario.stimulus.robots) if isinstance(scenario.stimulus.robots, list) else None
         )
         self._stim_vectors = np.asarray(scenario.stimulus.vectors, dtype=float).reshape(-1, 2)
+        self._stimulus_placed = False
         ticks = scenario.ticks
         self.history_pose = np.zeros((ticks + 1, self.n, 3))
         self.history_omega = np.zeros((ticks, self.n))
@@ -133,8 +134,8 @@ class World:
 
     def sense(self) -> dict[int, Rx]:
         """What every robot's board and odometry deliver at the current tick."""
-        if self.stimulated is None and self.stimulus_active():
-            self.stimulated = edge_robots(self.pose[:, :2], self._stim_vectors)
+        if not self._stimulus_placed and self.stimulus_active():
+            self._place_stimulus()
         broadcasting = self._streak <= self.scenario.lockstep.watchdog_ticks
         xy = self.pose[:, :2]
         i, j = close_pairs(xy, float(self.tx_range.max()))
@@ -166,6 +167,22 @@ class World:
             )
             for rid in range(self.n)
         }
+
+    def _place_stimulus(self) -> None:
+        """At t_on: turn the vectors into the flock's frame if asked, then pick the edge robots (DESIGN 2.5)."""
+        if self.scenario.stimulus.frame == "flock":
+            th = self.pose[:, 2]
+            h = float(np.arctan2(np.sin(th).mean(), np.cos(th).mean()))
+            c, s = np.cos(h), np.sin(h)
+            self._stim_vectors = self._stim_vectors @ np.array([[c, s], [-s, c]])  # each row rotated by +h
+        if self.stimulated is None:
+            self.stimulated = edge_robots(self.pose[:, :2], self._stim_vectors)
+        self._stimulus_placed = True
+
+    @property
+    def stimulus_vectors(self) -> np.ndarray:
+        """The stimulus vectors in the world frame as applied (turned into the flock's frame once placed)."""
+        return self._stim_vectors
 
     def step(self, replies: dict[int, Tx]) -> None:
         """Apply this tick's replies (missing ones: keep the last command, then stop) and integrate."""
