@@ -49,6 +49,11 @@ def groups_from_labels(labels: np.ndarray) -> list[list[int]]:
     return [out[k] for k in sorted(out)]
 
 
+def mean_heading(theta: np.ndarray) -> float:
+    """Direction of the mean heading vector (radians, world frame): where the flock is going."""
+    return float(np.arctan2(np.sin(theta).mean(), np.cos(theta).mean()))
+
+
 def polarization(theta: np.ndarray) -> float:
     """|mean of e^{i theta}|: 1 when all headings agree, about 0 when random."""
     if len(theta) == 0:
@@ -112,7 +117,7 @@ def geometry_at(pose: np.ndarray, dt: float, t: float, stimulated: list[int] | N
     if not 0 <= k < len(pose):
         return out
     theta = pose[k, :, 2]
-    out["flock_heading_at_t_on_deg"] = float(np.degrees(np.arctan2(np.sin(theta).mean(), np.cos(theta).mean())))
+    out["flock_heading_at_t_on_deg"] = float(np.degrees(mean_heading(theta)))
     if stimulated is not None and len(stimulated) == 2:
         a, b = stimulated
         out["stimulated_separation_m"] = float(np.hypot(*(pose[k, a, :2] - pose[k, b, :2])))

@@ -20,7 +20,7 @@ from bus_schema.messages import Packet, Payload, Rx, Tx
 from bus_schema.platform import EPUCK, Platform
 from world.channel import Channel
 from world.kinematics import close_pairs, integrate_unicycle, resolve_contacts, wheel_speeds_to_unicycle
-from world.metrics import group_labels, polarization
+from world.metrics import group_labels, mean_heading, polarization
 from world.rab import RabModel, measure
 from world.scenario import Scenario
 from world.stimulus import edge_robots, in_body_frame
@@ -171,8 +171,7 @@ class World:
     def _place_stimulus(self) -> None:
         """At t_on: turn the vectors into the flock's frame if asked, then pick the edge robots (DESIGN 2.5)."""
         if self.scenario.stimulus.frame == "flock":
-            th = self.pose[:, 2]
-            h = float(np.arctan2(np.sin(th).mean(), np.cos(th).mean()))
+            h = mean_heading(self.pose[:, 2])
             c, s = np.cos(h), np.sin(h)
             self._stim_vectors = self._stim_vectors @ np.array([[c, s], [-s, c]])  # each row rotated by +h
         if self.stimulated is None:
