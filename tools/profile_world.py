@@ -11,6 +11,7 @@ import argparse
 import cProfile
 import io
 import pstats
+from typing import Any
 
 from bus_schema.messages import encode_all
 
@@ -35,24 +36,38 @@ def profile_world(n: int, ticks: int) -> str:
     return _run(go)
 
 
-def profile_agent(ticks: int) -> str:
-    """Ten agents' decode + control step + encode, as each agent process does it per tick."""
+def _recorded_rx(world: Any, ticks: int) -> list[dict[int, bytes]]:
+    """Every robot's Rx bytes, tick by tick, of a real run of `world` with `calibrated` agents in this process."""
     from agents.config import load_preset
     from agents.controller import Controller
     from agents.process import Agent
     from bus_schema.messages import decode_tx
-    from world.scenario import load_scenario
-    from world.sim import World
 
-    world = World(load_scenario(None, {"run.duration_s": (ticks + 2) * 0.064}))
     cfg = load_preset("calibrated")
     agents = {i: Agent(i, Controller(i, cfg)) for i in range(world.n)}
     frames = []
-    for _ in range(ticks):  # record the Rx bytes of a real run first
+    for _ in range(ticks):
         data = encode_all(world.sense())
         frames.append(data)
         world.step({rid: decode_tx(agents[rid].handle(b)) for rid, b in data.items()})
-    fresh = {i: Agent(i, Controller(i, cfg)) for i in range(world.n)}
+    return frames
+
+
+def _fresh_agent(robot_id: int) -> Any:
+    from agents.config import load_preset
+    from agents.controller import Controller
+    from agents.process import Agent
+
+    return Agent(robot_id, Controller(robot_id, load_preset("calibrated")))
+
+
+def profile_agent(ticks: int) -> str:
+    """Ten agents' decode + control step + encode, as each agent process does it per tick."""
+    from world.scenario import load_scenario
+    from world.sim import World
+
+    frames = _recorded_rx(World(load_scenario(None, {"run.duration_s": (ticks + 2) * 0.064})), ticks)
+    fresh = {rid: _fresh_agent(rid) for rid in frames[0]}
 
     def go() -> None:
         for data in frames:
@@ -67,24 +82,13 @@ def agent_wakeup(ticks: int, sleep_ms: float) -> str:
     as an agent process lives: it wakes once per tick while other processes run."""
     import time
 
-    from agents.config import load_preset
-    from agents.controller import Controller
-    from agents.process import Agent
-    from bus_schema.messages import decode_tx
     from tools.bench import scenario_for
     from world.sim import World
 
-    world = World(scenario_for(10, ticks))
-    cfg = load_preset("calibrated")
-    agents = {i: Agent(i, Controller(i, cfg)) for i in range(world.n)}
-    frames = []
-    while not world.done:  # robot 3's Rx bytes of a real run
-        data = encode_all(world.sense())
-        frames.append(data[3])
-        world.step({rid: decode_tx(agents[rid].handle(b)) for rid, b in data.items()})
+    frames = [data[3] for data in _recorded_rx(World(scenario_for(10, ticks)), ticks)]  # robot 3's Rx bytes
     out = []
     for label, pause in (("back to back", 0.0), (f"{sleep_ms:g} ms sleep between calls", sleep_ms / 1000.0)):
-        agent, cpu = Agent(3, Controller(3, cfg)), 0.0
+        agent, cpu = _fresh_agent(3), 0.0
         for b in frames:
             if pause:
                 time.sleep(pause)
