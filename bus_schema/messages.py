@@ -137,22 +137,46 @@ _PACK = msgpack.Packer(use_bin_type=True).pack
 
 def _rx_bytes(msg: Rx, payload_bytes: Any) -> bytes:
     """An Rx on the wire, assembled from pieces: each relayed payload is packed once (`payload_bytes`) and
-    copied into every Rx that carries it. Byte for byte what msgpack makes of the map
+    copied into every Rx that carries it. What msgpack makes of the map
 
         {"v", "k": "rx", "id", "tick", "t", "odo": [d, dtheta], "pk": [[sender, range, bearing, tick, payload]...],
          "stim": [x, y] | None}
 
-    (tests/test_schema.py checks it against msgpack itself)."""
+    except that a packet's sender and tick are always packed as uint32 and uint64 (fixed-width packet heads,
+    which the world writes for thousands of packets at once: `packet_heads`); tests/test_schema.py checks
+    that msgpack reads back exactly that map."""
     packets = msg.packets
-    odo = _PACK([float(msg.odometry[0]), float(msg.odometry[1])])
-    parts = [_RX_HEAD, _PACK(int(msg.robot_id)), _K_TICK, _PACK(int(msg.tick)), _K_T, _PACK(float(msg.t)),
-             _K_ODO, odo, _K_PK, _array_header(len(packets))]  # fmt: skip
+    parts = [rx_head(msg.robot_id, msg.tick, msg.t, msg.odometry, len(packets))]
+    head = _PACKET_HEAD.pack
     for p in packets:
-        parts.append(_PACKET5 + _PACK([int(p.sender), float(p.range_m), float(p.bearing), int(p.tick)])[1:])
+        parts.append(head(0x95, 0xCE, p.sender, 0xCB, p.range_m, 0xCB, p.bearing, 0xCF, p.tick))
         parts.append(payload_bytes(p.payload))
-    parts.append(_K_STIM)
-    parts.append(_PACK(None if msg.stimulus is None else [float(msg.stimulus[0]), float(msg.stimulus[1])]))
+    parts.append(rx_tail(msg.stimulus))
     return b"".join(parts)
+
+
+def rx_head(robot_id: int, tick: int, t: float, odometry: tuple[float, float], n_packets: int) -> bytes:
+    """The bytes of an Rx up to its first packet (for encoders that write the packets themselves)."""
+    odo = _PACK([float(odometry[0]), float(odometry[1])])
+    return b"".join((_RX_HEAD, _PACK(int(robot_id)), _K_TICK, _PACK(int(tick)), _K_T, _PACK(float(t)), _K_ODO, odo,
+                     _K_PK, _array_header(n_packets)))  # fmt: skip
+
+
+def rx_tail(stimulus: tuple[float, float] | None) -> bytes:
+    """The bytes of an Rx after its last packet."""
+    return _K_STIM + _PACK(None if stimulus is None else [float(stimulus[0]), float(stimulus[1])])
+
+
+# A packet's head on the wire: fixarray of 5, then uint32 sender, float64 range, float64 bearing, uint64 tick
+# (big-endian, as msgpack writes them); its payload follows. `bus_schema.wire_arrays` writes the same bytes
+# from numpy arrays.
+_PACKET_HEAD = struct.Struct(">BBIBdBdBQ")
+PACKET_HEAD_BYTES = _PACKET_HEAD.size
+
+
+def encode_payload(p: Payload) -> bytes:
+    """Wire bytes of a payload as it appears inside an Rx packet."""
+    return _PACK(_payload_wire(p))
 
 
 def _array_header(n: int) -> bytes:
@@ -165,7 +189,6 @@ def _array_header(n: int) -> bytes:
 
 _RX_HEAD = b"\x88" + _PACK("v") + _PACK(SCHEMA_VERSION) + _PACK("k") + _PACK("rx") + _PACK("id")
 _K_TICK, _K_T, _K_ODO, _K_PK, _K_STIM = (_PACK(k) for k in ("tick", "t", "odo", "pk", "stim"))
-_PACKET5 = b"\x95"  # fixarray of 5: [sender, range, bearing, tick, payload]; the first 4 packed as a fixarray of 4
 
 
 def _wire(msg: Tx | Control) -> dict[str, Any]:
@@ -187,7 +210,7 @@ def _wire(msg: Tx | Control) -> dict[str, Any]:
 def encode(msg: Rx | Tx | Control) -> bytes:
     """Wire bytes of a message."""
     if isinstance(msg, Rx):
-        return _rx_bytes(msg, lambda p: _PACK(_payload_wire(p)))
+        return _rx_bytes(msg, encode_payload)
     return msgpack.packb(_wire(msg), use_bin_type=True)
 
 
@@ -199,7 +222,7 @@ def encode_all(msgs: dict[int, Rx]) -> dict[int, bytes]:
     def payload_bytes(p: Payload) -> bytes:
         b = memo.get(id(p))
         if b is None:
-            b = memo[id(p)] = _PACK(_payload_wire(p))
+            b = memo[id(p)] = encode_payload(p)
         return b
 
     return {k: _rx_bytes(m, payload_bytes) for k, m in msgs.items()}

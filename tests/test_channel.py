@@ -25,9 +25,24 @@ def pump(ch: Channel, ticks: int, links: int = 20) -> list[list[tuple[int, int]]
     receivers = np.full(links, 999)
     got = []
     for k in range(ticks):
-        ch.send(k, senders, receivers, [(n, k) for n in range(links)])
-        got.append(ch.deliver(k).get(999, []))
+        ch.send(k, senders, receivers, np.column_stack([senders, np.full(links, k)]))  # records: (link, tick)
+        to, records = ch.deliver(k)
+        assert np.all(to == 999)
+        got.append([(int(a), int(b)) for a, b in records])
     return got
+
+
+def test_the_receiver_cap_draws_per_receiver_in_order_of_first_arrival_and_keeps_arrival_order():
+    ch = channel(rx_cap=2)
+    receivers = np.array([5, 3, 5, 3, 5, 1, 3])
+    ch.send(0, np.arange(7), receivers, np.arange(7))
+    to, kept = ch.deliver(0)
+    ref = np.random.default_rng(7)  # the same generator: receiver 5 draws first, then 3; 1 is under the cap
+    first = np.sort(ref.choice(3, size=2, replace=False))
+    second = np.sort(ref.choice(3, size=2, replace=False))
+    want = sorted([[0, 2, 4][k] for k in first] + [[1, 3, 6][k] for k in second] + [5])
+    assert kept.tolist() == want and to.tolist() == receivers[want].tolist()
+    assert ch.counters.collided == 2 and ch.counters.delivered == 5
 
 
 def test_bernoulli_drop_rate_is_within_a_binomial_tolerance_of_the_configured_one():

@@ -89,3 +89,13 @@ def test_the_two_receiver_fast_path_gives_the_general_models_numbers_exactly(see
     fast = measure(model, pose, xy, rb)
     assert np.array_equal(general[0], fast[0], equal_nan=True) and np.array_equal(general[1], fast[1])
     assert ra.random() == rb.random()  # and the same random draws, so the rest of the run is the same too
+
+
+def test_the_receiver_gap_table_holds_the_wrapped_differences_bit_for_bit():
+    from world.rab import _wrap
+
+    model = RabModel(robot_radius_m=EPUCK.robot_radius_m)
+    phi = model.receiver_angles
+    k1, k2 = (a.ravel() for a in np.meshgrid(np.arange(12), np.arange(12)))
+    k1, k2 = np.tile(k1, 50), np.tile(k2, 50)  # a long array, as in a tick of thousands of packets
+    assert np.array_equal(model.receiver_gaps[k1, k2], _wrap(phi[k2] - phi[k1]))

@@ -161,7 +161,7 @@ def test_keys_name_one_robot_and_parse_back():
         Keys("bad/run")
 
 
-def test_rx_bytes_are_what_msgpack_makes_of_the_rx_map_and_batch_encoding_gives_the_same():
+def test_rx_bytes_are_msgpack_of_the_rx_map_and_every_encoder_writes_the_same_bytes():
     from bus_schema.messages import encode_all
 
     def canonical(rx: Rx) -> bytes:
@@ -175,9 +175,38 @@ def test_rx_bytes_are_what_msgpack_makes_of_the_rx_map_and_batch_encoding_gives_
         return pack({"v": SCHEMA_VERSION, "k": "rx", "id": rx.robot_id, "tick": rx.tick, "t": rx.t,
                      "odo": list(rx.odometry), "pk": packets, "stim": stim})  # fmt: skip
 
+    def read(b: bytes) -> object:
+        return msgpack.unpackb(b, raw=False)
+
     other = Rx(robot_id=4, tick=42, t=2.688, odometry=(0.0, 0.0), packets=RX.packets * 20)  # 16+ packets
-    assert encode(RX) == canonical(RX) and encode(other) == canonical(other)
+    # the same map as msgpack's own packing (which writes small ints shorter than the fixed-width packet heads)
+    assert read(encode(RX)) == read(canonical(RX)) and read(encode(other)) == read(canonical(other))
+    assert len(encode(RX)) == len(canonical(RX)) + 4 + 8  # sender 2 and tick 42 as uint32 and uint64, not fixints
     assert encode_all({3: RX, 4: other}) == {3: encode(RX), 4: encode(other)}
+
+
+@pytest.mark.parametrize("channel", [{}, {"channel.latency_ms": 100.0, "channel.jitter_ms": 80.0, "channel.loss": 0.2}])
+def test_the_worlds_array_encoder_writes_the_bytes_of_its_messages(channel):
+    from bus_schema.messages import encode_all
+    from world.scenario import load_scenario
+    from world.sim import World
+
+    world = World(load_scenario(None, {"run.robots": 12, "run.duration_s": 3.0, "lockstep.watchdog_ticks": 100,
+                                       "stimulus.t_on": 1.0, "stimulus.t_off": 2.0, **channel}))  # fmt: skip
+    several_ticks = 0
+    while not world.done:
+        batch = world.sense_batch()
+        rx = batch.to_rx()
+        several_ticks += len(batch.payloads) > 1  # delayed packets from several ticks in one Rx batch
+        assert batch.encode() == encode_all(rx)
+        assert all(decode_rx(b) == rx[rid] for rid, b in batch.encode().items())
+        # every robot broadcasts something new each tick, so each packet must carry its own tick's payload
+        replies = {r: Tx(robot_id=r, tick=world.tick, wheel_left_rpm=10.0, wheel_right_rpm=12.0,
+                         payload=Payload(c=world.tick + r / 100)) for r in range(world.n)}  # fmt: skip
+        for m in rx.values():
+            assert all(p.payload.c == (p.tick - 1 + p.sender / 100 if p.tick else 0.0) for p in m.packets)
+        world.step(replies)
+    assert several_ticks > 0 or not channel
 
 
 @pytest.mark.parametrize("depth", [100, 100_000])

@@ -27,7 +27,7 @@ from agents.config import load_preset
 from agents.controller import Controller
 from agents.process import Agent
 from bus_schema.keys import Keys
-from bus_schema.messages import encode, encode_all
+from bus_schema.messages import encode
 from bus_schema.security import credentials_path, robot_user, secure_world
 from bus_schema.zenoh_config import free_tcp_port, make_config
 from tools.launch import _agent_id, spawn_agent, stop_processes
@@ -73,8 +73,8 @@ def message_sizes(n: int, preset: str, ticks: int = 40) -> tuple[float, float]:
     link = InprocLink(agents)
     rx_sizes, tx_sizes = [], []
     while not world.done:
-        rx = world.sense()
-        rx_sizes.extend(len(b) for b in encode_all(rx).values())
+        rx = world.sense_batch()
+        rx_sizes.extend(len(b) for b in rx.encode().values())
         replies = link.exchange(world.tick, rx, 1.0)
         tx_sizes.extend(len(encode(tx)) for tx in replies.values())
         world.step(replies)
@@ -168,15 +168,15 @@ def world_scaling(n: int, *, ticks: int = 30, warmup: int = 5) -> dict[str, Any]
     emu, enc, pk = [], [], []
     for k in range(warmup + ticks):
         t0 = time.perf_counter()
-        rx = world.sense()
+        rx = world.sense_batch()
         world.step({})
         t1 = time.perf_counter()
-        encode_all(rx)
+        rx.encode()
         t2 = time.perf_counter()
         if k >= warmup:
             emu.append(t1 - t0)
             enc.append(t2 - t1)
-            pk.append(sum(len(m.packets) for m in rx.values()))
+            pk.append(len(rx.packets))
     return {
         "robots": n,
         "packets_per_tick": statistics.fmean(pk),

@@ -13,8 +13,6 @@ import io
 import pstats
 from typing import Any
 
-from bus_schema.messages import encode_all
-
 
 def profile_world(n: int, ticks: int) -> str:
     from tools.bench import square_for
@@ -30,7 +28,7 @@ def profile_world(n: int, ticks: int) -> str:
 
     def go() -> None:
         for _ in range(ticks):
-            encode_all(world.sense())
+            world.sense_batch().encode()
             world.step({})
 
     return _run(go)
@@ -47,7 +45,7 @@ def _recorded_rx(world: Any, ticks: int) -> list[dict[int, bytes]]:
     agents = {i: Agent(i, Controller(i, cfg)) for i in range(world.n)}
     frames = []
     for _ in range(ticks):
-        data = encode_all(world.sense())
+        data = world.sense_batch().encode()
         frames.append(data)
         world.step({rid: decode_tx(agents[rid].handle(b)) for rid, b in data.items()})
     return frames

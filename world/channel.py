@@ -22,7 +22,6 @@ from __future__ import annotations
 
 from collections import defaultdict
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
@@ -47,7 +46,7 @@ class ChannelCounters:
 
 @dataclass(slots=True)
 class Channel:
-    """Loss and delay per packet; packets are opaque to it."""
+    """Loss and delay per packet, on arrays of packets (one record per row, opaque to the channel)."""
 
     loss: float
     latency_ms: float
@@ -63,7 +62,7 @@ class Channel:
     reorder: bool = True
     rx_cap: int = 0
     counters: ChannelCounters = field(default_factory=ChannelCounters)
-    _queue: dict[int, list[tuple[int, Any]]] = field(default_factory=lambda: defaultdict(list))
+    _queue: dict[int, list[tuple[np.ndarray, np.ndarray]]] = field(default_factory=lambda: defaultdict(list))
     _bad: dict[tuple[int, int], bool] = field(default_factory=dict)
     _last_due: dict[tuple[int, int], int] = field(default_factory=dict)
 
@@ -95,44 +94,76 @@ class Channel:
                 raise ValueError(f"channel.jitter {self.jitter!r}: expected normal, exponential or uniform")
         return np.maximum(np.rint(delay_ms / (1000.0 * self.dt)), 0).astype(np.int64)
 
-    def send(self, tick: int, senders: np.ndarray, receivers: np.ndarray, packets: list[Any]) -> None:
-        """Queue packets sent at `tick`; packet n goes from senders[n] to receivers[n]."""
-        m = len(packets)
+    def send(self, tick: int, senders: np.ndarray, receivers: np.ndarray, records: np.ndarray) -> None:
+        """Queue the packets sent at `tick`: record n (any array, one row per packet) goes from senders[n] to
+        receivers[n]. The channel only selects and reorders rows; it never looks inside them."""
+        m = len(records)
         if m == 0:
             return
         self.counters.sent += m
         lost = self._lost(senders, receivers)
-        self.counters.dropped += int(lost.sum())
-        kept = np.flatnonzero(~lost).tolist()
+        n_lost = int(lost.sum())
+        self.counters.dropped += n_lost
+        if n_lost:
+            kept = np.flatnonzero(~lost)
+            receivers, records = receivers[kept], records[kept]
+        else:
+            kept = None
         if self.jitter_ms <= 0.0:
             # one delay for every packet: links stay FIFO by themselves, queue the lot in one go
             due = tick + int(self._delays(1)[0])
-            rx_list = receivers.tolist()
-            self._queue[due].extend([(rx_list[n], packets[n]) for n in kept])
+            if len(records):
+                self._queue[due].append((receivers, records))
             return
-        delay = self._delays(m)
-        for n in kept:
-            due = tick + int(delay[n])
-            if not self.reorder:
-                link = (int(senders[n]), int(receivers[n]))
-                due = max(due, self._last_due.get(link, due))
-                self._last_due[link] = due
-            self._queue[due].append((int(receivers[n]), packets[n]))
+        delay = self._delays(m) if kept is None else self._delays(m)[kept]
+        due_all = tick + delay
+        if not self.reorder:
+            snd = senders if kept is None else senders[kept]
+            due_list = due_all.tolist()
+            for n, link in enumerate(zip(snd.tolist(), receivers.tolist(), strict=True)):
+                due = max(due_list[n], self._last_due.get(link, due_list[n]))
+                self._last_due[link] = due_list[n] = due
+            due_all = np.asarray(due_list, dtype=np.int64)
+        # one chunk per due tick, packets in their sending order within it
+        for due in np.unique(due_all).tolist():
+            sel = np.flatnonzero(due_all == due)
+            self._queue[due].append((receivers[sel], records[sel]))
 
-    def deliver(self, tick: int) -> dict[int, list[Any]]:
-        """Packets that arrive at `tick`, by receiver (at most `rx_cap` each)."""
-        out: dict[int, list[Any]] = defaultdict(list)
-        for receiver, pk in self._queue.pop(tick, ()):
-            out[receiver].append(pk)
-        if self.rx_cap > 0:
-            for receiver, pks in out.items():
-                if len(pks) > self.rx_cap:
-                    keep = np.sort(self.rng.choice(len(pks), size=self.rx_cap, replace=False))
-                    self.counters.collided += len(pks) - self.rx_cap
-                    out[receiver] = [pks[k] for k in keep.tolist()]
-        self.counters.delivered += sum(len(v) for v in out.values())
-        return out
+    def deliver(self, tick: int) -> tuple[np.ndarray, np.ndarray]:
+        """The packets that arrive at `tick` (at most `rx_cap` per receiver): (receivers, records), in the order
+        they were queued."""
+        chunks = self._queue.pop(tick, None)
+        if not chunks:
+            return np.empty(0, dtype=np.int64), np.empty(0)
+        if len(chunks) == 1:
+            receivers, records = chunks[0]
+        else:
+            receivers = np.concatenate([c[0] for c in chunks])
+            records = np.concatenate([c[1] for c in chunks])
+        if self.rx_cap > 0 and len(receivers) > self.rx_cap:
+            receivers, records = self._cap(receivers, records)
+        self.counters.delivered += len(receivers)
+        return receivers, records
+
+    def _cap(self, receivers: np.ndarray, records: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Keep a random `rx_cap` of each receiver's packets, receivers taken in the order they first appear."""
+        uniq, first, counts = np.unique(receivers, return_index=True, return_counts=True)
+        over = counts > self.rx_cap
+        if not over.any():
+            return receivers, records
+        keep = np.ones(len(receivers), dtype=bool)
+        for r in uniq[over][np.argsort(first[over], kind="stable")].tolist():
+            idx = np.flatnonzero(receivers == r)
+            chosen = np.sort(self.rng.choice(len(idx), size=self.rx_cap, replace=False))
+            self.counters.collided += len(idx) - self.rx_cap
+            keep[idx] = False
+            keep[idx[chosen]] = True
+        return receivers[keep], records[keep]
 
     @property
     def in_flight(self) -> int:
-        return sum(len(v) for v in self._queue.values())
+        return sum(len(r) for chunks in self._queue.values() for r, _ in chunks)
+
+    def queued(self) -> list[np.ndarray]:
+        """The records still in flight, one array per queued chunk."""
+        return [rec for chunks in self._queue.values() for _, rec in chunks]

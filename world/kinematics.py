@@ -49,12 +49,18 @@ def close_pairs(xy: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
     key = (cell[:, 0] + 1) * width + (cell[:, 1] + 1)
     order = np.argsort(key, kind="stable")
     sorted_keys = key[order]
+    cells = (int(cell[:, 0].max()) + 3) * width + 1  # every key and every neighbouring cell's key is below this
+    # where each cell's points start in the sorted order: one search for the whole grid when it is small
+    start = np.searchsorted(sorted_keys, np.arange(cells + 1)) if cells <= 16 * n + 4096 else None
     ii, jj = [], []
     for ox in (-1, 0, 1):
         for oy in (-1, 0, 1):
             target = key + ox * width + oy
-            lo = np.searchsorted(sorted_keys, target, side="left")
-            hi = np.searchsorted(sorted_keys, target, side="right")
+            if start is not None:
+                lo, hi = start[target], start[target + 1]
+            else:
+                lo = np.searchsorted(sorted_keys, target, side="left")
+                hi = np.searchsorted(sorted_keys, target, side="right")
             counts = hi - lo
             if counts.sum() == 0:
                 continue
@@ -68,8 +74,9 @@ def close_pairs(xy: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
     j = np.concatenate(jj)
     keep = i < j
     i, j = i[keep], j[keep]
-    d2 = ((xy[i] - xy[j]) ** 2).sum(-1)
-    near = d2 < radius * radius
+    x, y = xy[:, 0], xy[:, 1]
+    dx, dy = x[i] - x[j], y[i] - y[j]
+    near = dx * dx + dy * dy < radius * radius
     return i[near], j[near]
 
 

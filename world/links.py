@@ -12,10 +12,23 @@ from __future__ import annotations
 import threading
 import time
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol, Union
 
 from bus_schema.keys import Keys
 from bus_schema.messages import Control, Rx, SchemaError, Tx, decode_tx, encode, encode_all
+
+if TYPE_CHECKING:
+    from world.sim import RxBatch
+
+RxOfTick = Union["RxBatch", dict[int, Rx]]  # what a link sends: the world's arrays, or messages built by hand
+
+
+def _wire_bytes(rx: RxOfTick) -> dict[int, bytes]:
+    return encode_all(rx) if isinstance(rx, dict) else rx.encode()
+
+
+def _messages(rx: RxOfTick) -> dict[int, Rx]:
+    return rx if isinstance(rx, dict) else rx.to_rx()
 
 
 @dataclass(slots=True)
@@ -31,7 +44,7 @@ class WorldLink(Protocol):
     stats: LinkStats
     events: list[dict[str, Any]]  # robots joining and leaving, with the tick
 
-    def exchange(self, tick: int, rx: dict[int, Rx], timeout_s: float) -> dict[int, Tx]: ...
+    def exchange(self, tick: int, rx: RxOfTick, timeout_s: float) -> dict[int, Tx]: ...
 
     def close(self, reason: str = "") -> None: ...
 
@@ -45,17 +58,17 @@ class InprocLink:
         self.stats = LinkStats()
         self.events: list[dict[str, Any]] = []
 
-    def exchange(self, tick: int, rx: dict[int, Rx], timeout_s: float) -> dict[int, Tx]:
+    def exchange(self, tick: int, rx: RxOfTick, timeout_s: float) -> dict[int, Tx]:
         replies: dict[int, Tx] = {}
         if self.wire:
-            for rid, data in encode_all(rx).items():
+            for rid, data in _wire_bytes(rx).items():
                 handler = self.handlers.get(rid)
                 out = handler.handle(data) if handler is not None else None
                 tx = _accept(out, rid, tick, self.stats) if out is not None else None
                 if tx is not None:
                     replies[rid] = tx
             return replies
-        for rid, msg in rx.items():
+        for rid, msg in _messages(rx).items():
             handler = self.handlers.get(rid)
             tx = handler.handle_rx(msg) if handler is not None else None
             if tx is not None and tx.robot_id == rid and tx.tick == tick:
@@ -156,8 +169,8 @@ class ZenohWorldLink:
                 self._cond.wait(min(left, 0.1))
             return sorted(want - self.alive)
 
-    def exchange(self, tick: int, rx: dict[int, Rx], timeout_s: float) -> dict[int, Tx]:
-        data_by_id = encode_all(rx)
+    def exchange(self, tick: int, rx: RxOfTick, timeout_s: float) -> dict[int, Tx]:
+        data_by_id = _wire_bytes(rx)
         with self._cond:
             self._tick = tick
             self._replies = {}

@@ -46,7 +46,7 @@ def run_lockstep(
     while not world.done:
         if should_stop is not None and should_stop():
             return Outcome(False, "interrupted", time.perf_counter() - start, world.tick)
-        rx = world.sense()
+        rx = world.sense_batch()
         replies = link.exchange(world.tick, rx, timeout)
         world.step(replies)
         if on_tick is not None:
@@ -75,7 +75,7 @@ def run_realtime(
         if should_stop is not None and should_stop():
             break
         starts.append(time.perf_counter())
-        rx = world.sense()
+        rx = world.sense_batch()
         replies = link.exchange(world.tick, rx, max(0.0, next_tick + dt - margin - time.perf_counter()))
         world.step(replies)
         if on_tick is not None:

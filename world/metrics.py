@@ -24,9 +24,12 @@ MIN_GROUP_SIZE = 2
 
 def group_labels(xy: np.ndarray, radius: float) -> np.ndarray:
     """Canonical component labels: each robot gets the smallest id of its group."""
-    n = len(xy)
+    return labels_from_pairs(len(xy), *close_pairs(xy, radius))
+
+
+def labels_from_pairs(n: int, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """`group_labels` from the graph's edges (i, j): each of the n nodes gets the smallest id of its component."""
     labels = np.arange(n)
-    i, j = close_pairs(xy, radius)
     if len(i) == 0:
         return labels
     # min-label propagation with pointer jumping: each pass halves path lengths, a few passes suffice

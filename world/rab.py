@@ -42,9 +42,21 @@ class RabModel:
     def receiver_angles(self) -> np.ndarray:
         return 2.0 * np.pi * np.arange(self.receivers) / self.receivers
 
+    @property
+    def receiver_gaps(self) -> np.ndarray:
+        """(K, K): the wrapped angle from receiver k1's axis to receiver k2's, for eq. 2's interpolation."""
+        gaps = _RECEIVER_GAPS.get(self.receivers)
+        if gaps is None:
+            phi = self.receiver_angles
+            gaps = _RECEIVER_GAPS[self.receivers] = _wrap(phi[None, :] - phi[:, None])
+        return gaps
+
     def gain(self, alpha: np.ndarray) -> np.ndarray:
         """Angular response of one receiver: 1 on axis, falling linearly to 0 at +-fov."""
         return np.clip(1.0 - np.abs(alpha) / math.radians(self.fov_deg), 0.0, None)
+
+
+_RECEIVER_GAPS: dict[int, np.ndarray] = {}
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:
@@ -106,7 +118,7 @@ def _decode_top2(
     phi = model.receiver_angles
     # eq. 2: xi = (phi1 mu1 + phi2 mu2) / (mu1 + mu2), interpolated on the circle
     frac = np.where(mu1 + mu2 > 0, mu2 / np.maximum(mu1 + mu2, 1e-300), 0.0)
-    xi = phi[k1] + frac * _wrap(phi[k2] - phi[k1])
+    xi = phi[k1] + frac * model.receiver_gaps[k1, k2]  # the same numbers as _wrap(phi[k2] - phi[k1])
     if rng is not None and model.bearing_noise_deg > 0.0:
         xi = xi + math.radians(model.bearing_noise_deg) * rng.standard_normal(m)
     xi = _wrap(xi)

@@ -12,15 +12,15 @@ The world never runs a controller; it only sees the bytes robots send (decoded b
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from operator import attrgetter
 
 import numpy as np
 
-from bus_schema.messages import Packet, Payload, Rx, Tx
+from bus_schema.messages import Packet, Payload, Rx, Tx, encode_payload
 from bus_schema.platform import EPUCK, Platform
+from bus_schema.wire_arrays import encode_rx_arrays, packet_heads
 from world.channel import Channel
 from world.kinematics import close_pairs, integrate_unicycle, resolve_contacts, wheel_speeds_to_unicycle
-from world.metrics import group_labels, mean_heading, polarization
+from world.metrics import labels_from_pairs, mean_heading, polarization
 from world.rab import RabModel, measure
 from world.scenario import Scenario
 from world.stimulus import edge_robots, in_body_frame
@@ -55,7 +55,58 @@ class Counters:
     missed_by_robot: dict[int, int] = field(default_factory=dict)
 
 
-_BY_TICK_SENDER = attrgetter("tick", "sender")  # the order in which a robot's packets reach it
+# one packet as the world's board model measured it (the channel moves these records, never looks inside)
+PACKET_DTYPE = np.dtype([("sender", np.int64), ("range", np.float64), ("bearing", np.float64), ("tick", np.int64)])
+
+
+@dataclass(frozen=True, slots=True)
+class RxBatch:
+    """Every robot's Rx of one tick as arrays: robot r's packets are rows offsets[r]:offsets[r + 1] of
+    `packets` (PACKET_DTYPE), each carrying its sender's payload at the packet's measuring tick (`payloads`).
+    `to_rx` gives the messages, `encode` their wire bytes (the same as `encode_all(to_rx())`)."""
+
+    tick: int
+    t: float
+    odometry: list[list[float]]  # per robot: distance, heading change over the last tick
+    stimulus: dict[int, tuple[float, float]]
+    offsets: list[int]
+    packets: np.ndarray
+    payloads: dict[int, list[Payload]]  # measuring tick -> every sender's payload
+
+    def to_rx(self) -> dict[int, Rx]:
+        pk = self.packets
+        cols = zip(pk["sender"].tolist(), pk["range"].tolist(), pk["bearing"].tolist(), pk["tick"].tolist(),
+                   strict=True)  # fmt: skip
+        if len(self.payloads) == 1:
+            ((k0, log),) = self.payloads.items()
+            packets = [Packet(s, r, b, k0, log[s]) for s, r, b, _ in cols]
+        else:
+            logs = self.payloads
+            packets = [Packet(s, r, b, k, logs[k][s]) for s, r, b, k in cols]
+        o, odo, stim, tick, t = self.offsets, self.odometry, self.stimulus, self.tick, self.t
+        return {
+            rid: Rx(rid, tick, t, (odo[rid][0], odo[rid][1]), tuple(packets[o[rid] : o[rid + 1]]), stim.get(rid))
+            for rid in range(len(o) - 1)
+        }
+
+    def encode(self) -> dict[int, bytes]:
+        pk = self.packets
+        senders, ticks = pk["sender"], pk["tick"]
+        payload_bytes = np.empty(len(pk), dtype=object)
+        memo: dict[int, bytes] = {}
+        for k, log in self.payloads.items():
+            rows = np.flatnonzero(ticks == k) if len(self.payloads) > 1 else slice(None)
+            table = np.empty(len(log), dtype=object)
+            for s in np.unique(senders[rows]).tolist():
+                p = log[s]
+                b = memo.get(id(p))
+                if b is None:
+                    b = memo[id(p)] = encode_payload(p)
+                table[s] = b
+            payload_bytes[rows] = table[senders[rows]]
+        heads = packet_heads(senders, pk["range"], pk["bearing"], ticks)
+        return encode_rx_arrays(self.tick, self.t, self.odometry, self.stimulus, self.offsets, heads,
+                                payload_bytes.tolist())  # fmt: skip
 
 
 class World:
@@ -89,8 +140,10 @@ class World:
         self._cmd = np.zeros((self.n, 2))  # last wheel command (rpm), per robot
         self._streak = np.zeros(self.n, dtype=np.int64)  # consecutive missed ticks
         self._payloads: list[Payload] = [Payload() for _ in range(self.n)]
+        self._payload_log: dict[int, list[Payload]] = {}  # tick -> every robot's broadcast at that tick
         self._odometry = np.zeros((self.n, 2))
         self._touching: set[tuple[int, int]] = set()
+        self._pairs_cache: tuple[float, np.ndarray, tuple[np.ndarray, np.ndarray]] | None = None
         self.stimulated: list[int] | None = (
             list(scenario.stimulus.robots) if isinstance(scenario.stimulus.robots, list) else None
         )
@@ -133,40 +186,47 @@ class World:
     # ------------------------------------------------------------------ one tick
 
     def sense(self) -> dict[int, Rx]:
-        """What every robot's board and odometry deliver at the current tick."""
+        """What every robot's board and odometry deliver at the current tick, as messages."""
+        return self.sense_batch().to_rx()
+
+    def sense_batch(self) -> RxBatch:
+        """What every robot's board and odometry deliver at the current tick, as arrays (`RxBatch`)."""
         if not self._stimulus_placed and self.stimulus_active():
             self._place_stimulus()
         broadcasting = self._streak <= self.scenario.lockstep.watchdog_ticks
         xy = self.pose[:, :2]
-        i, j = close_pairs(xy, float(self.tx_range.max()))
+        i, j = self._close_pairs(float(self.tx_range.max()))
         rx_idx = np.concatenate([i, j])
         tx_idx = np.concatenate([j, i])
         dist = np.linalg.norm(xy[rx_idx] - xy[tx_idx], axis=1)
         on = broadcasting[tx_idx] & (dist <= self.tx_range[tx_idx])
         rx_idx, tx_idx = rx_idx[on], tx_idx[on]
         rng_m, brg_m = measure(self.rab, self.pose[rx_idx], self.pose[tx_idx, :2], self._rng_rab)
-        tick, payloads = self.tick, self._payloads
-        packets = [
-            Packet(s, r, b, tick, payloads[s])
-            for s, r, b in zip(tx_idx.tolist(), rng_m.tolist(), brg_m.tolist(), strict=True)
-        ]
-        self.channel.send(self.tick, tx_idx, rx_idx, packets)
-        arrived = self.channel.deliver(self.tick)
+        tick = self.tick
+        records = np.empty(len(tx_idx), dtype=PACKET_DTYPE)
+        records["sender"], records["range"], records["bearing"], records["tick"] = tx_idx, rng_m, brg_m, tick
+        self._payload_log[tick] = self._payloads  # what each sender broadcasts at this tick
+        self.channel.send(tick, tx_idx, rx_idx, records)
+        receivers, arrived = self.channel.deliver(tick)
+        if len(receivers) == 0:
+            arrived = records[:0]
+        # a board's packets in the order (measuring tick, sender), as receivers keep them
+        order = np.lexsort((arrived["sender"], arrived["tick"], receivers))
+        arrived = arrived[order]
+        offsets = np.searchsorted(receivers[order], np.arange(self.n + 1)).tolist()
         stim_of: dict[int, tuple[float, float]] = {}
         if self.stimulated is not None and self.stimulus_active():
             for rid, vec in zip(self.stimulated, self._stim_vectors, strict=True):
                 stim_of[rid] = in_body_frame(vec, float(self.pose[rid, 2]))
-        return {
-            rid: Rx(
-                robot_id=rid,
-                tick=self.tick,
-                t=self.t,
-                odometry=(float(self._odometry[rid, 0]), float(self._odometry[rid, 1])),
-                packets=tuple(sorted(arrived.get(rid, ()), key=_BY_TICK_SENDER)),
-                stimulus=stim_of.get(rid),
-            )
-            for rid in range(self.n)
-        }
+        logs = {k: self._payload_log[k] for k in np.unique(arrived["tick"]).tolist()}
+        self._forget_payloads()
+        return RxBatch(tick, self.t, self._odometry.tolist(), stim_of, offsets, arrived, logs)
+
+    def _forget_payloads(self) -> None:
+        """Drop the broadcasts that no packet in flight refers to any more."""
+        oldest = min((int(r["tick"].min()) for r in self.channel.queued() if len(r)), default=self.tick + 1)
+        for k in [k for k in self._payload_log if k < oldest]:
+            del self._payload_log[k]
 
     def _place_stimulus(self) -> None:
         """At t_on: turn the vectors into the flock's frame if asked, then pick the edge robots (DESIGN 2.5)."""
@@ -186,19 +246,22 @@ class World:
     def step(self, replies: dict[int, Tx]) -> None:
         """Apply this tick's replies (missing ones: keep the last command, then stop) and integrate."""
         watchdog = self.scenario.lockstep.watchdog_ticks
-        for rid in range(self.n):
-            tx = replies.get(rid)
-            if tx is not None and tx.tick == self.tick and tx.robot_id == rid:
+        self._payloads = list(self._payloads)  # the logged list stays as it was sent
+        missing = np.ones(self.n, dtype=bool)
+        for rid, tx in replies.items():
+            if 0 <= rid < self.n and tx.tick == self.tick and tx.robot_id == rid:
                 self._cmd[rid] = (tx.wheel_left_rpm, tx.wheel_right_rpm)
                 self._payloads[rid] = tx.payload
-                self._streak[rid] = 0
-                continue
-            self.counters.missed_commands += 1
-            self.counters.missed_by_robot[rid] += 1
-            self._streak[rid] += 1
-            if self._streak[rid] == watchdog + 1:
-                self.counters.watchdog_stops += 1
-            if self._streak[rid] > watchdog:
+                missing[rid] = False
+        self._streak[~missing] = 0
+        silent = np.flatnonzero(missing)
+        if len(silent):
+            self.counters.missed_commands += len(silent)
+            for rid in silent.tolist():
+                self.counters.missed_by_robot[rid] += 1
+            self._streak[silent] += 1
+            self.counters.watchdog_stops += int(np.count_nonzero(self._streak[silent] == watchdog + 1))
+            for rid in silent[self._streak[silent] > watchdog].tolist():
                 self._cmd[rid] = 0.0  # motor watchdog
                 self._payloads[rid] = Payload()
         v, w = wheel_speeds_to_unicycle(self._cmd[:, 0], self._cmd[:, 1], self.platform)
@@ -219,4 +282,15 @@ class World:
 
     def _record_state(self) -> None:
         self.history_pose[self.tick] = self.pose
-        self.history_labels[self.tick] = group_labels(self.pose[:, :2], self.platform.sensing_radius_m)
+        pairs = self._close_pairs(self.platform.sensing_radius_m)
+        self.history_labels[self.tick] = labels_from_pairs(self.n, *pairs)
+
+    def _close_pairs(self, radius: float) -> tuple[np.ndarray, np.ndarray]:
+        """Robot pairs closer than `radius` now; the groups' pairs are reused by the next tick's board model."""
+        xy = self.pose[:, :2]
+        cached = self._pairs_cache
+        if cached is not None and cached[0] == radius and np.array_equal(cached[1], xy):
+            return cached[2]
+        pairs = close_pairs(xy, radius)
+        self._pairs_cache = (radius, xy.copy(), pairs)
+        return pairs
