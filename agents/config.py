@@ -77,6 +77,18 @@ class Pairing:
     sticky_yield_factor: float = bounded(
         1.0, min=1.0, max=1000.0, doc="sticky_yields: yield only to a score this many times the leader's at pairing"
     )
+    sticky_yield_c: float = bounded(
+        0.0,
+        min=0.0,
+        max=1000.0,
+        doc="a sticky pairing yields to the best candidate if its c_j is at least this (0: never)",
+    )
+    sticky_yield_once: bool = bounded(
+        False, doc="sticky_yield_c: a leader taken from a sticky hold is itself held without yielding"
+    )
+    sticky_min_c: float = bounded(
+        0.0, min=0.0, max=1000.0, doc="hold a leader (sticky_s) only if its intensity c_l was at least this when paired"
+    )
     radius_m: float = bounded(
         0.0, min=0.0, max=10.0, doc="pair only with neighbours measured within this range (0: any)"
     )
@@ -130,6 +142,9 @@ class Perception:
     )
     heading_lag_compensation: bool = bounded(
         False, doc="correct the neighbour's one-tick-old bearing of me by its commanded turn (eq. 3)"
+    )
+    alignment_weight: Literal["equal", "inverse_range"] = bounded(
+        "equal", doc="equal: eq. 10 as printed; inverse_range: each neighbour's heading weighted by 1 / its range"
     )
 
 

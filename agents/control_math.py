@@ -67,6 +67,15 @@ def alignment(relative_headings: Sequence[float]) -> Vec:
     return normalize((sx, sy))
 
 
+def weighted_alignment(headings: Iterable[tuple[float, float]]) -> Vec:
+    # eq. 10 with a weight per neighbour: h_i = normalize(sum_j w_j e^{i phi_ij}), from (phi_ij, w_j) pairs
+    sx = sy = 0.0
+    for p, w in headings:
+        sx += w * math.cos(p)
+        sy += w * math.sin(p)
+    return normalize((sx, sy))
+
+
 def force(
     distance: float, *, law: str, units: str, sigma_m: float, k_f: float, robot_radius_m: float, min_gap_m: float
 ) -> float:

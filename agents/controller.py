@@ -62,6 +62,8 @@ class Controller:
         self._leader: int | None = None
         self._leader_since: float = 0.0
         self._leader_score: float = 0.0
+        self._leader_c: float = 0.0  # the leader's intensity c_l when it was picked
+        self._yielded = False  # the current leader was taken from a sticky hold (pairing.sticky_yield_once)
         self._c_hold = 0.0
         self._c_sent = 0.0
         self._a_prev: cm.Vec | None = None
@@ -118,8 +120,14 @@ class Controller:
             self._record_relative(known)
 
         radius = cfg.perception.alignment_radius_m
-        near = [phi for rid, phi in known.items() if radius <= 0.0 or self._neighbours[rid].range_m <= radius]
-        h = cm.alignment(near)
+        if cfg.perception.alignment_weight == "inverse_range":
+            rngs = {rid: self._neighbours[rid].range_m for rid in known}
+            h = cm.weighted_alignment(
+                (phi, 1.0 / max(rngs[rid], 1e-3)) for rid, phi in known.items() if radius <= 0.0 or rngs[rid] <= radius
+            )
+        else:
+            near = [phi for rid, phi in known.items() if radius <= 0.0 or self._neighbours[rid].range_m <= radius]
+            h = cm.alignment(near)
         p = cm.position_term(((n.range_m, n.packet.bearing) for n in neighbours), **self._force_kw)
 
         ghost = (
@@ -213,6 +221,7 @@ class Controller:
         if self._leader in taken:
             self._leader = None  # a lower id follows my leader too: it keeps it, I pick again
         candidates = []
+        intensity: dict[int, float] = {}  # c_j of each candidate, before scoring
         for pk in packets:
             if pk.sender not in known or (pc.avoid_mutual and pk.payload.partner == self.robot_id):
                 continue
@@ -224,6 +233,7 @@ class Controller:
             c = self._intensity(pk)
             if pc.threshold_on == "intensity" and c < pc.c_star:
                 continue
+            intensity[pk.sender] = c
             if pc.score == "intensity_over_range":
                 c = c / max(rng, 1e-3)
             elif pc.score == "nearest":
@@ -231,17 +241,35 @@ class Controller:
             candidates.append((pk.sender, c))
         best = cm.select_leader(candidates, pc.c_star if pc.threshold_on == "score" else -math.inf)  # eq. 8
         held = t - self._leader_since
-        sticky = pc.sticky_s > 0.0 and self._leader in known and pc.sticky_grace_s <= held < pc.sticky_s
+        sticky = (
+            pc.sticky_s > 0.0
+            and self._leader in known
+            and pc.sticky_grace_s <= held < pc.sticky_s
+            and self._leader_c >= pc.sticky_min_c
+        )
         if sticky:
             stronger = (
-                pc.sticky_yields
-                and best is not None
-                and dict(candidates)[best] > pc.sticky_yield_factor * self._leader_score
+                best is not None
+                and best != self._leader
+                and (
+                    (pc.sticky_yields and dict(candidates)[best] > pc.sticky_yield_factor * self._leader_score)
+                    or (
+                        pc.sticky_yield_c > 0.0
+                        and intensity[best] >= pc.sticky_yield_c
+                        and not (pc.sticky_yield_once and self._yielded)
+                    )
+                )
             )
             if not stronger:
                 return self._leader
-        if best != self._leader:
+            self._yielded = True
+        else:
+            self._yielded = False  # a free pick: the next hold may yield again
+        c_best = intensity.get(best, 0.0) if best is not None else 0.0
+        # a new leader, or (sticky_min_c) the same one picked again now excited enough to be held: the hold starts
+        if best != self._leader or (self._leader_c < pc.sticky_min_c <= c_best):
             self._leader_since = t
             self._leader_score = dict(candidates)[best] if best is not None else 0.0
+            self._leader_c = c_best
         self._leader = best
         return best

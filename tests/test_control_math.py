@@ -75,6 +75,16 @@ def test_alignment_points_along_the_mean_of_neighbour_headings():
     assert math.hypot(*cm.alignment([0.1, 2.0, -1.0])) == pytest.approx(1.0)
 
 
+def test_weighted_alignment_lets_the_heavier_neighbour_win_and_equal_weights_give_eq_10():
+    assert cm.weighted_alignment([(math.pi / 2, 1 / 0.05), (-math.pi / 2, 1 / 0.3)]) == pytest.approx(
+        cm.unit(math.pi / 2)
+    )
+    assert cm.weighted_alignment([(math.pi / 2, 1.0), (-math.pi / 2, 1.0)]) == pytest.approx((0.0, 0.0), abs=1e-12)
+    phis = [0.1, 2.0, -1.0]
+    assert cm.weighted_alignment([(p, 3.0) for p in phis]) == pytest.approx(cm.alignment(phis))
+    assert cm.weighted_alignment([]) == (0.0, 0.0)
+
+
 def test_position_term_pulls_towards_far_neighbours_and_pushes_from_near_ones():
     kw = dict(law="glj", units="cm", sigma_m=0.02, k_f=4.0, robot_radius_m=R, min_gap_m=1e-4)
     far = cm.position_term([(0.3, 0.7)], **kw)

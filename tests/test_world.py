@@ -295,3 +295,52 @@ def test_relative_intensity_is_the_rate_of_change_of_the_measured_relative_headi
     assert ctl._intensity(ctl._neighbours[1].packet) == pytest.approx(3.0)
     assert ctl._intensity(ctl._neighbours[2].packet) == pytest.approx(0.0)
     assert tx.payload.partner == 1
+
+
+def test_inverse_range_alignment_follows_the_nearer_of_two_opposite_neighbours():
+    def pk(sender, range_m, phi):  # a neighbour whose relative heading (eq. 3) is phi
+        pl = Payload(bearings=((0, 0.5 - phi + math.pi),))
+        return Packet(sender=sender, range_m=range_m, bearing=0.5, tick=0, payload=pl)
+
+    rx = Rx(
+        robot_id=0, tick=0, t=0.0, odometry=(0.0, 0.0), packets=(pk(1, 0.05, math.pi / 2), pk(2, 0.3, -math.pi / 2))
+    )
+    for weight, want in (("equal", (0.0, 0.0)), ("inverse_range", (0.0, 1.0))):
+        ctl = Controller(0, load_preset("calibrated", {"perception.alignment_weight": weight}))
+        ctl.step(rx)
+        assert ctl.last.h == pytest.approx(want, abs=1e-9)
+    with pytest.raises(ConfigError, match=r"perception\.alignment_weight"):
+        load_preset("calibrated", {"perception.alignment_weight": "by_range"})
+
+
+def _rx(tick, *packets):
+    return Rx(robot_id=0, tick=tick, t=tick * 0.064, odometry=(0.0, 0.0), packets=packets)
+
+
+def test_a_leader_picked_below_sticky_min_c_is_not_held():
+    held = Controller(0, load_preset("calibrated", BROADCAST))  # c* = 3, sticky 20 s
+    loose = Controller(0, load_preset("calibrated", BROADCAST | {"pairing.sticky_min_c": 5.0}))
+    for ctl in (held, loose):
+        assert ctl.step(_rx(0, _packet(1, 4.0, 2.0), _packet(2, 0.0, 2.0))).payload.partner == 1
+    later = (_packet(1, 3.5, 2.0, tick=1), _packet(2, 4.5, 2.0, tick=1))  # 2 is now the more excited
+    assert held.step(_rx(1, *later)).payload.partner == 1  # held: picked with c = 4
+    assert loose.step(_rx(1, *later)).payload.partner == 2  # 4 < 5: not held, re-picked freely
+    # 2 was picked with c = 4.5 < 5: still free, so a calmer 2 gives way to an excited 1
+    assert loose.step(_rx(2, _packet(1, 4.0, 2.0, tick=2), _packet(2, 3.2, 2.0, tick=2))).payload.partner == 1
+    # picked again with c >= 5: now the hold starts, and a more excited neighbour does not take it
+    assert loose.step(_rx(3, _packet(1, 6.0, 2.0, tick=3), _packet(2, 3.2, 2.0, tick=3))).payload.partner == 1
+    assert loose.step(_rx(4, _packet(1, 3.1, 2.0, tick=4), _packet(2, 9.0, 2.0, tick=4))).payload.partner == 1
+
+
+def test_a_sticky_pairing_yields_to_a_neighbour_excited_above_sticky_yield_c_once_if_asked():
+    over = BROADCAST | {"pairing.sticky_yield_c": 6.0}
+    every = Controller(0, load_preset("calibrated", over))
+    once = Controller(0, load_preset("calibrated", over | {"pairing.sticky_yield_once": True}))
+    for ctl in (every, once):
+        assert ctl.step(_rx(0, _packet(1, 4.0, 2.0))).payload.partner == 1
+        # 2 at 5.5 is more excited but under 6: the hold keeps 1
+        assert ctl.step(_rx(1, _packet(1, 3.5, 2.0, tick=1), _packet(2, 5.5, 2.0, tick=1))).payload.partner == 1
+        assert ctl.step(_rx(2, _packet(1, 3.5, 2.0, tick=2), _packet(2, 7.0, 2.0, tick=2))).payload.partner == 2
+    third = (_packet(1, 3.5, 2.0, tick=3), _packet(2, 3.5, 2.0, tick=3), _packet(3, 8.0, 2.0, tick=3))
+    assert every.step(_rx(3, *third)).payload.partner == 3
+    assert once.step(_rx(3, *third)).payload.partner == 2  # it yielded once in this hold: no more

@@ -27,7 +27,7 @@ from agents.config import load_preset
 from agents.controller import Controller
 from agents.process import Agent
 from bus_schema.keys import Keys
-from bus_schema.messages import encode
+from bus_schema.messages import Payload, Tx, encode
 from bus_schema.security import credentials_path, robot_user, secure_world
 from bus_schema.zenoh_config import free_tcp_port, make_config
 from tools.launch import _agent_id, spawn_agent, stop_processes
@@ -157,19 +157,31 @@ def bench_one(n: int, *, ticks: int, warmup: int, preset: str, floor_sizes: tupl
     }
 
 
+_BEARINGS12 = tuple((k, 0.5 * k - 3.0) for k in range(12))
+
+
+def moving_replies(n: int, tick: int) -> dict[int, Tx]:
+    """Every robot's reply for `tick` in the world-alone measurements: a slow left curve, a payload of its own."""
+    return {r: Tx(robot_id=r, tick=tick, wheel_left_rpm=20.0, wheel_right_rpm=24.0,
+                  payload=Payload(c=0.1, w=0.2, a=(0.9, 0.1), bearings=_BEARINGS12, partner=-1))
+            for r in range(n)}  # fmt: skip
+
+
 def world_scaling(n: int, *, ticks: int = 30, warmup: int = 5) -> dict[str, Any]:
-    """Per-tick cost of the world alone for N robots that keep broadcasting."""
+    """Per-tick cost of the world alone for N robots that move and broadcast: every robot answers each
+    tick with a wheel command (a slow left curve) and a payload of its own with 12 bearings, built
+    before the clock starts, so that the world does a real tick's work (new poses, new payloads)."""
     sc = load_scenario(
         None,
-        {"run.robots": n, "init.square_m": square_for(n), "lockstep.watchdog_ticks": 1000,
-         "run.duration_s": (ticks + warmup + 1) * 0.064},
+        {"run.robots": n, "init.square_m": square_for(n), "run.duration_s": (ticks + warmup + 1) * 0.064},
     )  # fmt: skip
     world = World(sc)
     emu, enc, pk = [], [], []
     for k in range(warmup + ticks):
+        replies = moving_replies(n, k)
         t0 = time.perf_counter()
         rx = world.sense_batch()
-        world.step({})
+        world.step(replies)
         t1 = time.perf_counter()
         rx.encode()
         t2 = time.perf_counter()

@@ -1,7 +1,9 @@
 """Where the world's time goes at large N, and where an agent's time goes per tick (cProfile).
 
 python -m tools.profile_world --robots 1000 --ticks 10
+python -m tools.profile_world --robots 1000 --ticks 20 --breakdown
 python -m tools.profile_world --agent --ticks 300
+python -m tools.profile_world --agent --robots 50 --ticks 200
 python -m tools.profile_world --agent-wakeup 3 --ticks 600
 """
 
@@ -34,6 +36,66 @@ def profile_world(n: int, ticks: int) -> str:
     return _run(go)
 
 
+def world_breakdown(n: int, ticks: int) -> str:
+    """Median wall time of each part of a world tick at N robots, without a profiler's overhead."""
+    import statistics
+    import time
+
+    import numpy as np
+
+    from tools.bench import moving_replies, square_for
+    from world.kinematics import close_pairs, resolve_contacts
+    from world.rab import measure
+    from world.scenario import load_scenario
+    from world.sim import World
+
+    sc = load_scenario(
+        None, {"run.robots": n, "init.square_m": square_for(n), "run.duration_s": (3 * ticks + 10) * 0.064}
+    )
+    world = World(sc)
+    for _ in range(5):
+        world.sense_batch()
+        world.step(moving_replies(n, world.tick))
+    xy = world.pose[:, :2].copy()
+    i, j = close_pairs(xy, world.platform.sensing_radius_m)
+    rx, tx = np.concatenate([i, j]), np.concatenate([j, i])
+    pose_rx, xy_tx, rng = world.pose[rx], world.pose[tx, :2], np.random.default_rng(0)
+
+    def median_ms(fn: Any) -> float:
+        times = []
+        for _ in range(ticks):
+            t0 = time.perf_counter()
+            fn()
+            times.append(time.perf_counter() - t0)
+        return 1000 * statistics.median(times)
+
+    parts = {
+        "neighbour search (pairs within R)": median_ms(lambda: close_pairs(xy, world.platform.sensing_radius_m)),
+        "board model (eq. 2, 4-6 with noise)": median_ms(lambda: measure(world.rab, pose_rx, xy_tx, rng)),
+        "  of which the power noise draws": median_ms(lambda: rng.standard_normal((len(rx), world.rab.receivers))),
+        "contacts (pairs within 2r, pushes)": median_ms(lambda: resolve_contacts(xy, world.platform.robot_radius_m)),
+    }
+    sense, step, encode = [], [], []
+    for _ in range(ticks):  # whole ticks of a moving flock, each part timed
+        replies = moving_replies(n, world.tick)
+        t0 = time.perf_counter()
+        batch = world.sense_batch()
+        t1 = time.perf_counter()
+        world.step(replies)
+        t2 = time.perf_counter()
+        batch.encode()
+        t3 = time.perf_counter()
+        sense.append(t1 - t0)
+        step.append(t2 - t1)
+        encode.append(t3 - t2)
+    parts["World.sense_batch (board model, channel, Rx arrays)"] = 1000 * statistics.median(sense)
+    parts["World.step (kinematics, contacts, watchdog, pairs and labels)"] = 1000 * statistics.median(step)
+    parts["RxBatch.encode (every robot's Rx bytes)"] = 1000 * statistics.median(encode)
+    lines = [f"{n} robots, {len(rx)} packets per tick, median of {ticks} calls:"]
+    lines += [f"  {name:55s} {ms:7.2f} ms" for name, ms in parts.items()]
+    return "\n".join(lines)
+
+
 def _recorded_rx(world: Any, ticks: int) -> list[dict[int, bytes]]:
     """Every robot's Rx bytes, tick by tick, of a real run of `world` with `calibrated` agents in this process."""
     from agents.config import load_preset
@@ -59,12 +121,26 @@ def _fresh_agent(robot_id: int) -> Any:
     return Agent(robot_id, Controller(robot_id, load_preset("calibrated")))
 
 
-def profile_agent(ticks: int) -> str:
-    """Ten agents' decode + control step + encode, as each agent process does it per tick."""
+def profile_agent(n: int, ticks: int) -> str:
+    """N agents' decode + control step + encode, as each agent process does it per tick (N = 10: the paper's
+    scenario; otherwise the bench's, at the paper's density), replaying the Rx bytes of a recorded run."""
+    import statistics
+    import time
+
+    from bus_schema.messages import decode_rx
+    from tools.bench import scenario_for
     from world.scenario import load_scenario
     from world.sim import World
 
-    frames = _recorded_rx(World(load_scenario(None, {"run.duration_s": (ticks + 2) * 0.064})), ticks)
+    sc = load_scenario(None, {"run.duration_s": (ticks + 2) * 0.064}) if n == 10 else scenario_for(n, ticks + 2)
+    frames = _recorded_rx(World(sc), ticks)
+    fresh = {rid: _fresh_agent(rid) for rid in frames[0]}
+    t0 = time.perf_counter()
+    for data in frames:
+        for rid, b in data.items():
+            fresh[rid].handle(b)
+    per = 1e6 * (time.perf_counter() - t0) / (len(frames) * n)
+    packets = statistics.fmean(len(decode_rx(b).packets) for data in frames for b in data.values())
     fresh = {rid: _fresh_agent(rid) for rid in frames[0]}
 
     def go() -> None:
@@ -72,7 +148,8 @@ def profile_agent(ticks: int) -> str:
             for rid, b in data.items():
                 fresh[rid].handle(b)
 
-    return _run(go)
+    head = f"{n} agents, {ticks} ticks: {per:.0f} us per agent and tick without the profiler"
+    return head + f" ({packets:.1f} packets per Rx on average)\n" + _run(go)
 
 
 def agent_wakeup(ticks: int, sleep_ms: float) -> str:
@@ -109,7 +186,7 @@ def _run(fn) -> str:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--robots", type=int, default=1000)
+    p.add_argument("--robots", type=int, default=None, help="robots (default: 1000 for the world, 10 with --agent)")
     p.add_argument("--ticks", type=int, default=10)
     p.add_argument("--agent", action="store_true", help="profile the agents' per-tick work instead of the world")
     p.add_argument(
@@ -119,11 +196,17 @@ def main() -> None:
         metavar="MS",
         help="compare one agent's CPU per tick back to back and with a sleep of MS between ticks",
     )
+    p.add_argument("--breakdown", action="store_true", help="time each part of a world tick (no profiler)")
     args = p.parse_args()
-    if args.agent_wakeup is not None:
+    if args.breakdown:
+        print(world_breakdown(args.robots or 1000, args.ticks))
+    elif args.agent_wakeup is not None:
         print(agent_wakeup(args.ticks, args.agent_wakeup))
     else:
-        print(profile_agent(args.ticks) if args.agent else profile_world(args.robots, args.ticks))
+        if args.agent:
+            print(profile_agent(args.robots or 10, args.ticks))
+        else:
+            print(profile_world(args.robots or 1000, args.ticks))
 
 
 if __name__ == "__main__":

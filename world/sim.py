@@ -195,12 +195,15 @@ class World:
             self._place_stimulus()
         broadcasting = self._streak <= self.scenario.lockstep.watchdog_ticks
         xy = self.pose[:, :2]
-        i, j = self._close_pairs(float(self.tx_range.max()))
+        reach = float(self.tx_range.max())
+        i, j = self._close_pairs(reach)
         rx_idx = np.concatenate([i, j])
         tx_idx = np.concatenate([j, i])
-        dist = np.linalg.norm(xy[rx_idx] - xy[tx_idx], axis=1)
-        on = broadcasting[tx_idx] & (dist <= self.tx_range[tx_idx])
-        rx_idx, tx_idx = rx_idx[on], tx_idx[on]
+        on = broadcasting[tx_idx]
+        if self.tx_range.min() < reach:  # one-way links: each sender's own range (pairs are within the longest)
+            on &= np.linalg.norm(xy[rx_idx] - xy[tx_idx], axis=1) <= self.tx_range[tx_idx]
+        if not on.all():
+            rx_idx, tx_idx = rx_idx[on], tx_idx[on]
         rng_m, brg_m = measure(self.rab, self.pose[rx_idx], self.pose[tx_idx, :2], self._rng_rab)
         tick = self.tick
         records = np.empty(len(tx_idx), dtype=PACKET_DTYPE)
@@ -210,15 +213,21 @@ class World:
         receivers, arrived = self.channel.deliver(tick)
         if len(receivers) == 0:
             arrived = records[:0]
-        # a board's packets in the order (measuring tick, sender), as receivers keep them
-        order = np.lexsort((arrived["sender"], arrived["tick"], receivers))
+        # a board's packets in the order (measuring tick, sender), as receivers keep them: one sort on one
+        # integer key (receiver, tick, sender), unique per packet
+        ticks = arrived["tick"]
+        t_min = int(ticks.min()) if len(ticks) else 0
+        span = int(ticks.max()) - t_min + 1 if len(ticks) else 1
+        key = (receivers * span + (ticks - t_min)) * self.n + arrived["sender"]
+        order = np.argsort(key)
         arrived = arrived[order]
         offsets = np.searchsorted(receivers[order], np.arange(self.n + 1)).tolist()
         stim_of: dict[int, tuple[float, float]] = {}
         if self.stimulated is not None and self.stimulus_active():
             for rid, vec in zip(self.stimulated, self._stim_vectors, strict=True):
                 stim_of[rid] = in_body_frame(vec, float(self.pose[rid, 2]))
-        logs = {k: self._payload_log[k] for k in np.unique(arrived["tick"]).tolist()}
+        in_batch = [t_min] if span == 1 else np.unique(ticks).tolist()
+        logs = {k: self._payload_log[k] for k in in_batch} if len(ticks) else {}
         self._forget_payloads()
         return RxBatch(tick, self.t, self._odometry.tolist(), stim_of, offsets, arrived, logs)
 
