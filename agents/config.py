@@ -86,6 +86,14 @@ class Pairing:
     sticky_yield_once: bool = bounded(
         False, doc="sticky_yield_c: a leader taken from a sticky hold is itself held without yielding"
     )
+    repair_on_onset: bool = bounded(
+        False,
+        doc="a robot that starts sensing the stimulus calls a re-pairing, flooded through the flock (payload "
+        "epoch): every robot that hears it drops its sticky hold once and picks a leader afresh",
+    )
+    repair_delay_s: float = bounded(
+        0.0, min=0.0, max=100.0, doc="repair_on_onset: how long after hearing the call a robot re-picks"
+    )
     sticky_min_c: float = bounded(
         0.0, min=0.0, max=1000.0, doc="hold a leader (sticky_s) only if its intensity c_l was at least this when paired"
     )

@@ -64,6 +64,9 @@ class Controller:
         self._leader_score: float = 0.0
         self._leader_c: float = 0.0  # the leader's intensity c_l when it was picked
         self._yielded = False  # the current leader was taken from a sticky hold (pairing.sticky_yield_once)
+        self._epoch = 0  # re-pairing calls heard (pairing.repair_on_onset)
+        self._repair_at: float | None = None  # when the next re-pairing drops the sticky hold
+        self._sensing = False  # sensed the stimulus at the previous step
         self._c_hold = 0.0
         self._c_sent = 0.0
         self._a_prev: cm.Vec | None = None
@@ -112,6 +115,8 @@ class Controller:
         # compare candidates with what I broadcast last (relayed intensity included), not only my own turn
         c_self = max(self._c_hold, self._c_sent)
 
+        if pc.repair_on_onset:
+            self._hear_repair(rx)
         neighbours = list(self._neighbours.values())
         packets = [n.packet for n in neighbours]
         phis = {pk.sender: self._relative_heading(pk) for pk in packets}
@@ -182,8 +187,23 @@ class Controller:
             a=a,
             bearings=tuple((pk.sender, pk.bearing) for pk in fresh),
             partner=-1 if leader is None else leader,
+            epoch=self._epoch,
         )
         return Tx(robot_id=self.robot_id, tick=rx.tick, wheel_left_rpm=wl, wheel_right_rpm=wr, payload=payload)
+
+    def _hear_repair(self, rx: Rx) -> None:
+        """pairing.repair_on_onset: call a re-pairing when I start sensing the stimulus, relay the highest epoch
+        heard, and schedule the re-pick when the epoch rises."""
+        epoch = self._epoch
+        sensing = rx.stimulus is not None
+        if sensing and not self._sensing:
+            epoch += 1
+        self._sensing = sensing
+        heard = max((pk.payload.epoch for pk in rx.packets if pk.sender != self.robot_id), default=0)
+        epoch = max(epoch, heard)
+        if epoch > self._epoch:
+            self._epoch = epoch
+            self._repair_at = rx.t + self.config.pairing.repair_delay_s
 
     def _record_relative(self, known: dict[int, float]) -> None:
         window = self.config.pairing.relative_window_ticks
@@ -240,9 +260,13 @@ class Controller:
                 c = 1.0 / max(rng, 1e-3)
             candidates.append((pk.sender, c))
         best = cm.select_leader(candidates, pc.c_star if pc.threshold_on == "score" else -math.inf)  # eq. 8
+        repair = self._repair_at is not None and t >= self._repair_at - 1e-9
+        if repair:
+            self._repair_at = None
         held = t - self._leader_since
         sticky = (
-            pc.sticky_s > 0.0
+            not repair
+            and pc.sticky_s > 0.0
             and self._leader in known
             and pc.sticky_grace_s <= held < pc.sticky_s
             and self._leader_c >= pc.sticky_min_c
@@ -267,7 +291,7 @@ class Controller:
             self._yielded = False  # a free pick: the next hold may yield again
         c_best = intensity.get(best, 0.0) if best is not None else 0.0
         # a new leader, or (sticky_min_c) the same one picked again now excited enough to be held: the hold starts
-        if best != self._leader or (self._leader_c < pc.sticky_min_c <= c_best):
+        if repair or best != self._leader or (self._leader_c < pc.sticky_min_c <= c_best):
             self._leader_since = t
             self._leader_score = dict(candidates)[best] if best is not None else 0.0
             self._leader_c = c_best

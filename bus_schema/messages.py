@@ -8,7 +8,7 @@ Wire form (short keys keep packets small):
 
     Payload  {"c": turn rate >= 0, "w": commanded turn rate, "a": [x, y] control vector (body frame),
               "b": bin, one 12-byte record per neighbour heard: uint32 id, float64 bearing (little-endian),
-              "l": paired neighbour id or -1}
+              "l": paired neighbour id or -1, "e": re-pairing epoch >= 0}
     Packet   [sender, range_m, bearing_rad, measured_tick, Payload]
     Rx       {"v", "k": "rx", "id", "tick", "t", "odo": [distance_m, dtheta_rad], "pk": [Packet...],
               "stim": [x, y] | None}
@@ -25,7 +25,7 @@ from typing import Any, NamedTuple
 
 import msgpack
 
-SCHEMA_VERSION = 2  # 2: a payload's bearings travel as one binary block (decoded in C, not item by item)
+SCHEMA_VERSION = 3  # 2: a payload's bearings as one binary block; 3: a payload's re-pairing epoch "e"
 
 MAX_MESSAGE_BYTES = 1 << 20
 MAX_PACKETS = 4096
@@ -52,6 +52,7 @@ class Payload(NamedTuple):
     a: tuple[float, float] = (1.0, 0.0)  # own control vector a_i (eq. 9), body frame
     bearings: tuple[tuple[int, float], ...] = ()  # (neighbour id, bearing at which it was received)
     partner: int = -1  # paired neighbour l_i, -1 for none
+    epoch: int = 0  # re-pairing calls heard so far (pairing.repair_on_onset floods it through the flock)
 
     def bearing_of(self, robot_id: int) -> float | None:
         for rid, b in self.bearings:
@@ -129,6 +130,7 @@ def _payload_wire(p: Payload) -> dict[str, Any]:
         "a": [float(p.a[0]), float(p.a[1])],
         "b": _bearings_bin(p.bearings),
         "l": int(p.partner),
+        "e": int(p.epoch),
     }
 
 
@@ -284,7 +286,7 @@ class _Invalid(Exception):
     """Raised by the fast path; the checked path then says exactly what is wrong."""
 
 
-_PAYLOAD_KEYS = frozenset(("c", "w", "a", "b", "l"))
+_PAYLOAD_KEYS = frozenset(("c", "w", "a", "b", "l", "e"))
 _NUM = (float, int)
 
 
@@ -314,10 +316,10 @@ def _bearings_of_bin(b: bytes) -> tuple[tuple[int, float], ...] | str:
 def _payload_fast(v: Any) -> Payload:
     if type(v) is not dict or v.keys() != _PAYLOAD_KEYS:
         raise _Invalid
-    a, b, lid = v["a"], v["b"], v["l"]
+    a, b, lid, epoch = v["a"], v["b"], v["l"], v["e"]
     if type(a) is not list or len(a) != 2 or type(b) is not bytes:
         raise _Invalid
-    if type(lid) is not int or not -1 <= lid <= MAX_ROBOT_ID:
+    if type(lid) is not int or not -1 <= lid <= MAX_ROBOT_ID or type(epoch) is not int or not 0 <= epoch <= MAX_TICK:
         raise _Invalid
     bearings = _bearings_of_bin(b)
     if type(bearings) is str:
@@ -327,7 +329,7 @@ def _payload_fast(v: Any) -> Payload:
     if (type(c) not in _NUM or not 0.0 <= c <= m or type(w) not in _NUM or not -m <= w <= m
             or type(a0) not in _NUM or not -m <= a0 <= m or type(a1) not in _NUM or not -m <= a1 <= m):  # fmt: skip
         raise _Invalid
-    return Payload(float(c), float(w), (float(a0), float(a1)), bearings, lid)  # type: ignore[arg-type]
+    return Payload(float(c), float(w), (float(a0), float(a1)), bearings, lid, epoch)  # type: ignore[arg-type]
 
 
 def _payload(v: Any, name: str) -> Payload:
@@ -339,7 +341,7 @@ def _payload(v: Any, name: str) -> Payload:
 
 def _payload_checked(v: Any, name: str) -> Payload:
     """The validating decoder that names the offending field (the slow path)."""
-    m = _map(v, name, ("c", "w", "a", "b", "l"))
+    m = _map(v, name, ("c", "w", "a", "b", "l", "e"))
     if not isinstance(m["b"], bytes):
         raise SchemaError(f"{name}.b: expected bytes (12-byte id, bearing records), got {type(m['b']).__name__}")
     bearings = _bearings_of_bin(m["b"])
@@ -351,6 +353,7 @@ def _payload_checked(v: Any, name: str) -> Payload:
         a=_vec2(m["a"], f"{name}.a"),
         bearings=bearings,
         partner=_int(m["l"], f"{name}.l", -1, MAX_ROBOT_ID),
+        epoch=_int(m["e"], f"{name}.e"),
     )
 
 

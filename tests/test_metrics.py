@@ -131,7 +131,10 @@ def test_recruits_counts_the_robots_whose_partner_chains_end_at_each_stimulated_
     history = np.full((200, 10), -1)
     history[int(round(2.0 / 0.064)) :] = partners  # the forest forms 2 s into the run
     out = recruitment(history, 0.064, t_on=1.5, t_off=12.0, stimulated=[0, 4])
-    assert out == {"recruits_after_t_on": [4, 4], "recruits_at_t_off": [4, 4]}
+    assert out == {"recruits_before_t_on": [1, 1], "recruits_after_t_on": [4, 4], "recruits_at_t_off": [4, 4],
+                   "paired_before_t_on": 0}  # fmt: skip
+    formed = recruitment(history, 0.064, t_on=3.0, t_off=12.0, stimulated=[0, 4])
+    assert formed["recruits_before_t_on"] == [4, 4] and formed["paired_before_t_on"] == 8
     early = recruitment(history, 0.064, t_on=0.0, t_off=12.0, stimulated=[0, 4])
     assert early["recruits_after_t_on"] == [1, 1]  # at 1 s nobody follows yet: each leads only itself
     assert recruitment(history, 0.064, t_on=1.5, t_off=12.0, stimulated=None)["recruits_at_t_off"] is None

@@ -26,7 +26,7 @@ from bus_schema.messages import (
     encode,
 )
 
-PAYLOAD = Payload(c=1.5, w=-0.7, a=(0.6, 0.8), bearings=((2, 0.3), (7, -2.9)), partner=7)
+PAYLOAD = Payload(c=1.5, w=-0.7, a=(0.6, 0.8), bearings=((2, 0.3), (7, -2.9)), partner=7, epoch=2)
 RX = Rx(
     robot_id=3,
     tick=42,
@@ -168,7 +168,8 @@ def test_rx_bytes_are_msgpack_of_the_rx_map_and_every_encoder_writes_the_same_by
         packets = [
             [p.sender, p.range_m, p.bearing, p.tick,
              {"c": p.payload.c, "w": p.payload.w, "a": list(p.payload.a),
-              "b": b"".join(struct.pack("<Id", i, b) for i, b in p.payload.bearings), "l": p.payload.partner}]
+              "b": b"".join(struct.pack("<Id", i, b) for i, b in p.payload.bearings), "l": p.payload.partner,
+              "e": p.payload.epoch}]
             for p in rx.packets
         ]  # fmt: skip
         stim = None if rx.stimulus is None else list(rx.stimulus)

@@ -344,3 +344,39 @@ def test_a_sticky_pairing_yields_to_a_neighbour_excited_above_sticky_yield_c_onc
     third = (_packet(1, 3.5, 2.0, tick=3), _packet(2, 3.5, 2.0, tick=3), _packet(3, 8.0, 2.0, tick=3))
     assert every.step(_rx(3, *third)).payload.partner == 3
     assert once.step(_rx(3, *third)).payload.partner == 2  # it yielded once in this hold: no more
+
+
+def test_a_repairing_call_is_flooded_and_drops_the_sticky_hold_once():
+    def pk(sender, c, tick, epoch=0):
+        return Packet(sender=sender, range_m=0.1, bearing=0.5, tick=tick,
+                      payload=Payload(c=c, bearings=((0, 2.0),), epoch=epoch))  # fmt: skip
+
+    plain = Controller(0, load_preset("calibrated", BROADCAST))
+    call = Controller(0, load_preset("calibrated", BROADCAST | {"pairing.repair_on_onset": True}))
+    for ctl in (plain, call):
+        assert ctl.step(_rx(0, pk(1, 4.0, 0), pk(2, 0.0, 0))).payload.partner == 1  # held from now on
+    heard = _rx(1, pk(1, 3.2, 1), pk(2, 6.0, 1, epoch=1))  # 2 relays a call; it is now the more excited
+    assert plain.step(heard).payload.partner == 1  # no re-pairing: the hold keeps 1
+    out = call.step(heard).payload
+    assert out.partner == 2 and out.epoch == 1  # re-picked at once, and relays the call
+    again = _rx(2, pk(1, 9.0, 2, epoch=1), pk(2, 6.0, 2, epoch=1))
+    assert call.step(again).payload.partner == 2  # the same epoch again: no second re-pick, 2 is held
+
+
+def test_sensing_the_stimulus_calls_a_repairing_and_the_delay_postpones_the_re_pick():
+    over = BROADCAST | {"pairing.repair_on_onset": True, "pairing.repair_delay_s": 0.1}
+    ctl = Controller(0, load_preset("calibrated", over))
+
+    def step(tick, c1, c2, stimulus=None):
+        pks = (_packet(1, c1, 2.0, tick=tick), _packet(2, c2, 2.0, tick=tick))
+        rx = Rx(robot_id=0, tick=tick, t=tick * 0.064, odometry=(0.0, 0.0), packets=pks, stimulus=stimulus)
+        return ctl.step(rx).payload
+
+    assert step(0, 4.0, 0.0).partner == 1
+    first = step(1, 3.2, 6.0, stimulus=(5.0, 0.0))  # the onset: epoch 1, re-pick due 0.1 s later
+    assert first.epoch == 1 and first.partner == 1
+    assert step(2, 3.2, 6.0, stimulus=(5.0, 0.0)).partner == 1  # t = 0.128 < 0.064 + 0.1: still held
+    third = step(3, 3.2, 6.0, stimulus=(5.0, 0.0))  # t = 0.192: re-picked; still sensing: no new call
+    assert third.partner == 2 and third.epoch == 1
+    step(4, 3.2, 6.0)
+    assert step(5, 3.2, 6.0, stimulus=(5.0, 0.0)).epoch == 2  # a new onset: a new call

@@ -176,7 +176,7 @@ def _done(req: SweepRequest, cell: Cell) -> dict[str, Any] | None:
 SCALARS = (
     "split", "split_time_s", "polarization_at_stimulus", "final_polarization", "mean_abs_omega_final",
     "stable_last_s", "collisions", "missed_commands", "rejected_messages", "ticks", "duration_s", "wall_s",
-    "ticks_per_s", "flock_heading_at_t_on_deg", "stimulated_separation_m",
+    "ticks_per_s", "flock_heading_at_t_on_deg", "stimulated_separation_m", "paired_before_t_on",
 )  # fmt: skip
 
 
@@ -193,7 +193,7 @@ def row_of(summary: dict[str, Any], keys: list[str]) -> dict[str, Any]:
     row["final_groups"] = len(summary["final_groups"])
     row["final_group_sizes"] = "-".join(str(len(g)) for g in sorted(summary["final_groups"], key=len, reverse=True))
     row["min_group_polarization"] = min(summary["final_group_polarization"], default=None)
-    for k in ("recruits_after_t_on", "recruits_at_t_off"):  # per stimulated robot, e.g. "4-6"
+    for k in ("recruits_before_t_on", "recruits_after_t_on", "recruits_at_t_off"):  # per stimulated robot: "4-6"
         v = summary.get(k)
         row[k] = "-".join(map(str, v)) if v else None
     for k, v in summary["comms"].items():

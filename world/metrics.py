@@ -10,6 +10,7 @@ over the last 10 s.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -129,16 +130,22 @@ def geometry_at(pose: np.ndarray, dt: float, t: float, stimulated: list[int] | N
 
 def recruitment(
     partners: np.ndarray, dt: float, t_on: float, t_off: float, stimulated: list[int] | None
-) -> dict[str, list[int] | None]:
-    """Robots led by each stimulated robot (through the pairing chains) 1 s after t_on and at t_off: a
-    stimulated robot that recruits no one has failed at once; one whose count falls by t_off lost followers."""
-    out: dict[str, list[int] | None] = {"recruits_after_t_on": None, "recruits_at_t_off": None}
+) -> dict[str, Any]:
+    """Robots led by each stimulated robot (through the pairing chains) in the last tick before t_on, 1 s
+    after t_on and at t_off: a stimulated robot that recruits no one has failed at once; one whose count
+    falls by t_off lost followers. Also how many robots follow someone in the last tick before t_on."""
+    out: dict[str, Any] = {"recruits_before_t_on": None, "recruits_after_t_on": None, "recruits_at_t_off": None,
+                           "paired_before_t_on": None}  # fmt: skip
     if not stimulated or len(partners) == 0:
         return out
-    for key, t in (("recruits_after_t_on", t_on + RECRUIT_AFTER_S), ("recruits_at_t_off", t_off - dt)):
-        k = int(round(t / dt))
+    k_on = int(round(t_on / dt))
+    ticks = {"recruits_before_t_on": k_on - 1, "recruits_after_t_on": int(round((t_on + RECRUIT_AFTER_S) / dt)),
+             "recruits_at_t_off": int(round((t_off - dt) / dt))}  # fmt: skip
+    for key, k in ticks.items():
         if 0 <= k < len(partners):
             out[key] = recruits(partners[k], stimulated)
+    if 0 <= k_on - 1 < len(partners):
+        out["paired_before_t_on"] = int(np.count_nonzero(partners[k_on - 1] >= 0))
     return out
 
 
