@@ -94,6 +94,13 @@ class Pairing:
     repair_delay_s: float = bounded(
         0.0, min=0.0, max=100.0, doc="repair_on_onset: how long after hearing the call a robot re-picks"
     )
+    repair_spread_s: float = bounded(
+        0.0,
+        min=0.0,
+        max=100.0,
+        doc="repair_on_onset: robots re-pick spread over this long after the delay, each at its own fixed offset "
+        "(a fraction of the spread given by its id: frac(id x 0.618))",
+    )
     sticky_min_c: float = bounded(
         0.0, min=0.0, max=1000.0, doc="hold a leader (sticky_s) only if its intensity c_l was at least this when paired"
     )

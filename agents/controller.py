@@ -203,7 +203,9 @@ class Controller:
         epoch = max(epoch, heard)
         if epoch > self._epoch:
             self._epoch = epoch
-            self._repair_at = rx.t + self.config.pairing.repair_delay_s
+            pc = self.config.pairing
+            offset = (self.robot_id * 0.6180339887498949) % 1.0  # a fixed, well spread fraction per robot
+            self._repair_at = rx.t + pc.repair_delay_s + pc.repair_spread_s * offset
 
     def _record_relative(self, known: dict[int, float]) -> None:
         window = self.config.pairing.relative_window_ticks

@@ -380,3 +380,24 @@ def test_sensing_the_stimulus_calls_a_repairing_and_the_delay_postpones_the_re_p
     assert third.partner == 2 and third.epoch == 1
     step(4, 3.2, 6.0)
     assert step(5, 3.2, 6.0, stimulus=(5.0, 0.0)).epoch == 2  # a new onset: a new call
+
+
+def test_the_repair_spread_gives_each_robot_its_own_fixed_offset():
+    over = BROADCAST | {"pairing.repair_on_onset": True, "pairing.repair_spread_s": 1.0}
+
+    def pk(sender, c, tick, epoch=0):
+        return Packet(sender=sender, range_m=0.1, bearing=0.5, tick=tick,
+                      payload=Payload(c=c, bearings=((0, 2.0), (1, 2.0)), epoch=epoch))  # fmt: skip
+
+    switched_at = {}
+    for me, first, other in ((0, 2, 3), (1, 2, 3)):
+        ctl = Controller(me, load_preset("calibrated", over))
+        ctl.step(Rx(robot_id=me, tick=0, t=0.0, odometry=(0.0, 0.0), packets=(pk(first, 4.0, 0), pk(other, 0.0, 0))))
+        for k in range(1, 20):  # the call is heard at tick 1; `other` is the more excited from then on
+            rx = Rx(robot_id=me, tick=k, t=k * 0.064, odometry=(0.0, 0.0),
+                    packets=(pk(first, 3.2, k, epoch=1), pk(other, 6.0, k, epoch=1)))  # fmt: skip
+            if ctl.step(rx).payload.partner == other:
+                switched_at[me] = k
+                break
+    # robot 0's offset is 0: it re-picks on hearing the call; robot 1's is frac(0.618) s later
+    assert switched_at[0] == 1 and switched_at[1] == 1 + math.ceil(0.6180339887 / 0.064 - 1e-9)
