@@ -43,3 +43,12 @@ def test_medians_of_an_even_number_of_runs_keep_counts_as_integers():
     rows = [{"robots": 10, "missed": 0, "tick_ms": 4.0}, {"robots": 10, "missed": 2, "tick_ms": 5.0}]
     out = _median_row(rows)
     assert out == {"robots": 10, "missed": 0, "tick_ms": 4.5} and type(out["robots"]) is int
+
+
+def test_the_profiling_tools_run_and_report_what_they_measure():
+    from tools.profile_world import profile_agent, profile_world, world_breakdown
+
+    out = world_breakdown(80, 2)
+    assert out.startswith("80 robots") and "board model" in out and "RxBatch.encode" in out
+    assert "us per agent and tick" in profile_agent(10, 3)
+    assert "function calls" in profile_world(80, 2)

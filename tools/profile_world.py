@@ -17,21 +17,19 @@ from typing import Any
 
 
 def profile_world(n: int, ticks: int) -> str:
-    from tools.bench import square_for
+    """cProfile of whole world ticks (sense, encode, step) for a moving flock of N robots, as in `bench`."""
+    from tools.bench import moving_replies, square_for
     from world.scenario import load_scenario
     from world.sim import World
 
-    sc = load_scenario(
-        None,
-        {"run.robots": n, "init.square_m": square_for(n), "lockstep.watchdog_ticks": 1000,
-         "run.duration_s": (ticks + 2) * 0.064},
-    )  # fmt: skip
+    sc = load_scenario(None, {"run.robots": n, "init.square_m": square_for(n), "run.duration_s": (ticks + 2) * 0.064})
     world = World(sc)
+    replies = [moving_replies(n, k) for k in range(ticks)]
 
     def go() -> None:
-        for _ in range(ticks):
+        for k in range(ticks):
             world.sense_batch().encode()
-            world.step({})
+            world.step(replies[k])
 
     return _run(go)
 
