@@ -171,30 +171,39 @@ def world_scaling(n: int, *, ticks: int = 30, warmup: int = 5) -> dict[str, Any]
     """Per-tick cost of the world alone for N robots that move and broadcast: every robot answers each
     tick with a wheel command (a slow left curve) and a payload of its own with 12 bearings, built
     before the clock starts, so that the world does a real tick's work (new poses, new payloads)."""
+    sense, step, enc, pk = timed_world_ticks(n, ticks=ticks, warmup=warmup)
+    return {
+        "robots": n,
+        "packets_per_tick": statistics.fmean(pk),
+        "emulation_ms_per_tick": 1000 * statistics.median(a + b for a, b in zip(sense, step, strict=True)),
+        "encode_ms_per_tick": 1000 * statistics.median(enc),
+    }
+
+
+def timed_world_ticks(n: int, *, ticks: int, warmup: int) -> tuple[list[float], list[float], list[float], list[int]]:
+    """Wall times (s) of `sense_batch`, `step` and `RxBatch.encode` over `ticks` ticks of a moving flock of N
+    robots after `warmup` ticks, and the packets of each tick."""
     sc = load_scenario(
         None,
         {"run.robots": n, "init.square_m": square_for(n), "run.duration_s": (ticks + warmup + 1) * 0.064},
     )  # fmt: skip
     world = World(sc)
-    emu, enc, pk = [], [], []
+    sense, step, enc, pk = [], [], [], []
     for k in range(warmup + ticks):
         replies = moving_replies(n, k)
         t0 = time.perf_counter()
         rx = world.sense_batch()
-        world.step(replies)
         t1 = time.perf_counter()
-        rx.encode()
+        world.step(replies)
         t2 = time.perf_counter()
+        rx.encode()
+        t3 = time.perf_counter()
         if k >= warmup:
-            emu.append(t1 - t0)
-            enc.append(t2 - t1)
+            sense.append(t1 - t0)
+            step.append(t2 - t1)
+            enc.append(t3 - t2)
             pk.append(len(rx.packets))
-    return {
-        "robots": n,
-        "packets_per_tick": statistics.fmean(pk),
-        "emulation_ms_per_tick": 1000 * statistics.median(emu),
-        "encode_ms_per_tick": 1000 * statistics.median(enc),
-    }
+    return sense, step, enc, pk
 
 
 def run_bench(*, robots: list[int], ticks: int, warmup: int, repeats: int, scaling: list[int], preset: str,

@@ -41,16 +41,14 @@ def world_breakdown(n: int, ticks: int) -> str:
 
     import numpy as np
 
-    from tools.bench import moving_replies, square_for
+    from tools.bench import moving_replies, square_for, timed_world_ticks
     from world.kinematics import close_pairs, resolve_contacts
     from world.rab import measure
     from world.scenario import load_scenario
     from world.sim import World
 
-    sc = load_scenario(
-        None, {"run.robots": n, "init.square_m": square_for(n), "run.duration_s": (3 * ticks + 10) * 0.064}
-    )
-    world = World(sc)
+    # a snapshot of the flock after 5 ticks, for the parts timed on their own
+    world = World(load_scenario(None, {"run.robots": n, "init.square_m": square_for(n), "run.duration_s": 0.64}))
     for _ in range(5):
         world.sense_batch()
         world.step(moving_replies(n, world.tick))
@@ -73,19 +71,7 @@ def world_breakdown(n: int, ticks: int) -> str:
         "  of which the power noise draws": median_ms(lambda: rng.standard_normal((len(rx), world.rab.receivers))),
         "contacts (pairs within 2r, pushes)": median_ms(lambda: resolve_contacts(xy, world.platform.robot_radius_m)),
     }
-    sense, step, encode = [], [], []
-    for _ in range(ticks):  # whole ticks of a moving flock, each part timed
-        replies = moving_replies(n, world.tick)
-        t0 = time.perf_counter()
-        batch = world.sense_batch()
-        t1 = time.perf_counter()
-        world.step(replies)
-        t2 = time.perf_counter()
-        batch.encode()
-        t3 = time.perf_counter()
-        sense.append(t1 - t0)
-        step.append(t2 - t1)
-        encode.append(t3 - t2)
+    sense, step, encode, _ = timed_world_ticks(n, ticks=ticks, warmup=5)  # whole ticks of a moving flock
     parts["World.sense_batch (board model, channel, Rx arrays)"] = 1000 * statistics.median(sense)
     parts["World.step (kinematics, contacts, watchdog, pairs and labels)"] = 1000 * statistics.median(step)
     parts["RxBatch.encode (every robot's Rx bytes)"] = 1000 * statistics.median(encode)
