@@ -94,6 +94,22 @@ def test_distributed_runs_repeat_exactly_and_equal_the_in_process_transport(cli,
     assert np.array_equal(poses["zenoh-a"], poses["inproc"])
 
 
+def test_the_re_pairing_call_travels_between_processes_as_in_one_process(cli, tmp_path):
+    common = ("--robots", "10", "--duration", "5", "--seed", "3", "--no-record", "--quiet",
+              "--set", "stimulus.t_on=2", "--set", "stimulus.t_off=4")  # fmt: skip
+    call = ("--set", "controller.pairing.repair_on_onset=true")
+    poses = {}
+    for name, transport, extra in (("zenoh", "zenoh", call), ("inproc", "inproc", call), ("no-call", "inproc", ())):
+        out = tmp_path / name
+        r = cli.run("run", *common, *extra, "--transport", transport, "--out", str(out))
+        assert r.returncode == 0, r.stderr[-3000:]
+        if transport == "zenoh":
+            cli.track_agents(out / "summary.json")
+        poses[name] = load(out)[1]["pose"]
+    assert np.array_equal(poses["zenoh"], poses["inproc"])  # the epoch crossed the bus exactly
+    assert not np.array_equal(poses["inproc"], poses["no-call"])  # and the call changed the run
+
+
 def _start_long_run(cli, out: Path):
     p = cli.start("run", "--robots", "10", "--duration", "120", "--seed", "1", "--out", str(out), "--quiet")
     assert wait_until(lambda: len(children_of(p.pid)) == 10, timeout=30), p.stderr.read1(4000) if p.poll() else ""
