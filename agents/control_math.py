@@ -7,7 +7,7 @@ Body frame: x forward, y left, angles counter-clockwise, wrapped to (-pi, pi]. V
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 
 Vec = tuple[float, float]
 HEADING: Vec = (1.0, 0.0)  # a_ic, the robot's current heading, in its own body frame
@@ -79,16 +79,31 @@ def weighted_alignment(headings: Iterable[tuple[float, float]]) -> Vec:
 def force(
     distance: float, *, law: str, units: str, sigma_m: float, k_f: float, robot_radius_m: float, min_gap_m: float
 ) -> float:
-    # eq. 12: f(d) with x = d - 2r; positive attracts, negative repels
-    x = max(distance - 2.0 * robot_radius_m, min_gap_m)
-    s = sigma_m
-    if units == "cm":
-        x, s = 100.0 * x, 100.0 * s
-    if law == "paper":
-        return -k_f * (2.0 * s**4 / x**5 - s**4 / x**3)
-    if law == "glj":
-        return -k_f * (2.0 * s**4 / x**5 - s**2 / x**3)
-    raise ValueError(f"force law {law!r}: expected 'paper' or 'glj'")
+    """f(d) of eq. 12 (positive attracts, negative repels); `force_law` binds the parameters once."""
+    return force_law(
+        law=law, units=units, sigma_m=sigma_m, k_f=k_f, robot_radius_m=robot_radius_m, min_gap_m=min_gap_m
+    )(distance)
+
+
+def force_law(
+    *, law: str, units: str, sigma_m: float, k_f: float, robot_radius_m: float, min_gap_m: float
+) -> Callable[[float], float]:
+    """f(d) of eq. 12 as a function of the distance alone, its constant powers computed once (the position
+    term calls it for every neighbour every tick)."""
+    if law not in ("paper", "glj"):
+        raise ValueError(f"force law {law!r}: expected 'paper' or 'glj'")
+    s = 100.0 * sigma_m if units == "cm" else sigma_m
+    two_s4, s_far = 2.0 * s**4, s**4 if law == "paper" else s**2
+    contact, cm = 2.0 * robot_radius_m, units == "cm"
+
+    def f(distance: float) -> float:
+        # eq. 12: f(d) = -k_f (2 s^4 / x^5 - s^2 / x^3) with x = d - 2r ("glj"; s^4 / x^3 as printed: "paper")
+        x = max(distance - contact, min_gap_m)
+        if cm:
+            x = 100.0 * x
+        return -k_f * (two_s4 / x**5 - s_far / x**3)
+
+    return f
 
 
 def force_zero_gap(*, law: str, units: str, sigma_m: float) -> float:
@@ -99,13 +114,14 @@ def force_zero_gap(*, law: str, units: str, sigma_m: float) -> float:
     return math.sqrt(2.0) * (0.01 if units == "cm" else 1.0)
 
 
-def position_term(neighbours: Iterable[tuple[float, float]], **force_kw: float | str) -> Vec:
-    # eq. 11: p_i = sum_j f(d_ij) e^{i beta_ij}, along the bearing of j
+def position_term(neighbours: Iterable[tuple[float, float]], force_of: Callable[[float], float]) -> Vec:
+    # eq. 11: p_i = sum_j f(d_ij) e^{i beta_ij}, along the bearing of j (force_of: `force_law(...)`)
     px = py = 0.0
+    cos, sin = math.cos, math.sin
     for distance, bearing in neighbours:
-        f = force(distance, **force_kw)  # type: ignore[arg-type]
-        px += f * math.cos(bearing)
-        py += f * math.sin(bearing)
+        f = force_of(distance)
+        px += f * cos(bearing)
+        py += f * sin(bearing)
     return (px, py)
 
 

@@ -8,7 +8,9 @@ it, the stimulus; it never learns a global position. It knows nothing of zenoh: 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from agents import control_math as cm
 from agents.config import ControllerConfig
@@ -24,9 +26,8 @@ class _Neighbour:
     phi_history: list[tuple[int, float]] | None = None  # (tick, phi_ij) for pairing.intensity_source = relative
 
 
-@dataclass(frozen=True, slots=True)
-class Decision:
-    """What the controller decided this tick, for logs and tests."""
+class Decision(NamedTuple):
+    """What the controller decided this tick, for logs and tests (a named tuple: built every tick)."""
 
     c_self: float
     leader: int | None
@@ -46,14 +47,14 @@ class Controller:
         self.robot_id = int(robot_id)
         self.config = config
         self.platform = platform
-        self._force_kw = {
-            "law": config.force.law,
-            "units": config.force.units,
-            "sigma_m": config.force.sigma_m,
-            "k_f": config.force.k_f,
-            "robot_radius_m": platform.robot_radius_m,
-            "min_gap_m": config.force.min_gap_m,
-        }
+        self._force = cm.force_law(
+            law=config.force.law,
+            units=config.force.units,
+            sigma_m=config.force.sigma_m,
+            k_f=config.force.k_f,
+            robot_radius_m=platform.robot_radius_m,
+            min_gap_m=config.force.min_gap_m,
+        )
         self._deadband = math.radians(config.motion.turn_deadband_deg)
         self.reset()
 
@@ -77,28 +78,34 @@ class Controller:
 
     def _update_neighbours(self, rx: Rx) -> None:
         lam = self.config.perception.range_filter
+        me, tick, known = self.robot_id, rx.tick, self._neighbours
         for pk in rx.packets:
-            if pk.sender == self.robot_id:
+            sender = pk.sender
+            if sender == me:
                 continue
-            old = self._neighbours.get(pk.sender)
+            old = known.get(sender)
             if old is None:
-                self._neighbours[pk.sender] = _Neighbour(pk, rx.tick, pk.range_m)
+                known[sender] = _Neighbour(pk, tick, pk.range_m)
             elif pk.tick > old.packet.tick:  # packets may arrive out of order: keep the newest
-                rng = lam * pk.range_m + (1.0 - lam) * old.range_m
-                self._neighbours[pk.sender] = _Neighbour(pk, rx.tick, rng, old.phi_history)
+                old.range_m = lam * pk.range_m + (1.0 - lam) * old.range_m
+                old.packet, old.arrived_tick = pk, tick
         memory = self.config.perception.neighbor_memory_ticks
-        for rid in [r for r, n in self._neighbours.items() if rx.tick - n.arrived_tick > memory]:
-            del self._neighbours[rid]
+        for rid in [r for r, n in known.items() if tick - n.arrived_tick > memory]:
+            del known[rid]
 
-    def _relative_heading(self, pk: Packet) -> float | None:
-        """phi_ij of eq. 3, or None when j did not report a bearing of me."""
-        beta_ji = pk.payload.bearing_of(self.robot_id)
-        if beta_ji is None:
-            return None
-        if self.config.perception.heading_lag_compensation:
-            # j measured me one tick before it sent; since then it turned by its commanded w * dt
-            beta_ji -= pk.payload.w * self.config.perception.dt
-        return cm.relative_heading(pk.bearing, beta_ji)
+    def _relative_headings(self, packets: list[Packet]) -> dict[int, float]:
+        """phi_ij of eq. 3 for every neighbour j that reported a bearing of me."""
+        me, out = self.robot_id, {}
+        lag = self.config.perception.dt if self.config.perception.heading_lag_compensation else None
+        for pk in packets:
+            beta_ji = pk.payload.bearing_of(me)
+            if beta_ji is None:
+                continue
+            if lag is not None:
+                # j measured me one tick before it sent; since then it turned by its commanded w * dt
+                beta_ji -= pk.payload.w * lag
+            out[pk.sender] = cm.relative_heading(pk.bearing, beta_ji)
+        return out
 
     # ------------------------------------------------------------------ control step
 
@@ -119,10 +126,11 @@ class Controller:
             self._hear_repair(rx)
         neighbours = list(self._neighbours.values())
         packets = [n.packet for n in neighbours]
-        phis = {pk.sender: self._relative_heading(pk) for pk in packets}
-        known = {rid: phi for rid, phi in phis.items() if phi is not None}
-        if cfg.pairing.intensity_source == "relative":
-            self._record_relative(known)
+        known = self._relative_headings(packets)
+        if pc.intensity_source == "relative":
+            intensity = self._record_relative(known)
+        else:
+            intensity = {pk.sender: pk.payload.c for pk in packets}
 
         radius = cfg.perception.alignment_radius_m
         if cfg.perception.alignment_weight == "inverse_range":
@@ -133,7 +141,7 @@ class Controller:
         else:
             near = [phi for rid, phi in known.items() if radius <= 0.0 or self._neighbours[rid].range_m <= radius]
             h = cm.alignment(near)
-        p = cm.position_term(((n.range_m, n.packet.bearing) for n in neighbours), **self._force_kw)
+        p = cm.position_term([(n.range_m, n.packet.bearing) for n in neighbours], self._force)
 
         ghost = (
             pc.keep_lost_leader
@@ -147,7 +155,7 @@ class Controller:
         elif ghost:
             leader = self._leader
         else:
-            leader = self._pick_leader(packets, known, c_self, rx.t)
+            leader = self._pick_leader(packets, known, intensity, c_self, rx.t)
         leader_vec, leader_bearing = None, 0.0
         if ghost and leader is not None and self._lost_vec is not None:
             # out of sight within the hold: keep its last known direction, turned back by my own rotation
@@ -207,24 +215,28 @@ class Controller:
             offset = (self.robot_id * 0.6180339887498949) % 1.0  # a fixed, well spread fraction per robot
             self._repair_at = rx.t + pc.repair_delay_s + pc.repair_spread_s * offset
 
-    def _record_relative(self, known: dict[int, float]) -> None:
-        window = self.config.pairing.relative_window_ticks
+    def _record_relative(self, known: dict[int, float]) -> dict[int, float]:
+        """Append each phi_ij to j's history (pairing.relative_window_ticks long); return every c_j."""
+        keep = self.config.pairing.relative_window_ticks + 1
+        dt, wrap, out = self.config.perception.dt, cm.wrap, {}
         for rid, phi in known.items():
             nb = self._neighbours[rid]
-            hist = nb.phi_history if nb.phi_history is not None else []
-            if not hist or hist[-1][0] != nb.packet.tick:
-                hist.append((nb.packet.tick, phi))
-            nb.phi_history = hist[-(window + 1) :]
+            hist = nb.phi_history
+            if hist is None:
+                hist = nb.phi_history = []
+            tick = nb.packet.tick
+            if not hist or hist[-1][0] != tick:
+                hist.append((tick, phi))
+                if len(hist) > keep:
+                    del hist[:-keep]
+            out[rid] = _relative_intensity(hist, dt, wrap)
+        return out
 
     def _intensity(self, pk: Packet) -> float:
         """c_j of eq. 7 as this robot sees it (pairing.intensity_source)."""
         if self.config.pairing.intensity_source == "broadcast":
             return pk.payload.c
-        hist = self._neighbours[pk.sender].phi_history or []
-        if len(hist) < 2 or hist[-1][0] == hist[0][0]:
-            return 0.0
-        (t0, p0), (t1, p1) = hist[0], hist[-1]
-        return abs(cm.wrap(p1 - p0)) / ((t1 - t0) * self.config.perception.dt)
+        return _relative_intensity(self._neighbours[pk.sender].phi_history or [], self.config.perception.dt)
 
     def _taken(self, packets: list[Packet]) -> set[int]:
         """Neighbours I may not follow (pairing.exclusive): those another neighbour already follows, except my
@@ -237,7 +249,9 @@ class Controller:
                 lowest[lead] = min(lowest.get(lead, pk.sender), pk.sender)
         return {lead for lead, k in lowest.items() if lead != self._leader or k < me}
 
-    def _pick_leader(self, packets: list[Packet], known: dict[int, float], c_self: float, t: float) -> int | None:
+    def _pick_leader(
+        self, packets: list[Packet], known: dict[int, float], intensity_of: dict[int, float], c_self: float, t: float
+    ) -> int | None:
         pc = self.config.pairing
         taken = self._taken(packets) if pc.exclusive else set()
         if self._leader in taken:
@@ -252,7 +266,7 @@ class Controller:
             rng = self._neighbours[pk.sender].range_m
             if (pc.radius_m > 0.0 and rng > pc.radius_m) or (pc.require_more_excited and pk.payload.c <= c_self):
                 continue
-            c = self._intensity(pk)
+            c = intensity_of[pk.sender]
             if pc.threshold_on == "intensity" and c < pc.c_star:
                 continue
             intensity[pk.sender] = c
@@ -299,3 +313,11 @@ class Controller:
             self._leader_c = c_best
         self._leader = best
         return best
+
+
+def _relative_intensity(hist: list[tuple[int, float]], dt: float, wrap: Callable[[float], float] = cm.wrap) -> float:
+    # eq. 7 on eq. 3's relative heading: c_j = |wrap(phi_ij(t1) - phi_ij(t0))| / (t1 - t0), over j's history
+    if len(hist) < 2 or hist[-1][0] == hist[0][0]:
+        return 0.0
+    (t0, p0), (t1, p1) = hist[0], hist[-1]
+    return abs(wrap(p1 - p0)) / ((t1 - t0) * dt)

@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from agents import control_math as cm
 from bus_schema.platform import EPUCK
@@ -68,6 +70,24 @@ def test_force_units_cm_equals_si_glj_force_scaled():
         assert cm.force(d, **cmu) == pytest.approx(cm.force(d, **si) / 100.0)
 
 
+@settings(max_examples=200, deadline=None)
+@given(
+    st.floats(0.0, 0.5),
+    st.sampled_from(["glj", "paper"]),
+    st.sampled_from(["cm", "m"]),
+    st.floats(0.005, 0.05),
+    st.floats(0.5, 20.0),
+)
+def test_the_bound_force_law_gives_eq_12_to_the_last_bit(d, law, units, sigma, k_f):
+    # the position term's force_law computes its constant powers once; every run depends on it being exact
+    x, s = max(d - 2.0 * R, 1e-4), sigma
+    if units == "cm":
+        x, s = 100.0 * x, 100.0 * s
+    expected = -k_f * (2.0 * s**4 / x**5 - (s**4 if law == "paper" else s**2) / x**3)
+    kw = dict(law=law, units=units, sigma_m=sigma, k_f=k_f, robot_radius_m=R, min_gap_m=1e-4)
+    assert cm.force_law(**kw)(d) == cm.force(d, **kw) == expected
+
+
 def test_alignment_points_along_the_mean_of_neighbour_headings():
     h = cm.alignment([0.5, 0.5, 0.5])
     assert h == pytest.approx(cm.unit(0.5))
@@ -87,8 +107,8 @@ def test_weighted_alignment_lets_the_heavier_neighbour_win_and_equal_weights_giv
 
 def test_position_term_pulls_towards_far_neighbours_and_pushes_from_near_ones():
     kw = dict(law="glj", units="cm", sigma_m=0.02, k_f=4.0, robot_radius_m=R, min_gap_m=1e-4)
-    far = cm.position_term([(0.3, 0.7)], **kw)
-    near = cm.position_term([(0.045, 0.7)], **kw)
+    far = cm.position_term([(0.3, 0.7)], cm.force_law(**kw))
+    near = cm.position_term([(0.045, 0.7)], cm.force_law(**kw))
     assert math.atan2(far[1], far[0]) == pytest.approx(0.7)
     assert math.atan2(near[1], near[0]) == pytest.approx(cm.wrap(0.7 + math.pi))
 
