@@ -4,6 +4,7 @@ python -m tools.profile_world --robots 1000 --ticks 10
 python -m tools.profile_world --robots 1000 --ticks 20 --breakdown
 python -m tools.profile_world --agent --ticks 300
 python -m tools.profile_world --agent --robots 50 --ticks 200
+python -m tools.profile_world --agent --breakdown --ticks 200
 python -m tools.profile_world --agent-wakeup 3 --ticks 600
 """
 
@@ -136,6 +137,55 @@ def profile_agent(n: int, ticks: int) -> str:
     return head + f" ({packets:.1f} packets per Rx on average)\n" + _run(go)
 
 
+def agent_breakdown(n: int, ticks: int, repeats: int = 5) -> str:
+    """Each part of the agents' per-tick work (decode the Rx, the control step, encode the Tx), replaying the
+    Rx bytes of a recorded run, without a profiler: the best of `repeats` passes over every agent-tick (a
+    steadier number than one pass on a shared machine)."""
+    import time
+
+    from bus_schema.messages import decode_rx, encode
+    from tools.bench import scenario_for
+    from world.scenario import load_scenario
+    from world.sim import World
+
+    sc = load_scenario(None, {"run.duration_s": (ticks + 2) * 0.064}) if n == 10 else scenario_for(n, ticks + 2)
+    frames = _recorded_rx(World(sc), ticks)
+    data = [(rid, b) for frame in frames for rid, b in frame.items()]
+    rxs = [(rid, decode_rx(b)) for rid, b in data]
+
+    def best_us(run: Any, setup: Any = lambda: None) -> float:
+        times = []
+        for _ in range(repeats):
+            state = setup()  # fresh controllers for every pass of the control step
+            t0 = time.perf_counter()
+            run(state)
+            times.append(time.perf_counter() - t0)
+        return 1e6 * min(times) / len(data)
+
+    def decode(_: Any) -> None:
+        for _rid, b in data:
+            decode_rx(b)
+
+    def step(agents: Any) -> None:
+        for rid, rx in rxs:
+            agents[rid].controller.step(rx)
+
+    def fresh() -> Any:
+        return {rid: _fresh_agent(rid) for rid in frames[0]}
+
+    agents = fresh()
+    txs = [agents[rid].controller.step(rx) for rid, rx in rxs]
+
+    def encode_all(_: Any) -> None:
+        for tx in txs:
+            encode(tx)
+
+    parts = {"decode_rx": best_us(decode), "Controller.step": best_us(step, fresh), "encode (Tx)": best_us(encode_all)}
+    lines = [f"{n} agents, {ticks} ticks, best of {repeats} passes, per agent and tick:"]
+    lines += [f"  {name:18s} {us:6.1f} us" for name, us in parts.items()]
+    return "\n".join(lines)
+
+
 def agent_wakeup(ticks: int, sleep_ms: float) -> str:
     """CPU per Agent.handle for one robot, called back to back (hot caches) and with a sleep between calls,
     as an agent process lives: it wakes once per tick while other processes run."""
@@ -180,9 +230,15 @@ def main() -> None:
         metavar="MS",
         help="compare one agent's CPU per tick back to back and with a sleep of MS between ticks",
     )
-    p.add_argument("--breakdown", action="store_true", help="time each part of a world tick (no profiler)")
+    p.add_argument(
+        "--breakdown",
+        action="store_true",
+        help="time each part of a world tick, or with --agent of an agent's tick (no profiler)",
+    )
     args = p.parse_args()
-    if args.breakdown:
+    if args.breakdown and args.agent:
+        print(agent_breakdown(args.robots or 10, args.ticks))
+    elif args.breakdown:
         print(world_breakdown(args.robots or 1000, args.ticks))
     elif args.agent_wakeup is not None:
         print(agent_wakeup(args.ticks, args.agent_wakeup))
