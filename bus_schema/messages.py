@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 import struct
 from dataclasses import dataclass, field
+from itertools import chain
 from typing import Any, NamedTuple
 
 import msgpack
@@ -119,8 +120,11 @@ def _bearings_struct(n: int) -> struct.Struct:
 
 
 def _bearings_bin(bearings: tuple[tuple[int, float], ...]) -> bytes:
-    flat = [x for i, b in bearings for x in (int(i), float(b))]
-    return _bearings_struct(len(bearings)).pack(*flat)
+    pack = _bearings_struct(len(bearings)).pack
+    try:
+        return pack(*chain.from_iterable(bearings))  # ints and floats as they are: packed in C
+    except struct.error:  # ids or bearings of other types (e.g. a float id): coerced, as always
+        return pack(*[x for i, b in bearings for x in (int(i), float(b))])
 
 
 def _payload_wire(p: Payload) -> dict[str, Any]:

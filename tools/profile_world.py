@@ -180,9 +180,29 @@ def agent_breakdown(n: int, ticks: int, repeats: int = 5) -> str:
         for tx in txs:
             encode(tx)
 
-    parts = {"decode_rx": best_us(decode), "Controller.step": best_us(step, fresh), "encode (Tx)": best_us(encode_all)}
+    import msgpack
+
+    from bus_schema.messages import _bearings_of_bin
+
+    blocks = [pk[4]["b"] for _rid, b in data for pk in msgpack.unpackb(b)["pk"]]
+
+    def unpack(_: Any) -> None:
+        for _rid, b in data:
+            msgpack.unpackb(b)
+
+    def bearings(_: Any) -> None:
+        for blk in blocks:
+            _bearings_of_bin(blk)
+
+    parts = {
+        "decode_rx": best_us(decode),
+        "  of which msgpack.unpackb": best_us(unpack),
+        "  of which bearing blocks": best_us(bearings),
+        "Controller.step": best_us(step, fresh),
+        "encode (Tx)": best_us(encode_all),
+    }
     lines = [f"{n} agents, {ticks} ticks, best of {repeats} passes, per agent and tick:"]
-    lines += [f"  {name:18s} {us:6.1f} us" for name, us in parts.items()]
+    lines += [f"  {name:28s} {us:6.1f} us" for name, us in parts.items()]
     return "\n".join(lines)
 
 
