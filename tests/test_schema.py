@@ -255,3 +255,15 @@ def test_a_nan_bearing_is_found_wherever_it_hides():
         m["p"]["b"] = struct.pack("<" + "Id" * 4, *[x for i, v in enumerate(values) for x in (i, v)])
         with pytest.raises(SchemaError, match=f"tx.p.b: record {k}"):
             decode_tx(pack(m))
+
+
+def test_bearings_of_other_numeric_types_are_coerced_to_the_same_bytes():
+    # the C packing path takes ints and floats as they are; anything else (numpy scalars, a float id, an int
+    # bearing) must give the bytes of the coerced values, as the encoder always did
+    import numpy as np
+
+    plain = Payload(bearings=((2, 0.3), (7, 1.0)))
+    for odd in (((np.int64(2), np.float64(0.3)), (7, 1)), ((2.0, 0.3), (7, np.float32(1.0))), ((True, 0.3),)):
+        expected = Payload(bearings=tuple((int(i), float(b)) for i, b in odd))
+        assert encode(Tx(0, 0, 0.0, 0.0, Payload(bearings=odd))) == encode(Tx(0, 0, 0.0, 0.0, expected))
+    assert decode_tx(encode(Tx(0, 0, 0.0, 0.0, plain))).payload.bearings == ((2, 0.3), (7, 1.0))
