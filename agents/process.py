@@ -80,18 +80,33 @@ class Agent:
         self.rejected = 0
         self.last_tick = -1
         self.last_message = time.monotonic()
+        self.work_cpu_s = 0.0  # thread CPU in handle(): decode, control step, encode
+        self.publish_cpu_s = 0.0  # thread CPU in publishing the replies (counted by the caller)
         self._lock = threading.Lock()
 
     def handle(self, data: bytes) -> bytes | None:
         """Rx bytes -> Tx bytes, or None for a message to ignore (rejected, not mine, or old)."""
         self.last_message = time.monotonic()
+        c0 = time.thread_time()
         try:
             rx = decode_rx(data)
         except SchemaError:
             self.rejected += 1
             return None
         tx = self.handle_rx(rx)
-        return None if tx is None else encode(tx)
+        out = None if tx is None else encode(tx)
+        self.work_cpu_s += time.thread_time() - c0
+        return out
+
+    def cpu_report(self, process_cpu_s: float) -> str:
+        """Where this process's CPU went, per tick answered (printed when the agent exits)."""
+        per = 1e6 / max(1, self.received)
+        rest = process_cpu_s - self.work_cpu_s - self.publish_cpu_s
+        return (
+            f"agent {self.robot_id}: CPU {1000 * process_cpu_s:.0f} ms over {self.received} ticks: "
+            f"{per * self.work_cpu_s:.0f} us a tick decoding, stepping and encoding, "
+            f"{per * self.publish_cpu_s:.0f} us publishing, {per * rest:.0f} us in zenoh's threads and the rest"
+        )
 
     def handle_rx(self, rx: Rx) -> Tx | None:
         """A decoded Rx -> the controller's Tx, or None for a message that is not mine or is old."""
@@ -127,6 +142,7 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, lambda *_: finish(EXIT_OK, "terminated"))
 
     agent = Agent(args.id, controller)
+    cpu0 = time.process_time()
     parent = os.getppid()
     conf = config_from_args(args)
     if args.credentials:
@@ -155,7 +171,9 @@ def main(argv: list[str] | None = None) -> int:
                 return
             out = agent.handle(sample.payload.to_bytes())
             if out is not None and not stop.is_set():
+                c0 = time.thread_time()
                 pub.put(out)
+                agent.publish_cpu_s += time.thread_time() - c0
 
         def on_control(sample: zenoh.Sample) -> None:
             try:
@@ -190,10 +208,10 @@ def main(argv: list[str] | None = None) -> int:
             except Exception:  # the session may already be gone with the world
                 pass
         session.close()
-    print(
-        f"agent {args.id}: {why['reason']}; {agent.received} ticks, {agent.rejected} rejected",
-        file=sys.stderr,
-    )
+    # one write per line: agents share one log, and print() writes a line and its newline apart when unbuffered
+    sys.stderr.write(f"agent {args.id}: {why['reason']}; {agent.received} ticks, {agent.rejected} rejected\n")
+    if agent.received and args.echo_bytes == 0:
+        sys.stderr.write(agent.cpu_report(time.process_time() - cpu0) + "\n")
     return int(why["code"])
 
 

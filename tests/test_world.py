@@ -49,6 +49,17 @@ def test_in_process_runs_are_identical_with_messages_as_bytes_or_as_objects():
     assert np.array_equal(poses[0], poses[1])
 
 
+def test_an_agent_counts_the_cpu_of_its_work_and_reports_it_per_tick():
+    world, link = inproc_world(**{"run.robots": 3, "run.duration_s": 1.0})
+    link.wire = True  # through Agent.handle, as an agent process does
+    assert run_lockstep(world, link).completed
+    agent = link.handlers[0]
+    assert agent.received == world.tick and agent.work_cpu_s > 0.0
+    report = agent.cpu_report(process_cpu_s=agent.work_cpu_s + 0.001)
+    assert report.startswith(f"agent 0: CPU {1000 * agent.work_cpu_s + 1:.0f} ms over {world.tick} ticks: ")
+    assert "us a tick decoding, stepping and encoding, 0 us publishing" in report
+
+
 def test_the_paper_preset_runs_to_the_end_too():
     world, link = inproc_world("paper", **{"run.duration_s": 5.0})
     assert run_lockstep(world, link).completed
