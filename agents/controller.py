@@ -8,7 +8,6 @@ it, the stimulus; it never learns a global position. It knows nothing of zenoh: 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -218,7 +217,7 @@ class Controller:
     def _record_relative(self, known: dict[int, float]) -> dict[int, float]:
         """Append each phi_ij to j's history (pairing.relative_window_ticks long); return every c_j."""
         keep = self.config.pairing.relative_window_ticks + 1
-        dt, wrap, out = self.config.perception.dt, cm.wrap, {}
+        dt, out = self.config.perception.dt, {}
         for rid, phi in known.items():
             nb = self._neighbours[rid]
             hist = nb.phi_history
@@ -229,7 +228,7 @@ class Controller:
                 hist.append((tick, phi))
                 if len(hist) > keep:
                     del hist[:-keep]
-            out[rid] = _relative_intensity(hist, dt, wrap)
+            out[rid] = _relative_intensity(hist, dt)
         return out
 
     def _intensity(self, pk: Packet) -> float:
@@ -315,9 +314,9 @@ class Controller:
         return best
 
 
-def _relative_intensity(hist: list[tuple[int, float]], dt: float, wrap: Callable[[float], float] = cm.wrap) -> float:
+def _relative_intensity(hist: list[tuple[int, float]], dt: float) -> float:
     # eq. 7 on eq. 3's relative heading: c_j = |wrap(phi_ij(t1) - phi_ij(t0))| / (t1 - t0), over j's history
     if len(hist) < 2 or hist[-1][0] == hist[0][0]:
         return 0.0
     (t0, p0), (t1, p1) = hist[0], hist[-1]
-    return abs(wrap(p1 - p0)) / ((t1 - t0) * dt)
+    return abs(cm.wrap(p1 - p0)) / ((t1 - t0) * dt)
