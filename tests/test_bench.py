@@ -46,9 +46,14 @@ def test_medians_of_an_even_number_of_runs_keep_counts_as_integers():
 
 
 def test_the_profiling_tools_run_and_report_what_they_measure():
-    from tools.profile_world import profile_agent, profile_world, world_breakdown
+    from tools.profile_world import agent_breakdown, profile_agent, profile_world, world_breakdown
 
     out = world_breakdown(80, 2)
     assert out.startswith("80 robots") and "board model" in out and "RxBatch.encode" in out
     assert "us per agent and tick" in profile_agent(10, 3)
     assert "function calls" in profile_world(80, 2)
+    rows = [line.rsplit(None, 2)[:2] for line in agent_breakdown(10, 3, repeats=2).splitlines()[1:]]
+    parts = {name.strip(): float(us) for name, us in rows}
+    assert set(parts) == {"decode_rx", "of which msgpack.unpackb", "of which bearing blocks", "Controller.step",
+                          "encode (Tx)"}  # fmt: skip
+    assert all(us > 0 for us in parts.values()) and parts["of which msgpack.unpackb"] < parts["decode_rx"]

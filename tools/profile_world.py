@@ -143,7 +143,9 @@ def agent_breakdown(n: int, ticks: int, repeats: int = 5) -> str:
     steadier number than one pass on a shared machine)."""
     import time
 
-    from bus_schema.messages import decode_rx, encode
+    import msgpack
+
+    from bus_schema.messages import _bearings_of_bin, decode_rx, encode
     from tools.bench import scenario_for
     from world.scenario import load_scenario
     from world.sim import World
@@ -152,6 +154,7 @@ def agent_breakdown(n: int, ticks: int, repeats: int = 5) -> str:
     frames = _recorded_rx(World(sc), ticks)
     data = [(rid, b) for frame in frames for rid, b in frame.items()]
     rxs = [(rid, decode_rx(b)) for rid, b in data]
+    blocks = [pk[4]["b"] for _rid, b in data for pk in msgpack.unpackb(b)["pk"]]  # every payload's bearings
 
     def best_us(run: Any, setup: Any = lambda: None) -> float:
         times = []
@@ -179,12 +182,6 @@ def agent_breakdown(n: int, ticks: int, repeats: int = 5) -> str:
     def encode_all(_: Any) -> None:
         for tx in txs:
             encode(tx)
-
-    import msgpack
-
-    from bus_schema.messages import _bearings_of_bin
-
-    blocks = [pk[4]["b"] for _rid, b in data for pk in msgpack.unpackb(b)["pk"]]
 
     def unpack(_: Any) -> None:
         for _rid, b in data:
