@@ -118,6 +118,11 @@ class Pairing:
     stimulated_leads: bool = bounded(
         False, doc="a robot that senses the stimulus follows no one while it does (it leads, eq. 14 alone)"
     )
+    announce_stimulus: bool = bounded(
+        False,
+        doc="beyond the paper: a robot that senses the stimulus broadcasts the intensity c = 1000 rad/s (no turn "
+        "reaches it), and a neighbour that hears such a c takes it as that robot's c_j, whatever it measures",
+    )
 
     def __post_init__(self) -> None:
         if self.score == "nearest" and self.threshold_on != "intensity":

@@ -16,6 +16,9 @@ from agents.config import ControllerConfig
 from bus_schema.messages import Packet, Payload, Rx, Tx
 from bus_schema.platform import EPUCK, Platform
 
+ANNOUNCED_C = 1000.0  # pairing.announce_stimulus: the c a sensing robot broadcasts, rad/s
+ANNOUNCEMENT = 100.0  # a broadcast c at least this high is an announcement: no robot turns this fast
+
 
 @dataclass(slots=True)
 class _Neighbour:
@@ -130,6 +133,8 @@ class Controller:
             intensity = self._record_relative(known)
         else:
             intensity = {pk.sender: pk.payload.c for pk in packets}
+        if pc.announce_stimulus:  # a neighbour that announces the stimulus is as excited as it says
+            intensity.update((pk.sender, pk.payload.c) for pk in packets if pk.payload.c >= ANNOUNCEMENT)
 
         radius = cfg.perception.alignment_radius_m
         if cfg.perception.alignment_weight == "inverse_range":
@@ -186,6 +191,8 @@ class Controller:
         c_out = self._c_hold
         if leader is not None and pc.relay_decay > 0.0:
             c_out = max(c_out, pc.relay_decay * self._neighbours[leader].packet.payload.c)
+        if pc.announce_stimulus and rx.stimulus is not None:
+            c_out = ANNOUNCED_C
         self._c_sent = c_out
         fresh = [pk for pk in rx.packets if pk.sender != self.robot_id]
         payload = Payload(

@@ -412,3 +412,25 @@ def test_the_repair_spread_gives_each_robot_its_own_fixed_offset():
                 break
     # robot 0's offset is 0: it re-picks on hearing the call; robot 1's is frac(0.618) s later
     assert switched_at[0] == 1 and switched_at[1] == 1 + math.ceil(0.6180339887 / 0.064 - 1e-9)
+
+
+def test_a_robot_that_announces_the_stimulus_broadcasts_it_and_is_followed_though_it_does_not_turn():
+    from agents.controller import ANNOUNCED_C
+
+    on = {"pairing.announce_stimulus": True}
+    sensing = Controller(3, load_preset("calibrated", on))
+    assert (
+        sensing.step(Rx(robot_id=3, tick=0, t=0.0, odometry=(0.0, 0.0), stimulus=(5.0, 5.0))).payload.c == ANNOUNCED_C
+    )
+    assert sensing.step(Rx(robot_id=3, tick=1, t=0.064, odometry=(0.0, 0.0))).payload.c == 0.0  # stimulus gone
+    plain = Controller(3, load_preset("calibrated"))
+    assert plain.step(Rx(robot_id=3, tick=0, t=0.0, odometry=(0.0, 0.0), stimulus=(5.0, 5.0))).payload.c < 1.0
+
+    def partner(ctl, ticks=5):  # neighbours 1 and 2 hold their relative headings: measured c_j = 0 for both
+        for k in range(ticks):
+            pks = (_packet(1, 0.0, 2.0, tick=k), _packet(2, ANNOUNCED_C, 2.0, tick=k))
+            out = ctl.step(Rx(robot_id=0, tick=k, t=k * 0.064, odometry=(0.0, 0.0), packets=pks)).payload
+        return out.partner
+
+    assert partner(Controller(0, load_preset("calibrated"))) == -1  # calibrated reads c_j from relative headings
+    assert partner(Controller(0, load_preset("calibrated", on))) == 2
