@@ -14,7 +14,7 @@ from typing import Any, Literal
 
 from bus_schema.toml_schema import ConfigError, bounded, build, read_toml, to_dict
 
-PRESETS = ("paper", "calibrated")
+PRESETS = ("paper", "calibrated", "announced")
 
 
 @dataclass(frozen=True, slots=True)

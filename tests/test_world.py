@@ -15,6 +15,7 @@ from bus_schema.messages import Packet, Payload, Rx, Tx
 from bus_schema.toml_schema import ConfigError
 from world.links import InprocLink
 from world.lockstep import run_lockstep
+from world.metrics import evaluate_split
 from world.scenario import load_scenario
 from world.sim import World
 from world.stimulus import edge_robots, in_body_frame
@@ -434,3 +435,25 @@ def test_a_robot_that_announces_the_stimulus_broadcasts_it_and_is_followed_thoug
 
     assert partner(Controller(0, load_preset("calibrated"))) == -1  # calibrated reads c_j from relative headings
     assert partner(Controller(0, load_preset("calibrated", on))) == 2
+
+
+def test_the_announced_preset_is_calibrated_plus_the_announcement_and_splits_where_calibrated_does_not():
+    import dataclasses
+
+    def flat(cfg):
+        return {f"{sec}.{k}": v for sec in ("weights", "force", "pairing", "motion", "perception")
+                for k, v in dataclasses.asdict(getattr(cfg, sec)).items()}  # fmt: skip
+
+    cal, ann = flat(load_preset("calibrated")), flat(load_preset("announced"))
+    assert {k: ann[k] for k in ann if ann[k] != cal[k]} == {
+        "weights.alpha": 4.0, "pairing.announce_stimulus": True, "pairing.stimulated_leads": True
+    }  # fmt: skip
+    splits = {}
+    for preset in ("calibrated", "announced"):  # seed 12: a lone stimulated robot with calibrated
+        world, link = inproc_world(preset, **{"run.seed": 12})
+        assert run_lockstep(world, link).completed
+        splits[preset] = evaluate_split(
+            labels=world.history_labels, theta=world.history_pose[:, :, 2], omega=world.history_omega, dt=world.dt,
+            t_on=world.scenario.stimulus.t_on, stimulated=world.stimulated, directions=2,
+        ).split  # fmt: skip
+    assert splits == {"calibrated": False, "announced": True}

@@ -39,7 +39,8 @@ def _add_run_args(p: argparse.ArgumentParser, out_default: str = "runs/<time>-se
         "--preset",
         default="calibrated",
         metavar="NAME",
-        help="controller preset: paper, calibrated, or a preset TOML file (default: calibrated)",
+        help="controller preset: paper, calibrated, announced (beyond the paper: the stimulus is announced), "
+        "or a preset TOML file (default: calibrated)",
     )
     p.add_argument("--scenario", metavar="FILE.toml", help="scenario file (default: the paper's experiment)")
     p.add_argument("--duration", type=float, metavar="SECONDS", help="simulated duration (default: 120)")
