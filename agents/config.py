@@ -12,7 +12,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
 
-from bus_schema.toml_schema import ConfigError, bounded, build, read_toml, to_dict
+from bus_schema.toml_schema import ConfigError, apply_overrides, bounded, build, read_toml, to_dict
 
 PRESETS = ("paper", "calibrated", "announced")
 
@@ -185,7 +185,14 @@ class ControllerConfig:
 
 
 def load_preset(name_or_path: str, overrides: dict[str, Any] | None = None) -> ControllerConfig:
-    """A preset by name (`paper`, `calibrated`) or a path to a preset TOML file, with dotted overrides."""
+    """A preset by name (`paper`, `calibrated`, `announced`) or a path to a preset TOML file, with dotted
+    overrides. A preset may start from another one (`base = "calibrated"`) and give only what it changes."""
+    where, data = _preset_tables(name_or_path)
+    return build(ControllerConfig, data, where=where, overrides=overrides)
+
+
+def _preset_tables(name_or_path: str, seen: tuple[str, ...] = ()) -> tuple[str, dict[str, Any]]:
+    """Where a preset comes from and its tables, those of its `base` preset (if any) under its own."""
     if name_or_path in PRESETS:
         where = f"preset {name_or_path}"
         data = tomllib.loads(resources.files("agents").joinpath(f"presets/{name_or_path}.toml").read_text())
@@ -194,4 +201,12 @@ def load_preset(name_or_path: str, overrides: dict[str, Any] | None = None) -> C
         if not (p.suffix == ".toml" or p.exists()):
             raise ConfigError(f"preset {name_or_path!r}: not one of {list(PRESETS)} and not a TOML file")
         where, data = str(p), read_toml(p)
-    return build(ControllerConfig, data, where=where, overrides=overrides)
+    if "base" not in data:
+        return where, data
+    base = data.pop("base")
+    if not isinstance(base, str) or base not in PRESETS or base in (*seen, name_or_path):
+        raise ConfigError(f"{where}: base: expected a preset name, one of {list(PRESETS)} and not itself, got {base!r}")
+    _, under = _preset_tables(base, (*seen, name_or_path))
+    own = {f"{k}.{f}": v for k, table in data.items() if isinstance(table, dict) for f, v in table.items()}
+    own |= {k: v for k, v in data.items() if not isinstance(v, dict)}
+    return where, apply_overrides(under, own)

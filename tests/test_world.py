@@ -457,3 +457,18 @@ def test_the_announced_preset_is_calibrated_plus_the_announcement_and_splits_whe
             t_on=world.scenario.stimulus.t_on, stimulated=world.stimulated, directions=2,
         ).split  # fmt: skip
     assert splits == {"calibrated": False, "announced": True}
+
+
+def test_a_preset_file_can_start_from_a_named_preset_and_a_bad_base_is_named(tmp_path):
+    mine = tmp_path / "mine.toml"
+    mine.write_text('base = "calibrated"\nname = "mine"\n[motion]\nv_max = 0.02\n')
+    cfg, cal = load_preset(str(mine)), load_preset("calibrated")
+    assert cfg.name == "mine" and cfg.motion.v_max == 0.02
+    assert cfg.pairing == cal.pairing and cfg.weights == cal.weights and cfg.motion.k_w == cal.motion.k_w
+    for base in ('"nonexistent"', "3", '"' + str(mine) + '"'):
+        mine.write_text(f"base = {base}\n")
+        with pytest.raises(ConfigError, match=r"mine\.toml: base: expected a preset name"):
+            load_preset(str(mine))
+    mine.write_text('base = "calibrated"\n[motion]\nv_max = "fast"\n')
+    with pytest.raises(ConfigError, match=r"mine\.toml: motion\.v_max"):
+        load_preset(str(mine))
