@@ -446,7 +446,7 @@ def test_the_announced_preset_is_calibrated_plus_the_announcement_and_splits_whe
 
     cal, ann = flat(load_preset("calibrated")), flat(load_preset("announced"))
     assert {k: ann[k] for k in ann if ann[k] != cal[k]} == {
-        "weights.alpha": 4.0, "pairing.announce_stimulus": True, "pairing.stimulated_leads": True
+        "weights.alpha": 8.0, "pairing.announce_stimulus": True, "pairing.stimulated_leads": True
     }  # fmt: skip
     splits = {}
     for preset in ("calibrated", "announced"):  # seed 12: a lone stimulated robot with calibrated
