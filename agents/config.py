@@ -121,7 +121,8 @@ class Pairing:
     announce_stimulus: bool = bounded(
         False,
         doc="beyond the paper: a robot that senses the stimulus broadcasts the intensity c = 1000 rad/s (no turn "
-        "reaches it), and a neighbour that hears such a c takes it as that robot's c_j, whatever it measures",
+        "reaches it), and a neighbour that hears such a c takes it as that robot's c_j, whatever it measures "
+        "(with relay_decay its followers relay the announcement down the pairing chain)",
     )
 
     def __post_init__(self) -> None:
