@@ -238,12 +238,6 @@ class Controller:
             out[rid] = _relative_intensity(hist, dt)
         return out
 
-    def _intensity(self, pk: Packet) -> float:
-        """c_j of eq. 7 as this robot sees it (pairing.intensity_source)."""
-        if self.config.pairing.intensity_source == "broadcast":
-            return pk.payload.c
-        return _relative_intensity(self._neighbours[pk.sender].phi_history or [], self.config.perception.dt)
-
     def _taken(self, packets: list[Packet]) -> set[int]:
         """Neighbours I may not follow (pairing.exclusive): those another neighbour already follows, except my
         own leader while no neighbour with a lower id follows it too (two picked it at once: the lower keeps it)."""

@@ -9,7 +9,7 @@ import pytest
 
 from agents import control_math as cm
 from agents.config import ControllerConfig, load_preset
-from agents.controller import Controller
+from agents.controller import Controller, _relative_intensity
 from agents.process import Agent
 from bus_schema.messages import Packet, Payload, Rx, Tx
 from bus_schema.toml_schema import ConfigError
@@ -304,8 +304,8 @@ def test_relative_intensity_is_the_rate_of_change_of_the_measured_relative_headi
             _packet(2, 0.0, 2.0, tick=k),
         )
         tx = ctl.step(Rx(robot_id=0, tick=k, t=k * dt, odometry=(0.0, 0.0), packets=packets))
-    assert ctl._intensity(ctl._neighbours[1].packet) == pytest.approx(3.0)
-    assert ctl._intensity(ctl._neighbours[2].packet) == pytest.approx(0.0)
+    assert _relative_intensity(ctl._neighbours[1].phi_history, dt) == pytest.approx(3.0)
+    assert _relative_intensity(ctl._neighbours[2].phi_history, dt) == pytest.approx(0.0)
     assert tx.payload.partner == 1
 
 
