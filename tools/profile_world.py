@@ -98,6 +98,21 @@ def _recorded_rx(world: Any, ticks: int) -> list[dict[int, bytes]]:
     return frames
 
 
+def _agent_frames(n: int, ticks: int) -> list[dict[int, bytes]]:
+    """The Rx bytes of a recorded run with N agents (N = 10: the paper's scenario; otherwise the bench's, at the
+    paper's density)."""
+    from tools.bench import scenario_for
+    from world.scenario import load_scenario
+    from world.sim import World
+
+    sc = load_scenario(None, {"run.duration_s": (ticks + 2) * 0.064}) if n == 10 else scenario_for(n, ticks + 2)
+    return _recorded_rx(World(sc), ticks)
+
+
+def _fresh_agents(frames: list[dict[int, bytes]]) -> dict[int, Any]:
+    return {rid: _fresh_agent(rid) for rid in frames[0]}
+
+
 def _fresh_agent(robot_id: int) -> Any:
     from agents.config import load_preset
     from agents.controller import Controller
@@ -113,20 +128,16 @@ def profile_agent(n: int, ticks: int) -> str:
     import time
 
     from bus_schema.messages import decode_rx
-    from tools.bench import scenario_for
-    from world.scenario import load_scenario
-    from world.sim import World
 
-    sc = load_scenario(None, {"run.duration_s": (ticks + 2) * 0.064}) if n == 10 else scenario_for(n, ticks + 2)
-    frames = _recorded_rx(World(sc), ticks)
-    fresh = {rid: _fresh_agent(rid) for rid in frames[0]}
+    frames = _agent_frames(n, ticks)
+    fresh = _fresh_agents(frames)
     t0 = time.perf_counter()
     for data in frames:
         for rid, b in data.items():
             fresh[rid].handle(b)
     per = 1e6 * (time.perf_counter() - t0) / (len(frames) * n)
     packets = statistics.fmean(len(decode_rx(b).packets) for data in frames for b in data.values())
-    fresh = {rid: _fresh_agent(rid) for rid in frames[0]}
+    fresh = _fresh_agents(frames)
 
     def go() -> None:
         for data in frames:
@@ -146,12 +157,8 @@ def agent_breakdown(n: int, ticks: int, repeats: int = 5) -> str:
     import msgpack
 
     from bus_schema.messages import _bearings_of_bin, decode_rx, encode
-    from tools.bench import scenario_for
-    from world.scenario import load_scenario
-    from world.sim import World
 
-    sc = load_scenario(None, {"run.duration_s": (ticks + 2) * 0.064}) if n == 10 else scenario_for(n, ticks + 2)
-    frames = _recorded_rx(World(sc), ticks)
+    frames = _agent_frames(n, ticks)
     data = [(rid, b) for frame in frames for rid, b in frame.items()]
     rxs = [(rid, decode_rx(b)) for rid, b in data]
     blocks = [pk[4]["b"] for _rid, b in data for pk in msgpack.unpackb(b)["pk"]]  # every payload's bearings
@@ -173,10 +180,7 @@ def agent_breakdown(n: int, ticks: int, repeats: int = 5) -> str:
         for rid, rx in rxs:
             agents[rid].controller.step(rx)
 
-    def fresh() -> Any:
-        return {rid: _fresh_agent(rid) for rid in frames[0]}
-
-    agents = fresh()
+    agents = _fresh_agents(frames)
     txs = [agents[rid].controller.step(rx) for rid, rx in rxs]
 
     def encode_all(_: Any) -> None:
@@ -195,7 +199,7 @@ def agent_breakdown(n: int, ticks: int, repeats: int = 5) -> str:
         "decode_rx": best_us(decode),
         "  of which msgpack.unpackb": best_us(unpack),
         "  of which bearing blocks": best_us(bearings),
-        "Controller.step": best_us(step, fresh),
+        "Controller.step": best_us(step, lambda: _fresh_agents(frames)),
         "encode (Tx)": best_us(encode_all),
     }
     lines = [f"{n} agents, {ticks} ticks, best of {repeats} passes, per agent and tick:"]
