@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import math
 import random
+import socket
 import time
 
 import msgpack
@@ -42,6 +43,14 @@ def garbage(rng: random.Random, kind: str) -> bytes:
     return msgpack.packb({"v": SCHEMA_VERSION, "k": kind, "pk": [[1, math.inf, 0.0, 0, {}]] * 10})
 
 
+def _listening(port: int) -> bool:
+    try:
+        socket.create_connection(("127.0.0.1", port), timeout=0.2).close()
+        return True
+    except OSError:
+        return False
+
+
 def test_world_and_agents_survive_thousands_of_malformed_messages(cli, tmp_path):
     import zenoh
 
@@ -56,9 +65,19 @@ def test_world_and_agents_survive_thousands_of_malformed_messages(cli, tmp_path)
     rng = random.Random(0)
     sent = 0
     try:
-        time.sleep(1.0)
+        assert wait_until(lambda: _listening(port), 60), "the world never listened on its endpoint"
         session = zenoh.open(make_config(mode="client", connect=[endpoint]))
-        pubs = [session.declare_publisher(keys.tx(3)), session.declare_publisher(keys.rx(2))]
+
+        def tokens(key: str) -> int:
+            return sum(r.ok is not None for r in session.liveliness().get(key, timeout=1.0))
+
+        # flood only once the world and every robot are up: a message sent before they subscribe reaches no
+        # decoder (on a slow machine the world took over a second to start, and the first bursts were lost)
+        assert wait_until(lambda: tokens(keys.alive_world) == 1 and tokens(keys.alive_robots) == 4, 60)
+        # BLOCK: the flood is paced by the receivers, never dropped from a full queue before it reaches the
+        # decoders under test (the count of rejections below is checked against what was sent)
+        block = zenoh.CongestionControl.BLOCK
+        pubs = [session.declare_publisher(k, congestion_control=block) for k in (keys.tx(3), keys.rx(2))]
         deadline = time.monotonic() + 4.0
         while time.monotonic() < deadline and sent < 6000:
             pubs[0].put(garbage(rng, "tx"))
