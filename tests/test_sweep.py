@@ -28,6 +28,9 @@ def test_wilson_interval_matches_known_values():
     lo, hi = wilson(45, 50)
     assert lo == pytest.approx(0.7864, abs=1e-3) and hi == pytest.approx(0.9565, abs=1e-3)
     assert wilson(0, 20)[0] == 0.0 and wilson(20, 20)[1] == 1.0
+    # every run split (or none): the bound is exactly 1 (0), not an ulp inside it, so the plot's error bar
+    # (rate - bound) is never negative (10 / 10 once gave 0.9999999999999999 and a failed figure)
+    assert all(wilson(n, n)[1] == 1.0 and wilson(0, n)[0] == 0.0 for n in range(1, 301))
 
 
 def test_a_sweep_runs_every_cell_once_resumes_and_aggregates(tmp_path):

@@ -74,7 +74,10 @@ def wilson(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
     denom = 1 + z * z / n
     centre = (p + z * z / (2 * n)) / denom
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return (max(0.0, centre - half), min(1.0, centre + half))
+    # at 0 or n successes the bound is exactly 0 or 1; the floating-point sum lands an ulp inside it
+    low = 0.0 if successes == 0 else max(0.0, centre - half)
+    high = 1.0 if successes == n else min(1.0, centre + half)
+    return (low, high)
 
 
 @dataclass(frozen=True, slots=True)
@@ -377,8 +380,8 @@ def plot(agg: list[dict[str, Any]], keys: list[str], out_dir: Path, title: str =
             y = [np.nan if r[metric] is None else r[metric] for r in rows]
             kw = {"marker": "o", "label": f"{series_key} = {label}" if series_key else None}
             if metric == "split_rate":
-                lo = [r["split_rate"] - r["ci95_low"] for r in rows]
-                hi = [r["ci95_high"] - r["split_rate"] for r in rows]
+                lo = [max(0.0, r["split_rate"] - r["ci95_low"]) for r in rows]
+                hi = [max(0.0, r["ci95_high"] - r["split_rate"]) for r in rows]
                 ax.errorbar(xs(rows), y, yerr=[lo, hi], capsize=3, **kw)
             else:
                 ax.plot(xs(rows), y, **kw)
