@@ -124,12 +124,22 @@ class Pairing:
         "reaches it), and a neighbour that hears such a c takes it as that robot's c_j, whatever it measures "
         "(with relay_decay its followers relay the announcement down the pairing chain)",
     )
+    announce_recruit: float = bounded(
+        1.0,
+        min=1.0,
+        max=10.0,
+        doc="announce_stimulus: while no neighbour follows me, my announced c grows by this factor a tick (up to "
+        "1e5 times) and falls back to 1000 as soon as one does; a sticky hold yields to an announcement so raised "
+        "unless that leaves its own announcing leader with no follower (1: off)",
+    )
 
     def __post_init__(self) -> None:
         if self.score == "nearest" and self.threshold_on != "intensity":
             raise ConfigError(
                 "pairing.score: 'nearest' ranks by range alone, so it needs pairing.threshold_on = 'intensity'"
             )
+        if self.announce_recruit > 1.0 and not self.announce_stimulus:
+            raise ConfigError("pairing.announce_recruit raises the announcement, so it needs pairing.announce_stimulus")
 
 
 @dataclass(frozen=True, slots=True)

@@ -18,6 +18,7 @@ from bus_schema.platform import EPUCK, Platform
 
 ANNOUNCED_C = 1000.0  # pairing.announce_stimulus: the c a sensing robot broadcasts, rad/s
 ANNOUNCEMENT = 100.0  # a broadcast c at least this high is an announcement: no robot turns this fast
+MAX_RECRUIT = 1e5  # pairing.announce_recruit: the announcement grows to at most this many times ANNOUNCED_C
 
 
 @dataclass(slots=True)
@@ -72,6 +73,7 @@ class Controller:
         self._sensing = False  # sensed the stimulus at the previous step
         self._c_hold = 0.0
         self._c_sent = 0.0
+        self._recruit = 1.0  # pairing.announce_recruit: how much my announcement is raised
         self._a_prev: cm.Vec | None = None
         self._lost_vec: cm.Vec | None = None  # the leader's last seen control vector, in my frame
         self.last: Decision | None = None
@@ -192,7 +194,12 @@ class Controller:
         if leader is not None and pc.relay_decay > 0.0:
             c_out = max(c_out, pc.relay_decay * self._neighbours[leader].packet.payload.c)
         if pc.announce_stimulus and rx.stimulus is not None:
-            c_out = ANNOUNCED_C
+            if pc.announce_recruit > 1.0:  # no neighbour follows me: announce louder, until one does
+                followed = any(pk.payload.partner == self.robot_id for pk in packets)
+                self._recruit = 1.0 if followed else min(self._recruit * pc.announce_recruit, MAX_RECRUIT)
+            c_out = ANNOUNCED_C * self._recruit
+        else:
+            self._recruit = 1.0
         self._c_sent = c_out
         fresh = [pk for pk in rx.packets if pk.sender != self.robot_id]
         payload = Payload(
@@ -249,6 +256,14 @@ class Controller:
                 lowest[lead] = min(lowest.get(lead, pk.sender), pk.sender)
         return {lead for lead, k in lowest.items() if lead != self._leader or k < me}
 
+    def _may_leave(self, packets: list[Packet], intensity_of: dict[int, float]) -> bool:
+        """pairing.announce_recruit: leave my leader for an announcer no one follows only if that leaves no announcer
+        alone in turn: my leader announces nothing, or another neighbour follows it too."""
+        lead, me = self._leader, self.robot_id
+        if lead is None or intensity_of.get(lead, 0.0) < ANNOUNCEMENT:
+            return True
+        return any(pk.payload.partner == lead and pk.sender != me for pk in packets)
+
     def _pick_leader(
         self, packets: list[Packet], known: dict[int, float], intensity_of: dict[int, float], c_self: float, t: float
     ) -> int | None:
@@ -297,6 +312,12 @@ class Controller:
                         pc.sticky_yield_c > 0.0
                         and intensity[best] >= pc.sticky_yield_c
                         and not (pc.sticky_yield_once and self._yielded)
+                    )
+                    # pairing.announce_recruit: an announcer no one follows calls louder, and a hold yields to it
+                    or (
+                        pc.announce_recruit > 1.0
+                        and intensity[best] > ANNOUNCED_C
+                        and self._may_leave(packets, intensity_of)
                     )
                 )
             )

@@ -437,6 +437,50 @@ def test_a_robot_that_announces_the_stimulus_broadcasts_it_and_is_followed_thoug
     assert partner(Controller(0, load_preset("calibrated", on))) == 2
 
 
+def test_an_announcer_no_one_follows_calls_louder_until_one_does():
+    from agents.controller import ANNOUNCED_C, MAX_RECRUIT
+
+    ctl = Controller(3, load_preset("announced", {"pairing.announce_recruit": 2.0}))
+
+    def c_sent(tick, *packets, stimulus=(5.0, 5.0)):
+        rx = Rx(robot_id=3, tick=tick, t=tick * 0.064, odometry=(0.0, 0.0), packets=packets, stimulus=stimulus)
+        return ctl.step(rx).payload.c
+
+    assert [c_sent(k, _packet(1, 0.0, 2.0, tick=k)) for k in range(3)] == [2 * ANNOUNCED_C, 4 * ANNOUNCED_C, 8000.0]
+    assert c_sent(3, _packet(1, 0.0, 2.0, partner=3, tick=3)) == ANNOUNCED_C  # 1 follows me: back to 1000
+    assert c_sent(4, _packet(1, 0.0, 2.0, partner=3, tick=4)) == ANNOUNCED_C
+    assert max(c_sent(k, _packet(1, 0.0, 2.0, tick=k)) for k in range(5, 40)) == MAX_RECRUIT * ANNOUNCED_C
+    assert c_sent(40, stimulus=None) < 1.0 and c_sent(41) == 2 * ANNOUNCED_C  # the stimulus gone: it starts over
+    plain = Controller(3, load_preset("announced", {"pairing.announce_recruit": 1.0}))  # off: it stays 1000
+    for k in range(5):
+        rx = Rx(robot_id=3, tick=k, t=k * 0.064, odometry=(0.0, 0.0), stimulus=(5.0, 5.0))
+        assert plain.step(rx).payload.c == ANNOUNCED_C
+
+
+def test_a_hold_yields_to_a_raised_announcement_unless_that_leaves_its_announcing_leader_alone():
+    from agents.controller import ANNOUNCED_C
+
+    def leader_after(raised_c, others_follow_1, recruit=1.5):
+        ctl = Controller(0, load_preset("announced", {"pairing.announce_recruit": recruit}))
+        first = _rx(0, _packet(1, ANNOUNCED_C, 2.0), _packet(2, ANNOUNCED_C, 2.0))
+        assert ctl.step(first).payload.partner == 1  # a tie: the lower id, held from now on (sticky 20 s)
+        follower = (_packet(4, 0.0, 2.0, partner=1 if others_follow_1 else -1, tick=1),)
+        rx = _rx(1, _packet(1, ANNOUNCED_C, 2.0, tick=1), _packet(2, raised_c, 2.0, tick=1), *follower)
+        return ctl.step(rx).payload.partner
+
+    assert leader_after(1.5 * ANNOUNCED_C, others_follow_1=True) == 2  # 1 keeps robot 4: I go to the lonely 2
+    assert leader_after(1.5 * ANNOUNCED_C, others_follow_1=False) == 1  # I am 1's only follower: I stay
+    assert leader_after(ANNOUNCED_C, others_follow_1=True) == 1  # not raised: the hold holds
+    assert leader_after(1.5 * ANNOUNCED_C, others_follow_1=True, recruit=1.0) == 1  # option off: the hold holds
+
+
+def test_announce_recruit_without_the_announcement_is_refused_by_name():
+    with pytest.raises(ConfigError, match=r"pairing\.announce_recruit"):
+        load_preset("calibrated", {"pairing.announce_recruit": 1.2})
+    with pytest.raises(ConfigError, match=r"pairing\.announce_recruit"):
+        load_preset("announced", {"pairing.announce_recruit": 0.5})
+
+
 def test_the_announced_preset_is_calibrated_plus_the_announcement_and_splits_where_calibrated_does_not():
     import dataclasses
 
@@ -446,7 +490,8 @@ def test_the_announced_preset_is_calibrated_plus_the_announcement_and_splits_whe
 
     cal, ann = flat(load_preset("calibrated")), flat(load_preset("announced"))
     assert {k: ann[k] for k in ann if ann[k] != cal[k]} == {
-        "weights.alpha": 8.0, "pairing.announce_stimulus": True, "pairing.stimulated_leads": True
+        "weights.alpha": 8.0, "pairing.announce_stimulus": True, "pairing.stimulated_leads": True,
+        "pairing.announce_recruit": 1.2,
     }  # fmt: skip
     splits = {}
     for preset in ("calibrated", "announced"):  # seed 12: a lone stimulated robot with calibrated
