@@ -380,8 +380,8 @@ def plot(agg: list[dict[str, Any]], keys: list[str], out_dir: Path, title: str =
             y = [np.nan if r[metric] is None else r[metric] for r in rows]
             kw = {"marker": "o", "label": f"{series_key} = {label}" if series_key else None}
             if metric == "split_rate":
-                lo = [max(0.0, r["split_rate"] - r["ci95_low"]) for r in rows]
-                hi = [max(0.0, r["ci95_high"] - r["split_rate"]) for r in rows]
+                lo = [r["split_rate"] - r["ci95_low"] for r in rows]
+                hi = [r["ci95_high"] - r["split_rate"] for r in rows]
                 ax.errorbar(xs(rows), y, yerr=[lo, hi], capsize=3, **kw)
             else:
                 ax.plot(xs(rows), y, **kw)

@@ -63,7 +63,8 @@ def _wrap(a: np.ndarray) -> np.ndarray:
     """Angle wrapped to [-pi, pi]: arg(exp(i a)), computed as atan2(sin a, cos a).
 
     The same numbers as np.angle(np.exp(1j * a)) (a complex exp is a cos and a sin, its argument an
-    atan2), without the complex temporaries: 1.7x faster, and the board model calls it on every packet.
+    atan2), without the complex temporaries: about 1.5x faster per call (docs/performance.md), and the board
+    model makes five wraps a packet.
     """
     return np.arctan2(np.sin(a), np.cos(a))
 
