@@ -195,7 +195,7 @@ class Controller:
             c_out = max(c_out, pc.relay_decay * self._neighbours[leader].packet.payload.c)
         if pc.announce_stimulus and rx.stimulus is not None:
             if pc.announce_recruit > 1.0:  # no neighbour follows me: announce louder, until one does
-                followed = any(pk.payload.partner == self.robot_id for pk in packets)
+                followed = _followed(packets, self.robot_id)
                 self._recruit = 1.0 if followed else min(self._recruit * pc.announce_recruit, MAX_RECRUIT)
             c_out = ANNOUNCED_C * self._recruit
         else:
@@ -259,10 +259,10 @@ class Controller:
     def _may_leave(self, packets: list[Packet], intensity_of: dict[int, float]) -> bool:
         """pairing.announce_recruit: leave my leader for an announcer no one follows only if that leaves no announcer
         alone in turn: my leader announces nothing, or another neighbour follows it too."""
-        lead, me = self._leader, self.robot_id
+        lead = self._leader
         if lead is None or intensity_of.get(lead, 0.0) < ANNOUNCEMENT:
             return True
-        return any(pk.payload.partner == lead and pk.sender != me for pk in packets)
+        return _followed(packets, lead)  # my neighbours' packets: never my own, so another follows it
 
     def _pick_leader(
         self, packets: list[Packet], known: dict[int, float], intensity_of: dict[int, float], c_self: float, t: float
@@ -334,6 +334,11 @@ class Controller:
             self._leader_c = c_best
         self._leader = best
         return best
+
+
+def _followed(packets: list[Packet], robot_id: int) -> bool:
+    # does any of these neighbours name robot_id as its leader (its broadcast partner)?
+    return any(pk.payload.partner == robot_id for pk in packets)
 
 
 def _relative_intensity(hist: list[tuple[int, float]], dt: float) -> float:
