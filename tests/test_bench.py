@@ -22,9 +22,12 @@ def test_bench_smoke_measures_system_floor_and_world_scaling(cli, tmp_path):
     assert s["ticks_per_s"] > 0 and s["ratio_to_floor"] > 0 and s["floor_tick_ms"] == f["tick_ms"]
     assert s["agent_peak_rss_mb_max"] > 0 and s["world_peak_rss_mb"] > 0
     assert s["rx_bytes"] > 0 and s["tx_bytes"] > 0
+    assert s["world_alone_ms"] > 0 and s["floor_plus_world_ms"] == s["floor_tick_ms"] + s["world_alone_ms"]
+    assert s["floor_plus_world_realtime_factor"] == pytest.approx(64.0 / s["floor_plus_world_ms"])
+    assert s["floor_plus_world_realtime_factor"] < f["realtime_factor"]  # the floor alone is faster
     assert [w["robots"] for w in res["world_scaling"]] == [10, 50]
     assert all(w["packets_per_tick"] > 0 for w in res["world_scaling"])
-    assert "ratio to floor" in r.stdout
+    assert "ratio to floor" in r.stdout and "floor + world alone" in r.stdout
 
 
 def test_an_agent_process_imports_neither_rerun_nor_numpy():
@@ -57,3 +60,27 @@ def test_the_profiling_tools_run_and_report_what_they_measure():
     assert set(parts) == {"decode_rx", "of which msgpack.unpackb", "of which bearing blocks", "Controller.step",
                           "encode (Tx)"}  # fmt: skip
     assert all(us > 0 for us in parts.values()) and parts["of which msgpack.unpackb"] < parts["decode_rx"]
+
+
+def test_perf_samples_are_split_by_process_and_library():
+    from tools.profile_world import split_samples
+
+    lines = [
+        "  100  7f00 (/usr/lib/libpython3.11.so.1.0)",  # the world's interpreter
+        "  100  7f01 (/venv/numpy/_core/_multiarray_umath.cpython-311-x86_64-linux-gnu.so)",
+        "  201  ffff ([kernel.kallsyms])",  # an agent in the kernel
+        "  202  7f02 (/venv/zenoh/zenoh.abi3.so)",
+        "  202  7f03 (/venv/msgpack/_cmsgpack.cpython-311-x86_64-linux-gnu.so)",
+        "    0  ffff ([kernel.kallsyms])",  # idle
+        "  999  7f04 (/usr/lib/x86_64-linux-gnu/libc.so.6)",  # another process
+        "garbage",
+    ]
+    assert split_samples(lines, world_pid=100, agent_pids={201, 202}) == {
+        ("world", "Python interpreter and C modules"): 1,
+        ("world", "numpy"): 1,
+        ("agents", "kernel"): 1,
+        ("agents", "zenoh"): 1,
+        ("agents", "Python interpreter and C modules"): 1,
+        ("idle", ""): 1,
+        ("other", "libc, libm"): 1,
+    }

@@ -4,6 +4,9 @@
   ticks per second, times real time, CPU per tick (world process, all agents), peak RSS.
 - floor: the same processes and message sizes with the controller and the world work removed
   (agents answer opaque messages at once): one world -> agents -> world exchange per tick.
+- floor + world alone: the floor's tick plus the world's own work at that N (measured beside each
+  repetition), the tick the system would reach if the agents' work cost nothing: the world's work
+  falls between one tick's last reply and the next tick's first Rx, in series with the exchange;
 - world scaling: the world's per-tick cost (R&B emulation, channel, Rx building; and the encoding) for
   N robots in one process, at the paper's density.
 """
@@ -38,6 +41,7 @@ from world.sim import World
 
 CLK = os.sysconf("SC_CLK_TCK")
 PAPER_DENSITY_SQUARE = 0.5  # m, for 10 robots
+DT_S = 0.064  # s, the control period of every scenario the bench runs (the paper's)
 
 
 def square_for(n: int) -> float:
@@ -48,7 +52,7 @@ def square_for(n: int) -> float:
 def scenario_for(n: int, ticks: int, seed: int = 0) -> Any:
     return load_scenario(
         None,
-        {"run.robots": n, "run.seed": seed, "init.square_m": square_for(n), "run.duration_s": ticks * 0.064,
+        {"run.robots": n, "run.seed": seed, "init.square_m": square_for(n), "run.duration_s": ticks * DT_S,
          "stimulus.t_on": 1e6, "stimulus.t_off": 1e6, "lockstep.join_timeout_s": 120.0},
     )  # fmt: skip
 
@@ -146,7 +150,7 @@ def bench_one(n: int, *, ticks: int, warmup: int, preset: str, floor_sizes: tupl
         "ticks": ticks,
         "tick_ms": 1000 * wall / ticks,
         "ticks_per_s": ticks / wall,
-        "realtime_factor": ticks * 0.064 / wall,
+        "realtime_factor": ticks * DT_S / wall,
         "world_cpu_ms_per_tick": 1000 * (c1 - c0) / ticks,
         "agents_cpu_ms_per_tick": 1000 * (a1 - a0) / ticks,
         "world_peak_rss_mb": world_rss,
@@ -185,7 +189,7 @@ def timed_world_ticks(n: int, *, ticks: int, warmup: int) -> tuple[list[float], 
     robots after `warmup` ticks, and the packets of each tick."""
     sc = load_scenario(
         None,
-        {"run.robots": n, "init.square_m": square_for(n), "run.duration_s": (ticks + warmup + 1) * 0.064},
+        {"run.robots": n, "init.square_m": square_for(n), "run.duration_s": (ticks + warmup + 1) * DT_S},
     )  # fmt: skip
     world = World(sc)
     sense, step, enc, pk = [], [], [], []
@@ -215,14 +219,17 @@ def run_bench(*, robots: list[int], ticks: int, warmup: int, repeats: int, scali
     system_rows, floor_rows = [], []
     for n in robots:
         rx_b, tx_b = message_sizes(n, preset)
-        sys_runs, floor_runs = [], []
+        sys_runs, floor_runs, alone_ms = [], [], []
         for _ in range(repeats):
             sys_runs.append(bench_one(n, ticks=ticks, warmup=warmup, preset=preset, floor_sizes=None))
             bar.update(1)
             floor_runs.append(bench_one(n, ticks=ticks, warmup=warmup, preset=preset,
                                         floor_sizes=(int(rx_b), int(tx_b))))  # fmt: skip
+            w = world_scaling(n)  # the world's own work at this N, measured beside the runs it bounds
+            alone_ms.append(w["emulation_ms_per_tick"] + w["encode_ms_per_tick"])
             bar.update(1)
-        system_rows.append(_median_row(sys_runs) | {"rx_bytes": rx_b, "tx_bytes": tx_b, "repeats": repeats})
+        system_rows.append(_median_row(sys_runs) | {"rx_bytes": rx_b, "tx_bytes": tx_b, "repeats": repeats,
+                                                    "world_alone_ms": statistics.median(alone_ms)})  # fmt: skip
         floor_rows.append(_median_row(floor_runs) | {"rx_bytes": rx_b, "tx_bytes": tx_b, "repeats": repeats})
     scale_rows = []
     for n in scaling:
@@ -232,6 +239,10 @@ def run_bench(*, robots: list[int], ticks: int, warmup: int, repeats: int, scali
     for s, f in zip(system_rows, floor_rows, strict=True):
         s["floor_tick_ms"] = f["tick_ms"]
         s["ratio_to_floor"] = s["tick_ms"] / f["tick_ms"]
+        # the world's work happens between the last reply of one tick and the first Rx of the next, in series
+        # with the exchange: even agents that cost nothing would leave a tick of the floor plus the world's work
+        s["floor_plus_world_ms"] = f["tick_ms"] + s["world_alone_ms"]
+        s["floor_plus_world_realtime_factor"] = 1000 * DT_S / s["floor_plus_world_ms"]
     return {
         "machine": {"cpus": len(os.sched_getaffinity(0)), "python": sys.version.split()[0], "platform": sys.platform},
         "preset": preset,
@@ -255,14 +266,16 @@ def _median_row(rows: list[dict[str, Any]]) -> dict[str, Any]:
 
 def format_report(res: dict[str, Any]) -> str:
     lines = [
-        "| N | ticks/s | x real time | tick (ms) | floor tick (ms) | ratio to floor | world CPU (ms/tick) "
-        "| agents CPU (ms/tick) | world RSS (MB) | agent RSS (MB) | missed |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| N | ticks/s | x real time | tick (ms) | floor tick (ms) | ratio to floor | floor + world alone (ms) "
+        "| x real time at that | world CPU (ms/tick) | agents CPU (ms/tick) | world RSS (MB) | agent RSS (MB) "
+        "| missed |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for s in res["system"]:
         lines.append(
             f"| {s['robots']} | {s['ticks_per_s']:.0f} | {s['realtime_factor']:.1f} | {s['tick_ms']:.2f} | "
-            f"{s['floor_tick_ms']:.2f} | {s['ratio_to_floor']:.2f} | {s['world_cpu_ms_per_tick']:.2f} | "
+            f"{s['floor_tick_ms']:.2f} | {s['ratio_to_floor']:.2f} | {s['floor_plus_world_ms']:.2f} | "
+            f"{s['floor_plus_world_realtime_factor']:.1f} | {s['world_cpu_ms_per_tick']:.2f} | "
             f"{s['agents_cpu_ms_per_tick']:.2f} | {s['world_peak_rss_mb']:.0f} | {s['agent_peak_rss_mb_max']:.0f} | "
             f"{s['missed']} |"
         )

@@ -6,6 +6,7 @@ python -m tools.profile_world --agent --ticks 300
 python -m tools.profile_world --agent --robots 50 --ticks 200
 python -m tools.profile_world --agent --breakdown --ticks 200
 python -m tools.profile_world --agent-wakeup 3 --ticks 600
+python -m tools.profile_world --perf --robots 10 --seconds 8     # needs Linux perf, run as root
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from __future__ import annotations
 import argparse
 import cProfile
 import io
+import os
 import pstats
 from typing import Any
 
@@ -229,6 +231,94 @@ def agent_wakeup(ticks: int, sleep_ms: float) -> str:
     return "\n".join(out)
 
 
+def _library(dso: str) -> str:
+    """A perf sample's shared object, grouped: kernel, zenoh, numpy, the Python interpreter, libc/libm."""
+    path = dso.strip("()")
+    name = path.rsplit("/", 1)[-1]
+    if "kernel" in name:
+        return "kernel"
+    if "zenoh" in name:
+        return "zenoh"
+    if "/numpy/" in path or "/numpy.libs/" in path or "openblas" in name:
+        return "numpy"
+    if "libpython" in name or (name.endswith(".so") and "cpython-" in name):
+        return "Python interpreter and C modules"
+    if name.startswith(("libc.", "libm.", "ld-linux", "[vdso]", "libgcc")):
+        return "libc, libm"
+    return name or "unknown"
+
+
+def split_samples(lines: list[str], world_pid: int, agent_pids: set[int]) -> dict[tuple[str, str], int]:
+    """Count `perf script -F pid,ip,dso` lines by (world | agents | idle | other, library)."""
+    import collections
+
+    counts: collections.Counter[tuple[str, str]] = collections.Counter()
+    for line in lines:
+        fields = line.split()
+        if len(fields) < 2 or not fields[0].isdigit():
+            continue
+        pid = int(fields[0])
+        if pid == 0:
+            counts["idle", ""] += 1
+            continue
+        role = "world" if pid == world_pid else "agents" if pid in agent_pids else "other"
+        counts[role, _library(fields[-1])] += 1
+    return dict(counts)
+
+
+def perf_profile(n: int, seconds: float, warmup_s: float | None = None) -> str:
+    """Where a distributed run's CPU goes: a system-wide `perf record` of `swarmsplit run` (world and N agent
+    processes, no recording), its samples split by process (world, agents, idle) and by library. Sampling
+    starts `warmup_s` after the run (default 5 s + 0.4 s per robot: N agents start and join on 2 cores)."""
+    import json
+    import shutil
+    import subprocess
+    import sys
+    import tempfile
+    import time
+    from pathlib import Path
+
+    if shutil.which("perf") is None:
+        raise SystemExit("--perf needs Linux perf (apt install linux-perf) and the right to profile every process")
+    tmp = Path(tempfile.mkdtemp(prefix="swarmsplit-perf-"))
+    try:
+        warmup_s = 5.0 + 0.4 * n if warmup_s is None else warmup_s
+        duration = 0.064 * 400 * (warmup_s + seconds + 30)  # enough ticks to outlast the sampling at 400 ticks/s
+        cmd = [sys.executable, "-m", "tools.cli", "run", "--no-record", "--quiet", "--robots", str(n),
+               "--duration", f"{duration:.0f}", "--out", str(tmp / "run")]  # fmt: skip
+        run = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            time.sleep(warmup_s)
+            if run.poll() is not None:
+                raise SystemExit(f"the run ended before sampling began (exit {run.returncode})")
+            rec = subprocess.run(["perf", "record", "-a", "-F", "499", "-o", str(tmp / "perf.data"), "--",
+                                  "sleep", f"{seconds:g}"], capture_output=True, text=True)  # fmt: skip
+            if rec.returncode != 0:
+                raise SystemExit(f"perf record failed: {rec.stderr.strip()[-500:]}")
+        finally:
+            run.terminate()  # the run stops its agents and writes a partial summary with their pids
+            run.wait(timeout=60)
+        summary = json.loads((tmp / "run" / "summary.json").read_text())
+        agents = {a["pid"] for a in summary["agents"]}
+        script = subprocess.run(["perf", "script", "-i", str(tmp / "perf.data"), "-F", "pid,ip,dso"],
+                                capture_output=True, text=True, check=True)  # fmt: skip
+        counts = split_samples(script.stdout.splitlines(), run.pid, agents)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    total = sum(counts.values())
+    lines = [f"{n} agents and the world, {seconds:g} s sampled on {len(os.sched_getaffinity(0))} CPUs, "
+             f"{total} samples: share of all CPU time"]  # fmt: skip
+    for role in ("world", "agents", "other", "idle"):
+        part = {lib: k for (r, lib), k in counts.items() if r == role}
+        if not part:
+            continue
+        lines.append(f"  {role:8s} {100 * sum(part.values()) / total:5.1f} %")
+        for lib, k in sorted(part.items(), key=lambda kv: -kv[1]):
+            if lib and k / total >= 0.005:
+                lines.append(f"    {lib:34s} {100 * k / total:5.1f} %")
+    return "\n".join(lines)
+
+
 def _run(fn) -> str:
     prof = cProfile.Profile()
     prof.enable()
@@ -256,8 +346,16 @@ def main() -> None:
         action="store_true",
         help="time each part of a world tick, or with --agent of an agent's tick (no profiler)",
     )
+    p.add_argument(
+        "--perf",
+        action="store_true",
+        help="a system-wide Linux perf profile of a distributed run, split by process and library",
+    )
+    p.add_argument("--seconds", type=float, default=8.0, help="with --perf: seconds sampled (default: 8)")
     args = p.parse_args()
-    if args.breakdown and args.agent:
+    if args.perf:
+        print(perf_profile(args.robots or 10, args.seconds))
+    elif args.breakdown and args.agent:
         print(agent_breakdown(args.robots or 10, args.ticks))
     elif args.breakdown:
         print(world_breakdown(args.robots or 1000, args.ticks))
