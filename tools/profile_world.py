@@ -297,7 +297,11 @@ def perf_profile(n: int, seconds: float, warmup_s: float | None = None) -> str:
                 raise SystemExit(f"perf record failed: {rec.stderr.strip()[-500:]}")
         finally:
             run.terminate()  # the run stops its agents and writes a partial summary with their pids
-            run.wait(timeout=60)
+            try:
+                run.wait(timeout=60)
+            except subprocess.TimeoutExpired:
+                run.kill()  # its agents exit with their parent (--exit-with-parent)
+                run.wait()
         summary = json.loads((tmp / "run" / "summary.json").read_text())
         agents = {a["pid"] for a in summary["agents"]}
         script = subprocess.run(["perf", "script", "-i", str(tmp / "perf.data"), "-F", "pid,ip,dso"],
