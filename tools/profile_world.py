@@ -282,8 +282,10 @@ def perf_profile(n: int, seconds: float, warmup_s: float | None = None) -> str:
         raise SystemExit("--perf needs Linux perf (apt install linux-perf) and the right to profile every process")
     tmp = Path(tempfile.mkdtemp(prefix="swarmsplit-perf-"))
     try:
+        from tools.bench import DT_S
+
         warmup_s = 5.0 + 0.4 * n if warmup_s is None else warmup_s
-        duration = 0.064 * 400 * (warmup_s + seconds + 30)  # enough ticks to outlast the sampling at 400 ticks/s
+        duration = DT_S * 400 * (warmup_s + seconds + 30)  # enough ticks to outlast the sampling at 400 ticks/s
         cmd = [sys.executable, "-m", "tools.cli", "run", "--no-record", "--quiet", "--robots", str(n),
                "--duration", f"{duration:.0f}", "--out", str(tmp / "run")]  # fmt: skip
         run = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
