@@ -1,7 +1,8 @@
-"""Controller configuration: every parameter of the paper and every reading of DESIGN section 2.
+"""Controller configuration: the paper's parameters and the readings of its ambiguities, as validated data.
 
-Presets are TOML files in `agents/presets/` (`paper`, `calibrated`); a preset may also be given
-as a path to a TOML file of the same shape.
+Presets are TOML files in `agents/presets/` (`paper`, `calibrated`, `announced`); a preset may also be given
+as a path to a TOML file of the same shape, and may start from a named preset (`base = "calibrated"`) and
+give only what it changes. docs/method.md says which field selects which reading of which equation.
 """
 
 from __future__ import annotations
@@ -12,9 +13,27 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
 
-from bus_schema.toml_schema import ConfigError, apply_overrides, bounded, build, read_toml, to_dict
+from support.typed_toml import ConfigError, apply_overrides, bounded, build, read_toml, to_dict
 
 PRESETS = ("paper", "calibrated", "announced")
+
+# Options that existed once and were removed because no preset used them and no study in docs/ needs them;
+# docs/method.md ("Options removed") says where their results are recorded. A preset that still sets one gets
+# this error instead of "unknown field".
+_GONE = "removed: no preset used it (docs/method.md, 'Options removed')"
+REMOVED = {
+    "perception.dt": "the control period is the scenario's run.dt, sent to the robots in every Rx",
+    "motion.turn_deadband_deg": _GONE,
+}
+_REMOVED_PAIRING = (
+    "require_more_excited", "relay_decay", "hold_s", "threshold_on", "keep_lost_leader", "sticky_grace_s",
+    "sticky_yields", "sticky_yield_factor", "sticky_yield_c", "sticky_yield_once", "repair_on_onset",
+    "repair_delay_s", "repair_spread_s", "sticky_min_c", "radius_m", "exclusive",
+)  # fmt: skip
+for _name in _REMOVED_PAIRING:
+    REMOVED[f"pairing.{_name}"] = _GONE
+for _name in ("range_filter", "alignment_radius_m", "heading_lag_compensation", "alignment_weight"):
+    REMOVED[f"perception.{_name}"] = _GONE
 
 
 @dataclass(frozen=True, slots=True)
@@ -29,7 +48,7 @@ class Weights:
 
 @dataclass(frozen=True, slots=True)
 class Force:
-    """Distance force f(d) of eq. 12 (DESIGN 2.1)."""
+    """Distance force f(d) of eq. 12 (docs/method.md, "The force law")."""
 
     law: Literal["paper", "glj"] = bounded(
         "paper", doc="paper: -k(2s^4/x^5 - s^4/x^3) as printed; glj: -k(2s^4/x^5 - s^2/x^3) (Ferrante 2012)"
@@ -42,87 +61,30 @@ class Force:
 
 @dataclass(frozen=True, slots=True)
 class Pairing:
-    """Self-organized pairing (eq. 8, 13) and DESIGN 2.2-2.3."""
+    """Self-organized pairing: who a robot follows (eq. 7-8) and how it follows (eq. 13)."""
 
     c_star: float = bounded(1.0, min=0.0, doc="threshold c* of eq. 8, rad/s (not given in the paper)")
-    term: Literal["difference", "follow", "pursue"] = bounded(
-        "difference",
-        doc="difference: d = a_l - a_ic (eq. 13 literal); follow: d = a_l; pursue: d = a_l + unit vector towards l",
+    term: Literal["difference", "follow"] = bounded(
+        "difference", doc="difference: d = a_l - a_ic (eq. 13 as printed); follow: d = a_l"
     )
-    require_more_excited: bool = bounded(False, doc="pair only with a neighbour with c_l > c_i")
-    avoid_mutual: bool = bounded(False, doc="never pair with a neighbour that is paired with me")
-    sticky_s: float = bounded(0.0, min=0.0, doc="keep the leader up to this long while in range (0: re-pick each tick)")
-    relay_decay: float = bounded(
-        0.0, min=0.0, max=0.999, doc="broadcast max(own c, decay x leader's c): intensity relayed down the chain"
-    )
-    hold_s: float = bounded(0.0, min=0.0, max=1000.0, doc="time constant of a decaying peak-hold of own c (0: none)")
     intensity_source: Literal["broadcast", "relative"] = bounded(
         "broadcast",
-        doc="broadcast: c_j is j's own turn rate from its odometry (DESIGN 2.4); relative: c_j is the rate of "
-        "change of j's relative heading phi_ij as I measure it (eq. 7 with eq. 3's relative heading)",
+        doc="broadcast: c_j is j's own turn rate from its odometry, as j broadcasts it; relative: c_j is the rate "
+        "of change of j's relative heading phi_ij as I measure it (eq. 7 on eq. 3's relative heading)",
     )
     relative_window_ticks: int = bounded(4, min=1, max=100, doc="relative: differentiate phi_ij over this many ticks")
-    threshold_on: Literal["score", "intensity"] = bounded(
-        "score", doc="apply c* to the pairing score (c_j or c_j / d_ij) or to the intensity c_j itself (eq. 8)"
+    score: Literal["intensity", "intensity_over_range"] = bounded(
+        "intensity", doc="rank the candidates by c_j (eq. 8) or by c_j / d_ij (the nearer of two as excited wins)"
     )
-    keep_lost_leader: bool = bounded(
-        False, doc="a leader lost from sight within the sticky hold is still followed, on its last seen direction"
-    )
-    sticky_grace_s: float = bounded(
-        0.0, min=0.0, max=1000.0, doc="a new leader is re-picked freely for this long before the sticky hold starts"
-    )
-    sticky_yields: bool = bounded(
-        False, doc="a sticky pairing still yields to a neighbour more excited than the leader was when paired"
-    )
-    sticky_yield_factor: float = bounded(
-        1.0, min=1.0, max=1000.0, doc="sticky_yields: yield only to a score this many times the leader's at pairing"
-    )
-    sticky_yield_c: float = bounded(
-        0.0,
-        min=0.0,
-        max=1000.0,
-        doc="a sticky pairing yields to the best candidate if its c_j is at least this (0: never)",
-    )
-    sticky_yield_once: bool = bounded(
-        False, doc="sticky_yield_c: a leader taken from a sticky hold is itself held without yielding"
-    )
-    repair_on_onset: bool = bounded(
-        False,
-        doc="a robot that starts sensing the stimulus calls a re-pairing, flooded through the flock (payload "
-        "epoch): every robot that hears it drops its sticky hold once and picks a leader afresh",
-    )
-    repair_delay_s: float = bounded(
-        0.0, min=0.0, max=100.0, doc="repair_on_onset: how long after hearing the call a robot re-picks"
-    )
-    repair_spread_s: float = bounded(
-        0.0,
-        min=0.0,
-        max=100.0,
-        doc="repair_on_onset: robots re-pick spread over this long after the delay, each at its own fixed offset "
-        "(a fraction of the spread given by its id: frac(id x 0.618))",
-    )
-    sticky_min_c: float = bounded(
-        0.0, min=0.0, max=1000.0, doc="hold a leader (sticky_s) only if its intensity c_l was at least this when paired"
-    )
-    radius_m: float = bounded(
-        0.0, min=0.0, max=10.0, doc="pair only with neighbours measured within this range (0: any)"
-    )
-    score: Literal["intensity", "intensity_over_range", "nearest"] = bounded(
-        "intensity",
-        doc="intensity: argmax c_j (eq. 8); intensity_over_range: argmax c_j / d_ij (nearer wins ties); "
-        "nearest: the nearest neighbour with c_j >= c* (with threshold_on = intensity)",
-    )
-    exclusive: bool = bounded(
-        False, doc="pairs, not stars: never follow a neighbour that another neighbour follows (lower id keeps it)"
-    )
+    avoid_mutual: bool = bounded(False, doc="never pair with a neighbour that is paired with me")
+    sticky_s: float = bounded(0.0, min=0.0, doc="keep the leader up to this long while in range (0: re-pick each tick)")
     stimulated_leads: bool = bounded(
         False, doc="a robot that senses the stimulus follows no one while it does (it leads, eq. 14 alone)"
     )
     announce_stimulus: bool = bounded(
         False,
         doc="beyond the paper: a robot that senses the stimulus broadcasts the intensity c = 1000 rad/s (no turn "
-        "reaches it), and a neighbour that hears such a c takes it as that robot's c_j, whatever it measures "
-        "(with relay_decay its followers relay the announcement down the pairing chain)",
+        "reaches it), and a neighbour that hears such a c takes it as that robot's c_j, whatever it measures",
     )
     announce_recruit: float = bounded(
         1.0,
@@ -134,10 +96,6 @@ class Pairing:
     )
 
     def __post_init__(self) -> None:
-        if self.score == "nearest" and self.threshold_on != "intensity":
-            raise ConfigError(
-                "pairing.score: 'nearest' ranks by range alone, so it needs pairing.threshold_on = 'intensity'"
-            )
         if self.announce_recruit > 1.0 and not self.announce_stimulus:
             raise ConfigError("pairing.announce_recruit raises the announcement, so it needs pairing.announce_stimulus")
 
@@ -152,30 +110,14 @@ class Motion:
     control_filter: float = bounded(
         1.0, min=0.01, max=1.0, doc="weight of the new a_i in a moving average of the control vector (1: none)"
     )
-    turn_deadband_deg: float = bounded(
-        0.0, min=0.0, max=90.0, doc="no turn while a_i is within this angle of the heading (rides out sensor noise)"
-    )
 
 
 @dataclass(frozen=True, slots=True)
 class Perception:
-    """How the robot turns what its board received into neighbour estimates."""
+    """How the robot turns what its board received into what it knows of its neighbours."""
 
-    dt: float = bounded(0.064, min=1e-3, max=1.0, doc="control period, s")
     neighbor_memory_ticks: int = bounded(
         0, min=0, max=1000, doc="keep a neighbour this many ticks after its last packet"
-    )
-    range_filter: float = bounded(
-        1.0, min=0.01, max=1.0, doc="weight of a new range in each neighbour's moving average (1: no filter)"
-    )
-    alignment_radius_m: float = bounded(
-        0.0, min=0.0, max=10.0, doc="align only with neighbours measured within this range (0: every neighbour)"
-    )
-    heading_lag_compensation: bool = bounded(
-        False, doc="correct the neighbour's one-tick-old bearing of me by its commanded turn (eq. 3)"
-    )
-    alignment_weight: Literal["equal", "inverse_range"] = bounded(
-        "equal", doc="equal: eq. 10 as printed; inverse_range: each neighbour's heading weighted by 1 / its range"
     )
 
 
@@ -195,14 +137,26 @@ class ControllerConfig:
         return to_dict(self)
 
 
-def load_preset(name_or_path: str, overrides: dict[str, Any] | None = None) -> ControllerConfig:
+def load_preset(
+    name_or_path: str, overrides: dict[str, Any] | None = None, *, config_type: type[Any] | None = None
+) -> Any:
     """A preset by name (`paper`, `calibrated`, `announced`) or a path to a preset TOML file, with dotted
-    overrides. A preset may start from another one (`base = "calibrated"`) and give only what it changes."""
-    where, data = _preset_tables(name_or_path)
-    return build(ControllerConfig, data, where=where, overrides=overrides)
+    overrides (`pairing.c_star`), validated into `config_type` (default: `ControllerConfig`; another
+    controller's `Config`, agents/interface.py)."""
+    config_type = config_type or ControllerConfig
+    where, data = preset_tables(name_or_path)
+    if config_type is ControllerConfig:
+        for key in [*_dotted(data), *(overrides or {})]:
+            if key in REMOVED:
+                raise ConfigError(f"{where}: {key}: {REMOVED[key]}")
+    return build(config_type, data, where=where, overrides=overrides)
 
 
-def _preset_tables(name_or_path: str, seen: tuple[str, ...] = ()) -> tuple[str, dict[str, Any]]:
+def _dotted(data: dict[str, Any]) -> list[str]:
+    return [f"{k}.{f}" for k, table in data.items() if isinstance(table, dict) for f in table]
+
+
+def preset_tables(name_or_path: str, seen: tuple[str, ...] = ()) -> tuple[str, dict[str, Any]]:
     """Where a preset comes from and its tables, those of its `base` preset (if any) under its own."""
     if name_or_path in PRESETS:
         where = f"preset {name_or_path}"
@@ -217,7 +171,7 @@ def _preset_tables(name_or_path: str, seen: tuple[str, ...] = ()) -> tuple[str, 
     base = data.pop("base")
     if not isinstance(base, str) or base not in PRESETS or base in (*seen, name_or_path):
         raise ConfigError(f"{where}: base: expected a preset name, one of {list(PRESETS)} and not itself, got {base!r}")
-    _, under = _preset_tables(base, (*seen, name_or_path))
+    _, under = preset_tables(base, (*seen, name_or_path))
     own = {f"{k}.{f}": v for k, table in data.items() if isinstance(table, dict) for f, v in table.items()}
     own |= {k: v for k, v in data.items() if not isinstance(v, dict)}
     return where, apply_overrides(under, own)

@@ -49,11 +49,11 @@ def turn_rate(dtheta: float, dt: float) -> float:
     return abs(wrap(dtheta)) / dt
 
 
-def select_leader(candidates: Iterable[tuple[int, float]], c_star: float, c_self: float | None = None) -> int | None:
-    # eq. 8: l_i = argmax_j c_j over neighbours with c_j >= c* (and c_j > c_i when c_self is given)
+def select_leader(candidates: Iterable[tuple[int, float]], c_star: float) -> int | None:
+    # eq. 8: l_i = argmax_j c_j over neighbours with c_j >= c* (a tie goes to the lower id)
     best, best_c = None, -math.inf
     for rid, c in candidates:
-        if c < c_star or (c_self is not None and c <= c_self):
+        if c < c_star:
             continue
         if c > best_c or (c == best_c and best is not None and rid < best):
             best, best_c = rid, c
@@ -64,15 +64,6 @@ def alignment(relative_headings: Sequence[float]) -> Vec:
     # eq. 10: h_i = normalize(sum_j e^{i phi_ij})
     sx = sum(math.cos(p) for p in relative_headings)
     sy = sum(math.sin(p) for p in relative_headings)
-    return normalize((sx, sy))
-
-
-def weighted_alignment(headings: Iterable[tuple[float, float]]) -> Vec:
-    # eq. 10 with a weight per neighbour: h_i = normalize(sum_j w_j e^{i phi_ij}), from (phi_ij, w_j) pairs
-    sx = sy = 0.0
-    for p, w in headings:
-        sx += w * math.cos(p)
-        sy += w * math.sin(p)
     return normalize((sx, sy))
 
 
@@ -125,18 +116,15 @@ def position_term(neighbours: Iterable[tuple[float, float]], force_of: Callable[
     return (px, py)
 
 
-def pairing_term(leader_vector: Vec | None, term: str, leader_bearing: float = 0.0) -> Vec:
-    # eq. 13: d_i = a_l - a_ic ("difference", literal), a_l ("follow", DESIGN 2.2) or a_l + e^{i beta_il}
-    # ("pursue": follow and close in on the leader); 0 without a leader
+def pairing_term(leader_vector: Vec | None, term: str) -> Vec:
+    # eq. 13: d_i = a_l - a_ic ("difference", as printed) or a_l ("follow"); 0 without a leader
     if leader_vector is None:
         return (0.0, 0.0)
     if term == "difference":
         return (leader_vector[0] - HEADING[0], leader_vector[1] - HEADING[1])
     if term == "follow":
         return leader_vector
-    if term == "pursue":
-        return (leader_vector[0] + math.cos(leader_bearing), leader_vector[1] + math.sin(leader_bearing))
-    raise ValueError(f"pairing term {term!r}: expected 'difference', 'follow' or 'pursue'")
+    raise ValueError(f"pairing term {term!r}: expected 'difference' or 'follow'")
 
 
 def stimulus_term(stimulus: Vec | None) -> Vec:
@@ -152,18 +140,24 @@ def control_vector(h: Vec, p: Vec, d: Vec, s: Vec, *, alpha: float, beta: float,
     return HEADING if a == (0.0, 0.0) else a
 
 
+def smooth(a: Vec, previous: Vec, weight: float) -> Vec:
+    """Moving average of the control vector: weight a + (1 - weight) previous, renormalized; `previous` is last
+    tick's vector already turned into this tick's frame (motion.control_filter; 1: a as it is)."""
+    if weight >= 1.0:
+        return a
+    m = normalize((weight * a[0] + (1.0 - weight) * previous[0], weight * a[1] + (1.0 - weight) * previous[1]))
+    return HEADING if m == (0.0, 0.0) else m
+
+
 def linear_speed(a: Vec, v_max: float) -> float:
     # eq. 15: v = (a_i . a_ic) v_max if a_i . a_ic >= 0 else 0
     dot = a[0] * HEADING[0] + a[1] * HEADING[1]
     return dot * v_max if dot >= 0.0 else 0.0
 
 
-def angular_speed(a: Vec, k_w: float, w_max: float, deadband: float = 0.0) -> float:
-    # eq. 16: w = k_w * (angle from a_ic to a_i), turning towards a_i, clipped to w_max (no turn inside deadband)
-    angle = math.atan2(a[1], a[0])
-    if abs(angle) < deadband:
-        return 0.0
-    w = k_w * angle
+def angular_speed(a: Vec, k_w: float, w_max: float) -> float:
+    # eq. 16: w = k_w * (angle from a_ic to a_i), turning towards a_i, clipped to w_max
+    w = k_w * math.atan2(a[1], a[0])
     return max(-w_max, min(w_max, w))
 
 

@@ -1,8 +1,9 @@
 """The contract between the world process and the robot processes.
 
-Everything two processes agree on lives here: message types and their wire encoding
-(`messages`), key expressions (`keys`) and the E-puck platform constants (`platform`).
-Nothing in this package imports zenoh except `transport`, which the controller never uses.
+Everything two processes agree on lives here and nothing else: message types and their wire encoding
+(`messages`; `rx_batch`, the world's array form of a tick's Rx and the same bytes written from it), key
+expressions (`keys`) and the E-puck platform constants (`platform`). Nothing here imports zenoh; only
+`rx_batch` imports numpy, and only the world imports `rx_batch`.
 """
 
 from bus_schema.keys import Keys

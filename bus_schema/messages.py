@@ -8,10 +8,10 @@ Wire form (short keys keep packets small):
 
     Payload  {"c": turn rate >= 0, "w": commanded turn rate, "a": [x, y] control vector (body frame),
               "b": bin, one 12-byte record per neighbour heard: uint32 id, float64 bearing (little-endian),
-              "l": paired neighbour id or -1, "e": re-pairing epoch >= 0}
+              "l": paired neighbour id or -1}
     Packet   [sender, range_m, bearing_rad, measured_tick, Payload]
-    Rx       {"v", "k": "rx", "id", "tick", "t", "odo": [distance_m, dtheta_rad], "pk": [Packet...],
-              "stim": [x, y] | None}
+    Rx       {"v", "k": "rx", "id", "tick", "t", "dt": control period s, "odo": [distance_m, dtheta_rad],
+              "pk": [Packet...], "stim": [x, y] | None}
     Tx       {"v", "k": "tx", "id", "tick", "wl": rpm, "wr": rpm, "p": Payload}
     Control  {"v", "k": "ctl", "cmd": "end", "reason": str}
 """
@@ -20,13 +20,14 @@ from __future__ import annotations
 
 import math
 import struct
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from itertools import chain
 from typing import Any, NamedTuple
 
 import msgpack
 
-SCHEMA_VERSION = 3  # 2: a payload's bearings as one binary block; 3: a payload's re-pairing epoch "e"
+SCHEMA_VERSION = 4  # 2: bearings as one binary block; 4: the control period "dt" in every Rx, no payload epoch
 
 MAX_MESSAGE_BYTES = 1 << 20
 MAX_PACKETS = 4096
@@ -35,6 +36,7 @@ MAX_ROBOT_ID = 1_000_000
 MAX_TICK = 1 << 40
 MAX_ABS_VALUE = 1e9
 MAX_REASON_CHARS = 256
+MIN_DT, MAX_DT = 1e-3, 1.0  # the control period's bounds, as the scenario validates them
 CONTROL_COMMANDS = ("end",)
 
 
@@ -53,7 +55,6 @@ class Payload(NamedTuple):
     a: tuple[float, float] = (1.0, 0.0)  # own control vector a_i (eq. 9), body frame
     bearings: tuple[tuple[int, float], ...] = ()  # (neighbour id, bearing at which it was received)
     partner: int = -1  # paired neighbour l_i, -1 for none
-    epoch: int = 0  # re-pairing calls heard so far (pairing.repair_on_onset floods it through the flock)
 
     def bearing_of(self, robot_id: int) -> float | None:
         for rid, b in self.bearings:
@@ -79,6 +80,7 @@ class Rx:
     robot_id: int
     tick: int
     t: float
+    dt: float  # the control period: the scenario's, the one owner of it (eq. 7 divides by it)
     odometry: tuple[float, float]  # (distance travelled, heading change) over the last tick
     packets: tuple[Packet, ...] = ()
     stimulus: tuple[float, float] | None = None  # a^e_i in the body frame when g_i = 1
@@ -134,7 +136,6 @@ def _payload_wire(p: Payload) -> dict[str, Any]:
         "a": [float(p.a[0]), float(p.a[1])],
         "b": _bearings_bin(p.bearings),
         "l": int(p.partner),
-        "e": int(p.epoch),
     }
 
 
@@ -145,14 +146,14 @@ def _rx_bytes(msg: Rx, payload_bytes: Any) -> bytes:
     """An Rx on the wire, assembled from pieces: each relayed payload is packed once (`payload_bytes`) and
     copied into every Rx that carries it. What msgpack makes of the map
 
-        {"v", "k": "rx", "id", "tick", "t", "odo": [d, dtheta], "pk": [[sender, range, bearing, tick, payload]...],
-         "stim": [x, y] | None}
+        {"v", "k": "rx", "id", "tick", "t", "dt", "odo": [d, dtheta],
+         "pk": [[sender, range, bearing, tick, payload]...], "stim": [x, y] | None}
 
     except that a packet's sender and tick are always packed as uint32 and uint64 (fixed-width packet heads,
-    which the world writes for thousands of packets at once: `packet_heads`); tests/test_schema.py checks
+    which the world writes for thousands of packets at once: `packet_heads`); tests/unit/test_schema.py checks
     that msgpack reads back exactly that map."""
     packets = msg.packets
-    parts = [rx_head(msg.robot_id, msg.tick, msg.t, msg.odometry, len(packets))]
+    parts = [rx_head(msg.robot_id, msg.tick, msg.t, msg.dt, msg.odometry, len(packets))]
     head = _PACKET_HEAD.pack
     for p in packets:
         parts.append(head(0x95, 0xCE, p.sender, 0xCB, p.range_m, 0xCB, p.bearing, 0xCF, p.tick))
@@ -161,11 +162,11 @@ def _rx_bytes(msg: Rx, payload_bytes: Any) -> bytes:
     return b"".join(parts)
 
 
-def rx_head(robot_id: int, tick: int, t: float, odometry: tuple[float, float], n_packets: int) -> bytes:
+def rx_head(robot_id: int, tick: int, t: float, dt: float, odometry: Sequence[float], n_packets: int) -> bytes:
     """The bytes of an Rx up to its first packet (for encoders that write the packets themselves)."""
     odo = _PACK([float(odometry[0]), float(odometry[1])])
-    return b"".join((_RX_HEAD, _PACK(int(robot_id)), _K_TICK, _PACK(int(tick)), _K_T, _PACK(float(t)), _K_ODO, odo,
-                     _K_PK, _array_header(n_packets)))  # fmt: skip
+    return b"".join((_RX_HEAD, _PACK(int(robot_id)), _K_TICK, _PACK(int(tick)), _K_T, _PACK(float(t)), _K_DT,
+                     _PACK(float(dt)), _K_ODO, odo, _K_PK, _array_header(n_packets)))  # fmt: skip
 
 
 def rx_tail(stimulus: tuple[float, float] | None) -> bytes:
@@ -174,7 +175,7 @@ def rx_tail(stimulus: tuple[float, float] | None) -> bytes:
 
 
 # A packet's head on the wire: fixarray of 5, then uint32 sender, float64 range, float64 bearing, uint64 tick
-# (big-endian, as msgpack writes them); its payload follows. `bus_schema.wire_arrays` writes the same bytes
+# (big-endian, as msgpack writes them); its payload follows. `bus_schema.rx_batch` writes the same bytes
 # from numpy arrays.
 _PACKET_HEAD = struct.Struct(">BBIBdBdBQ")
 PACKET_HEAD_BYTES = _PACKET_HEAD.size
@@ -193,8 +194,8 @@ def _array_header(n: int) -> bytes:
     return b"\xdd" + n.to_bytes(4, "big")
 
 
-_RX_HEAD = b"\x88" + _PACK("v") + _PACK(SCHEMA_VERSION) + _PACK("k") + _PACK("rx") + _PACK("id")
-_K_TICK, _K_T, _K_ODO, _K_PK, _K_STIM = (_PACK(k) for k in ("tick", "t", "odo", "pk", "stim"))
+_RX_HEAD = b"\x89" + _PACK("v") + _PACK(SCHEMA_VERSION) + _PACK("k") + _PACK("rx") + _PACK("id")
+_K_TICK, _K_T, _K_DT, _K_ODO, _K_PK, _K_STIM = (_PACK(k) for k in ("tick", "t", "dt", "odo", "pk", "stim"))
 
 
 def _wire(msg: Tx | Control) -> dict[str, Any]:
@@ -290,11 +291,11 @@ class _Invalid(Exception):
     """Raised by the fast path; the checked path then says exactly what is wrong."""
 
 
-_PAYLOAD_KEYS = frozenset(("c", "w", "a", "b", "l", "e"))
+_PAYLOAD_KEYS = frozenset(("c", "w", "a", "b", "l"))
 _NUM = (float, int)
 
 
-def _bearings_of_bin(b: bytes) -> tuple[tuple[int, float], ...] | str:
+def bearings_of_bin(b: bytes) -> tuple[tuple[int, float], ...] | str:
     """The (id, bearing) records of a payload's "b", or what is wrong with them. Checked with C-level
     builtins over the whole block (min, max, sum), not item by item."""
     n, rest = divmod(len(b), _BEARING.size)
@@ -320,12 +321,12 @@ def _bearings_of_bin(b: bytes) -> tuple[tuple[int, float], ...] | str:
 def _payload_fast(v: Any) -> Payload:
     if type(v) is not dict or v.keys() != _PAYLOAD_KEYS:
         raise _Invalid
-    a, b, lid, epoch = v["a"], v["b"], v["l"], v["e"]
+    a, b, lid = v["a"], v["b"], v["l"]
     if type(a) is not list or len(a) != 2 or type(b) is not bytes:
         raise _Invalid
-    if type(lid) is not int or not -1 <= lid <= MAX_ROBOT_ID or type(epoch) is not int or not 0 <= epoch <= MAX_TICK:
+    if type(lid) is not int or not -1 <= lid <= MAX_ROBOT_ID:
         raise _Invalid
-    bearings = _bearings_of_bin(b)
+    bearings = bearings_of_bin(b)
     if type(bearings) is str:
         raise _Invalid
     c, w, (a0, a1) = v["c"], v["w"], a
@@ -333,7 +334,7 @@ def _payload_fast(v: Any) -> Payload:
     if (type(c) not in _NUM or not 0.0 <= c <= m or type(w) not in _NUM or not -m <= w <= m
             or type(a0) not in _NUM or not -m <= a0 <= m or type(a1) not in _NUM or not -m <= a1 <= m):  # fmt: skip
         raise _Invalid
-    return Payload(float(c), float(w), (float(a0), float(a1)), bearings, lid, epoch)  # type: ignore[arg-type]
+    return Payload(float(c), float(w), (float(a0), float(a1)), bearings, lid)  # type: ignore[arg-type]
 
 
 def _payload(v: Any, name: str) -> Payload:
@@ -345,10 +346,10 @@ def _payload(v: Any, name: str) -> Payload:
 
 def _payload_checked(v: Any, name: str) -> Payload:
     """The validating decoder that names the offending field (the slow path)."""
-    m = _map(v, name, ("c", "w", "a", "b", "l", "e"))
+    m = _map(v, name, ("c", "w", "a", "b", "l"))
     if not isinstance(m["b"], bytes):
         raise SchemaError(f"{name}.b: expected bytes (12-byte id, bearing records), got {type(m['b']).__name__}")
-    bearings = _bearings_of_bin(m["b"])
+    bearings = bearings_of_bin(m["b"])
     if isinstance(bearings, str):
         raise SchemaError(f"{name}.b: {bearings}")
     return Payload(
@@ -357,7 +358,6 @@ def _payload_checked(v: Any, name: str) -> Payload:
         a=_vec2(m["a"], f"{name}.a"),
         bearings=bearings,
         partner=_int(m["l"], f"{name}.l", -1, MAX_ROBOT_ID),
-        epoch=_int(m["e"], f"{name}.e"),
     )
 
 
@@ -413,7 +413,7 @@ def _packet_checked(item: Any, n: int) -> Packet:
 
 def decode_rx(data: bytes) -> Rx:
     """Bytes -> Rx, or SchemaError naming the field."""
-    m = _unpack(data, "rx", ("id", "tick", "t", "odo", "pk", "stim"))
+    m = _unpack(data, "rx", ("id", "tick", "t", "dt", "odo", "pk", "stim"))
     packets = []
     for n, item in enumerate(_list(m["pk"], "rx.pk", MAX_PACKETS)):
         try:
@@ -425,6 +425,7 @@ def decode_rx(data: bytes) -> Rx:
         robot_id=_int(m["id"], "rx.id", 0, MAX_ROBOT_ID),
         tick=_int(m["tick"], "rx.tick"),
         t=_float(m["t"], "rx.t", 0.0),
+        dt=_float(m["dt"], "rx.dt", MIN_DT, MAX_DT),
         odometry=_vec2(m["odo"], "rx.odo"),
         packets=tuple(packets),
         stimulus=stim,

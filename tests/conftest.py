@@ -1,4 +1,10 @@
-"""Shared helpers: real processes on loopback, always cleaned up by pid."""
+"""Shared helpers: real processes on loopback, always cleaned up by process group; the test layers.
+
+Layers, by directory, each a marker: `unit` (one process), `integration` (real processes on loopback),
+`system` (network namespaces, the browser). `pytest -m "not system"` is the quick loop. A system test that
+cannot run here skips with the reason, unless SWARMSPLIT_REQUIRE_SYSTEM=1 (set by CI): then it fails, so that
+a green CI means it ran.
+"""
 
 from __future__ import annotations
 
@@ -11,6 +17,24 @@ import time
 from pathlib import Path
 
 import pytest
+
+LAYERS = ("unit", "integration", "system")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    for item in items:
+        layer = Path(str(item.fspath)).parent.name
+        if layer in LAYERS:
+            item.add_marker(getattr(pytest.mark, layer))
+
+
+def require(condition: bool, reason: str) -> None:
+    """Skip a system test that cannot run here, or fail it where it must run (SWARMSPLIT_REQUIRE_SYSTEM=1)."""
+    if condition:
+        return
+    if os.environ.get("SWARMSPLIT_REQUIRE_SYSTEM") == "1":
+        pytest.fail(f"cannot run here, and SWARMSPLIT_REQUIRE_SYSTEM=1: {reason}")
+    pytest.skip(reason)
 
 
 def pid_alive(pid: int) -> bool:
@@ -28,12 +52,33 @@ def pid_alive(pid: int) -> bool:
         return False
 
 
-def kill_pids(pids: list[int]) -> None:
-    for pid in pids:
-        if pid_alive(pid):
+def descendants(pid: int) -> list[int]:
+    """Every living process started by `pid`, directly or not (from /proc's parent links)."""
+    parent_of: dict[int, int] = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
             try:
-                os.kill(pid, signal.SIGKILL)
-            except ProcessLookupError:
+                parent_of[int(entry.name)] = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (OSError, ValueError, IndexError):
+                continue
+    out, frontier = [], [pid]
+    while frontier:
+        kids = [p for p, pp in parent_of.items() if pp in frontier]
+        out += kids
+        frontier = kids
+    return out
+
+
+def kill_tree(pids: list[int]) -> None:
+    """SIGKILL each pid's process group and every process it started (agents lead groups of their own)."""
+    victims = list(pids)
+    for pid in pids:
+        victims += descendants(pid)
+    for pid in victims:
+        for kill in (os.killpg, os.kill):
+            try:
+                kill(pid, signal.SIGKILL)
+            except (ProcessLookupError, PermissionError):
                 pass
 
 
@@ -61,7 +106,7 @@ class Cli:
         try:
             out, err = p.communicate(timeout=timeout)
         except subprocess.TimeoutExpired:
-            p.kill()
+            kill_tree([p.pid])
             out, err = p.communicate()
             raise AssertionError(f"swarmsplit {args} did not finish in {timeout} s:\n{err.decode()[-3000:]}") from None
         return subprocess.CompletedProcess(p.args, p.returncode, out.decode(), err.decode())
@@ -73,11 +118,10 @@ class Cli:
         return pids
 
     def cleanup(self) -> None:
+        kill_tree([p.pid for p in self.procs if p.poll() is None] + self.extra_pids)
         for p in self.procs:
             if p.poll() is None:
-                p.kill()
                 p.wait(timeout=10)
-        kill_pids(self.extra_pids)
 
 
 @pytest.fixture

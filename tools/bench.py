@@ -15,33 +15,30 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import statistics
 import sys
-import tempfile
 import time
 import uuid
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from agents.config import load_preset
-from agents.controller import Controller
+from agents.interface import controller_factory
 from agents.process import Agent
 from bus_schema.keys import Keys
-from bus_schema.messages import Payload, Tx, encode
-from bus_schema.security import credentials_path, robot_user, secure_world
-from bus_schema.zenoh_config import free_tcp_port, make_config
-from tools.launch import _agent_id, spawn_agent, stop_processes
-from world.links import FloorLink, InprocLink, ZenohWorldLink
-from world.lockstep import run_lockstep
+from bus_schema.messages import Payload, Tx
+from tools.launch import agent_id, spawn_agent, stop_processes
+from world.links import InprocLink, LinkStats
+from world.loop import Lockstep, PhaseTimes
+from world.loop import run as run_world
+from world.process import open_world_bus, wait_for_robots
 from world.scenario import load_scenario
 from world.sim import World
 
 CLK = os.sysconf("SC_CLK_TCK")
 PAPER_DENSITY_SQUARE = 0.5  # m, for 10 robots
-DT_S = 0.064  # s, the control period of every scenario the bench runs (the paper's)
 
 
 def square_for(n: int) -> float:
@@ -50,9 +47,11 @@ def square_for(n: int) -> float:
 
 
 def scenario_for(n: int, ticks: int, seed: int = 0) -> Any:
+    """The paper's scenario at N robots and its density, `ticks` long, with no stimulus (a flock that flocks)."""
+    dt = load_scenario().run.dt
     return load_scenario(
         None,
-        {"run.robots": n, "run.seed": seed, "init.square_m": square_for(n), "run.duration_s": ticks * DT_S,
+        {"run.robots": n, "run.seed": seed, "init.square_m": square_for(n), "run.duration_s": ticks * dt,
          "stimulus.t_on": 1e6, "stimulus.t_off": 1e6, "lockstep.join_timeout_s": 120.0},
     )  # fmt: skip
 
@@ -70,95 +69,115 @@ def _hwm_mb(pid: int | str = "self") -> float:
 
 
 def message_sizes(n: int, preset: str, ticks: int = 40) -> tuple[float, float]:
-    """Mean Rx and Tx sizes (bytes) of a real run at N robots, measured in one process."""
+    """Mean Rx and Tx sizes (bytes) of a real run at N robots, measured in one process over its last 10 ticks."""
     world = World(scenario_for(n, ticks))
-    cfg = load_preset(preset)
-    agents = {i: Agent(i, Controller(i, cfg)) for i in range(n)}
-    link = InprocLink(agents)
-    rx_sizes, tx_sizes = [], []
-    while not world.done:
-        rx = world.sense_batch()
-        rx_sizes.extend(len(b) for b in rx.encode().values())
-        replies = link.exchange(world.tick, rx, 1.0)
-        tx_sizes.extend(len(encode(tx)) for tx in replies.values())
-        world.step(replies)
-    return statistics.fmean(rx_sizes[-n * 10 :]), statistics.fmean(tx_sizes[-n * 10 :])
+    make = controller_factory("pairing", preset)
+    link = InprocLink({i: Agent(i, make(i)) for i in range(n)}, wire=True)
+    last = ticks - 10
+    marks: dict[str, LinkStats] = {}
+
+    def mark(w: World) -> None:
+        if w.tick == last:
+            marks["start"] = LinkStats(rx_bytes=link.stats.rx_bytes, tx_bytes=link.stats.tx_bytes)
+
+    run_world(world, link, Lockstep(1.0), observers=[mark])
+    count = n * (ticks - last)
+    return ((link.stats.rx_bytes - marks["start"].rx_bytes) / count,
+            (link.stats.tx_bytes - marks["start"].tx_bytes) / count)  # fmt: skip
+
+
+class FloorWorld:
+    """The world's place in the loop with no world: each tick is only its number, sent as an opaque message
+    by `FloorCodec` to every robot; `missed` counts the replies that did not come."""
+
+    def __init__(self, robots: int, ticks: int, dt: float) -> None:
+        self.n, self.ticks, self.dt = robots, ticks, dt
+        self.tick = 0
+        self.missed = 0
+
+    @property
+    def done(self) -> bool:
+        return self.tick >= self.ticks
+
+    def sense_batch(self) -> int:
+        return self.tick
+
+    def step(self, replies: dict[int, Any]) -> None:
+        self.missed += self.n - len(replies)
+        self.tick += 1
+
+
+class FloorCodec:
+    """Opaque messages of a real run's Rx size, tagged with the tick; a reply counts if it carries the tag."""
+
+    def __init__(self, robots: int, rx_bytes: int) -> None:
+        self.robots = robots
+        self._pad = bytes(max(0, rx_bytes - 8))
+
+    def encode(self, tick: int) -> dict[int, bytes]:
+        msg = tick.to_bytes(8, "little") + self._pad
+        return dict.fromkeys(range(self.robots), msg)
+
+    def accept(self, data: bytes, key_id: int, tick: int, stats: LinkStats) -> bool | None:
+        if int.from_bytes(data[:8], "little") != tick:
+            stats.late += 1
+            return None
+        return True
 
 
 def bench_one(n: int, *, ticks: int, warmup: int, preset: str, floor_sizes: tuple[int, int] | None) -> dict[str, Any]:
-    """One measurement: the system (floor_sizes None) or the bare-bus floor with those message sizes."""
-    import zenoh
-
+    """One measurement: the system (floor_sizes None) or the bare-bus floor with those message sizes, on a
+    world bus as `swarmsplit run` opens it (router, credentials and access control)."""
     run_id = uuid.uuid4().hex[:12]
-    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
-    conf = make_config(mode="router", listen=[endpoint])
-    cred_dir = Path(tempfile.mkdtemp(prefix="swarmsplit-bench-"))  # as `swarmsplit run`: credentials and ACL on
-    secure_world(conf, keys=Keys(run_id), robots=n, directory=cred_dir)
-    session = zenoh.open(conf)
+    codec = FloorCodec(n, floor_sizes[0]) if floor_sizes else None
+    wb = open_world_bus(Keys(run_id), n, codec=codec)
     procs: list[Any] = []
+    marks: dict[str, Any] = {}
     try:
-        keys = Keys(run_id)
-        link: Any = FloorLink(session, keys, n) if floor_sizes else ZenohWorldLink(session, keys, n)
-        inner = link.inner if floor_sizes else link
         with open(os.environ.get("SWARMSPLIT_BENCH_LOG", os.devnull), "ab") as log:
-            echo = floor_sizes[1] if floor_sizes else 0
-            procs = [spawn_agent(i, run_id=run_id, preset=preset, endpoint=endpoint, log=log, echo_bytes=echo,
-                                 credentials=credentials_path(cred_dir, robot_user(i)))
-                     for i in range(n)]  # fmt: skip
-            missing = inner.wait_for_robots(120.0)
-            if missing:
-                raise RuntimeError(f"bench: robots {missing} did not join")
-            marks: dict[str, Any] = {}
-
-            def mark(name: str) -> None:
-                marks[name] = (time.perf_counter(), time.process_time(), sum(_cpu_s(p.pid) for p in procs))
-
+            extra: dict[str, Any] = {}
             if floor_sizes:
-                answered = 0
-                for k in range(warmup + ticks):
-                    if k == warmup:
-                        mark("start")
-                    got = link.exchange_opaque(k, floor_sizes[0], 1.0)
-                    answered += got if k >= warmup else 0
-                mark("end")
-                missed = n * ticks - answered
-            else:
-                world = World(scenario_for(n, warmup + ticks))
+                extra = {"module": "tools.echo_robot", "extra": ["--reply-bytes", str(floor_sizes[1])]}
+            procs = [spawn_agent(i, run_id=run_id, preset=preset, endpoint=wb.endpoint, log=log,
+                                 credentials=wb.robot_credentials(i), **extra) for i in range(n)]  # fmt: skip
+            wait_for_robots(wb.link, 120.0)
+            dt = load_scenario().run.dt
+            world: Any = FloorWorld(n, warmup + ticks, dt) if floor_sizes else World(scenario_for(n, warmup + ticks))
 
-                def on_tick(w: World) -> None:
-                    if w.tick == warmup:
-                        mark("start")
+            def mark(w: Any) -> None:
+                if w.tick == warmup:
+                    marks["start"] = (time.perf_counter(), time.process_time(), sum(_cpu_s(p.pid) for p in procs),
+                                      _missed(w))  # fmt: skip
 
-                run_lockstep(world, link, on_tick=on_tick)
-                mark("end")
-                missed = world.counters.missed_commands
+            run_world(world, wb.link, Lockstep(1.0 if floor_sizes else world.scenario.lockstep.reply_timeout_s),
+                      observers=[mark])  # fmt: skip
+            marks["end"] = (time.perf_counter(), time.process_time(), sum(_cpu_s(p.pid) for p in procs), _missed(world))
             agent_rss = [_hwm_mb(p.pid) for p in procs]
             world_rss = _hwm_mb()
-            inner.announce_end("bench done")
+            wb.link.announce_end("bench done")
     finally:
         stop_processes(procs)
-        try:
-            (link.inner if floor_sizes else link).close()
-        except Exception:
-            pass
-        session.close()
-        shutil.rmtree(cred_dir, ignore_errors=True)
-    (w0, c0, a0), (w1, c1, a1) = marks["start"], marks["end"]
+        wb.close()
+    (w0, c0, a0, m0), (w1, c1, a1, m1) = marks["start"], marks["end"]
     wall = w1 - w0
     return {
         "robots": n,
         "ticks": ticks,
         "tick_ms": 1000 * wall / ticks,
         "ticks_per_s": ticks / wall,
-        "realtime_factor": ticks * DT_S / wall,
+        "realtime_factor": ticks * dt / wall,
         "world_cpu_ms_per_tick": 1000 * (c1 - c0) / ticks,
         "agents_cpu_ms_per_tick": 1000 * (a1 - a0) / ticks,
         "world_peak_rss_mb": world_rss,
         "agent_peak_rss_mb_median": statistics.median(agent_rss),
         "agent_peak_rss_mb_max": max(agent_rss),
-        "missed": missed,
-        "agent_ids": sorted(_agent_id(p) for p in procs),
+        "missed": m1 - m0,
+        "agent_ids": sorted(agent_id(p) for p in procs),
     }
+
+
+def _missed(world: Any) -> int:
+    return world.missed if isinstance(world, FloorWorld) else world.counters.missed_commands
 
 
 _BEARINGS12 = tuple((k, 0.5 * k - 3.0) for k in range(12))
@@ -175,39 +194,57 @@ def world_scaling(n: int, *, ticks: int = 30, warmup: int = 5) -> dict[str, Any]
     """Per-tick cost of the world alone for N robots that move and broadcast: every robot answers each
     tick with a wheel command (a slow left curve) and a payload of its own with 12 bearings, built
     before the clock starts, so that the world does a real tick's work (new poses, new payloads)."""
-    sense, step, enc, pk = timed_world_ticks(n, ticks=ticks, warmup=warmup)
+    t = timed_world_ticks(n, ticks=ticks, warmup=warmup)
     return {
         "robots": n,
-        "packets_per_tick": statistics.fmean(pk),
-        "emulation_ms_per_tick": 1000 * statistics.median(a + b for a, b in zip(sense, step, strict=True)),
-        "encode_ms_per_tick": 1000 * statistics.median(enc),
+        "packets_per_tick": statistics.fmean(t.packets),
+        "emulation_ms_per_tick": 1000 * statistics.median(a + b for a, b in zip(t.sense, t.step, strict=True)),
+        "encode_ms_per_tick": 1000 * statistics.median(t.encode),
     }
 
 
-def timed_world_ticks(n: int, *, ticks: int, warmup: int) -> tuple[list[float], list[float], list[float], list[int]]:
-    """Wall times (s) of `sense_batch`, `step` and `RxBatch.encode` over `ticks` ticks of a moving flock of N
-    robots after `warmup` ticks, and the packets of each tick."""
-    sc = load_scenario(
-        None,
-        {"run.robots": n, "init.square_m": square_for(n), "run.duration_s": (ticks + warmup + 1) * DT_S},
-    )  # fmt: skip
-    world = World(sc)
-    sense, step, enc, pk = [], [], [], []
-    for k in range(warmup + ticks):
-        replies = moving_replies(n, k)
+class ReplayLink:
+    """The robots of the world-alone measurements: every Rx is encoded as a wire transport would (timed),
+    and every robot answers with `moving_replies`, built before the clock starts."""
+
+    def __init__(self, n: int, ticks: int) -> None:
+        self.stats = LinkStats()
+        self.events: list[dict[str, Any]] = []
+        self._replies = [moving_replies(n, k) for k in range(ticks)]
+        self.encode: list[float] = []
+        self.packets: list[int] = []
+
+    def exchange(self, tick: int, rx: Any, timeout_s: float) -> dict[int, Tx]:
         t0 = time.perf_counter()
-        rx = world.sense_batch()
-        t1 = time.perf_counter()
-        world.step(replies)
-        t2 = time.perf_counter()
         rx.encode()
-        t3 = time.perf_counter()
-        if k >= warmup:
-            sense.append(t1 - t0)
-            step.append(t2 - t1)
-            enc.append(t3 - t2)
-            pk.append(len(rx.packets))
-    return sense, step, enc, pk
+        self.encode.append(time.perf_counter() - t0)
+        self.packets.append(len(rx.packets))
+        return self._replies[tick]
+
+    def close(self, reason: str = "") -> None:
+        pass
+
+
+@dataclass(slots=True)
+class WorldTicks:
+    """Wall times (s) of the world's phases over the measured ticks, and the packets of each tick."""
+
+    sense: list[float]
+    step: list[float]
+    encode: list[float]
+    packets: list[int]
+
+
+def timed_world_ticks(n: int, *, ticks: int, warmup: int) -> WorldTicks:
+    """`World.sense_batch`, `World.step` and `RxBatch.encode` over `ticks` ticks of a moving flock of N robots
+    after `warmup` ticks, through the world loop."""
+    dt = load_scenario().run.dt
+    world = World(load_scenario(None, {"run.robots": n, "init.square_m": square_for(n),
+                                       "run.duration_s": (ticks + warmup) * dt}))  # fmt: skip
+    link, phases = ReplayLink(n, ticks + warmup), PhaseTimes()
+    run_world(world, link, Lockstep(1.0), phases=phases)
+    cut = slice(warmup, None)
+    return WorldTicks(phases.sense[cut], phases.step[cut], link.encode[cut], link.packets[cut])
 
 
 def run_bench(*, robots: list[int], ticks: int, warmup: int, repeats: int, scaling: list[int], preset: str,
@@ -242,7 +279,7 @@ def run_bench(*, robots: list[int], ticks: int, warmup: int, repeats: int, scali
         # the world's work happens between the last reply of one tick and the first Rx of the next, in series
         # with the exchange: even agents that cost nothing would leave a tick of the floor plus the world's work
         s["floor_plus_world_ms"] = f["tick_ms"] + s["world_alone_ms"]
-        s["floor_plus_world_realtime_factor"] = 1000 * DT_S / s["floor_plus_world_ms"]
+        s["floor_plus_world_realtime_factor"] = 1000 * load_scenario().run.dt / s["floor_plus_world_ms"]
     return {
         "machine": {"cpus": len(os.sched_getaffinity(0)), "python": sys.version.split()[0], "platform": sys.platform},
         "preset": preset,

@@ -16,7 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from bus_schema.toml_schema import ConfigError, parse_sets
+from agents.interface import DEFAULT_CONTROLLER
+from support.typed_toml import ConfigError, parse_sets
 from tools.sweep import default_jobs
 
 EPILOG_RUN = """\
@@ -64,6 +65,17 @@ def _add_run_args(p: argparse.ArgumentParser, out_default: str = "runs/<time>-se
         "wall clock every dt with the commands that have arrived",
     )
     p.add_argument("--no-record", action="store_true", help="do not write the rerun recording")
+    add_controller_arg(p)
+
+
+def add_controller_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--controller",
+        default=DEFAULT_CONTROLLER,
+        metavar="MODULE:CLASS",
+        help="the robots' controller: pairing (the paper's, default), flocking (the same without pairing: a "
+        "baseline), or any module:Class that meets agents/interface.py",
+    )
 
 
 def scenario_from_args(args: argparse.Namespace) -> Any:
@@ -110,6 +122,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             record=not args.no_record,
             transport=args.transport,
             progress=not args.quiet,
+            controller=args.controller,
             controller_overrides=controller,
             spawn_agents=not world_only,
             secure=not args.insecure,
@@ -181,9 +194,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     )
     result = run(
         RunRequest(scenario=scenario, preset=args.preset, out=out, record=not args.no_record,
-                   transport=args.transport, progress=not args.quiet, controller_overrides=controller,
-            mode=args.mode,
-        )
+                   transport=args.transport, progress=not args.quiet, controller=args.controller,
+                   controller_overrides=controller, mode=args.mode)
     )  # fmt: skip
     print_summary(result.summary, out)
     if result.exit_code != 0:
@@ -204,7 +216,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     req = SweepRequest(
         out=args.out, grid=grid, seeds=args.seeds, seed_start=args.seed_start, jobs=args.jobs, preset=args.preset,
         scenario=args.scenario, fixed=parse_sets(args.fix), transport=args.transport, record=args.record,
-        progress=not args.quiet,
+        progress=not args.quiet, controller=args.controller,
     )  # fmt: skip
     print(f"swarmsplit sweep: {len(cells_of(req))} runs ({len(cells_of(req)) // max(1, args.seeds)} combinations "
           f"x {args.seeds} seeds), "
@@ -295,7 +307,8 @@ def cmd_agent(args: argparse.Namespace) -> int:
     from agents.process import main as agent_main
 
     ids = _parse_ids(args.ids) if args.ids else [args.id]
-    passthrough = ["--run", args.run, "--preset", args.preset, "--mode", args.mode]
+    passthrough = ["--run", args.run, "--preset", args.preset, "--controller", args.controller, "--mode", args.mode]
+    passthrough += [f"--set={item}" for item in args.set]
     for e in args.connect:
         passthrough += ["--connect", e]
     if args.zenoh_config:
@@ -375,6 +388,7 @@ def _add_sweep_parser(sub: Any) -> None:
         help="inproc (default, fast; the tests prove it identical to zenoh) or zenoh (real processes)",
     )
     p.add_argument("--record", action="store_true", help="keep a rerun recording and trajectory of every run")
+    add_controller_arg(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_sweep)
 
@@ -511,6 +525,10 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--ids", help="several robot ids, e.g. 0-4 or 0,2,5")
     p.add_argument("--run", required=True, help="run id the world printed")
     p.add_argument("--preset", default="calibrated", help="controller preset (default: calibrated)")
+    add_controller_arg(p)
+    p.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="override a preset field (repeatable)"
+    )
     p.add_argument("--mode", default="client", choices=("peer", "client", "router"))
     p.add_argument("--connect", action="append", default=[], metavar="ENDPOINT", help="the world's endpoint")
     p.add_argument("--zenoh-config", default=None, metavar="FILE.json5")

@@ -27,7 +27,8 @@ from typing import Any
 
 import numpy as np
 
-from bus_schema.toml_schema import ConfigError, parse_value
+from agents.interface import DEFAULT_CONTROLLER
+from support.typed_toml import ConfigError, parse_value
 
 CONTROLLER_PREFIX = "controller."
 
@@ -108,13 +109,17 @@ class SweepRequest:
     transport: str = "inproc"
     record: bool = False
     progress: bool = True
+    controller: str = DEFAULT_CONTROLLER
 
 
 def cells_of(req: SweepRequest) -> list[Cell]:
     keys = list(req.grid)
     combos = [tuple(zip(keys, vals, strict=True)) for vals in itertools.product(*(req.grid[k] for k in keys))]
-    context = json.dumps({"preset": req.preset, "scenario": req.scenario, "fixed": req.fixed,
-                          "transport": req.transport}, sort_keys=True)  # fmt: skip
+    # the controller joins the context only when it is not the default: cells of earlier sweeps keep their ids
+    ctx = {"preset": req.preset, "scenario": req.scenario, "fixed": req.fixed, "transport": req.transport}
+    if req.controller != DEFAULT_CONTROLLER:
+        ctx["controller"] = req.controller
+    context = json.dumps(ctx, sort_keys=True)
     return [Cell(c, s, context) for c in combos for s in range(req.seed_start, req.seed_start + req.seeds)]
 
 
@@ -128,7 +133,7 @@ def _overrides(req: SweepRequest, cell: Cell) -> tuple[dict[str, Any], dict[str,
 
 def validate(req: SweepRequest) -> None:
     """Load every combination's scenario and preset once, so a bad value fails before any run starts."""
-    from agents.config import load_preset
+    from agents.interface import controller_factory
     from world.scenario import load_scenario
 
     seen = set()
@@ -138,7 +143,7 @@ def validate(req: SweepRequest) -> None:
         seen.add(cell.combo_id)
         scen, ctl = _overrides(req, cell)
         load_scenario(req.scenario, scen)
-        load_preset(req.preset, ctl)
+        controller_factory(req.controller, req.preset, ctl)
 
 
 def run_cell(req: SweepRequest, cell: Cell) -> dict[str, Any]:
@@ -147,24 +152,21 @@ def run_cell(req: SweepRequest, cell: Cell) -> dict[str, Any]:
     from world.scenario import load_scenario
 
     scen, ctl = _overrides(req, cell)
-    out = req.out / "cells" / cell.name
     result = run(
         RunRequest(
             scenario=load_scenario(req.scenario, scen),
             preset=req.preset,
-            out=out,
+            out=req.out / "cells" / cell.name,
+            controller=req.controller,
+            controller_overrides=ctl,
             record=req.record,
             transport=req.transport,
             progress=False,
-            controller_overrides=ctl,
+            keep_trajectory=req.record,  # a 1000-run sweep keeps only what it reports
+            tags={"sweep_cell": {"combo": dict(cell.combo), "seed": cell.seed, "combo_id": cell.combo_id}},
         )
     )
-    summary = result.summary
-    if not req.record:
-        (out / "trajectory.npz").unlink(missing_ok=True)  # a 1000-run sweep keeps only what it reports
-    summary["sweep_cell"] = {"combo": dict(cell.combo), "seed": cell.seed, "combo_id": cell.combo_id}
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    return summary
+    return result.summary
 
 
 def _done(req: SweepRequest, cell: Cell) -> dict[str, Any] | None:
@@ -286,7 +288,8 @@ def sweep(req: SweepRequest) -> tuple[list[dict[str, Any]], list[dict[str, Any]]
     req.out.mkdir(parents=True, exist_ok=True)
     (req.out / "sweep.json").write_text(
         json.dumps({"grid": req.grid, "seeds": req.seeds, "seed_start": req.seed_start, "preset": req.preset,
-                    "scenario": req.scenario, "fixed": req.fixed, "transport": req.transport}, indent=2) + "\n"
+                    "controller": req.controller, "scenario": req.scenario, "fixed": req.fixed,
+                    "transport": req.transport}, indent=2) + "\n"
     )  # fmt: skip
     todo = [c for c in cells_of(req) if _done(req, c) is None]
     total = len(cells_of(req))

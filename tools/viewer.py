@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bus_schema.zenoh_config import free_tcp_port
+from support.zenoh_session import free_tcp_port
 
 CHROMIUM_ARGS = [
     "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",

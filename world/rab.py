@@ -60,12 +60,8 @@ _RECEIVER_GAPS: dict[int, np.ndarray] = {}
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:
-    """Angle wrapped to [-pi, pi]: arg(exp(i a)), computed as atan2(sin a, cos a).
-
-    The same numbers as np.angle(np.exp(1j * a)) (a complex exp is a cos and a sin, its argument an
-    atan2), without the complex temporaries: about 1.5x faster per call (docs/performance.md), and the board
-    model makes five wraps a packet.
-    """
+    """Angle wrapped to [-pi, pi]: arg(exp(i a)), as atan2(sin a, cos a) on real arrays (no complex temporaries;
+    the board model makes five wraps a packet)."""
     return np.arctan2(np.sin(a), np.cos(a))
 
 
@@ -164,7 +160,7 @@ def _measure_two(
     Then only the two receivers either side of the source's bearing see any power, so the model and the
     decoder need only those two columns: the same expressions element by element and the same random
     draws (all K powers' noise is drawn and two columns used), hence the same numbers as the general
-    path (tests/test_rab.py checks it), at a fraction of the cost for thousands of pairs.
+    path (tests/unit/test_rab.py checks it), at a fraction of the cost for thousands of pairs.
     """
     m = pose_rx.shape[0]
     if m == 0:

@@ -12,7 +12,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
 
-from bus_schema.toml_schema import ConfigError, bounded, build, read_toml, to_dict
+from support.typed_toml import ConfigError, bounded, build, read_toml, to_dict
 
 
 @dataclass(frozen=True, slots=True)
@@ -34,7 +34,9 @@ class StimulusSection:
     t_on: float = bounded(40.0, min=0.0)
     t_off: float = bounded(60.0, min=0.0)
     vectors: list[tuple[float, float]] = bounded([(5.0, 5.0), (5.0, -5.0)], doc="a^e per direction, world frame")
-    robots: str | list[int] = bounded("edge", doc="'edge' (DESIGN 2.5) or one robot id per vector")
+    robots: str | list[int] = bounded(
+        "edge", doc="'edge' (the robot furthest along each direction at t_on) or one robot id per vector"
+    )
     frame: Literal["world", "flock"] = bounded(
         "world", doc="world: vectors as given; flock: turned by the flock's mean heading at t_on (x = its heading)"
     )

@@ -1,12 +1,12 @@
 """The world: true poses, kinematics, the range-and-bearing board, the channel and the stimulus.
 
-One tick k of lockstep:
+One tick k (world/loop.py runs them):
 
-    rx = world.sense()          # what each robot's board delivers at tick k (from poses at tick k)
+    rx = world.sense_batch()    # what each robot's board delivers at tick k (from poses at tick k)
     ... robots answer with Tx ...
     world.step(replies)         # apply wheel commands (watchdog for missing ones), integrate to k + 1
 
-The world never runs a controller; it only sees the bytes robots send (decoded by bus_schema).
+The world never runs a controller; it only sees what the robots send (decoded by bus_schema).
 """
 
 from __future__ import annotations
@@ -15,9 +15,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bus_schema.messages import Packet, Payload, Rx, Tx, encode_payload
+from bus_schema.messages import Payload, Tx
 from bus_schema.platform import EPUCK, Platform
-from bus_schema.wire_arrays import encode_rx_arrays, packet_heads
+from bus_schema.rx_batch import PACKET_DTYPE, RxBatch
 from world.channel import Channel
 from world.kinematics import close_pairs, integrate_unicycle, resolve_contacts, wheel_speeds_to_unicycle
 from world.metrics import labels_from_pairs, mean_heading, polarization
@@ -53,60 +53,6 @@ class Counters:
     collisions: int = 0  # new body contacts (pair that was not touching at the previous tick)
     contact_ticks: int = 0  # pair-ticks spent in contact
     missed_by_robot: dict[int, int] = field(default_factory=dict)
-
-
-# one packet as the world's board model measured it (the channel moves these records, never looks inside)
-PACKET_DTYPE = np.dtype([("sender", np.int64), ("range", np.float64), ("bearing", np.float64), ("tick", np.int64)])
-
-
-@dataclass(frozen=True, slots=True)
-class RxBatch:
-    """Every robot's Rx of one tick as arrays: robot r's packets are rows offsets[r]:offsets[r + 1] of
-    `packets` (PACKET_DTYPE), each carrying its sender's payload at the packet's measuring tick (`payloads`).
-    `to_rx` gives the messages, `encode` their wire bytes (the same as `encode_all(to_rx())`)."""
-
-    tick: int
-    t: float
-    odometry: list[list[float]]  # per robot: distance, heading change over the last tick
-    stimulus: dict[int, tuple[float, float]]
-    offsets: list[int]
-    packets: np.ndarray
-    payloads: dict[int, list[Payload]]  # measuring tick -> every sender's payload
-
-    def to_rx(self) -> dict[int, Rx]:
-        pk = self.packets
-        cols = zip(pk["sender"].tolist(), pk["range"].tolist(), pk["bearing"].tolist(), pk["tick"].tolist(),
-                   strict=True)  # fmt: skip
-        if len(self.payloads) == 1:
-            ((k0, log),) = self.payloads.items()
-            packets = [Packet(s, r, b, k0, log[s]) for s, r, b, _ in cols]
-        else:
-            logs = self.payloads
-            packets = [Packet(s, r, b, k, logs[k][s]) for s, r, b, k in cols]
-        o, odo, stim, tick, t = self.offsets, self.odometry, self.stimulus, self.tick, self.t
-        return {
-            rid: Rx(rid, tick, t, (odo[rid][0], odo[rid][1]), tuple(packets[o[rid] : o[rid + 1]]), stim.get(rid))
-            for rid in range(len(o) - 1)
-        }
-
-    def encode(self) -> dict[int, bytes]:
-        pk = self.packets
-        senders, ticks = pk["sender"], pk["tick"]
-        payload_bytes = np.empty(len(pk), dtype=object)
-        memo: dict[int, bytes] = {}
-        for k, log in self.payloads.items():
-            rows = np.flatnonzero(ticks == k) if len(self.payloads) > 1 else slice(None)
-            table = np.empty(len(log), dtype=object)
-            for s in np.unique(senders[rows]).tolist():
-                p = log[s]
-                b = memo.get(id(p))
-                if b is None:
-                    b = memo[id(p)] = encode_payload(p)
-                table[s] = b
-            payload_bytes[rows] = table[senders[rows]]
-        heads = packet_heads(senders, pk["range"], pk["bearing"], ticks)
-        return encode_rx_arrays(self.tick, self.t, self.odometry, self.stimulus, self.offsets, heads,
-                                payload_bytes.tolist())  # fmt: skip
 
 
 class World:
@@ -185,10 +131,6 @@ class World:
 
     # ------------------------------------------------------------------ one tick
 
-    def sense(self) -> dict[int, Rx]:
-        """What every robot's board and odometry deliver at the current tick, as messages."""
-        return self.sense_batch().to_rx()
-
     def sense_batch(self) -> RxBatch:
         """What every robot's board and odometry deliver at the current tick, as arrays (`RxBatch`)."""
         if not self._stimulus_placed and self.stimulus_active():
@@ -229,7 +171,7 @@ class World:
         in_batch = [t_min] if span == 1 else np.unique(ticks).tolist()
         logs = {k: self._payload_log[k] for k in in_batch} if len(ticks) else {}
         self._forget_payloads()
-        return RxBatch(tick, self.t, self._odometry.tolist(), stim_of, offsets, arrived, logs)
+        return RxBatch(tick, self.t, self.dt, self._odometry.tolist(), stim_of, offsets, arrived, logs)
 
     def _forget_payloads(self) -> None:
         """Drop the broadcasts that no packet in flight refers to any more."""
@@ -238,7 +180,8 @@ class World:
             del self._payload_log[k]
 
     def _place_stimulus(self) -> None:
-        """At t_on: turn the vectors into the flock's frame if asked, then pick the edge robots (DESIGN 2.5)."""
+        """At t_on: turn the vectors into the flock's frame if asked, then pick the edge robots (docs/method.md,
+        "Which robots sense the stimulus")."""
         if self.scenario.stimulus.frame == "flock":
             h = mean_heading(self.pose[:, 2])
             c, s = np.cos(h), np.sin(h)

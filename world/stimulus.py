@@ -6,7 +6,8 @@ import numpy as np
 
 
 def edge_robots(xy: np.ndarray, vectors: np.ndarray) -> list[int]:
-    """DESIGN 2.5: for each stimulus direction, the robot furthest along it from the centroid (distinct robots)."""
+    """For each stimulus direction, the robot furthest along it from the centroid, distinct robots
+    (docs/method.md, "Which robots sense the stimulus")."""
     rel = xy - xy.mean(axis=0)
     chosen: list[int] = []
     for vec in vectors:

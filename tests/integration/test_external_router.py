@@ -12,14 +12,14 @@ import sys
 
 import pytest
 
-from bus_schema.zenoh_config import free_tcp_port
+from support.zenoh_session import free_tcp_port
 from tests.conftest import wait_until
 
 pytestmark = pytest.mark.timeout(120)
 
 ROUTER = """
 import sys, threading, signal, zenoh
-from bus_schema.zenoh_config import make_config
+from support.zenoh_session import make_config
 s = zenoh.open(make_config(mode="router", listen=[sys.argv[1]]))
 print("ready", flush=True)
 stop = threading.Event()

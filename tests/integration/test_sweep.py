@@ -4,10 +4,14 @@ from __future__ import annotations
 
 import csv
 import json
+import os
+import signal
 
 import pytest
 
-from bus_schema.toml_schema import ConfigError
+from support.typed_toml import ConfigError
+from tests.conftest import pid_alive, wait_until
+from tests.integration.test_multiprocess import children_of
 from tools.sweep import SweepRequest, cells_of, parse_grid, split_values, sweep, wilson
 
 pytestmark = pytest.mark.timeout(300)
@@ -79,41 +83,39 @@ def test_a_sweep_without_a_grid_is_one_combination_of_the_fixed_values(tmp_path)
     assert s["robots"] == 3
 
 
-def test_terminating_a_sweep_stops_its_workers_and_it_resumes(cli, tmp_path):
-    import os
-    import signal
-    import time
-    from pathlib import Path
-
-    from tests.conftest import pid_alive, wait_until
-
+def test_terminating_a_sweep_stops_its_workers_and_the_same_sweep_resumes_rerunning_only_the_unfinished(cli, tmp_path):
     out = tmp_path / "sw"
-    p = cli.start("sweep", "--out", str(out), "--set", "channel.loss=0,0.2", "--seeds", "3", "--jobs", "2",
-                  "--fix", "run.duration_s=60", "--quiet")  # fmt: skip
+    # two short runs finish at once; the two long ones are under way when the sweep is stopped
+    args = ("sweep", "--out", str(out), "--set", "run.duration_s=2,60", "--seeds", "2", "--jobs", "2", "--quiet")
+    p = cli.start(*args)
+    req = SweepRequest(out=out, grid={"run.duration_s": [2, 60]}, seeds=2, jobs=2)
+    cells = cells_of(req)
+    short, long = cells[:2], cells[2:]
 
-    def workers() -> list[int]:
+    def done(cell) -> bool:
         try:
-            kids = Path(f"/proc/{p.pid}/task/{p.pid}/children").read_text().split()
-        except OSError:
-            return []
-        return [int(k) for k in kids]
+            return json.loads((out / "cells" / cell.name / "summary.json").read_text())["completed"]
+        except (OSError, ValueError, KeyError):
+            return False
 
-    assert wait_until(lambda: len(workers()) >= 2, timeout=30)
-    kids = workers()
-    cli.extra_pids.extend(kids)
-    time.sleep(1.0)
+    assert wait_until(lambda: all(done(c) for c in short) and all((out / "cells" / c.name).is_dir() for c in long),
+                      timeout=60)  # fmt: skip
+    workers = children_of(p.pid)
+    cli.extra_pids.extend(workers)
+    assert not any(done(c) for c in long)
+    stamps = {c.name: (out / "cells" / c.name / "summary.json").stat().st_mtime_ns for c in short}
     os.kill(p.pid, signal.SIGTERM)
-    p.wait(timeout=30)
-    assert p.returncode == 130
-    assert wait_until(lambda: not any(pid_alive(k) for k in kids), timeout=10)
-    r = cli.run("sweep", "--out", str(out), "--set", "channel.loss=0,0.2", "--seeds", "3", "--jobs", "2",
-                "--fix", "run.duration_s=3", "--quiet")  # fmt: skip
-    assert r.returncode == 0, r.stderr[-2000:]
-    # other --fix values are other cells: nothing of the interrupted 60 s sweep is mixed into this one
-    import csv
+    assert p.wait(timeout=30) == 130
+    assert wait_until(lambda: not any(pid_alive(k) for k in workers), timeout=10)
+    assert not any(done(c) for c in long)  # left incomplete
 
+    r = cli.run(*args, timeout=240)  # the same command again
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert all(done(c) for c in cells)
+    assert {c.name: (out / "cells" / c.name / "summary.json").stat().st_mtime_ns for c in short} == stamps
     with (out / "results.csv").open() as f:
-        assert all(float(row["duration_s"]) < 4.0 for row in csv.DictReader(f))
+        got = sorted(float(row["duration_s"]) for row in csv.DictReader(f))
+    assert got == pytest.approx([round(2 / 0.064) * 0.064] * 2 + [round(60 / 0.064) * 0.064] * 2)
 
 
 def test_the_heading_plot_shows_every_run_that_reached_t_on(tmp_path):

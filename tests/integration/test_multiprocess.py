@@ -16,8 +16,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from bus_schema.platform import EPUCK
 from tests.conftest import pid_alive, wait_until
 from tools.viewer import rerun_command
+from world.metrics import group_labels, groups_from_labels, recruits
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -53,29 +55,53 @@ def test_ten_robot_processes_complete_a_run_and_leave_valid_outputs(cli, tmp_pat
     assert [a["id"] for a in s["agents"]] == list(range(10))
     assert all(a["exit_code"] == 0 for a in s["agents"]), s["agents"]
     assert not any(pid_alive(p) for p in pids)
-    assert s["missed_commands"] == 0 and s["rejected_messages"] == 0
+    assert s["missed_commands"] == 0 and s["rejected_messages"] == 0 and s["late_replies"] == 0
     assert s["comms"]["sent"] == s["comms"]["delivered"] > 0
-    for key in (
-        "schema",
-        "seed",
-        "preset",
-        "duration_s",
-        "polarization_at_stimulus",
-        "groups_at_stimulus",
-        "final_groups",
-        "final_group_polarization",
-        "split",
-        "split_time_s",
-        "mean_abs_omega_final",
-        "collisions",
-        "wall_s",
-        "ticks_per_s",
-        "realtime_factor",
-    ):
-        assert key in s
+    assert s["bus_bytes"]["rx"] > s["bus_bytes"]["tx"] > 0
     assert traj["pose"].shape == (s["ticks"] + 1, 10, 3)
     verify_rrd(out / "run.rrd")
     assert "completed" in r.stdout and "final groups" in r.stdout
+
+
+def test_a_distributed_run_across_the_stimulus_splits_equals_the_in_process_run_and_says_so_by_value(cli, tmp_path):
+    # the paper's scenario with the preset that splits it (seed 0 splits 6-4); the same run in one process
+    runs = {}
+    for transport in ("zenoh", "inproc"):
+        out = tmp_path / transport
+        r = cli.run("run", "--preset", "announced", "--seed", "0", "--no-record", "--quiet", "--transport",
+                    transport, "--out", str(out), timeout=240)  # fmt: skip
+        assert r.returncode == 0, r.stderr[-3000:]
+        if transport == "zenoh":
+            cli.track_agents(out / "summary.json")
+        runs[transport] = load(out)
+    (s, traj), (s_in, traj_in) = runs["zenoh"], runs["inproc"]
+    for key in traj:
+        assert np.array_equal(traj[key], traj_in[key]), key
+    volatile = {
+        "wall_s",
+        "ticks_per_s",
+        "realtime_factor",
+        "agents",
+        "transport",
+        "run_id",
+        "bus_bytes",
+        "robot_events",
+    }
+    assert {k: v for k, v in s.items() if k not in volatile} == {k: v for k, v in s_in.items() if k not in volatile}
+    # and every reported value follows from the trajectory itself
+    dt, t_on = s["dt"], s["stimulus_window"]["t_on"]
+    assert s["split"] and all(s["split_checks"].values())
+    assert s["final_groups"] == groups_from_labels(traj["labels"][-1]) and len(s["final_groups"]) == 2
+    assert s["final_groups"] == groups_from_labels(group_labels(traj["pose"][-1, :, :2], EPUCK.sensing_radius_m))
+    apart = [len(set(lab[s["stimulated"]].tolist())) == 2 for lab in traj["labels"]]
+    first_apart = len(apart) - apart[::-1].index(False)  # from this tick to the end, the two are apart
+    assert s["split_time_s"] == pytest.approx(first_apart * dt) and t_on < s["split_time_s"] < 120.0
+    assert s["mean_abs_omega_final"] == pytest.approx(np.abs(traj["omega"][-round(10 / dt) :]).mean())
+    k_after = round((t_on + 1.0) / dt)
+    assert s["recruits_after_t_on"] == recruits(traj["partner"][k_after], s["stimulated"])
+    assert min(s["recruits_after_t_on"]) >= 2 and sum(s["recruits_after_t_on"]) <= 10
+    assert s["missed_commands"] == 0 and s["late_replies"] == 0 and s["rejected_messages"] == 0
+    assert s["collisions"] == s_in["collisions"] and s["contact_ticks"] >= s["collisions"] >= 0
 
 
 def test_distributed_runs_repeat_exactly_and_equal_the_in_process_transport(cli, tmp_path):
@@ -94,20 +120,29 @@ def test_distributed_runs_repeat_exactly_and_equal_the_in_process_transport(cli,
     assert np.array_equal(poses["zenoh-a"], poses["inproc"])
 
 
-def test_the_re_pairing_call_travels_between_processes_as_in_one_process(cli, tmp_path):
-    common = ("--robots", "10", "--duration", "5", "--seed", "3", "--no-record", "--quiet",
+def test_any_controller_runs_over_the_bus_as_in_one_process(cli, tmp_path):
+    common = ("--robots", "6", "--duration", "5", "--seed", "3", "--no-record", "--quiet",
               "--set", "stimulus.t_on=2", "--set", "stimulus.t_off=4")  # fmt: skip
-    call = ("--set", "controller.pairing.repair_on_onset=true")
+    straight_preset = tmp_path / "straight.toml"
+    straight_preset.write_text('name = "straight"\nrpm = 30.0\n')
+    presets = {"flocking": "calibrated", "tests.integration.plain_controller:StraightAhead": str(straight_preset)}
     poses = {}
-    for name, transport, extra in (("zenoh", "zenoh", call), ("inproc", "inproc", call), ("no-call", "inproc", ())):
-        out = tmp_path / name
-        r = cli.run("run", *common, *extra, "--transport", transport, "--out", str(out))
-        assert r.returncode == 0, r.stderr[-3000:]
-        if transport == "zenoh":
-            cli.track_agents(out / "summary.json")
-        poses[name] = load(out)[1]["pose"]
-    assert np.array_equal(poses["zenoh"], poses["inproc"])  # the epoch crossed the bus exactly
-    assert not np.array_equal(poses["inproc"], poses["no-call"])  # and the call changed the run
+    for controller, preset in presets.items():
+        for transport in ("zenoh", "inproc"):
+            out = tmp_path / f"{controller.split(':')[-1]}-{transport}"
+            r = cli.run("run", *common, "--controller", controller, "--preset", preset, "--transport", transport,
+                        "--out", str(out))  # fmt: skip
+            assert r.returncode == 0, r.stderr[-3000:]
+            if transport == "zenoh":
+                cli.track_agents(out / "summary.json")
+            s, traj = load(out)
+            assert s["controller"] == controller
+            poses[controller, transport] = traj
+    for controller in ("flocking", "tests.integration.plain_controller:StraightAhead"):
+        assert np.array_equal(poses[controller, "zenoh"]["pose"], poses[controller, "inproc"]["pose"])
+    assert np.all(poses["flocking", "zenoh"]["partner"] == -1)  # flocking never pairs
+    straight = poses["tests.integration.plain_controller:StraightAhead", "zenoh"]
+    assert np.all(straight["omega"] == 0.0)  # the plug-in drove every robot straight ahead
 
 
 def _start_long_run(cli, out: Path):
@@ -115,8 +150,8 @@ def _start_long_run(cli, out: Path):
     assert wait_until(lambda: len(children_of(p.pid)) == 10, timeout=30), p.stderr.read1(4000) if p.poll() else ""
     kids = children_of(p.pid)
     cli.extra_pids.extend(kids)
-    assert wait_until(lambda: (out / "run.rrd").exists() and (out / "run.rrd").stat().st_size > 0, timeout=30)
-    time.sleep(1.0)  # let it tick for a while
+    # the recording is streamed tick by tick: once it has grown, the run has ticked for a while
+    assert wait_until(lambda: (out / "run.rrd").exists() and (out / "run.rrd").stat().st_size > 200_000, timeout=60)
     return p, kids
 
 

@@ -1,12 +1,13 @@
-"""Where the world's time goes at large N, and where an agent's time goes per tick (cProfile).
+"""Developer tool (not installed with the package): where the world's time goes at large N, and where an
+agent's time goes per tick.
 
-python -m tools.profile_world --robots 1000 --ticks 10
-python -m tools.profile_world --robots 1000 --ticks 20 --breakdown
-python -m tools.profile_world --agent --ticks 300
-python -m tools.profile_world --agent --robots 50 --ticks 200
-python -m tools.profile_world --agent --breakdown --ticks 200
-python -m tools.profile_world --agent-wakeup 3 --ticks 600
-python -m tools.profile_world --perf --robots 10 --seconds 8     # needs Linux perf, run as root
+python dev/profile_world.py --robots 1000 --ticks 10
+python dev/profile_world.py --robots 1000 --ticks 20 --breakdown
+python dev/profile_world.py --agent --ticks 300
+python dev/profile_world.py --agent --robots 50 --ticks 200
+python dev/profile_world.py --agent --breakdown --ticks 200
+python dev/profile_world.py --agent-wakeup 3 --ticks 600
+python dev/profile_world.py --perf --robots 10 --seconds 8     # needs Linux perf, run as root
 """
 
 from __future__ import annotations
@@ -21,20 +22,15 @@ from typing import Any
 
 def profile_world(n: int, ticks: int) -> str:
     """cProfile of whole world ticks (sense, encode, step) for a moving flock of N robots, as in `bench`."""
-    from tools.bench import moving_replies, square_for
+    from tools.bench import ReplayLink, square_for
+    from world.loop import Lockstep, run
     from world.scenario import load_scenario
     from world.sim import World
 
-    sc = load_scenario(None, {"run.robots": n, "init.square_m": square_for(n), "run.duration_s": (ticks + 2) * 0.064})
-    world = World(sc)
-    replies = [moving_replies(n, k) for k in range(ticks)]
-
-    def go() -> None:
-        for k in range(ticks):
-            world.sense_batch().encode()
-            world.step(replies[k])
-
-    return _run(go)
+    dt = load_scenario().run.dt
+    world = World(load_scenario(None, {"run.robots": n, "init.square_m": square_for(n), "run.duration_s": ticks * dt}))
+    link = ReplayLink(n, ticks)
+    return _run(lambda: run(world, link, Lockstep(1.0)))
 
 
 def world_breakdown(n: int, ticks: int) -> str:
@@ -44,17 +40,17 @@ def world_breakdown(n: int, ticks: int) -> str:
 
     import numpy as np
 
-    from tools.bench import moving_replies, square_for, timed_world_ticks
+    from tools.bench import ReplayLink, square_for, timed_world_ticks
     from world.kinematics import close_pairs, resolve_contacts
+    from world.loop import Lockstep, run
     from world.rab import measure
     from world.scenario import load_scenario
     from world.sim import World
 
     # a snapshot of the flock after 5 ticks, for the parts timed on their own
-    world = World(load_scenario(None, {"run.robots": n, "init.square_m": square_for(n), "run.duration_s": 0.64}))
-    for _ in range(5):
-        world.sense_batch()
-        world.step(moving_replies(n, world.tick))
+    dt = load_scenario().run.dt
+    world = World(load_scenario(None, {"run.robots": n, "init.square_m": square_for(n), "run.duration_s": 5 * dt}))
+    run(world, ReplayLink(n, 5), Lockstep(1.0))
     xy = world.pose[:, :2].copy()
     i, j = close_pairs(xy, world.platform.sensing_radius_m)
     rx, tx = np.concatenate([i, j]), np.concatenate([j, i])
@@ -74,30 +70,37 @@ def world_breakdown(n: int, ticks: int) -> str:
         "  of which the power noise draws": median_ms(lambda: rng.standard_normal((len(rx), world.rab.receivers))),
         "contacts (pairs within 2r, pushes)": median_ms(lambda: resolve_contacts(xy, world.platform.robot_radius_m)),
     }
-    sense, step, encode, _ = timed_world_ticks(n, ticks=ticks, warmup=5)  # whole ticks of a moving flock
-    parts["World.sense_batch (board model, channel, Rx arrays)"] = 1000 * statistics.median(sense)
-    parts["World.step (kinematics, contacts, watchdog, pairs and labels)"] = 1000 * statistics.median(step)
-    parts["RxBatch.encode (every robot's Rx bytes)"] = 1000 * statistics.median(encode)
+    whole = timed_world_ticks(n, ticks=ticks, warmup=5)  # whole ticks of a moving flock
+    parts["World.sense_batch (board model, channel, Rx arrays)"] = 1000 * statistics.median(whole.sense)
+    parts["World.step (kinematics, contacts, watchdog, pairs and labels)"] = 1000 * statistics.median(whole.step)
+    parts["RxBatch.encode (every robot's Rx bytes)"] = 1000 * statistics.median(whole.encode)
     lines = [f"{n} robots, {len(rx)} packets per tick, median of {ticks} calls:"]
     lines += [f"  {name:55s} {ms:7.2f} ms" for name, ms in parts.items()]
     return "\n".join(lines)
 
 
-def _recorded_rx(world: Any, ticks: int) -> list[dict[int, bytes]]:
-    """Every robot's Rx bytes, tick by tick, of a real run of `world` with `calibrated` agents in this process."""
-    from agents.config import load_preset
-    from agents.controller import Controller
-    from agents.process import Agent
-    from bus_schema.messages import decode_tx
+class _RecordingLink:
+    """In-process agents whose every Rx (as bytes) is kept: the frames the agent profiles replay."""
 
-    cfg = load_preset("calibrated")
-    agents = {i: Agent(i, Controller(i, cfg)) for i in range(world.n)}
-    frames = []
-    for _ in range(ticks):
-        data = world.sense_batch().encode()
-        frames.append(data)
-        world.step({rid: decode_tx(agents[rid].handle(b)) for rid, b in data.items()})
-    return frames
+    def __init__(self, n: int) -> None:
+        from world.links import InprocLink
+
+        self.inner = InprocLink({i: _fresh_agent(i) for i in range(n)}, wire=True)
+        self.stats, self.events = self.inner.stats, self.inner.events
+        self.frames: list[dict[int, bytes]] = []
+
+    def exchange(self, tick: int, rx: Any, timeout_s: float) -> Any:
+        self.frames.append(rx.encode())
+        return self.inner.exchange(tick, rx, timeout_s)
+
+
+def _recorded_rx(world: Any) -> list[dict[int, bytes]]:
+    """Every robot's Rx bytes, tick by tick, of a real run of `world` with `calibrated` agents in this process."""
+    from world.loop import Lockstep, run
+
+    link = _RecordingLink(world.n)
+    run(world, link, Lockstep(1.0))
+    return link.frames
 
 
 def _agent_frames(n: int, ticks: int) -> list[dict[int, bytes]]:
@@ -107,8 +110,9 @@ def _agent_frames(n: int, ticks: int) -> list[dict[int, bytes]]:
     from world.scenario import load_scenario
     from world.sim import World
 
-    sc = load_scenario(None, {"run.duration_s": (ticks + 2) * 0.064}) if n == 10 else scenario_for(n, ticks + 2)
-    return _recorded_rx(World(sc), ticks)
+    dt = load_scenario().run.dt
+    sc = load_scenario(None, {"run.duration_s": ticks * dt}) if n == 10 else scenario_for(n, ticks)
+    return _recorded_rx(World(sc))
 
 
 def _fresh_agents(frames: list[dict[int, bytes]]) -> dict[int, Any]:
@@ -116,11 +120,10 @@ def _fresh_agents(frames: list[dict[int, bytes]]) -> dict[int, Any]:
 
 
 def _fresh_agent(robot_id: int) -> Any:
-    from agents.config import load_preset
-    from agents.controller import Controller
+    from agents.interface import controller_factory
     from agents.process import Agent
 
-    return Agent(robot_id, Controller(robot_id, load_preset("calibrated")))
+    return Agent(robot_id, controller_factory("pairing", "calibrated")(robot_id))
 
 
 def profile_agent(n: int, ticks: int) -> str:
@@ -158,7 +161,7 @@ def agent_breakdown(n: int, ticks: int, repeats: int = 5) -> str:
 
     import msgpack
 
-    from bus_schema.messages import _bearings_of_bin, decode_rx, encode
+    from bus_schema.messages import bearings_of_bin, decode_rx, encode
 
     frames = _agent_frames(n, ticks)
     data = [(rid, b) for frame in frames for rid, b in frame.items()]
@@ -195,7 +198,7 @@ def agent_breakdown(n: int, ticks: int, repeats: int = 5) -> str:
 
     def bearings(_: Any) -> None:
         for blk in blocks:
-            _bearings_of_bin(blk)
+            bearings_of_bin(blk)
 
     parts = {
         "decode_rx": best_us(decode),
@@ -217,7 +220,7 @@ def agent_wakeup(ticks: int, sleep_ms: float) -> str:
     from tools.bench import scenario_for
     from world.sim import World
 
-    frames = [data[3] for data in _recorded_rx(World(scenario_for(10, ticks)), ticks)]  # robot 3's Rx bytes
+    frames = [data[3] for data in _recorded_rx(World(scenario_for(10, ticks)))]  # robot 3's Rx bytes
     out = []
     for label, pause in (("back to back", 0.0), (f"{sleep_ms:g} ms sleep between calls", sleep_ms / 1000.0)):
         agent, cpu = _fresh_agent(3), 0.0
@@ -282,10 +285,11 @@ def perf_profile(n: int, seconds: float, warmup_s: float | None = None) -> str:
         raise SystemExit("--perf needs Linux perf (apt install linux-perf) and the right to profile every process")
     tmp = Path(tempfile.mkdtemp(prefix="swarmsplit-perf-"))
     try:
-        from tools.bench import DT_S
+        from world.scenario import load_scenario
 
         warmup_s = 5.0 + 0.4 * n if warmup_s is None else warmup_s
-        duration = DT_S * 400 * (warmup_s + seconds + 30)  # enough ticks to outlast the sampling at 400 ticks/s
+        # enough simulated time to outlast the sampling at 400 ticks a second
+        duration = load_scenario().run.dt * 400 * (warmup_s + seconds + 30)
         cmd = [sys.executable, "-m", "tools.cli", "run", "--no-record", "--quiet", "--robots", str(n),
                "--duration", f"{duration:.0f}", "--out", str(tmp / "run")]  # fmt: skip
         run = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

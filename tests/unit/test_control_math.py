@@ -95,16 +95,6 @@ def test_alignment_points_along_the_mean_of_neighbour_headings():
     assert math.hypot(*cm.alignment([0.1, 2.0, -1.0])) == pytest.approx(1.0)
 
 
-def test_weighted_alignment_lets_the_heavier_neighbour_win_and_equal_weights_give_eq_10():
-    assert cm.weighted_alignment([(math.pi / 2, 1 / 0.05), (-math.pi / 2, 1 / 0.3)]) == pytest.approx(
-        cm.unit(math.pi / 2)
-    )
-    assert cm.weighted_alignment([(math.pi / 2, 1.0), (-math.pi / 2, 1.0)]) == pytest.approx((0.0, 0.0), abs=1e-12)
-    phis = [0.1, 2.0, -1.0]
-    assert cm.weighted_alignment([(p, 3.0) for p in phis]) == pytest.approx(cm.alignment(phis))
-    assert cm.weighted_alignment([]) == (0.0, 0.0)
-
-
 def test_position_term_pulls_towards_far_neighbours_and_pushes_from_near_ones():
     kw = dict(law="glj", units="cm", sigma_m=0.02, k_f=4.0, robot_radius_m=R, min_gap_m=1e-4)
     far = cm.position_term([(0.3, 0.7)], cm.force_law(**kw))
@@ -117,8 +107,6 @@ def test_pairing_term_literal_subtracts_the_heading_and_follow_does_not():
     a_l = cm.unit(1.0)
     assert cm.pairing_term(a_l, "difference") == pytest.approx((a_l[0] - 1.0, a_l[1]))
     assert cm.pairing_term(a_l, "follow") == a_l
-    # pursue adds a unit vector towards the leader (here straight to the left)
-    assert cm.pairing_term(a_l, "pursue", math.pi / 2) == pytest.approx((a_l[0], a_l[1] + 1.0))
     assert cm.pairing_term(None, "follow") == (0.0, 0.0)
     with pytest.raises(ValueError):
         cm.pairing_term(a_l, "other")
@@ -128,7 +116,6 @@ def test_leader_is_the_most_excited_neighbour_above_threshold():
     cands = [(1, 0.5), (2, 3.5), (3, 2.0)]
     assert cm.select_leader(cands, c_star=1.0) == 2
     assert cm.select_leader(cands, c_star=4.0) is None
-    assert cm.select_leader(cands, c_star=1.0, c_self=3.5) is None  # must be more excited than me
     assert cm.select_leader([(5, 2.0), (4, 2.0)], c_star=1.0) == 4  # ties: lowest id, deterministic
 
 
@@ -162,3 +149,10 @@ def test_wheel_speeds_invert_to_the_commanded_unicycle_within_limits():
         assert vv[0] == pytest.approx(v) and ww[0] == pytest.approx(w)
     wl, wr = cm.wheel_rpm(0.0, 1.0, EPUCK.wheel_base_m, EPUCK.wheel_radius_m)
     assert wr > 0 > wl  # counter-clockwise: right wheel forward
+
+
+def test_the_control_filter_averages_with_the_previous_vector_and_weight_1_is_no_filter():
+    a, prev = (1.0, 0.0), (0.0, 1.0)
+    assert cm.smooth(a, prev, 1.0) == a
+    assert cm.smooth(a, prev, 0.5) == pytest.approx((math.sqrt(0.5), math.sqrt(0.5)))
+    assert cm.smooth((1.0, 0.0), (-1.0, 0.0), 0.5) == cm.HEADING  # they cancel: keep the heading

@@ -1,7 +1,8 @@
 """Two hosts made of network namespaces joined by a veth pair: the world on one, the robots on the other.
 
 The test creates its own namespaces (and only uses those), gives them namespace-local addresses,
-and deletes them afterwards. Where namespaces cannot be created it is skipped with the reason.
+and deletes them afterwards. Where namespaces cannot be created it is skipped with the reason, or fails
+under SWARMSPLIT_REQUIRE_SYSTEM=1 (as in CI).
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import uuid
 
 import pytest
 
-from tests.conftest import pid_alive, wait_until
+from tests.conftest import kill_tree, pid_alive, require, wait_until
 
 pytestmark = pytest.mark.timeout(180)
 
@@ -42,8 +43,7 @@ def _netns_unavailable() -> str | None:
 @pytest.fixture
 def two_hosts():
     reason = _netns_unavailable()
-    if reason:
-        pytest.skip(reason)
+    require(reason is None, str(reason))
     tag = uuid.uuid4().hex[:6]
     world_ns, agent_ns = f"ssw{tag}", f"ssa{tag}"
     veth_w, veth_a = f"vw{tag}", f"va{tag}"
@@ -77,10 +77,9 @@ def _in_ns(ns: str, *args: str) -> subprocess.Popen:
 
 
 def _stop(*procs: subprocess.Popen) -> None:
+    kill_tree([p.pid for p in procs])
     for p in procs:
-        if p.poll() is None:
-            os.kill(p.pid, signal.SIGKILL)
-            p.wait(timeout=10)
+        p.wait(timeout=10)
 
 
 def test_world_and_robots_on_two_hosts_complete_a_run(two_hosts, tmp_path):
@@ -108,15 +107,15 @@ def test_robots_on_another_host_exit_within_3_s_when_the_world_is_killed(two_hos
     world_ns, agent_ns, world_ip = two_hosts
     endpoint = f"tcp/{world_ip}:7447"
     creds = tmp_path / "credentials"
+    rrd = tmp_path / "run" / "run.rrd"
     world = _in_ns(world_ns, "world", "--listen", endpoint, "--robots", "3", "--duration", "2000", "--run-id", "kill",
-                   "--out", str(tmp_path / "run"), "--quiet", "--no-record",
-                   "--credentials-dir", str(creds))  # fmt: skip
+                   "--out", str(tmp_path / "run"), "--quiet", "--credentials-dir", str(creds))  # fmt: skip
     assert wait_until(lambda: (creds / "robot-2.json").exists(), timeout=30)
     agents = _in_ns(agent_ns, "agent", "--ids", "0-2", "--run", "kill", "--connect", endpoint,
                     "--credentials-dir", str(creds))  # fmt: skip
     try:
-        assert wait_until(lambda: (tmp_path / "run" / "agents.log").exists(), timeout=30)
-        time.sleep(3.0)  # running now
+        # the recording streams tick by tick: grown, the run is under way
+        assert wait_until(lambda: rrd.exists() and rrd.stat().st_size > 60_000, timeout=60)
         assert agents.poll() is None
         os.kill(world.pid, signal.SIGKILL)
         world.wait(timeout=10)

@@ -3,16 +3,20 @@
 from __future__ import annotations
 
 import json
+import subprocess
 import time
+from pathlib import Path
 
 import msgpack
+import numpy as np
 import pytest
 
 from bus_schema.keys import Keys
 from bus_schema.messages import SCHEMA_VERSION
-from bus_schema.security import Credentials, authenticate, load_credentials
-from bus_schema.zenoh_config import free_tcp_port, make_config
-from tests.conftest import wait_until
+from support.security import Credentials, authenticate, load_credentials
+from support.zenoh_session import free_tcp_port, make_config
+from tests.conftest import descendants, wait_until
+from tools.viewer import rerun_command
 
 pytestmark = pytest.mark.timeout(180)
 
@@ -35,13 +39,15 @@ def secure_run(cli, tmp_path):
                       "--out", str(out), "--quiet", "--credentials-dir", str(creds))  # fmt: skip
     assert wait_until(lambda: (creds / "robot-5.json").exists(), timeout=30)
     agents = cli.start("agent", "--ids", "0-5", "--run", "sec", "--connect", endpoint, "--credentials-dir", str(creds))
-    assert wait_until(lambda: (out / "run.rrd").exists(), timeout=30)
-    time.sleep(1.0)
-    return endpoint, creds, out, world, agents
+    # once the recording has grown the run is under way: every process of it is up
+    assert wait_until(lambda: (out / "run.rrd").exists() and (out / "run.rrd").stat().st_size > 50_000, timeout=30)
+    cmdlines = [Path(f"/proc/{pid}/cmdline").read_bytes() for pid in (world.pid, agents.pid, *descendants(agents.pid))]
+    assert len(cmdlines) == 8  # the world, the launcher of the robots, and the six robots
+    return endpoint, creds, out, world, agents, cmdlines
 
 
 def test_robot_3_cannot_read_robot_5s_rx_nor_publish_on_robot_5s_tx(secure_run):
-    endpoint, creds, out, world, agents = secure_run
+    endpoint, creds, out, world, agents, _cmdlines = secure_run
     keys = Keys("sec")
     session = _client(endpoint, load_credentials(creds / "robot-3.json"))
     got_5, got_3 = [], []
@@ -71,7 +77,7 @@ def test_robot_3_cannot_read_robot_5s_rx_nor_publish_on_robot_5s_tx(secure_run):
 
 
 def test_wrong_or_missing_credentials_cannot_connect(secure_run):
-    endpoint, creds, _out, _world, _agents = secure_run
+    endpoint, creds, _out, _world, _agents, _cmdlines = secure_run
     good = load_credentials(creds / "robot-3.json")
     with pytest.raises(Exception, match=r"(?i)unable to connect"):
         _client(endpoint, Credentials(good.user, good.password + "x"))
@@ -80,20 +86,26 @@ def test_wrong_or_missing_credentials_cannot_connect(secure_run):
 
 
 def test_an_agent_without_credentials_cannot_join(cli, secure_run):
-    endpoint, _creds, _out, _world, _agents = secure_run
+    endpoint, _creds, _out, _world, _agents, _cmdlines = secure_run
     r = cli.run("agent", "--id", "2", "--run", "sec", "--connect", endpoint, timeout=60)
     assert r.returncode == 5
     assert "cannot join the world" in r.stderr
 
 
-def test_secrets_never_appear_in_outputs_or_logs(secure_run):
-    _endpoint, creds, out, world, agents = secure_run
+def test_secrets_never_appear_in_outputs_logs_recordings_or_command_lines(secure_run):
+    _endpoint, creds, out, world, agents, cmdlines = secure_run
     world.wait(timeout=120)
     agents.wait(timeout=20)
     secrets = [load_credentials(p).password for p in creds.glob("*.json")]
     assert len(secrets) == 7
     blobs = [p.read_bytes() for p in out.iterdir() if p.is_file()]
-    blobs += [world.stdout.read(), world.stderr.read(), agents.stdout.read(), agents.stderr.read()]
+    blobs += [world.stdout.read(), world.stderr.read(), agents.stdout.read(), agents.stderr.read(), *cmdlines]
+    traj = np.load(out / "trajectory.npz")  # compressed on disk: read every array decompressed
+    blobs += [traj[k].tobytes() for k in traj.files]
+    dump = subprocess.run([*rerun_command(), "rrd", "print", "-vvv", str(out / "run.rrd")], capture_output=True,
+                          timeout=120)  # fmt: skip
+    assert dump.returncode == 0 and b"sim_time" in dump.stdout  # every chunk of the recording, decoded
+    blobs.append(dump.stdout)
     for secret in secrets:
         assert all(secret.encode() not in b for b in blobs)
     assert all((p.stat().st_mode & 0o077) == 0 for p in creds.iterdir())

@@ -1,7 +1,7 @@
 """Thousands of malformed messages on the world's and an agent's keys during a live run.
 
 Access control is off here (`--insecure`) so that the garbage reaches the decoders: defence in depth.
-With it on, an intruder cannot publish on these keys at all (tests/test_security.py).
+With it on, an intruder cannot publish on these keys at all (tests/integration/test_security.py).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import pytest
 
 from bus_schema.keys import Keys
 from bus_schema.messages import SCHEMA_VERSION
-from bus_schema.zenoh_config import free_tcp_port, make_config
+from support.zenoh_session import free_tcp_port, make_config
 from tests.conftest import wait_until
 
 pytestmark = pytest.mark.timeout(180)

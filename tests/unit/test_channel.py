@@ -118,7 +118,7 @@ def test_a_board_never_decodes_more_than_its_cap_per_tick():
 def test_one_way_links_follow_the_senders_range():
     sc = load_scenario(None, {"run.robots": 30, "init.square_m": 1.2, "channel.range_spread": 0.5})
     world = World(sc)
-    rx = world.sense()
+    rx = world.sense_batch().messages()
     heard = {(pk.sender, r) for r, m in rx.items() for pk in m.packets}
     xy = world.pose[:, :2]
     one_way = 0

@@ -26,11 +26,12 @@ from bus_schema.messages import (
     encode,
 )
 
-PAYLOAD = Payload(c=1.5, w=-0.7, a=(0.6, 0.8), bearings=((2, 0.3), (7, -2.9)), partner=7, epoch=2)
+PAYLOAD = Payload(c=1.5, w=-0.7, a=(0.6, 0.8), bearings=((2, 0.3), (7, -2.9)), partner=7)
 RX = Rx(
     robot_id=3,
     tick=42,
     t=2.688,
+    dt=0.064,
     odometry=(0.0019, -0.01),
     packets=(Packet(sender=2, range_m=0.12, bearing=1.1, tick=42, payload=PAYLOAD),),
     stimulus=(3.2, -1.0),
@@ -50,7 +51,7 @@ def test_rx_tx_and_control_survive_a_round_trip_exactly():
     assert decode_rx(encode(RX)) == RX
     assert decode_tx(encode(TX)) == TX
     assert decode_control(encode(Control("end", "done"))) == Control("end", "done")
-    assert decode_rx(encode(Rx(robot_id=0, tick=0, t=0.0, odometry=(0.0, 0.0)))).stimulus is None
+    assert decode_rx(encode(Rx(robot_id=0, tick=0, t=0.0, dt=0.064, odometry=(0.0, 0.0)))).stimulus is None
 
 
 def test_every_message_carries_the_schema_version():
@@ -65,6 +66,9 @@ def test_every_message_carries_the_schema_version():
         (lambda m: m.update(tick=True), "rx.tick"),
         (lambda m: m.update(tick=-1), "rx.tick"),
         (lambda m: m.update(t=math.nan), "rx.t"),
+        (lambda m: m.pop("dt"), "rx.dt: missing"),
+        (lambda m: m.update(dt=0.0), "rx.dt"),
+        (lambda m: m.update(dt=math.inf), "rx.dt"),
         (lambda m: m.update(odo=[math.inf, 0.0]), "rx.odo[0]"),
         (lambda m: m.update(odo=[1.0]), "rx.odo"),
         (lambda m: m.update(stim=[1.0, "x"]), "rx.stim[1]"),
@@ -138,7 +142,11 @@ json_like = st.recursive(
 
 
 @settings(max_examples=300, deadline=None)
-@given(st.dictionaries(st.sampled_from(["v", "k", "id", "tick", "t", "odo", "pk", "stim", "wl", "wr", "p"]), json_like))
+@given(
+    st.dictionaries(
+        st.sampled_from(["v", "k", "id", "tick", "t", "dt", "odo", "pk", "stim", "wl", "wr", "p"]), json_like
+    )
+)
 def test_structured_nonsense_never_raises_anything_but_schema_error(obj):
     obj.setdefault("v", SCHEMA_VERSION)
     data = pack(obj)
@@ -168,18 +176,17 @@ def test_rx_bytes_are_msgpack_of_the_rx_map_and_every_encoder_writes_the_same_by
         packets = [
             [p.sender, p.range_m, p.bearing, p.tick,
              {"c": p.payload.c, "w": p.payload.w, "a": list(p.payload.a),
-              "b": b"".join(struct.pack("<Id", i, b) for i, b in p.payload.bearings), "l": p.payload.partner,
-              "e": p.payload.epoch}]
+              "b": b"".join(struct.pack("<Id", i, b) for i, b in p.payload.bearings), "l": p.payload.partner}]
             for p in rx.packets
         ]  # fmt: skip
         stim = None if rx.stimulus is None else list(rx.stimulus)
-        return pack({"v": SCHEMA_VERSION, "k": "rx", "id": rx.robot_id, "tick": rx.tick, "t": rx.t,
+        return pack({"v": SCHEMA_VERSION, "k": "rx", "id": rx.robot_id, "tick": rx.tick, "t": rx.t, "dt": rx.dt,
                      "odo": list(rx.odometry), "pk": packets, "stim": stim})  # fmt: skip
 
     def read(b: bytes) -> object:
         return msgpack.unpackb(b, raw=False)
 
-    other = Rx(robot_id=4, tick=42, t=2.688, odometry=(0.0, 0.0), packets=RX.packets * 20)  # 16+ packets
+    other = Rx(robot_id=4, tick=42, t=2.688, dt=0.064, odometry=(0.0, 0.0), packets=RX.packets * 20)  # 16+ packets
     # the same map as msgpack's own packing (which writes small ints shorter than the fixed-width packet heads)
     assert read(encode(RX)) == read(canonical(RX)) and read(encode(other)) == read(canonical(other))
     assert len(encode(RX)) == len(canonical(RX)) + 4 + 8  # sender 2 and tick 42 as uint32 and uint64, not fixints
@@ -197,7 +204,7 @@ def test_the_worlds_array_encoder_writes_the_bytes_of_its_messages(channel):
     several_ticks = 0
     while not world.done:
         batch = world.sense_batch()
-        rx = batch.to_rx()
+        rx = batch.messages()
         several_ticks += len(batch.payloads) > 1  # delayed packets from several ticks in one Rx batch
         assert batch.encode() == encode_all(rx)
         assert all(decode_rx(b) == rx[rid] for rid, b in batch.encode().items())
@@ -225,13 +232,13 @@ def test_a_huge_declared_array_is_rejected_before_it_is_built():
 
 
 def test_a_reply_for_another_tick_or_from_a_spoofed_sender_is_not_accepted():
-    from world.links import LinkStats, _accept
+    from world.links import LinkStats, TxCodec
 
-    stats = LinkStats()
-    assert _accept(encode(TX), 3, 42, stats) == TX
-    assert _accept(encode(TX), 3, 43, stats) is None and stats.late == 1  # wrong tick
-    assert _accept(encode(TX), 5, 42, stats) is None and stats.rejected == 1  # robot 3 speaking on 5's key
-    assert _accept(b"\x00", 3, 42, stats) is None and stats.rejected == 2
+    stats, accept = LinkStats(), TxCodec().accept
+    assert accept(encode(TX), 3, 42, stats) == TX
+    assert accept(encode(TX), 3, 43, stats) is None and stats.late == 1  # wrong tick
+    assert accept(encode(TX), 5, 42, stats) is None and stats.rejected == 1  # robot 3 speaking on 5's key
+    assert accept(b"\x00", 3, 42, stats) is None and stats.rejected == 2
 
 
 @settings(max_examples=300, deadline=None)

@@ -1,0 +1,35 @@
+"""A plain flocking controller: the paper's pipeline without pairing, as a baseline for studies.
+
+Each robot aligns with its neighbours (eq. 10), keeps its distance (eq. 11-12) and, when it senses it,
+follows the stimulus (eq. 14); it never picks a leader, so d_i = 0 in eq. 9. It takes the same presets as the
+paper's controller (their `pairing` table is not used) and runs wherever that one runs:
+
+    swarmsplit run --controller flocking --preset calibrated
+"""
+
+from __future__ import annotations
+
+from agents.config import ControllerConfig
+from agents.controller import PairingController
+from agents.perception import Seen
+from bus_schema.platform import EPUCK, Platform
+
+
+class NoLeader:
+    """The pairing policy that never pairs."""
+
+    leader = None
+
+    def reset(self) -> None:
+        pass
+
+    def choose(self, seen: list[Seen], *, t: float, sensing: bool) -> None:
+        return None
+
+
+class FlockingController(PairingController):
+    """Flocking without pairing: the paper's pipeline with a pairing policy that never picks a leader."""
+
+    def __init__(self, robot_id: int, config: ControllerConfig, platform: Platform = EPUCK) -> None:
+        super().__init__(robot_id, config, platform)
+        self.pairing = NoLeader()

@@ -1,0 +1,150 @@
+"""Joining the zenoh bus: one helper builds every process's configuration (zenoh-python examples style), one
+opens the session and undoes everything declared on it.
+
+Every process takes the same flags: `--mode`, `--connect`, `--listen`, `--zenoh-config`.
+Multicast scouting stays off unless a configuration file turns it on: endpoints are explicit.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import socket
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from support.typed_toml import ConfigError
+
+
+def make_config(
+    *,
+    mode: str = "peer",
+    connect: Sequence[str] = (),
+    listen: Sequence[str] = (),
+    config_file: str | None = None,
+) -> Any:
+    """A zenoh.Config with explicit endpoints and multicast scouting off."""
+    import zenoh  # imported here: the controller's modules never need zenoh
+
+    if mode not in ("peer", "client", "router"):
+        raise ConfigError(f"--mode: {mode!r} is not one of peer, client, router")
+    if config_file and not Path(config_file).is_file():
+        raise ConfigError(f"--zenoh-config {config_file}: no such file")
+    try:
+        conf = zenoh.Config.from_file(config_file) if config_file else zenoh.Config()
+    except Exception as exc:  # zenoh.ZError: not JSON5, or not a zenoh configuration
+        raise ConfigError(f"--zenoh-config {config_file}: not a zenoh configuration ({exc})") from None
+    conf.insert_json5("mode", json.dumps(mode))
+    if connect:
+        conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    if listen:
+        conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
+    if not config_file:
+        conf.insert_json5("scouting/multicast/enabled", "false")
+    return conf
+
+
+def add_zenoh_args(parser: argparse.ArgumentParser, *, default_mode: str) -> None:
+    g = parser.add_argument_group("zenoh")
+    g.add_argument(
+        "--mode",
+        default=default_mode,
+        choices=("peer", "client", "router"),
+        help=f"zenoh session mode (default: {default_mode})",
+    )
+    g.add_argument(
+        "--connect",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable)",
+    )
+    g.add_argument(
+        "--listen",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="endpoint to listen on, e.g. tcp/127.0.0.1:7447 (repeatable)",
+    )
+    g.add_argument(
+        "--zenoh-config",
+        default=None,
+        metavar="FILE.json5",
+        help="a full zenoh configuration file; flags above override its endpoints and mode",
+    )
+
+
+def config_from_args(args: argparse.Namespace) -> Any:
+    return make_config(mode=args.mode, connect=args.connect, listen=args.listen, config_file=args.zenoh_config)
+
+
+def free_tcp_port(host: str = "127.0.0.1") -> int:
+    """A TCP port that is free now (the OS picks it, so parallel runs do not collide)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind((host, 0))
+        return int(s.getsockname()[1])
+
+
+class Declared:
+    """A zenoh session and everything declared on it, undeclared in reverse order and the session closed on exit.
+
+    A Python process with an open session can hang at exit: every process entry opens its session with
+    `open_session` and lets this undo it explicitly, never from an atexit handler.
+    """
+
+    def __init__(self, session: Any) -> None:
+        self.session = session
+        self._declared: list[Any] = []
+
+    def keep(self, entity: Any) -> Any:
+        self._declared.append(entity)
+        return entity
+
+    def publisher(self, key: str, **kw: Any) -> Any:
+        return self.keep(self.session.declare_publisher(key, **kw))
+
+    def subscriber(self, key: str, callback: Any) -> Any:
+        return self.keep(self.session.declare_subscriber(key, callback))
+
+    def watch_liveliness(self, key: str, callback: Any, *, history: bool = False) -> Any:
+        return self.keep(self.session.liveliness().declare_subscriber(key, callback, history=history))
+
+    def token(self, key: str) -> Any:
+        return self.keep(self.session.liveliness().declare_token(key))
+
+    def undeclare(self) -> None:
+        """Undeclare everything declared here (the session stays open)."""
+        for d in reversed(self._declared):
+            try:
+                d.undeclare()
+            except Exception:  # the other end may be gone already
+                pass
+        self._declared = []
+
+    def close(self) -> None:
+        self.undeclare()
+        try:
+            self.session.close()
+        except Exception:
+            pass
+
+    def __enter__(self) -> Declared:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class BusError(RuntimeError):
+    """A zenoh session that could not be opened: endpoint in use, unreachable, refused, bad configuration."""
+
+
+def open_session(conf: Any) -> Declared:
+    """Open a zenoh session; `BusError` with zenoh's reason when it cannot be opened."""
+    import zenoh
+
+    try:
+        return Declared(zenoh.open(conf))
+    except Exception as exc:  # zenoh.ZError, for every way a session can fail to open
+        raise BusError(f"{type(exc).__name__}: {exc}") from None

@@ -1,0 +1,38 @@
+"""A seconds-long smoke of `swarmsplit bench` (benchmarks are never timed tests)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+pytestmark = pytest.mark.timeout(240)
+
+
+def test_bench_smoke_measures_system_floor_and_world_scaling(cli, tmp_path):
+    out = tmp_path / "bench.json"
+    r = cli.run("bench", "--robots", "3", "--ticks", "15", "--warmup", "3", "--repeats", "1",
+                "--world-scaling", "10,50", "--out", str(out), "--quiet")  # fmt: skip
+    assert r.returncode == 0, r.stderr[-3000:]
+    res = json.loads(out.read_text())
+    (s,) = res["system"]
+    (f,) = res["floor"]
+    assert s["robots"] == f["robots"] == 3 and s["ticks"] == 15
+    assert s["missed"] == 0 and f["missed"] == 0
+    assert s["ticks_per_s"] > 0 and s["ratio_to_floor"] > 0 and s["floor_tick_ms"] == f["tick_ms"]
+    assert s["agent_peak_rss_mb_max"] > 0 and s["world_peak_rss_mb"] > 0
+    assert s["rx_bytes"] > 0 and s["tx_bytes"] > 0
+    assert s["world_alone_ms"] > 0 and s["floor_plus_world_ms"] == s["floor_tick_ms"] + s["world_alone_ms"]
+    assert s["floor_plus_world_realtime_factor"] == pytest.approx(1000 * 0.064 / s["floor_plus_world_ms"])
+    assert s["floor_plus_world_realtime_factor"] < f["realtime_factor"]  # the floor alone is faster
+    assert [w["robots"] for w in res["world_scaling"]] == [10, 50]
+    assert all(w["packets_per_tick"] > 0 for w in res["world_scaling"])
+    assert "ratio to floor" in r.stdout and "floor + world alone" in r.stdout
+
+
+def test_medians_of_an_even_number_of_runs_keep_counts_as_integers():
+    from tools.bench import _median_row
+
+    rows = [{"robots": 10, "missed": 0, "tick_ms": 4.0}, {"robots": 10, "missed": 2, "tick_ms": 5.0}]
+    out = _median_row(rows)
+    assert out == {"robots": 10, "missed": 0, "tick_ms": 4.5} and type(out["robots"]) is int

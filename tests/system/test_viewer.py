@@ -1,0 +1,66 @@
+"""The recording as a user reviews it: served by the rerun web viewer on loopback, opened in headless Chromium.
+
+Needs Debian's `chromium` and the `playwright` Python package (driven with that executable: no browser
+download). Where either is missing the test is skipped with the reason, or fails under
+SWARMSPLIT_REQUIRE_SYSTEM=1 (`.ci/run` installs both and sets it).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.conftest import require
+from tools.viewer import find_chromium, paper_panels_drawn, read_png
+from world.recording import save_paper_blueprint
+
+pytestmark = pytest.mark.timeout(240)
+
+
+@pytest.fixture
+def recorded_run(tmp_path: Path) -> Path:
+    out = tmp_path / "run"
+    r = subprocess.run(
+        [sys.executable, "-m", "tools.cli", "run", "--transport", "inproc", "--robots", "5", "--duration", "4",
+         "--out", str(out), "--quiet"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    save_paper_blueprint(out / "reproduce.rbl")
+    return out
+
+
+def test_view_screenshot_shows_the_three_paper_panels_of_a_recorded_run(cli, recorded_run: Path, tmp_path: Path):
+    require(find_chromium() is not None, "Debian's chromium is not installed (apt-get install chromium)")
+    require(importlib.util.find_spec("playwright") is not None, "the playwright package is not installed")
+    shot = tmp_path / "viewer.png"
+    r = cli.run("view", str(recorded_run), "--screenshot", str(shot), timeout=200)
+    assert r.returncode == 0, r.stdout + r.stderr[-3000:]
+    assert f"screenshot: {shot}" in r.stdout and "Traceback" not in r.stderr
+    image = read_png(shot)
+    assert image.std() > 10, "the screenshot is blank"
+    assert paper_panels_drawn(image, 5), f"the three panels did not appear; see {shot}"
+    leftovers = [p for p in _processes_naming(recorded_run / "run.rrd") if p != os.getpid()]
+    assert leftovers == [], "the web viewer it served was left running"
+
+
+def _processes_naming(path: Path) -> list[int]:
+    """Processes whose command line holds this path (a check for leftovers, not a way to stop them)."""
+    out = []
+    for entry in Path("/proc").iterdir():
+        try:
+            if entry.name.isdigit() and str(path).encode() in (entry / "cmdline").read_bytes():
+                out.append(int(entry.name))
+        except OSError:
+            continue
+    return out
+
+
+def test_the_panel_check_fails_on_a_blank_page():
+    assert not paper_panels_drawn(np.full((900, 1400, 4), 255, dtype=np.uint8), 5)

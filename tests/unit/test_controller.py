@@ -1,0 +1,230 @@
+"""The controller's pipeline, stage by stage: perception, the choice of a leader, the announcement, the whole
+step, and the plug-in interface."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from agents.config import load_preset
+from agents.controller import PairingController
+from agents.flocking import FlockingController
+from agents.interface import controller_class, controller_factory
+from agents.pairing import ANNOUNCED_C, MAX_RECRUIT, Announcement, LeaderChoice
+from agents.perception import NeighbourTable, Seen, relative_intensity
+from bus_schema.messages import Packet, Payload, Rx
+from support.typed_toml import ConfigError
+
+DT = 0.064
+
+
+def _packet(sender, c, bearing_of_me, a=(1.0, 0.0), partner=-1, tick=0, range_m=0.1):
+    return Packet(sender=sender, range_m=range_m, bearing=0.5, tick=tick,
+                  payload=Payload(c=c, a=a, bearings=((0, bearing_of_me),), partner=partner))  # fmt: skip
+
+
+def _rx(tick, *packets, robot_id=0, stimulus=None, dt=DT, odometry=(0.0, 0.0)):
+    return Rx(robot_id=robot_id, tick=tick, t=tick * dt, dt=dt, odometry=odometry, packets=packets, stimulus=stimulus)
+
+
+BROADCAST = {"pairing.intensity_source": "broadcast", "pairing.c_star": 3.0, "pairing.score": "intensity",
+             "pairing.sticky_s": 20.0}  # fmt: skip
+
+
+# ------------------------------------------------------------------ perception
+
+
+def test_the_table_keeps_the_newest_packet_of_each_neighbour_and_forgets_it_after_its_memory():
+    table = NeighbourTable(0, memory_ticks=2, intensity_source="broadcast", window_ticks=3)
+    assert [n.id for n in table.update(_rx(0, _packet(1, 1.0, 2.0), _packet(2, 2.0, 2.0)))] == [1, 2]
+    late = _packet(1, 9.0, 2.0, tick=0)  # no newer than the packet kept: ignored, and it does not refresh 1
+    seen = table.update(_rx(1, late, _packet(2, 5.0, 2.0, tick=1)))
+    assert [(n.id, n.c) for n in seen] == [(1, 1.0), (2, 5.0)]
+    assert [n.id for n in table.update(_rx(2, _packet(2, 5.0, 2.0, tick=2)))] == [1, 2]  # 1 heard 2 ticks ago
+    assert [n.id for n in table.update(_rx(3, _packet(2, 5.0, 2.0, tick=3)))] == [2]  # 3 ticks: forgotten
+
+
+def test_a_neighbour_that_reported_no_bearing_of_me_has_no_relative_heading():
+    table = NeighbourTable(0, memory_ticks=0, intensity_source="relative", window_ticks=3)
+    deaf = Packet(sender=4, range_m=0.2, bearing=1.0, tick=0, payload=Payload(bearings=((9, 0.3),)))
+    (n,) = table.update(_rx(0, deaf))
+    assert n.phi is None and n.c == 0.0 and n.range_m == 0.2
+
+
+@pytest.mark.parametrize("dt", [0.032, 0.064, 0.1])
+def test_relative_intensity_is_the_rate_of_change_of_the_measured_relative_heading_at_any_control_period(dt):
+    table = NeighbourTable(0, memory_ticks=0, intensity_source="relative", window_ticks=2)
+    for k in range(4):  # neighbour 1 turns at 3 rad/s (its bearing of me changes), neighbour 2 holds its heading
+        seen = table.update(_rx(k, _packet(1, 0.0, 2.0 - 3.0 * dt * k, tick=k), _packet(2, 0.0, 2.0, tick=k), dt=dt))
+    assert {n.id: n.c for n in seen} == pytest.approx({1: 3.0, 2: 0.0})
+    assert relative_intensity([(5, 0.1)], dt) == 0.0 and relative_intensity([(5, 0.1), (5, 0.3)], dt) == 0.0
+
+
+# ------------------------------------------------------------------ choosing a leader
+
+
+def _seen(rid, c, *, phi=0.0, range_m=0.1, partner=-1):
+    return Seen(rid, range_m, 0.5, phi, c, Payload(c=c, partner=partner))
+
+
+def test_the_leader_is_the_most_excited_candidate_above_c_star_and_is_held_while_in_range():
+    choice = LeaderChoice(0, load_preset("calibrated", BROADCAST).pairing)  # c* = 3, held 20 s
+    assert choice.choose([_seen(1, 4.0), _seen(2, 5.0), _seen(3, 9.0, phi=None)], t=0.0, sensing=False) == 2
+    assert choice.choose([_seen(1, 4.0), _seen(2, 0.0)], t=1.0, sensing=False) == 2  # calm now, but held
+    assert choice.choose([_seen(1, 4.0), _seen(2, 0.0)], t=25.0, sensing=False) == 1  # the hold is over
+    assert choice.choose([_seen(1, 2.0)], t=26.0, sensing=False) == 1  # held again, though now below c*
+    assert choice.choose([_seen(2, 2.0)], t=27.0, sensing=False) is None  # 1 out of sight, 2 below c*
+
+
+def test_the_leader_is_never_a_neighbour_that_follows_me_nor_one_without_my_bearing():
+    choice = LeaderChoice(0, load_preset("calibrated", BROADCAST).pairing)
+    assert choice.choose([_seen(1, 5.0, partner=0), _seen(2, 9.0, phi=None)], t=0.0, sensing=False) is None
+
+
+def test_proximity_scoring_prefers_the_nearer_of_two_as_excited():
+    choice = LeaderChoice(0, load_preset("calibrated").pairing)  # c_j / d_ij, c* = 0.8
+    near, far = _seen(1, 2.0, range_m=0.05), _seen(2, 3.0, range_m=0.3)
+    assert choice.choose([far, near], t=0.0, sensing=False) == 1
+
+
+def test_a_stimulated_robot_that_leads_follows_no_one_while_it_senses_the_stimulus():
+    choice = LeaderChoice(0, load_preset("announced").pairing)
+    assert choice.choose([_seen(1, 5.0)], t=0.0, sensing=True) is None
+    assert choice.choose([_seen(1, 5.0)], t=0.1, sensing=False) == 1  # the stimulus is gone: it pairs again
+
+
+def test_a_hold_yields_to_a_raised_announcement_unless_that_leaves_its_announcing_leader_alone():
+    def leader_after(raised_c, others_follow_1, recruit=1.5):
+        choice = LeaderChoice(0, load_preset("announced", {"pairing.announce_recruit": recruit}).pairing)
+        assert choice.choose([_seen(1, ANNOUNCED_C), _seen(2, ANNOUNCED_C)], t=0.0, sensing=False) == 1  # tie: lower
+        follower = _seen(4, 0.0, partner=1 if others_follow_1 else -1)
+        return choice.choose([_seen(1, ANNOUNCED_C), _seen(2, raised_c), follower], t=0.064, sensing=False)
+
+    assert leader_after(1.5 * ANNOUNCED_C, others_follow_1=True) == 2  # 1 keeps robot 4: I go to the lonely 2
+    assert leader_after(1.5 * ANNOUNCED_C, others_follow_1=False) == 1  # I am 1's only follower: I stay
+    assert leader_after(ANNOUNCED_C, others_follow_1=True) == 1  # not raised: the hold holds
+    assert leader_after(1.5 * ANNOUNCED_C, others_follow_1=True, recruit=1.0) == 1  # option off: the hold holds
+
+
+# ------------------------------------------------------------------ the announcement
+
+
+def test_an_announced_c_is_believed_whatever_i_measure_and_only_with_the_option():
+    seen = [_seen(1, 0.0)._replace(payload=Payload(c=ANNOUNCED_C)), _seen(2, 0.5)]
+    assert [n.c for n in Announcement(load_preset("announced").pairing).heard(seen)] == [ANNOUNCED_C, 0.5]
+    assert [n.c for n in Announcement(load_preset("calibrated").pairing).heard(seen)] == [0.0, 0.5]
+
+
+def test_an_announcer_no_one_follows_calls_louder_until_one_does():
+    ann = Announcement(load_preset("announced", {"pairing.announce_recruit": 2.0}).pairing)
+
+    def sent(followed=False, sensing=True):
+        return ann.broadcast_c(0.3, sensing=sensing, robot_id=3, seen=[_seen(1, 0.0, partner=3 if followed else -1)])
+
+    assert [sent() for _ in range(3)] == [2 * ANNOUNCED_C, 4 * ANNOUNCED_C, 8 * ANNOUNCED_C]
+    assert sent(followed=True) == ANNOUNCED_C  # 1 follows me: back to 1000
+    assert max(sent() for _ in range(40)) == MAX_RECRUIT * ANNOUNCED_C
+    assert sent(sensing=False) == 0.3 and sent() == 2 * ANNOUNCED_C  # the stimulus gone: my own c, then over again
+    off = Announcement(load_preset("announced", {"pairing.announce_recruit": 1.0}).pairing)
+    assert {off.broadcast_c(0.3, sensing=True, robot_id=3, seen=[]) for _ in range(5)} == {ANNOUNCED_C}
+
+
+# ------------------------------------------------------------------ the whole step
+
+
+def test_the_controller_turns_a_stimulated_robot_towards_the_stimulus():
+    ctl = PairingController(0, load_preset("calibrated"))
+    tx = ctl.step(_rx(0, stimulus=(0.0, 5.0)))
+    assert tx.wheel_right_rpm > tx.wheel_left_rpm  # stimulus on the left: turn left
+    assert ctl.last.w == pytest.approx(ctl.config.motion.w_max)
+
+
+def test_the_controller_broadcasts_the_bearings_it_received_and_its_leader():
+    ctl = PairingController(0, load_preset("paper"))
+    tx = ctl.step(_rx(0, _packet(4, 0.0, 1.0), _packet(0, 0.0, 1.0)))  # its own echo is not a neighbour
+    assert tx.payload.bearings == ((4, 0.5),) and tx.payload.partner == -1
+    ctl = PairingController(0, load_preset("calibrated", BROADCAST))
+    assert ctl.step(_rx(0, _packet(1, 4.0, 2.0), _packet(2, 5.0, 2.0))).payload.partner == 2
+
+
+def test_a_follower_takes_its_leaders_control_vector_turned_into_its_own_frame():
+    ctl = PairingController(0, load_preset("calibrated", BROADCAST))
+    # the leader heads opposite to me (phi = beta_ij - beta_ji + pi = 0.5 - 0.5 + pi) and steers along its x
+    ctl.step(_rx(0, _packet(1, 5.0, 0.5, a=(1.0, 0.0))))
+    assert ctl.last.leader == 1 and ctl.last.d == pytest.approx((-1.0, 0.0), abs=1e-12)
+
+
+@pytest.mark.parametrize("dt", [0.032, 0.064, 0.1])
+def test_the_own_turn_rate_is_the_odometry_turn_over_the_rx_control_period(dt):
+    ctl = PairingController(0, load_preset("calibrated"))
+    ctl.step(_rx(0, dt=dt, odometry=(0.0, 0.5 * dt)))
+    assert ctl.last.c_own == pytest.approx(0.5)
+
+
+def test_a_robot_that_announces_the_stimulus_broadcasts_it_and_is_followed_though_it_does_not_turn():
+    on = {"pairing.announce_stimulus": True}
+    sensing = PairingController(3, load_preset("calibrated", on))
+    assert sensing.step(_rx(0, robot_id=3, stimulus=(5.0, 5.0))).payload.c == ANNOUNCED_C
+    assert sensing.step(_rx(1, robot_id=3)).payload.c == 0.0  # stimulus gone
+    assert PairingController(3, load_preset("calibrated")).step(_rx(0, robot_id=3, stimulus=(5.0, 5.0))).payload.c < 1
+
+    def partner(ctl, ticks=5):  # neighbours 1 and 2 hold their relative headings: measured c_j = 0 for both
+        for k in range(ticks):
+            out = ctl.step(_rx(k, _packet(1, 0.0, 2.0, tick=k), _packet(2, ANNOUNCED_C, 2.0, tick=k))).payload
+        return out.partner
+
+    assert partner(PairingController(0, load_preset("calibrated"))) == -1  # relative intensities: no one turns
+    assert partner(PairingController(0, load_preset("calibrated", on))) == 2
+
+
+def test_reset_forgets_neighbours_leader_and_filter_state():
+    ctl = PairingController(0, load_preset("calibrated", BROADCAST))
+    first = ctl.step(_rx(0, _packet(1, 5.0, 2.0)))
+    ctl.step(_rx(1, _packet(2, 9.0, 2.0, tick=1)))
+    ctl.reset()
+    assert ctl.step(_rx(0, _packet(1, 5.0, 2.0))) == first
+
+
+def test_the_flocking_controller_never_pairs_but_aligns_like_the_pairing_one():
+    cfg = load_preset("calibrated", BROADCAST)
+    flock, pair = FlockingController(0, cfg), PairingController(0, cfg)
+    rx = _rx(0, _packet(1, 5.0, 2.0))
+    assert flock.step(rx).payload.partner == -1 and flock.last.d == (0.0, 0.0)
+    pair.step(rx)
+    assert flock.last.h == pair.last.h and flock.last.p == pair.last.p and pair.last.leader == 1
+
+
+# ------------------------------------------------------------------ the plug-in interface
+
+
+def test_a_controller_is_named_by_module_and_class_or_a_short_name_and_bad_names_are_refused():
+    assert controller_class("pairing") is PairingController
+    assert controller_class("agents.flocking:FlockingController") is FlockingController
+    assert controller_factory("flocking", "paper")(4).robot_id == 4
+    for spec, why in (("nope", "expected module:Class"), ("no_such_module:X", "cannot import"),
+                      ("agents.controller:Nope", "has no Nope"), ("agents.config:Weights", "lacks")):  # fmt: skip
+        with pytest.raises(ConfigError, match=why):
+            controller_class(spec)
+
+
+def test_options_removed_from_presets_are_refused_with_where_to_read_about_them(tmp_path):
+    with pytest.raises(ConfigError, match=r"pairing\.sticky_yields: removed"):
+        load_preset("calibrated", {"pairing.sticky_yields": True})
+    old = tmp_path / "old.toml"
+    old.write_text('base = "calibrated"\n[perception]\ndt = 0.064\n')
+    with pytest.raises(ConfigError, match=r"perception\.dt: the control period is the scenario's run\.dt"):
+        load_preset(str(old))
+
+
+def test_announce_recruit_without_the_announcement_is_refused_by_name():
+    with pytest.raises(ConfigError, match=r"pairing\.announce_recruit"):
+        load_preset("calibrated", {"pairing.announce_recruit": 1.2})
+    with pytest.raises(ConfigError, match=r"pairing\.announce_recruit"):
+        load_preset("announced", {"pairing.announce_recruit": 0.5})
+
+
+def test_angles_stay_finite_for_a_neighbour_straight_behind():
+    ctl = PairingController(0, load_preset("calibrated"))
+    tx = ctl.step(_rx(0, Packet(1, 0.05, math.pi, 0, Payload(bearings=((0, 0.0),)))))
+    assert all(math.isfinite(x) for x in (tx.wheel_left_rpm, tx.wheel_right_rpm, *tx.payload.a))

@@ -1,0 +1,41 @@
+"""The developer tools (dev/, not installed with the package) run and report what they measure."""
+
+from __future__ import annotations
+
+
+def test_the_profiling_tools_run_and_report_what_they_measure():
+    from dev.profile_world import agent_breakdown, profile_agent, profile_world, world_breakdown
+
+    out = world_breakdown(80, 2)
+    assert out.startswith("80 robots") and "board model" in out and "RxBatch.encode" in out
+    assert "us per agent and tick" in profile_agent(10, 3)
+    assert "function calls" in profile_world(80, 2)
+    rows = [line.rsplit(None, 2)[:2] for line in agent_breakdown(10, 3, repeats=2).splitlines()[1:]]
+    parts = {name.strip(): float(us) for name, us in rows}
+    assert set(parts) == {"decode_rx", "of which msgpack.unpackb", "of which bearing blocks", "Controller.step",
+                          "encode (Tx)"}  # fmt: skip
+    assert all(us > 0 for us in parts.values()) and parts["of which msgpack.unpackb"] < parts["decode_rx"]
+
+
+def test_perf_samples_are_split_by_process_and_library():
+    from dev.profile_world import split_samples
+
+    lines = [
+        "  100  7f00 (/usr/lib/libpython3.11.so.1.0)",  # the world's interpreter
+        "  100  7f01 (/venv/numpy/_core/_multiarray_umath.cpython-311-x86_64-linux-gnu.so)",
+        "  201  ffff ([kernel.kallsyms])",  # an agent in the kernel
+        "  202  7f02 (/venv/zenoh/zenoh.abi3.so)",
+        "  202  7f03 (/venv/msgpack/_cmsgpack.cpython-311-x86_64-linux-gnu.so)",
+        "    0  ffff ([kernel.kallsyms])",  # idle
+        "  999  7f04 (/usr/lib/x86_64-linux-gnu/libc.so.6)",  # another process
+        "garbage",
+    ]
+    assert split_samples(lines, world_pid=100, agent_pids={201, 202}) == {
+        ("world", "Python interpreter and C modules"): 1,
+        ("world", "numpy"): 1,
+        ("agents", "kernel"): 1,
+        ("agents", "zenoh"): 1,
+        ("agents", "Python interpreter and C modules"): 1,
+        ("idle", ""): 1,
+        ("other", "libc, libm"): 1,
+    }

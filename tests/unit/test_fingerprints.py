@@ -1,0 +1,66 @@
+"""Every preset's runs stay bit-identical: trajectories of a fixed set of runs against committed fingerprints.
+
+A refactor must not move a single bit of any preset's run, so that every number in docs/ stays true. A
+change that means to change the runs (a new reading of an equation, a new board model) regenerates the
+fingerprints, and the numbers in docs/ that depend on them, with the command beside each:
+
+    python -m tests.unit.test_fingerprints --write
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+FILE = Path(__file__).with_name("fingerprints.json")
+SHORT = {"run.duration_s": 25.0, "stimulus.t_on": 5.0, "stimulus.t_off": 15.0}  # the stimulus inside 25 s
+CHANNELS = {
+    "clean": {},
+    "lossy": {"channel.loss": 0.1, "channel.latency_ms": 64.0, "channel.jitter_ms": 40.0},
+    "bursty": {"channel.model": "gilbert_elliott", "channel.ge_p_gb": 0.1, "channel.ge_p_bg": 0.3,
+               "channel.rx_cap": 5, "channel.range_spread": 0.2, "rab.power_noise_sigma": 0.6},
+}  # fmt: skip
+CASES = {f"{preset}-{ch}": (preset, CHANNELS[ch]) for preset in ("paper", "calibrated", "announced") for ch in CHANNELS}
+
+
+def fingerprint(preset: str, overrides: dict, out: Path) -> str:
+    """sha256 of every array of the run's trajectory.npz (seed 0, in process, as `swarmsplit run` makes it)."""
+    from tools.launch import RunRequest, run
+    from world.scenario import load_scenario
+
+    req = RunRequest(scenario=load_scenario(None, {**SHORT, **overrides}), preset=preset, out=out, record=False,
+                     transport="inproc", progress=False)  # fmt: skip
+    assert run(req).exit_code == 0
+    traj = np.load(out / "trajectory.npz")
+    h = hashlib.sha256()
+    for key in sorted(traj.files):
+        h.update(key.encode())
+        h.update(np.ascontiguousarray(traj[key]).tobytes())
+    return h.hexdigest()
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_every_presets_runs_are_bit_identical_to_the_committed_fingerprints(case, tmp_path):
+    committed = json.loads(FILE.read_text())
+    preset, overrides = CASES[case]
+    got = fingerprint(preset, overrides, tmp_path)
+    assert got == committed["runs"][case], (
+        f"{case}: the trajectory changed (numpy {np.__version__}; the fingerprints were made with numpy "
+        f"{committed['numpy']}). If the change is meant, regenerate them and every number in docs/ that "
+        "depends on them: python -m tests.unit.test_fingerprints --write"
+    )
+
+
+if __name__ == "__main__":
+    if sys.argv[1:] != ["--write"]:
+        raise SystemExit("usage: python -m tests.unit.test_fingerprints --write")
+    with tempfile.TemporaryDirectory() as tmp:
+        runs = {case: fingerprint(p, o, Path(tmp) / case) for case, (p, o) in sorted(CASES.items())}
+    FILE.write_text(json.dumps({"numpy": np.__version__, "runs": runs}, indent=2) + "\n")
+    print(f"wrote {FILE}: {len(runs)} runs")
