@@ -12,6 +12,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
 
+from bus_schema.messages import MAX_DT, MIN_DT
 from support.typed_toml import ConfigError, bounded, build, read_toml, to_dict
 
 
@@ -20,7 +21,7 @@ class RunSection:
     robots: int = bounded(10, min=1, max=5000)
     seed: int = bounded(0, min=0, max=2**32 - 1)
     duration_s: float = bounded(120.0, min=0.0, max=1e6)
-    dt: float = bounded(0.064, min=1e-3, max=1.0)
+    dt: float = bounded(0.064, min=MIN_DT, max=MAX_DT, doc="the control period, s: the one owner of it")
 
 
 @dataclass(frozen=True, slots=True)

@@ -138,3 +138,27 @@ def test_stimulus_in_the_flock_frame_is_turned_by_the_flock_heading_at_t_on():
         plain.sense_batch()
         plain.step({})
     assert plain.stimulus_vectors == pytest.approx(np.array([[5.0, 0.0], [0.0, 5.0]]))
+
+
+@pytest.mark.parametrize("dt", [0.032, 0.1])
+def test_the_scenarios_control_period_reaches_every_equation_of_the_robots(dt):
+    world, link = inproc_world(**{"run.dt": dt, "run.duration_s": 40 * dt, "channel.latency_ms": 2000 * dt})
+    seen_dt, turn_rates = set(), []
+
+    def observe(w):
+        for rid, agent in link.handlers.items():
+            last = agent.controller.last
+            seen_dt.add(w.dt)
+            # eq. 7 on odometry: the turn over the tick divided by the same dt gives back the commanded w
+            turn_rates.append((last.c_own, abs(w.history_omega[w.tick - 2, rid]) if w.tick >= 2 else 0.0))
+
+    assert run(world, link, Lockstep(1.0), observers=[observe]).completed
+    assert world.t == pytest.approx(40 * dt) and seen_dt == {dt}
+    assert all(c == pytest.approx(w, abs=1e-9) for c, w in turn_rates)
+    fresh, arrived = World(world.scenario), []
+    for _ in range(3):  # a latency of 2000 dt ms is two ticks of this dt
+        msgs = fresh.sense_batch().messages()
+        assert {m.dt for m in msgs.values()} == {dt}
+        arrived.append(sorted({(fresh.tick, p.tick) for m in msgs.values() for p in m.packets}))
+        fresh.step({})
+    assert arrived == [[], [], [(2, 0)]]
