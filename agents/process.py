@@ -31,16 +31,21 @@ EXIT_IDLE = 4
 EXIT_CONNECT = 5
 
 
-def add_controller_args(p: argparse.ArgumentParser) -> None:
-    """Which controller a robot runs, and with which preset (shared with `swarmsplit agent`)."""
-    p.add_argument("--preset", default="calibrated", help="controller preset name or TOML file (default: calibrated)")
+def add_controller_arg(p: argparse.ArgumentParser) -> None:
+    """`--controller`, as every command that starts robots takes it."""
     p.add_argument(
         "--controller",
         default=DEFAULT_CONTROLLER,
         metavar="MODULE:CLASS",
-        help="the controller to run: pairing (the paper's, default), flocking (no pairing), or any module:Class "
-        "meeting agents/interface.py",
+        help="the robots' controller: pairing (the paper's, default), flocking (the same without pairing: a "
+        "baseline), or any module:Class that meets agents/interface.py",
     )
+
+
+def add_controller_args(p: argparse.ArgumentParser) -> None:
+    """Which controller a robot runs, and with which preset (shared with `swarmsplit agent`)."""
+    p.add_argument("--preset", default="calibrated", help="controller preset name or TOML file (default: calibrated)")
+    add_controller_arg(p)
     p.add_argument(
         "--set",
         action="append",

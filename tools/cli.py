@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.interface import DEFAULT_CONTROLLER
+from agents.process import add_controller_arg, add_controller_args
 from support.typed_toml import ConfigError, parse_sets
 from tools.sweep import default_jobs
 
@@ -66,16 +66,6 @@ def _add_run_args(p: argparse.ArgumentParser, out_default: str = "runs/<time>-se
     )
     p.add_argument("--no-record", action="store_true", help="do not write the rerun recording")
     add_controller_arg(p)
-
-
-def add_controller_arg(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--controller",
-        default=DEFAULT_CONTROLLER,
-        metavar="MODULE:CLASS",
-        help="the robots' controller: pairing (the paper's, default), flocking (the same without pairing: a "
-        "baseline), or any module:Class that meets agents/interface.py",
-    )
 
 
 def scenario_from_args(args: argparse.Namespace) -> Any:
@@ -524,11 +514,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--id", type=int, help="robot id")
     g.add_argument("--ids", help="several robot ids, e.g. 0-4 or 0,2,5")
     p.add_argument("--run", required=True, help="run id the world printed")
-    p.add_argument("--preset", default="calibrated", help="controller preset (default: calibrated)")
-    add_controller_arg(p)
-    p.add_argument(
-        "--set", action="append", default=[], metavar="KEY=VALUE", help="override a preset field (repeatable)"
-    )
+    add_controller_args(p)
     p.add_argument("--mode", default="client", choices=("peer", "client", "router"))
     p.add_argument("--connect", action="append", default=[], metavar="ENDPOINT", help="the world's endpoint")
     p.add_argument("--zenoh-config", default=None, metavar="FILE.json5")
