@@ -7,13 +7,10 @@ give only what it changes. docs/method.md says which field selects which reading
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, field
-from importlib import resources
-from pathlib import Path
 from typing import Any, Literal
 
-from support.typed_toml import ConfigError, apply_overrides, bounded, build, read_toml, to_dict
+from support.typed_toml import ConfigError, bounded, build, named_or_file, to_dict
 
 PRESETS = ("paper", "calibrated", "announced")
 
@@ -57,6 +54,10 @@ class Force:
     sigma_m: float = bounded(0.01, min=1e-5, max=1.0)
     k_f: float = bounded(4.0, min=0.0)
     min_gap_m: float = bounded(0.001, min=1e-6, max=0.1, doc="x is clamped to this: f is finite at contact")
+    direction: Literal["bearing", "heading"] = bounded(
+        "bearing",
+        doc="eq. 11: f(d_ij) along the bearing of j, or along theta_j, j's relative heading, as printed",
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -119,6 +120,14 @@ class Perception:
     neighbor_memory_ticks: int = bounded(
         0, min=0, max=1000, doc="keep a neighbour this many ticks after its last packet"
     )
+    track_headings: bool = bounded(
+        False,
+        doc="carry each neighbour's relative heading and bearing between the packets that give them, turned by my "
+        "odometry and by its turn read from its control vector (docs/method.md, 'Perception on the real board')",
+    )
+    range_window_ticks: int = bounded(
+        1, min=1, max=100, doc="range: the log-domain median of the last this many of the sender's ticks (1: the last)"
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -156,22 +165,6 @@ def _dotted(data: dict[str, Any]) -> list[str]:
     return [f"{k}.{f}" for k, table in data.items() if isinstance(table, dict) for f in table]
 
 
-def preset_tables(name_or_path: str, seen: tuple[str, ...] = ()) -> tuple[str, dict[str, Any]]:
+def preset_tables(name_or_path: str) -> tuple[str, dict[str, Any]]:
     """Where a preset comes from and its tables, those of its `base` preset (if any) under its own."""
-    if name_or_path in PRESETS:
-        where = f"preset {name_or_path}"
-        data = tomllib.loads(resources.files("agents").joinpath(f"presets/{name_or_path}.toml").read_text())
-    else:
-        p = Path(name_or_path)
-        if not (p.suffix == ".toml" or p.exists()):
-            raise ConfigError(f"preset {name_or_path!r}: not one of {list(PRESETS)} and not a TOML file")
-        where, data = str(p), read_toml(p)
-    if "base" not in data:
-        return where, data
-    base = data.pop("base")
-    if not isinstance(base, str) or base not in PRESETS or base in (*seen, name_or_path):
-        raise ConfigError(f"{where}: base: expected a preset name, one of {list(PRESETS)} and not itself, got {base!r}")
-    _, under = preset_tables(base, (*seen, name_or_path))
-    own = {f"{k}.{f}": v for k, table in data.items() if isinstance(table, dict) for f, v in table.items()}
-    own |= {k: v for k, v in data.items() if not isinstance(v, dict)}
-    return where, apply_overrides(under, own)
+    return named_or_file(name_or_path, kind="preset", package="agents", folder="presets", names=PRESETS)

@@ -48,11 +48,16 @@ class PairingController:
         f, pc = config.force, config.pairing
         self._force = cm.force_law(law=f.law, units=f.units, sigma_m=f.sigma_m, k_f=f.k_f,
                                    robot_radius_m=platform.robot_radius_m, min_gap_m=f.min_gap_m)  # fmt: skip
+        pe, mo = config.perception, config.motion
         self.table = NeighbourTable(
             self.robot_id,
-            memory_ticks=config.perception.neighbor_memory_ticks,
+            memory_ticks=pe.neighbor_memory_ticks,
             intensity_source=pc.intensity_source,
             window_ticks=pc.relative_window_ticks,
+            track_headings=pe.track_headings,
+            range_window_ticks=pe.range_window_ticks,
+            k_w=mo.k_w,
+            w_max=mo.w_max,
         )
         self.pairing = LeaderChoice(self.robot_id, pc)
         self.announcement = Announcement(pc)
@@ -89,7 +94,10 @@ class PairingController:
     def _terms(self, seen: list[Seen], leader: int | None, rx: Rx) -> tuple[cm.Vec, cm.Vec, cm.Vec, cm.Vec]:
         """h, p, d and s of eq. 9, in my body frame."""
         h = cm.alignment([n.phi for n in seen if n.phi is not None])  # eq. 10
-        p = cm.position_term([(n.range_m, n.bearing) for n in seen], self._force)  # eq. 11-12
+        if self.config.force.direction == "bearing":
+            p = cm.position_term([(n.range_m, n.bearing) for n in seen], self._force)  # eq. 11-12
+        else:  # eq. 11 as printed: along theta_j, the relative heading of eq. 10
+            p = cm.position_term([(n.range_m, n.phi) for n in seen if n.phi is not None], self._force)
         lead = next((n for n in seen if n.id == leader), None) if leader is not None else None
         # a_l from l's frame into mine: turned by the relative heading phi_il (docs/method.md, "What a_l is")
         a_l = cm.rotate(lead.payload.a, lead.phi) if lead is not None and lead.phi is not None else None

@@ -1,28 +1,44 @@
 """Perception: what one robot knows of its neighbours, from what its range-and-bearing board received.
 
-The first stage of the controller's pipeline (docs/method.md, "The controller"): each tick the table takes
-the packets of the tick's Rx, keeps the newest packet of every neighbour (packets may arrive late and out of
-order), forgets a neighbour `memory_ticks` after its last packet, and gives for each neighbour what the later
-stages use: its measured range and bearing, its relative heading phi_ij (eq. 3) when it reported a bearing of
-me, and its stimulus intensity c_j (eq. 7).
+The first stage of the controller's pipeline (docs/method.md, "The controller"). Each tick the table takes
+the packets of the tick's Rx, keeps the newest packet of every neighbour by the sender's tick (packets may
+arrive late and out of order), forgets a neighbour `memory_ticks` after its last packet, and gives for each
+neighbour what the later stages use: its range and bearing, its relative heading phi_ij (eq. 3) and its
+stimulus intensity c_j (eq. 7).
+
+With `track_headings` (docs/method.md, "Perception on the real board") it also keeps what a real board cannot
+give every tick:
+
+- a bearing measured some ticks ago is turned by the robot's own rotation since (its odometry): the
+  neighbour is where it was, seen from a robot that has turned;
+- the relative heading phi_ij is formed whenever j's broadcast carries j's bearing of me (a payload budget
+  or a lost packet may leave it out for ticks), and between two such packets it is carried forward by the
+  turn of each: mine from my odometry, j's from the control vector j broadcasts (eq. 16, with my own gains);
+- the intensity c_j is the rate of change of that tracked phi_ij over the last `window_ticks` of my ticks.
+
+With `range_window_ticks` > 1 the range is the median, in the log domain, of the measurements of the last
+that many of the sender's ticks: a lognormal range noise is symmetric there, and the median drops outliers.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
 from agents import control_math as cm
 from bus_schema.messages import Packet, Payload, Rx
 
+HEADING_HISTORY_TICKS = 1024  # my own odometric heading is kept this long, to turn old measurements
+
 
 class Seen(NamedTuple):
     """One neighbour as this robot perceives it this tick (a named tuple: built for every neighbour every tick)."""
 
     id: int
-    range_m: float  # measured centre distance (eq. 4-6, by its board)
-    bearing: float  # measured bearing in my body frame (eq. 2)
-    phi: float | None  # relative heading phi_ij (eq. 3); None when j reported no bearing of me
+    range_m: float  # centre distance (eq. 4-6, by its board; the log-domain median of several with a window)
+    bearing: float  # bearing in my body frame now (eq. 2)
+    phi: float | None  # relative heading phi_ij (eq. 3); None when unknown
     c: float  # stimulus intensity c_j (eq. 7), as the preset's intensity source gives it
     payload: Payload  # what j broadcast
 
@@ -31,38 +47,74 @@ class Seen(NamedTuple):
 class _Entry:
     packet: Packet  # the newest packet heard from this neighbour
     arrived_tick: int
-    phi_history: list[tuple[int, float]] = field(default_factory=list)  # (j's measuring tick, phi_ij)
+    measured_tick: int  # when the board measured its range and bearing
+    phi_history: list[tuple[int, float]] = field(default_factory=list)  # (tick, phi_ij)
+    log_ranges: list[tuple[int, float]] = field(default_factory=list)  # (sender's tick, log range)
+    phi: float | None = None  # tracked relative heading (track_headings), as of `phi_tick`
+    phi_tick: int = -1
 
 
 class NeighbourTable:
     """The neighbour table of one robot: updated from each Rx, read as a list of `Seen`."""
 
-    def __init__(self, robot_id: int, *, memory_ticks: int, intensity_source: str, window_ticks: int) -> None:
+    def __init__(
+        self,
+        robot_id: int,
+        *,
+        memory_ticks: int,
+        intensity_source: str,
+        window_ticks: int,
+        track_headings: bool = False,
+        range_window_ticks: int = 1,
+        k_w: float = 5.0,
+        w_max: float = 6.28,
+    ) -> None:
         if intensity_source not in ("broadcast", "relative"):
             raise ValueError(f"intensity source {intensity_source!r}: expected 'broadcast' or 'relative'")
         self.robot_id = robot_id
         self.memory_ticks = memory_ticks
         self.relative = intensity_source == "relative"
         self.window_ticks = window_ticks
-        self._table: dict[int, _Entry] = {}  # in the order neighbours were first heard: the order of every sum
+        self.track = track_headings
+        self.range_window = range_window_ticks
+        self.k_w, self.w_max = k_w, w_max  # to read a neighbour's turn from its control vector (eq. 16)
+        self.reset()
 
     def reset(self) -> None:
-        self._table = {}
+        self._table: dict[int, _Entry] = {}  # in the order neighbours were first heard: the order of every sum
+        self._heading = 0.0  # my own heading by odometry, from the first Rx
+        self._headings: dict[int, float] = {}  # tick -> my odometric heading then
 
     def update(self, rx: Rx) -> list[Seen]:
         """Take this tick's packets; return every neighbour still known, in the table's order."""
         me, tick, table = self.robot_id, rx.tick, self._table
+        if self.track:
+            self._heading += rx.odometry[1]
+            self._headings[tick] = self._heading
+            self._headings.pop(tick - HEADING_HISTORY_TICKS, None)
+        fresh: set[int] = set()
         for pk in rx.packets:
             if pk.sender == me:
                 continue
             old = table.get(pk.sender)
             if old is None:
-                table[pk.sender] = _Entry(pk, tick)
+                table[pk.sender] = old = _Entry(pk, tick, tick - pk.age)
             elif pk.tick > old.packet.tick:  # a late packet older than the one kept is ignored
-                old.packet, old.arrived_tick = pk, tick
+                old.packet, old.arrived_tick, old.measured_tick = pk, tick, tick - pk.age
+            else:
+                continue
+            fresh.add(pk.sender)
+            if self.range_window > 1:
+                old.log_ranges.append((pk.tick, math.log(max(pk.range_m, 1e-6))))
+                while old.log_ranges[0][0] <= pk.tick - self.range_window:
+                    del old.log_ranges[0]
         for rid in [r for r, e in table.items() if tick - e.arrived_tick > self.memory_ticks]:
             del table[rid]
+        if self.track:
+            return [self._tracked(rid, e, rx, rid in fresh) for rid, e in table.items()]
         return [self._seen(rid, e, rx.dt) for rid, e in table.items()]
+
+    # ------------------------------------------------------------------ as printed (one packet at a time)
 
     def _seen(self, rid: int, entry: _Entry, dt: float) -> Seen:
         pk = entry.packet
@@ -74,7 +126,7 @@ class NeighbourTable:
             c = 0.0  # no relative heading, no rate of change of it
         else:
             c = self._relative_intensity(entry, phi, dt)
-        return Seen(rid, pk.range_m, pk.bearing, phi, c, pk.payload)
+        return Seen(rid, self._range(entry), pk.bearing, phi, c, pk.payload)
 
     def _relative_intensity(self, entry: _Entry, phi: float, dt: float) -> float:
         """Record phi_ij at j's measuring tick and differentiate over the last `window_ticks` ticks (eq. 7)."""
@@ -85,6 +137,45 @@ class NeighbourTable:
                 del hist[: -(self.window_ticks + 1)]
         return relative_intensity(hist, dt)
 
+    def _range(self, entry: _Entry) -> float:
+        if self.range_window <= 1 or not entry.log_ranges:
+            return entry.packet.range_m
+        return math.exp(_median([lr for _, lr in entry.log_ranges]))
+
+    # ------------------------------------------------------------------ tracked between packets
+
+    def _tracked(self, rid: int, entry: _Entry, rx: Rx, fresh: bool) -> Seen:
+        pk, tick = entry.packet, rx.tick
+        turned = self._turned_since(entry.measured_tick)
+        bearing = cm.wrap(pk.bearing - turned)  # the neighbour where it was, seen from the robot as it is now
+        w_j = cm.angular_speed(pk.payload.a, self.k_w, self.w_max)  # its turn, from its control vector (eq. 16)
+        beta_ji = pk.payload.bearing_of(self.robot_id) if fresh else None
+        if beta_ji is not None:
+            # eq. 3 as of the measurement, then carried to now by both turns since
+            age = tick - entry.measured_tick
+            entry.phi = cm.wrap(cm.relative_heading(pk.bearing, beta_ji) - turned + w_j * age * rx.dt)
+            entry.phi_tick = tick
+        elif entry.phi is not None and entry.phi_tick < tick:
+            mine = self._heading - self._headings.get(entry.phi_tick, self._heading)
+            entry.phi = cm.wrap(entry.phi - mine + w_j * (tick - entry.phi_tick) * rx.dt)
+            entry.phi_tick = tick
+        phi = entry.phi
+        if not self.relative:
+            c = pk.payload.c
+        elif phi is None:
+            c = 0.0
+        else:
+            hist = entry.phi_history
+            hist.append((tick, phi))
+            while hist[0][0] < tick - self.window_ticks:
+                del hist[0]
+            c = relative_intensity(hist, rx.dt)
+        return Seen(rid, self._range(entry), bearing, phi, c, pk.payload)
+
+    def _turned_since(self, tick: int) -> float:
+        """My own rotation (odometry) from `tick` to now."""
+        return self._heading - self._headings.get(tick, self._heading)
+
 
 def relative_intensity(hist: list[tuple[int, float]], dt: float) -> float:
     # eq. 7 on eq. 3's relative heading: c_j = |wrap(phi_ij(t1) - phi_ij(t0))| / (t1 - t0), over j's history
@@ -92,3 +183,9 @@ def relative_intensity(hist: list[tuple[int, float]], dt: float) -> float:
         return 0.0
     (t0, p0), (t1, p1) = hist[0], hist[-1]
     return abs(cm.wrap(p1 - p0)) / ((t1 - t0) * dt)
+
+
+def _median(values: list[float]) -> float:
+    s = sorted(values)
+    n = len(s)
+    return s[n // 2] if n % 2 else 0.5 * (s[n // 2 - 1] + s[n // 2])

@@ -9,7 +9,7 @@ Wire form (short keys keep packets small):
     Payload  {"c": turn rate >= 0, "w": commanded turn rate, "a": [x, y] control vector (body frame),
               "b": bin, one 12-byte record per neighbour heard: uint32 id, float64 bearing (little-endian),
               "l": paired neighbour id or -1}
-    Packet   [sender, range_m, bearing_rad, measured_tick, Payload]
+    Packet   [sender, range_m, bearing_rad, sender_tick, age_ticks, Payload]
     Rx       {"v", "k": "rx", "id", "tick", "t", "dt": control period s, "odo": [distance_m, dtheta_rad],
               "pk": [Packet...], "stim": [x, y] | None}
     Tx       {"v", "k": "tx", "id", "tick", "wl": rpm, "wr": rpm, "p": Payload}
@@ -27,13 +27,14 @@ from typing import Any, NamedTuple
 
 import msgpack
 
-SCHEMA_VERSION = 4  # 2: bearings as one binary block; 4: the control period "dt" in every Rx, no payload epoch
+SCHEMA_VERSION = 4  # 2: bearings as one binary block; 4: "dt" in every Rx, a packet's age, no payload epoch
 
 MAX_MESSAGE_BYTES = 1 << 20
 MAX_PACKETS = 4096
 MAX_BEARINGS = 4096
 MAX_ROBOT_ID = 1_000_000
 MAX_TICK = 1 << 40
+MAX_AGE = 0xFFFF  # a packet's age travels as a uint16
 MAX_ABS_VALUE = 1e9
 MAX_REASON_CHARS = 256
 MIN_DT, MAX_DT = 1e-3, 1.0  # the control period's bounds, as the scenario validates them
@@ -69,8 +70,9 @@ class Packet(NamedTuple):
     sender: int
     range_m: float
     bearing: float  # rad, in the receiver's body frame
-    tick: int  # tick at which the board measured it
+    tick: int  # the sender's tick: the tick at which it broadcast this payload
     payload: Payload
+    age: int = 0  # ticks since the board measured range and bearing (channel.measure_at: 0 when on arrival)
 
 
 @dataclass(frozen=True, slots=True)
@@ -156,7 +158,7 @@ def _rx_bytes(msg: Rx, payload_bytes: Any) -> bytes:
     parts = [rx_head(msg.robot_id, msg.tick, msg.t, msg.dt, msg.odometry, len(packets))]
     head = _PACKET_HEAD.pack
     for p in packets:
-        parts.append(head(0x95, 0xCE, p.sender, 0xCB, p.range_m, 0xCB, p.bearing, 0xCF, p.tick))
+        parts.append(head(0x96, 0xCE, p.sender, 0xCB, p.range_m, 0xCB, p.bearing, 0xCF, p.tick, 0xCD, p.age))
         parts.append(payload_bytes(p.payload))
     parts.append(rx_tail(msg.stimulus))
     return b"".join(parts)
@@ -174,10 +176,10 @@ def rx_tail(stimulus: tuple[float, float] | None) -> bytes:
     return _K_STIM + _PACK(None if stimulus is None else [float(stimulus[0]), float(stimulus[1])])
 
 
-# A packet's head on the wire: fixarray of 5, then uint32 sender, float64 range, float64 bearing, uint64 tick
-# (big-endian, as msgpack writes them); its payload follows. `bus_schema.rx_batch` writes the same bytes
+# A packet's head on the wire: fixarray of 6, then uint32 sender, float64 range, float64 bearing, uint64 tick,
+# uint16 age (big-endian, as msgpack writes them); its payload follows. `bus_schema.rx_batch` writes the same bytes
 # from numpy arrays.
-_PACKET_HEAD = struct.Struct(">BBIBdBdBQ")
+_PACKET_HEAD = struct.Struct(">BBIBdBdBQBH")
 PACKET_HEAD_BYTES = _PACKET_HEAD.size
 
 
@@ -390,24 +392,25 @@ def _unpack(data: Any, kind: str, required: tuple[str, ...]) -> dict[str, Any]:
 
 
 def _packet_fast(item: Any) -> Packet:
-    if type(item) is not list or len(item) != 5:
+    if type(item) is not list or len(item) != 6:
         raise _Invalid
-    sender, rng, brg, tick, payload = item
+    sender, rng, brg, tick, age, payload = item
     if (type(sender) is not int or not 0 <= sender <= MAX_ROBOT_ID or type(tick) is not int or not 0 <= tick <= MAX_TICK
             or type(rng) not in _NUM or not 0.0 <= rng <= MAX_ABS_VALUE or type(brg) not in _NUM
-            or not -_ANGLE <= brg <= _ANGLE):  # fmt: skip
+            or not -_ANGLE <= brg <= _ANGLE or type(age) is not int or not 0 <= age <= MAX_AGE):  # fmt: skip
         raise _Invalid
-    return Packet(sender, float(rng), float(brg), tick, _payload_fast(payload))
+    return Packet(sender, float(rng), float(brg), tick, _payload_fast(payload), age)
 
 
 def _packet_checked(item: Any, n: int) -> Packet:
-    pk = _list(item, f"rx.pk[{n}]", 5, exact=5)
+    pk = _list(item, f"rx.pk[{n}]", 6, exact=6)
     return Packet(
         sender=_int(pk[0], f"rx.pk[{n}].sender", 0, MAX_ROBOT_ID),
         range_m=_float(pk[1], f"rx.pk[{n}].range", 0.0),
         bearing=_float(pk[2], f"rx.pk[{n}].bearing", -_ANGLE, _ANGLE),
         tick=_int(pk[3], f"rx.pk[{n}].tick"),
-        payload=_payload(pk[4], f"rx.pk[{n}].payload"),
+        age=_int(pk[4], f"rx.pk[{n}].age", 0, MAX_AGE),
+        payload=_payload(pk[5], f"rx.pk[{n}].payload"),
     )
 
 

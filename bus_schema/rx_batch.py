@@ -16,13 +16,15 @@ import numpy as np
 
 from bus_schema.messages import PACKET_HEAD_BYTES, Packet, Payload, Rx, encode_all, encode_payload, rx_head, rx_tail
 
-# one packet as the board measured it: who sent it, range and bearing as measured, the measuring tick
-PACKET_DTYPE = np.dtype([("sender", np.int64), ("range", np.float64), ("bearing", np.float64), ("tick", np.int64)])
+# one packet as the board measured it: who sent it, range and bearing as measured, the sender's tick (its
+# payload's) and the tick the board measured range and bearing
+PACKET_DTYPE = np.dtype([("sender", np.int64), ("range", np.float64), ("bearing", np.float64), ("tick", np.int64),
+                         ("measured", np.int64)])  # fmt: skip
 
-# messages._PACKET_HEAD (">BBIBdBdBQ") as a numpy record: the msgpack type byte before each field
+# messages._PACKET_HEAD (">BBIBdBdBQBH") as a numpy record: the msgpack type byte before each field
 PACKET_HEAD_DTYPE = np.dtype(
-    [("array5", "u1"), ("t_sender", "u1"), ("sender", ">u4"), ("t_range", "u1"), ("range", ">f8"),
-     ("t_bearing", "u1"), ("bearing", ">f8"), ("t_tick", "u1"), ("tick", ">u8")]
+    [("array6", "u1"), ("t_sender", "u1"), ("sender", ">u4"), ("t_range", "u1"), ("range", ">f8"),
+     ("t_bearing", "u1"), ("bearing", ">f8"), ("t_tick", "u1"), ("tick", ">u8"), ("t_age", "u1"), ("age", ">u2")]
 )  # fmt: skip
 assert PACKET_HEAD_DTYPE.itemsize == PACKET_HEAD_BYTES
 
@@ -48,14 +50,15 @@ class RxBatch:
     def messages(self) -> dict[int, Rx]:
         """Every robot's Rx as a message."""
         pk = self.packets
-        cols = zip(pk["sender"].tolist(), pk["range"].tolist(), pk["bearing"].tolist(), pk["tick"].tolist(),
+        ages = (self.tick - pk["measured"]).tolist()
+        cols = zip(pk["sender"].tolist(), pk["range"].tolist(), pk["bearing"].tolist(), pk["tick"].tolist(), ages,
                    strict=True)  # fmt: skip
         if len(self.payloads) == 1:
             ((k0, log),) = self.payloads.items()
-            packets = [Packet(s, r, b, k0, log[s]) for s, r, b, _ in cols]
+            packets = [Packet(s, r, b, k0, log[s], g) for s, r, b, _, g in cols]
         else:
             logs = self.payloads
-            packets = [Packet(s, r, b, k, logs[k][s]) for s, r, b, k in cols]
+            packets = [Packet(s, r, b, k, logs[k][s], g) for s, r, b, k, g in cols]
         o, odo, stim, tick, t, dt = self.offsets, self.odometry, self.stimulus, self.tick, self.t, self.dt
         return {
             rid: Rx(rid, tick, t, dt, (odo[rid][0], odo[rid][1]), tuple(packets[o[rid] : o[rid + 1]]), stim.get(rid))
@@ -78,7 +81,7 @@ class RxBatch:
                     b = memo[id(p)] = encode_payload(p)
                 table[s] = b
             payload_bytes[rows] = table[senders[rows]]
-        heads = packet_heads(senders, pk["range"], pk["bearing"], ticks)
+        heads = packet_heads(senders, pk["range"], pk["bearing"], ticks, self.tick - pk["measured"])
         return encode_rx_arrays(self.tick, self.t, self.dt, self.odometry, self.stimulus, self.offsets, heads,
                                 payload_bytes.tolist())  # fmt: skip
 
@@ -101,12 +104,15 @@ class RxMessages:
         return encode_all(self.rx)
 
 
-def packet_heads(sender: np.ndarray, range_m: np.ndarray, bearing: np.ndarray, tick: np.ndarray) -> list[bytes]:
-    """The wire head of each packet (sender, range, bearing, measuring tick), one bytes object per packet."""
+def packet_heads(
+    sender: np.ndarray, range_m: np.ndarray, bearing: np.ndarray, tick: np.ndarray, age: np.ndarray
+) -> list[bytes]:
+    """The wire head of each packet (sender, range, bearing, the sender's tick, age), one bytes object each."""
     m = len(sender)
     h = np.empty(m, dtype=PACKET_HEAD_DTYPE)
-    h["array5"], h["t_sender"], h["t_range"], h["t_bearing"], h["t_tick"] = 0x95, 0xCE, 0xCB, 0xCB, 0xCF
-    h["sender"], h["range"], h["bearing"], h["tick"] = sender, range_m, bearing, tick
+    h["array6"], h["t_sender"], h["t_range"], h["t_bearing"] = 0x96, 0xCE, 0xCB, 0xCB
+    h["t_tick"], h["t_age"] = 0xCF, 0xCD
+    h["sender"], h["range"], h["bearing"], h["tick"], h["age"] = sender, range_m, bearing, tick, age
     raw = h.tobytes()
     size = PACKET_HEAD_BYTES
     return [raw[k : k + size] for k in range(0, m * size, size)]

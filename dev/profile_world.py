@@ -166,7 +166,7 @@ def agent_breakdown(n: int, ticks: int, repeats: int = 5) -> str:
     frames = _agent_frames(n, ticks)
     data = [(rid, b) for frame in frames for rid, b in frame.items()]
     rxs = [(rid, decode_rx(b)) for rid, b in data]
-    blocks = [pk[4]["b"] for _rid, b in data for pk in msgpack.unpackb(b)["pk"]]  # every payload's bearings
+    blocks = [pk[-1]["b"] for _rid, b in data for pk in msgpack.unpackb(b)["pk"]]  # every payload's bearings
 
     def best_us(run: Any, setup: Any = lambda: None) -> float:
         times = []

@@ -12,6 +12,7 @@ import math
 import tomllib
 import types
 import typing
+from importlib import resources
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -142,6 +143,31 @@ def read_toml(path: str | Path) -> dict[str, Any]:
         raise ConfigError(f"{p}: no such file") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p}: not valid TOML ({exc})") from None
+
+
+def named_or_file(
+    name_or_path: str, *, kind: str, package: str, folder: str, names: tuple[str, ...], seen: tuple[str, ...] = ()
+) -> tuple[str, dict[str, Any]]:
+    """Where a data file comes from and its tables: one of `names` (a TOML file shipped in `package/folder/`) or
+    a path to a TOML file; a file may start from a named one (`base = "..."`) and give only what it changes,
+    its tables laid over those of its base."""
+    if name_or_path in names:
+        where = f"{kind} {name_or_path}"
+        data = tomllib.loads(resources.files(package).joinpath(f"{folder}/{name_or_path}.toml").read_text())
+    else:
+        p = Path(name_or_path)
+        if not (p.suffix == ".toml" or p.exists()):
+            raise ConfigError(f"{kind} {name_or_path!r}: not one of {list(names)} and not a TOML file")
+        where, data = str(p), read_toml(p)
+    if "base" not in data:
+        return where, data
+    base = data.pop("base")
+    if not isinstance(base, str) or base not in names or base in (*seen, name_or_path):
+        raise ConfigError(f"{where}: base: expected a {kind} name, one of {list(names)} and not itself, got {base!r}")
+    _, under = named_or_file(base, kind=kind, package=package, folder=folder, names=names, seen=(*seen, name_or_path))
+    own = {f"{k}.{f}": v for k, table in data.items() if isinstance(table, dict) for f, v in table.items()}
+    own |= {k: v for k, v in data.items() if not isinstance(v, dict)}
+    return where, apply_overrides(under, own)
 
 
 def build(cls: type[T], data: dict[str, Any], *, where: str, overrides: dict[str, Any] | None = None) -> T:

@@ -166,6 +166,7 @@ def print_summary(s: dict[str, Any], out: Path) -> None:
     if not s["split"]:
         failed = [k for k, ok in s["split_checks"].items() if not ok]
         lines.insert(3, f"split criteria not met: {', '.join(failed)}")
+    lines += [f"warning: {w}" for w in s.get("warnings", [])]
     print("\n".join(lines))
 
 

@@ -14,6 +14,10 @@ Every packet is measured by the receiving board at the tick it is sent and deliv
   (`normal`: N(0, jitter_ms^2); `exponential`: Exp(mean jitter_ms); `uniform`: U(-jitter_ms, jitter_ms)).
   With `reorder = false` a link never delivers a packet before one sent earlier on it (FIFO);
   with `reorder = true` jitter may reorder packets, and receivers keep the newest by measurement tick.
+- `loss_at_range` (with `bernoulli`): loss grows with distance, p(d) = loss + (loss_at_range - loss) (d / R)^k
+  with k = `loss_exponent`, d the true centre distance and R the board's range.
+- `collision_per_packet`: loss with load: a packet that arrives at a board with m others in the same tick
+  survives with probability (1 - q)^m, independently (frames that overlap in time corrupt each other).
 - `rx_cap`: a board decodes at most this many packets per tick; when more arrive in one tick the
   overlapping frames are lost, not separated: a random subset of `rx_cap` survives (0: no cap).
 """
@@ -30,16 +34,20 @@ import numpy as np
 class ChannelCounters:
     sent: int = 0
     delivered: int = 0
-    dropped: int = 0  # lost on the channel (Bernoulli or Gilbert-Elliott)
+    dropped: int = 0  # lost on the channel (Bernoulli, Gilbert-Elliott, distance)
     collided: int = 0  # lost at a receiver over its per-tick cap
+    collided_load: int = 0  # lost to overlapping frames at a receiver (collision_per_packet)
+    out_of_range: int = 0  # measured on delivery, the sender no longer within range
 
     def as_dict(self, in_flight: int = 0) -> dict[str, int]:
         return {
             "sent": self.sent,
             "delivered": self.delivered,
-            "dropped": self.dropped + self.collided,
+            "dropped": self.dropped + self.collided + self.collided_load + self.out_of_range,
             "dropped_channel": self.dropped,
             "dropped_cap": self.collided,
+            "dropped_collision": self.collided_load,
+            "dropped_out_of_range": self.out_of_range,
             "in_flight": in_flight,
         }
 
@@ -61,14 +69,21 @@ class Channel:
     jitter: str = "normal"
     reorder: bool = True
     rx_cap: int = 0
+    loss_at_range: float | None = None
+    loss_exponent: float = 2.0
+    range_m: float = 1.0  # R of the distance-dependent loss
+    collision_per_packet: float = 0.0
     counters: ChannelCounters = field(default_factory=ChannelCounters)
     _queue: dict[int, list[tuple[np.ndarray, np.ndarray]]] = field(default_factory=lambda: defaultdict(list))
     _bad: dict[tuple[int, int], bool] = field(default_factory=dict)
     _last_due: dict[tuple[int, int], int] = field(default_factory=dict)
 
-    def _lost(self, senders: np.ndarray, receivers: np.ndarray) -> np.ndarray:
+    def _lost(self, senders: np.ndarray, receivers: np.ndarray, distance: np.ndarray | None) -> np.ndarray:
         m = len(receivers)
         if self.model == "bernoulli":
+            if self.loss_at_range is not None and distance is not None:
+                p = self.loss + (self.loss_at_range - self.loss) * (distance / self.range_m) ** self.loss_exponent
+                return self.rng.random(m) < np.clip(p, 0.0, 1.0)
             return self.rng.random(m) < self.loss if self.loss > 0.0 else np.zeros(m, dtype=bool)
         if self.model == "gilbert_elliott":
             u_step, u_loss = self.rng.random(m), self.rng.random(m)
@@ -94,14 +109,21 @@ class Channel:
                 raise ValueError(f"channel.jitter {self.jitter!r}: expected normal, exponential or uniform")
         return np.maximum(np.rint(delay_ms / (1000.0 * self.dt)), 0).astype(np.int64)
 
-    def send(self, tick: int, senders: np.ndarray, receivers: np.ndarray, records: np.ndarray) -> None:
+    def send(
+        self,
+        tick: int,
+        senders: np.ndarray,
+        receivers: np.ndarray,
+        records: np.ndarray,
+        distance: np.ndarray | None = None,
+    ) -> None:
         """Queue the packets sent at `tick`: record n (any array, one row per packet) goes from senders[n] to
-        receivers[n]. The channel only selects and reorders rows; it never looks inside them."""
+        receivers[n], `distance[n]` apart. The channel only selects and reorders rows; it never looks inside."""
         m = len(records)
         if m == 0:
             return
         self.counters.sent += m
-        lost = self._lost(senders, receivers)
+        lost = self._lost(senders, receivers, distance)
         n_lost = int(lost.sum())
         self.counters.dropped += n_lost
         if n_lost:
@@ -140,10 +162,20 @@ class Channel:
         else:
             receivers = np.concatenate([c[0] for c in chunks])
             records = np.concatenate([c[1] for c in chunks])
+        if self.collision_per_packet > 0.0 and len(receivers) > 1:
+            receivers, records = self._collide(receivers, records)
         if self.rx_cap > 0 and len(receivers) > self.rx_cap:
             receivers, records = self._cap(receivers, records)
         self.counters.delivered += len(receivers)
         return receivers, records
+
+    def _collide(self, receivers: np.ndarray, records: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Each packet survives with (1 - q)^m, m the other packets arriving at its board this tick."""
+        _, inverse, counts = np.unique(receivers, return_inverse=True, return_counts=True)
+        others = counts[inverse] - 1
+        lost = self.rng.random(len(receivers)) >= (1.0 - self.collision_per_packet) ** others
+        self.counters.collided_load += int(lost.sum())
+        return receivers[~lost], records[~lost]
 
     def _cap(self, receivers: np.ndarray, records: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Keep a random `rx_cap` of each receiver's packets, receivers taken in the order they first appear."""

@@ -3,8 +3,9 @@
 Group: connected component of the "within R" graph on true positions. Polarization: norm of the
 mean heading unit vector. The `split` verdict follows the reproduction issue: one aligned group at
 t_on; at the end one group per stimulus direction, each with exactly one stimulated robot, at least
-2 robots and polarization >= 0.9; membership unchanged over the last 20 s; mean |w| < 0.1 rad/s
-over the last 10 s.
+2 robots and polarization >= 0.9, the groups heading apart (their mean headings at least 30 degrees
+from each other: they part, as the paper's Fig. 5 shows, rather than one drifting off while the rest
+carry on); membership unchanged over the last 20 s; mean |w| < 0.1 rad/s over the last 10 s.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ STABLE_WINDOW_S = 20.0
 OMEGA_WINDOW_S = 10.0
 OMEGA_MAX = 0.1
 MIN_GROUP_SIZE = 2
+HEADINGS_APART_DEG = 30.0
 
 
 def group_labels(xy: np.ndarray, radius: float) -> np.ndarray:
@@ -65,6 +67,16 @@ def polarization(theta: np.ndarray) -> float:
     return float(np.abs(np.exp(1j * np.asarray(theta)).mean()))
 
 
+def min_separation_deg(headings_deg: list[float]) -> float:
+    """The smallest angle between any two of these headings (degrees, on the circle)."""
+    out = 360.0
+    for a in range(len(headings_deg)):
+        for b in range(a + 1, len(headings_deg)):
+            d = abs(headings_deg[a] - headings_deg[b]) % 360.0
+            out = min(out, min(d, 360.0 - d))
+    return out
+
+
 @dataclass(frozen=True, slots=True)
 class SplitReport:
     """The split verdict with every criterion, for `summary.json`."""
@@ -76,6 +88,7 @@ class SplitReport:
     groups_at_stimulus: list[list[int]] | None
     final_groups: list[list[int]]
     final_group_polarization: list[float]
+    final_group_headings_deg: list[float]
     final_polarization: float
     mean_abs_omega_final: float
     stable_last_s: float
@@ -89,6 +102,7 @@ class SplitReport:
             "groups_at_stimulus": self.groups_at_stimulus,
             "final_groups": self.final_groups,
             "final_group_polarization": self.final_group_polarization,
+            "final_group_headings_deg": self.final_group_headings_deg,
             "final_polarization": self.final_polarization,
             "mean_abs_omega_final": self.mean_abs_omega_final,
             "stable_last_s": self.stable_last_s,
@@ -165,6 +179,7 @@ def evaluate_split(
     final = labels[-1]
     final_groups = groups_from_labels(final)
     final_pol = [polarization(theta[-1][g]) for g in final_groups]
+    headings = [float(np.degrees(mean_heading(theta[-1][g]))) for g in final_groups]
 
     have_on = k_on <= ticks
     pol_on = polarization(theta[k_on]) if have_on else None
@@ -196,6 +211,7 @@ def evaluate_split(
         "one_stimulated_robot_per_group": bool(stim) and all(len(stim.intersection(g)) == 1 for g in final_groups),
         "groups_of_at_least_two": all(len(g) >= MIN_GROUP_SIZE for g in final_groups),
         "groups_polarized": all(p >= POLARIZATION_MIN for p in final_pol),
+        "groups_head_apart": len(headings) >= 2 and min_separation_deg(headings) >= HEADINGS_APART_DEG - 1e-9,
         "membership_stable": stable_last_s >= STABLE_WINDOW_S - 1e-9,
         "omega_settled": mean_w < OMEGA_MAX,
     }
@@ -207,6 +223,7 @@ def evaluate_split(
         groups_at_stimulus=groups_on,
         final_groups=final_groups,
         final_group_polarization=final_pol,
+        final_group_headings_deg=headings,
         final_polarization=polarization(theta[-1]),
         mean_abs_omega_final=mean_w,
         stable_last_s=stable_last_s,

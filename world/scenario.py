@@ -6,14 +6,14 @@ The default is `world/scenarios/paper.toml`, the paper's experiment; command-lin
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
 
 from bus_schema.messages import MAX_DT, MIN_DT
-from support.typed_toml import ConfigError, bounded, build, read_toml, to_dict
+from support.typed_toml import ConfigError, bounded, build, named_or_file, to_dict
+from world.payload import PayloadBudget
+from world.real_board import load_range_table
 
 
 @dataclass(frozen=True, slots=True)
@@ -62,6 +62,16 @@ class RabSection:
     fov_deg: float = bounded(30.0, min=5.0, max=180.0, doc="half-width of a receiver's triangular angular response")
     bearing_noise_deg: float = bounded(2.0, min=0.0, max=180.0, doc="Gaussian noise added to eq. 2")
     power_noise_sigma: float = bounded(0.05, min=0.0, max=3.0, doc="lognormal sigma of received power")
+    range_model: Literal["analytic", "real_epuck"] = bounded(
+        "analytic",
+        doc="analytic: eq. 4-6 on the receivers' powers; real_epuck: the real board's measured power per gap, "
+        "turned back into a gap by its calibration curve (world/real_board.py)",
+    )
+    range_table: str = bounded("", doc="real_epuck: a TSV of gap_cm, mu, sigma ('': the packaged ARGoS e-puck fit)")
+    range_offset_m: float = bounded(
+        0.07, min=0.0, max=1.0, doc="real_epuck: the centre distance of the table's zero gap (two 3.5 cm radii)"
+    )
+    occlusion: bool = bounded(False, doc="a robot's body between two others blocks their packets (ARGoS's medium)")
 
 
 @dataclass(frozen=True, slots=True)
@@ -82,18 +92,47 @@ class ChannelSection:
     range_spread: float = bounded(
         0.0, min=0.0, max=0.9, doc="each sender's range is R (1 + spread U(-1, 1)): one-way links (0: symmetric R)"
     )
+    loss_at_range: float | None = bounded(
+        None, min=0.0, max=1.0, doc="bernoulli: loss grows with distance, p(d) = loss + (this - loss)(d / R)^k"
+    )
+    loss_exponent: float = bounded(2.0, min=1e-3, max=100.0, doc="k of the distance-dependent loss (> 0)")
+    collision_per_packet: float = bounded(
+        0.0,
+        min=0.0,
+        max=1.0,
+        doc="loss with load: a packet arriving with m others at a board in one tick survives with (1 - this)^m",
+    )
+    measure_at: Literal["send", "delivery"] = bounded(
+        "send",
+        doc="a delayed packet's range and bearing measured when it was sent, or when it arrives (only its "
+        "payload is old)",
+    )
+    payload_bytes: int = bounded(
+        0, min=0, max=1024, doc="the board's bytes a message: each field quantised, bearings in turn (0: no budget)"
+    )
 
     def __post_init__(self) -> None:
         if self.model == "gilbert_elliott" and self.ge_p_gb + self.ge_p_bg <= 0.0:
             raise ConfigError("channel.ge_p_bg: ge_p_gb + ge_p_bg must be positive")
+        if self.loss_at_range is not None and self.model != "bernoulli":
+            raise ConfigError("channel.loss_at_range: distance-dependent loss works with channel.model = bernoulli")
 
     @property
     def mean_loss(self) -> float:
-        """Stationary loss probability of the configured model."""
+        """Stationary loss probability of the configured model (at zero distance for distance-dependent loss)."""
         if self.model == "bernoulli":
             return self.loss
         pi_b = self.ge_p_gb / (self.ge_p_gb + self.ge_p_bg)
         return pi_b * self.ge_loss_bad + (1.0 - pi_b) * self.ge_loss_good
+
+
+@dataclass(frozen=True, slots=True)
+class OdometrySection:
+    """What a robot's wheel odometry tells it of its own motion (eq. 7 and the control filter read it)."""
+
+    slip_sigma: float = bounded(
+        0.0, min=0.0, max=1.0, doc="each wheel's measured travel is the true one times 1 + N(0, this^2), each tick"
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -112,6 +151,7 @@ class Scenario:
     stimulus: StimulusSection = field(default_factory=StimulusSection)
     rab: RabSection = field(default_factory=RabSection)
     channel: ChannelSection = field(default_factory=ChannelSection)
+    odometry: OdometrySection = field(default_factory=OdometrySection)
     lockstep: LockstepSection = field(default_factory=LockstepSection)
 
     def __post_init__(self) -> None:
@@ -121,6 +161,21 @@ class Scenario:
                 raise ConfigError(f"stimulus.robots: ids {bad} outside 0..{self.run.robots - 1}")
         elif len(self.stimulus.vectors) > self.run.robots:
             raise ConfigError(f"stimulus.vectors: {len(self.stimulus.vectors)} directions need at least as many robots")
+        if self.rab.range_model == "real_epuck":
+            load_range_table(self.rab.range_table, offset_m=self.rab.range_offset_m)  # the file, checked now
+        PayloadBudget(self.run.robots, self.channel.payload_bytes)  # the header must fit
+
+    def warnings(self) -> list[str]:
+        """What is allowed but makes the run meaningless, said in the summary and by `swarmsplit run`."""
+        ch, out = self.channel, []
+        if ch.mean_loss >= 1.0 and (ch.loss_at_range is None or ch.loss_at_range >= 1.0):
+            out.append("every packet is lost on the channel (channel loss 1)")
+        if ch.collision_per_packet >= 1.0:
+            out.append("every packet that shares a tick with another is lost (channel.collision_per_packet = 1)")
+        if ch.payload_bytes and PayloadBudget(self.run.robots, ch.payload_bytes).entries == 0:
+            out.append(f"channel.payload_bytes = {ch.payload_bytes} carries no bearing: no robot can form a "
+                       "relative heading (eq. 3)")  # fmt: skip
+        return out
 
     @property
     def ticks(self) -> int:
@@ -130,12 +185,12 @@ class Scenario:
         return to_dict(self)
 
 
-def default_scenario_data() -> dict[str, Any]:
-    return tomllib.loads(resources.files("world").joinpath("scenarios/paper.toml").read_text())
+SCENARIOS = ("paper", "real_board")
 
 
-def load_scenario(path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> Scenario:
-    """The scenario in `path` (default: the paper's), with dotted-key overrides applied."""
-    if path is None:
-        return build(Scenario, default_scenario_data(), where="scenario paper", overrides=overrides)
-    return build(Scenario, read_toml(path), where=str(Path(path)), overrides=overrides)
+def load_scenario(name_or_path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> Scenario:
+    """A scenario by name (`paper`, the default, or `real_board`) or a path to a scenario TOML file, with dotted
+    overrides (`channel.loss`). A scenario may start from a named one (`base = "paper"`)."""
+    where, data = named_or_file(str(name_or_path or "paper"), kind="scenario", package="world", folder="scenarios",
+                                names=SCENARIOS)  # fmt: skip
+    return build(Scenario, data, where=where, overrides=overrides)

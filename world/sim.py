@@ -21,7 +21,9 @@ from bus_schema.rx_batch import PACKET_DTYPE, RxBatch
 from world.channel import Channel
 from world.kinematics import close_pairs, integrate_unicycle, resolve_contacts, wheel_speeds_to_unicycle
 from world.metrics import labels_from_pairs, mean_heading, polarization
+from world.payload import PayloadBudget
 from world.rab import RabModel, measure
+from world.real_board import load_range_table, occluded
 from world.scenario import Scenario
 from world.stimulus import edge_robots, in_body_frame
 
@@ -50,6 +52,7 @@ class Counters:
     watchdog_stops: int = 0
     rejected_messages: int = 0
     late_replies: int = 0
+    unranged: int = 0  # frames the board could not range (no receiver within its ranging response, eq. 4)
     collisions: int = 0  # new body contacts (pair that was not touching at the previous tick)
     contact_ticks: int = 0  # pair-ticks spent in contact
     missed_by_robot: dict[int, int] = field(default_factory=dict)
@@ -63,8 +66,12 @@ class World:
         self.platform = platform
         self.n = scenario.run.robots
         self.dt = scenario.run.dt
-        seeds = np.random.SeedSequence(scenario.run.seed).spawn(4)
-        self._rng_init, self._rng_rab, self._rng_chan, rng_links = (np.random.default_rng(s) for s in seeds)
+        # one stream each, so that changing one model moves no other's draws (a stream added later is spawned
+        # after the others: the first ones keep their numbers)
+        seeds = np.random.SeedSequence(scenario.run.seed).spawn(5)
+        self._rng_init, self._rng_rab, self._rng_chan, rng_links, self._rng_odo = (
+            np.random.default_rng(s) for s in seeds
+        )
         self.pose = initial_poses(self.n, scenario.init.square_m, scenario.init.min_separation_m, self._rng_init)
         self.tick = 0
         self.rab = RabModel(
@@ -79,7 +86,14 @@ class World:
             loss=ch.loss, latency_ms=ch.latency_ms, jitter_ms=ch.jitter_ms, dt=self.dt, rng=self._rng_chan,
             model=ch.model, ge_p_gb=ch.ge_p_gb, ge_p_bg=ch.ge_p_bg, ge_loss_good=ch.ge_loss_good,
             ge_loss_bad=ch.ge_loss_bad, jitter=ch.jitter, reorder=ch.reorder, rx_cap=ch.rx_cap,
+            loss_at_range=ch.loss_at_range, loss_exponent=ch.loss_exponent, range_m=platform.sensing_radius_m,
+            collision_per_packet=ch.collision_per_packet,
         )  # fmt: skip
+        rab = scenario.rab
+        self.range_table = (
+            load_range_table(rab.range_table, offset_m=rab.range_offset_m) if rab.range_model == "real_epuck" else None
+        )
+        self.budget = PayloadBudget(self.n, ch.payload_bytes)
         # one-way links: each sender's range, drawn once per run (all R when range_spread = 0)
         self.tx_range = platform.sensing_radius_m * (1.0 + ch.range_spread * rng_links.uniform(-1.0, 1.0, self.n))
         self.counters = Counters(missed_by_robot={i: 0 for i in range(self.n)})
@@ -144,17 +158,24 @@ class World:
         on = broadcasting[tx_idx]
         if self.tx_range.min() < reach:  # one-way links: each sender's own range (pairs are within the longest)
             on &= np.linalg.norm(xy[rx_idx] - xy[tx_idx], axis=1) <= self.tx_range[tx_idx]
+        if self.scenario.rab.occlusion:  # a third body between the two (silent robots block light too)
+            on &= ~occluded(xy, rx_idx, tx_idx, self.platform.robot_radius_m)
         if not on.all():
             rx_idx, tx_idx = rx_idx[on], tx_idx[on]
-        rng_m, brg_m = measure(self.rab, self.pose[rx_idx], self.pose[tx_idx, :2], self._rng_rab)
         tick = self.tick
-        records = np.empty(len(tx_idx), dtype=PACKET_DTYPE)
-        records["sender"], records["range"], records["bearing"], records["tick"] = tx_idx, rng_m, brg_m, tick
+        records = self._measure(rx_idx, tx_idx, tick)
+        ranged = np.isfinite(records["range"])
+        if not ranged.all():  # no receiver in its ranging response (eq. 4): the board drops the frame
+            self.counters.unranged += int((~ranged).sum())
+            rx_idx, tx_idx, records = rx_idx[ranged], tx_idx[ranged], records[ranged]
         self._payload_log[tick] = self._payloads  # what each sender broadcasts at this tick
-        self.channel.send(tick, tx_idx, rx_idx, records)
+        distance = None if self.scenario.channel.loss_at_range is None else self._distance(rx_idx, tx_idx)
+        self.channel.send(tick, tx_idx, rx_idx, records, distance)
         receivers, arrived = self.channel.deliver(tick)
         if len(receivers) == 0:
             arrived = records[:0]
+        elif self.scenario.channel.measure_at == "delivery" and np.any(arrived["measured"] != tick):
+            receivers, arrived = self._measure_on_arrival(receivers, arrived, tick)
         # a board's packets in the order (measuring tick, sender), as receivers keep them: one sort on one
         # integer key (receiver, tick, sender), unique per packet
         ticks = arrived["tick"]
@@ -172,6 +193,44 @@ class World:
         logs = {k: self._payload_log[k] for k in in_batch} if len(ticks) else {}
         self._forget_payloads()
         return RxBatch(tick, self.t, self.dt, self._odometry.tolist(), stim_of, offsets, arrived, logs)
+
+    def _measure(self, rx_idx: np.ndarray, tx_idx: np.ndarray, tick: int) -> np.ndarray:
+        """The board's range and bearing of each emitter at each receiver, now (eq. 2, 4-6, or the real board's
+        range table), as packet records measured at `tick`."""
+        rng_m, brg_m = measure(self.rab, self.pose[rx_idx], self.pose[tx_idx, :2], self._rng_rab)
+        if self.range_table is not None:
+            rng_m = self.range_table.draw(self._distance(rx_idx, tx_idx), self._rng_rab)
+        records = np.empty(len(tx_idx), dtype=PACKET_DTYPE)
+        records["sender"], records["range"], records["bearing"] = tx_idx, rng_m, brg_m
+        records["tick"] = records["measured"] = tick
+        return records
+
+    def _distance(self, rx_idx: np.ndarray, tx_idx: np.ndarray) -> np.ndarray:
+        d = self.pose[rx_idx, :2] - self.pose[tx_idx, :2]
+        return np.sqrt((d * d).sum(axis=1))
+
+    def _measure_on_arrival(
+        self, receivers: np.ndarray, arrived: np.ndarray, tick: int
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """channel.measure_at = "delivery": a late packet's range and bearing as the board measures them on its
+        arrival; one whose sender is out of range by then does not arrive."""
+        late = np.flatnonzero(arrived["measured"] != tick)
+        fresh = self._measure(receivers[late], arrived["sender"][late], tick)
+        arrived = arrived.copy()
+        arrived["range"][late], arrived["bearing"][late], arrived["measured"][late] = (
+            fresh["range"],
+            fresh["bearing"],
+            tick,
+        )
+        far = self._distance(receivers[late], arrived["sender"][late]) > self.tx_range[arrived["sender"][late]]
+        gone = late[far | ~np.isfinite(fresh["range"])]
+        if len(gone):
+            self.channel.counters.delivered -= len(gone)
+            self.channel.counters.out_of_range += len(gone)
+            keep = np.ones(len(arrived), dtype=bool)
+            keep[gone] = False
+            receivers, arrived = receivers[keep], arrived[keep]
+        return receivers, arrived
 
     def _forget_payloads(self) -> None:
         """Drop the broadcasts that no packet in flight refers to any more."""
@@ -203,7 +262,7 @@ class World:
         for rid, tx in replies.items():
             if 0 <= rid < self.n and tx.tick == self.tick and tx.robot_id == rid:
                 self._cmd[rid] = (tx.wheel_left_rpm, tx.wheel_right_rpm)
-                self._payloads[rid] = tx.payload
+                self._payloads[rid] = self.budget.pack(rid, tx.payload)  # what the board can carry of it
                 missing[rid] = False
         self._streak[~missing] = 0
         silent = np.flatnonzero(missing)
@@ -223,9 +282,16 @@ class World:
         self.counters.collisions += len(touching - self._touching)
         self.counters.contact_ticks += len(touching)
         self._touching = touching
-        # wheel odometry: what the encoders saw, not where the robot ended up after a contact
-        self._odometry[:, 0] = v * self.dt
-        self._odometry[:, 1] = w * self.dt
+        # wheel odometry: what the wheels turned, not where the robot ended up after a contact
+        slip = self.scenario.odometry.slip_sigma
+        if slip > 0.0:  # each wheel's measured travel off by its own slip (docs/robustness.md, "Odometry")
+            vl, vr = v - 0.5 * w * self.platform.wheel_base_m, v + 0.5 * w * self.platform.wheel_base_m
+            ml, mr = np.stack([vl, vr]) * (1.0 + slip * self._rng_odo.standard_normal((2, self.n)))
+            self._odometry[:, 0] = 0.5 * (ml + mr) * self.dt
+            self._odometry[:, 1] = (mr - ml) / self.platform.wheel_base_m * self.dt
+        else:
+            self._odometry[:, 0] = v * self.dt
+            self._odometry[:, 1] = w * self.dt
         self.history_omega[self.tick] = w
         self.history_partner[self.tick] = self.partners()
         self.pose = moved

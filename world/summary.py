@@ -99,6 +99,8 @@ def build_summary(
         "rejected_messages": stats.rejected,
         "late_replies": stats.late,
         "bus_bytes": {"rx": stats.rx_bytes, "tx": stats.tx_bytes},
+        "unranged_packets": world.counters.unranged,
+        "warnings": sc.warnings(),
         "collisions": world.counters.collisions,
         "contact_ticks": world.counters.contact_ticks,
         "wall_s": outcome.wall_s,

@@ -7,6 +7,7 @@ import math
 
 import pytest
 
+from agents import control_math as cm
 from agents.config import load_preset
 from agents.controller import PairingController
 from agents.flocking import FlockingController
@@ -228,3 +229,66 @@ def test_angles_stay_finite_for_a_neighbour_straight_behind():
     ctl = PairingController(0, load_preset("calibrated"))
     tx = ctl.step(_rx(0, Packet(1, 0.05, math.pi, 0, Payload(bearings=((0, 0.0),)))))
     assert all(math.isfinite(x) for x in (tx.wheel_left_rpm, tx.wheel_right_rpm, *tx.payload.a))
+
+
+# ------------------------------------------------------------------ perception on the real board
+
+
+def _tracked_table(**kw):
+    return NeighbourTable(0, memory_ticks=kw.pop("memory", 5), intensity_source="relative", window_ticks=4,
+                          track_headings=True, k_w=5.0, w_max=6.28, **kw)  # fmt: skip
+
+
+def test_a_bearing_measured_ticks_ago_is_turned_by_my_rotation_since():
+    table = _tracked_table()
+    table.update(_rx(0))
+    table.update(_rx(1, odometry=(0.0, 0.1)))  # I turn 0.1 rad a tick
+    late = _packet(3, 0.0, 2.0, tick=0)._replace(bearing=0.8, age=2)  # measured at tick 0, read at tick 2
+    (n,) = table.update(_rx(2, late, odometry=(0.0, 0.1)))
+    assert n.bearing == pytest.approx(0.8 - 0.2)
+    (n,) = table.update(_rx(3, odometry=(0.0, 0.1)))  # remembered: the bearing keeps turning with me
+    assert n.bearing == pytest.approx(0.8 - 0.3)
+
+
+def test_a_relative_heading_is_carried_between_packets_by_both_turns():
+    table = _tracked_table()
+    # j turns left at w = k_w * angle(a) = 5 * 0.1 = 0.5 rad/s; I turn right at 0.2 rad/s
+    a_j = (math.cos(0.1), math.sin(0.1))
+    (n,) = table.update(_rx(0, _packet(1, 0.0, 0.4, a=a_j, tick=0)))  # it reports its bearing of me: anchored
+    phi0 = n.phi
+    assert phi0 == pytest.approx(cm.relative_heading(0.5, 0.4))
+    mute = Payload(a=a_j, bearings=((9, 1.0),))  # its next broadcasts name someone else
+    for k in range(1, 5):
+        (n,) = table.update(_rx(k, Packet(1, 0.1, 0.5, k, mute), odometry=(0.0, -0.2 * DT)))
+    assert n.phi == pytest.approx(cm.wrap(phi0 + 4 * (0.5 + 0.2) * DT))
+    assert n.c == pytest.approx(0.7)  # eq. 7 on the tracked phi: the rate at which it turns relative to me
+
+
+def test_without_tracking_a_neighbour_that_does_not_name_me_has_no_relative_heading():
+    table = NeighbourTable(0, memory_ticks=5, intensity_source="relative", window_ticks=4)
+    table.update(_rx(0, _packet(1, 0.0, 0.4)))
+    (n,) = table.update(_rx(1, Packet(1, 0.1, 0.5, 1, Payload(bearings=((9, 1.0),)))))
+    assert n.phi is None and n.c == 0.0
+
+
+def test_the_range_is_the_log_domain_median_of_the_window_and_an_outlier_does_not_move_it():
+    table = NeighbourTable(0, memory_ticks=5, intensity_source="broadcast", window_ticks=3, range_window_ticks=5)
+    for k, r in enumerate([0.20, 0.21, 0.19, 2.0, 0.20]):
+        (n,) = table.update(_rx(k, _packet(1, 0.0, 0.3, tick=k, range_m=r)))
+    assert n.range_m == pytest.approx(0.20)
+    for k, r in enumerate([0.3, 0.3, 0.3, 0.3, 0.3], start=5):  # the window moves on: the old ones drop out
+        (n,) = table.update(_rx(k, _packet(1, 0.0, 0.3, tick=k, range_m=r)))
+    assert n.range_m == pytest.approx(0.3)
+
+
+def test_eq_11_as_printed_pushes_along_the_relative_heading_not_the_bearing():
+    along = {"force.direction": "heading"}
+    rx = _rx(0, Packet(1, 0.05, 0.0, 0, Payload(bearings=((0, 0.0 - math.pi / 2 + math.pi),))))  # phi = pi/2
+    by_bearing, by_heading = (
+        PairingController(0, load_preset("paper")),
+        PairingController(0, load_preset("paper", along)),
+    )
+    by_bearing.step(rx)
+    by_heading.step(rx)
+    assert by_bearing.last.p[1] == pytest.approx(0.0) and by_bearing.last.p[0] != 0.0
+    assert by_heading.last.p[0] == pytest.approx(0.0, abs=1e-12) and by_heading.last.p[1] != 0.0

@@ -76,14 +76,16 @@ def test_every_message_carries_the_schema_version():
         (lambda m: m.update(k="tx"), "rx.k"),
         (lambda m: m.update(extra=1), "unknown field"),
         (lambda m: m["pk"][0].__setitem__(1, math.nan), "rx.pk[0].range"),
-        (lambda m: m["pk"][0][4].update(c=-1.0), "rx.pk[0].payload.c"),
-        (lambda m: m["pk"][0][4].update(a=[0.0, math.inf]), "rx.pk[0].payload.a[1]"),
-        (lambda m: m["pk"][0][4].update(b=m["pk"][0][4]["b"] + b"\x00"), "rx.pk[0].payload.b: 25 bytes"),
-        (lambda m: m["pk"][0][4].update(b=[[2, 0.3]]), "rx.pk[0].payload.b: expected bytes"),
-        (lambda m: m["pk"][0][4].update(b=struct.pack("<IdId", 2, 0.3, 7, math.nan)), "payload.b: record 1"),
-        (lambda m: m["pk"][0][4].update(b=struct.pack("<Id", 2, -math.inf)), "payload.b: record 0"),
-        (lambda m: m["pk"][0][4].update(b=struct.pack("<Id", 2, 13.0)), "payload.b: record 0"),
-        (lambda m: m["pk"][0][4].update(b=struct.pack("<Id", 2**31, 0.0)), "payload.b: record 0: id"),
+        (lambda m: m["pk"][0].__setitem__(4, -1), "rx.pk[0].age"),
+        (lambda m: m["pk"][0].__setitem__(4, 70_000), "rx.pk[0].age"),
+        (lambda m: m["pk"][0][5].update(c=-1.0), "rx.pk[0].payload.c"),
+        (lambda m: m["pk"][0][5].update(a=[0.0, math.inf]), "rx.pk[0].payload.a[1]"),
+        (lambda m: m["pk"][0][5].update(b=m["pk"][0][5]["b"] + b"\x00"), "rx.pk[0].payload.b: 25 bytes"),
+        (lambda m: m["pk"][0][5].update(b=[[2, 0.3]]), "rx.pk[0].payload.b: expected bytes"),
+        (lambda m: m["pk"][0][5].update(b=struct.pack("<IdId", 2, 0.3, 7, math.nan)), "payload.b: record 1"),
+        (lambda m: m["pk"][0][5].update(b=struct.pack("<Id", 2, -math.inf)), "payload.b: record 0"),
+        (lambda m: m["pk"][0][5].update(b=struct.pack("<Id", 2, 13.0)), "payload.b: record 0"),
+        (lambda m: m["pk"][0][5].update(b=struct.pack("<Id", 2**31, 0.0)), "payload.b: record 0: id"),
         (lambda m: m.update(pk=[m["pk"][0]] * (MAX_PACKETS + 1)), "rx.pk"),
     ],
 )
@@ -174,7 +176,7 @@ def test_rx_bytes_are_msgpack_of_the_rx_map_and_every_encoder_writes_the_same_by
 
     def canonical(rx: Rx) -> bytes:
         packets = [
-            [p.sender, p.range_m, p.bearing, p.tick,
+            [p.sender, p.range_m, p.bearing, p.tick, p.age,
              {"c": p.payload.c, "w": p.payload.w, "a": list(p.payload.a),
               "b": b"".join(struct.pack("<Id", i, b) for i, b in p.payload.bearings), "l": p.payload.partner}]
             for p in rx.packets
@@ -189,7 +191,8 @@ def test_rx_bytes_are_msgpack_of_the_rx_map_and_every_encoder_writes_the_same_by
     other = Rx(robot_id=4, tick=42, t=2.688, dt=0.064, odometry=(0.0, 0.0), packets=RX.packets * 20)  # 16+ packets
     # the same map as msgpack's own packing (which writes small ints shorter than the fixed-width packet heads)
     assert read(encode(RX)) == read(canonical(RX)) and read(encode(other)) == read(canonical(other))
-    assert len(encode(RX)) == len(canonical(RX)) + 4 + 8  # sender 2 and tick 42 as uint32 and uint64, not fixints
+    # sender 2, tick 42 and age 0 as uint32, uint64 and uint16, not fixints
+    assert len(encode(RX)) == len(canonical(RX)) + 4 + 8 + 2
     assert encode_all({3: RX, 4: other}) == {3: encode(RX), 4: encode(other)}
 
 
