@@ -8,6 +8,7 @@ Unknown keys are errors (a typo must not be silently ignored); missing keys take
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import tomllib
 import types
@@ -132,6 +133,27 @@ def to_dict(obj: Any) -> Any:
     if isinstance(obj, tuple | list):
         return [to_dict(v) for v in obj]
     return obj
+
+
+def to_toml(data: dict[str, Any]) -> str:
+    """TOML text of a dict of scalars, lists of scalars and one level of tables of them (presets, scenarios)."""
+
+    def value(v: Any) -> str:
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, int | float):
+            return repr(v)
+        if isinstance(v, str):
+            return json.dumps(v)
+        if isinstance(v, list | tuple):
+            return "[" + ", ".join(value(x) for x in v) + "]"
+        raise TypeError(f"cannot write {type(v).__name__} as TOML")
+
+    lines = [f"{k} = {value(v)}" for k, v in data.items() if not isinstance(v, dict) and v is not None]
+    for k, table in data.items():
+        if isinstance(table, dict):
+            lines += ["", f"[{k}]", *(f"{f} = {value(v)}" for f, v in table.items() if v is not None)]
+    return "\n".join(lines) + "\n"
 
 
 def read_toml(path: str | Path) -> dict[str, Any]:

@@ -228,6 +228,67 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_optimize(args: argparse.Namespace) -> int:
+    from tools.optimize import StudyRequest, optimize, params_from_toml, parse_param
+
+    params = [parse_param(t) for t in args.param] + (params_from_toml(args.params) if args.params else [])
+    for flag in ("seeds", "trials", "jobs", "holdout"):
+        if getattr(args, flag) < 1:
+            raise ConfigError(f"--{flag}: expected a positive integer, got {getattr(args, flag)}")
+    req = StudyRequest(out=args.out, params=params, preset=args.preset, scenario=args.scenario,
+                       controller=args.controller, fixed=parse_sets(args.fix), seeds=args.seeds,
+                       seed_start=args.seed_start, holdout=args.holdout, holdout_start=args.holdout_start,
+                       trials=args.trials, jobs=args.jobs, sampler=args.sampler, progress=not args.quiet)  # fmt: skip
+    print(f"swarmsplit optimize: {len(params)} fields, {args.trials} trials x {args.seeds} seeds, then the best on "
+          f"{args.holdout} held-out seeds; {args.jobs} jobs -> {args.out}", file=sys.stderr)  # fmt: skip
+    try:
+        report = optimize(req)
+    except KeyboardInterrupt:
+        print("swarmsplit optimize: interrupted; rerun the same command to resume the study", file=sys.stderr)
+        return 130
+    print((args.out / "report.md").read_text())
+    hb = report["holdout_best"]
+    print(f"best on held-out seeds: {hb['splits']}/{hb['runs']}; preset: {args.out / 'best.toml'}")
+    return 0
+
+
+def _add_optimize_parser(sub: Any) -> None:
+    p = sub.add_parser(
+        "optimize",
+        help="search preset fields for the highest split rate (Optuna), resumable",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Search the given fields for the highest split rate: each trial runs every seed of the search "
+        "set and is scored by the 95 %% Wilson lower bound of its split rate; the best trial is then run on held-out "
+        "seeds. The study is kept in OUT/study.db: the same command again resumes it.",
+        epilog="examples:\n"
+        "  swarmsplit optimize --out studies/opt --preset announced --scenario real_board --seeds 20 --trials 40 \\\n"
+        "      --param controller.weights.alpha=float:1:12 --param controller.perception.track_headings=bool \\\n"
+        "      --param controller.pairing.relative_window_ticks=int:2:8 \\\n"
+        "      --param controller.pairing.c_star=float:0.3:3:log\n"
+        "  swarmsplit optimize --out studies/opt2 --params space.toml --trials 60\n"
+        "a field: KEY=float:LO:HI[:log], int:LO:HI[:log], choice:A,B,... or bool; controller.x.y for a preset field.\n"
+        'space.toml: [params] "controller.weights.alpha" = {kind = "float", low = 1, high = 12}\n'
+        "outputs: report.md, report.json, best.toml (a preset), trials.csv, study.db, cells/ (every run's summary)\n"
+        'needs Optuna: pip install -e ".[optimize]"',
+    )
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="study directory (resumable)")
+    p.add_argument("--param", action="append", default=[], metavar="KEY=SPEC", help="a field to search (repeatable)")
+    p.add_argument("--params", metavar="FILE.toml", help="fields to search, as a [params] table")
+    p.add_argument("--preset", default="calibrated", help="the preset the trials change (default: calibrated)")
+    p.add_argument("--scenario", metavar="NAME|FILE.toml", help="scenario (default: the paper's)")
+    p.add_argument("--fix", action="append", default=[], metavar="KEY=VALUE", help="a field held in every run")
+    p.add_argument("--seeds", type=int, default=20, help="seeds a trial runs (default: 20)")
+    p.add_argument("--seed-start", type=int, default=0, help="first search seed (default: 0)")
+    p.add_argument("--holdout", type=int, default=50, help="held-out seeds for the final report (default: 50)")
+    p.add_argument("--holdout-start", type=int, default=1000, help="first held-out seed (default: 1000)")
+    p.add_argument("--trials", type=int, default=40, help="trials in all, counting those already done (default: 40)")
+    p.add_argument("--jobs", type=int, default=default_jobs(), help="runs in parallel (default: cores)")
+    p.add_argument("--sampler", choices=("tpe", "cmaes"), default="tpe", help="Optuna's sampler (default: tpe)")
+    add_controller_arg(p)
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_optimize)
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from tools.bench import format_report, run_bench, save
 
@@ -453,6 +514,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_run, transport="zenoh")
 
     _add_sweep_parser(sub)
+    _add_optimize_parser(sub)
 
     p = sub.add_parser(
         "bench",

@@ -280,6 +280,69 @@ def collect(req: SweepRequest) -> tuple[list[dict[str, Any]], list[dict[str, Any
     return rows, agg
 
 
+class CellRunner:
+    """Runs cells on long-lived worker processes (the `spawn` start method: no fork of a process that may hold
+    a zenoh session), at most `jobs` at a time; a worker serves many cells, so each pays its imports once.
+
+    Ctrl-C or SIGTERM stops every worker by pid; unfinished cells have no completed summary and run again
+    when the same sweep (or study) is resumed."""
+
+    def __init__(self, jobs: int) -> None:
+        ctx = multiprocessing.get_context("spawn")
+        self.jobs = max(1, jobs)
+        self.pool = ProcessPoolExecutor(max_workers=self.jobs, mp_context=ctx)
+
+    def run(self, req: SweepRequest, cells: list[Cell], on_done: Any = None) -> tuple[dict[str, dict[str, Any]], int]:
+        """Run every cell; returns the summaries by cell name and the number of cells that failed.
+        `on_done(summary or None)` is called as each finishes."""
+        results: dict[str, dict[str, Any]] = {}
+        failed = 0
+        it = iter(cells)
+        pending = {self.pool.submit(run_cell, req, c): c for c in itertools.islice(it, self.jobs * 2)}
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                cell = pending.pop(fut)
+                try:
+                    s = fut.result()
+                    if not s.get("completed"):
+                        failed += 1
+                    results[cell.name] = s
+                except Exception as exc:  # a broken cell is reported, the rest go on
+                    failed += 1
+                    s = None
+                    print(f"sweep: run {cell.name} failed: {exc}", file=sys.stderr)
+                if on_done is not None:
+                    on_done(s)
+                nxt = next(it, None)
+                if nxt is not None:
+                    pending[self.pool.submit(run_cell, req, nxt)] = nxt
+        return results, failed
+
+    def kill(self) -> None:
+        workers = list(getattr(self.pool, "_processes", {}) or {})
+        self.pool.shutdown(wait=False, cancel_futures=True)
+        for pid in workers:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+
+    def close(self) -> None:
+        self.pool.shutdown(wait=True)
+
+    def __enter__(self) -> CellRunner:
+        self._old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+        return self
+
+    def __exit__(self, exc_type: Any, *_: Any) -> None:
+        signal.signal(signal.SIGTERM, self._old_term)
+        if exc_type is None:
+            self.close()
+        else:
+            self.kill()
+
+
 def sweep(req: SweepRequest) -> tuple[list[dict[str, Any]], list[dict[str, Any]], int]:
     """Run every cell not yet done; returns (rows, aggregate, number of cells that failed)."""
     from tqdm import tqdm
@@ -293,49 +356,23 @@ def sweep(req: SweepRequest) -> tuple[list[dict[str, Any]], list[dict[str, Any]]
     )  # fmt: skip
     todo = [c for c in cells_of(req) if _done(req, c) is None]
     total = len(cells_of(req))
-    failed = 0
     bar = tqdm(total=total, initial=total - len(todo), unit="run", desc="sweep", file=sys.stderr,
                disable=not req.progress, dynamic_ncols=True, mininterval=0.5)  # fmt: skip
-    ctx = multiprocessing.get_context("spawn")  # never fork a process that may hold a zenoh session
-    pool = ProcessPoolExecutor(max_workers=max(1, req.jobs), mp_context=ctx)
-    old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+    splits = [0, 0]
+
+    def done(s: dict[str, Any] | None) -> None:
+        splits[0] += bool(s and s.get("split"))
+        splits[1] += not (s and s.get("completed"))
+        bar.update(1)
+        bar.set_postfix_str(f"splits {splits[0]}, failed {splits[1]}")
+
     try:
-        pending = set()
-        it = iter(todo)
-        for cell in itertools.islice(it, max(1, req.jobs) * 2):
-            pending.add(pool.submit(run_cell, req, cell))
-        splits = 0
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in done:
-                try:
-                    s = fut.result()
-                    splits += bool(s.get("split"))
-                    if not s.get("completed"):
-                        failed += 1
-                except Exception as exc:  # a broken cell is reported, the sweep goes on
-                    failed += 1
-                    print(f"sweep: a run failed: {exc}", file=sys.stderr)
-                bar.update(1)
-                bar.set_postfix_str(f"splits {splits}, failed {failed}")
-                nxt = next(it, None)
-                if nxt is not None:
-                    pending.add(pool.submit(run_cell, req, nxt))
+        with CellRunner(req.jobs) as runner:
+            _, failed = runner.run(req, todo, done)
     except KeyboardInterrupt:
-        # stop every worker by pid; unfinished cells have no completed summary and are rerun on resume
-        workers = list(getattr(pool, "_processes", {}) or {})
-        pool.shutdown(wait=False, cancel_futures=True)
-        for pid in workers:
-            try:
-                os.kill(pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
         bar.close()
         collect(req)
         raise
-    finally:
-        signal.signal(signal.SIGTERM, old_term)
-    pool.shutdown(wait=True)
     bar.close()
     rows, agg = collect(req)
     return rows, agg, failed

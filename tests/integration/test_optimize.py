@@ -1,0 +1,37 @@
+"""A small study run end to end: interrupted, resumed with the same command, reported on held-out seeds."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+
+import pytest
+
+from agents.config import load_preset
+from tests.conftest import wait_until
+
+pytestmark = pytest.mark.timeout(300)
+
+STUDY = ("--preset", "announced", "--seeds", "3", "--holdout", "2", "--jobs", "2",
+         "--fix", "run.duration_s=12", "--fix", "stimulus.t_on=3", "--fix", "stimulus.t_off=6",
+         "--param", "controller.weights.alpha=float:1:12", "--param", "controller.perception.track_headings=bool",
+         "--quiet")  # fmt: skip
+
+
+def test_a_study_resumes_after_an_interruption_and_reports_on_held_out_seeds(cli, tmp_path):
+    out = tmp_path / "study"
+    p = cli.start("optimize", "--out", str(out), "--trials", "40", *STUDY)
+    assert wait_until(lambda: len(list((out / "cells").glob("*/summary.json"))) >= 4, timeout=120)
+    os.kill(p.pid, signal.SIGTERM)
+    assert p.wait(timeout=60) == 130
+    r = cli.run("optimize", "--out", str(out), "--trials", "4", *STUDY, timeout=240)
+    assert r.returncode == 0, r.stderr[-3000:]
+    report = json.loads((out / "report.json").read_text())
+    assert report["trials"] >= 4 and report["holdout_seeds"] == [1000, 1001]
+    assert report["holdout_best"]["runs"] == 2 and report["holdout_base"]["runs"] == 2
+    cfg = load_preset(str(out / "best.toml"))
+    assert cfg.weights.alpha == pytest.approx(report["best_params"]["controller.weights.alpha"])
+    assert "held-out seeds" in (out / "report.md").read_text() and "best on held-out seeds" in r.stdout
+    again = cli.run("optimize", "--out", str(out), "--trials", "4", *STUDY[:-1], "--preset", "calibrated", timeout=60)
+    assert again.returncode == 2 and "holds another study" in again.stderr

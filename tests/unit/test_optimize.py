@@ -1,0 +1,65 @@
+"""`swarmsplit optimize`'s search space and its outputs, without running a study."""
+
+from __future__ import annotations
+
+import pytest
+
+from agents.config import load_preset
+from support.typed_toml import ConfigError
+from tools.optimize import Param, best_preset, params_from_toml, parse_param, score
+
+
+def test_search_fields_are_read_from_the_command_line():
+    assert parse_param("controller.weights.alpha=float:1:12") == Param("controller.weights.alpha", "float", 1.0, 12.0)
+    assert parse_param("controller.pairing.c_star=float:0.1:3:log").log
+    assert parse_param("k=int:2:8").ends() == (2, 8)
+    assert parse_param("k=bool").ends() == (False, True)
+    assert parse_param("controller.pairing.score=choice:intensity,intensity_over_range").choices == (
+        "intensity", "intensity_over_range")  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [("k", "expected KEY="), ("k=float:1", "expected float:LO:HI"), ("k=float:a:b", "must be numbers"),
+     ("k=float:3:1", "low must be below high"), ("k=float:0:1:log", "log range needs low > 0"),
+     ("k=choice:a", "at least two"), ("k=normal:0:1", "is not one of"), ("k=float:1:nan", "finite")],
+)  # fmt: skip
+def test_a_bad_search_field_is_refused_naming_it(text, message):
+    with pytest.raises(ConfigError, match=message):
+        parse_param(text)
+
+
+def test_search_fields_are_read_from_a_toml_file(tmp_path):
+    f = tmp_path / "space.toml"
+    f.write_text('[params]\n"controller.weights.alpha" = {kind = "float", low = 1, high = 12, log = true}\n'
+                 '"controller.perception.track_headings" = {kind = "bool"}\n')  # fmt: skip
+    assert [p.key for p in params_from_toml(str(f))] == [
+        "controller.weights.alpha",
+        "controller.perception.track_headings",
+    ]
+    f.write_text('[params]\n"x" = {kind = "float", low = 1, high = 2, step = 3}\n')
+    with pytest.raises(ConfigError, match=r"params\.x: unknown field"):
+        params_from_toml(str(f))
+    f.write_text("[other]\n")
+    with pytest.raises(ConfigError, match="one \\[params\\] table"):
+        params_from_toml(str(f))
+
+
+def test_the_score_is_the_wilson_lower_bound_and_a_missing_run_counts_as_no_split():
+    ten = [{"split": True}] * 10
+    assert score(ten, 10)[0] == pytest.approx(0.722, abs=1e-3) and score(ten, 10)[1] == 10
+    assert score(ten[:9], 10)[0] < score(ten, 10)[0]
+
+
+def test_the_best_preset_file_loads_as_the_base_with_the_best_values(tmp_path):
+    text = best_preset("announced", {"controller.weights.alpha": 6.5, "controller.perception.track_headings": True,
+                                     "channel.loss": 0.2})  # fmt: skip
+    assert "searched scenario field, not a preset field: channel.loss = 0.2" in text
+    path = tmp_path / "best.toml"
+    path.write_text(text)
+    cfg = load_preset(str(path))
+    assert cfg.weights.alpha == 6.5 and cfg.perception.track_headings and cfg.pairing.announce_stimulus
+    full = tmp_path / "full.toml"
+    full.write_text(best_preset(str(path), {"controller.motion.k_w": 3.0}))  # from a preset file: every field
+    again = load_preset(str(full))
+    assert again.motion.k_w == 3.0 and again.weights.alpha == 6.5

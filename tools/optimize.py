@@ -1,0 +1,321 @@
+"""`swarmsplit optimize`: search preset (or scenario) fields for the highest split rate, with Optuna.
+
+Each trial is one set of values for the searched fields, run on every seed of the search set (in parallel,
+as a sweep runs its cells, and kept on disk in OUT/cells like a sweep's). Its score is the 95 % Wilson lower
+bound of its split rate over those seeds: a rate measured on few seeds counts for less. The study lives in
+OUT/study.db (Optuna's SQLite storage): running the same command again resumes it, a trial cut short by an
+interruption runs again, and cells already run are not rerun. At the end the best trial and the base preset
+are run on held-out seeds the search never saw, and OUT/report.md, OUT/best.toml (a preset: the base plus the
+best values) and OUT/trials.csv are written.
+
+    swarmsplit optimize --out studies/opt --preset announced --scenario real_board --seeds 20 --trials 40 \\
+        --param controller.weights.alpha=float:1:12 --param controller.perception.track_headings=bool \\
+        --param controller.pairing.relative_window_ticks=int:2:8 --param controller.pairing.c_star=float:0.3:3:log
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import sys
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from support.typed_toml import ConfigError, parse_value, read_toml, to_toml
+from tools.sweep import CONTROLLER_PREFIX, Cell, CellRunner, SweepRequest, _done, cells_of, validate, wilson
+
+KINDS = ("float", "int", "choice", "bool")
+INSTALL = 'pip install -e ".[optimize]"'
+
+
+@dataclass(frozen=True, slots=True)
+class Param:
+    """One searched field: `key` as --set takes it (controller.x.y for a preset field), and its range."""
+
+    key: str
+    kind: str
+    low: float | None = None
+    high: float | None = None
+    log: bool = False
+    choices: tuple[Any, ...] = ()
+
+    def ends(self) -> tuple[Any, Any]:
+        """The two ends of the range (the first and last choice)."""
+        if self.kind == "float":
+            return self.low, self.high
+        if self.kind == "int":
+            return int(self.low), int(self.high)
+        if self.kind == "bool":
+            return False, True
+        return self.choices[0], self.choices[-1]
+
+    def suggest(self, trial: Any) -> Any:
+        if self.kind == "float":
+            return trial.suggest_float(self.key, self.low, self.high, log=self.log)
+        if self.kind == "int":
+            return trial.suggest_int(self.key, int(self.low), int(self.high), log=self.log)
+        if self.kind == "bool":
+            return trial.suggest_categorical(self.key, [False, True])
+        return trial.suggest_categorical(self.key, list(self.choices))
+
+
+def parse_param(text: str) -> Param:
+    """`KEY=float:LO:HI[:log]`, `KEY=int:LO:HI[:log]`, `KEY=choice:A,B,...` or `KEY=bool`."""
+    key, sep, spec = text.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise ConfigError(f"--param {text!r}: expected KEY=float:LO:HI, int:LO:HI, choice:A,B or bool")
+    kind, _, rest = spec.strip().partition(":")
+    if kind == "bool":
+        return _checked(Param(key, "bool"), text)
+    if kind == "choice":
+        values = [parse_value(v.strip()) for v in rest.split(",") if v.strip()]
+        return _checked(Param(key, "choice", choices=tuple(values)), text)
+    if kind in ("float", "int"):
+        parts = rest.split(":")
+        if len(parts) not in (2, 3) or (len(parts) == 3 and parts[2] != "log"):
+            raise ConfigError(f"--param {text!r}: expected {kind}:LO:HI or {kind}:LO:HI:log")
+        try:
+            low, high = float(parts[0]), float(parts[1])
+        except ValueError:
+            raise ConfigError(f"--param {text!r}: LO and HI must be numbers") from None
+        return _checked(Param(key, kind, low, high, log=len(parts) == 3), text)
+    raise ConfigError(f"--param {text!r}: the kind {kind!r} is not one of {list(KINDS)}")
+
+
+def params_from_toml(path: str) -> list[Param]:
+    """A [params] table: one sub-table per field, e.g. `"controller.weights.alpha" = {kind = "float", low = 1,
+    high = 12, log = true}`; `choices = [...]` for a choice."""
+    data = read_toml(path)
+    table = data.get("params")
+    if not isinstance(table, dict) or not table or set(data) - {"params"}:
+        raise ConfigError(f"{path}: expected one [params] table of fields to search, and nothing else")
+    out = []
+    for key, spec in table.items():
+        if not isinstance(spec, dict) or spec.get("kind") not in KINDS:
+            raise ConfigError(f"{path}: params.{key}: expected a table with kind one of {list(KINDS)}")
+        unknown = set(spec) - {"kind", "low", "high", "log", "choices"}
+        if unknown:
+            raise ConfigError(f"{path}: params.{key}: unknown field(s) {sorted(unknown)}")
+        try:
+            p = Param(key, spec["kind"], spec.get("low"), spec.get("high"), bool(spec.get("log", False)),
+                      tuple(spec.get("choices", ())))  # fmt: skip
+        except TypeError:
+            raise ConfigError(f"{path}: params.{key}: choices must be a list") from None
+        out.append(_checked(p, f"{path}: params.{key}"))
+    return out
+
+
+def _checked(p: Param, where: str) -> Param:
+    if p.kind in ("float", "int"):
+        if not all(isinstance(v, int | float) and math.isfinite(v) for v in (p.low, p.high)):
+            raise ConfigError(f"{where}: low and high must be finite numbers")
+        if not p.low < p.high:
+            raise ConfigError(f"{where}: low must be below high")
+        if p.log and p.low <= 0:
+            raise ConfigError(f"{where}: a log range needs low > 0")
+    if p.kind == "choice" and len(p.choices) < 2:
+        raise ConfigError(f"{where}: a choice needs at least two values")
+    return p
+
+
+@dataclass(slots=True)
+class StudyRequest:
+    out: Path
+    params: list[Param]
+    preset: str = "calibrated"
+    scenario: str | None = None
+    controller: str = "agents.controller:PairingController"
+    fixed: dict[str, Any] = field(default_factory=dict)
+    seeds: int = 20
+    seed_start: int = 0
+    holdout: int = 50
+    holdout_start: int = 1000
+    trials: int = 40
+    jobs: int = 2
+    sampler: str = "tpe"
+    progress: bool = True
+
+    def setup(self) -> dict[str, Any]:
+        """What makes two studies the same study (resuming another is refused)."""
+        return {"params": [asdict(p) for p in self.params], "preset": self.preset, "scenario": self.scenario,
+                "controller": self.controller, "fixed": self.fixed, "seeds": self.seeds,
+                "seed_start": self.seed_start}  # fmt: skip
+
+
+def _sweep_of(req: StudyRequest, values: dict[str, Any], seeds: int, seed_start: int) -> SweepRequest:
+    """The cells of one set of values, as a sweep of one combination."""
+    return SweepRequest(out=req.out, grid={k: [v] for k, v in values.items()}, seeds=seeds, seed_start=seed_start,
+                        jobs=req.jobs, preset=req.preset, scenario=req.scenario, fixed=req.fixed, transport="inproc",
+                        progress=False, controller=req.controller)  # fmt: skip
+
+
+def evaluate(runner: CellRunner, sweep_req: SweepRequest) -> list[dict[str, Any]]:
+    """The summaries of every cell of this combination, running the ones not yet on disk."""
+    cells: list[Cell] = cells_of(sweep_req)
+    runner.run(sweep_req, [c for c in cells if _done(sweep_req, c) is None])
+    return [s for c in cells if (s := _done(sweep_req, c)) is not None]
+
+
+def score(summaries: list[dict[str, Any]], seeds: int) -> tuple[float, int]:
+    """The 95 % Wilson lower bound of the split rate over the seeds (a run that failed counts as no split)."""
+    k = sum(bool(s.get("split")) for s in summaries)
+    return wilson(k, seeds)[0], k
+
+
+def optimize(req: StudyRequest) -> dict[str, Any]:
+    """Run (or resume) the study; returns the report it writes."""
+    try:
+        import optuna
+    except ImportError:
+        raise ConfigError(f"swarmsplit optimize needs Optuna: {INSTALL}") from None
+    from tqdm import tqdm
+
+    if not req.params:
+        raise ConfigError("--param: give at least one field to search (or --params FILE.toml)")
+    if req.sampler not in ("tpe", "cmaes"):
+        raise ConfigError(f"--sampler {req.sampler!r}: expected tpe or cmaes")
+    for end in (0, -1):  # every field loads at both ends of its range, before any run
+        validate(_sweep_of(req, {p.key: p.ends()[end] for p in req.params}, 1, 0))
+    req.out.mkdir(parents=True, exist_ok=True)
+    setup_file = req.out / "study.json"
+    setup = json.loads(json.dumps(req.setup()))  # as it reads back from the file (tuples become lists)
+    if setup_file.exists() and json.loads(setup_file.read_text()) != setup:
+        raise ConfigError(f"--out {req.out}: holds another study (see {setup_file}); choose another directory")
+    setup_file.write_text(json.dumps(req.setup(), indent=2) + "\n")
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    if req.sampler == "cmaes":
+        try:
+            sampler: Any = optuna.samplers.CmaEsSampler(seed=0, warn_independent_sampling=False)
+        except ImportError:
+            raise ConfigError("--sampler cmaes needs the cmaes package: pip install cmaes") from None
+    else:
+        sampler = optuna.samplers.TPESampler(seed=0)
+    study = optuna.create_study(storage=f"sqlite:///{req.out / 'study.db'}", study_name="swarmsplit",
+                                direction="maximize", sampler=sampler, load_if_exists=True)  # fmt: skip
+    for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
+        study.tell(t.number, state=optuna.trial.TrialState.FAIL)  # cut short: its values run again
+        study.enqueue_trial(t.params, skip_if_exists=False)
+    complete = (optuna.trial.TrialState.COMPLETE,)
+    todo = max(0, req.trials - len(study.get_trials(deepcopy=False, states=complete)))
+    bar = tqdm(total=req.trials, initial=req.trials - todo, unit="trial", desc="optimize", file=sys.stderr,
+               disable=not req.progress, dynamic_ncols=True)  # fmt: skip
+
+    with CellRunner(req.jobs) as runner:
+
+        def objective(trial: Any) -> float:
+            values = {p.key: p.suggest(trial) for p in req.params}
+            summaries = evaluate(runner, _sweep_of(req, values, req.seeds, req.seed_start))
+            value, k = score(summaries, req.seeds)
+            trial.set_user_attr("splits", k)
+            trial.set_user_attr("mean_abs_omega_final", _mean_w(summaries))
+            bar.update(1)
+            bar.set_postfix_str(f"best {max(value, _best(study)):.2f}")
+            return value
+
+        if todo:
+            study.optimize(objective, n_trials=todo)
+        bar.close()
+        best = study.best_trial
+        held_best = evaluate(runner, _sweep_of(req, best.params, req.holdout, req.holdout_start))
+        held_base = evaluate(runner, _sweep_of(req, {}, req.holdout, req.holdout_start))
+    return write_report(req, study, held_best, held_base)
+
+
+def _best(study: Any) -> float:
+    try:
+        return float(study.best_value)
+    except ValueError:  # no trial complete yet
+        return 0.0
+
+
+def _mean_w(summaries: list[dict[str, Any]]) -> float | None:
+    w = [s["mean_abs_omega_final"] for s in summaries if s.get("mean_abs_omega_final") is not None]
+    return sum(w) / len(w) if w else None
+
+
+def write_report(req: StudyRequest, study: Any, held_best: list[dict[str, Any]], held_base: list[dict[str, Any]]
+                 ) -> dict[str, Any]:  # fmt: skip
+    """OUT/report.md, OUT/best.toml and OUT/trials.csv."""
+    import optuna
+
+    trials = [t for t in study.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.COMPLETE]
+    trials.sort(key=lambda t: (-t.value, t.number))
+    best = study.best_trial
+    kb, kh = (sum(bool(s.get("split")) for s in h) for h in (held_best, held_base))
+    report = {
+        "best_trial": best.number, "best_params": best.params, "search_score": best.value,
+        "search_splits": best.user_attrs.get("splits"),
+        "search_seeds": [req.seed_start, req.seed_start + req.seeds - 1],
+        "holdout_seeds": [req.holdout_start, req.holdout_start + req.holdout - 1],
+        "holdout_best": {"splits": kb, "runs": len(held_best), "wilson95": wilson(kb, len(held_best))},
+        "holdout_base": {"splits": kh, "runs": len(held_base), "wilson95": wilson(kh, len(held_base))},
+        "trials": len(trials),
+    }  # fmt: skip
+    with (req.out / "trials.csv").open("w", newline="") as f:
+        keys = [p.key for p in req.params]
+        w = csv.writer(f)
+        w.writerow(["trial", *keys, "splits", "seeds", "score", "mean_abs_omega_final"])
+        for t in trials:
+            w.writerow([t.number, *(t.params.get(k) for k in keys), t.user_attrs.get("splits"), req.seeds,
+                        f"{t.value:.4f}", t.user_attrs.get("mean_abs_omega_final")])  # fmt: skip
+    (req.out / "best.toml").write_text(best_preset(req.preset, best.params))
+
+    def rate(h: dict[str, Any]) -> str:
+        lo, hi = h["wilson95"]
+        return f"{h['splits']}/{h['runs']} = {h['splits'] / max(1, h['runs']):.0%} [{lo:.2f}, {hi:.2f}]"
+
+    lines = [
+        f"# Study: preset {req.preset}, scenario {req.scenario or 'paper'}",
+        "",
+        f"{len(trials)} trials, each scored by the 95 % Wilson lower bound of its split rate over seeds "
+        f"{req.seed_start}-{req.seed_start + req.seeds - 1}; the best and the base preset then on held-out seeds "
+        f"{req.holdout_start}-{req.holdout_start + req.holdout - 1}.",
+        "",
+        "| | values | search seeds | held-out seeds |",
+        "|---|---|---|---|",
+        f"| best (trial {best.number}) | {_fmt(best.params)} | {best.user_attrs.get('splits')}/{req.seeds} "
+        f"(score {best.value:.2f}) | {rate(report['holdout_best'])} |",
+        f"| base preset | as in {req.preset} | | {rate(report['holdout_base'])} |",
+        "",
+        "Top trials:",
+        "",
+        "| trial | values | splits | score |",
+        "|---|---|---|---|",
+        *[f"| {t.number} | {_fmt(t.params)} | {t.user_attrs.get('splits')}/{req.seeds} | {t.value:.2f} |"
+          for t in trials[:10]],
+        "",
+        f"`--preset {req.out / 'best.toml'}` runs the best values.",
+    ]  # fmt: skip
+    (req.out / "report.md").write_text("\n".join(lines) + "\n")
+    (req.out / "report.json").write_text(json.dumps(report, indent=2) + "\n")
+    return report
+
+
+def _fmt(params: dict[str, Any]) -> str:
+    return ", ".join(f"{k.removeprefix(CONTROLLER_PREFIX)} = {_round(v)}" for k, v in params.items()) or "-"
+
+
+def _round(v: Any) -> Any:
+    return float(f"{v:.4g}") if isinstance(v, float) else v
+
+
+def best_preset(base: str, params: dict[str, Any]) -> str:
+    """A preset file of the best trial: a named base preset and the controller fields it changes, or, from a
+    preset file, every field (scenario fields searched are said in a comment)."""
+    from agents.config import PRESETS, load_preset
+
+    ctl = {k.removeprefix(CONTROLLER_PREFIX): v for k, v in params.items() if k.startswith(CONTROLLER_PREFIX)}
+    head = ["# The best trial of a `swarmsplit optimize` study (its report.md says on which seeds)."]
+    head += [f"# searched scenario field, not a preset field: {k} = {v!r}" for k, v in params.items()
+             if not k.startswith(CONTROLLER_PREFIX)]  # fmt: skip
+    if base in PRESETS:
+        tables: dict[str, dict[str, Any]] = {}
+        for key, value in ctl.items():
+            table, _, name = key.rpartition(".")
+            tables.setdefault(table, {})[name] = value
+        return "\n".join(head) + "\n" + to_toml({"base": base, **tables})
+    return "\n".join(head) + "\n" + to_toml(load_preset(base, ctl).to_dict())
