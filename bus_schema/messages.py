@@ -183,9 +183,23 @@ _PACKET_HEAD = struct.Struct(">BBIBdBdBQBH")
 PACKET_HEAD_BYTES = _PACKET_HEAD.size
 
 
+# a payload's map up to its bearings' bin header: {"c": f64, "w": f64, "a": [f64, f64], "b": ... as msgpack writes it
+_PAYLOAD_HEAD = struct.Struct(">4sd3sd4sdBd2s")
+
+
 def encode_payload(p: Payload) -> bytes:
-    """Wire bytes of a payload as it appears inside an Rx packet."""
-    return _PACK(_payload_wire(p))
+    """Wire bytes of a payload as it appears inside an Rx packet or a Tx: msgpack's bytes for the map of
+    `_payload_wire`, assembled from fixed-width pieces (a payload is packed for every robot every tick)."""
+    block = _bearings_bin(p.bearings)
+    n = len(block)
+    head = _PAYLOAD_HEAD.pack(b"\x85\xa1c\xcb", float(p.c), b"\xa1w\xcb", float(p.w), b"\xa1a\x92\xcb",
+                              float(p.a[0]), 0xCB, float(p.a[1]), b"\xa1b")  # fmt: skip
+    size = (
+        bytes((0xC4, n))
+        if n < 0x100
+        else (b"\xc5" + n.to_bytes(2, "big") if n < 0x10000 else b"\xc6" + n.to_bytes(4, "big"))
+    )
+    return b"".join((head, size, block, b"\xa1l", _PACK(int(p.partner))))
 
 
 def _array_header(n: int) -> bytes:
@@ -198,6 +212,9 @@ def _array_header(n: int) -> bytes:
 
 _RX_HEAD = b"\x89" + _PACK("v") + _PACK(SCHEMA_VERSION) + _PACK("k") + _PACK("rx") + _PACK("id")
 _K_TICK, _K_T, _K_DT, _K_ODO, _K_PK, _K_STIM = (_PACK(k) for k in ("tick", "t", "dt", "odo", "pk", "stim"))
+# the fixed bytes of an Rx between its values, in order: up to the id, the tick, t, dt, the odometry pair, the
+# packets, the stimulus (an encoder that writes the values itself lays these around them)
+RX_FIXED_PARTS = (_RX_HEAD, _K_TICK, _K_T, _K_DT, _K_ODO + b"\x92", _K_PK, _K_STIM)
 
 
 def _wire(msg: Tx | Control) -> dict[str, Any]:
@@ -216,10 +233,20 @@ def _wire(msg: Tx | Control) -> dict[str, Any]:
     raise TypeError(f"not a bus message: {type(msg).__name__}")
 
 
+_TX_HEAD = b"\x87" + _PACK("v") + _PACK(SCHEMA_VERSION) + _PACK("k") + _PACK("tx") + _PACK("id")
+_K_WL, _K_WR, _K_P = _PACK("wl"), _PACK("wr"), _PACK("p")
+_F64 = struct.Struct(">Bd")
+
+
 def encode(msg: Rx | Tx | Control) -> bytes:
-    """Wire bytes of a message."""
+    """Wire bytes of a message (msgpack's bytes of its map, `_wire`; a robot sends a Tx every tick, so that one
+    is assembled from pieces)."""
     if isinstance(msg, Rx):
         return _rx_bytes(msg, encode_payload)
+    if isinstance(msg, Tx):
+        return b"".join((_TX_HEAD, _PACK(int(msg.robot_id)), _K_TICK, _PACK(int(msg.tick)), _K_WL,
+                         _F64.pack(0xCB, float(msg.wheel_left_rpm)), _K_WR, _F64.pack(0xCB, float(msg.wheel_right_rpm)),
+                         _K_P, encode_payload(msg.payload)))  # fmt: skip
     return msgpack.packb(_wire(msg), use_bin_type=True)
 
 

@@ -2,31 +2,24 @@
 
 The world senses thousands of packets a tick; building a Python object per packet only to encode it again
 would cost more than the sensing. `RxBatch` keeps them as one record array and gives either the messages
-(`messages()`) or every robot's wire bytes (`encode()`): exactly the bytes `messages.encode` gives for the
-same messages (tests check it). Only the world imports this module: it needs numpy, which robot processes
-never load.
+(`messages()`) or every robot's wire bytes (`encode()`, one compiled loop): exactly the bytes
+`messages.encode` gives for the same messages (tests check it). Only the world imports this module: it needs
+numpy and numba, which robot processes never load.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
-from bus_schema.messages import PACKET_HEAD_BYTES, Packet, Payload, Rx, encode_all, encode_payload, rx_head, rx_tail
+from bus_schema.messages import PACKET_HEAD_BYTES, RX_FIXED_PARTS, Packet, Payload, Rx, encode_all, encode_payload
 
 # one packet as the board measured it: who sent it, range and bearing as measured, the sender's tick (its
 # payload's) and the tick the board measured range and bearing
 PACKET_DTYPE = np.dtype([("sender", np.int64), ("range", np.float64), ("bearing", np.float64), ("tick", np.int64),
                          ("measured", np.int64)])  # fmt: skip
-
-# messages._PACKET_HEAD (">BBIBdBdBQBH") as a numpy record: the msgpack type byte before each field
-PACKET_HEAD_DTYPE = np.dtype(
-    [("array6", "u1"), ("t_sender", "u1"), ("sender", ">u4"), ("t_range", "u1"), ("range", ">f8"),
-     ("t_bearing", "u1"), ("bearing", ">f8"), ("t_tick", "u1"), ("tick", ">u8"), ("t_age", "u1"), ("age", ">u2")]
-)  # fmt: skip
-assert PACKET_HEAD_DTYPE.itemsize == PACKET_HEAD_BYTES
 
 
 @dataclass(frozen=True, slots=True)
@@ -66,24 +59,30 @@ class RxBatch:
         }
 
     def encode(self) -> dict[int, bytes]:
-        """Every robot's Rx wire bytes: `messages.encode_all(self.messages())`, written from the arrays."""
+        """Every robot's Rx wire bytes: `messages.encode_all(self.messages())`, written from the arrays. Each
+        payload is packed once; one compiled loop writes every robot's message into one buffer."""
         pk = self.packets
         senders, ticks = pk["sender"], pk["tick"]
-        payload_bytes = np.empty(len(pk), dtype=object)
-        memo: dict[int, bytes] = {}
-        for k, log in self.payloads.items():
-            rows = np.flatnonzero(ticks == k) if len(self.payloads) > 1 else slice(None)
-            table = np.empty(len(log), dtype=object)
-            for s in np.unique(senders[rows]).tolist():
-                p = log[s]
-                b = memo.get(id(p))
-                if b is None:
-                    b = memo[id(p)] = encode_payload(p)
-                table[s] = b
-            payload_bytes[rows] = table[senders[rows]]
-        heads = packet_heads(senders, pk["range"], pk["bearing"], ticks, self.tick - pk["measured"])
-        return encode_rx_arrays(self.tick, self.t, self.dt, self.odometry, self.stimulus, self.offsets, heads,
-                                payload_bytes.tolist())  # fmt: skip
+        n = len(self.offsets) - 1
+        # one packed payload per (tick, sender) that a packet carries, and which of them each packet carries
+        keys = ticks * (n + 1) + senders
+        uniq, which = np.unique(keys, return_inverse=True)
+        blobs = [encode_payload(self.payloads[int(k) // (n + 1)][int(k) % (n + 1)]) for k in uniq.tolist()]
+        sizes = np.fromiter(map(len, blobs), dtype=np.int64, count=len(blobs))
+        pay_off = np.zeros(len(blobs) + 1, dtype=np.int64)
+        np.cumsum(sizes, out=pay_off[1:])
+        pay = np.frombuffer(b"".join(blobs), dtype=np.uint8)
+        odo = np.asarray(self.odometry, dtype=np.float64).reshape(n, 2)
+        stim = np.zeros((n, 2))
+        has_stim = np.zeros(n, dtype=np.bool_)
+        for rid, v in self.stimulus.items():
+            stim[rid], has_stim[rid] = v, True
+        col = np.ascontiguousarray
+        buf, at = write_rx(self.tick, self.t, self.dt, odo, np.asarray(self.offsets, dtype=np.int64), col(senders),
+                           col(pk["range"]), col(pk["bearing"]), col(ticks), self.tick - pk["measured"],
+                           which.astype(np.int64), pay, pay_off, stim, has_stim, _KEYS)  # fmt: skip
+        raw, at = buf.tobytes(), at.tolist()
+        return {rid: raw[at[rid] : at[rid + 1]] for rid in range(n)}
 
 
 @dataclass(frozen=True, slots=True)
@@ -104,39 +103,107 @@ class RxMessages:
         return encode_all(self.rx)
 
 
-def packet_heads(
-    sender: np.ndarray, range_m: np.ndarray, bearing: np.ndarray, tick: np.ndarray, age: np.ndarray
-) -> list[bytes]:
-    """The wire head of each packet (sender, range, bearing, the sender's tick, age), one bytes object each."""
-    m = len(sender)
-    h = np.empty(m, dtype=PACKET_HEAD_DTYPE)
-    h["array6"], h["t_sender"], h["t_range"], h["t_bearing"] = 0x96, 0xCE, 0xCB, 0xCB
-    h["t_tick"], h["t_age"] = 0xCF, 0xCD
-    h["sender"], h["range"], h["bearing"], h["tick"], h["age"] = sender, range_m, bearing, tick, age
-    raw = h.tobytes()
-    size = PACKET_HEAD_BYTES
-    return [raw[k : k + size] for k in range(0, m * size, size)]
+_KEYS = np.frombuffer(b"".join(RX_FIXED_PARTS), dtype=np.uint8)
+KEY_HEAD, KEY_TICK, KEY_T, KEY_DT, KEY_ODO, KEY_PK, KEY_STIM = np.cumsum([len(p) for p in RX_FIXED_PARTS]).tolist()
+PACKET_HEAD_BYTES_MAX = PACKET_HEAD_BYTES  # every packet head is fixed-width
 
 
-def encode_rx_arrays(
-    tick: int,
-    t: float,
-    dt: float,
-    odometry: Sequence[Sequence[float]],
-    stimulus: dict[int, tuple[float, float]],
-    offsets: Sequence[int],
-    heads: list[bytes],
-    payloads: list[bytes],
-) -> dict[int, bytes]:
-    """Every robot's Rx bytes: robot r gets packets offsets[r]:offsets[r + 1], packet n being heads[n] followed
-    by payloads[n] (its sender's payload bytes, from `messages.encode_payload`)."""
-    pieces: list[bytes] = [b""] * (2 * len(heads))
-    pieces[0::2] = heads
-    pieces[1::2] = payloads
-    out = {}
-    join = b"".join
-    for rid in range(len(offsets) - 1):
-        a, b = offsets[rid], offsets[rid + 1]
-        out[rid] = join((rx_head(rid, tick, t, dt, odometry[rid], b - a), join(pieces[2 * a : 2 * b]),
-                         rx_tail(stimulus.get(rid))))  # fmt: skip
-    return out
+@njit(cache=True, inline="always")
+def _uint(out, at, v):  # pragma: no cover - compiled
+    """msgpack's shortest encoding of a non-negative int."""
+    if v < 0x80:
+        out[at] = v
+        return at + 1
+    if v < 0x100:
+        out[at], out[at + 1] = 0xCC, v
+        return at + 2
+    width, tag = (2, 0xCD) if v < 0x10000 else ((4, 0xCE) if v < 0x100000000 else (8, 0xCF))
+    out[at] = tag
+    for k in range(width):
+        out[at + 1 + k] = (v >> (8 * (width - 1 - k))) & 0xFF
+    return at + 1 + width
+
+
+@njit(cache=True, inline="always")
+def _f64(out, at, x, f, u):  # pragma: no cover - compiled
+    """0xCB and the float64, big-endian (`f` a one-element float64 array, `u` the same memory as uint64)."""
+    f[0] = x
+    v = u[0]
+    out[at] = 0xCB
+    for k in range(8):
+        out[at + 8 - k] = v & np.uint64(0xFF)
+        v >>= np.uint64(8)
+    return at + 9
+
+
+@njit(cache=True, inline="always")
+def _copy(out, at, src, lo, hi):  # pragma: no cover - compiled
+    out[at : at + hi - lo] = src[lo:hi]
+    return at + hi - lo
+
+
+@njit(cache=True)
+def write_rx(
+    tick, t, dt, odo, offsets, sender, rng, brg, ptick, age, which, pay, pay_off, stim, has_stim, keys
+):  # pragma: no cover - compiled
+    """Every robot's Rx bytes into one buffer; robot r's message is buf[at[r]:at[r + 1]]. The bytes are
+    `messages._rx_bytes`' (tests/unit/test_schema.py checks it): the map head and keys from `keys`
+    (`messages.RX_FIXED_PARTS`), each packet's fixed-width head, then the bytes of the payload it carries."""
+    n = len(offsets) - 1
+    size = 0
+    for r in range(n):  # an upper bound on every message: fixed parts, widest ints, each packet and payload
+        size += keys.shape[0] + 64
+        for q in range(offsets[r], offsets[r + 1]):
+            size += PACKET_HEAD_BYTES_MAX + pay_off[which[q] + 1] - pay_off[which[q]]
+    out = np.empty(size, np.uint8)
+    at = np.empty(n + 1, np.int64)
+    f = np.empty(1, np.float64)
+    u = f.view(np.uint64)
+    w = 0
+    for r in range(n):
+        at[r] = w
+        w = _copy(out, w, keys, 0, KEY_HEAD)  # {"v": 4, "k": "rx", "id":
+        w = _uint(out, w, r)
+        w = _copy(out, w, keys, KEY_HEAD, KEY_TICK)  # "tick":
+        w = _uint(out, w, tick)
+        w = _copy(out, w, keys, KEY_TICK, KEY_T)  # "t":
+        w = _f64(out, w, t, f, u)
+        w = _copy(out, w, keys, KEY_T, KEY_DT)  # "dt":
+        w = _f64(out, w, dt, f, u)
+        w = _copy(out, w, keys, KEY_DT, KEY_ODO)  # "odo": [
+        w = _f64(out, w, odo[r, 0], f, u)
+        w = _f64(out, w, odo[r, 1], f, u)
+        w = _copy(out, w, keys, KEY_ODO, KEY_PK)  # "pk":
+        count = offsets[r + 1] - offsets[r]
+        if count <= 15:
+            out[w] = 0x90 | count
+            w += 1
+        elif count <= 0xFFFF:
+            out[w], out[w + 1], out[w + 2] = 0xDC, count >> 8, count & 0xFF
+            w += 3
+        else:
+            out[w] = 0xDD
+            for k in range(4):
+                out[w + 1 + k] = (count >> (8 * (3 - k))) & 0xFF
+            w += 5
+        for q in range(offsets[r], offsets[r + 1]):
+            out[w], out[w + 1] = 0x96, 0xCE  # [sender uint32, range, bearing, tick uint64, age uint16, payload]
+            for k in range(4):
+                out[w + 2 + k] = (sender[q] >> (8 * (3 - k))) & 0xFF
+            w = _f64(out, w + 6, rng[q], f, u)
+            w = _f64(out, w, brg[q], f, u)
+            out[w] = 0xCF
+            for k in range(8):
+                out[w + 1 + k] = (ptick[q] >> (8 * (7 - k))) & 0xFF
+            out[w + 9], out[w + 10], out[w + 11] = 0xCD, (age[q] >> 8) & 0xFF, age[q] & 0xFF
+            w = _copy(out, w + 12, pay, pay_off[which[q]], pay_off[which[q] + 1])
+        w = _copy(out, w, keys, KEY_PK, KEY_STIM)  # "stim":
+        if has_stim[r]:
+            out[w] = 0x92
+            w = _f64(out, w + 1, stim[r, 0], f, u)
+            w = _f64(out, w, stim[r, 1], f, u)
+        else:
+            out[w] = 0xC0
+            w += 1
+    at[n] = w
+    return out[:w], at

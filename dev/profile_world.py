@@ -67,7 +67,7 @@ def world_breakdown(n: int, ticks: int) -> str:
     parts = {
         "neighbour search (pairs within R)": median_ms(lambda: close_pairs(xy, world.platform.sensing_radius_m)),
         "board model (eq. 2, 4-6 with noise)": median_ms(lambda: measure(world.rab, pose_rx, xy_tx, rng)),
-        "  of which the power noise draws": median_ms(lambda: rng.standard_normal((len(rx), world.rab.receivers))),
+        "  of which the noise draws": median_ms(lambda: rng.standard_normal((len(rx), 3))),
         "contacts (pairs within 2r, pushes)": median_ms(lambda: resolve_contacts(xy, world.platform.robot_radius_m)),
     }
     whole = timed_world_ticks(n, ticks=ticks, warmup=5)  # whole ticks of a moving flock

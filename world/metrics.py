@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from world import kernels
 from world.kinematics import close_pairs
 
 POLARIZATION_MIN = 0.9
@@ -32,19 +33,7 @@ def group_labels(xy: np.ndarray, radius: float) -> np.ndarray:
 
 def labels_from_pairs(n: int, i: np.ndarray, j: np.ndarray) -> np.ndarray:
     """`group_labels` from the graph's edges (i, j): each of the n nodes gets the smallest id of its component."""
-    labels = np.arange(n)
-    if len(i) == 0:
-        return labels
-    # min-label propagation with pointer jumping: each pass halves path lengths, a few passes suffice
-    while True:
-        low = np.minimum(labels[i], labels[j])
-        new = labels.copy()
-        np.minimum.at(new, i, low)
-        np.minimum.at(new, j, low)
-        new = new[new]  # pointer jumping
-        if np.array_equal(new, labels):
-            return labels
-        labels = new
+    return kernels.component_labels(n, np.asarray(i, dtype=np.int64), np.asarray(j, dtype=np.int64))
 
 
 def groups_from_labels(labels: np.ndarray) -> list[list[int]]:

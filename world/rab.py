@@ -24,8 +24,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from world import kernels
+
 EMITTER_POWER = 1.0
-MIN_RANGING_GAIN = 0.25  # a receiver at the edge of its response gives no usable range (eq. 4)
+MIN_RANGING_GAIN = kernels.MIN_RANGING_GAIN  # a receiver at the edge of its response gives no usable range (eq. 4)
 
 
 @dataclass(frozen=True, slots=True)
@@ -158,31 +160,19 @@ def _measure_two(
     """`decode(received_power(...))` when the response's half-width is one receiver spacing (the default).
 
     Then only the two receivers either side of the source's bearing see any power, so the model and the
-    decoder need only those two columns: the same expressions element by element and the same random
-    draws (all K powers' noise is drawn and two columns used), hence the same numbers as the general
-    path (tests/unit/test_rab.py checks it), at a fraction of the cost for thousands of pairs.
+    decoder need only those two, and only their noise is drawn (two power draws and one bearing draw a
+    packet). The same model as the general path, noise-free to the last bit and noisy in distribution
+    (tests/unit/test_rab.py checks both), computed by one compiled loop (world/kernels.py).
     """
     m = pose_rx.shape[0]
     if m == 0:
         return np.empty(0), np.empty(0)
-    k_n = model.receivers
-    source, bearing = _source(pose_rx, xy_tx, model.robot_radius_m)
-    # the receiver just clockwise of the bearing and the next one (which two see power; not a measurement)
-    rel = np.mod(bearing[:, 0] - pose_rx[:, 2], 2.0 * np.pi)
-    k_lo = np.floor(rel / (2.0 * np.pi / k_n)).astype(np.int64) % k_n
-    cols = np.stack([k_lo, (k_lo + 1) % k_n], axis=1)  # (M, 2)
-    mu = _powers(model, pose_rx, source, bearing, model.receiver_angles[cols])
-    if rng is not None and model.power_noise_sigma > 0.0:
-        z = rng.standard_normal((m, k_n))
-        mu = mu * np.exp(model.power_noise_sigma * z[np.arange(m)[:, None], cols])
-    # the decoder's two strongest: by power, a tie to the lower receiver index (as argsort gives it)
-    a, b = mu[:, 0], mu[:, 1]
-    first_b = (b > a) | ((b == a) & (cols[:, 1] < cols[:, 0]))
-    k1 = np.where(first_b, cols[:, 1], cols[:, 0])
-    k2 = np.where(first_b, cols[:, 0], cols[:, 1])
-    mu1 = np.where(first_b, b, a)
-    mu2 = np.where(first_b, a, b)
-    return _decode_top2(model, k1, k2, mu1, mu2, rng)
+    z = rng.standard_normal((m, 3)) if rng is not None else np.zeros((m, 3))
+    bearing_sigma = math.radians(model.bearing_noise_deg) if rng is not None else 0.0
+    power_sigma = model.power_noise_sigma if rng is not None else 0.0
+    pose, xy = np.ascontiguousarray(pose_rx, dtype=np.float64), np.ascontiguousarray(xy_tx, dtype=np.float64)
+    return kernels.board_two(pose, xy, model.robot_radius_m, model.receivers, math.radians(model.fov_deg), z,
+                             bearing_sigma, power_sigma)  # fmt: skip
 
 
 def true_range_bearing(pose_rx: np.ndarray, xy_tx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

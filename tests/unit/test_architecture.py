@@ -1,7 +1,7 @@
 """The layering of the house, checked: a forbidden import anywhere (at the top of a module or inside a function)
 fails here, naming the file and the import.
 
-    bus_schema   the contract: imports nothing of the project
+    bus_schema   the contract: imports nothing of the project (numpy and numba only in rx_batch, the world's)
     support      typed TOML, zenoh session, security: only bus_schema
     agents       the controller and the robot process: never the world, tools, rerun or numpy; only the robot
                  process (agents/process.py) touches zenoh
@@ -28,7 +28,7 @@ FORBIDDEN = {
     "world": {"agents", "tools", "dev"},
 }
 ZENOH_ALLOWED = {"agents/process.py"}  # the controller's modules never import zenoh; the robot process does
-NUMPY_ALLOWED_IN_BUS_SCHEMA = {"bus_schema/rx_batch.py"}  # the world's array form; robots never import it
+NUMPY_ALLOWED_IN_BUS_SCHEMA = {"bus_schema/rx_batch.py"}  # the world's array form (numpy, numba); robots never load it
 
 
 def imports_of(path: Path) -> set[str]:
@@ -56,7 +56,7 @@ def test_no_module_imports_across_its_layer(package):
         if package == "agents" and rel not in ZENOH_ALLOWED:
             forbidden.add("zenoh")
         if package == "bus_schema" and rel not in NUMPY_ALLOWED_IN_BUS_SCHEMA:
-            forbidden.add("numpy")
+            forbidden |= {"numpy", "numba"}
         bad += [f"{rel} imports {name}" for name in sorted(names & forbidden)]
     assert bad == []
 

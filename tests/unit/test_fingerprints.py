@@ -15,6 +15,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+import numba
 import numpy as np
 import pytest
 
@@ -51,9 +52,9 @@ def test_every_presets_runs_are_bit_identical_to_the_committed_fingerprints(case
     preset, overrides = CASES[case]
     got = fingerprint(preset, overrides, tmp_path)
     assert got == committed["runs"][case], (
-        f"{case}: the trajectory changed (numpy {np.__version__}; the fingerprints were made with numpy "
-        f"{committed['numpy']}). If the change is meant, regenerate them and every number in docs/ that "
-        "depends on them: python -m tests.unit.test_fingerprints --write"
+        f"{case}: the trajectory changed (numpy {np.__version__}, numba {numba.__version__}; the fingerprints were "
+        f"made with numpy {committed['numpy']}, numba {committed.get('numba')}). If the change is meant, "
+        "regenerate them and every number in docs/ that depends on them: python -m tests.unit.test_fingerprints --write"
     )
 
 
@@ -62,5 +63,5 @@ if __name__ == "__main__":
         raise SystemExit("usage: python -m tests.unit.test_fingerprints --write")
     with tempfile.TemporaryDirectory() as tmp:
         runs = {case: fingerprint(p, o, Path(tmp) / case) for case, (p, o) in sorted(CASES.items())}
-    FILE.write_text(json.dumps({"numpy": np.__version__, "runs": runs}, indent=2) + "\n")
+    FILE.write_text(json.dumps({"numpy": np.__version__, "numba": numba.__version__, "runs": runs}, indent=2) + "\n")
     print(f"wrote {FILE}: {len(runs)} runs")

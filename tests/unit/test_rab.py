@@ -72,23 +72,40 @@ def test_the_two_strongest_receivers_bracket_the_source():
         assert math.degrees(brg[0]) == pytest.approx(deg, abs=0.1)
 
 
-@pytest.mark.parametrize("seed", range(20))
-def test_the_two_receiver_fast_path_gives_the_general_models_numbers_exactly(seed):
-    from world.rab import decode, received_power
-
-    model = RabModel(robot_radius_m=EPUCK.robot_radius_m, bearing_noise_deg=2.0, power_noise_sigma=0.05)
+def _random_geometry(seed: int, m: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     g = np.random.default_rng(seed)
-    m = int(g.integers(1, 2000))
+    m = m or int(g.integers(1, 2000))
     pose = np.column_stack([g.uniform(-1, 1, m), g.uniform(-1, 1, m), g.uniform(-np.pi, np.pi, m)])
     ang, dist = g.uniform(-np.pi, np.pi, m), g.uniform(2 * EPUCK.robot_radius_m, 0.4, m)
     xy = pose[:, :2] + np.column_stack([dist * np.cos(ang), dist * np.sin(ang)])
     pose[:3, 2] = 0.0  # three sources right on receiver axes 0, 3 and 6: one receiver alone sees them
     xy[:3] = pose[:3, :2] + 0.1 * np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0]])
-    ra, rb = np.random.default_rng(seed), np.random.default_rng(seed)
-    general = decode(model, received_power(model, pose, xy, ra), ra)
-    fast = measure(model, pose, xy, rb)
-    assert np.array_equal(general[0], fast[0], equal_nan=True) and np.array_equal(general[1], fast[1])
-    assert ra.random() == rb.random()  # and the same random draws, so the rest of the run is the same too
+    return pose, xy
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_the_two_receiver_fast_path_gives_the_general_models_noise_free_numbers(seed):
+    from world.rab import decode, received_power
+
+    model = RabModel(robot_radius_m=EPUCK.robot_radius_m, bearing_noise_deg=2.0, power_noise_sigma=0.05)
+    pose, xy = _random_geometry(seed)
+    general = decode(model, received_power(model, pose, xy, None), None)
+    fast = measure(model, pose, xy, None)
+    # the same model; the compiled loop rounds some sums in another order (a last-bit difference at most)
+    assert np.allclose(general[0], fast[0], rtol=1e-12, atol=1e-15, equal_nan=True)
+    assert np.allclose(general[1], fast[1], rtol=0, atol=1e-12)
+
+
+def test_the_fast_paths_noise_has_the_general_models_distribution():
+    from world.rab import decode, received_power
+
+    model = RabModel(robot_radius_m=EPUCK.robot_radius_m, bearing_noise_deg=2.0, power_noise_sigma=0.3)
+    pose, xy = _random_geometry(7, m=10)
+    pose, xy = np.repeat(pose[3:4], 40_000, axis=0), np.repeat(xy[3:4], 40_000, axis=0)  # one geometry, many draws
+    general = decode(model, received_power(model, pose, xy, np.random.default_rng(1)), np.random.default_rng(2))
+    fast = measure(model, pose, xy, np.random.default_rng(3))
+    for g, f in zip(general, fast, strict=True):
+        assert f.mean() == pytest.approx(g.mean(), rel=2e-3, abs=2e-4) and f.std() == pytest.approx(g.std(), rel=0.03)
 
 
 def test_the_receiver_gap_table_holds_the_wrapped_differences_bit_for_bit():

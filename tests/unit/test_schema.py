@@ -277,3 +277,17 @@ def test_bearings_of_other_numeric_types_are_coerced_to_the_same_bytes():
         expected = Payload(bearings=tuple((int(i), float(b)) for i, b in odd))
         assert encode(Tx(0, 0, 0.0, 0.0, Payload(bearings=odd))) == encode(Tx(0, 0, 0.0, 0.0, expected))
     assert decode_tx(encode(Tx(0, 0, 0.0, 0.0, plain))).payload.bearings == ((2, 0.3), (7, 1.0))
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.floats(0, 1e8), st.floats(-1e3, 1e3), st.floats(-1, 1), st.floats(-1, 1),
+    st.lists(st.tuples(st.integers(0, 1_000_000), st.floats(-3.2, 3.2)), max_size=40),
+    st.integers(-1, 1_000_000), st.integers(0, 1_000_000), st.integers(0, 1 << 40), st.floats(-60, 60),
+)  # fmt: skip
+def test_a_tx_is_msgpacks_bytes_of_its_map_however_it_is_assembled(c, w, a0, a1, bearings, partner, rid, tick, wl):
+    from bus_schema.messages import _wire, encode_payload
+
+    tx = Tx(rid, tick, wl, -wl, Payload(c=c, w=w, a=(a0, a1), bearings=tuple(bearings), partner=partner))
+    assert encode(tx) == pack(_wire(tx))
+    assert encode_payload(tx.payload) == pack(_wire(tx)["p"])
