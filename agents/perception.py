@@ -52,6 +52,8 @@ class _Entry:
     log_ranges: list[tuple[int, float]] = field(default_factory=list)  # (sender's tick, log range)
     phi: float | None = None  # tracked relative heading (track_headings), as of `phi_tick`
     phi_tick: int = -1
+    range_m: float = 0.0  # the range estimate, from the packets so far
+    turn: float = 0.0  # its turn rate read from its control vector (eq. 16), track_headings
 
 
 class NeighbourTable:
@@ -108,6 +110,11 @@ class NeighbourTable:
                 old.log_ranges.append((pk.tick, math.log(max(pk.range_m, 1e-6))))
                 while old.log_ranges[0][0] <= pk.tick - self.range_window:
                     del old.log_ranges[0]
+                old.range_m = math.exp(_median([lr for _, lr in old.log_ranges]))
+            else:
+                old.range_m = pk.range_m
+            if self.track:
+                old.turn = cm.angular_speed(pk.payload.a, self.k_w, self.w_max)
         for rid in [r for r, e in table.items() if tick - e.arrived_tick > self.memory_ticks]:
             del table[rid]
         if self.track:
@@ -126,7 +133,7 @@ class NeighbourTable:
             c = 0.0  # no relative heading, no rate of change of it
         else:
             c = self._relative_intensity(entry, phi, dt)
-        return Seen(rid, self._range(entry), pk.bearing, phi, c, pk.payload)
+        return Seen(rid, entry.range_m, pk.bearing, phi, c, pk.payload)
 
     def _relative_intensity(self, entry: _Entry, phi: float, dt: float) -> float:
         """Record phi_ij at j's measuring tick and differentiate over the last `window_ticks` ticks (eq. 7)."""
@@ -137,18 +144,13 @@ class NeighbourTable:
                 del hist[: -(self.window_ticks + 1)]
         return relative_intensity(hist, dt)
 
-    def _range(self, entry: _Entry) -> float:
-        if self.range_window <= 1 or not entry.log_ranges:
-            return entry.packet.range_m
-        return math.exp(_median([lr for _, lr in entry.log_ranges]))
-
     # ------------------------------------------------------------------ tracked between packets
 
     def _tracked(self, rid: int, entry: _Entry, rx: Rx, fresh: bool) -> Seen:
         pk, tick = entry.packet, rx.tick
         turned = self._turned_since(entry.measured_tick)
         bearing = cm.wrap(pk.bearing - turned)  # the neighbour where it was, seen from the robot as it is now
-        w_j = cm.angular_speed(pk.payload.a, self.k_w, self.w_max)  # its turn, from its control vector (eq. 16)
+        w_j = entry.turn  # its turn, from its control vector (eq. 16)
         beta_ji = pk.payload.bearing_of(self.robot_id) if fresh else None
         if beta_ji is not None:
             # eq. 3 as of the measurement, then carried to now by both turns since
@@ -170,7 +172,7 @@ class NeighbourTable:
             while hist[0][0] < tick - self.window_ticks:
                 del hist[0]
             c = relative_intensity(hist, rx.dt)
-        return Seen(rid, self._range(entry), bearing, phi, c, pk.payload)
+        return Seen(rid, entry.range_m, bearing, phi, c, pk.payload)
 
     def _turned_since(self, tick: int) -> float:
         """My own rotation (odometry) from `tick` to now."""

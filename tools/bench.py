@@ -23,8 +23,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from agents.interface import controller_factory
 from agents.process import Agent
 from bus_schema.keys import Keys
@@ -34,16 +32,15 @@ from world.links import InprocLink, LinkStats
 from world.loop import Lockstep, PhaseTimes
 from world.loop import run as run_world
 from world.process import open_world_bus, wait_for_robots
-from world.scenario import load_scenario
+from world.scenario import load_scenario, paper_square
 from world.sim import World
 
 CLK = os.sysconf("SC_CLK_TCK")
-PAPER_DENSITY_SQUARE = 0.5  # m, for 10 robots
 
 
 def square_for(n: int) -> float:
     """Side of the start square that keeps the paper's density (10 robots in 0.5 m x 0.5 m)."""
-    return PAPER_DENSITY_SQUARE * float(np.sqrt(n / 10))
+    return paper_square(n)
 
 
 def scenario_for(n: int, ticks: int, seed: int = 0) -> Any:

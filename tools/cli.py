@@ -66,6 +66,14 @@ def _add_run_args(p: argparse.ArgumentParser, out_default: str = "runs/<time>-se
     )
     p.add_argument("--no-record", action="store_true", help="do not write the rerun recording")
     add_controller_arg(p)
+    p.add_argument(
+        "--from",
+        dest="from_summary",
+        type=Path,
+        metavar="SUMMARY.json",
+        help="run again the run this summary.json reports: its scenario, preset and controller as resolved (the "
+        "same trajectory, for a lockstep run of the same code); outputs in --out (default: next to it, -again)",
+    )
 
 
 def scenario_from_args(args: argparse.Namespace) -> Any:
@@ -96,6 +104,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     from tools.launch import RunRequest, run
 
     world_only = args.command == "world"
+    if getattr(args, "from_summary", None):
+        _from_summary(args)
     scenario = scenario_from_args(args)
     controller = controller_overrides(args)
     out = args.out or Path("runs") / f"{time.strftime('%Y%m%d-%H%M%S')}-seed{scenario.run.seed}"
@@ -136,6 +146,31 @@ def cmd_run(args: argparse.Namespace) -> int:
         except OSError:
             pass
     return result.exit_code
+
+
+def _from_summary(args: argparse.Namespace) -> None:
+    """`run --from DIR/summary.json`: the run's own scenario, preset and controller, as they were resolved."""
+    from tools.provenance import commit, replay_files
+
+    if (
+        args.scenario
+        or args.preset != "calibrated"
+        or args.set
+        or any(getattr(args, f) is not None for f in ("robots", "seed", "duration", "loss", "latency_ms", "jitter_ms"))
+    ):
+        raise ConfigError("--from runs a run again as it was: it takes no --scenario, --preset, --set or field flags")
+    args.out = args.out or Path(args.from_summary).resolve().parent.with_name(
+        Path(args.from_summary).parent.name + "-again"
+    )
+    scenario, preset, summary = replay_files(args.from_summary, args.out)
+    args.scenario, args.preset = str(scenario), str(preset)
+    args.controller = summary.get("controller", args.controller)
+    was = (summary.get("provenance") or {}).get("commit")
+    if was and was != commit()["commit"]:
+        print(f"swarmsplit run --from: that run was made at commit {was[:12]}, this code is another: the run may "
+              "differ", file=sys.stderr)  # fmt: skip
+    if summary.get("mode") == "realtime":
+        print("swarmsplit run --from: that run ticked in real time, which no run repeats exactly", file=sys.stderr)
 
 
 def print_summary(s: dict[str, Any], out: Path) -> None:
@@ -207,11 +242,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     req = SweepRequest(
         out=args.out, grid=grid, seeds=args.seeds, seed_start=args.seed_start, jobs=args.jobs, preset=args.preset,
         scenario=args.scenario, fixed=parse_sets(args.fix), transport=args.transport, record=args.record,
-        progress=not args.quiet, controller=args.controller,
+        progress=not args.quiet, controller=args.controller, dask=args.dask,
     )  # fmt: skip
+    where = f"the Dask cluster at {args.dask}" if args.dask else f"{args.jobs} jobs"
     print(f"swarmsplit sweep: {len(cells_of(req))} runs ({len(cells_of(req)) // max(1, args.seeds)} combinations "
-          f"x {args.seeds} seeds), "
-          f"{args.jobs} jobs, transport {args.transport} -> {args.out}", file=sys.stderr)  # fmt: skip
+          f"x {args.seeds} seeds), {where}, transport {args.transport} -> {args.out}", file=sys.stderr)  # fmt: skip
     try:
         _rows, agg, failed = sweep(req)
     except KeyboardInterrupt:
@@ -292,6 +327,9 @@ def _add_optimize_parser(sub: Any) -> None:
 def cmd_bench(args: argparse.Namespace) -> int:
     from tools.bench import format_report, run_bench, save
 
+    if args.study:
+        return _bench_study(args)
+
     robots = [int(x) for x in args.robots.split(",") if x]
     scaling = [int(x) for x in args.world_scaling.split(",") if x]
     if any(n < 1 for n in robots + scaling) or args.ticks < 1 or args.repeats < 1:
@@ -302,6 +340,30 @@ def cmd_bench(args: argparse.Namespace) -> int:
                     preset=args.preset, progress=not args.quiet)  # fmt: skip
     save(res, args.out)
     print(format_report(res))
+    print(f"saved: {args.out}")
+    return 0
+
+
+def _bench_study(args: argparse.Namespace) -> int:
+    from tools.bench import save
+    from tools.bench_study import format_study, study_bench
+
+    robots = [int(x) for x in args.study_robots.split(",") if x]
+    runs = {10: 16, 50: 4} | {
+        int(k): int(v) for k, v in (item.split("=") for item in args.study_runs.split(",") if item)
+    }
+    if any(n < 1 for n in robots) or any(v < 1 for v in runs.values()) or args.repeats < 1 or args.jobs < 1:
+        raise ConfigError("--study-robots, --study-runs, --repeats and --jobs take positive integers")
+    runs = {n: runs.get(n, max(2, 160 // n)) for n in robots}
+    print(
+        f"swarmsplit bench --study: sweeps of K and 2K runs at N in {robots} (K = {runs}), {args.repeats} "
+        f"repeats, {args.jobs} jobs" + (f", beside {args.baseline}" if args.baseline else ""),
+        file=sys.stderr,
+    )
+    res = study_bench(robots=robots, runs=runs, jobs=args.jobs, repeats=args.repeats, preset=args.preset,
+                      baseline=args.baseline, progress=not args.quiet)  # fmt: skip
+    save(res, args.out)
+    print(format_study(res))
     print(f"saved: {args.out}")
     return 0
 
@@ -440,6 +502,12 @@ def _add_sweep_parser(sub: Any) -> None:
         help="inproc (default, fast; the tests prove it identical to zenoh) or zenoh (real processes)",
     )
     p.add_argument("--record", action="store_true", help="keep a rerun recording and trajectory of every run")
+    p.add_argument(
+        "--dask",
+        metavar="ADDRESS",
+        help="run the cells on an existing Dask distributed cluster, e.g. tcp://scheduler:8786 (workers need "
+        'this package installed; pip install -e ".[dask]" here); default: local worker processes',
+    )
     add_controller_arg(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_sweep)
@@ -534,6 +602,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="robot counts for the world-alone measurement (default: 10,100,1000,3000)",
     )
     p.add_argument("--preset", default="calibrated")
+    g = p.add_argument_group("study throughput (--study: instead of the rest)")
+    g.add_argument("--study", action="store_true", help="runs of the paper's scenario a sweep gets through a minute")
+    g.add_argument("--study-robots", default="10,50", metavar="N,N", help="robot counts (default: 10,50)")
+    g.add_argument(
+        "--study-runs", default="", metavar="N=K,...", help="runs K of the shorter sweep (default: 10=16,50=4)"
+    )
+    g.add_argument("--baseline", metavar="COMMIT", help="measure that commit's code beside this code's, alternating")
+    g.add_argument("--jobs", type=int, default=default_jobs(), help="runs in parallel (default: cores)")
     p.add_argument("--out", type=Path, default=Path("bench.json"), help="JSON results (default: bench.json)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_bench)

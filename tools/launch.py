@@ -23,6 +23,7 @@ from typing import Any
 from agents.interface import DEFAULT_CONTROLLER, controller_factory
 from bus_schema.keys import Keys
 from support.typed_toml import to_dict
+from tools.provenance import provenance
 from world.links import InprocLink, LinkStats, WorldLink
 from world.loop import Outcome, clock_for
 from world.loop import run as run_world
@@ -151,12 +152,15 @@ def run(req: RunRequest) -> RunResult:
     req.out.mkdir(parents=True, exist_ok=True)
     run_id = req.run_id or uuid.uuid4().hex[:12]
     info = RunInfo(run_id=run_id, preset=req.preset, controller=req.controller,
-                   controller_config=to_dict(make.config),
+                   controller_config=to_dict(make.config), scenario_config=to_dict(req.scenario),
+                   provenance=provenance(),
                    controller_overrides=req.controller_overrides, transport=req.transport, mode=req.mode,
                    record=req.record, tags=req.tags)  # fmt: skip
     world = World(req.scenario)
     stop = StopFlag()
-    old = {s: signal.signal(s, stop.handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    # a run on a worker's thread (a Dask worker) leaves the signals to its process
+    main = threading.current_thread() is threading.main_thread()
+    old = {s: signal.signal(s, stop.handler) for s in (signal.SIGINT, signal.SIGTERM)} if main else {}
     procs: list[subprocess.Popen] = []
     recorder = None
     link: WorldLink | None = None

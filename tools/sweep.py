@@ -21,7 +21,7 @@ import statistics
 import sys
 from collections.abc import Iterable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -110,6 +110,7 @@ class SweepRequest:
     record: bool = False
     progress: bool = True
     controller: str = DEFAULT_CONTROLLER
+    dask: str | None = None  # the address of a Dask scheduler to run the cells on, instead of local workers
 
 
 def cells_of(req: SweepRequest) -> list[Cell]:
@@ -146,8 +147,8 @@ def validate(req: SweepRequest) -> None:
         controller_factory(req.controller, req.preset, ctl)
 
 
-def run_cell(req: SweepRequest, cell: Cell) -> dict[str, Any]:
-    """One run in this (worker) process; returns its summary."""
+def run_cell(req: SweepRequest, cell: Cell, out: Path | None = None) -> dict[str, Any]:
+    """One run in this (worker) process, its outputs in `out` (default: the cell's directory); its summary."""
     from tools.launch import RunRequest, run
     from world.scenario import load_scenario
 
@@ -156,7 +157,7 @@ def run_cell(req: SweepRequest, cell: Cell) -> dict[str, Any]:
         RunRequest(
             scenario=load_scenario(req.scenario, scen),
             preset=req.preset,
-            out=req.out / "cells" / cell.name,
+            out=out or req.out / "cells" / cell.name,
             controller=req.controller,
             controller_overrides=ctl,
             record=req.record,
@@ -343,6 +344,75 @@ class CellRunner:
             self.kill()
 
 
+def run_cell_elsewhere(req: SweepRequest, cell: Cell, files: dict[str, str]) -> dict[str, Any]:
+    """One run on a machine that does not share this one's disk (a Dask worker): the scenario and preset files
+    it names come with it (`files`: path -> text), its outputs stay in a temporary directory, and its summary
+    comes back to be written here."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="swarmsplit-cell-") as tmp:
+        local = dict(zip(files, (Path(tmp) / f"f{k}.toml" for k in range(len(files))), strict=True))
+        for path, text in files.items():
+            local[path].write_text(text)
+        here = replace(req, scenario=str(local[req.scenario]) if req.scenario in local else req.scenario,
+                       preset=str(local[req.preset]) if req.preset in local else req.preset)  # fmt: skip
+        summary = run_cell(here, cell, out=Path(tmp) / "run")
+    summary["preset"] = req.preset  # as the user named it, not the worker's copy
+    return summary
+
+
+class DaskRunner:
+    """Runs cells on an existing Dask distributed cluster (`swarmsplit sweep --dask ADDRESS`): the same cells,
+    the same runs (a run is deterministic wherever it runs), their summaries written here as they come back.
+    Workers need only this package installed; the scenario and preset files travel with each cell."""
+
+    def __init__(self, address: str) -> None:
+        try:
+            from dask.distributed import Client
+        except ImportError:
+            raise ConfigError('--dask needs Dask distributed: pip install -e ".[dask]"') from None
+        try:
+            self.client = Client(address, timeout="10s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ConfigError(f"--dask {address}: no Dask scheduler there ({exc})") from None
+
+    def run(self, req: SweepRequest, cells: list[Cell], on_done: Any = None) -> tuple[dict[str, dict[str, Any]], int]:
+        from dask.distributed import as_completed
+
+        files = {p: Path(p).read_text() for p in (req.scenario, req.preset) if p and Path(p).is_file()}
+        futures = {self.client.submit(run_cell_elsewhere, req, c, files, pure=False): c for c in cells}
+        results: dict[str, dict[str, Any]] = {}
+        failed = 0
+        for fut in as_completed(futures):
+            cell = futures[fut]
+            try:
+                s = fut.result()
+                _write_summary(req, cell, s)
+                results[cell.name] = s
+                failed += not s.get("completed")
+            except Exception as exc:  # a broken cell is reported, the rest go on
+                failed += 1
+                s = None
+                print(f"sweep: run {cell.name} failed on the cluster: {exc}", file=sys.stderr)
+            if on_done is not None:
+                on_done(s)
+        return results, failed
+
+    def __enter__(self) -> DaskRunner:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.client.close()
+
+
+def _write_summary(req: SweepRequest, cell: Cell, summary: dict[str, Any]) -> None:
+    path = req.out / "cells" / cell.name / "summary.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(summary, indent=2) + "\n")
+    tmp.replace(path)
+
+
 def sweep(req: SweepRequest) -> tuple[list[dict[str, Any]], list[dict[str, Any]], int]:
     """Run every cell not yet done; returns (rows, aggregate, number of cells that failed)."""
     from tqdm import tqdm
@@ -366,8 +436,10 @@ def sweep(req: SweepRequest) -> tuple[list[dict[str, Any]], list[dict[str, Any]]
         bar.update(1)
         bar.set_postfix_str(f"splits {splits[0]}, failed {splits[1]}")
 
+    if req.dask and req.record:
+        raise ConfigError("--record keeps recordings where the runs are: not with --dask, whose workers are elsewhere")
     try:
-        with CellRunner(req.jobs) as runner:
+        with DaskRunner(req.dask) if req.dask else CellRunner(req.jobs) as runner:
             _, failed = runner.run(req, todo, done)
     except KeyboardInterrupt:
         bar.close()

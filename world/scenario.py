@@ -26,7 +26,13 @@ class RunSection:
 
 @dataclass(frozen=True, slots=True)
 class InitSection:
-    square_m: float = bounded(0.5, min=0.01, max=1000.0, doc="robots start uniform in a square this wide")
+    square_m: float | None = bounded(
+        None,
+        min=0.01,
+        max=1000.0,
+        doc="robots start uniform in a square this wide (unset: the paper's density, 0.5 m for 10 robots, growing "
+        "as the square root of the number of robots)",
+    )
     min_separation_m: float = bounded(0.045, min=0.0, max=1.0, doc="centre distance kept at start (> 2r)")
 
 
@@ -178,6 +184,11 @@ class Scenario:
         return out
 
     @property
+    def square_m(self) -> float:
+        """The side of the start square: the scenario's, or the paper's density at this number of robots."""
+        return self.init.square_m if self.init.square_m is not None else paper_square(self.run.robots)
+
+    @property
     def ticks(self) -> int:
         return int(round(self.run.duration_s / self.run.dt))
 
@@ -186,6 +197,12 @@ class Scenario:
 
 
 SCENARIOS = ("paper", "real_board")
+PAPER_ROBOTS, PAPER_SQUARE_M = 10, 0.5  # the paper's start: 10 robots uniform in a 0.5 m square
+
+
+def paper_square(robots: int) -> float:
+    """The side of the square that holds `robots` at the paper's density."""
+    return PAPER_SQUARE_M * (robots / PAPER_ROBOTS) ** 0.5
 
 
 def load_scenario(name_or_path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> Scenario:

@@ -18,6 +18,7 @@ import numpy as np
 from bus_schema.messages import Payload, Tx
 from bus_schema.platform import EPUCK, Platform
 from bus_schema.rx_batch import PACKET_DTYPE, RxBatch
+from support.typed_toml import ConfigError
 from world.channel import Channel
 from world.kinematics import close_pairs, integrate_unicycle, resolve_contacts, wheel_speeds_to_unicycle
 from world.metrics import labels_from_pairs, mean_heading, polarization
@@ -36,7 +37,9 @@ def initial_poses(n: int, square_m: float, min_sep: float, rng: np.random.Genera
     while placed < n:
         attempts += 1
         if attempts > 200 * n + 10000:
-            raise ValueError(f"cannot place {n} robots {min_sep} m apart in a {square_m} m square; widen init.square_m")
+            raise ConfigError(
+                f"init.square_m: cannot place {n} robots {min_sep:g} m apart in a {square_m:g} m square; widen it"
+            )
         cand = rng.uniform(0.0, square_m, size=2)
         if placed and np.min(np.sum((xy[:placed] - cand) ** 2, axis=1)) < min_sep * min_sep:
             continue
@@ -72,7 +75,7 @@ class World:
         self._rng_init, self._rng_rab, self._rng_chan, rng_links, self._rng_odo = (
             np.random.default_rng(s) for s in seeds
         )
-        self.pose = initial_poses(self.n, scenario.init.square_m, scenario.init.min_separation_m, self._rng_init)
+        self.pose = initial_poses(self.n, scenario.square_m, scenario.init.min_separation_m, self._rng_init)
         self.tick = 0
         self.rab = RabModel(
             robot_radius_m=platform.robot_radius_m,

@@ -30,6 +30,8 @@ class RunInfo:
     preset: str
     controller: str  # module:Class (agents/interface.py)
     controller_config: dict[str, Any]  # the preset as validated, overrides applied
+    scenario_config: dict[str, Any] = field(default_factory=dict)  # the scenario as validated, overrides applied
+    provenance: dict[str, Any] = field(default_factory=dict)  # versions, commit, command line
     controller_overrides: dict[str, Any] = field(default_factory=dict)
     transport: str = "zenoh"
     mode: str = "lockstep"
@@ -109,6 +111,8 @@ def build_summary(
         **outcome.extra,
         "run_id": info.run_id,
         "controller_config": info.controller_config,
+        "scenario_config": info.scenario_config,
+        "provenance": info.provenance,
         "controller_overrides": info.controller_overrides,
         "outputs": {
             "summary": "summary.json",

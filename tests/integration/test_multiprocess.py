@@ -208,3 +208,27 @@ def test_a_run_with_90_percent_loss_and_10_ticks_of_latency_finishes_and_writes_
     assert abs(c["dropped"] / c["sent"] - 0.9) < 0.02
     assert c["sent"] == c["delivered"] + c["dropped"] + c["in_flight"]
     assert np.all(np.isfinite(traj["pose"]))
+
+
+def test_a_run_is_made_again_from_its_summary_bit_for_bit(cli, tmp_path):
+    first = tmp_path / "first"
+    r = cli.run("run", "--transport", "inproc", "--duration", "12", "--seed", "4", "--preset", "announced",
+                "--set", "controller.weights.beta=4", "--set", "channel.loss=0.1", "--set", "stimulus.t_on=3",
+                "--no-record", "--quiet", "--out", str(first))  # fmt: skip
+    assert r.returncode == 0, r.stderr[-2000:]
+    s = json.loads((first / "summary.json").read_text())
+    p = s["provenance"]
+    assert p["versions"]["swarmsplit"] and p["versions"]["numpy"] and p["versions"]["eclipse-zenoh"]
+    assert "--set controller.weights.beta=4" in p["command_line"] and p["commit"] is not None
+    assert s["scenario_config"]["channel"]["loss"] == 0.1 and s["controller_config"]["weights"]["beta"] == 4.0
+    again = tmp_path / "again"
+    r = cli.run("run", "--from", str(first / "summary.json"), "--transport", "inproc", "--quiet", "--no-record",
+                "--out", str(again))  # fmt: skip
+    assert r.returncode == 0, r.stderr[-2000:]
+    a, b = load(first)[1], load(again)[1]
+    assert all(np.array_equal(a[k], b[k]) for k in a)
+    assert (again / "scenario.toml").exists() and (again / "preset.toml").exists()
+    bad = cli.run("run", "--from", str(first / "summary.json"), "--seed", "5", "--out", str(tmp_path / "x"))
+    assert bad.returncode == 2 and "--from runs a run again as it was" in bad.stderr
+    missing = cli.run("run", "--from", str(tmp_path / "nope.json"), "--out", str(tmp_path / "y"))
+    assert missing.returncode == 2 and "no such file" in missing.stderr and "Traceback" not in missing.stderr

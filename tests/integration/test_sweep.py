@@ -129,3 +129,31 @@ def test_the_heading_plot_shows_every_run_that_reached_t_on(tmp_path):
     path = plot_by_heading(rows, ["k"], tmp_path)
     assert path == tmp_path / "split_by_heading.png" and path.stat().st_size > 0
     assert plot_by_heading([{"k": 1, "split": False, "flock_heading_at_t_on_deg": None}], ["k"], tmp_path / "x") is None
+
+
+def test_a_sweep_on_a_dask_cluster_gives_the_local_pools_results_row_for_row(tmp_path):
+    from dask.distributed import LocalCluster
+
+    preset = tmp_path / "mine.toml"  # a preset file: it must travel to the workers with each cell
+    preset.write_text('base = "announced"\n[motion]\nv_max = 0.025\n')
+    common = dict(grid={"channel.loss": [0.0, 0.3]}, seeds=2, fixed={"run.duration_s": 4.0, "run.robots": 5},
+                  preset=str(preset), progress=False)  # fmt: skip
+    local = SweepRequest(out=tmp_path / "local", jobs=2, **common)
+    rows_local, _, failed_local = sweep(local)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        remote = SweepRequest(out=tmp_path / "dask", dask=cluster.scheduler_address, **common)
+        rows_dask, _, failed_dask = sweep(remote)
+    assert failed_local == failed_dask == 0 and len(rows_dask) == 4
+    timing = {"wall_s", "ticks_per_s"}
+    assert [{k: v for k, v in r.items() if k not in timing} for r in rows_dask] == [
+        {k: v for k, v in r.items() if k not in timing} for r in rows_local
+    ]
+    s = json.loads((remote.out / "cells" / cells_of(remote)[0].name / "summary.json").read_text())
+    assert s["preset"] == str(preset) and s["controller_config"]["motion"]["v_max"] == 0.025
+
+
+def test_a_dask_address_with_no_scheduler_is_a_clear_error(tmp_path):
+    req = SweepRequest(out=tmp_path / "x", grid={}, seeds=1, fixed={"run.duration_s": 1.0}, progress=False,
+                       dask="tcp://127.0.0.1:1")  # fmt: skip
+    with pytest.raises(ConfigError, match=r"--dask tcp://127\.0\.0\.1:1: no Dask scheduler there"):
+        sweep(req)

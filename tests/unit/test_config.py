@@ -64,3 +64,16 @@ def test_a_preset_file_can_start_from_a_named_preset_and_a_bad_base_is_named(tmp
     mine.write_text('base = "calibrated"\n[motion]\nv_max = "fast"\n')
     with pytest.raises(ConfigError, match=r"mine\.toml: motion\.v_max"):
         load_preset(str(mine))
+
+
+def test_more_robots_keep_the_papers_density_unless_the_scenario_sets_a_square():
+    from world.scenario import paper_square
+    from world.sim import World
+
+    assert load_scenario(None, {}).square_m == 0.5
+    assert load_scenario(None, {"run.robots": 40}).square_m == pytest.approx(1.0)
+    assert load_scenario(None, {"run.robots": 40, "init.square_m": 0.7}).square_m == 0.7
+    assert paper_square(1000) == pytest.approx(0.5 * 10)
+    World(load_scenario(None, {"run.robots": 100}))  # places 100 robots in the grown square
+    with pytest.raises(ConfigError, match=r"init\.square_m: cannot place 100 robots"):
+        World(load_scenario(None, {"run.robots": 100, "init.square_m": 0.3}))
