@@ -10,13 +10,14 @@ or the in-process transport feeds it.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 from agents import control_math as cm
 from agents.config import ControllerConfig
 from agents.pairing import Announcement, LeaderChoice
 from agents.perception import NeighbourTable, Seen
-from bus_schema.messages import Payload, Rx, Tx
+from bus_schema.messages import Payload, Rx, Tx, View
 from bus_schema.platform import EPUCK, Platform
 
 
@@ -103,6 +104,16 @@ class PairingController:
         a_l = cm.rotate(lead.payload.a, lead.phi) if lead is not None and lead.phi is not None else None
         d = cm.pairing_term(a_l, self.config.pairing.term)  # eq. 13
         return h, p, d, cm.stimulus_term(rx.stimulus)  # eq. 14
+
+    def view(self, tick: int) -> View | None:
+        """What this robot perceived and decided at its last step, for the recording (bus_schema View)."""
+        d = self.last
+        if d is None:
+            return None
+        nan = math.nan
+        seen = tuple((n.id, n.range_m, n.bearing, n.c, nan if n.phi is None else n.phi) for n in d.seen)
+        return View(self.robot_id, tick, d.c_own, d.c_sent, -1 if d.leader is None else d.leader,
+                    (*d.h, *d.p, *d.d, *d.s, *d.a), seen)  # fmt: skip
 
 
 def heard_bearings(rx: Rx, robot_id: int) -> tuple[tuple[int, float], ...]:

@@ -19,7 +19,7 @@ from typing import Any
 
 from agents.interface import DEFAULT_CONTROLLER, SwarmController, controller_factory
 from bus_schema.keys import Keys
-from bus_schema.messages import Rx, SchemaError, Tx, decode_control, decode_rx, encode
+from bus_schema.messages import Rx, SchemaError, Tx, View, decode_control, decode_rx, encode
 from support.security import authenticate, load_credentials
 from support.typed_toml import ConfigError, parse_sets
 from support.zenoh_session import BusError, add_zenoh_args, config_from_args, open_session
@@ -105,6 +105,7 @@ class Agent:
         self.work_cpu_s = 0.0  # thread CPU in handle(): decode, control step, encode
         self.publish_cpu_s = 0.0  # thread CPU in publishing the replies (counted by the caller)
         self._lock = threading.Lock()
+        self._view_asked = False
 
     def handle(self, data: bytes) -> bytes | None:
         """Rx bytes -> Tx bytes, or None for a message to ignore (rejected, not mine, or old)."""
@@ -128,7 +129,14 @@ class Agent:
                 return None
             self.received += 1
             self.last_tick = rx.tick
+            self._view_asked = rx.view
             return self.controller.step(rx)
+
+    def take_view(self) -> View | None:
+        """The View the last Rx asked for (once), if the controller gives one: for after the Tx is out."""
+        asked, self._view_asked = self._view_asked, False
+        view = getattr(self.controller, "view", None)
+        return view(self.last_tick) if asked and view is not None else None
 
     def cpu_report(self, process_cpu_s: float) -> str:
         """Where this process's CPU went, per tick answered (printed when the agent exits)."""
@@ -159,6 +167,7 @@ def serve(agent: Any, bus: Any, keys: Keys, stop: Stop) -> None:
     import zenoh
 
     pub = bus.publisher(keys.tx(agent.robot_id))
+    view_pub = bus.publisher(keys.view(agent.robot_id))
 
     def on_rx(sample: zenoh.Sample) -> None:
         out = agent.handle(sample.payload.to_bytes())
@@ -166,6 +175,9 @@ def serve(agent: Any, bus: Any, keys: Keys, stop: Stop) -> None:
             c0 = time.thread_time()
             pub.put(out)
             agent.publish_cpu_s += time.thread_time() - c0
+            view = agent.take_view() if hasattr(agent, "take_view") else None
+            if view is not None:  # after the Tx: the world's tick never waits for it
+                view_pub.put(encode(view))
 
     def on_control(sample: zenoh.Sample) -> None:
         try:

@@ -2,6 +2,7 @@
 
 swarmsplit/<run>/robot/<id>/rx      world -> robot id   (Rx)
 swarmsplit/<run>/robot/<id>/tx      robot id -> world   (Tx)
+swarmsplit/<run>/robot/<id>/view    robot id -> world   (View, when asked: for the recording)
 swarmsplit/<run>/control            world -> everyone   (Control: end of run)
 swarmsplit/<run>/alive/world        liveliness token of the world
 swarmsplit/<run>/alive/robot/<id>   liveliness token of robot id
@@ -36,6 +37,9 @@ class Keys:
     def tx(self, robot_id: int) -> str:
         return f"{self.base}/robot/{int(robot_id)}/tx"
 
+    def view(self, robot_id: int) -> str:
+        return f"{self.base}/robot/{int(robot_id)}/view"
+
     @property
     def tx_all(self) -> str:
         return f"{self.base}/robot/*/tx"
@@ -56,13 +60,13 @@ class Keys:
         return f"{self.base}/alive/robot/*"
 
     def robot_id_of(self, key: str) -> int | None:
-        """The robot id in `.../robot/<id>/rx|tx` or `.../alive/robot/<id>`, or None for any other key."""
+        """The robot id in `.../robot/<id>/rx|tx|view` or `.../alive/robot/<id>`, or None for any other key."""
         parts = str(key).split("/")
         base = self.base.split("/")
         if parts[: len(base)] != base:
             return None
         rest = parts[len(base) :]
-        if len(rest) == 3 and rest[0] == "robot" and rest[2] in ("rx", "tx"):
+        if len(rest) == 3 and rest[0] == "robot" and rest[2] in ("rx", "tx", "view"):
             s = rest[1]
         elif len(rest) == 3 and rest[:2] == ["alive", "robot"]:
             s = rest[2]

@@ -1,6 +1,6 @@
 """Typed bus messages and their MessagePack wire form.
 
-`encode` turns a message into bytes; `decode_rx`, `decode_tx` and `decode_control` turn bytes
+`encode` turns a message into bytes; `decode_rx`, `decode_tx`, `decode_view` and `decode_control` turn bytes
 back into a message or raise `SchemaError` naming the offending field. A decoder never raises
 anything else, whatever the bytes: receivers count the rejection and carry on.
 
@@ -11,8 +11,10 @@ Wire form (short keys keep packets small):
               "l": paired neighbour id or -1}
     Packet   [sender, range_m, bearing_rad, sender_tick, age_ticks, Payload]
     Rx       {"v", "k": "rx", "id", "tick", "t", "dt": control period s, "odo": [distance_m, dtheta_rad],
-              "pk": [Packet...], "stim": [x, y] | None}
+              "pk": [Packet...], "stim": [x, y] | None, "vw": bool (send a View this tick)}
     Tx       {"v", "k": "tx", "id", "tick", "wl": rpm, "wr": rpm, "p": Payload}
+    View     {"v", "k": "vw", "id", "tick", "c", "cs", "l", "t": [10 floats], "nb": bin, one 20-byte record per
+              neighbour: uint32 id, float32 range, bearing, c_j, phi_ij (NaN: unknown)}
     Control  {"v", "k": "ctl", "cmd": "end", "reason": str}
 """
 
@@ -86,6 +88,7 @@ class Rx:
     odometry: tuple[float, float]  # (distance travelled, heading change) over the last tick
     packets: tuple[Packet, ...] = ()
     stimulus: tuple[float, float] | None = None  # a^e_i in the body frame when g_i = 1
+    view: bool = False  # the world asks for this tick's View (its recording shows what the robot perceived)
 
 
 @dataclass(frozen=True, slots=True)
@@ -97,6 +100,20 @@ class Tx:
     wheel_left_rpm: float
     wheel_right_rpm: float
     payload: Payload = field(default_factory=Payload)
+
+
+@dataclass(frozen=True, slots=True)
+class View:
+    """Robot i -> world after its Tx, when its Rx asked: what it perceived and decided this tick (body frame),
+    for the recording alone (the world never steers by it)."""
+
+    robot_id: int
+    tick: int
+    c_own: float  # own turn rate (eq. 7)
+    c_sent: float  # the intensity it broadcast
+    leader: int  # -1: none
+    terms: tuple[float, ...]  # h, p, d, s and a (eq. 9-14), x and y of each: 10 numbers
+    neighbours: tuple[tuple[int, float, float, float, float], ...] = ()  # id, range, bearing, c_j, phi_ij or NaN
 
 
 @dataclass(frozen=True, slots=True)
@@ -149,7 +166,7 @@ def _rx_bytes(msg: Rx, payload_bytes: Any) -> bytes:
     copied into every Rx that carries it. What msgpack makes of the map
 
         {"v", "k": "rx", "id", "tick", "t", "dt", "odo": [d, dtheta],
-         "pk": [[sender, range, bearing, tick, payload]...], "stim": [x, y] | None}
+         "pk": [[sender, range, bearing, tick, age, payload]...], "stim": [x, y] | None, "vw": bool}
 
     except that a packet's sender and tick are always packed as uint32 and uint64 (fixed-width packet heads,
     which the world writes for thousands of packets at once: `packet_heads`); tests/unit/test_schema.py checks
@@ -160,7 +177,7 @@ def _rx_bytes(msg: Rx, payload_bytes: Any) -> bytes:
     for p in packets:
         parts.append(head(0x96, 0xCE, p.sender, 0xCB, p.range_m, 0xCB, p.bearing, 0xCF, p.tick, 0xCD, p.age))
         parts.append(payload_bytes(p.payload))
-    parts.append(rx_tail(msg.stimulus))
+    parts.append(rx_tail(msg.stimulus, msg.view))
     return b"".join(parts)
 
 
@@ -171,9 +188,10 @@ def rx_head(robot_id: int, tick: int, t: float, dt: float, odometry: Sequence[fl
                      _PACK(float(dt)), _K_ODO, odo, _K_PK, _array_header(n_packets)))  # fmt: skip
 
 
-def rx_tail(stimulus: tuple[float, float] | None) -> bytes:
+def rx_tail(stimulus: tuple[float, float] | None, view: bool = False) -> bytes:
     """The bytes of an Rx after its last packet."""
-    return _K_STIM + _PACK(None if stimulus is None else [float(stimulus[0]), float(stimulus[1])])
+    stim = _PACK(None if stimulus is None else [float(stimulus[0]), float(stimulus[1])])
+    return b"".join((_K_STIM, stim, _K_VW, b"\xc3" if view else b"\xc2"))
 
 
 # A packet's head on the wire: fixarray of 6, then uint32 sender, float64 range, float64 bearing, uint64 tick,
@@ -210,14 +228,14 @@ def _array_header(n: int) -> bytes:
     return b"\xdd" + n.to_bytes(4, "big")
 
 
-_RX_HEAD = b"\x89" + _PACK("v") + _PACK(SCHEMA_VERSION) + _PACK("k") + _PACK("rx") + _PACK("id")
-_K_TICK, _K_T, _K_DT, _K_ODO, _K_PK, _K_STIM = (_PACK(k) for k in ("tick", "t", "dt", "odo", "pk", "stim"))
+_RX_HEAD = b"\x8a" + _PACK("v") + _PACK(SCHEMA_VERSION) + _PACK("k") + _PACK("rx") + _PACK("id")
+_K_TICK, _K_T, _K_DT, _K_ODO, _K_PK, _K_STIM, _K_VW = (_PACK(k) for k in ("tick", "t", "dt", "odo", "pk", "stim", "vw"))
 # the fixed bytes of an Rx between its values, in order: up to the id, the tick, t, dt, the odometry pair, the
-# packets, the stimulus (an encoder that writes the values itself lays these around them)
-RX_FIXED_PARTS = (_RX_HEAD, _K_TICK, _K_T, _K_DT, _K_ODO + b"\x92", _K_PK, _K_STIM)
+# packets, the stimulus, the view flag (an encoder that writes the values itself lays these around them)
+RX_FIXED_PARTS = (_RX_HEAD, _K_TICK, _K_T, _K_DT, _K_ODO + b"\x92", _K_PK, _K_STIM, _K_VW)
 
 
-def _wire(msg: Tx | Control) -> dict[str, Any]:
+def _wire(msg: Tx | Control | View) -> dict[str, Any]:
     if isinstance(msg, Tx):
         return {
             "v": SCHEMA_VERSION,
@@ -230,7 +248,15 @@ def _wire(msg: Tx | Control) -> dict[str, Any]:
         }
     if isinstance(msg, Control):
         return {"v": SCHEMA_VERSION, "k": "ctl", "cmd": str(msg.cmd), "reason": str(msg.reason)}
+    if isinstance(msg, View):
+        nb = b"".join(_VIEW_RECORD.pack(int(i), r, b, c, ph) for i, r, b, c, ph in msg.neighbours)
+        return {"v": SCHEMA_VERSION, "k": "vw", "id": int(msg.robot_id), "tick": int(msg.tick),
+                "c": float(msg.c_own), "cs": float(msg.c_sent), "l": int(msg.leader),
+                "t": [float(x) for x in msg.terms], "nb": nb}  # fmt: skip
     raise TypeError(f"not a bus message: {type(msg).__name__}")
+
+
+_VIEW_RECORD = struct.Struct("<Iffff")
 
 
 _TX_HEAD = b"\x87" + _PACK("v") + _PACK(SCHEMA_VERSION) + _PACK("k") + _PACK("tx") + _PACK("id")
@@ -238,7 +264,7 @@ _K_WL, _K_WR, _K_P = _PACK("wl"), _PACK("wr"), _PACK("p")
 _F64 = struct.Struct(">Bd")
 
 
-def encode(msg: Rx | Tx | Control) -> bytes:
+def encode(msg: Rx | Tx | Control | View) -> bytes:
     """Wire bytes of a message (msgpack's bytes of its map, `_wire`; a robot sends a Tx every tick, so that one
     is assembled from pieces)."""
     if isinstance(msg, Rx):
@@ -443,7 +469,7 @@ def _packet_checked(item: Any, n: int) -> Packet:
 
 def decode_rx(data: bytes) -> Rx:
     """Bytes -> Rx, or SchemaError naming the field."""
-    m = _unpack(data, "rx", ("id", "tick", "t", "dt", "odo", "pk", "stim"))
+    m = _unpack(data, "rx", ("id", "tick", "t", "dt", "odo", "pk", "stim", "vw"))
     packets = []
     for n, item in enumerate(_list(m["pk"], "rx.pk", MAX_PACKETS)):
         try:
@@ -459,6 +485,7 @@ def decode_rx(data: bytes) -> Rx:
         odometry=_vec2(m["odo"], "rx.odo"),
         packets=tuple(packets),
         stimulus=stim,
+        view=_bool(m["vw"], "rx.vw"),
     )
 
 
@@ -472,6 +499,36 @@ def decode_tx(data: bytes) -> Tx:
         wheel_right_rpm=_float(m["wr"], "tx.wr"),
         payload=_payload(m["p"], "tx.p"),
     )
+
+
+def decode_view(data: bytes) -> View:
+    """Bytes -> View, or SchemaError naming the field."""
+    m = _unpack(data, "vw", ("id", "tick", "c", "cs", "l", "t", "nb"))
+    terms = _list(m["t"], "vw.t", 10, exact=10)
+    nb = m["nb"]
+    if not isinstance(nb, bytes) or len(nb) % _VIEW_RECORD.size or len(nb) // _VIEW_RECORD.size > MAX_BEARINGS:
+        raise SchemaError(f"vw.nb: expected whole {_VIEW_RECORD.size}-byte records, at most {MAX_BEARINGS}")
+    records = list(_VIEW_RECORD.iter_unpack(nb))
+    for k, (rid, rng, brg, c, phi) in enumerate(records):
+        if rid > MAX_ROBOT_ID or not all(math.isfinite(x) and abs(x) <= MAX_ABS_VALUE for x in (rng, brg, c)):
+            raise SchemaError(f"vw.nb: record {k}: an id above {MAX_ROBOT_ID} or a range, bearing or c not finite")
+        if not (math.isnan(phi) or abs(phi) <= _ANGLE):
+            raise SchemaError(f"vw.nb: record {k}: phi {phi} is neither an angle nor NaN (unknown)")
+    return View(
+        robot_id=_int(m["id"], "vw.id", 0, MAX_ROBOT_ID),
+        tick=_int(m["tick"], "vw.tick"),
+        c_own=_float(m["c"], "vw.c"),
+        c_sent=_float(m["cs"], "vw.cs"),
+        leader=_int(m["l"], "vw.l", -1, MAX_ROBOT_ID),
+        terms=tuple(_float(x, f"vw.t[{k}]") for k, x in enumerate(terms)),
+        neighbours=tuple(records),
+    )
+
+
+def _bool(v: Any, name: str) -> bool:
+    if not isinstance(v, bool):
+        raise SchemaError(f"{name}: expected true or false, got {type(v).__name__}")
+    return v
 
 
 def decode_control(data: bytes) -> Control:

@@ -35,6 +35,7 @@ class RxBatch:
     offsets: list[int]
     packets: np.ndarray
     payloads: dict[int, list[Payload]]  # measuring tick -> every sender's payload
+    view: frozenset[int] = frozenset()  # the robots asked for this tick's View
 
     @property
     def robots(self) -> int:
@@ -52,11 +53,20 @@ class RxBatch:
         else:
             logs = self.payloads
             packets = [Packet(s, r, b, k, logs[k][s], g) for s, r, b, k, g in cols]
-        o, odo, stim, tick, t, dt = self.offsets, self.odometry, self.stimulus, self.tick, self.t, self.dt
+        o, odo, stim, tick, t, dt, view = (
+            self.offsets,
+            self.odometry,
+            self.stimulus,
+            self.tick,
+            self.t,
+            self.dt,
+            self.view,
+        )
         return {
-            rid: Rx(rid, tick, t, dt, (odo[rid][0], odo[rid][1]), tuple(packets[o[rid] : o[rid + 1]]), stim.get(rid))
+            rid: Rx(rid, tick, t, dt, (odo[rid][0], odo[rid][1]), tuple(packets[o[rid] : o[rid + 1]]), stim.get(rid),
+                    rid in view)
             for rid in range(len(o) - 1)
-        }
+        }  # fmt: skip
 
     def encode(self) -> dict[int, bytes]:
         """Every robot's Rx wire bytes: `messages.encode_all(self.messages())`, written from the arrays. Each
@@ -77,10 +87,12 @@ class RxBatch:
         has_stim = np.zeros(n, dtype=np.bool_)
         for rid, v in self.stimulus.items():
             stim[rid], has_stim[rid] = v, True
+        asked = np.zeros(n, dtype=np.bool_)
+        asked[list(self.view)] = True
         col = np.ascontiguousarray
         buf, at = write_rx(self.tick, self.t, self.dt, odo, np.asarray(self.offsets, dtype=np.int64), col(senders),
                            col(pk["range"]), col(pk["bearing"]), col(ticks), self.tick - pk["measured"],
-                           which.astype(np.int64), pay, pay_off, stim, has_stim, _KEYS)  # fmt: skip
+                           which.astype(np.int64), pay, pay_off, stim, has_stim, asked, _KEYS)  # fmt: skip
         raw, at = buf.tobytes(), at.tolist()
         return {rid: raw[at[rid] : at[rid + 1]] for rid in range(n)}
 
@@ -104,7 +116,9 @@ class RxMessages:
 
 
 _KEYS = np.frombuffer(b"".join(RX_FIXED_PARTS), dtype=np.uint8)
-KEY_HEAD, KEY_TICK, KEY_T, KEY_DT, KEY_ODO, KEY_PK, KEY_STIM = np.cumsum([len(p) for p in RX_FIXED_PARTS]).tolist()
+KEY_HEAD, KEY_TICK, KEY_T, KEY_DT, KEY_ODO, KEY_PK, KEY_STIM, KEY_VW = np.cumsum(
+    [len(p) for p in RX_FIXED_PARTS]
+).tolist()
 PACKET_HEAD_BYTES_MAX = PACKET_HEAD_BYTES  # every packet head is fixed-width
 
 
@@ -144,7 +158,7 @@ def _copy(out, at, src, lo, hi):  # pragma: no cover - compiled
 
 @njit(cache=True)
 def write_rx(
-    tick, t, dt, odo, offsets, sender, rng, brg, ptick, age, which, pay, pay_off, stim, has_stim, keys
+    tick, t, dt, odo, offsets, sender, rng, brg, ptick, age, which, pay, pay_off, stim, has_stim, view, keys
 ):  # pragma: no cover - compiled
     """Every robot's Rx bytes into one buffer; robot r's message is buf[at[r]:at[r + 1]]. The bytes are
     `messages._rx_bytes`' (tests/unit/test_schema.py checks it): the map head and keys from `keys`
@@ -205,5 +219,8 @@ def write_rx(
         else:
             out[w] = 0xC0
             w += 1
+        w = _copy(out, w, keys, KEY_STIM, KEY_VW)  # "vw":
+        out[w] = 0xC3 if view[r] else 0xC2
+        w += 1
     at[n] = w
     return out[:w], at

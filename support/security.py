@@ -4,7 +4,7 @@ The world's zenoh session (router mode) authenticates every session with a user 
 (`transport/auth/usrpwd`) and enforces an access-control list whose default is deny. Robot i (user
 `robot-<i>`) may only:
 
-    publish  on swarmsplit/<run>/robot/<i>/tx
+    publish  on swarmsplit/<run>/robot/<i>/tx and .../view
     subscribe to swarmsplit/<run>/robot/<i>/rx and swarmsplit/<run>/control
     declare  its liveliness token swarmsplit/<run>/alive/robot/<i>, and watch the world's token
 
@@ -84,10 +84,10 @@ def acl(keys: Keys, robots: int) -> dict[str, Any]:
         user = robot_user(i)
         mine = [
             {"id": f"{user}-tx", "permission": "allow", "flows": ["ingress"], "messages": ["put"],
-             "key_exprs": [keys.tx(i)]},
+             "key_exprs": [keys.tx(i), keys.view(i)]},
             # the world's subscriber on my tx key must reach my publisher, or zenoh never sends my puts
             {"id": f"{user}-tx-sub", "permission": "allow", "flows": ["egress"], "messages": ["declare_subscriber"],
-             "key_exprs": [keys.tx(i)]},
+             "key_exprs": [keys.tx(i), keys.view(i)]},
             {"id": f"{user}-sub", "permission": "allow", "flows": ["ingress"], "messages": ["declare_subscriber"],
              "key_exprs": [keys.rx(i), keys.control]},
             {"id": f"{user}-rx", "permission": "allow", "flows": ["egress"], "messages": ["put"],

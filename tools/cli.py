@@ -8,13 +8,12 @@ swarmsplit agent  run robot processes that join a world (other hosts, or by hand
 from __future__ import annotations
 
 import argparse
+import json
 import subprocess
 import sys
 import time
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 from agents.process import add_controller_arg, add_controller_args
 from support.typed_toml import ConfigError, parse_sets
@@ -65,6 +64,13 @@ def _add_run_args(p: argparse.ArgumentParser, out_default: str = "runs/<time>-se
         "wall clock every dt with the commands that have arrived",
     )
     p.add_argument("--no-record", action="store_true", help="do not write the rerun recording")
+    p.add_argument(
+        "--robot-view",
+        choices=("auto", "on", "off"),
+        default="auto",
+        help="record what each robot perceived and decided (its neighbours, leader, terms, c): auto is on up to "
+        "20 robots (default: auto)",
+    )
     add_controller_arg(p)
     p.add_argument(
         "--from",
@@ -132,6 +138,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             connect=getattr(args, "connect", None),
             run_id=getattr(args, "run_id", None),
             zenoh_config=getattr(args, "zenoh_config", None),
+            robot_view=args.robot_view,
         )
     )
     print_summary(result.summary, out)
@@ -221,7 +228,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     result = run(
         RunRequest(scenario=scenario, preset=args.preset, out=out, record=not args.no_record,
                    transport=args.transport, progress=not args.quiet, controller=args.controller,
-                   controller_overrides=controller, mode=args.mode)
+                   controller_overrides=controller, mode=args.mode, robot_view=args.robot_view)
     )  # fmt: skip
     print_summary(result.summary, out)
     if result.exit_code != 0:
@@ -329,6 +336,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
     if args.study:
         return _bench_study(args)
+    if args.recording:
+        return _bench_recording(args)
 
     robots = [int(x) for x in args.robots.split(",") if x]
     scaling = [int(x) for x in args.world_scaling.split(",") if x]
@@ -340,6 +349,24 @@ def cmd_bench(args: argparse.Namespace) -> int:
                     preset=args.preset, progress=not args.quiet)  # fmt: skip
     save(res, args.out)
     print(format_report(res))
+    print(f"saved: {args.out}")
+    return 0
+
+
+def _bench_recording(args: argparse.Namespace) -> int:
+    from tools.bench import save
+    from tools.bench_recording import format_recording, recording_bench
+
+    robots = [int(x) for x in args.recording_robots.split(",") if x]
+    if any(n < 1 for n in robots) or args.repeats < 1 or not args.recording_seconds > 0:
+        raise ConfigError("--recording-robots and --repeats take positive integers, --recording-seconds a time > 0")
+    print(f"swarmsplit bench --recording: N in {robots}, {args.recording_seconds:g} s runs, {args.repeats} pairs, "
+          f"robot view {args.robot_view}"
+          + (", then the web viewer" if args.viewer else ""), file=sys.stderr)  # fmt: skip
+    res = recording_bench(robots=robots, seconds=args.recording_seconds, repeats=args.repeats, preset=args.preset,
+                          robot_view=args.robot_view, viewer=args.viewer, progress=not args.quiet)  # fmt: skip
+    save(res, args.out)
+    print(format_recording(res))
     print(f"saved: {args.out}")
     return 0
 
@@ -369,49 +396,76 @@ def _bench_study(args: argparse.Namespace) -> int:
 
 
 def cmd_view(args: argparse.Namespace) -> int:
-    from tools.viewer import rerun_command
-
-    path = Path(args.dir)
-    rrd = path / "run.rrd" if path.is_dir() else path
-    if not rrd.exists():
-        print(f"swarmsplit view: {rrd}: no recording (was the run made with --no-record?)", file=sys.stderr)
-        return 1
-    extra = [rrd.parent / "reproduce.rbl"] if (rrd.parent / "reproduce.rbl").exists() else []
-    if args.screenshot:
-        return _screenshot(rrd, extra, args.screenshot)
-    cmd = rerun_command()
-    if args.web:
-        cmd += ["--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(args.port)]
-    cmd += [str(rrd), *map(str, extra)]
-    print(" ".join(cmd), file=sys.stderr)
-    if args.web:
-        print(f"open http://127.0.0.1:{args.port}/ (Ctrl-C to stop)", file=sys.stderr)
-    try:
-        return subprocess.call(cmd)
-    except KeyboardInterrupt:
-        return 130
-
-
-def _screenshot(rrd: Path, extra: list[Path], png: Path) -> int:
     import tempfile
 
-    from tools.viewer import find_chromium, paper_panels_drawn, screenshot, serve_web
+    from tools.viewer import rerun_command
+
+    with tempfile.TemporaryDirectory(prefix="swarmsplit-view-") as tmp:
+        if len(args.dirs) > 1:  # several runs: one recording with them side by side
+            from tools.compare import compare_recording
+
+            rrd, extra = compare_recording([Path(d) for d in args.dirs], Path(tmp) / "compare.rrd"), []
+            end = max(_run_end(Path(d)) or 0.0 for d in args.dirs)
+        else:
+            path = Path(args.dirs[0])
+            rrd = path / "run.rrd" if path.is_dir() else path
+            if not rrd.exists():
+                raise ConfigError(f"{rrd}: no recording (was the run made with --no-record?)")
+            extra = [rrd.parent / "reproduce.rbl"] if (rrd.parent / "reproduce.rbl").exists() else []
+            end = _run_end(rrd.parent)
+        if args.screenshot:
+            return _screenshot(rrd, extra, args.screenshot, end, robots=_robots(args.dirs), tmp=Path(tmp))
+        cmd = rerun_command()
+        if args.web:
+            cmd += ["--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(args.port)]
+        cmd += [str(rrd), *map(str, extra)]
+        print(" ".join(cmd), file=sys.stderr)
+        if args.web:
+            print(f"open http://127.0.0.1:{args.port}/ (Ctrl-C to stop)", file=sys.stderr)
+        try:
+            return subprocess.call(cmd)
+        except KeyboardInterrupt:
+            return 130
+
+
+def _run_end(run_dir: Path) -> float | None:
+    """The simulated time of a run's last tick, from its summary (None without one)."""
+    try:
+        return float(json.loads((run_dir / "summary.json").read_text())["duration_s"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def _robots(dirs: list[str]) -> int:
+    for d in dirs:
+        try:
+            return int(json.loads((Path(d) / "summary.json").read_text())["robots"])
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+    return 1
+
+
+def _screenshot(rrd: Path, extra: list[Path], png: Path, end: float | None, *, robots: int, tmp: Path) -> int:
+    """The web viewer on loopback, its time cursor at the run's end (every trail drawn), screenshot by headless
+    Chromium; an error naming what to install when the browser or playwright is missing."""
+    import importlib.util
+
+    from tools.viewer import find_chromium, paper_panels_drawn, screenshot, serve_web, without_robot_view
     from world.recording import save_paper_blueprint
 
+    if importlib.util.find_spec("playwright") is None:
+        raise ConfigError('--screenshot drives a browser with playwright: pip install -e ".[view]"')
     if find_chromium() is None:
-        print("swarmsplit view: --screenshot needs Debian's chromium (apt-get install chromium)", file=sys.stderr)
-        return 1
-    robots = (
-        int(np.load(rrd.parent / "trajectory.npz")["pose"].shape[1]) if (rrd.parent / "trajectory.npz").exists() else 1
-    )
-    with tempfile.TemporaryDirectory() as tmp:
-        if not extra:  # the paper's three panels, whatever blueprint the recording carries
-            extra = [Path(tmp) / "paper.rbl"]
-            save_paper_blueprint(extra[0])
-        with serve_web(rrd, *extra) as viewer:
-            _title, image = screenshot(
-                viewer.url, png, ready=lambda im: paper_panels_drawn(im, robots), settle=True, timeout_s=120.0
-            )
+        raise ConfigError("--screenshot needs Debian's chromium: apt-get install chromium")
+    if rrd.name != "compare.rrd":  # one run: the paper's three panels, whatever the recording's blueprint
+        extra = [tmp / "paper.rbl"]
+        save_paper_blueprint(extra[0])
+        rrd = without_robot_view(rrd, robots, tmp / "paper.rrd")
+    with serve_web(rrd, *extra) as viewer:
+        url = viewer.url + (f"#when=sim_time@{max(0.0, end - 0.01):.3f}s" if end else "")
+        # settled: drawn and unchanged a second later, so the whole recording has streamed in
+        ready = lambda im: paper_panels_drawn(im, robots)  # noqa: E731
+        _title, image = screenshot(url, png, ready=ready, timeout_s=120.0, settle=True)
     ok = paper_panels_drawn(image, robots)
     print(f"screenshot: {png}" + ("" if ok else " (the panels did not all appear before the timeout)"))
     return 0 if ok else 1
@@ -610,6 +664,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     g.add_argument("--baseline", metavar="COMMIT", help="measure that commit's code beside this code's, alternating")
     g.add_argument("--jobs", type=int, default=default_jobs(), help="runs in parallel (default: cores)")
+    g = p.add_argument_group("recording cost (--recording: instead of the rest)")
+    g.add_argument("--recording", action="store_true", help="in-process runs with and without the recording")
+    g.add_argument("--recording-robots", default="100", metavar="N,N", help="robot counts (default: 100)")
+    g.add_argument("--recording-seconds", type=float, default=30.0, help="simulated seconds per run (default: 30)")
+    g.add_argument("--robot-view", choices=("auto", "on", "off"), default="auto",
+                   help="the robots' view in the recordings (default: auto, as `swarmsplit run`)")  # fmt: skip
+    g.add_argument("--viewer", action="store_true", help="then time the web viewer opening the last recording")
     p.add_argument("--out", type=Path, default=Path("bench.json"), help="JSON results (default: bench.json)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_bench)
@@ -631,16 +692,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser(
-        "view", help="open the rerun viewer on a run", description="Open a run's recording in the rerun viewer."
+        "view",
+        help="open the rerun viewer on a run, or on several side by side",
+        description="Open a run's recording in the rerun viewer; with several run directories, one recording of all "
+        "of them replayed from their trajectories side by side on one timeline (the paper's three panels each).",
     )
-    p.add_argument("dir", help="run directory (or an .rrd file)")
+    p.add_argument("dirs", nargs="+", metavar="DIR", help="a run directory (or an .rrd file); several: side by side")
     p.add_argument("--web", action="store_true", help="serve the web viewer on 127.0.0.1 instead of a native window")
     p.add_argument("--port", type=int, default=9090, help="web viewer port (default: 9090)")
     p.add_argument(
         "--screenshot",
         type=Path,
         metavar="PNG",
-        help="serve the web viewer on loopback, screenshot it with headless Chromium, and exit",
+        help="serve the web viewer on loopback, screenshot it at the run's end with headless Chromium, and exit "
+        '(needs chromium and pip install -e ".[view]")',
     )
     p.set_defaults(func=cmd_view)
 

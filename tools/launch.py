@@ -59,6 +59,7 @@ class RunRequest:
     run_id: str | None = None
     keep_trajectory: bool = True  # False: a sweep keeps only the summary of each run
     tags: dict[str, Any] = field(default_factory=dict)  # extra summary fields (a sweep's cell)
+    robot_view: str = "auto"  # the robots' View in the recording: on, off, auto (on up to ROBOT_VIEW_AUTO_MAX)
 
 
 @dataclass(slots=True)
@@ -178,9 +179,11 @@ def run(req: RunRequest) -> RunResult:
             else:
                 raise WorldError(f"--transport: {req.transport!r} is not one of zenoh, inproc")
             if req.record:
-                from world.recording import Recorder
+                from world.recording import ROBOT_VIEW_AUTO_MAX, Recorder
 
-                recorder = Recorder(req.out / "run.rrd", run_id=run_id, world=world)
+                view = req.robot_view == "on" or (req.robot_view == "auto" and world.n <= ROBOT_VIEW_AUTO_MAX)
+                world.view_robots = frozenset(range(world.n)) if view else frozenset()
+                recorder = Recorder(req.out / "run.rrd", run_id=run_id, world=world, robot_view=view)
             bar = stack.enter_context(progress_bar(world.ticks, req.progress))
             clock = clock_for(req.mode, dt=world.dt, reply_timeout_s=req.scenario.lockstep.reply_timeout_s)
             outcome = run_world(world, link, clock, observers=_observers(link, recorder, bar), should_stop=stop)
@@ -194,7 +197,9 @@ def run(req: RunRequest) -> RunResult:
         for s, h in old.items():
             signal.signal(s, h)
         if recorder is not None:
-            recorder.close()
+            if link is not None:
+                recorder.log_views(_take(link.views), world)
+            recorder.close(world)
         agents = [{"id": agent_id(p), "pid": p.pid, "exit_code": p.returncode} for p in procs]
         stats = link.stats if link is not None else LinkStats()
         summary = build_summary(world, outcome, info, stats=stats, events=events, agents=agents)
@@ -236,12 +241,22 @@ def _zenoh_robots(
     return wb.link, procs
 
 
+def _take(queue: Any) -> list[Any]:
+    """Everything in a deque that another thread appends to, taken without losing what comes meanwhile."""
+    out = []
+    while queue:
+        out.append(queue.popleft())
+    return out
+
+
 def _observers(link: WorldLink, recorder: Any, bar: Any) -> list[Any]:
     """The recording (with the robots' joining and leaving as events) and the progress bar, after every tick."""
     seen_events = [0]
 
     def record(w: World) -> None:
         recorder.log(w)
+        if link.views:
+            recorder.log_views(_take(link.views), w)
         for e in link.events[seen_events[0] :]:
             recorder.log_event(w.t, f"robot {e['id']} {e['event']} at tick {e['tick']}")
         seen_events[0] = len(link.events)

@@ -17,6 +17,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -87,10 +88,70 @@ def serve_web(*files: Path, grpc_port: int | None = None, http_port: int | None 
             proc.wait(timeout=5)
 
 
+def without_robot_view(rrd: Path, robots: int, out: Path) -> Path:
+    """A copy of a recording without the robots' view entities (a screenshot shows only the paper's panels; the
+    viewer need not load the rest)."""
+    drop = [f"/view/{e}" for i in range(robots) for e in (f"world/{i}/heard", f"world/{i}/leader",
+                                                          f"world/{i}/terms", f"c/{i}", f"leader/{i}")]  # fmt: skip
+    cmd = [
+        *rerun_command(),
+        "rrd",
+        "filter",
+        *(a for e in drop for a in ("--drop-entity", e)),
+        str(rrd),
+        "-o",
+        str(out),
+    ]
+    subprocess.run(cmd, check=True, capture_output=True, timeout=300)
+    return out
+
+
 def read_png(path: Path) -> np.ndarray:
     import matplotlib.image
 
     return (matplotlib.image.imread(str(path)) * 255).astype(np.uint8)
+
+
+@contextmanager
+def open_page(url: str, *, size: tuple[int, int] = (1400, 900), chromium: str | None = None,
+              timeout_s: float = 60.0) -> Iterator[Any]:  # fmt: skip
+    """A headless Chromium page on `url`, once the viewer's canvas is there (a Playwright Page)."""
+    from playwright.sync_api import sync_playwright
+
+    exe = chromium or find_chromium()
+    if exe is None:
+        raise FileNotFoundError("Debian's chromium is not installed: apt-get install chromium")
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=exe, headless=True, args=CHROMIUM_ARGS)
+        try:
+            page = browser.new_page(viewport={"width": size[0], "height": size[1]})
+            page.goto(url)
+            page.wait_for_selector("canvas", timeout=timeout_s * 1000)
+            yield page
+        finally:
+            browser.close()
+
+
+def shoot(page: Any, path: Path) -> np.ndarray:
+    page.screenshot(path=str(path))
+    return read_png(path)
+
+
+def wait_settled(page: Any, path: Path, *, ready: Callable[[np.ndarray], bool] | None = None,
+                 timeout_s: float = 60.0, settle: bool = True) -> tuple[bool, np.ndarray]:  # fmt: skip
+    """Screenshot `page` once a second until `ready(image)` holds and (with `settle`) the image is the same as a
+    second before: the recording has streamed in and been drawn. Returns (reached, last image)."""
+    deadline = time.monotonic() + timeout_s
+    previous = None
+    while True:
+        time.sleep(1.0)  # the viewer streams the recording in, then draws it
+        image = shoot(page, path)
+        if ready is None or ready(image):
+            if not settle or (previous is not None and np.array_equal(previous, image)):
+                return True, image
+            previous = image
+        if time.monotonic() > deadline:
+            return False, image
 
 
 def screenshot(
@@ -105,32 +166,40 @@ def screenshot(
 ) -> tuple[str, np.ndarray]:
     """Open `url` in headless Chromium and screenshot it once `ready(image)` holds (and, with `settle`, once
     two screenshots a second apart are identical); returns (title, image)."""
-    from playwright.sync_api import sync_playwright
+    with open_page(url, size=size, chromium=chromium, timeout_s=timeout_s) as page:
+        _reached, image = wait_settled(page, path, ready=ready, timeout_s=timeout_s, settle=settle)
+        return page.title(), image
 
-    exe = chromium or find_chromium()
-    if exe is None:
-        raise FileNotFoundError("Debian's chromium is not installed: apt-get install chromium")
-    with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=exe, headless=True, args=CHROMIUM_ARGS)
-        try:
-            page = browser.new_page(viewport={"width": size[0], "height": size[1]})
-            page.goto(url)
-            page.wait_for_selector("canvas", timeout=timeout_s * 1000)
-            deadline = time.monotonic() + timeout_s
-            previous = None
-            while True:
-                time.sleep(1.0)  # the viewer streams the recording in, then draws it
-                page.screenshot(path=str(path))
-                image = read_png(path)
-                if time.monotonic() > deadline:
-                    return page.title(), image
-                if ready is not None and not ready(image):
-                    continue
-                if not settle or (previous is not None and np.array_equal(previous, image)):
-                    return page.title(), image  # ready, and (if asked) no longer changing: fully loaded
-                previous = image
-        finally:
-            browser.close()
+
+@dataclass(frozen=True, slots=True)
+class ViewerTiming:
+    """How the web viewer coped with a recording: seconds until it was drawn and still, and until a click on
+    the timeline redrew it (None where it did not within the timeout)."""
+
+    loaded_s: float | None
+    click_s: float | None
+
+
+def time_viewer(rrd: Path, png: Path, *, timeout_s: float = 300.0, extra: tuple[Path, ...] = ()) -> ViewerTiming:
+    """Serve `rrd` (with blueprints `extra`), time its load in headless Chromium, then click the middle of the
+    timeline and time the redraw: the check that a large recording stays interactive."""
+    with serve_web(rrd, *extra) as viewer:
+        t0 = time.monotonic()
+        with open_page(viewer.url, timeout_s=timeout_s) as page:
+            drawn = lambda im: im.std() > 10  # noqa: E731  (not a blank page)
+            reached, before = wait_settled(page, png, ready=drawn, timeout_s=timeout_s)
+            if not reached:
+                return ViewerTiming(None, None)
+            loaded = time.monotonic() - t0
+            w, h = page.viewport_size["width"], page.viewport_size["height"]
+            t1 = time.monotonic()
+            page.mouse.click(w * 0.45, h - 14)  # the time bar along the bottom edge
+            while time.monotonic() - t1 < timeout_s:
+                image = shoot(page, png)
+                if not np.array_equal(image, before):
+                    return ViewerTiming(loaded, time.monotonic() - t1)
+                time.sleep(0.2)
+            return ViewerTiming(loaded, None)
 
 
 def has_colour(region: np.ndarray, rgb: np.ndarray, tol: int = 30, min_pixels: int = 20) -> bool:

@@ -14,11 +14,12 @@ from __future__ import annotations
 
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass
 from typing import Any, Protocol
 
 from bus_schema.keys import Keys
-from bus_schema.messages import Control, SchemaError, Tx, decode_tx, encode
+from bus_schema.messages import Control, SchemaError, Tx, View, decode_tx, decode_view, encode
 
 SILENT_AFTER = 3  # consecutive missed replies after which a live robot is no longer waited for
 
@@ -44,6 +45,7 @@ class RxOfTick(Protocol):
 class WorldLink(Protocol):
     stats: LinkStats
     events: list[dict[str, Any]]  # robots joining and leaving, with the tick
+    views: deque[View]  # the robots' Views, when asked for (the recording takes them)
 
     def exchange(self, tick: int, rx: RxOfTick, timeout_s: float) -> dict[int, Any]: ...
 
@@ -89,6 +91,7 @@ class InprocLink:
         self.wire = wire
         self.stats = LinkStats()
         self.events: list[dict[str, Any]] = []
+        self.views: deque[View] = deque()  # the robots' Views that came in, for the recording to take
         self._codec = TxCodec()
 
     def exchange(self, tick: int, rx: RxOfTick, timeout_s: float) -> dict[int, Tx]:
@@ -101,13 +104,20 @@ class InprocLink:
                 tx = self._codec.accept(out, rid, tick, self.stats) if out is not None else None
                 if tx is not None:
                     replies[rid] = tx
+                    self._take_view(handler)
             return replies
         for rid, msg in rx.messages().items():
             handler = self.handlers.get(rid)
             tx = handler.handle_rx(msg) if handler is not None else None
             if tx is not None and tx.robot_id == rid and tx.tick == tick:
                 replies[rid] = tx
+                self._take_view(handler)
         return replies
+
+    def _take_view(self, handler: Any) -> None:
+        view = handler.take_view() if hasattr(handler, "take_view") else None
+        if view is not None:
+            self.views.append(view)
 
     def close(self, reason: str = "") -> None:
         pass
@@ -128,6 +138,7 @@ class ZenohWorldLink:
         self.stats = LinkStats()
         self.alive: set[int] = set()
         self.events: list[dict[str, Any]] = []
+        self.views: deque[View] = deque()  # the robots' Views that came in (on zenoh's threads), for the recording
         self._misses = [0] * robots
         self._cond = threading.Condition()
         self._tick = -1
@@ -140,6 +151,7 @@ class ZenohWorldLink:
         # and the key's robot id is bound to its callback instead of parsed from every sample
         for i in range(robots):
             bus.subscriber(keys.tx(i), self._tx_handler(i))
+            bus.subscriber(keys.view(i), self._view_handler(i))
         bus.watch_liveliness(keys.alive_robots, self._on_alive, history=True)
         bus.token(keys.alive_world)
 
@@ -157,6 +169,20 @@ class ZenohWorldLink:
                     self._cond.notify_all()
 
         return on_tx
+
+    def _view_handler(self, key_id: int) -> Any:
+        def on_view(sample: Any) -> None:
+            try:
+                view = decode_view(sample.payload.to_bytes())
+            except SchemaError:
+                self.stats.rejected += 1
+                return
+            if view.robot_id == key_id:  # a robot speaks only for itself
+                self.views.append(view)  # a deque: appended here, taken by the recorder between ticks
+            else:
+                self.stats.rejected += 1
+
+        return on_view
 
     def _on_alive(self, sample: Any) -> None:
         rid = self.keys.robot_id_of(str(sample.key_expr))

@@ -1,31 +1,51 @@
 """The rerun recording of a run: an output of the world, never part of the control loop.
 
-Entity paths, on the `sim_time` timeline:
+Every entity is one for the whole swarm (an instance per robot), sent in columns every FLUSH_EVERY ticks (or
+FLUSH_WALL_S of wall time, so that a slow or realtime run's file grows as it goes), so
+that the recording's size and cost grow with robots x ticks and the viewer has a handful of entities at any
+swarm size. On the `sim_time` timeline:
 
     world/robots            discs coloured by subgroup, labelled with robot ids
     world/headings          heading arrows
-    world/pairing           links i -> l_i
-    world/stimulus          stimulus vectors on the stimulated robots
-    world/trajectories/<i>  the path so far (paper Fig. 4)
-    series/heading/<i>      headings (Fig. 5), one panel for all robots
-    series/omega/<i>        angular velocities (Fig. 6), one panel for all robots
+    world/pairing           arrows i -> l_i
+    world/stimulus          stimulus vectors on the stimulated robots, during the stimulus
+    world/trails            every robot's position every TRAIL_EVERY ticks; the blueprint shows all of it up to
+                            the time cursor: the paths so far (paper Fig. 4)
+    series/heading          headings (Fig. 5), a line per robot
+    series/omega            angular velocities (Fig. 6), a line per robot
     series/flock/*          polarization and group count
     series/comms/*          channel counters and missed commands
+    events                  robots leaving and joining
+
+With the robots' view (`robot_view=True`), each robot's own View (what it perceived and decided, bus_schema)
+as it sent it, placed at the robot's true pose at that tick:
+
+    view/world/<i>/heard    where robot i perceives each neighbour (its measured range and bearing)
+    view/world/<i>/leader   an arrow to the leader it follows
+    view/world/<i>/terms    h, p, d, s and a of eq. 9 as arrows: blue, green, red, crimson, black
+    view/c/<i>              its intensity, log10 (an announcement is 3 and more)
+    view/leader/<i>         the id it follows, -1 none
 """
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from bus_schema.messages import View
 from world.sim import World
 
 APP_ID = "swarmsplit"
-FLUSH_EVERY = 16  # ticks of series buffered before one columnar send (about 1 s of sim time)
-TRAIL_EVERY = 4  # trajectory sample every this many ticks
+FLUSH_EVERY = 128  # ticks buffered before one columnar send: every send costs its schema again (about 1.3 kB)
+FLUSH_WALL_S = 1.0  # ... or this much wall time, whichever comes first
+TRAIL_EVERY = 4  # trail sample every this many ticks
+ROBOT_VIEW_AUTO_MAX = 20  # the robots' view is on by default up to this many robots
+TERM_COLORS = np.array([[31, 119, 180], [44, 160, 44], [214, 39, 40], [220, 20, 60], [0, 0, 0]], dtype=np.uint8)
 
 PALETTE = np.array(
     [
@@ -43,34 +63,72 @@ PALETTE = np.array(
     dtype=np.uint8,
 )
 
+_ALL_SO_FAR = rrb.VisibleTimeRange(
+    "sim_time", start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.cursor_relative()
+)
 
-def blueprint() -> rrb.Blueprint:
-    """The paper's three panels (Fig. 4-6) beside flock and channel counters."""
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Spatial2DView(name="Trajectories (Fig. 4)", origin="world"),
-            rrb.Vertical(
-                rrb.TimeSeriesView(name="Headings (Fig. 5)", origin="series/heading"),
-                rrb.TimeSeriesView(name="Angular velocity (Fig. 6)", origin="series/omega"),
-                rrb.TimeSeriesView(name="Flock", origin="series/flock"),
-                rrb.TimeSeriesView(name="Comms", origin="series/comms"),
-                rrb.TextLogView(name="Events", origin="events"),
-                row_shares=[3, 3, 2, 2, 1],
-            ),
-            column_shares=[3, 2],
-        ),
-        collapse_panels=True,
+
+# the series views show the whole run, not a window that scrolls with the time cursor
+_WHOLE_RUN = rrb.archetypes.TimeAxis(
+    view_range=rr.encodings.TimeRange(start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.infinite())
+)
+
+
+def series_view(name: str, origin: str) -> rrb.TimeSeriesView:
+    """A time-series panel over the whole run."""
+    return rrb.TimeSeriesView(name=name, origin=origin, axis_x=_WHOLE_RUN)
+
+
+def trajectories_view(name: str, origin: str = "world") -> rrb.Spatial2DView:
+    """The world view with the trails drawn from the start up to the time cursor."""
+    return rrb.Spatial2DView(
+        name=name, origin=origin, overrides={f"{origin}/trails": rrb.VisibleTimeRanges([_ALL_SO_FAR])}
     )
 
 
-def paper_blueprint() -> rrb.Blueprint:
+def blueprint(*, robot_view: bool = False, prefix: str = "") -> rrb.Blueprint:
+    """The paper's three panels (Fig. 4-6) beside flock and channel counters, and the robots' view."""
+    return rrb.Blueprint(layout(robot_view=robot_view, prefix=prefix), collapse_panels=True)
+
+
+def layout(*, robot_view: bool = False, prefix: str = "", name: str = "") -> rrb.Container:
+    """The layout of one run (under `prefix/` when several runs share a recording, `swarmsplit view A B`)."""
+    p = f"{prefix}/" if prefix else ""
+    title = f"{name}: " if name else ""
+    series = rrb.Vertical(
+        series_view(f"{title}Headings (Fig. 5)", f"{p}series/heading"),
+        series_view(f"{title}Angular velocity (Fig. 6)", f"{p}series/omega"),
+        series_view(f"{title}Flock", f"{p}series/flock"),
+        series_view(f"{title}Comms", f"{p}series/comms"),
+        rrb.TextLogView(name=f"{title}Events", origin=f"{p}events"),
+        row_shares=[3, 3, 2, 2, 1],
+    )
+    views: list[Any] = [trajectories_view(f"{title}Trajectories (Fig. 4)", f"{p}world" if p else "world"), series]
+    if robot_view:
+        views.append(
+            rrb.Vertical(
+                rrb.Spatial2DView(
+                    name=f"{title}What each robot perceives",
+                    origin=f"/{p}",
+                    contents=[f"+ /{p}world/robots", f"+ /{p}view/world/**"],
+                ),
+                series_view(f"{title}Intensity c (log10)", f"{p}view/c"),
+                series_view(f"{title}Leader", f"{p}view/leader"),
+                row_shares=[3, 2, 2],
+            )
+        )
+    return rrb.Horizontal(*views, column_shares=[3, 2, 2][: len(views)])
+
+
+def paper_blueprint(prefix: str = "") -> rrb.Blueprint:
     """Just the paper's three panels: trajectories (Fig. 4), headings (Fig. 5), angular velocities (Fig. 6)."""
+    p = f"{prefix}/" if prefix else ""
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial2DView(name="Fig. 4: trajectories", origin="world"),
+            trajectories_view("Fig. 4: trajectories", f"{p}world"),
             rrb.Vertical(
-                rrb.TimeSeriesView(name="Fig. 5: headings", origin="series/heading"),
-                rrb.TimeSeriesView(name="Fig. 6: angular velocity", origin="series/omega"),
+                series_view("Fig. 5: headings", f"{p}series/heading"),
+                series_view("Fig. 6: angular velocity", f"{p}series/omega"),
             ),
             column_shares=[1, 1],
         ),
@@ -89,88 +147,187 @@ def group_colors(labels: np.ndarray) -> np.ndarray:
     return PALETTE[[uniq[lab] % len(PALETTE) for lab in labels.tolist()]]
 
 
-class Recorder:
-    """Streams a run into `path` (.rrd) as it happens, so a partial file stays loadable."""
+class _Prefixed:
+    """A recording stream whose every entity path is under `prefix/` (several runs in one recording)."""
 
-    def __init__(self, path: str | Path, *, run_id: str, world: World) -> None:
-        self.path = Path(path)
-        self.rec = rr.RecordingStream(APP_ID, recording_id=run_id)
-        self.rec.save(str(self.path), default_blueprint=blueprint())
+    def __init__(self, rec: rr.RecordingStream, prefix: str) -> None:
+        self._rec, self._prefix = rec, prefix.rstrip("/") + "/"
+
+    def log(self, path: str, *args: Any, **kw: Any) -> None:
+        self._rec.log(self._prefix + path, *args, **kw)
+
+    def send_columns(self, path: str, *args: Any, **kw: Any) -> None:
+        self._rec.send_columns(self._prefix + path, *args, **kw)
+
+    def set_time(self, *args: Any, **kw: Any) -> None:
+        self._rec.set_time(*args, **kw)
+
+    def flush(self) -> None:
+        self._rec.flush()
+
+    def disconnect(self) -> None:
+        pass  # the stream is its owner's
+
+
+class Recorder:
+    """Streams a run into `path` (.rrd) as it happens, so a partial file stays loadable; or, given `stream`
+    and `prefix`, into a recording of several runs (`swarmsplit view A B`)."""
+
+    def __init__(self, path: str | Path | None, *, run_id: str, world: World, robot_view: bool = False,
+                 stream: rr.RecordingStream | None = None, prefix: str = "") -> None:  # fmt: skip
+        if stream is None:
+            self.rec: Any = rr.RecordingStream(APP_ID, recording_id=run_id)
+            self.rec.save(str(path), default_blueprint=blueprint(robot_view=robot_view))
+        else:
+            self.rec = _Prefixed(stream, prefix) if prefix else stream
         self.n = world.n
-        self.radius = world.platform.robot_radius_m
-        self._series_t: list[float] = []
-        self._series: dict[str, list[float]] = {}
-        self._trail: list[list[np.ndarray]] = [[] for _ in range(self.n)]
+        self.robot_view = robot_view
+        robot_colors = PALETTE[np.arange(self.n) % len(PALETTE)]
+        names = [f"robot {i}" for i in range(self.n)]
+        rec = self.rec
         ids = [str(i) for i in range(self.n)]
-        for i in range(self.n):
-            color = PALETTE[i % len(PALETTE)]
-            self.rec.log(f"series/heading/{i}", rr.SeriesLines(colors=[color], names=[f"robot {i}"]), static=True)
-            self.rec.log(f"series/omega/{i}", rr.SeriesLines(colors=[color], names=[f"robot {i}"]), static=True)
-        self._labels = ids
+        rec.log("world/robots", rr.Points2D.from_fields(radii=world.platform.robot_radius_m, labels=ids), static=True)
+        rec.log("world/trails", rr.Points2D.from_fields(radii=0.0015, colors=robot_colors), static=True)
+        rec.log("world/pairing", rr.Arrows2D.from_fields(colors=[[255, 215, 0]], radii=0.002), static=True)
+        rec.log("world/stimulus", rr.Arrows2D.from_fields(colors=[[220, 20, 60]]), static=True)
+        for kind in ("heading", "omega"):
+            rec.log(f"series/{kind}", rr.SeriesLines(colors=robot_colors, names=names), static=True)
+        self._reset_buffers()
         self._last_heading = world.pose[:, 2].copy()
+        self._views: list[View] = []
+        self._styled: set[int] = set()  # robots whose view entities have their static style logged
         self.log(world)
 
-    def _buffer(self, path: str, value: float) -> None:
-        self._series.setdefault(path, []).append(float(value))
+    def _reset_buffers(self) -> None:
+        self._flushed_at = time.monotonic()
+        self._t: list[float] = []
+        self._xy: list[np.ndarray] = []
+        self._colors: list[np.ndarray] = []
+        self._arrows: list[np.ndarray] = []
+        self._links: list[tuple[np.ndarray, np.ndarray]] = []
+        self._stim: list[tuple[np.ndarray, np.ndarray]] = []
+        self._trail_t: list[float] = []
+        self._trail: list[np.ndarray] = []
+        self._heading: list[np.ndarray] = []
+        self._omega: list[np.ndarray] = []
+        self._scalars: dict[str, list[float]] = {}
 
     def log(self, world: World) -> None:
-        """Log the world's current tick."""
-        rec = self.rec
-        rec.set_time("sim_time", duration=world.t)
-        xy = world.pose[:, :2]
-        th = world.pose[:, 2]
+        """Buffer the world's current tick; send every FLUSH_EVERY ticks or FLUSH_WALL_S."""
+        xy, th = world.pose[:, :2].copy(), world.pose[:, 2].copy()
         labels = world.labels()
-        rec.log("world/robots", rr.Points2D(xy, radii=self.radius, colors=group_colors(labels), labels=self._labels))
-        rec.log("world/headings", rr.Arrows2D(origins=xy, vectors=0.05 * np.column_stack([np.cos(th), np.sin(th)])))
-        partners = world.partners()
-        links = [[xy[i], xy[p]] for i, p in enumerate(partners) if 0 <= p < self.n and p != i]
-        rec.log("world/pairing", rr.LineStrips2D(links, colors=[[255, 215, 0]], radii=0.002))
+        self._t.append(world.t)
+        self._xy.append(xy)
+        self._colors.append(group_colors(labels))
+        self._arrows.append(0.05 * np.column_stack([np.cos(th), np.sin(th)]))
+        partners = np.asarray(world.partners())
+        pairs = (partners >= 0) & (partners < self.n) & (partners != np.arange(self.n))
+        self._links.append((xy[pairs], xy[partners[pairs]] - xy[pairs]))  # an arrow i -> l_i
         if world.stimulated is not None and world.stimulus_active():
             vec = world.stimulus_vectors
-            vec = 0.1 * vec / np.linalg.norm(vec, axis=1, keepdims=True)
-            rec.log("world/stimulus", rr.Arrows2D(origins=xy[world.stimulated], vectors=vec, colors=[[220, 20, 60]]))
+            self._stim.append((xy[world.stimulated], 0.1 * vec / np.linalg.norm(vec, axis=1, keepdims=True)))
         else:
-            rec.log("world/stimulus", rr.Clear(recursive=False))
+            self._stim.append((np.empty((0, 2)), np.empty((0, 2))))
         if world.tick % TRAIL_EVERY == 0:
-            for i in range(self.n):
-                self._trail[i].append(xy[i].copy())
-        if world.tick % FLUSH_EVERY == 0 or world.done:
-            for i in range(self.n):
-                strip = self._trail[i] + [xy[i]]
-                color = PALETTE[i % len(PALETTE)]
-                rec.log(f"world/trajectories/{i}", rr.LineStrips2D([strip], colors=[color], radii=0.0015))
-
-        self._series_t.append(world.t)
-        for i in range(self.n):
-            # a wrapped heading that jumps across +-pi is logged as NaN: a gap in the line, not a vertical stroke
-            jump = abs(th[i] - self._last_heading[i]) > np.pi
-            self._buffer(f"series/heading/{i}", np.nan if jump else th[i])
-            self._buffer(f"series/omega/{i}", world.history_omega[world.tick - 1, i] if world.tick else 0.0)
-        self._buffer("series/flock/polarization", world.polarization())
-        self._buffer("series/flock/groups", len(set(labels.tolist())))
+            self._trail_t.append(world.t)
+            self._trail.append(xy)
+        # a wrapped heading that jumps across +-pi is logged as NaN: a gap in the line, not a vertical stroke
+        self._heading.append(np.where(np.abs(th - self._last_heading) > np.pi, np.nan, th))
+        self._last_heading = th
+        self._omega.append(world.history_omega[world.tick - 1] if world.tick else np.zeros(self.n))
         c = world.channel.counters
-        self._buffer("series/comms/sent", c.sent)
-        self._buffer("series/comms/dropped", c.dropped)
-        self._buffer("series/comms/missed_commands", world.counters.missed_commands)
-        self._last_heading = th.copy()
-        if len(self._series_t) >= FLUSH_EVERY or world.done:
-            self.flush_series()
+        for key, value in (("flock/polarization", world.polarization()), ("flock/groups", len(set(labels.tolist()))),
+                           ("comms/sent", c.sent), ("comms/dropped", c.dropped),
+                           ("comms/missed_commands", world.counters.missed_commands)):  # fmt: skip
+            self._scalars.setdefault(key, []).append(float(value))
+        if len(self._t) >= FLUSH_EVERY or world.done or time.monotonic() - self._flushed_at >= FLUSH_WALL_S:
+            self.flush()
+
+    def log_views(self, views: list[View], world: World) -> None:
+        """The robots' Views that came in: each at its own tick, placed at the robot's true pose then."""
+        self._views.extend(views)
+        if len(self._views) >= FLUSH_EVERY * max(1, self.n) or world.done or not self._t:
+            self._flush_views(world)  # with the world's columns (just sent when none are buffered)
 
     def log_event(self, t: float, text: str, level: str = "WARN") -> None:
         """A line in the recording's `events` log (robots leaving, joining, ...)."""
         self.rec.set_time("sim_time", duration=t)
         self.rec.log("events", rr.TextLog(text, level=level))
 
-    def flush_series(self) -> None:
-        if not self._series_t:
+    def flush(self) -> None:
+        if not self._t:
             return
-        times = rr.TimeColumn("sim_time", duration=np.asarray(self._series_t))
-        for path, values in self._series.items():
-            self.rec.send_columns(path, indexes=[times], columns=rr.Scalars.columns(scalars=np.asarray(values)))
-        self._series_t = []
-        self._series = {}
+        rec, n, k = self.rec, self.n, len(self._t)
+        times = rr.TimeColumn("sim_time", duration=np.asarray(self._t))
+        xy = np.concatenate(self._xy)
+        send = rec.send_columns
+        robots = rr.Points2D.columns(positions=xy, colors=np.concatenate(self._colors))
+        send("world/robots", indexes=[times], columns=robots.partition([n] * k))
+        arrows = rr.Arrows2D.columns(origins=xy, vectors=np.concatenate(self._arrows))
+        send("world/headings", indexes=[times], columns=arrows.partition([n] * k))
+        origins, vectors = (np.concatenate([part[i] for part in self._links]) for i in (0, 1))
+        pairing = rr.Arrows2D.columns(origins=origins, vectors=vectors)
+        send("world/pairing", indexes=[times], columns=pairing.partition([len(o) for o, _ in self._links]))
+        origins, vectors = (np.concatenate([part[i] for part in self._stim]) for i in (0, 1))
+        stim = rr.Arrows2D.columns(origins=origins, vectors=vectors)
+        send("world/stimulus", indexes=[times], columns=stim.partition([len(o) for o, _ in self._stim]))
+        if self._trail:
+            trail_times = rr.TimeColumn("sim_time", duration=np.asarray(self._trail_t))
+            trail = rr.Points2D.columns(positions=np.concatenate(self._trail))
+            send("world/trails", indexes=[trail_times], columns=trail.partition([n] * len(self._trail)))
+        for kind, rows in (("heading", self._heading), ("omega", self._omega)):
+            scalars = rr.Scalars.columns(scalars=np.concatenate(rows))
+            send(f"series/{kind}", indexes=[times], columns=scalars.partition([n] * k))
+        for key, values in self._scalars.items():
+            send(f"series/{key}", indexes=[times], columns=rr.Scalars.columns(scalars=np.asarray(values)))
+        self._reset_buffers()
 
-    def close(self) -> None:
-        self.flush_series()
+    def _flush_views(self, world: World) -> None:
+        """Each robot's Views, in columns: where it perceives its neighbours, its leader, its terms, c and leader."""
+        by_robot: dict[int, list[View]] = {}
+        for v in self._views:
+            if 0 <= v.robot_id < self.n and v.tick <= world.tick:
+                by_robot.setdefault(v.robot_id, []).append(v)
+        self._views = []
+        rec, dt = self.rec, world.dt
+        for rid, views in by_robot.items():
+            views.sort(key=lambda v: v.tick)
+            k = len(views)
+            times = rr.TimeColumn("sim_time", duration=np.array([v.tick * dt for v in views]))
+            pose = world.history_pose[[v.tick for v in views], rid]  # where it truly was when it perceived
+            counts = np.array([len(v.neighbours) for v in views])
+            heard = np.array([row[:3] for v in views for row in v.neighbours], dtype=float).reshape(-1, 3)
+            owner = np.repeat(np.arange(k), counts)
+            at = pose[owner]
+            angle = at[:, 2] + heard[:, 2]
+            pts = at[:, :2] + heard[:, 1:2] * np.column_stack([np.cos(angle), np.sin(angle)])
+            lead = heard[:, 0] == np.array([v.leader for v in views])[owner]
+            c, s = np.cos(pose[:, 2:3]), np.sin(pose[:, 2:3])
+            body = np.array([v.terms for v in views], dtype=float).reshape(k, 5, 2)
+            terms = 0.05 * np.stack([c * body[..., 0] - s * body[..., 1], s * body[..., 0] + c * body[..., 1]], -1)
+            base, send = f"view/world/{rid}", rec.send_columns
+            send(f"{base}/heard", indexes=[times], columns=rr.Points2D.columns(positions=pts).partition(counts))
+            leader_arrows = rr.Arrows2D.columns(origins=at[lead, :2], vectors=pts[lead] - at[lead, :2])
+            send(f"{base}/leader", indexes=[times],
+                 columns=leader_arrows.partition(np.bincount(owner[lead], minlength=k)))  # fmt: skip
+            arrows = rr.Arrows2D.columns(origins=np.repeat(pose[:, :2], 5, axis=0), vectors=terms.reshape(-1, 2))
+            send(f"{base}/terms", indexes=[times], columns=arrows.partition([5] * k))
+            c_sent = np.log10(np.maximum([v.c_sent for v in views], 1e-3))
+            send(f"view/c/{rid}", indexes=[times], columns=rr.Scalars.columns(scalars=c_sent))
+            leader = np.array([v.leader for v in views], dtype=float)
+            send(f"view/leader/{rid}", indexes=[times], columns=rr.Scalars.columns(scalars=leader))
+            if rid not in self._styled:
+                self._styled.add(rid)
+                color = PALETTE[rid % len(PALETTE)]
+                rec.log(f"{base}/terms", rr.Arrows2D.from_fields(colors=TERM_COLORS), static=True)
+                rec.log(f"{base}/heard", rr.Points2D.from_fields(radii=0.006, colors=[color]), static=True)
+                rec.log(f"{base}/leader", rr.Arrows2D.from_fields(radii=0.003, colors=[color]), static=True)
+                for series in ("c", "leader"):
+                    rec.log(f"view/{series}/{rid}", rr.SeriesLines(colors=[color], names=[f"robot {rid}"]), static=True)
+
+    def close(self, world: World | None = None) -> None:
+        self.flush()
+        if world is not None and self._views:
+            self._flush_views(world)
         self.rec.flush()
         self.rec.disconnect()

@@ -97,6 +97,7 @@ class World:
             load_range_table(rab.range_table, offset_m=rab.range_offset_m) if rab.range_model == "real_epuck" else None
         )
         self.budget = PayloadBudget(self.n, ch.payload_bytes)
+        self.view_robots: frozenset[int] = frozenset()  # robots asked each tick for their View (the recording's)
         # one-way links: each sender's range, drawn once per run (all R when range_spread = 0)
         self.tx_range = platform.sensing_radius_m * (1.0 + ch.range_spread * rng_links.uniform(-1.0, 1.0, self.n))
         self.counters = Counters(missed_by_robot={i: 0 for i in range(self.n)})
@@ -195,7 +196,9 @@ class World:
         in_batch = [t_min] if span == 1 else np.unique(ticks).tolist()
         logs = {k: self._payload_log[k] for k in in_batch} if len(ticks) else {}
         self._forget_payloads()
-        return RxBatch(tick, self.t, self.dt, self._odometry.tolist(), stim_of, offsets, arrived, logs)
+        return RxBatch(
+            tick, self.t, self.dt, self._odometry.tolist(), stim_of, offsets, arrived, logs, self.view_robots
+        )
 
     def _measure(self, rx_idx: np.ndarray, tx_idx: np.ndarray, tick: int) -> np.ndarray:
         """The board's range and bearing of each emitter at each receiver, now (eq. 2, 4-6, or the real board's

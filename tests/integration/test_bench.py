@@ -36,3 +36,17 @@ def test_medians_of_an_even_number_of_runs_keep_counts_as_integers():
     rows = [{"robots": 10, "missed": 0, "tick_ms": 4.0}, {"robots": 10, "missed": 2, "tick_ms": 5.0}]
     out = _median_row(rows)
     assert out == {"robots": 10, "missed": 0, "tick_ms": 4.5} and type(out["robots"]) is int
+
+
+def test_bench_recording_smoke_measures_runs_with_and_without_the_recording(cli, tmp_path):
+    out = tmp_path / "rec.json"
+    r = cli.run("bench", "--recording", "--recording-robots", "4", "--recording-seconds", "2", "--repeats", "1",
+                "--out", str(out), "--quiet")  # fmt: skip
+    assert r.returncode == 0, r.stderr[-3000:]
+    (row,) = json.loads(out.read_text())["rows"]
+    assert row["robots"] == 4 and row["ticks"] > 0 and row["rrd_mb"] > 0
+    assert row["ticks_per_s_recorded"] > 0 and row["ticks_per_s_not_recorded"] > 0
+    assert row["cost"] == pytest.approx(1 - row["ticks_per_s_recorded"] / row["ticks_per_s_not_recorded"])
+    assert "not run" in r.stdout  # no viewer asked for
+    bad = cli.run("bench", "--recording", "--recording-seconds", "0")
+    assert bad.returncode == 2 and "--recording-seconds" in bad.stderr

@@ -86,6 +86,7 @@ def test_a_distributed_run_across_the_stimulus_splits_equals_the_in_process_run_
         "run_id",
         "bus_bytes",
         "robot_events",
+        "provenance",  # the command line differs (--transport)
     }
     assert {k: v for k, v in s.items() if k not in volatile} == {k: v for k, v in s_in.items() if k not in volatile}
     # and every reported value follows from the trajectory itself
@@ -185,7 +186,7 @@ def test_when_the_world_is_killed_every_robot_process_exits_within_3_s(cli, tmp_
         (("run", "--preset", "nope"), 2, "preset 'nope'"),
         (("run", "--set", "nofield=1"), 2, "nofield"),
         (("run", "--scenario", "/nonexistent.toml"), 2, "no such file"),
-        (("view", "/nonexistent-dir"), 1, "no recording"),
+        (("view", "/nonexistent-dir"), 2, "no recording"),
         (("world", "--listen", "tcp/203.0.113.300:1"), 1, "cannot open the world's zenoh session"),
     ],
 )

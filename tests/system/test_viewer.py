@@ -20,7 +20,7 @@ from tests.conftest import require
 from tools.viewer import find_chromium, paper_panels_drawn, read_png
 from world.recording import save_paper_blueprint
 
-pytestmark = pytest.mark.timeout(240)
+pytestmark = pytest.mark.timeout(400)
 
 
 @pytest.fixture
@@ -48,6 +48,21 @@ def test_view_screenshot_shows_the_three_paper_panels_of_a_recorded_run(cli, rec
     assert paper_panels_drawn(image, 5), f"the three panels did not appear; see {shot}"
     leftovers = [p for p in _processes_naming(recorded_run / "run.rrd") if p != os.getpid()]
     assert leftovers == [], "the web viewer it served was left running"
+
+
+def test_a_200_robot_recording_opens_in_the_web_viewer_and_answers_a_click_on_its_timeline(tmp_path: Path):
+    require(find_chromium() is not None, "Debian's chromium is not installed (apt-get install chromium)")
+    require(importlib.util.find_spec("playwright") is not None, "the playwright package is not installed")
+    from tools.launch import RunRequest, run
+    from tools.viewer import time_viewer
+    from world.scenario import load_scenario
+
+    out = tmp_path / "large"
+    scenario = load_scenario(None, {"run.robots": 200, "run.duration_s": 8.0, "stimulus.t_on": 2.0})
+    assert run(RunRequest(scenario, "calibrated", out, transport="inproc", progress=False)).exit_code == 0
+    timing = time_viewer(out / "run.rrd", tmp_path / "large.png", timeout_s=150.0)
+    assert timing.loaded_s is not None, f"the viewer did not draw the recording; see {tmp_path / 'large.png'}"
+    assert timing.click_s is not None, "a click on the timeline did not redraw the viewer: it is not interactive"
 
 
 def _processes_naming(path: Path) -> list[int]:

@@ -183,7 +183,7 @@ def test_rx_bytes_are_msgpack_of_the_rx_map_and_every_encoder_writes_the_same_by
         ]  # fmt: skip
         stim = None if rx.stimulus is None else list(rx.stimulus)
         return pack({"v": SCHEMA_VERSION, "k": "rx", "id": rx.robot_id, "tick": rx.tick, "t": rx.t, "dt": rx.dt,
-                     "odo": list(rx.odometry), "pk": packets, "stim": stim})  # fmt: skip
+                     "odo": list(rx.odometry), "pk": packets, "stim": stim, "vw": rx.view})  # fmt: skip
 
     def read(b: bytes) -> object:
         return msgpack.unpackb(b, raw=False)

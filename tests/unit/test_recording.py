@@ -1,0 +1,78 @@
+"""The recording: a handful of entities at any swarm size, a size linear in robots x ticks, the robots' view,
+and several runs side by side."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from tools.launch import RunRequest, run
+from tools.viewer import rerun_command
+from world.scenario import load_scenario
+
+
+def _record(tmp: Path, name: str, robot_view: str = "off", **scenario) -> Path:
+    out = tmp / name
+    scenario = load_scenario(None, {"stimulus.t_on": 2.0, "stimulus.t_off": 4.0, **scenario})
+    req = RunRequest(scenario=scenario, preset="announced", out=out, transport="inproc", progress=False,
+                     robot_view=robot_view)  # fmt: skip
+    assert run(req).exit_code == 0
+    return out
+
+
+def _entities(rrd: Path) -> set[str]:
+    """The entity paths of a recording's data store (from `rerun rrd print -v`; blueprint chunks left out)."""
+    text = subprocess.run([*rerun_command(), "rrd", "print", "-v", str(rrd)], capture_output=True, text=True,
+                          timeout=120).stdout  # fmt: skip
+    names, store, lines = set(), "", text.splitlines()
+    for i, line in enumerate(lines):
+        if "store_id: StoreId(" in line and i + 1 < len(lines):
+            store = lines[i + 1].strip().rstrip(",")
+        elif line.startswith("Chunk(") and store == "Recording":
+            names.add(line.split(" - ")[1])
+    return names
+
+
+def test_the_swarm_is_a_few_entities_whatever_its_size_and_the_size_grows_with_robots_times_ticks(tmp_path):
+    small = _record(tmp_path, "small", **{"run.robots": 5, "run.duration_s": 6.0})
+    large = _record(tmp_path, "large", **{"run.robots": 40, "run.duration_s": 6.0})
+    _record(tmp_path, "longer", **{"run.robots": 5, "run.duration_s": 24.0})
+    assert _entities(small / "run.rrd") == _entities(large / "run.rrd")  # one entity per kind, not per robot
+    size = {name: (tmp_path / name / "run.rrd").stat().st_size for name in ("small", "large", "longer")}
+    # 4 x the ticks costs at most about 4 x the bytes (trails are appended, never logged again)
+    assert size["longer"] < 5 * size["small"]
+    assert size["large"] < 10 * size["small"]  # 8 x the robots
+
+
+def test_the_robots_view_records_each_robots_neighbours_leader_terms_c_and_leader_over_time(tmp_path):
+    out = _record(tmp_path, "view", robot_view="auto", **{"run.robots": 4, "run.duration_s": 4.0})
+    names = _entities(out / "run.rrd")
+    for rid in range(4):
+        assert {f"/view/world/{rid}/heard", f"/view/world/{rid}/leader", f"/view/world/{rid}/terms",
+                f"/view/c/{rid}", f"/view/leader/{rid}"} <= names  # fmt: skip
+    off = _record(tmp_path, "off", robot_view="off", **{"run.robots": 4, "run.duration_s": 4.0})
+    assert not any(n.startswith("/view") for n in _entities(off / "run.rrd"))
+
+
+def test_several_runs_replay_side_by_side_in_one_recording(tmp_path):
+    from tools.compare import compare_recording
+
+    a = _record(tmp_path, "clean", **{"run.robots": 4, "run.duration_s": 3.0})
+    b = _record(tmp_path, "lossy", **{"run.robots": 4, "run.duration_s": 3.0, "channel.loss": 0.5})
+    rrd = compare_recording([a, b], tmp_path / "compare.rrd")
+    names = _entities(rrd)
+    assert {"/runs/clean/world/robots", "/runs/lossy/world/robots", "/runs/clean/series/heading"} <= names
+    r = subprocess.run([*rerun_command(), "rrd", "verify", str(rrd)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert json.loads((a / "summary.json").read_text())["robots"] == 4
+
+
+def test_a_missing_run_is_a_clear_error():
+    from support.typed_toml import ConfigError
+    from tools.compare import ReplayedWorld
+
+    with pytest.raises(ConfigError, match="not a run directory"):
+        ReplayedWorld(Path("/nonexistent"))
