@@ -1,6 +1,6 @@
 """Controller configuration: the paper's parameters and the readings of its ambiguities, as validated data.
 
-Presets are TOML files in `agents/presets/` (`paper`, `calibrated`, `announced`); a preset may also be given
+Presets are TOML files in `agents/presets/` (`paper`, `calibrated`, `announced`, `robust`); a preset may also be given
 as a path to a TOML file of the same shape, and may start from a named preset (`base = "calibrated"`) and
 give only what it changes. docs/method.md says which field selects which reading of which equation.
 """
@@ -12,7 +12,7 @@ from typing import Any, Literal
 
 from support.typed_toml import ConfigError, bounded, build, named_or_file, to_dict
 
-PRESETS = ("paper", "calibrated", "announced")
+PRESETS = ("paper", "calibrated", "announced", "robust")
 
 # Options that existed once and were removed because no preset used them and no study in docs/ needs them;
 # docs/method.md ("Options removed") says where their results are recorded. A preset that still sets one gets
@@ -149,7 +149,7 @@ class ControllerConfig:
 def load_preset(
     name_or_path: str, overrides: dict[str, Any] | None = None, *, config_type: type[Any] | None = None
 ) -> Any:
-    """A preset by name (`paper`, `calibrated`, `announced`) or a path to a preset TOML file, with dotted
+    """A preset by name (`paper`, `calibrated`, `announced`, `robust`) or a path to a preset TOML file, with dotted
     overrides (`pairing.c_star`), validated into `config_type` (default: `ControllerConfig`; another
     controller's `Config`, agents/interface.py)."""
     config_type = config_type or ControllerConfig

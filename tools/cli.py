@@ -207,7 +207,7 @@ def print_summary(s: dict[str, Any], out: Path) -> None:
         )
     if not s["split"]:
         failed = [k for k, ok in s["split_checks"].items() if not ok]
-        lines.insert(3, f"split criteria not met: {', '.join(failed)}")
+        lines.insert(3, f"split criteria not met ({s['outcome']}): {', '.join(failed)}")
     lines += [f"warning: {w}" for w in s.get("warnings", [])]
     print("\n".join(lines))
 
@@ -270,8 +270,15 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_table(args: argparse.Namespace) -> int:
+    from tools.sweep import combined_table
+
+    print(combined_table([Path(d) for d in args.dirs]))
+    return 0
+
+
 def cmd_optimize(args: argparse.Namespace) -> int:
-    from tools.optimize import StudyRequest, optimize, params_from_toml, parse_param
+    from tools.optimize import StudyRequest, optimize, params_from_toml, parse_condition, parse_param
 
     params = [parse_param(t) for t in args.param] + (params_from_toml(args.params) if args.params else [])
     for flag in ("seeds", "trials", "jobs", "holdout"):
@@ -280,9 +287,11 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     req = StudyRequest(out=args.out, params=params, preset=args.preset, scenario=args.scenario,
                        controller=args.controller, fixed=parse_sets(args.fix), seeds=args.seeds,
                        seed_start=args.seed_start, holdout=args.holdout, holdout_start=args.holdout_start,
-                       trials=args.trials, jobs=args.jobs, sampler=args.sampler, progress=not args.quiet)  # fmt: skip
-    print(f"swarmsplit optimize: {len(params)} fields, {args.trials} trials x {args.seeds} seeds, then the best on "
-          f"{args.holdout} held-out seeds; {args.jobs} jobs -> {args.out}", file=sys.stderr)  # fmt: skip
+                       trials=args.trials, jobs=args.jobs, sampler=args.sampler, progress=not args.quiet,
+                       conditions=[parse_condition(t) for t in args.condition])  # fmt: skip
+    conds = f" under {len(req.conditions)} conditions" if req.conditions else ""
+    print(f"swarmsplit optimize: {len(params)} fields, {args.trials} trials x {args.seeds} seeds{conds}, then the "
+          f"best on {args.holdout} held-out seeds; {args.jobs} jobs -> {args.out}", file=sys.stderr)  # fmt: skip
     try:
         report = optimize(req)
     except KeyboardInterrupt:
@@ -308,6 +317,8 @@ def _add_optimize_parser(sub: Any) -> None:
         "      --param controller.pairing.relative_window_ticks=int:2:8 \\\n"
         "      --param controller.pairing.c_star=float:0.3:3:log\n"
         "  swarmsplit optimize --out studies/opt2 --params space.toml --trials 60\n"
+        "  swarmsplit optimize --out studies/opt3 --params space.toml --condition board:scenario=real_board \\\n"
+        "      --condition lossy:channel.loss=0.3 --condition late:channel.latency_ms=256 --condition clean:\n"
         "a field: KEY=float:LO:HI[:log], int:LO:HI[:log], choice:A,B,... or bool; controller.x.y for a preset field.\n"
         'space.toml: [params] "controller.weights.alpha" = {kind = "float", low = 1, high = 12}\n'
         "outputs: report.md, report.json, best.toml (a preset), trials.csv, study.db, cells/ (every run's summary)\n"
@@ -319,6 +330,9 @@ def _add_optimize_parser(sub: Any) -> None:
     p.add_argument("--preset", default="calibrated", help="the preset the trials change (default: calibrated)")
     p.add_argument("--scenario", metavar="NAME|FILE.toml", help="scenario (default: the paper's)")
     p.add_argument("--fix", action="append", default=[], metavar="KEY=VALUE", help="a field held in every run")
+    p.add_argument("--condition", action="append", default=[], metavar="NAME:[scenario=S,]KEY=VALUE,...",
+                   help="run every trial under this condition too (repeatable): the score pools the splits of all, "
+                   "the report gives each")  # fmt: skip
     p.add_argument("--seeds", type=int, default=20, help="seeds a trial runs (default: 20)")
     p.add_argument("--seed-start", type=int, default=0, help="first search seed (default: 0)")
     p.add_argument("--holdout", type=int, default=50, help="held-out seeds for the final report (default: 50)")
@@ -636,6 +650,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_run, transport="zenoh")
 
     _add_sweep_parser(sub)
+    p = sub.add_parser(
+        "table",
+        help="one markdown table of several sweeps",
+        description="Read the finished runs of several sweep directories and print one markdown table: a row per "
+        "combination of each sweep, labelled by the fields it held fixed (--fix) or by its directory.",
+        epilog="example: swarmsplit table studies/factors/*",
+    )
+    p.add_argument("dirs", nargs="+", metavar="DIR", help="sweep directories (made by swarmsplit sweep)")
+    p.set_defaults(func=cmd_table)
     _add_optimize_parser(sub)
 
     p = sub.add_parser(

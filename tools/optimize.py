@@ -121,6 +121,33 @@ def _checked(p: Param, where: str) -> Param:
     return p
 
 
+@dataclass(frozen=True, slots=True)
+class Condition:
+    """One condition every trial runs under: a scenario and fields held in it (`--condition NAME:KEY=VALUE,...`).
+    A study of several conditions scores a trial by its splits over all of them: a preset robust to each."""
+
+    name: str
+    scenario: str | None = None
+    fixed: dict[str, Any] = field(default_factory=dict)
+
+
+def parse_condition(text: str) -> Condition:
+    """`NAME:[scenario=S,]KEY=VALUE,...`, e.g. `lossy:channel.loss=0.3` or `board:scenario=real_board`."""
+    name, sep, rest = text.partition(":")
+    if not sep or not name.strip():
+        raise ConfigError(
+            f"--condition {text!r}: expected NAME:[scenario=S,]KEY=VALUE,..., e.g. lossy:channel.loss=0.3"
+        )
+    fixed: dict[str, Any] = {}
+    for item in filter(None, (x.strip() for x in rest.split(","))):
+        key, eq, value = item.partition("=")
+        if not eq or not key.strip():
+            raise ConfigError(f"--condition {text!r}: {item!r} is not KEY=VALUE")
+        fixed[key.strip()] = value.strip() if key.strip() == "scenario" else parse_value(value.strip())
+    scenario = fixed.pop("scenario", None)
+    return Condition(name.strip(), scenario, fixed)
+
+
 @dataclass(slots=True)
 class StudyRequest:
     out: Path
@@ -137,19 +164,31 @@ class StudyRequest:
     jobs: int = 2
     sampler: str = "tpe"
     progress: bool = True
+    conditions: list[Condition] = field(default_factory=list)  # none: the one of --scenario and --fix
 
     def setup(self) -> dict[str, Any]:
         """What makes two studies the same study (resuming another is refused)."""
-        return {"params": [asdict(p) for p in self.params], "preset": self.preset, "scenario": self.scenario,
-                "controller": self.controller, "fixed": self.fixed, "seeds": self.seeds,
-                "seed_start": self.seed_start}  # fmt: skip
+        setup = {"params": [asdict(p) for p in self.params], "preset": self.preset, "scenario": self.scenario,
+                 "controller": self.controller, "fixed": self.fixed, "seeds": self.seeds,
+                 "seed_start": self.seed_start}  # fmt: skip
+        if self.conditions:  # (a study of one condition keeps the setup it had before conditions existed)
+            setup["conditions"] = [asdict(c) for c in self.conditions]
+        return setup
+
+    def each_condition(self) -> list[Condition]:
+        """The conditions a trial runs under: the given ones on top of --scenario and --fix, or just those."""
+        if not self.conditions:
+            return [Condition("", self.scenario, self.fixed)]
+        return [Condition(c.name, c.scenario or self.scenario, self.fixed | c.fixed) for c in self.conditions]
 
 
-def _sweep_of(req: StudyRequest, values: dict[str, Any], seeds: int, seed_start: int) -> SweepRequest:
-    """The cells of one set of values, as a sweep of one combination."""
+def _sweep_of(req: StudyRequest, values: dict[str, Any], seeds: int, seed_start: int,
+              cond: Condition | None = None) -> SweepRequest:  # fmt: skip
+    """The cells of one set of values under one condition, as a sweep of one combination."""
+    cond = cond or req.each_condition()[0]
     return SweepRequest(out=req.out, grid={k: [v] for k, v in values.items()}, seeds=seeds, seed_start=seed_start,
-                        jobs=req.jobs, preset=req.preset, scenario=req.scenario, fixed=req.fixed, transport="inproc",
-                        progress=False, controller=req.controller)  # fmt: skip
+                        jobs=req.jobs, preset=req.preset, scenario=cond.scenario, fixed=cond.fixed,
+                        transport="inproc", progress=False, controller=req.controller)  # fmt: skip
 
 
 def evaluate(runner: CellRunner, sweep_req: SweepRequest) -> list[dict[str, Any]]:
@@ -157,6 +196,15 @@ def evaluate(runner: CellRunner, sweep_req: SweepRequest) -> list[dict[str, Any]
     cells: list[Cell] = cells_of(sweep_req)
     runner.run(sweep_req, [c for c in cells if _done(sweep_req, c) is None])
     return [s for c in cells if (s := _done(sweep_req, c)) is not None]
+
+
+def evaluate_all(runner: CellRunner, req: StudyRequest, values: dict[str, Any], seeds: int,
+                 seed_start: int) -> dict[str, list[dict[str, Any]]]:  # fmt: skip
+    """The summaries of one set of values under every condition, by condition name (its cells run together,
+    so that the workers stay busy across conditions)."""
+    sweeps = {c.name: _sweep_of(req, values, seeds, seed_start, c) for c in req.each_condition()}
+    runner.run_many([(sw, c) for sw in sweeps.values() for c in cells_of(sw) if _done(sw, c) is None])
+    return {name: [s for c in cells_of(sw) if (s := _done(sw, c)) is not None] for name, sw in sweeps.items()}
 
 
 def score(summaries: list[dict[str, Any]], seeds: int) -> tuple[float, int]:
@@ -177,8 +225,12 @@ def optimize(req: StudyRequest) -> dict[str, Any]:
         raise ConfigError("--param: give at least one field to search (or --params FILE.toml)")
     if req.sampler not in ("tpe", "cmaes"):
         raise ConfigError(f"--sampler {req.sampler!r}: expected tpe or cmaes")
-    for end in (0, -1):  # every field loads at both ends of its range, before any run
-        validate(_sweep_of(req, {p.key: p.ends()[end] for p in req.params}, 1, 0))
+    names = [c.name for c in req.conditions]
+    if len(set(names)) != len(names):
+        raise ConfigError(f"--condition: the names must differ, got {names}")
+    for cond in req.each_condition():
+        for end in (0, -1):  # every field loads at both ends of its range under every condition, before any run
+            validate(_sweep_of(req, {p.key: p.ends()[end] for p in req.params}, 1, 0, cond))
     req.out.mkdir(parents=True, exist_ok=True)
     setup_file = req.out / "study.json"
     setup = json.loads(json.dumps(req.setup()))  # as it reads back from the file (tuples become lists)
@@ -205,12 +257,15 @@ def optimize(req: StudyRequest) -> dict[str, Any]:
                disable=not req.progress, dynamic_ncols=True)  # fmt: skip
 
     with CellRunner(req.jobs) as runner:
+        runs = req.seeds * len(req.each_condition())
 
         def objective(trial: Any) -> float:
             values = {p.key: p.suggest(trial) for p in req.params}
-            summaries = evaluate(runner, _sweep_of(req, values, req.seeds, req.seed_start))
-            value, k = score(summaries, req.seeds)
+            by_cond = evaluate_all(runner, req, values, req.seeds, req.seed_start)
+            summaries = [s for rows in by_cond.values() for s in rows]
+            value, k = score(summaries, runs)
             trial.set_user_attr("splits", k)
+            trial.set_user_attr("splits_by_condition", {n: score(r, req.seeds)[1] for n, r in by_cond.items()})
             trial.set_user_attr("mean_abs_omega_final", _mean_w(summaries))
             bar.update(1)
             bar.set_postfix_str(f"best {max(value, _best(study)):.2f}")
@@ -220,8 +275,8 @@ def optimize(req: StudyRequest) -> dict[str, Any]:
             study.optimize(objective, n_trials=todo)
         bar.close()
         best = study.best_trial
-        held_best = evaluate(runner, _sweep_of(req, best.params, req.holdout, req.holdout_start))
-        held_base = evaluate(runner, _sweep_of(req, {}, req.holdout, req.holdout_start))
+        held_best = evaluate_all(runner, req, best.params, req.holdout, req.holdout_start)
+        held_base = evaluate_all(runner, req, {}, req.holdout, req.holdout_start)
     return write_report(req, study, held_best, held_base)
 
 
@@ -237,55 +292,81 @@ def _mean_w(summaries: list[dict[str, Any]]) -> float | None:
     return sum(w) / len(w) if w else None
 
 
-def write_report(req: StudyRequest, study: Any, held_best: list[dict[str, Any]], held_base: list[dict[str, Any]]
-                 ) -> dict[str, Any]:  # fmt: skip
-    """OUT/report.md, OUT/best.toml and OUT/trials.csv."""
+def write_report(req: StudyRequest, study: Any, held_best: dict[str, list[dict[str, Any]]],
+                 held_base: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:  # fmt: skip
+    """OUT/report.md, OUT/best.toml and OUT/trials.csv; `held_*` are the held-out summaries by condition."""
     import optuna
 
     trials = [t for t in study.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.COMPLETE]
     trials.sort(key=lambda t: (-t.value, t.number))
     best = study.best_trial
-    kb, kh = (sum(bool(s.get("split")) for s in h) for h in (held_best, held_base))
+    conds = req.each_condition()
+    runs = req.seeds * len(conds)
+
+    def held(rows: list[dict[str, Any]]) -> dict[str, Any]:
+        k = sum(bool(s.get("split")) for s in rows)
+        return {"splits": k, "runs": len(rows), "wilson95": wilson(k, len(rows))}
+
+    pooled = {name: held([s for r in h.values() for s in r]) for name, h in (("best", held_best), ("base", held_base))}
     report = {
         "best_trial": best.number, "best_params": best.params, "search_score": best.value,
-        "search_splits": best.user_attrs.get("splits"),
+        "search_splits": best.user_attrs.get("splits"), "search_runs": runs,
         "search_seeds": [req.seed_start, req.seed_start + req.seeds - 1],
         "holdout_seeds": [req.holdout_start, req.holdout_start + req.holdout - 1],
-        "holdout_best": {"splits": kb, "runs": len(held_best), "wilson95": wilson(kb, len(held_best))},
-        "holdout_base": {"splits": kh, "runs": len(held_base), "wilson95": wilson(kh, len(held_base))},
-        "trials": len(trials),
+        "holdout_best": pooled["best"], "holdout_base": pooled["base"], "trials": len(trials),
+        "conditions": [{"name": c.name, "scenario": c.scenario, "fixed": c.fixed,
+                        "holdout_best": held(held_best[c.name]), "holdout_base": held(held_base[c.name])}
+                       for c in conds] if req.conditions else [],
     }  # fmt: skip
     with (req.out / "trials.csv").open("w", newline="") as f:
         keys = [p.key for p in req.params]
         w = csv.writer(f)
-        w.writerow(["trial", *keys, "splits", "seeds", "score", "mean_abs_omega_final"])
+        by = [f"splits:{c.name}" for c in req.conditions]
+        w.writerow(["trial", *keys, "splits", "runs", *by, "score", "mean_abs_omega_final"])
         for t in trials:
-            w.writerow([t.number, *(t.params.get(k) for k in keys), t.user_attrs.get("splits"), req.seeds,
-                        f"{t.value:.4f}", t.user_attrs.get("mean_abs_omega_final")])  # fmt: skip
+            per = t.user_attrs.get("splits_by_condition", {})
+            w.writerow([t.number, *(t.params.get(k) for k in keys), t.user_attrs.get("splits"), runs,
+                        *(per.get(c.name) for c in req.conditions), f"{t.value:.4f}",
+                        t.user_attrs.get("mean_abs_omega_final")])  # fmt: skip
     (req.out / "best.toml").write_text(best_preset(req.preset, best.params))
 
     def rate(h: dict[str, Any]) -> str:
         lo, hi = h["wilson95"]
         return f"{h['splits']}/{h['runs']} = {h['splits'] / max(1, h['runs']):.0%} [{lo:.2f}, {hi:.2f}]"
 
+    where = (f"under {len(conds)} conditions ({', '.join(c.name for c in conds)}), pooled" if req.conditions
+             else f"scenario {req.scenario or 'paper'}")  # fmt: skip
     lines = [
-        f"# Study: preset {req.preset}, scenario {req.scenario or 'paper'}",
+        f"# Study: preset {req.preset}, {where}",
         "",
         f"{len(trials)} trials, each scored by the 95 % Wilson lower bound of its split rate over seeds "
-        f"{req.seed_start}-{req.seed_start + req.seeds - 1}; the best and the base preset then on held-out seeds "
+        f"{req.seed_start}-{req.seed_start + req.seeds - 1}" + (" under every condition" if req.conditions else "")
+        + f"; the best and the base preset then on held-out seeds "
         f"{req.holdout_start}-{req.holdout_start + req.holdout - 1}.",
         "",
         "| | values | search seeds | held-out seeds |",
         "|---|---|---|---|",
-        f"| best (trial {best.number}) | {_fmt(best.params)} | {best.user_attrs.get('splits')}/{req.seeds} "
+        f"| best (trial {best.number}) | {_fmt(best.params)} | {best.user_attrs.get('splits')}/{runs} "
         f"(score {best.value:.2f}) | {rate(report['holdout_best'])} |",
         f"| base preset | as in {req.preset} | | {rate(report['holdout_base'])} |",
         "",
+    ]  # fmt: skip
+    if req.conditions:
+        lines += [
+            "Held out, by condition:",
+            "",
+            "| condition | scenario | fields | best | base |",
+            "|---|---|---|---|---|",
+        ]
+        lines += [f"| {c['name']} | {c['scenario'] or 'paper'} | {_fmt(c['fixed'])} | {rate(c['holdout_best'])} | "
+                  f"{rate(c['holdout_base'])} |" for c in report["conditions"]]  # fmt: skip
+        lines.append("")
+    lines += [
         "Top trials:",
         "",
         "| trial | values | splits | score |",
         "|---|---|---|---|",
-        *[f"| {t.number} | {_fmt(t.params)} | {t.user_attrs.get('splits')}/{req.seeds} | {t.value:.2f} |"
+        *[f"| {t.number} | {_fmt(t.params)} | {t.user_attrs.get('splits')}/{runs} | {t.value:.2f} |"
           for t in trials[:10]],
         "",
         f"`--preset {req.out / 'best.toml'}` runs the best values.",

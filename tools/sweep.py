@@ -124,8 +124,17 @@ def cells_of(req: SweepRequest) -> list[Cell]:
     return [Cell(c, s, context) for c in combos for s in range(req.seed_start, req.seed_start + req.seeds)]
 
 
-def _overrides(req: SweepRequest, cell: Cell) -> tuple[dict[str, Any], dict[str, Any]]:
+RUN_KEYS = ("preset", "scenario")  # grid keys that choose the run's preset or scenario rather than set a field
+
+
+def _run_choice(req: SweepRequest, cell: Cell) -> tuple[str, str | None]:
+    """The preset and scenario of a cell: the sweep's, or the cell's own where the grid varies them."""
     values = {**req.fixed, **dict(cell.combo)}
+    return str(values.get("preset", req.preset)), values.get("scenario", req.scenario)
+
+
+def _overrides(req: SweepRequest, cell: Cell) -> tuple[dict[str, Any], dict[str, Any]]:
+    values = {k: v for k, v in {**req.fixed, **dict(cell.combo)}.items() if k not in RUN_KEYS}
     scen = {k: v for k, v in values.items() if not k.startswith(CONTROLLER_PREFIX)}
     ctl = {k.removeprefix(CONTROLLER_PREFIX): v for k, v in values.items() if k.startswith(CONTROLLER_PREFIX)}
     scen["run.seed"] = cell.seed
@@ -143,8 +152,9 @@ def validate(req: SweepRequest) -> None:
             continue
         seen.add(cell.combo_id)
         scen, ctl = _overrides(req, cell)
-        load_scenario(req.scenario, scen)
-        controller_factory(req.controller, req.preset, ctl)
+        preset, scenario = _run_choice(req, cell)
+        load_scenario(scenario, scen)
+        controller_factory(req.controller, preset, ctl)
 
 
 def run_cell(req: SweepRequest, cell: Cell, out: Path | None = None) -> dict[str, Any]:
@@ -153,10 +163,11 @@ def run_cell(req: SweepRequest, cell: Cell, out: Path | None = None) -> dict[str
     from world.scenario import load_scenario
 
     scen, ctl = _overrides(req, cell)
+    preset, scenario = _run_choice(req, cell)
     result = run(
         RunRequest(
-            scenario=load_scenario(req.scenario, scen),
-            preset=req.preset,
+            scenario=load_scenario(scenario, scen),
+            preset=preset,
             out=out or req.out / "cells" / cell.name,
             controller=req.controller,
             controller_overrides=ctl,
@@ -196,6 +207,7 @@ def row_of(summary: dict[str, Any], keys: list[str]) -> dict[str, Any]:
     row["combo_id"] = cell["combo_id"]
     for k in SCALARS:
         row[k] = summary.get(k)
+    row["outcome"] = summary.get("outcome")
     row["final_groups"] = len(summary["final_groups"])
     row["final_group_sizes"] = "-".join(str(len(g)) for g in sorted(summary["final_groups"], key=len, reverse=True))
     row["min_group_polarization"] = min(summary["final_group_polarization"], default=None)
@@ -227,9 +239,19 @@ def aggregate(rows: list[dict[str, Any]], keys: list[str]) -> list[dict[str, Any
             mean_abs_omega_final=statistics.fmean(r["mean_abs_omega_final"] for r in rs),
             mean_polarization_at_stimulus=_mean(r["polarization_at_stimulus"] for r in rs),
             common_sizes=statistics.mode(r["final_group_sizes"] for r in rs),
+            failures=failure_counts(r.get("outcome") for r in rs),
         )  # fmt: skip
         out.append(agg)
     return out
+
+
+def failure_counts(outcomes: Iterable[str | None]) -> str:
+    """'3 not settled, 1 a lone robot (9-1)': the runs that did not split, by outcome (world/metrics.py)."""
+    counts: dict[str, int] = {}
+    for o in outcomes:
+        if o != "split":
+            counts[o or "unknown"] = counts.get(o or "unknown", 0) + 1
+    return ", ".join(f"{n} {o}" for o, n in sorted(counts.items(), key=lambda kv: (-kv[1], kv[0]))) or "-"
 
 
 def _mean(values: Iterable[Any]) -> float | None:
@@ -254,13 +276,14 @@ def format_table(agg: list[dict[str, Any]], keys: list[str]) -> str:
         return "-" if v is None else format(v, spec)
 
     head = [*keys, "runs", "split rate", "95 % CI", "median split time (s)", "final polarization",
-            "final mean abs(w) (rad/s)", "typical sizes"]  # fmt: skip
+            "final mean abs(w) (rad/s)", "typical sizes", "failures"]  # fmt: skip
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for a in agg:
         cells = [str(a[k]) for k in keys] + [
             str(a["runs"]), f"{a['splits']}/{a['runs']} = {a['split_rate']:.0%}",
             f"[{a['ci95_low']:.2f}, {a['ci95_high']:.2f}]", f(a["median_split_time_s"], ".1f"),
             f(a["mean_final_polarization"], ".2f"), f(a["mean_abs_omega_final"], ".3f"), a["common_sizes"],
+            a.get("failures", "-"),
         ]  # fmt: skip
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
@@ -276,9 +299,40 @@ def collect(req: SweepRequest) -> tuple[list[dict[str, Any]], list[dict[str, Any
     _write_csv(req.out / "results.csv", rows)
     _write_csv(req.out / "aggregate.csv", agg)
     (req.out / "aggregate.md").write_text(format_table(agg, keys) + "\n")
-    plot(agg, keys, req.out, title=f"preset {req.preset}, {req.seeds} seeds per point")
+    title = ("" if "preset" in req.grid else f"preset {req.preset}, ") + f"{req.seeds} seeds per point"
+    plot(agg, keys, req.out, title=title)
     plot_by_heading(rows, keys, req.out)
     return rows, agg
+
+
+def request_of(out: Path) -> SweepRequest:
+    """The request of the sweep kept in `out` (its sweep.json), to read its cells again."""
+    try:
+        meta = json.loads((out / "sweep.json").read_text())
+    except (OSError, ValueError):
+        raise ConfigError(f"{out}: not a sweep directory (no readable sweep.json)") from None
+    return SweepRequest(out=out, grid=meta["grid"], seeds=meta["seeds"], seed_start=meta["seed_start"],
+                        preset=meta["preset"], scenario=meta["scenario"], fixed=meta["fixed"],
+                        transport=meta["transport"], controller=meta.get("controller", DEFAULT_CONTROLLER),
+                        progress=False)  # fmt: skip
+
+
+def combined_table(dirs: list[Path]) -> str:
+    """One markdown table of several sweeps (`swarmsplit table`): a row per combination of each, labelled by
+    what the sweep held fixed (or its directory), with the union of their varied fields."""
+    reqs = [request_of(d) for d in dirs]
+    keys = list(dict.fromkeys(k for r in reqs for k in r.grid))
+    agg: list[dict[str, Any]] = []
+    for req in reqs:
+        rows = [row_of(s, list(req.grid)) for c in cells_of(req) if (s := _done(req, c)) is not None]
+        if not rows:
+            raise ConfigError(f"{req.out}: no finished runs yet")
+        label = ", ".join(f"{k}={v}" for k, v in req.fixed.items()) or req.out.name
+        if req.scenario and "scenario" not in req.grid:
+            label = f"scenario {req.scenario}" + (f", {label}" if req.fixed else "")
+        for a in aggregate(rows, list(req.grid)):
+            agg.append({"sweep": label, **{k: a.get(k, "-") for k in keys}, **a})
+    return format_table(agg, ["sweep", *keys])
 
 
 class CellRunner:
@@ -296,10 +350,15 @@ class CellRunner:
     def run(self, req: SweepRequest, cells: list[Cell], on_done: Any = None) -> tuple[dict[str, dict[str, Any]], int]:
         """Run every cell; returns the summaries by cell name and the number of cells that failed.
         `on_done(summary or None)` is called as each finishes."""
+        return self.run_many([(req, c) for c in cells], on_done)
+
+    def run_many(self, work: list[tuple[SweepRequest, Cell]], on_done: Any = None
+                 ) -> tuple[dict[str, dict[str, Any]], int]:  # fmt: skip
+        """`run` for cells of several sweeps at once (a study's conditions), the workers kept busy across them."""
         results: dict[str, dict[str, Any]] = {}
         failed = 0
-        it = iter(cells)
-        pending = {self.pool.submit(run_cell, req, c): c for c in itertools.islice(it, self.jobs * 2)}
+        it = iter(work)
+        pending = {self.pool.submit(run_cell, r, c): c for r, c in itertools.islice(it, self.jobs * 2)}
         while pending:
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
             for fut in done:
@@ -317,7 +376,7 @@ class CellRunner:
                     on_done(s)
                 nxt = next(it, None)
                 if nxt is not None:
-                    pending[self.pool.submit(run_cell, req, nxt)] = nxt
+                    pending[self.pool.submit(run_cell, *nxt)] = nxt[1]
         return results, failed
 
     def kill(self) -> None:
@@ -356,8 +415,11 @@ def run_cell_elsewhere(req: SweepRequest, cell: Cell, files: dict[str, str]) -> 
             local[path].write_text(text)
         here = replace(req, scenario=str(local[req.scenario]) if req.scenario in local else req.scenario,
                        preset=str(local[req.preset]) if req.preset in local else req.preset)  # fmt: skip
-        summary = run_cell(here, cell, out=Path(tmp) / "run")
-    summary["preset"] = req.preset  # as the user named it, not the worker's copy
+        combo = tuple((k, str(local[v]) if k in RUN_KEYS and v in local else v) for k, v in cell.combo)
+        summary = run_cell(here, replace(cell, combo=combo), out=Path(tmp) / "run")
+    # as the user named them, not the worker's copies
+    summary["preset"] = _run_choice(req, cell)[0]
+    summary["sweep_cell"] = {"combo": dict(cell.combo), "seed": cell.seed, "combo_id": cell.combo_id}
     return summary
 
 
@@ -379,7 +441,8 @@ class DaskRunner:
     def run(self, req: SweepRequest, cells: list[Cell], on_done: Any = None) -> tuple[dict[str, dict[str, Any]], int]:
         from dask.distributed import as_completed
 
-        files = {p: Path(p).read_text() for p in (req.scenario, req.preset) if p and Path(p).is_file()}
+        named = [req.scenario, req.preset, *(v for k in RUN_KEYS for v in req.grid.get(k, []))]
+        files = {p: Path(p).read_text() for p in named if isinstance(p, str) and Path(p).is_file()}
         futures = {self.client.submit(run_cell_elsewhere, req, c, files, pure=False): c for c in cells}
         results: dict[str, dict[str, Any]] = {}
         failed = 0

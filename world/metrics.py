@@ -66,6 +66,29 @@ def min_separation_deg(headings_deg: list[float]) -> float:
     return out
 
 
+# A run that did not split, by the first criterion it fails in this order (docs/reproduction.md, "The split
+# criterion"): what a reader of a sweep wants to know is which way it failed, not every check at once.
+OUTCOMES = (
+    ("aligned_single_group_at_t_on", "not aligned at t_on"),
+    ("groups_of_at_least_two", "a lone robot (9-1)"),
+    ("one_group_per_direction", "not two groups"),
+    ("one_stimulated_robot_per_group", "stimulated robots together"),
+    ("omega_settled", "not settled"),
+    ("groups_head_apart", "groups heading together"),
+    ("groups_polarized", "groups not polarized"),
+    ("membership_stable", "membership not stable"),
+)
+
+
+def outcome(checks: dict[str, bool], final_groups: int) -> str:
+    """One word for a run: 'split', 'one flock' (no split at all), or the first criterion it fails (OUTCOMES)."""
+    if all(checks.values()):
+        return "split"
+    if final_groups == 1 and checks.get("aligned_single_group_at_t_on", True):
+        return "one flock"
+    return next((label for key, label in OUTCOMES if not checks.get(key, True)), "not split")
+
+
 @dataclass(frozen=True, slots=True)
 class SplitReport:
     """The split verdict with every criterion, for `summary.json`."""
@@ -85,6 +108,7 @@ class SplitReport:
     def as_dict(self) -> dict:
         return {
             "split": self.split,
+            "outcome": outcome(self.checks, len(self.final_groups)),
             "split_checks": self.checks,
             "split_time_s": self.split_time_s,
             "polarization_at_stimulus": self.polarization_at_stimulus,

@@ -35,3 +35,22 @@ def test_a_study_resumes_after_an_interruption_and_reports_on_held_out_seeds(cli
     assert "held-out seeds" in (out / "report.md").read_text() and "best on held-out seeds" in r.stdout
     again = cli.run("optimize", "--out", str(out), "--trials", "4", *STUDY[:-1], "--preset", "calibrated", timeout=60)
     assert again.returncode == 2 and "holds another study" in again.stderr
+
+
+def test_a_study_under_several_conditions_pools_their_splits_and_reports_each(cli, tmp_path):
+    out = tmp_path / "conditions"
+    r = cli.run("optimize", "--out", str(out), "--trials", "2", *STUDY[:-5], "--condition", "clean:",
+                "--condition", "lossy:channel.loss=0.4", "--param", "controller.weights.alpha=float:1:12", "--quiet",
+                timeout=240)  # fmt: skip
+    assert r.returncode == 0, r.stderr[-3000:]
+    report = json.loads((out / "report.json").read_text())
+    assert report["search_runs"] == 6  # 3 seeds x 2 conditions
+    by = {c["name"]: c for c in report["conditions"]}
+    assert set(by) == {"clean", "lossy"} and by["lossy"]["fixed"]["channel.loss"] == 0.4
+    assert sum(by[n]["holdout_best"]["splits"] for n in by) == report["holdout_best"]["splits"]
+    assert all(by[n]["holdout_best"]["runs"] == 2 for n in by)
+    lossy = [json.loads(p.read_text()) for p in (out / "cells").glob("*/summary.json")]
+    assert {s["channel"]["loss"] for s in lossy} == {0.0, 0.4}  # both conditions ran
+    assert "| lossy |" in (out / "report.md").read_text()
+    bad = cli.run("optimize", "--out", str(tmp_path / "bad"), *STUDY, "--condition", "a:", "--condition", "a:")
+    assert bad.returncode == 2 and "must differ" in bad.stderr

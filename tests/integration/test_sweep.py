@@ -157,3 +157,27 @@ def test_a_dask_address_with_no_scheduler_is_a_clear_error(tmp_path):
                        dask="tcp://127.0.0.1:1")  # fmt: skip
     with pytest.raises(ConfigError, match=r"--dask tcp://127\.0\.0\.1:1: no Dask scheduler there"):
         sweep(req)
+
+
+def test_a_grid_may_vary_the_preset_and_the_scenario_and_swarmsplit_table_joins_sweeps(cli, tmp_path):
+    mine = tmp_path / "mine.toml"
+    mine.write_text('base = "announced"\n[motion]\nv_max = 0.025\n')
+    fixed = {"run.duration_s": 3.0, "run.robots": 4}
+    a = SweepRequest(out=tmp_path / "presets", grid={"preset": ["calibrated", str(mine)]}, seeds=2, jobs=2,
+                     fixed=fixed, progress=False)  # fmt: skip
+    b = SweepRequest(out=tmp_path / "scenarios", grid={"scenario": ["paper", "real_board"]}, seeds=2, jobs=2,
+                     fixed=fixed, progress=False)  # fmt: skip
+    for req in (a, b):
+        _, agg, failed = sweep(req)
+        assert failed == 0 and len(agg) == 2
+    s = {json.loads(p.read_text())["preset"] for p in (a.out / "cells").glob("*/summary.json")}
+    assert s == {"calibrated", str(mine)}
+    boards = {json.loads(p.read_text())["scenario"] for p in (b.out / "cells").glob("*/summary.json")}
+    assert boards == {"paper", "real_board"}
+    r = cli.run("table", str(a.out), str(b.out))
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.strip().splitlines()
+    assert lines[0].startswith("| sweep | preset | scenario | runs |") and len(lines) == 2 + 4
+    assert "| real_board |" in r.stdout and "failures" in lines[0]
+    bad = cli.run("table", str(tmp_path / "nothing"))
+    assert bad.returncode == 2 and "not a sweep directory" in bad.stderr

@@ -282,11 +282,10 @@ def test_the_range_is_the_log_domain_median_of_the_window_and_an_outlier_does_no
 
 
 def test_eq_11_as_printed_pushes_along_the_relative_heading_not_the_bearing():
-    along = {"force.direction": "heading"}
     rx = _rx(0, Packet(1, 0.05, 0.0, 0, Payload(bearings=((0, 0.0 - math.pi / 2 + math.pi),))))  # phi = pi/2
     by_bearing, by_heading = (
-        PairingController(0, load_preset("paper")),
-        PairingController(0, load_preset("paper", along)),
+        PairingController(0, load_preset("paper", {"force.direction": "bearing"})),
+        PairingController(0, load_preset("paper")),  # literal: along theta_j
     )
     by_bearing.step(rx)
     by_heading.step(rx)

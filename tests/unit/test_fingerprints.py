@@ -27,15 +27,17 @@ CHANNELS = {
     "bursty": {"channel.model": "gilbert_elliott", "channel.ge_p_gb": 0.1, "channel.ge_p_bg": 0.3,
                "channel.rx_cap": 5, "channel.range_spread": 0.2, "rab.power_noise_sigma": 0.6},
 }  # fmt: skip
-CASES = {f"{preset}-{ch}": (preset, CHANNELS[ch]) for preset in ("paper", "calibrated", "announced") for ch in CHANNELS}
+PRESETS = ("paper", "calibrated", "announced", "robust")
+CASES = {f"{preset}-{ch}": (preset, None, CHANNELS[ch]) for preset in PRESETS for ch in CHANNELS}
+CASES |= {f"{preset}-real_board": (preset, "real_board", {}) for preset in ("calibrated", "robust")}
 
 
-def fingerprint(preset: str, overrides: dict, out: Path) -> str:
+def fingerprint(preset: str, scenario: str | None, overrides: dict, out: Path) -> str:
     """sha256 of every array of the run's trajectory.npz (seed 0, in process, as `swarmsplit run` makes it)."""
     from tools.launch import RunRequest, run
     from world.scenario import load_scenario
 
-    req = RunRequest(scenario=load_scenario(None, {**SHORT, **overrides}), preset=preset, out=out, record=False,
+    req = RunRequest(scenario=load_scenario(scenario, {**SHORT, **overrides}), preset=preset, out=out, record=False,
                      transport="inproc", progress=False)  # fmt: skip
     assert run(req).exit_code == 0
     traj = np.load(out / "trajectory.npz")
@@ -49,8 +51,8 @@ def fingerprint(preset: str, overrides: dict, out: Path) -> str:
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_every_presets_runs_are_bit_identical_to_the_committed_fingerprints(case, tmp_path):
     committed = json.loads(FILE.read_text())
-    preset, overrides = CASES[case]
-    got = fingerprint(preset, overrides, tmp_path)
+    preset, scenario, overrides = CASES[case]
+    got = fingerprint(preset, scenario, overrides, tmp_path)
     assert got == committed["runs"][case], (
         f"{case}: the trajectory changed (numpy {np.__version__}, numba {numba.__version__}; the fingerprints were "
         f"made with numpy {committed['numpy']}, numba {committed.get('numba')}). If the change is meant, "
@@ -62,6 +64,6 @@ if __name__ == "__main__":
     if sys.argv[1:] != ["--write"]:
         raise SystemExit("usage: python -m tests.unit.test_fingerprints --write")
     with tempfile.TemporaryDirectory() as tmp:
-        runs = {case: fingerprint(p, o, Path(tmp) / case) for case, (p, o) in sorted(CASES.items())}
+        runs = {case: fingerprint(p, sc, o, Path(tmp) / case) for case, (p, sc, o) in sorted(CASES.items())}
     FILE.write_text(json.dumps({"numpy": np.__version__, "numba": numba.__version__, "runs": runs}, indent=2) + "\n")
     print(f"wrote {FILE}: {len(runs)} runs")

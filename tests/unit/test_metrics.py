@@ -150,3 +150,16 @@ def test_geometry_at_t_on_gives_the_flock_heading_and_the_stimulated_robots_dist
     assert abs(abs(out["flock_heading_at_t_on_deg"]) - 180.0) < 1e-9
     assert abs(out["stimulated_separation_m"] - 0.5) < 1e-12
     assert geometry_at(pose, 0.1, 5.0, [0, 2])["flock_heading_at_t_on_deg"] is None  # t_on after the run
+
+
+def test_a_run_that_did_not_split_is_named_by_the_first_criterion_it_fails():
+    from world.metrics import OUTCOMES, outcome
+
+    ok = {key: True for key, _ in OUTCOMES}
+    assert outcome(ok, 2) == "split"
+    assert outcome(ok | {"one_group_per_direction": False, "one_stimulated_robot_per_group": False}, 1) == "one flock"
+    assert outcome(ok | {"aligned_single_group_at_t_on": False, "one_group_per_direction": False}, 1) == (
+        "not aligned at t_on")  # fmt: skip
+    assert outcome(ok | {"groups_of_at_least_two": False, "omega_settled": False}, 2) == "a lone robot (9-1)"
+    assert outcome(ok | {"omega_settled": False}, 2) == "not settled"
+    assert outcome(ok | {"groups_head_apart": False}, 2) == "groups heading together"

@@ -6,7 +6,7 @@ import pytest
 
 from agents.config import load_preset
 from support.typed_toml import ConfigError
-from tools.optimize import Param, best_preset, params_from_toml, parse_param, score
+from tools.optimize import Condition, Param, best_preset, params_from_toml, parse_condition, parse_param, score
 
 
 def test_search_fields_are_read_from_the_command_line():
@@ -63,3 +63,17 @@ def test_the_best_preset_file_loads_as_the_base_with_the_best_values(tmp_path):
     full.write_text(best_preset(str(path), {"controller.motion.k_w": 3.0}))  # from a preset file: every field
     again = load_preset(str(full))
     assert again.motion.k_w == 3.0 and again.weights.alpha == 6.5
+
+
+def test_a_condition_names_its_scenario_and_fields():
+    assert parse_condition("board:scenario=real_board") == Condition("board", "real_board", {})
+    assert parse_condition("lossy:channel.loss=0.3, channel.latency_ms=64") == Condition(
+        "lossy", None, {"channel.loss": 0.3, "channel.latency_ms": 64})  # fmt: skip
+    assert parse_condition("clean:") == Condition("clean", None, {})
+
+
+@pytest.mark.parametrize("text, message", [("nocolon", "expected NAME:"), (":channel.loss=1", "expected NAME:"),
+                                           ("x:channel.loss", "is not KEY=VALUE")])  # fmt: skip
+def test_a_bad_condition_is_refused_naming_it(text, message):
+    with pytest.raises(ConfigError, match=message):
+        parse_condition(text)
