@@ -89,37 +89,43 @@ class NeighbourTable:
 
     def update(self, rx: Rx) -> list[Seen]:
         """Take this tick's packets; return every neighbour still known, in the table's order."""
-        me, tick, table = self.robot_id, rx.tick, self._table
-        if self.track:
+        me, tick, table, track, window = self.robot_id, rx.tick, self._table, self.track, self.range_window
+        if track:
             self._heading += rx.odometry[1]
             self._headings[tick] = self._heading
             self._headings.pop(tick - HEADING_HISTORY_TICKS, None)
         fresh: set[int] = set()
         for pk in rx.packets:
-            if pk.sender == me:
+            sender = pk.sender
+            if sender == me:
                 continue
-            old = table.get(pk.sender)
+            old = table.get(sender)
             if old is None:
-                table[pk.sender] = old = _Entry(pk, tick, tick - pk.age)
+                table[sender] = old = _Entry(pk, tick, tick - pk.age)
             elif pk.tick > old.packet.tick:  # a late packet older than the one kept is ignored
                 old.packet, old.arrived_tick, old.measured_tick = pk, tick, tick - pk.age
             else:
                 continue
-            fresh.add(pk.sender)
-            if self.range_window > 1:
-                old.log_ranges.append((pk.tick, math.log(max(pk.range_m, 1e-6))))
-                while old.log_ranges[0][0] <= pk.tick - self.range_window:
-                    del old.log_ranges[0]
-                old.range_m = math.exp(_median([lr for _, lr in old.log_ranges]))
+            fresh.add(sender)
+            if window > 1:
+                logs = old.log_ranges
+                logs.append((pk.tick, math.log(max(pk.range_m, 1e-6))))
+                oldest = pk.tick - window
+                while logs[0][0] <= oldest:
+                    del logs[0]
+                old.range_m = math.exp(_median([lr for _, lr in logs]))
             else:
                 old.range_m = pk.range_m
-            if self.track:
+            if track:
                 old.turn = cm.angular_speed(pk.payload.a, self.k_w, self.w_max)
-        for rid in [r for r, e in table.items() if tick - e.arrived_tick > self.memory_ticks]:
+        memory = self.memory_ticks
+        for rid in [r for r, e in table.items() if tick - e.arrived_tick > memory]:
             del table[rid]
-        if self.track:
-            return [self._tracked(rid, e, rx, rid in fresh) for rid, e in table.items()]
-        return [self._seen(rid, e, rx.dt) for rid, e in table.items()]
+        if track:
+            tracked = self._tracked
+            return [tracked(rid, e, rx, rid in fresh) for rid, e in table.items()]
+        seen = self._seen
+        return [seen(rid, e, rx.dt) for rid, e in table.items()]
 
     # ------------------------------------------------------------------ as printed (one packet at a time)
 
@@ -147,19 +153,20 @@ class NeighbourTable:
     # ------------------------------------------------------------------ tracked between packets
 
     def _tracked(self, rid: int, entry: _Entry, rx: Rx, fresh: bool) -> Seen:
-        pk, tick = entry.packet, rx.tick
-        turned = self._turned_since(entry.measured_tick)
+        pk, tick, dt = entry.packet, rx.tick, rx.dt
+        heading, headings = self._heading, self._headings
+        turned = heading - headings.get(entry.measured_tick, heading)  # my rotation since it was measured
         bearing = cm.wrap(pk.bearing - turned)  # the neighbour where it was, seen from the robot as it is now
         w_j = entry.turn  # its turn, from its control vector (eq. 16)
         beta_ji = pk.payload.bearing_of(self.robot_id) if fresh else None
         if beta_ji is not None:
             # eq. 3 as of the measurement, then carried to now by both turns since
             age = tick - entry.measured_tick
-            entry.phi = cm.wrap(cm.relative_heading(pk.bearing, beta_ji) - turned + w_j * age * rx.dt)
+            entry.phi = cm.wrap(cm.relative_heading(pk.bearing, beta_ji) - turned + w_j * age * dt)
             entry.phi_tick = tick
         elif entry.phi is not None and entry.phi_tick < tick:
-            mine = self._heading - self._headings.get(entry.phi_tick, self._heading)
-            entry.phi = cm.wrap(entry.phi - mine + w_j * (tick - entry.phi_tick) * rx.dt)
+            mine = heading - headings.get(entry.phi_tick, heading)
+            entry.phi = cm.wrap(entry.phi - mine + w_j * (tick - entry.phi_tick) * dt)
             entry.phi_tick = tick
         phi = entry.phi
         if not self.relative:
@@ -169,9 +176,10 @@ class NeighbourTable:
         else:
             hist = entry.phi_history
             hist.append((tick, phi))
-            while hist[0][0] < tick - self.window_ticks:
+            oldest = tick - self.window_ticks
+            while hist[0][0] < oldest:
                 del hist[0]
-            c = relative_intensity(hist, rx.dt)
+            c = relative_intensity(hist, dt)
         return Seen(rid, entry.range_m, bearing, phi, c, pk.payload)
 
     def _turned_since(self, tick: int) -> float:

@@ -23,12 +23,17 @@ def make_config(
     connect: Sequence[str] = (),
     listen: Sequence[str] = (),
     config_file: str | None = None,
+    tls_dir: str | Path | None = None,
 ) -> Any:
-    """A zenoh.Config with explicit endpoints and multicast scouting off."""
+    """A zenoh.Config with explicit endpoints and multicast scouting off; with `tls_dir`, TLS on every link
+    (support/tls.py: every endpoint must then be tls/HOST:PORT)."""
     import zenoh  # imported here: the controller's modules never need zenoh
+
+    from support.tls import apply_tls, check_endpoints
 
     if mode not in ("peer", "client", "router"):
         raise ConfigError(f"--mode: {mode!r} is not one of peer, client, router")
+    check_endpoints([*connect, *listen], tls=tls_dir is not None)
     if config_file and not Path(config_file).is_file():
         raise ConfigError(f"--zenoh-config {config_file}: no such file")
     try:
@@ -42,6 +47,8 @@ def make_config(
         conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
     if not config_file:
         conf.insert_json5("scouting/multicast/enabled", "false")
+    if tls_dir is not None:
+        apply_tls(conf, tls_dir, listening=bool(listen))
     return conf
 
 
@@ -73,10 +80,22 @@ def add_zenoh_args(parser: argparse.ArgumentParser, *, default_mode: str) -> Non
         metavar="FILE.json5",
         help="a full zenoh configuration file; flags above override its endpoints and mode",
     )
+    add_tls_arg(g)
+
+
+def add_tls_arg(parser: Any) -> None:
+    """`--tls DIR`, as every process on the bus takes it (support/tls.py)."""
+    parser.add_argument(
+        "--tls",
+        metavar="DIR",
+        help="encrypt the bus with TLS: DIR/ca.pem checks the world's certificate (the world also needs DIR/world.pem "
+        "and DIR/world-key.pem; `swarmsplit certs DIR --host ADDRESS` makes them); endpoints are tls/HOST:PORT",
+    )
 
 
 def config_from_args(args: argparse.Namespace) -> Any:
-    return make_config(mode=args.mode, connect=args.connect, listen=args.listen, config_file=args.zenoh_config)
+    return make_config(mode=args.mode, connect=args.connect, listen=args.listen, config_file=args.zenoh_config,
+                       tls_dir=getattr(args, "tls", None))  # fmt: skip
 
 
 def free_tcp_port(host: str = "127.0.0.1") -> int:

@@ -14,6 +14,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from support.typed_toml import ConfigError
 from tools.bench import square_for
 
 
@@ -65,6 +66,28 @@ def recording_bench(*, robots: list[int], seconds: float, repeats: int, preset: 
             rows.append(row)
     bar.close()
     return {"kind": "recording", "preset": preset, "robot_view": robot_view, "rows": rows}
+
+
+def viewer_bench(rrds: list[Path], *, timeout_s: float = 1800.0) -> dict[str, Any]:
+    """The web viewer's load and click times on recordings already made (`bench --viewer-load RRD ...`)."""
+    from tools.viewer import time_viewer
+
+    rows = []
+    for rrd in rrds:
+        if not rrd.is_file():
+            raise ConfigError(f"--viewer-load {rrd}: no such recording")
+        timing = time_viewer(rrd, rrd.with_suffix(".viewer.png"), timeout_s=timeout_s)
+        rows.append({"rrd": str(rrd), "rrd_mb": rrd.stat().st_size / 1e6, "viewer_loaded_s": timing.loaded_s,
+                     "viewer_click_s": timing.click_s, "screenshot": str(rrd.with_suffix(".viewer.png"))})  # fmt: skip
+    return {"kind": "viewer", "rows": rows}
+
+
+def format_viewer(res: dict[str, Any]) -> str:
+    lines = ["| recording | MB | viewer load s | click s |", "|---|---|---|---|"]
+    for r in res["rows"]:
+        cells = [("timed out" if r[k] is None else f"{r[k]:.1f}") for k in ("viewer_loaded_s", "viewer_click_s")]
+        lines.append(f"| {r['rrd']} | {r['rrd_mb']:.0f} | {cells[0]} | {cells[1]} |")
+    return "\n".join(lines)
 
 
 def format_recording(res: dict[str, Any]) -> str:

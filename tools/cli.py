@@ -17,6 +17,7 @@ from typing import Any
 
 from agents.process import add_controller_arg, add_controller_args
 from support.typed_toml import ConfigError, parse_sets
+from support.zenoh_session import add_tls_arg
 from tools.sweep import default_jobs
 
 EPILOG_RUN = """\
@@ -138,6 +139,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             connect=getattr(args, "connect", None),
             run_id=getattr(args, "run_id", None),
             zenoh_config=getattr(args, "zenoh_config", None),
+            tls_dir=getattr(args, "tls", None),
             robot_view=args.robot_view,
         )
     )
@@ -270,6 +272,17 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_certs(args: argparse.Namespace) -> int:
+    from support.tls import make_certificates
+
+    if args.days < 1:
+        raise ConfigError(f"--days: expected a positive number of days, got {args.days}")
+    files = make_certificates(args.dir, args.host, days=args.days)
+    print("wrote " + ", ".join(map(str, files)) + f"\nworld: --listen tls/{args.host[0]}:7447 --tls {args.dir}; "
+          f"robots: --connect tls/{args.host[0]}:7447 --tls DIR holding a copy of {files[0]}")  # fmt: skip
+    return 0
+
+
 def cmd_table(args: argparse.Namespace) -> int:
     from tools.sweep import combined_table
 
@@ -352,6 +365,14 @@ def cmd_bench(args: argparse.Namespace) -> int:
         return _bench_study(args)
     if args.recording:
         return _bench_recording(args)
+    if args.viewer_load:
+        from tools.bench import save
+        from tools.bench_recording import format_viewer, viewer_bench
+
+        res = viewer_bench([Path(p) for p in args.viewer_load])
+        save(res, args.out)
+        print(format_viewer(res))
+        return 0
 
     robots = [int(x) for x in args.robots.split(",") if x]
     scaling = [int(x) for x in args.world_scaling.split(",") if x]
@@ -378,7 +399,8 @@ def _bench_recording(args: argparse.Namespace) -> int:
           f"robot view {args.robot_view}"
           + (", then the web viewer" if args.viewer else ""), file=sys.stderr)  # fmt: skip
     res = recording_bench(robots=robots, seconds=args.recording_seconds, repeats=args.repeats, preset=args.preset,
-                          robot_view=args.robot_view, viewer=args.viewer, progress=not args.quiet)  # fmt: skip
+                          robot_view=args.robot_view, viewer=args.viewer, keep=args.keep,
+                          progress=not args.quiet)  # fmt: skip
     save(res, args.out)
     print(format_recording(res))
     print(f"saved: {args.out}")
@@ -495,6 +517,9 @@ def cmd_agent(args: argparse.Namespace) -> int:
         passthrough += ["--connect", e]
     if args.zenoh_config:
         passthrough += ["--zenoh-config", args.zenoh_config]
+    if args.tls:
+        passthrough += ["--tls", str(args.tls)]
+    passthrough += ["--world-timeout-s", str(args.world_timeout_s), "--idle-timeout-s", str(args.idle_timeout_s)]
 
     def creds(i: int) -> list[str]:
         return ["--credentials", str(args.credentials_dir / f"robot-{i}.json")] if args.credentials_dir else []
@@ -611,6 +636,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="no per-robot credentials or access control on the bus (default: both on)",
     )
+    add_tls_arg(p)
     p.set_defaults(func=cmd_run)
     p = sub.add_parser(
         "world",
@@ -646,8 +672,31 @@ def build_parser() -> argparse.ArgumentParser:
         "robot-<i>.json to the host of robot i (default: a private temporary directory)",
     )
     p.add_argument("--insecure", action="store_true", help="no credentials or access control (trusted networks)")
+    add_tls_arg(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_run, transport="zenoh")
+
+    from tools import netproxy
+
+    p = sub.add_parser("netproxy", help="a TCP proxy that adds delay, jitter and loss (a WAN on one machine)",
+                       description=netproxy.DESCRIPTION)  # fmt: skip
+    netproxy.add_args(p)
+    p.set_defaults(func=netproxy.run)
+
+    p = sub.add_parser(
+        "certs",
+        help="make a certificate authority and the world's certificate for --tls",
+        description="Write DIR/ca.pem and DIR/ca-key.pem (a new authority) and DIR/world.pem and DIR/world-key.pem "
+        "(the world's certificate for the given addresses) with openssl. The world's host needs all four (keep "
+        "ca-key.pem private, or delete it); each robot's host needs ca.pem only.",
+        epilog="example: swarmsplit certs tls --host 192.0.2.10 && swarmsplit world --listen tls/192.0.2.10:7447 "
+        "--tls tls ...",
+    )
+    p.add_argument("dir", type=Path, metavar="DIR", help="where to write the four files")
+    p.add_argument("--host", action="append", default=[], metavar="ADDRESS",
+                   help="an IP address or host name the robots connect to (repeatable)")  # fmt: skip
+    p.add_argument("--days", type=int, default=365, help="validity (default: 365)")
+    p.set_defaults(func=cmd_certs)
 
     _add_sweep_parser(sub)
     p = sub.add_parser(
@@ -694,6 +743,9 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--robot-view", choices=("auto", "on", "off"), default="auto",
                    help="the robots' view in the recordings (default: auto, as `swarmsplit run`)")  # fmt: skip
     g.add_argument("--viewer", action="store_true", help="then time the web viewer opening the last recording")
+    g.add_argument("--keep", type=Path, metavar="DIR", help="keep the runs (and recordings) in DIR")
+    g.add_argument("--viewer-load", nargs="+", metavar="RRD",
+                   help="instead: time the web viewer opening these recordings (load, then a click)")  # fmt: skip
     p.add_argument("--out", type=Path, default=Path("bench.json"), help="JSON results (default: bench.json)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_bench)
@@ -751,6 +803,12 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="DIR",
         help="directory with robot-<i>.json credentials files, as `swarmsplit world` printed",
     )
+    add_tls_arg(p)
+    p.add_argument("--world-timeout-s", type=float, default=2.5, metavar="S",
+                   help="once ticks have come, exit when none has come for this long (default: 2.5; longer rides "
+                   "out a longer network partition)")  # fmt: skip
+    p.add_argument("--idle-timeout-s", type=float, default=60.0, metavar="S",
+                   help="exit when nothing has arrived for this long (default: 60)")  # fmt: skip
     p.set_defaults(func=cmd_agent)
     return parser
 

@@ -54,6 +54,7 @@ class RunRequest:
     secure: bool = True  # zenoh: per-robot credentials and access control (support/security.py)
     credentials_dir: Path | None = None  # where the credentials are (generated if missing); default: a temp dir
     zenoh_config: str | None = None  # a full zenoh configuration file for the world's session
+    tls_dir: Path | None = None  # TLS on the bus (support/tls.py): the world's certificate, the robots' CA
     inproc_wire: bool = False  # inproc: pass messages as bytes (True) or as objects (False, same results)
     progress: bool = True
     run_id: str | None = None
@@ -216,7 +217,8 @@ def _zenoh_robots(
 ) -> tuple[WorldLink, list[subprocess.Popen]]:
     """The world's bus, and the robot processes on it (spawned here, or started elsewhere by the user)."""
     wb = open_world_bus(Keys(run_id), n, listen=req.listen, connect=req.connect, secure=req.secure,
-                        credentials_dir=req.credentials_dir, zenoh_config=req.zenoh_config)  # fmt: skip
+                        credentials_dir=req.credentials_dir, zenoh_config=req.zenoh_config,
+                        tls_dir=req.tls_dir)  # fmt: skip
     stack.callback(wb.close)
     log = stack.enter_context(open(req.out / "agents.log", "ab"))  # noqa: SIM115 (closed by the stack)
     procs: list[subprocess.Popen] = []
@@ -224,11 +226,13 @@ def _zenoh_robots(
     stack.callback(stop_processes, procs)
     stack.callback(wb.link.announce_end, "world finished")
     if req.spawn_agents:
+        tls = ["--tls", str(req.tls_dir)] if req.tls_dir else None
         procs += [spawn_agent(i, run_id=run_id, endpoint=wb.endpoint, log=log, preset=req.preset,
                               controller=req.controller, overrides=req.controller_overrides,
-                              credentials=wb.robot_credentials(i)) for i in range(n)]  # fmt: skip
+                              credentials=wb.robot_credentials(i), extra=tls) for i in range(n)]  # fmt: skip
     else:
         creds = f" --credentials-dir {wb.credentials_dir}" if wb.credentials_dir else ""
+        creds += f" --tls DIR (with {req.tls_dir}/ca.pem)" if req.tls_dir else ""
         print(f"world: run {run_id} listening on {wb.endpoint}; start the robots with\n"
               f"  swarmsplit agent --ids 0-{n - 1} --run {run_id} --connect {wb.endpoint}{creds}",
               file=sys.stderr, flush=True)  # fmt: skip

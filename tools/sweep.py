@@ -25,8 +25,6 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from agents.interface import DEFAULT_CONTROLLER
 from support.typed_toml import ConfigError, parse_value
 
@@ -552,7 +550,7 @@ def plot(agg: list[dict[str, Any]], keys: list[str], out_dir: Path, title: str =
         fig, ax = plt.subplots(figsize=(6.5, 4), dpi=120)
         for label, rows in sorted(lines.items(), key=lambda kv: str(kv[0])):
             rows = sorted(rows, key=lambda r: r[x_key] if numeric else str(r[x_key]))
-            y = [np.nan if r[metric] is None else r[metric] for r in rows]
+            y = [math.nan if r[metric] is None else r[metric] for r in rows]
             kw = {"marker": "o", "label": f"{series_key} = {label}" if series_key else None}
             if metric == "split_rate":
                 lo = [r["split_rate"] - r["ci95_low"] for r in rows]
@@ -600,7 +598,7 @@ def plot_by_heading(rows: list[dict[str, Any]], keys: list[str], out_dir: Path) 
             (True, {"marker": "o", "color": "tab:green"}),
             (False, {"marker": "x", "color": "tab:red"}),
         ):
-            th = [np.radians(r["flock_heading_at_t_on_deg"]) for r in mine if bool(r["split"]) == split]
+            th = [math.radians(r["flock_heading_at_t_on_deg"]) for r in mine if bool(r["split"]) == split]
             ax.scatter(th, [ring] * len(th), s=28, label="split" if split else "no split", **style)
     handles, labels = ax.get_legend_handles_labels()
     ax.legend(handles[:2], labels[:2], loc="lower left", bbox_to_anchor=(-0.15, -0.12), fontsize=8)

@@ -132,8 +132,14 @@ def open_page(url: str, *, size: tuple[int, int] = (1400, 900), chromium: str | 
             browser.close()
 
 
-def shoot(page: Any, path: Path) -> np.ndarray:
-    page.screenshot(path=str(path))
+def shoot(page: Any, path: Path, timeout_s: float = 120.0) -> np.ndarray | None:
+    """A screenshot of the page, or None when the page is too busy (loading) to take one within `timeout_s`."""
+    from playwright.sync_api import TimeoutError as PageTimeout
+
+    try:
+        page.screenshot(path=str(path), timeout=timeout_s * 1000)
+    except PageTimeout:
+        return None
     return read_png(path)
 
 
@@ -143,9 +149,15 @@ def wait_settled(page: Any, path: Path, *, ready: Callable[[np.ndarray], bool] |
     second before: the recording has streamed in and been drawn. Returns (reached, last image)."""
     deadline = time.monotonic() + timeout_s
     previous = None
+    image = np.zeros((1, 1, 4), dtype=np.uint8)
     while True:
         time.sleep(1.0)  # the viewer streams the recording in, then draws it
-        image = shoot(page, path)
+        shot = shoot(page, path, max(1.0, deadline - time.monotonic()))
+        if shot is None:  # too busy to draw a frame: still loading
+            if time.monotonic() > deadline:
+                return False, image
+            continue
+        image = shot
         if ready is None or ready(image):
             if not settle or (previous is not None and np.array_equal(previous, image)):
                 return True, image
@@ -195,8 +207,8 @@ def time_viewer(rrd: Path, png: Path, *, timeout_s: float = 300.0, extra: tuple[
             t1 = time.monotonic()
             page.mouse.click(w * 0.45, h - 14)  # the time bar along the bottom edge
             while time.monotonic() - t1 < timeout_s:
-                image = shoot(page, png)
-                if not np.array_equal(image, before):
+                image = shoot(page, png, timeout_s)
+                if image is not None and not np.array_equal(image, before):
                     return ViewerTiming(loaded, time.monotonic() - t1)
                 time.sleep(0.2)
             return ViewerTiming(loaded, None)

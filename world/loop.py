@@ -53,21 +53,25 @@ class Lockstep:
 
     def __init__(self, reply_timeout_s: float) -> None:
         self.reply_timeout_s = reply_timeout_s
+        self._walls: list[float] = []
+        self._start = 0.0
 
     def begin(self) -> None:
-        pass
+        self._walls = []
 
     def begin_tick(self) -> None:
-        pass
+        self._start = time.perf_counter()
 
     def reply_timeout(self) -> float:
         return self.reply_timeout_s
 
     def end_tick(self) -> None:
-        pass
+        self._walls.append(time.perf_counter() - self._start)
 
     def report(self) -> dict[str, Any]:
-        return {}
+        """The wall time of a tick, p50 and max in ms: a stalled bus shows as a long tick (docs/operations.md)."""
+        walls = np.asarray(self._walls) * 1000.0 if self._walls else np.zeros(1)
+        return {"tick_wall_p50_ms": float(np.percentile(walls, 50)), "tick_wall_max_ms": float(walls.max())}
 
 
 class Realtime:

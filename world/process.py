@@ -55,6 +55,7 @@ def open_world_bus(
     credentials_dir: Path | None = None,
     zenoh_config: str | None = None,
     codec: Codec | None = None,
+    tls_dir: str | Path | None = None,
 ) -> WorldBus:
     """The world's session: a router on `listen` (default: a free loopback port) with credentials and access
     control unless `secure` is off, or a client of the router at `connect`."""
@@ -62,10 +63,10 @@ def open_world_bus(
         # an existing router carries the bus; its own configuration does authentication and access control
         # (support.security.acl gives the list to put there)
         endpoint = connect
-        conf = make_config(mode="client", connect=[endpoint], config_file=zenoh_config)
+        conf = make_config(mode="client", connect=[endpoint], config_file=zenoh_config, tls_dir=tls_dir)
     else:
-        endpoint = listen or f"tcp/127.0.0.1:{free_tcp_port()}"
-        conf = make_config(mode="router", listen=[endpoint], config_file=zenoh_config)
+        endpoint = listen or f"{'tls' if tls_dir else 'tcp'}/127.0.0.1:{free_tcp_port()}"
+        conf = make_config(mode="router", listen=[endpoint], config_file=zenoh_config, tls_dir=tls_dir)
     own = False
     if secure and not connect:
         own = credentials_dir is None

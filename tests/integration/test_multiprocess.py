@@ -87,6 +87,8 @@ def test_a_distributed_run_across_the_stimulus_splits_equals_the_in_process_run_
         "bus_bytes",
         "robot_events",
         "provenance",  # the command line differs (--transport)
+        "tick_wall_p50_ms",
+        "tick_wall_max_ms",
     }
     assert {k: v for k, v in s.items() if k not in volatile} == {k: v for k, v in s_in.items() if k not in volatile}
     # and every reported value follows from the trajectory itself

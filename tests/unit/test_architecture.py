@@ -67,7 +67,7 @@ def test_the_checker_sees_an_import_hidden_in_a_function(tmp_path):
     assert imports_of(sneaky) == {"world", "rerun"}
 
 
-@pytest.mark.parametrize("module", ["agents.process", "tools.echo_robot"])
+@pytest.mark.parametrize("module", ["agents.process", "tools.echo_robot", "tools.cli"])  # cli: `swarmsplit agent --id`
 def test_a_robot_process_loads_neither_numpy_nor_rerun_nor_numba(module):
     # what a robot process has loaded once its controller is built and zenoh imported, as in its main()
     code = (
