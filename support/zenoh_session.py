@@ -41,10 +41,14 @@ def make_config(
     except Exception as exc:  # zenoh.ZError: not JSON5, or not a zenoh configuration
         raise ConfigError(f"--zenoh-config {config_file}: not a zenoh configuration ({exc})") from None
     conf.insert_json5("mode", json.dumps(mode))
-    if connect:
-        conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
-    if listen:
-        conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
+    for flag, key, endpoints in (("--connect", "connect/endpoints", connect), ("--listen", "listen/endpoints", listen)):
+        for e in endpoints:
+            try:
+                conf.insert_json5(key, json.dumps([e]))  # one at a time: the error names the bad one
+            except Exception:  # zenoh.ZError
+                raise ConfigError(f"{flag} {e!r}: not a zenoh endpoint (e.g. tcp/127.0.0.1:7447)") from None
+        if endpoints:
+            conf.insert_json5(key, json.dumps(list(endpoints)))
     if not config_file:
         conf.insert_json5("scouting/multicast/enabled", "false")
     if tls_dir is not None:

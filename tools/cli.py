@@ -13,7 +13,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from agents.process import add_controller_arg, add_controller_args
 from support.typed_toml import ConfigError, parse_sets
@@ -107,6 +107,11 @@ def controller_overrides(args: argparse.Namespace) -> dict[str, Any]:
     return {k.removeprefix("controller."): v for k, v in sets.items() if k.startswith("controller.")}
 
 
+def controller_overrides_of(items: list[str]) -> dict[str, Any]:
+    """`swarmsplit agent --set pairing.c_star=2`: preset fields without the controller. prefix."""
+    return parse_sets(items)
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from tools.launch import RunRequest, run
 
@@ -115,6 +120,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         _from_summary(args)
     scenario = scenario_from_args(args)
     controller = controller_overrides(args)
+    if args.check:
+        return check_run(args, scenario, controller)
     out = args.out or Path("runs") / f"{time.strftime('%Y%m%d-%H%M%S')}-seed{scenario.run.seed}"
     print(
         f"swarmsplit {args.command}: {scenario.run.robots} robots, preset {args.preset}, seed {scenario.run.seed}, "
@@ -221,6 +228,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
     scenario = scenario_from_args(args)
     controller = controller_overrides(args)
+    if args.check:
+        return check_run(args, scenario, controller)
     out = args.out
     print(
         f"swarmsplit reproduce: the paper's scenario, {scenario.run.robots} robot processes, preset {args.preset}, "
@@ -245,7 +254,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from tools.sweep import SweepRequest, cells_of, format_table, parse_grid, sweep
+    from tools.sweep import SweepRequest, cells_of, format_table, parse_grid, sweep, validate
 
     grid = parse_grid(args.set)  # no --set: one combination (the --fix values), many seeds
     req = SweepRequest(
@@ -253,6 +262,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         scenario=args.scenario, fixed=parse_sets(args.fix), transport=args.transport, record=args.record,
         progress=not args.quiet, controller=args.controller, dask=args.dask,
     )  # fmt: skip
+    if not (1 <= args.seeds <= MAX_SEEDS and 1 <= args.jobs <= 4096 and 0 <= args.seed_start <= 2**32 - 1):
+        raise ConfigError(f"--seeds takes 1 to {MAX_SEEDS}, --jobs 1 to 4096, --seed-start 0 to 2^32 - 1")
+    if args.check:
+        validate(req)
+        print(f"swarmsplit sweep: check passed: {len(cells_of(req))} runs; nothing started")
+        return 0
     where = f"the Dask cluster at {args.dask}" if args.dask else f"{args.jobs} jobs"
     print(f"swarmsplit sweep: {len(cells_of(req))} runs ({len(cells_of(req)) // max(1, args.seeds)} combinations "
           f"x {args.seeds} seeds), {where}, transport {args.transport} -> {args.out}", file=sys.stderr)  # fmt: skip
@@ -277,6 +292,15 @@ def cmd_certs(args: argparse.Namespace) -> int:
 
     if args.days < 1:
         raise ConfigError(f"--days: expected a positive number of days, got {args.days}")
+    if args.check:
+        import shutil
+
+        if not args.host:
+            raise ConfigError("--host: give at least one address or name the robots will connect to")
+        if shutil.which("openssl") is None:
+            raise ConfigError("swarmsplit certs needs the openssl command: apt-get install openssl")
+        print(f"swarmsplit certs: check passed: would write {args.dir}/ca.pem, world.pem and their keys")
+        return 0
     files = make_certificates(args.dir, args.host, days=args.days)
     print("wrote " + ", ".join(map(str, files)) + f"\nworld: --listen tls/{args.host[0]}:7447 --tls {args.dir}; "
           f"robots: --connect tls/{args.host[0]}:7447 --tls DIR holding a copy of {files[0]}")  # fmt: skip
@@ -291,17 +315,23 @@ def cmd_table(args: argparse.Namespace) -> int:
 
 
 def cmd_optimize(args: argparse.Namespace) -> int:
-    from tools.optimize import StudyRequest, optimize, params_from_toml, parse_condition, parse_param
+    from tools.optimize import StudyRequest, check, optimize, params_from_toml, parse_condition, parse_param
 
     params = [parse_param(t) for t in args.param] + (params_from_toml(args.params) if args.params else [])
     for flag in ("seeds", "trials", "jobs", "holdout"):
-        if getattr(args, flag) < 1:
-            raise ConfigError(f"--{flag}: expected a positive integer, got {getattr(args, flag)}")
+        if not 1 <= getattr(args, flag) <= MAX_SEEDS:
+            raise ConfigError(f"--{flag}: expected an integer from 1 to {MAX_SEEDS}, got {getattr(args, flag)}")
     req = StudyRequest(out=args.out, params=params, preset=args.preset, scenario=args.scenario,
                        controller=args.controller, fixed=parse_sets(args.fix), seeds=args.seeds,
                        seed_start=args.seed_start, holdout=args.holdout, holdout_start=args.holdout_start,
                        trials=args.trials, jobs=args.jobs, sampler=args.sampler, progress=not args.quiet,
                        conditions=[parse_condition(t) for t in args.condition])  # fmt: skip
+    if args.seed_start < 0 or args.holdout_start < 0:
+        raise ConfigError("--seed-start and --holdout-start take integers >= 0")
+    if args.check:
+        check(req)
+        print(f"swarmsplit optimize: check passed: {len(params)} fields; nothing run")
+        return 0
     conds = f" under {len(req.conditions)} conditions" if req.conditions else ""
     print(f"swarmsplit optimize: {len(params)} fields, {args.trials} trials x {args.seeds} seeds{conds}, then the "
           f"best on {args.holdout} held-out seeds; {args.jobs} jobs -> {args.out}", file=sys.stderr)  # fmt: skip
@@ -369,15 +399,24 @@ def cmd_bench(args: argparse.Namespace) -> int:
         from tools.bench import save
         from tools.bench_recording import format_viewer, viewer_bench
 
+        missing = [p for p in args.viewer_load if not Path(p).is_file()]
+        if missing:
+            raise ConfigError(f"--viewer-load {missing[0]}: no such recording")
+        if args.check:
+            print("swarmsplit bench --viewer-load: check passed; nothing measured")
+            return 0
         res = viewer_bench([Path(p) for p in args.viewer_load])
         save(res, args.out)
         print(format_viewer(res))
         return 0
 
-    robots = [int(x) for x in args.robots.split(",") if x]
-    scaling = [int(x) for x in args.world_scaling.split(",") if x]
-    if any(n < 1 for n in robots + scaling) or args.ticks < 1 or args.repeats < 1:
-        raise ConfigError("--robots, --world-scaling, --ticks and --repeats take positive integers")
+    robots = positive_ints(args.robots, "--robots")
+    scaling = positive_ints(args.world_scaling, "--world-scaling")
+    if args.ticks < 1 or args.repeats < 1 or args.warmup < 0:
+        raise ConfigError("--ticks and --repeats take positive integers, --warmup one >= 0")
+    if args.check:
+        print("swarmsplit bench: check passed; nothing measured")
+        return 0
     print(f"swarmsplit bench: N in {robots} x {args.repeats} repeats of {args.ticks} ticks (system and floor), "
           f"world scaling at N in {scaling}", file=sys.stderr)  # fmt: skip
     res = run_bench(robots=robots, ticks=args.ticks, warmup=args.warmup, repeats=args.repeats, scaling=scaling,
@@ -392,9 +431,12 @@ def _bench_recording(args: argparse.Namespace) -> int:
     from tools.bench import save
     from tools.bench_recording import format_recording, recording_bench
 
-    robots = [int(x) for x in args.recording_robots.split(",") if x]
-    if any(n < 1 for n in robots) or args.repeats < 1 or not args.recording_seconds > 0:
-        raise ConfigError("--recording-robots and --repeats take positive integers, --recording-seconds a time > 0")
+    robots = positive_ints(args.recording_robots, "--recording-robots")
+    if args.repeats < 1 or not 0 < args.recording_seconds <= 1e5:
+        raise ConfigError("--repeats takes a positive integer, --recording-seconds a time > 0 (up to 1e5)")
+    if args.check:
+        print("swarmsplit bench --recording: check passed; nothing measured")
+        return 0
     print(f"swarmsplit bench --recording: N in {robots}, {args.recording_seconds:g} s runs, {args.repeats} pairs, "
           f"robot view {args.robot_view}"
           + (", then the web viewer" if args.viewer else ""), file=sys.stderr)  # fmt: skip
@@ -411,13 +453,22 @@ def _bench_study(args: argparse.Namespace) -> int:
     from tools.bench import save
     from tools.bench_study import format_study, study_bench
 
-    robots = [int(x) for x in args.study_robots.split(",") if x]
-    runs = {10: 16, 50: 4} | {
-        int(k): int(v) for k, v in (item.split("=") for item in args.study_runs.split(",") if item)
-    }
-    if any(n < 1 for n in robots) or any(v < 1 for v in runs.values()) or args.repeats < 1 or args.jobs < 1:
-        raise ConfigError("--study-robots, --study-runs, --repeats and --jobs take positive integers")
+    robots = positive_ints(args.study_robots, "--study-robots")
+    runs = {10: 16, 50: 4}
+    for item in filter(None, (x.strip() for x in args.study_runs.split(","))):
+        n, eq, k = item.partition("=")
+        try:
+            if not eq or int(n) < 1 or int(k) < 1:
+                raise ValueError
+            runs[int(n)] = int(k)
+        except ValueError:
+            raise ConfigError(f"--study-runs {args.study_runs!r}: expected N=K pairs of positive integers") from None
+    if args.repeats < 1 or args.jobs < 1:
+        raise ConfigError("--repeats and --jobs take positive integers")
     runs = {n: runs.get(n, max(2, 160 // n)) for n in robots}
+    if args.check:
+        print("swarmsplit bench --study: check passed; nothing measured")
+        return 0
     print(
         f"swarmsplit bench --study: sweeps of K and 2K runs at N in {robots} (K = {runs}), {args.repeats} "
         f"repeats, {args.jobs} jobs" + (f", beside {args.baseline}" if args.baseline else ""),
@@ -449,6 +500,9 @@ def cmd_view(args: argparse.Namespace) -> int:
                 raise ConfigError(f"{rrd}: no recording (was the run made with --no-record?)")
             extra = [rrd.parent / "reproduce.rbl"] if (rrd.parent / "reproduce.rbl").exists() else []
             end = _run_end(rrd.parent)
+        if args.check:
+            print(f"swarmsplit view: check passed: {rrd}; nothing opened")
+            return 0
         if args.screenshot:
             return _screenshot(rrd, extra, args.screenshot, end, robots=_robots(args.dirs), tmp=Path(tmp))
         cmd = rerun_command()
@@ -523,6 +577,23 @@ def cmd_agent(args: argparse.Namespace) -> int:
 
     def creds(i: int) -> list[str]:
         return ["--credentials", str(args.credentials_dir / f"robot-{i}.json")] if args.credentials_dir else []
+
+    if args.world_timeout_s <= 0 or args.idle_timeout_s <= 0:
+        raise ConfigError("--world-timeout-s and --idle-timeout-s take a time > 0")
+    if args.check:
+        from agents.interface import controller_factory
+        from support.security import load_credentials
+        from support.zenoh_session import make_config
+
+        controller_factory(args.controller, args.preset, controller_overrides_of(args.set))(ids[0])
+        make_config(mode=args.mode, connect=args.connect, config_file=args.zenoh_config, tls_dir=args.tls)
+        for i in ids if args.credentials_dir else []:
+            try:
+                load_credentials(args.credentials_dir / f"robot-{i}.json")
+            except ValueError as exc:
+                raise ConfigError(f"--credentials-dir: {exc}") from None
+        print(f"swarmsplit agent: check passed: robots {ids[0]}-{ids[-1]}; nothing started")
+        return 0
 
     if len(ids) == 1:
         return agent_main(["--id", str(ids[0]), *passthrough, *creds(ids[0])])
@@ -606,12 +677,61 @@ def _add_sweep_parser(sub: Any) -> None:
     p.set_defaults(func=cmd_sweep)
 
 
+MAX_SEEDS = 100_000  # seeds (or trials) of one sweep or study: its cells are listed up front
+
+
+def one_line(text: str) -> str:
+    """An error as one printable line: a user's bytes (a newline, a control character) escaped, not printed."""
+    return "".join(ch if ch.isprintable() else repr(ch)[1:-1] for ch in " ".join(text.split("\n")))
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with a one-line error (the option and what is wrong with it; --help has the usage)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {one_line(message)} (see {self.prog} --help)\n")
+
+
+def positive_ints(text: str, flag: str) -> list[int]:
+    """`10,50,100` -> [10, 50, 100], every one a positive integer; else an error naming the flag."""
+    try:
+        values = [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise ConfigError(f"{flag} {text!r}: expected positive integers separated by commas, e.g. 10,50") from None
+    if not values or any(v < 1 for v in values):
+        raise ConfigError(f"{flag} {text!r}: expected positive integers separated by commas, e.g. 10,50")
+    return values
+
+
+def check_run(args: argparse.Namespace, scenario: Any, controller: dict[str, Any]) -> int:
+    """--check for run, world and reproduce: the preset builds a controller, the robots can be placed, the bus
+    configuration loads; nothing is started."""
+    from agents.interface import controller_factory
+    from world.sim import World
+
+    controller_factory(args.controller, args.preset, controller)(0)
+    World(scenario)  # the initial placement (init.square_m) and every model's tables
+    if getattr(args, "transport", "zenoh") == "zenoh":
+        from support.zenoh_session import make_config
+
+        listen = getattr(args, "listen", None)
+        connect = getattr(args, "connect", None)
+        make_config(mode="client" if connect else "router", connect=[connect] if connect else [],
+                    listen=[listen] if listen and not connect else [], config_file=getattr(args, "zenoh_config", None),
+                    tls_dir=getattr(args, "tls", None))  # fmt: skip
+    print(f"swarmsplit {args.command}: check passed: {scenario.run.robots} robots, preset {args.preset}, "
+          f"{scenario.ticks} ticks; nothing started")  # fmt: skip
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="swarmsplit",
         description="Flock splitting of E-puck robots by self-organized pairing: every robot its own process "
         "on a zenoh bus, one world process, every run recorded with rerun.",
     )
+    parser.add_argument("--check", action="store_true",
+                        help="check every option and file of the command; start nothing")  # fmt: skip
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser(
@@ -819,7 +939,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except ConfigError as exc:
-        print(f"swarmsplit {args.command}: error: {exc}", file=sys.stderr)
+        print(f"swarmsplit {args.command}: error: {one_line(str(exc))}", file=sys.stderr)
         return 2
 
 

@@ -37,8 +37,8 @@ class Impairment:
     rto_ms: float = 200.0
 
     def __post_init__(self) -> None:
-        if self.delay_ms < 0 or self.jitter_ms < 0 or self.rto_ms < 0:
-            raise ValueError("--delay-ms, --jitter-ms and --rto-ms must be >= 0")
+        if not all(0.0 <= v <= 600_000.0 for v in (self.delay_ms, self.jitter_ms, self.rto_ms)):  # NaN fails too
+            raise ValueError("--delay-ms, --jitter-ms and --rto-ms take 0 to 600000 ms")
         if not 0.0 <= self.loss < 1.0:
             raise ValueError(f"--loss {self.loss}: expected 0 <= loss < 1")
 
@@ -141,6 +141,12 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"swarmsplit netproxy: error: {exc}", file=sys.stderr)
         return 2
+    if not (0 < args.listen[1] < 65536 and 0 < args.to[1] < 65536):
+        print("swarmsplit netproxy: error: --listen and --to: a port is 1-65535", file=sys.stderr)
+        return 2
+    if getattr(args, "check", False):
+        print("swarmsplit netproxy: check passed; nothing started")
+        return 0
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
     print(f"netproxy: {args.listen[0]}:{args.listen[1]} -> {args.to[0]}:{args.to[1]}, {imp}", file=sys.stderr,
           flush=True)  # fmt: skip

@@ -213,14 +213,13 @@ def score(summaries: list[dict[str, Any]], seeds: int) -> tuple[float, int]:
     return wilson(k, seeds)[0], k
 
 
-def optimize(req: StudyRequest) -> dict[str, Any]:
-    """Run (or resume) the study; returns the report it writes."""
+def check(req: StudyRequest) -> None:
+    """Everything a study needs before it runs: Optuna, fields to search, a sampler, conditions with their own
+    names, and every field loading at both ends of its range under every condition."""
     try:
-        import optuna
+        import optuna  # noqa: F401
     except ImportError:
         raise ConfigError(f"swarmsplit optimize needs Optuna: {INSTALL}") from None
-    from tqdm import tqdm
-
     if not req.params:
         raise ConfigError("--param: give at least one field to search (or --params FILE.toml)")
     if req.sampler not in ("tpe", "cmaes"):
@@ -231,6 +230,14 @@ def optimize(req: StudyRequest) -> dict[str, Any]:
     for cond in req.each_condition():
         for end in (0, -1):  # every field loads at both ends of its range under every condition, before any run
             validate(_sweep_of(req, {p.key: p.ends()[end] for p in req.params}, 1, 0, cond))
+
+
+def optimize(req: StudyRequest) -> dict[str, Any]:
+    """Run (or resume) the study; returns the report it writes."""
+    check(req)
+    import optuna
+    from tqdm import tqdm
+
     req.out.mkdir(parents=True, exist_ok=True)
     setup_file = req.out / "study.json"
     setup = json.loads(json.dumps(req.setup()))  # as it reads back from the file (tuples become lists)

@@ -148,6 +148,10 @@ class LockstepSection:
     join_timeout_s: float = bounded(60.0, min=0.1, max=3600.0, doc="wait this long for every robot to join")
 
 
+HISTORY_BYTES_PER_ROBOT_TICK = 48  # the world keeps pose (24), omega, group label and partner (8 each) per tick
+MAX_HISTORY_GB = 16
+
+
 @dataclass(frozen=True, slots=True)
 class Scenario:
     name: str = "custom"
@@ -170,6 +174,11 @@ class Scenario:
         if self.rab.range_model == "real_epuck":
             load_range_table(self.rab.range_table, offset_m=self.rab.range_offset_m)  # the file, checked now
         PayloadBudget(self.run.robots, self.channel.payload_bytes)  # the header must fit
+        gb = (self.ticks + 1) * self.run.robots * HISTORY_BYTES_PER_ROBOT_TICK / 1e9
+        if gb > MAX_HISTORY_GB:
+            raise ConfigError(f"run.duration_s: {self.ticks} ticks of {self.run.robots} robots keep {gb:.0f} GB of "
+                              f"history in the world (at most {MAX_HISTORY_GB} GB); shorten the run or use fewer "
+                              "robots")  # fmt: skip
 
     def warnings(self) -> list[str]:
         """What is allowed but makes the run meaningless, said in the summary and by `swarmsplit run`."""
