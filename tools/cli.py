@@ -395,6 +395,22 @@ def cmd_bench(args: argparse.Namespace) -> int:
         return _bench_study(args)
     if args.recording:
         return _bench_recording(args)
+    if args.soak:
+        from tools.bench import save
+        from tools.bench_soak import format_soak, soak
+
+        if not (1 <= args.soak_robots <= 5000 and 0 < args.soak_minutes <= 24 * 60):
+            raise ConfigError("--soak-robots takes 1 to 5000, --soak-minutes a time > 0 (up to a day)")
+        if args.check:
+            print("swarmsplit bench --soak: check passed; nothing run")
+            return 0
+        print(f"swarmsplit bench --soak: {args.soak_robots} robot processes, {args.soak_minutes:g} min of realtime",
+              file=sys.stderr)  # fmt: skip
+        res = soak(robots=args.soak_robots, minutes=args.soak_minutes, preset=args.preset, progress=not args.quiet)
+        save(res, args.out)
+        print(format_soak(res))
+        print(f"saved: {args.out}")
+        return 0
     if args.viewer_load:
         from tools.bench import save
         from tools.bench_recording import format_viewer, viewer_bench
@@ -856,6 +872,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     g.add_argument("--baseline", metavar="COMMIT", help="measure that commit's code beside this code's, alternating")
     g.add_argument("--jobs", type=int, default=default_jobs(), help="runs in parallel (default: cores)")
+    g = p.add_argument_group("a long run's memory (--soak: instead of the rest)")
+    g.add_argument("--soak", action="store_true", help="one long realtime run, every process's RSS sampled")
+    g.add_argument("--soak-robots", type=int, default=50, metavar="N", help="robot processes (default: 50)")
+    g.add_argument("--soak-minutes", type=float, default=10.0, metavar="M", help="wall minutes (default: 10)")
     g = p.add_argument_group("recording cost (--recording: instead of the rest)")
     g.add_argument("--recording", action="store_true", help="in-process runs with and without the recording")
     g.add_argument("--recording-robots", default="100", metavar="N,N", help="robot counts (default: 100)")

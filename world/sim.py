@@ -114,9 +114,10 @@ class World:
         self._stim_vectors = np.asarray(scenario.stimulus.vectors, dtype=float).reshape(-1, 2)
         self._stimulus_placed = False
         ticks = scenario.ticks
-        self.history_pose = np.zeros((ticks + 1, self.n, 3))
-        self.history_omega = np.zeros((ticks, self.n))
-        self.history_labels = np.zeros((ticks + 1, self.n), dtype=np.int64)
+        # filled, not just reserved: the world's memory is all taken at the start, so that a long run's RSS is flat
+        self.history_pose = np.full((ticks + 1, self.n, 3), 0.0)
+        self.history_omega = np.full((ticks, self.n), 0.0)
+        self.history_labels = np.full((ticks + 1, self.n), 0, dtype=np.int64)
         self.history_partner = np.full((ticks, self.n), -1, dtype=np.int64)
         self._record_state()
 

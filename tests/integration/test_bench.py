@@ -50,3 +50,14 @@ def test_bench_recording_smoke_measures_runs_with_and_without_the_recording(cli,
     assert "not run" in r.stdout  # no viewer asked for
     bad = cli.run("bench", "--recording", "--recording-seconds", "0")
     assert bad.returncode == 2 and "--recording-seconds" in bad.stderr
+
+
+def test_bench_soak_smoke_samples_the_world_and_every_robot_process(cli, tmp_path):
+    out = tmp_path / "soak.json"
+    r = cli.run("bench", "--soak", "--soak-robots", "3", "--soak-minutes", "0.25", "--out", str(out), "--quiet",
+                timeout=120)  # fmt: skip
+    assert r.returncode == 0, r.stderr[-3000:]
+    res = json.loads(out.read_text())
+    assert res["completed"] and res["ticks"] == round(15 / 0.064) and res["agents_sampled"] == 3
+    assert res["world_rss_mb"] and all(m > 0 for m in res["world_rss_mb"])
+    assert res["agent_rss_mb_max"] > 0 and "robot RSS growth" in r.stdout
