@@ -8,6 +8,7 @@ python dev/profile_world.py --agent --robots 50 --ticks 200
 python dev/profile_world.py --agent --breakdown --ticks 200
 python dev/profile_world.py --agent-wakeup 3 --ticks 600
 python dev/profile_world.py --perf --robots 10 --seconds 8     # needs Linux perf, run as root
+python dev/profile_world.py --study --robots 10                # where a study's in-process run spends its tick
 """
 
 from __future__ import annotations
@@ -329,6 +330,73 @@ def perf_profile(n: int, seconds: float, warmup_s: float | None = None) -> str:
     return "\n".join(lines)
 
 
+def study_breakdown(n: int, preset: str = "calibrated", repeats: int = 3) -> str:
+    """A study's run (the paper's scenario, 120 s, in process, no recording), its wall time a tick split into the
+    robots' controller steps, the world's sensing and step, the rest of the in-process exchange, and the loop:
+    the controllers alone bound how fast a run of pure-Python robots can be. Best of `repeats`."""
+    import tempfile
+    import time
+    from pathlib import Path
+
+    import agents.controller as ac
+    import world.links as wl
+    import world.sim as ws
+    from tools.launch import RunRequest, run
+    from world.scenario import load_scenario
+
+    parts = {"controller steps": (ac.PairingController, "step"), "world: sensing": (ws.World, "sense_batch"),
+             "world: step": (ws.World, "step"), "exchange": (wl.InprocLink, "exchange")}  # fmt: skip
+    originals = {k: getattr(cls, name) for k, (cls, name) in parts.items()}
+    spent: dict[str, float] = {}
+
+    def timed(label: str, fn: Any) -> Any:
+        def wrapper(*a: Any, **kw: Any) -> Any:
+            t0 = time.perf_counter()
+            try:
+                return fn(*a, **kw)
+            finally:
+                spent[label] = spent.get(label, 0.0) + time.perf_counter() - t0
+
+        return wrapper
+
+    scenario = load_scenario(None, {"run.robots": n})
+
+    def one() -> tuple[float, int]:
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            s = run(RunRequest(scenario, preset, Path(tmp), transport="inproc", record=False, progress=False,
+                               keep_trajectory=False)).summary  # fmt: skip
+            return time.perf_counter() - t0, s["ticks"]
+
+    one()  # imports, numba's cache
+    best: tuple[float, dict[str, float], int] | None = None
+    for _ in range(repeats):
+        spent.clear()
+        for k, (cls, name) in parts.items():
+            setattr(cls, name, timed(k, originals[k]))
+        try:
+            wall, ticks = one()
+        finally:
+            for k, (cls, name) in parts.items():
+                setattr(cls, name, originals[k])
+        if best is None or wall < best[0]:
+            best = (wall, dict(spent), ticks)
+    wall, spent_best, ticks = best  # type: ignore[misc]
+    ms = {k: 1e3 * v / ticks for k, v in spent_best.items()}
+    total = 1e3 * wall / ticks
+    rows = [
+        ("controller steps", ms["controller steps"]),
+        ("world: sensing", ms["world: sensing"]),
+        ("world: step", ms["world: step"]),
+        ("exchange, besides the steps", ms["exchange"] - ms["controller steps"]),
+        ("loop, start and end", total - ms["world: sensing"] - ms["world: step"] - ms["exchange"]),
+    ]
+    lines = [f"{n} robots, preset {preset}, {ticks} ticks in process, best of {repeats}: {wall:.2f} s a run, "
+             f"{total:.3f} ms a tick", "", "| part | ms a tick | share |", "|---|---|---|"]  # fmt: skip
+    lines += [f"| {k} | {v:.3f} | {100 * v / total:.0f} % |" for k, v in rows]
+    return "\n".join(lines)
+
+
 def _run(fn) -> str:
     prof = cProfile.Profile()
     prof.enable()
@@ -362,8 +430,12 @@ def main() -> None:
         help="a system-wide Linux perf profile of a distributed run, split by process and library",
     )
     p.add_argument("--seconds", type=float, default=8.0, help="with --perf: seconds sampled (default: 8)")
+    p.add_argument("--study", action="store_true", help="where an in-process run of the paper's scenario spends a tick")
+    p.add_argument("--preset", default="calibrated", help="with --study (default: calibrated)")
     args = p.parse_args()
-    if args.perf:
+    if args.study:
+        print(study_breakdown(args.robots or 10, args.preset))
+    elif args.perf:
         print(perf_profile(args.robots or 10, args.seconds))
     elif args.breakdown and args.agent:
         print(agent_breakdown(args.robots or 10, args.ticks))

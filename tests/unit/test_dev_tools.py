@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 
 def test_the_profiling_tools_run_and_report_what_they_measure():
     from dev.profile_world import agent_breakdown, profile_agent, profile_world, world_breakdown
@@ -39,3 +41,15 @@ def test_perf_samples_are_split_by_process_and_library():
         ("idle", ""): 1,
         ("other", "libc, libm"): 1,
     }
+
+
+def test_the_study_breakdown_splits_a_runs_tick_into_parts_that_add_up():
+    from dev.profile_world import study_breakdown
+
+    text = study_breakdown(3, repeats=1)
+    rows = {line.split(" | ")[0].strip("| "): float(line.split(" | ")[1]) for line in text.splitlines()
+            if line.startswith("| ") and "ms a tick" not in line}  # fmt: skip
+    assert set(rows) == {"controller steps", "world: sensing", "world: step", "exchange, besides the steps",
+                         "loop, start and end"}  # fmt: skip
+    total = float(text.split(" s a run, ")[1].split(" ms")[0])
+    assert sum(rows.values()) == pytest.approx(total, abs=0.003) and all(v >= 0 for v in rows.values())  # 3 decimals
