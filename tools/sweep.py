@@ -519,9 +519,19 @@ def default_jobs() -> int:
     return max(1, len(os.sched_getaffinity(0)))
 
 
-def plot(agg: list[dict[str, Any]], keys: list[str], out_dir: Path, title: str = "") -> list[Path]:
+def plot(agg: list[dict[str, Any]], keys: list[str], out_dir: Path, title: str = "", prefix: str = "") -> list[Path]:
     """PNG plots of a 1- or 2-key sweep: split rate with its 95 % interval, split time, final polarization,
-    each against the first key, one line per value of the second key."""
+    each against the first key, one line per value of the second key. A grid that varies the preset has the
+    presets as the lines (2 keys) or a set of plots per preset, `<preset>_split_rate.png` (3 keys)."""
+    if agg and keys and keys[0] == "preset" and len(keys) in (2, 3):
+        if len(keys) == 2:
+            return plot(agg, [keys[1], "preset"], out_dir, title, prefix)
+        paths = []
+        for preset in dict.fromkeys(a["preset"] for a in agg):
+            mine = [a for a in agg if a["preset"] == preset]
+            safe = Path(str(preset)).stem
+            paths += plot(mine, keys[1:], out_dir, f"preset {preset}" + (f", {title}" if title else ""), f"{safe}_")
+        return paths
     if not agg or not 1 <= len(keys) <= 2:
         return []
     import matplotlib
@@ -570,7 +580,7 @@ def plot(agg: list[dict[str, Any]], keys: list[str], out_dir: Path, title: str =
             ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
         fig.tight_layout()
-        path = out_dir / name
+        path = out_dir / f"{prefix}{name}"
         fig.savefig(path)
         plt.close(fig)
         paths.append(path)

@@ -172,6 +172,7 @@ def test_a_grid_may_vary_the_preset_and_the_scenario_and_swarmsplit_table_joins_
         assert failed == 0 and len(agg) == 2
     s = {json.loads(p.read_text())["preset"] for p in (a.out / "cells").glob("*/summary.json")}
     assert s == {"calibrated", str(mine)}
+    assert (a.out / "split_rate.png").stat().st_size > 0  # the presets on the x axis
     boards = {json.loads(p.read_text())["scenario"] for p in (b.out / "cells").glob("*/summary.json")}
     assert boards == {"paper", "real_board"}
     r = cli.run("table", str(a.out), str(b.out))
