@@ -93,8 +93,8 @@ class RxBatch:
         buf, at = write_rx(self.tick, self.t, self.dt, odo, np.asarray(self.offsets, dtype=np.int64), col(senders),
                            col(pk["range"]), col(pk["bearing"]), col(ticks), self.tick - pk["measured"],
                            which.astype(np.int64), pay, pay_off, stim, has_stim, asked, _KEYS)  # fmt: skip
-        raw, at = buf.tobytes(), at.tolist()
-        return {rid: raw[at[rid] : at[rid + 1]] for rid in range(n)}
+        at = at.tolist()
+        return {rid: buf[at[rid] : at[rid + 1]].tobytes() for rid in range(n)}  # one copy of each message
 
 
 @dataclass(frozen=True, slots=True)
