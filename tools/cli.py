@@ -193,14 +193,23 @@ def print_summary(s: dict[str, Any], out: Path) -> None:
     def fmt(v: Any, spec: str = ".2f") -> str:
         return "n/a" if v is None else format(v, spec)
 
+    def groups(gs: list[list[int]] | None) -> str:
+        # the members of each group up to 20 robots; beyond, what a reader can take in: their sizes
+        if gs is None or sum(map(len, gs)) <= 20:
+            return str(gs)
+        sizes = "-".join(str(len(g)) for g in sorted(gs, key=len, reverse=True))
+        return f"{len(gs)} group{'s' if len(gs) != 1 else ''} of {sizes} robots"
+
     c = s["comms"]
+    pol = [round(p, 2) for p in s["final_group_polarization"]]
+    pol_text = str(pol) if len(pol) <= 10 else f"{min(pol)}-{max(pol)}"
     lines = [
         f"{'completed' if s['completed'] else 'NOT completed: ' + s['reason']} — "
         f"{s['ticks']} ticks, {s['duration_s']:.1f} s simulated in {s['wall_s']:.1f} s "
         f"({s['ticks_per_s']:.0f} ticks/s, {s['realtime_factor']:.1f}x real time)",
         f"stimulated robots {s['stimulated']}; polarization at t_on {fmt(s['polarization_at_stimulus'])}, "
-        f"groups at t_on {s['groups_at_stimulus']}",
-        f"final groups {s['final_groups']} (polarization {[round(p, 2) for p in s['final_group_polarization']]}); "
+        f"groups at t_on {groups(s['groups_at_stimulus'])}",
+        f"final groups {groups(s['final_groups'])} (polarization {pol_text}); "
         f"split {'YES' if s['split'] else 'no'} (time {fmt(s['split_time_s'], '.1f')} s); "
         f"mean |w| last 10 s {s['mean_abs_omega_final']:.3f} rad/s",
         f"packets sent {c['sent']}, delivered {c['delivered']}, dropped {c['dropped']}; "
