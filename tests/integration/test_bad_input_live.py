@@ -57,8 +57,10 @@ def test_world_and_agents_survive_thousands_of_malformed_messages(cli, tmp_path)
     port = free_tcp_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     out = tmp_path / "run"
-    world = cli.start("world", "--listen", endpoint, "--robots", "4", "--duration", "120", "--run-id", "fuzz",
-                      "--out", str(out), "--quiet", "--no-record", "--insecure")  # fmt: skip
+    # realtime, so that the run lasts 15 s of wall time whatever the machine's speed: a lockstep run can finish
+    # before the flood starts on a fast machine (CI saw the robots' tokens gone before they were counted)
+    world = cli.start("world", "--listen", endpoint, "--robots", "4", "--duration", "15", "--mode", "realtime",
+                      "--run-id", "fuzz", "--out", str(out), "--quiet", "--no-record", "--insecure")  # fmt: skip
     agents = cli.start("agent", "--ids", "0-3", "--run", "fuzz", "--connect", endpoint)
     keys = Keys("fuzz")
     session = None
