@@ -23,7 +23,7 @@ from tools.sweep import default_jobs
 EPILOG_RUN = """\
 examples:
   swarmsplit run                                   the paper's scenario, 10 robot processes, 120 s
-  swarmsplit run --robots 20 --seed 3 --loss 0.3   20 robots, 30 %% packet loss
+  swarmsplit run --robots 20 --seed 3 --loss 0.3   20 robots, 30 % packet loss
   swarmsplit run --set stimulus.t_on=30 --set rab.bearing_noise_deg=5
   swarmsplit view runs/latest                      review it in the rerun viewer
 
@@ -361,7 +361,7 @@ def _add_optimize_parser(sub: Any) -> None:
         help="search preset fields for the highest split rate (Optuna), resumable",
         formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Search the given fields for the highest split rate: each trial runs every seed of the search "
-        "set and is scored by the 95 %% Wilson lower bound of its split rate; the best trial is then run on held-out "
+        "set and is scored by the 95 % Wilson lower bound of its split rate; the best trial is then run on held-out "
         "seeds. The study is kept in OUT/study.db: the same command again resumes it.",
         epilog="examples:\n"
         "  swarmsplit optimize --out studies/opt --preset announced --scenario real_board --seeds 20 --trials 40 \\\n"
@@ -660,8 +660,9 @@ def _add_sweep_parser(sub: Any) -> None:
         "  swarmsplit sweep --out sweeps/loss --set channel.loss=0,0.3,0.5 --seeds 20\n"
         "  swarmsplit sweep --out sweeps/cstar --set controller.pairing.c_star=1,2,3,4 --seeds 10 --jobs 2\n"
         "  swarmsplit sweep --out sweeps/angles --set 'stimulus.vectors=[[5,2.9],[5,-2.9]],[[2.9,5],[2.9,-5]]'\n"
-        "outputs: results.csv (one row per run), aggregate.csv and aggregate.md (split rate with 95 %% Wilson "
-        "interval per combination), cells/<id>/summary.json",
+        "outputs: results.csv (one row per run), aggregate.csv and aggregate.md (split rate with 95 % Wilson "
+        "interval per combination), cells/<id>/summary.json; for 1-2 varied fields (besides preset) PNG plots of the "
+        "split rate, split time, final polarization and final mean abs(w)",
     )
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="sweep directory (resumable)")
     p.add_argument(

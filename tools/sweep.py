@@ -520,9 +520,10 @@ def default_jobs() -> int:
 
 
 def plot(agg: list[dict[str, Any]], keys: list[str], out_dir: Path, title: str = "", prefix: str = "") -> list[Path]:
-    """PNG plots of a 1- or 2-key sweep: split rate with its 95 % interval, split time, final polarization,
-    each against the first key, one line per value of the second key. A grid that varies the preset has the
-    presets as the lines (2 keys) or a set of plots per preset, `<preset>_split_rate.png` (3 keys)."""
+    """PNG plots of a 1- or 2-key sweep: split rate with its 95 % interval, split time, final polarization and
+    final mean abs(w) (the criterion's 0.1 rad/s dashed), each against the first key, one line per value of the
+    second key. A grid that varies the preset has the presets as the lines (2 keys) or a set of plots per preset,
+    `<preset>_split_rate.png` (3 keys)."""
     if agg and keys and keys[0] == "preset" and len(keys) in (2, 3):
         if len(keys) == 2:
             return plot(agg, [keys[1], "preset"], out_dir, title, prefix)
@@ -554,6 +555,7 @@ def plot(agg: list[dict[str, Any]], keys: list[str], out_dir: Path, title: str =
         ("split_rate", "split success rate (95 % Wilson interval)", "split_rate.png"),
         ("median_split_time_s", "median split time (s), split runs only", "split_time.png"),
         ("mean_final_polarization", "mean final polarization", "final_polarization.png"),
+        ("mean_abs_omega_final", "final mean abs(w) over the last 10 s (rad/s)", "final_omega.png"),
     ]
     paths = []
     for metric, ylabel, name in panels:
@@ -572,6 +574,9 @@ def plot(agg: list[dict[str, Any]], keys: list[str], out_dir: Path, title: str =
             ax.set_xticks(range(len(labels)), labels, rotation=20, fontsize=7)  # type: ignore[arg-type]
         if metric == "split_rate":
             ax.set_ylim(-0.02, 1.02)
+        if metric == "mean_abs_omega_final":  # from a settled 0.06 to spinning at w_max: a log scale shows both
+            ax.set_yscale("log")
+            ax.axhline(0.1, color="grey", lw=0.8, ls="--")
         ax.set_xlabel(x_key)
         ax.set_ylabel(ylabel)
         if title:
