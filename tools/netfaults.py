@@ -218,6 +218,8 @@ def run_case(h: Hosts, case: Case, out: Path, *, partition_after_s: float = 1.5,
         stop(*reversed(procs))
         world_log.close()
         agent_log.close()
+        if case.fault.partition_s is not None:
+            set_link(h, up=True)  # a robot host that never came back does come back for the next case
     report |= {"world_exit": world.returncode, "agents_exit": agents.returncode,
                "agent_reasons": agent_reasons((out / "agents.log").read_text(errors="replace"))}  # fmt: skip
     try:

@@ -11,7 +11,7 @@ import pytest
 
 from support.tls import make_certificates
 from tests.conftest import require
-from tools.netfaults import CLEAN, Case, Fault, in_ns, netns_unavailable, run_case, same_trajectory, two_hosts
+from tools.netfaults import CLEAN, Case, Fault, in_ns, ip, netns_unavailable, run_case, same_trajectory, two_hosts
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -44,6 +44,8 @@ def test_robots_that_lose_the_world_for_longer_than_their_timeout_exit_with_the_
     assert gone["world_exit"] == 0 and gone["completed"]  # the world finishes the run without them
     assert gone["missed_commands"] > 0 and gone["watchdog_stops"] == 4
     assert gone["agent_reasons"] == ["4 x no tick for 2.5 s: the world is gone"] and gone["agents_exit"] == 3
+    link = ip("-n", hosts.agent_ns, "link", "show", hosts.agent_dev).stdout
+    assert ",UP" in link.split(">")[0], link  # the host is back for whatever runs next on these hosts
 
 
 def test_delay_jitter_and_loss_slow_lockstep_down_and_change_nothing_else(hosts, tmp_path):
