@@ -971,6 +971,9 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as exc:
         print(f"swarmsplit {args.command}: error: {one_line(str(exc))}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # Ctrl-C in a command that has nothing of its own to save (run and sweep do)
+        print(f"swarmsplit {args.command}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

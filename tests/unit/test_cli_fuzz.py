@@ -173,3 +173,14 @@ def test_every_scenario_and_preset_file_ends_in_exit_0_or_one_line_naming_the_fi
     command = data.draw(st.sampled_from(["run", "sweep"]))
     extra = ["--transport", "inproc"] if command == "run" else ["--out", str(tmp / "sweep")]
     _check(["--check", command, *extra, flag, str(path)])
+
+
+def test_ctrl_c_in_any_command_is_one_line_and_exit_130(monkeypatch, capsys):
+    import tools.cli as cli
+
+    def interrupted(_args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "cmd_table", interrupted)
+    assert main(["table", "nowhere"]) == 130
+    assert capsys.readouterr().err == "swarmsplit table: interrupted\n"
