@@ -519,6 +519,11 @@ def default_jobs() -> int:
     return max(1, len(os.sched_getaffinity(0)))
 
 
+def _order(v: Any) -> tuple[int, Any]:
+    """Numbers in numeric order (64 before 128), then everything else by its text."""
+    return (0, v) if isinstance(v, int | float) and not isinstance(v, bool) else (1, str(v))
+
+
 def plot(agg: list[dict[str, Any]], keys: list[str], out_dir: Path, title: str = "", prefix: str = "") -> list[Path]:
     """PNG plots of a 1- or 2-key sweep: split rate with its 95 % interval, split time, final polarization and
     final mean abs(w) (the criterion's 0.1 rad/s dashed), each against the first key, one line per value of the
@@ -560,7 +565,7 @@ def plot(agg: list[dict[str, Any]], keys: list[str], out_dir: Path, title: str =
     paths = []
     for metric, ylabel, name in panels:
         fig, ax = plt.subplots(figsize=(6.5, 4), dpi=120)
-        for label, rows in sorted(lines.items(), key=lambda kv: str(kv[0])):
+        for label, rows in sorted(lines.items(), key=lambda kv: _order(kv[0])):
             rows = sorted(rows, key=lambda r: r[x_key] if numeric else str(r[x_key]))
             y = [math.nan if r[metric] is None else r[metric] for r in rows]
             kw = {"marker": "o", "label": f"{series_key} = {label}" if series_key else None}
