@@ -106,6 +106,10 @@ def soak(*, robots: int, minutes: float, every_s: float = 10.0, preset: str = "c
         "agent_rss_mb_max": max((m for _, _, a in sampler.samples for m in a.values()), default=None),
         "agent_growth_after_1_min_max": max(agent_growth, default=None),
         "agent_growth_after_1_min_median": statistics.median(agent_growth) if agent_growth else None,
+        # each robot's RSS at its first sample after the first minute and at its last, and when it was first seen:
+        # the one that grew most is the one to look at
+        "agent_rss_after_1_min": {str(p): [next((m for t, m in per_agent[p] if t >= 60.0), None), per_agent[p][-1][1],
+                                          per_agent[p][0][0]] for p in pids},
         "agents_sampled": len(pids),
     }  # fmt: skip
 
