@@ -291,7 +291,7 @@ class World:
         self._touching = touching
         # wheel odometry: what the wheels turned, not where the robot ended up after a contact
         slip = self.scenario.odometry.slip_sigma
-        if slip > 0.0:  # each wheel's measured travel off by its own slip (docs/robustness.md, "Odometry")
+        if slip > 0.0:  # each wheel's measured travel off by its own slip (docs/robustness.md, "The models")
             vl, vr = v - 0.5 * w * self.platform.wheel_base_m, v + 0.5 * w * self.platform.wheel_base_m
             ml, mr = np.stack([vl, vr]) * (1.0 + slip * self._rng_odo.standard_normal((2, self.n)))
             self._odometry[:, 0] = 0.5 * (ml + mr) * self.dt
