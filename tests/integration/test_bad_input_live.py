@@ -57,11 +57,12 @@ def test_world_and_agents_survive_thousands_of_malformed_messages(cli, tmp_path)
     port = free_tcp_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     out = tmp_path / "run"
-    # realtime, so that the run lasts 15 s of wall time whatever the machine's speed: a lockstep run can finish
-    # before the flood starts on a fast machine (CI saw the robots' tokens gone before they were counted)
-    world = cli.start("world", "--listen", endpoint, "--robots", "4", "--duration", "15", "--mode", "realtime",
+    # realtime, so that the run lasts 30 s of wall time from the robots' joining, whatever the machine's speed;
+    # and the robots start only once this test's session sees the world, so that the run cannot begin (and end)
+    # while this process is still opening its session (CI saw the tokens gone before they were counted)
+    world = cli.start("world", "--listen", endpoint, "--robots", "4", "--duration", "30", "--mode", "realtime",
                       "--run-id", "fuzz", "--out", str(out), "--quiet", "--no-record", "--insecure")  # fmt: skip
-    agents = cli.start("agent", "--ids", "0-3", "--run", "fuzz", "--connect", endpoint)
+    agents = None
     keys = Keys("fuzz")
     session = None
     rng = random.Random(0)
@@ -73,9 +74,10 @@ def test_world_and_agents_survive_thousands_of_malformed_messages(cli, tmp_path)
         def tokens(key: str) -> int:
             return sum(r.ok is not None for r in session.liveliness().get(key, timeout=1.0))
 
-        # flood only once the world and every robot are up: a message sent before they subscribe reaches no
-        # decoder (on a slow machine the world took over a second to start, and the first bursts were lost)
-        assert wait_until(lambda: tokens(keys.alive_world) == 1 and tokens(keys.alive_robots) == 4, 60)
+        assert wait_until(lambda: tokens(keys.alive_world) == 1, 60), "the world's token never came"
+        agents = cli.start("agent", "--ids", "0-3", "--run", "fuzz", "--connect", endpoint)
+        # flood only once every robot is up: a message sent before they subscribe reaches no decoder
+        assert wait_until(lambda: tokens(keys.alive_robots) == 4, 60), "the robots' tokens never came"
         # BLOCK: the flood is paced by the receivers, never dropped from a full queue before it reaches the
         # decoders under test (the count of rejections below is checked against what was sent)
         block = zenoh.CongestionControl.BLOCK
