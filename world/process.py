@@ -59,6 +59,9 @@ def open_world_bus(
 ) -> WorldBus:
     """The world's session: a router on `listen` (default: a free loopback port) with credentials and access
     control unless `secure` is off, or a client of the router at `connect`."""
+    from world.sim import warm_up
+
+    warm_up()  # compile the world's kernels now, not in the first tick, while robots would time out waiting
     if connect:
         # an existing router carries the bus; its own configuration does authentication and access control
         # (support.security.acl gives the list to put there)

@@ -319,3 +319,19 @@ class World:
         pairs = close_pairs(xy, radius)
         self._pairs_cache = (radius, xy.copy(), pairs)
         return pairs
+
+
+def warm_up() -> float:
+    """Compile every kernel a world tick runs (world/kernels.py, the Rx encoder), or load them from numba's cache,
+    on a small flock before a distributed run begins: on a fresh install the first compile takes seconds (9 s on a
+    2-core machine), longer than a robot waits for its next tick once ticks have begun. Returns the seconds taken."""
+    import time
+
+    from world.scenario import load_scenario
+
+    t0 = time.perf_counter()
+    world = World(load_scenario(None, {"run.robots": 10, "run.duration_s": 0.2}))
+    for _ in range(2):
+        world.sense_batch().encode()
+        world.step({})
+    return time.perf_counter() - t0
