@@ -15,19 +15,15 @@ import time
 
 import pytest
 
-from tests.conftest import kill_tree, pid_alive, require, wait_until
-from tools.netfaults import in_ns, netns_unavailable
-from tools.netfaults import two_hosts as hosts
+from tests.conftest import kill_tree, pid_alive, wait_until
+from tools.netfaults import in_ns
 
 pytestmark = pytest.mark.timeout(180)
 
 
 @pytest.fixture
-def two_hosts():
-    reason = netns_unavailable()
-    require(reason is None, str(reason))
-    with hosts() as h:
-        yield h.world_ns, h.agent_ns, h.world_ip
+def two_hosts(hosts):
+    return hosts.world_ns, hosts.agent_ns, hosts.world_ip
 
 
 def _stop(*procs: subprocess.Popen) -> None:

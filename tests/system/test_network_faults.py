@@ -10,18 +10,9 @@ from __future__ import annotations
 import pytest
 
 from support.tls import make_certificates
-from tests.conftest import require
-from tools.netfaults import CLEAN, Case, Fault, in_ns, ip, netns_unavailable, run_case, same_trajectory, two_hosts
+from tools.netfaults import CLEAN, Case, Fault, in_ns, ip, run_case, same_trajectory
 
 pytestmark = pytest.mark.timeout(300)
-
-
-@pytest.fixture
-def hosts():
-    reason = netns_unavailable()
-    require(reason is None, str(reason))
-    with two_hosts() as h:
-        yield h
 
 
 WAN = {"reply_timeout_s": 10.0, "world_timeout_s": 15.0}  # what docs/operations.md tells an operator to set
