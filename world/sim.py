@@ -11,6 +11,7 @@ The world never runs a controller; it only sees what the robots send (decoded by
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -25,7 +26,7 @@ from world.metrics import labels_from_pairs, mean_heading, polarization
 from world.payload import PayloadBudget
 from world.rab import RabModel, measure
 from world.real_board import load_range_table, occluded
-from world.scenario import Scenario
+from world.scenario import Scenario, load_scenario
 from world.stimulus import edge_robots, in_body_frame
 
 
@@ -325,10 +326,6 @@ def warm_up() -> float:
     """Compile every kernel a world tick runs (world/kernels.py, the Rx encoder), or load them from numba's cache,
     on a small flock before a distributed run begins: on a fresh install the first compile takes seconds (9 s on a
     2-core machine), longer than a robot waits for its next tick once ticks have begun. Returns the seconds taken."""
-    import time
-
-    from world.scenario import load_scenario
-
     t0 = time.perf_counter()
     world = World(load_scenario(None, {"run.robots": 10, "run.duration_s": 0.2}))
     for _ in range(2):
