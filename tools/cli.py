@@ -166,7 +166,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def _from_summary(args: argparse.Namespace) -> None:
     """`run --from DIR/summary.json`: the run's own scenario, preset and controller, as they were resolved."""
-    from tools.provenance import commit, replay_files
+    from tools.provenance import commit, numerics, replay_files
 
     if (
         args.scenario
@@ -181,10 +181,14 @@ def _from_summary(args: argparse.Namespace) -> None:
     scenario, preset, summary = replay_files(args.from_summary, args.out)
     args.scenario, args.preset = str(scenario), str(preset)
     args.controller = summary.get("controller", args.controller)
-    was = (summary.get("provenance") or {}).get("commit")
+    made = summary.get("provenance") or {}
+    was = made.get("commit")
     if was and was != commit()["commit"]:
         print(f"swarmsplit run --from: that run was made at commit {was[:12]}, this code is another: the run may "
               "differ", file=sys.stderr)  # fmt: skip
+    if made.get("numerics") and made["numerics"] != numerics():
+        print(f"swarmsplit run --from: that run was made on {made['numerics']}, this machine is {numerics()}: the "
+              "run may differ in the last bits and so in its outcome", file=sys.stderr)  # fmt: skip
     if summary.get("mode") == "realtime":
         print("swarmsplit run --from: that run ticked in real time, which no run repeats exactly", file=sys.stderr)
 

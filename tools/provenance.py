@@ -24,7 +24,28 @@ def provenance(argv: list[str] | None = None) -> dict[str, Any]:
         except importlib.metadata.PackageNotFoundError:
             versions[name] = None
     return {"versions": versions, **commit(), "machine": platform.machine(), "system": platform.system(),
-            "command_line": shlex.join(argv if argv is not None else sys.argv)}  # fmt: skip
+            "numerics": numerics(), "command_line": shlex.join(argv if argv is not None else sys.argv)}  # fmt: skip
+
+
+def numerics() -> str:
+    """The class of machine whose runs are bit-identical to each other: the CPU architecture, the widest SIMD
+    level numpy dispatches to on this CPU (x86-64 v2, v3 or v4), and the numpy and numba versions.
+
+    numpy picks the vectorised loops of its functions by the CPU at import, and they may differ in the last
+    bit from one level to the next: the trajectories of tests/unit/fingerprints.json made on an Intel Xeon
+    differ on an AMD EPYC without AVX-512 (v3), every version the same. A seed's run is the same on every
+    machine of one class (docs/architecture.md, "Determinism")."""
+    import numba
+    import numpy as np
+
+    try:
+        from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+    except ImportError:  # numpy < 2: the same tables under the old name
+        from numpy.core._multiarray_umath import __cpu_dispatch__, __cpu_features__  # type: ignore[no-redef]
+    found = [f for f in __cpu_dispatch__ if __cpu_features__.get(f)]
+    levels = [f for f in found if f.startswith("X86_V")]
+    simd = max(levels) if levels else ("+".join(found) or "baseline")
+    return f"{platform.machine()} {simd} numpy {np.__version__} numba {numba.__version__}"
 
 
 def commit() -> dict[str, Any]:

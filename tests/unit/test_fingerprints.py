@@ -5,6 +5,10 @@ change that means to change the runs (a new reading of an equation, a new board 
 fingerprints, and the numbers in docs/ that depend on them, with the command beside each:
 
     python -m tests.unit.test_fingerprints --write
+
+A run is bit-identical only among machines of one numerics class (`tools.provenance.numerics`: the CPU's
+SIMD level for numpy, the numpy and numba versions), so the file holds one set of fingerprints per class;
+`--write` replaces this machine's set and keeps the others. Regenerate every set on a change that means it.
 """
 
 from __future__ import annotations
@@ -15,9 +19,10 @@ import sys
 import tempfile
 from pathlib import Path
 
-import numba
 import numpy as np
 import pytest
+
+from tools.provenance import numerics
 
 FILE = Path(__file__).with_name("fingerprints.json")
 SHORT = {"run.duration_s": 25.0, "stimulus.t_on": 5.0, "stimulus.t_off": 15.0}  # the stimulus inside 25 s
@@ -30,6 +35,15 @@ CHANNELS = {
 PRESETS = ("paper", "calibrated", "announced", "robust")
 CASES = {f"{preset}-{ch}": (preset, None, CHANNELS[ch]) for preset in PRESETS for ch in CHANNELS}
 CASES |= {f"{preset}-real_board": (preset, "real_board", {}) for preset in ("calibrated", "robust")}
+
+
+def cpu_model() -> str:
+    """The CPU's name, for the reader of the file (the class is what the test keys on)."""
+    try:
+        lines = Path("/proc/cpuinfo").read_text().splitlines()
+    except OSError:
+        return "unknown"
+    return next((ln.split(":", 1)[1].strip() for ln in lines if ln.startswith("model name")), "unknown")
 
 
 def fingerprint(preset: str, scenario: str | None, overrides: dict, out: Path) -> str:
@@ -48,16 +62,31 @@ def fingerprint(preset: str, scenario: str | None, overrides: dict, out: Path) -
     return h.hexdigest()
 
 
+def committed_set() -> dict:
+    """This machine's class of fingerprints, or a skip that names the classes the file has."""
+    sets = json.loads(FILE.read_text())["sets"]
+    if numerics() not in sets:
+        pytest.skip(f"no fingerprints for this machine's numerics ({numerics()}; the file has: "
+                    f"{'; '.join(sorted(sets))}): python -m tests.unit.test_fingerprints --write on a clean main "
+                    "adds them")  # fmt: skip
+    return sets[numerics()]
+
+
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_every_presets_runs_are_bit_identical_to_the_committed_fingerprints(case, tmp_path):
-    committed = json.loads(FILE.read_text())
+    committed = committed_set()
     preset, scenario, overrides = CASES[case]
     got = fingerprint(preset, scenario, overrides, tmp_path)
     assert got == committed["runs"][case], (
-        f"{case}: the trajectory changed (numpy {np.__version__}, numba {numba.__version__}; the fingerprints were "
-        f"made with numpy {committed['numpy']}, numba {committed.get('numba')}). If the change is meant, "
-        "regenerate them and every number in docs/ that depends on them: python -m tests.unit.test_fingerprints --write"
+        f"{case}: the trajectory changed on {numerics()}. If the change is meant, regenerate the fingerprints "
+        "(on every class of machine in the file) and every number in docs/ that depends on them: "
+        "python -m tests.unit.test_fingerprints --write"
     )
+
+
+def test_the_file_names_the_classes_it_was_made_on():
+    sets = json.loads(FILE.read_text())["sets"]
+    assert sets and all(set(s["runs"]) == set(CASES) and s["cpu"] for s in sets.values())
 
 
 if __name__ == "__main__":
@@ -65,5 +94,7 @@ if __name__ == "__main__":
         raise SystemExit("usage: python -m tests.unit.test_fingerprints --write")
     with tempfile.TemporaryDirectory() as tmp:
         runs = {case: fingerprint(p, sc, o, Path(tmp) / case) for case, (p, sc, o) in sorted(CASES.items())}
-    FILE.write_text(json.dumps({"numpy": np.__version__, "numba": numba.__version__, "runs": runs}, indent=2) + "\n")
-    print(f"wrote {FILE}: {len(runs)} runs")
+    sets = json.loads(FILE.read_text()).get("sets", {}) if FILE.exists() else {}
+    sets[numerics()] = {"cpu": cpu_model(), "runs": runs}
+    FILE.write_text(json.dumps({"sets": dict(sorted(sets.items()))}, indent=2) + "\n")
+    print(f"wrote {FILE}: {len(runs)} runs for {numerics()}")
