@@ -16,6 +16,8 @@ import pytest
 from support.zenoh_session import free_tcp_port
 from tests.conftest import pid_alive, wait_until
 from tests.integration.test_multiprocess import children_of
+from world.links import SILENT_AFTER
+from world.scenario import load_scenario
 
 pytestmark = pytest.mark.timeout(180)
 
@@ -91,7 +93,8 @@ def _id_of(pid: int) -> int:
 @pytest.mark.parametrize("fault", ["kill", "hang"])
 def test_a_robot_killed_or_hung_in_a_lockstep_run_is_waited_for_no_longer_and_the_run_completes(cli, tmp_path, fault):
     out = tmp_path / "run"
-    run = cli.start("run", "--robots", "4", "--duration", "12", "--seed", "1", "--out", str(out), "--quiet")
+    # 60 s simulated, a few seconds of ticking: the hung robot's stall and its return both land inside the run
+    run = cli.start("run", "--robots", "4", "--duration", "60", "--seed", "1", "--out", str(out), "--quiet")
     kids = _agents_of(run.pid, 4)
     cli.extra_pids.extend(kids)
     victim = next(k for k in kids if _id_of(k) == 2)
@@ -100,13 +103,15 @@ def test_a_robot_killed_or_hung_in_a_lockstep_run_is_waited_for_no_longer_and_th
         os.kill(victim, signal.SIGKILL)
     else:
         os.kill(victim, signal.SIGSTOP)  # hung: alive (its liveliness token stays) but silent
-        stopped_at = (out / "run.rrd").stat().st_size
-        # the world waits one reply timeout a tick for SILENT_AFTER ticks, then stops waiting: the run goes on
-        assert wait_until(lambda: (out / "run.rrd").stat().st_size > stopped_at + 100_000, timeout=30)
+        # the world waits one reply timeout a tick for SILENT_AFTER ticks (nothing outside the world shows it:
+        # the recording's file grows in flushes, during the stall too), then stops waiting: the run goes on
+        time.sleep(SILENT_AFTER * load_scenario(None).lockstep.reply_timeout_s + 0.5)
+        stalled_at = (out / "run.rrd").stat().st_size
+        assert wait_until(lambda: (out / "run.rrd").stat().st_size > stalled_at + 100_000, timeout=30)
         os.kill(victim, signal.SIGCONT)
     assert run.wait(timeout=90) == 0, run.stderr.read().decode()[-2000:]
     s = json.loads((out / "summary.json").read_text())
-    assert s["completed"] and s["ticks"] == round(12 / 0.064)
+    assert s["completed"] and s["ticks"] == round(60 / 0.064)
     assert s["missed_by_robot"].get("2", 0) >= 3 and set(s["missed_by_robot"]) == {"2"}
     assert s["watchdog_stops"] >= 1  # its motors were stopped while it said nothing
     events = [(e["id"], e["event"]) for e in s["robot_events"]]
