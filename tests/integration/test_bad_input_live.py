@@ -57,10 +57,10 @@ def test_world_and_agents_survive_thousands_of_malformed_messages(cli, tmp_path)
     port = free_tcp_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     out = tmp_path / "run"
-    # realtime, so that the run lasts 30 s of wall time from the robots' joining, whatever the machine's speed;
-    # and the robots start only once this test's session sees the world, so that the run cannot begin (and end)
-    # while this process is still opening its session (CI saw the tokens gone before they were counted)
-    world = cli.start("world", "--listen", endpoint, "--robots", "4", "--duration", "30", "--mode", "realtime",
+    # realtime, so that the run lasts 12 s of wall time from the robots' joining whatever the machine's speed
+    # (the flood below takes 4 s); and the robots start only once this test's session sees the world, so that
+    # the run cannot begin (and end) while this process is still opening its session
+    world = cli.start("world", "--listen", endpoint, "--robots", "4", "--duration", "12", "--mode", "realtime",
                       "--run-id", "fuzz", "--out", str(out), "--quiet", "--no-record", "--insecure")  # fmt: skip
     agents = None
     keys = Keys("fuzz")

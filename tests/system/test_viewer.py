@@ -58,7 +58,7 @@ def test_a_200_robot_recording_opens_in_the_web_viewer_and_answers_a_click_on_it
     from world.scenario import load_scenario
 
     out = tmp_path / "large"
-    scenario = load_scenario(None, {"run.robots": 200, "run.duration_s": 8.0, "stimulus.t_on": 2.0})
+    scenario = load_scenario(None, {"run.robots": 200, "run.duration_s": 4.0, "stimulus.t_on": 2.0})
     assert run(RunRequest(scenario, "calibrated", out, transport="inproc", progress=False)).exit_code == 0
     timing = time_viewer(out / "run.rrd", tmp_path / "large.png", timeout_s=150.0)
     assert timing.loaded_s is not None, f"the viewer did not draw the recording; see {tmp_path / 'large.png'}"
