@@ -7,8 +7,9 @@ fingerprints, and the numbers in docs/ that depend on them, with the command bes
     python -m tests.unit.test_fingerprints --write
 
 A run is bit-identical only among machines of one numerics class (`tools.provenance.numerics`: the CPU's
-SIMD level for numpy, the numpy and numba versions), so the file holds one set of fingerprints per class;
-`--write` replaces this machine's set and keeps the others. Regenerate every set on a change that means it.
+SIMD level for numpy, the numpy and numba versions), so the file holds one set of fingerprints per class.
+`--write` adds this machine's class; where the runs of a class the file had changed (a meant change) it drops
+every other class's set, stale with it, so that the test skips there until someone writes it again.
 """
 
 from __future__ import annotations
@@ -79,8 +80,7 @@ def test_every_presets_runs_are_bit_identical_to_the_committed_fingerprints(case
     got = fingerprint(preset, scenario, overrides, tmp_path)
     assert got == committed["runs"][case], (
         f"{case}: the trajectory changed on {numerics()}. If the change is meant, regenerate the fingerprints "
-        "(on every class of machine in the file) and every number in docs/ that depends on them: "
-        "python -m tests.unit.test_fingerprints --write"
+        "and every number in docs/ that depends on them: python -m tests.unit.test_fingerprints --write"
     )
 
 
@@ -95,6 +95,12 @@ if __name__ == "__main__":
     with tempfile.TemporaryDirectory() as tmp:
         runs = {case: fingerprint(p, sc, o, Path(tmp) / case) for case, (p, sc, o) in sorted(CASES.items())}
     sets = json.loads(FILE.read_text()).get("sets", {}) if FILE.exists() else {}
+    mine = sets.get(numerics())
+    if mine is not None and mine["runs"] != runs:
+        # the runs changed on a class the file had: a meant change, and every other class's set is stale with it
+        stale = [k for k in sets if k != numerics()]
+        print(f"the runs changed: dropped the sets of {'; '.join(stale) or 'no other class'}")
+        sets = {}
     sets[numerics()] = {"cpu": cpu_model(), "runs": runs}
     FILE.write_text(json.dumps({"sets": dict(sorted(sets.items()))}, indent=2) + "\n")
     print(f"wrote {FILE}: {len(runs)} runs for {numerics()}")
