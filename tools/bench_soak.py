@@ -1,10 +1,13 @@
 """`swarmsplit bench --soak`: a long distributed run, its memory watched.
 
 One realtime run of N robot processes on the zenoh bus (the paper's density), as long as asked in wall time,
-with the resident memory (VmRSS) of the world (this process) and of every robot process sampled every
-`every_s` seconds. Reported: ticks, missed commands and late replies (a realtime run that keeps up has none),
-and each process's RSS growth from the first minute to the end (a leak shows as growth; the world fills its
-history arrays at the start, so it should not grow either).
+with the memory of the world (this process) and of every robot process sampled every `every_s` seconds: the
+resident set (RSS) and the private part of it (what the process alone holds). Reported: ticks, missed
+commands and late replies (a realtime run that keeps up has none), and each process's growth from the first
+minute to the end in both. A leak shows in private memory. RSS also counts pages shared with other processes:
+a robot that receives its first message over zenoh's size threshold for shared memory maps the sender's
+segment and its RSS steps up by the pages it touches there, which the world and the other robots hold too.
+The world fills its history arrays at the start, so it should not grow either.
 """
 
 from __future__ import annotations
@@ -19,15 +22,19 @@ from typing import Any
 from tools.bench import square_for
 
 
-def rss_mb(pid: int | str = "self") -> float | None:
-    """Resident memory of a process (MB), None once it is gone."""
+def memory_mb(pid: int | str = "self") -> tuple[float, float] | None:
+    """(resident, private) memory of a process in MB, None once it is gone. Private is Private_Clean +
+    Private_Dirty of /proc/PID/smaps_rollup: the resident pages no other process maps."""
     try:
-        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024.0
-    except OSError:
+        fields = {}
+        for line in Path(f"/proc/{pid}/smaps_rollup").read_text().splitlines()[1:]:
+            key, _, rest = line.partition(":")
+            fields[key] = int(rest.split()[0])
+    except (OSError, ValueError, IndexError):
         return None
-    return None
+    if "Rss" not in fields:
+        return None
+    return fields["Rss"] / 1024.0, (fields.get("Private_Clean", 0) + fields.get("Private_Dirty", 0)) / 1024.0
 
 
 def children(pid: int) -> list[int]:
@@ -43,8 +50,11 @@ def children(pid: int) -> list[int]:
     return out
 
 
+Memory = tuple[float, float]  # (resident, private) MB
+
+
 class Sampler(threading.Thread):
-    """Every `every_s`: (elapsed s, world RSS, {pid: RSS} of the robot processes)."""
+    """Every `every_s`: (elapsed s, the world's memory, {pid: memory} of the robot processes)."""
 
     def __init__(self, every_s: float) -> None:
         super().__init__(daemon=True)
@@ -52,19 +62,19 @@ class Sampler(threading.Thread):
 
         self.pid = os.getpid()
         self.every_s = every_s
-        self.samples: list[tuple[float, float, dict[int, float]]] = []
+        self.samples: list[tuple[float, Memory, dict[int, Memory]]] = []
         self.stop = threading.Event()
 
     def run(self) -> None:
         t0 = time.monotonic()
         while not self.stop.wait(self.every_s):
-            agents = {p: m for p in children(self.pid) if (m := rss_mb(p)) is not None}
+            agents = {p: m for p in children(self.pid) if (m := memory_mb(p)) is not None}
             if agents:
-                self.samples.append((time.monotonic() - t0, rss_mb() or 0.0, agents))
+                self.samples.append((time.monotonic() - t0, memory_mb() or (0.0, 0.0), agents))
 
 
 def growth(samples: list[tuple[float, float]], after_s: float) -> float | None:
-    """RSS at the end over RSS at the first sample after `after_s`, minus one (None: too few samples)."""
+    """Memory at the end over memory at the first sample after `after_s`, minus one (None: too few samples)."""
     later = [m for t, m in samples if t >= after_s]
     if len(later) < 2 or later[0] <= 0:
         return None
@@ -91,27 +101,35 @@ def soak(*, robots: int, minutes: float, every_s: float = 10.0, preset: str = "c
             sampler.stop.set()
             sampler.join()
     s = result.summary
-    world = [(t, w) for t, w, _ in sampler.samples]
     pids = sorted({p for _, _, a in sampler.samples for p in a})
-    per_agent = {p: [(t, a[p]) for t, _, a in sampler.samples if p in a] for p in pids}
-    agent_growth = [g for p in pids if (g := growth(per_agent[p], 60.0)) is not None]
-    return {
+    out: dict[str, Any] = {
         "kind": "soak", "robots": robots, "minutes": minutes, "preset": preset, "completed": s["completed"],
         "ticks": s["ticks"], "missed_commands": s["missed_commands"], "late_replies": s.get("late_replies"),
         "watchdog_stops": s["watchdog_stops"], "tick_period_error_p99_ms": s.get("tick_period_error_p99_ms"),
         "tick_period_error_max_ms": s.get("tick_period_error_max_ms"),
-        "world_rss_mb": [round(w, 1) for _, w in world], "sample_s": [round(t, 1) for t, _ in world],
-        "world_growth_after_1_min": growth(world, 60.0),
-        "agent_rss_mb_median": [round(statistics.median(a.values()), 1) for _, _, a in sampler.samples],
-        "agent_rss_mb_max": max((m for _, _, a in sampler.samples for m in a.values()), default=None),
-        "agent_growth_after_1_min_max": max(agent_growth, default=None),
-        "agent_growth_after_1_min_median": statistics.median(agent_growth) if agent_growth else None,
-        # each robot's RSS at its first sample after the first minute and at its last, and when it was first seen:
-        # the one that grew most is the one to look at
-        "agent_rss_after_1_min": {str(p): [next((m for t, m in per_agent[p] if t >= 60.0), None), per_agent[p][-1][1],
-                                          per_agent[p][0][0]] for p in pids},
-        "agents_sampled": len(pids),
+        "sample_s": [round(t, 1) for t, _, _ in sampler.samples], "agents_sampled": len(pids),
     }  # fmt: skip
+    for k, kind in enumerate(("rss", "private")):  # the same report for the resident set and its private part
+        world = [(t, w[k]) for t, w, _ in sampler.samples]
+        per_agent = {p: [(t, a[p][k]) for t, _, a in sampler.samples if p in a] for p in pids}
+        agent_growth = [g for p in pids if (g := growth(per_agent[p], 60.0)) is not None]
+        out |= {
+            f"world_{kind}_mb": [round(w, 1) for _, w in world],
+            f"world_{kind}_growth_after_1_min": growth(world, 60.0),
+            f"agent_{kind}_mb_median": [round(statistics.median(m[k] for m in a.values()), 1)
+                                        for _, _, a in sampler.samples],
+            f"agent_{kind}_mb_max": max((m[k] for _, _, a in sampler.samples for m in a.values()), default=None),
+            f"agent_{kind}_growth_after_1_min_max": max(agent_growth, default=None),
+            f"agent_{kind}_growth_after_1_min_median": statistics.median(agent_growth) if agent_growth else None,
+            # each robot's memory at its first sample after the first minute and at its last, and when it was
+            # first seen: the one that grew most is the one to look at
+            f"agent_{kind}_after_1_min": {str(p): [next((m for t, m in per_agent[p] if t >= 60.0), None),
+                                                   per_agent[p][-1][1], per_agent[p][0][0]] for p in pids},
+        }  # fmt: skip
+    return out
+
+
+KINDS = (("rss", "RSS"), ("private", "private memory"))
 
 
 def format_soak(r: dict[str, Any]) -> str:
@@ -125,13 +143,16 @@ def format_soak(r: dict[str, Any]) -> str:
          f"{r['missed_commands']} / {r['late_replies']} / {r['watchdog_stops']}"),
         ("tick period error p99 / max (ms)",
          f"{r['tick_period_error_p99_ms'] or 0:.2f} / {r['tick_period_error_max_ms'] or 0:.2f}"),
-        ("world RSS first / last sample (MB)",
-         f"{r['world_rss_mb'][0]:.1f} / {r['world_rss_mb'][-1]:.1f}" if r["world_rss_mb"] else "-"),
-        ("world RSS growth after the first minute", pct(r["world_growth_after_1_min"])),
-        ("robot RSS median first / last sample (MB)",
-         f"{r['agent_rss_mb_median'][0]:.1f} / {r['agent_rss_mb_median'][-1]:.1f}" if r["agent_rss_mb_median"]
-         else "-"),
-        ("robot RSS growth after the first minute, median / max", f"{pct(r['agent_growth_after_1_min_median'])} / "
-         f"{pct(r['agent_growth_after_1_min_max'])} ({r['agents_sampled']} processes)"),
+        *((f"world {name} first / last sample (MB)",
+           f"{r[f'world_{kind}_mb'][0]:.1f} / {r[f'world_{kind}_mb'][-1]:.1f}" if r[f"world_{kind}_mb"] else "-")
+          for kind, name in KINDS),
+        *((f"world {name} growth after the first minute", pct(r[f"world_{kind}_growth_after_1_min"]))
+          for kind, name in KINDS),
+        *((f"robot {name} median first / last sample (MB)",
+           f"{r[f'agent_{kind}_mb_median'][0]:.1f} / {r[f'agent_{kind}_mb_median'][-1]:.1f}"
+           if r[f"agent_{kind}_mb_median"] else "-") for kind, name in KINDS),
+        *((f"robot {name} growth after the first minute, median / max",
+           f"{pct(r[f'agent_{kind}_growth_after_1_min_median'])} / {pct(r[f'agent_{kind}_growth_after_1_min_max'])} "
+           f"({r['agents_sampled']} processes)") for kind, name in KINDS),
     ]  # fmt: skip
     return "\n".join(["| | |", "|---|---|", *(f"| {k} | {v} |" for k, v in rows)])
