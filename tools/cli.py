@@ -887,7 +887,9 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--baseline", metavar="COMMIT", help="measure that commit's code beside this code's, alternating")
     g.add_argument("--jobs", type=int, default=default_jobs(), help="runs in parallel (default: cores)")
     g = p.add_argument_group("a long run's memory (--soak: instead of the rest)")
-    g.add_argument("--soak", action="store_true", help="one long realtime run, every process's RSS sampled")
+    g.add_argument(
+        "--soak", action="store_true", help="a long realtime run, each process's RSS and private memory sampled"
+    )
     g.add_argument("--soak-robots", type=int, default=50, metavar="N", help="robot processes (default: 50)")
     g.add_argument("--soak-minutes", type=float, default=10.0, metavar="M", help="wall minutes (default: 10)")
     g = p.add_argument_group("recording cost (--recording: instead of the rest)")
