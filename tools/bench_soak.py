@@ -51,6 +51,7 @@ def children(pid: int) -> list[int]:
 
 
 Memory = tuple[float, float]  # (resident, private) MB
+KINDS = (("rss", "RSS"), ("private", "private memory"))  # the two parts of a Memory, as the report names them
 
 
 class Sampler(threading.Thread):
@@ -109,7 +110,7 @@ def soak(*, robots: int, minutes: float, every_s: float = 10.0, preset: str = "c
         "tick_period_error_max_ms": s.get("tick_period_error_max_ms"),
         "sample_s": [round(t, 1) for t, _, _ in sampler.samples], "agents_sampled": len(pids),
     }  # fmt: skip
-    for k, kind in enumerate(("rss", "private")):  # the same report for the resident set and its private part
+    for k, (kind, _) in enumerate(KINDS):  # the same report for the resident set and its private part
         world = [(t, w[k]) for t, w, _ in sampler.samples]
         per_agent = {p: [(t, a[p][k]) for t, _, a in sampler.samples if p in a] for p in pids}
         agent_growth = [g for p in pids if (g := growth(per_agent[p], 60.0)) is not None]
@@ -127,9 +128,6 @@ def soak(*, robots: int, minutes: float, every_s: float = 10.0, preset: str = "c
                                                    per_agent[p][-1][1], per_agent[p][0][0]] for p in pids},
         }  # fmt: skip
     return out
-
-
-KINDS = (("rss", "RSS"), ("private", "private memory"))
 
 
 def format_soak(r: dict[str, Any]) -> str:
