@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import importlib.metadata
 import platform
 import shlex
@@ -27,6 +28,7 @@ def provenance(argv: list[str] | None = None) -> dict[str, Any]:
             "numerics": numerics(), "command_line": shlex.join(argv if argv is not None else sys.argv)}  # fmt: skip
 
 
+@functools.cache  # a property of the process: numpy fixes its loops at import
 def numerics() -> str:
     """The class of machine whose runs are bit-identical to each other: the CPU architecture, the widest SIMD
     level numpy dispatches to on this CPU (x86-64 v2, v3 or v4), and the numpy and numba versions.

@@ -65,12 +65,12 @@ def fingerprint(preset: str, scenario: str | None, overrides: dict, out: Path) -
 
 def committed_set() -> dict:
     """This machine's class of fingerprints, or a skip that names the classes the file has."""
-    sets = json.loads(FILE.read_text())["sets"]
-    if numerics() not in sets:
-        pytest.skip(f"no fingerprints for this machine's numerics ({numerics()}; the file has: "
+    sets, mine = json.loads(FILE.read_text())["sets"], numerics()
+    if mine not in sets:
+        pytest.skip(f"no fingerprints for this machine's numerics ({mine}; the file has: "
                     f"{'; '.join(sorted(sets))}): python -m tests.unit.test_fingerprints --write on a clean main "
                     "adds them")  # fmt: skip
-    return sets[numerics()]
+    return sets[mine]
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
