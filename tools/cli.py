@@ -175,9 +175,9 @@ def _from_summary(args: argparse.Namespace) -> None:
         or any(getattr(args, f) is not None for f in ("robots", "seed", "duration", "loss", "latency_ms", "jitter_ms"))
     ):
         raise ConfigError("--from runs a run again as it was: it takes no --scenario, --preset, --set or field flags")
-    args.out = args.out or Path(args.from_summary).resolve().parent.with_name(
-        Path(args.from_summary).parent.name + "-again"
-    )
+    # beside the run's directory, named for it; a summary in / has no directory to be named for
+    made_in = Path(args.from_summary).resolve().parent
+    args.out = args.out or (made_in.with_name(made_in.name + "-again") if made_in.name else Path("again"))
     scenario, preset, summary = replay_files(args.from_summary, args.out)
     args.scenario, args.preset = str(scenario), str(preset)
     args.controller = summary.get("controller", args.controller)
@@ -186,8 +186,9 @@ def _from_summary(args: argparse.Namespace) -> None:
     if was and was != commit()["commit"]:
         print(f"swarmsplit run --from: that run was made at commit {was[:12]}, this code is another: the run may "
               "differ", file=sys.stderr)  # fmt: skip
-    if made.get("numerics") and made["numerics"] != numerics():
-        print(f"swarmsplit run --from: that run was made on {made['numerics']}, this machine is {numerics()}: the "
+    here = numerics()
+    if made.get("numerics") and made["numerics"] != here:
+        print(f"swarmsplit run --from: that run was made on {made['numerics']}, this machine is {here}: the "
               "run may differ in the last bits and so in its outcome", file=sys.stderr)  # fmt: skip
     if summary.get("mode") == "realtime":
         print("swarmsplit run --from: that run ticked in real time, which no run repeats exactly", file=sys.stderr)

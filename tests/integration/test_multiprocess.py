@@ -245,3 +245,5 @@ def test_a_run_is_made_again_from_its_summary_bit_for_bit(cli, tmp_path):
     assert bad.returncode == 2 and "--from runs a run again as it was" in bad.stderr
     missing = cli.run("run", "--from", str(tmp_path / "nope.json"), "--out", str(tmp_path / "y"))
     assert missing.returncode == 2 and "no such file" in missing.stderr and "Traceback" not in missing.stderr
+    at_root = cli.run("run", "--from", "/nope-swarmsplit-summary.json")  # no directory to name the rerun for
+    assert at_root.returncode == 2 and "no such file" in at_root.stderr and "Traceback" not in at_root.stderr
