@@ -1,13 +1,17 @@
 """The paper's control law as small pure functions, in robot i's body frame.
 
 Body frame: x forward, y left, angles counter-clockwise, wrapped to (-pi, pi]. Vectors are
-(x, y) tuples; plain `math` keeps an agent process small (no numpy needed for ~10 neighbours).
+(x, y) tuples; plain floats keep an agent process small (no numpy needed for ~10 neighbours). sin, cos and
+atan2 are support/detmath.py's, which give the same bits on every CPU (the C library's do not), and powers
+are written as products (`**` on floats calls the C library's pow): a run is the same bits everywhere.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable, Sequence
+
+from support.detmath import atan2, cos, sin
 
 Vec = tuple[float, float]
 HEADING: Vec = (1.0, 0.0)  # a_ic, the robot's current heading, in its own body frame
@@ -23,11 +27,11 @@ def wrap(angle: float) -> float:
 
 def unit(angle: float) -> Vec:
     """e^{i angle} as a vector."""
-    return (math.cos(angle), math.sin(angle))
+    return (cos(angle), sin(angle))
 
 
 def rotate(v: Vec, angle: float) -> Vec:
-    c, s = math.cos(angle), math.sin(angle)
+    c, s = cos(angle), sin(angle)
     return (c * v[0] - s * v[1], s * v[0] + c * v[1])
 
 
@@ -62,8 +66,10 @@ def select_leader(candidates: Iterable[tuple[int, float]], c_star: float) -> int
 
 def alignment(relative_headings: Sequence[float]) -> Vec:
     # eq. 10: h_i = normalize(sum_j e^{i phi_ij})
-    sx = sum(math.cos(p) for p in relative_headings)
-    sy = sum(math.sin(p) for p in relative_headings)
+    sx = sy = 0.0  # summed in order (Python 3.12's sum() of floats compensates, so its last bit differs)
+    for p in relative_headings:
+        sx += cos(p)
+        sy += sin(p)
     return normalize((sx, sy))
 
 
@@ -84,7 +90,8 @@ def force_law(
     if law not in ("paper", "glj"):
         raise ValueError(f"force law {law!r}: expected 'paper' or 'glj'")
     s = 100.0 * sigma_m if units == "cm" else sigma_m
-    two_s4, s_far = 2.0 * s**4, s**4 if law == "paper" else s**2
+    s2 = s * s
+    two_s4, s_far = 2.0 * s2 * s2, s2 * s2 if law == "paper" else s2
     contact, cm = 2.0 * robot_radius_m, units == "cm"
 
     def f(distance: float) -> float:
@@ -92,7 +99,8 @@ def force_law(
         x = max(distance - contact, min_gap_m)
         if cm:
             x = 100.0 * x
-        return -k_f * (two_s4 / x**5 - s_far / x**3)
+        x3 = x * x * x
+        return -k_f * (two_s4 / (x3 * x * x) - s_far / x3)
 
     return f
 
@@ -108,7 +116,6 @@ def force_zero_gap(*, law: str, units: str, sigma_m: float) -> float:
 def position_term(neighbours: Iterable[tuple[float, float]], force_of: Callable[[float], float]) -> Vec:
     # eq. 11: p_i = sum_j f(d_ij) e^{i beta_ij}, along the bearing of j (force_of: `force_law(...)`)
     px = py = 0.0
-    cos, sin = math.cos, math.sin
     for distance, bearing in neighbours:
         f = force_of(distance)
         px += f * cos(bearing)
@@ -157,7 +164,7 @@ def linear_speed(a: Vec, v_max: float) -> float:
 
 def angular_speed(a: Vec, k_w: float, w_max: float) -> float:
     # eq. 16: w = k_w * (angle from a_ic to a_i), turning towards a_i, clipped to w_max
-    w = k_w * math.atan2(a[1], a[0])
+    w = k_w * atan2(a[1], a[0])
     return max(-w_max, min(w_max, w))
 
 

@@ -22,12 +22,12 @@ that many of the sender's ticks: a lognormal range noise is symmetric there, and
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
 from agents import control_math as cm
 from bus_schema.messages import Packet, Payload, Rx
+from support.detmath import exp, log
 
 HEADING_HISTORY_TICKS = 1024  # my own odometric heading is kept this long, to turn old measurements
 
@@ -109,11 +109,11 @@ class NeighbourTable:
             fresh.add(sender)
             if window > 1:
                 logs = old.log_ranges
-                logs.append((pk.tick, math.log(max(pk.range_m, 1e-6))))
+                logs.append((pk.tick, log(max(pk.range_m, 1e-6))))
                 oldest = pk.tick - window
                 while logs[0][0] <= oldest:
                     del logs[0]
-                old.range_m = math.exp(_median([lr for _, lr in logs]))
+                old.range_m = exp(_median([lr for _, lr in logs]))
             else:
                 old.range_m = pk.range_m
             if track:

@@ -367,7 +367,7 @@ def bearings_of_bin(b: bytes) -> tuple[tuple[int, float], ...] | str:
     lo, hi = min(values), max(values)
     # an infinity shows as min or max; only NaN can pass both range checks, and it makes the sum NaN
     # (the sum of at most MAX_BEARINGS values within 4 pi cannot overflow)
-    if not (lo >= -_ANGLE and hi <= _ANGLE) or math.isnan(sum(values)):
+    if not (lo >= -_ANGLE and hi <= _ANGLE) or math.isnan(math.fsum(values)):
         bad = next(k for k, x in enumerate(values) if not -_ANGLE <= x <= _ANGLE)
         return f"record {bad}: bearing {values[bad]} not a finite angle in [-4 pi, 4 pi]"
     return tuple(zip(ids, values, strict=True))

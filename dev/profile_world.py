@@ -42,6 +42,7 @@ def world_breakdown(n: int, ticks: int) -> str:
     import numpy as np
 
     from tools.bench import ReplayLink, square_for, timed_world_ticks
+    from world.draws import Draws
     from world.kinematics import close_pairs, resolve_contacts
     from world.loop import Lockstep, run
     from world.rab import measure
@@ -55,7 +56,7 @@ def world_breakdown(n: int, ticks: int) -> str:
     xy = world.pose[:, :2].copy()
     i, j = close_pairs(xy, world.platform.sensing_radius_m)
     rx, tx = np.concatenate([i, j]), np.concatenate([j, i])
-    pose_rx, xy_tx, rng = world.pose[rx], world.pose[tx, :2], np.random.default_rng(0)
+    pose_rx, xy_tx, rng = world.pose[rx], world.pose[tx, :2], Draws(0)
 
     def median_ms(fn: Any) -> float:
         times = []
@@ -68,7 +69,7 @@ def world_breakdown(n: int, ticks: int) -> str:
     parts = {
         "neighbour search (pairs within R)": median_ms(lambda: close_pairs(xy, world.platform.sensing_radius_m)),
         "board model (eq. 2, 4-6 with noise)": median_ms(lambda: measure(world.rab, pose_rx, xy_tx, rng)),
-        "  of which the noise draws": median_ms(lambda: rng.standard_normal((len(rx), 3))),
+        "  of which the noise draws": median_ms(lambda: rng.normals((len(rx), 3))),
         "contacts (pairs within 2r, pushes)": median_ms(lambda: resolve_contacts(xy, world.platform.robot_radius_m)),
     }
     whole = timed_world_ticks(n, ticks=ticks, warmup=5)  # whole ticks of a moving flock

@@ -25,29 +25,78 @@ def provenance(argv: list[str] | None = None) -> dict[str, Any]:
         except importlib.metadata.PackageNotFoundError:
             versions[name] = None
     return {"versions": versions, **commit(), "machine": platform.machine(), "system": platform.system(),
-            "numerics": numerics(), "command_line": shlex.join(argv if argv is not None else sys.argv)}  # fmt: skip
+            "numerics": numerics(), "cpu": cpu(), "environment": environment(),
+            "command_line": shlex.join(argv if argv is not None else sys.argv)}  # fmt: skip
+
+
+@functools.cache
+def numerics() -> str:
+    """The class of machine whose runs are bit-identical to each other: the CPU architecture.
+
+    Nothing on a run's path computes a float whose last bit the CPU's vector width, the C library's build or
+    the numpy and numba versions can change (docs/architecture.md, "Determinism"; held by
+    tests/unit/test_architecture.py): the elementary functions are support/detmath.py's, the random draws
+    world/draws.py's. Every x86-64 machine gives the same trajectories; another architecture is its own class
+    until its fingerprints are shown to be the same."""
+    return platform.machine()
 
 
 @functools.cache  # a property of the process: numpy fixes its loops at import
-def numerics() -> str:
-    """The class of machine whose runs are bit-identical to each other: the CPU architecture, the widest SIMD
-    level numpy dispatches to on this CPU (x86-64 v2, v3 or v4), and the numpy and numba versions.
-
-    numpy picks the vectorised loops of its functions by the CPU at import, and they may differ in the last
-    bit from one level to the next: the trajectories of tests/unit/fingerprints.json made on an Intel Xeon
-    differ on an AMD EPYC without AVX-512 (v3), every version the same. A seed's run is the same on every
-    machine of one class (docs/architecture.md, "Determinism")."""
+def cpu() -> dict[str, Any]:
+    """What this CPU and its libraries would have picked (numpy's widest SIMD level, the CPU's name): not what a
+    run depends on, but what to compare if two machines ever disagree."""
     import numba
-    import numpy as np
 
     try:
-        from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+        from numpy._core._multiarray_umath import __cpu_baseline__, __cpu_dispatch__, __cpu_features__
     except ImportError:  # numpy < 2: the same tables under the old name
-        from numpy.core._multiarray_umath import __cpu_dispatch__, __cpu_features__  # type: ignore[no-redef]
-    found = [f for f in __cpu_dispatch__ if __cpu_features__.get(f)]
+        from numpy.core._multiarray_umath import (  # type: ignore[no-redef]
+            __cpu_baseline__,
+            __cpu_dispatch__,
+            __cpu_features__,
+        )
+    found = [f for f in __cpu_dispatch__ if __cpu_features__.get(f)] or list(__cpu_baseline__)
     levels = [f for f in found if f.startswith("X86_V")]
+    name = "unknown"
+    try:
+        lines = Path("/proc/cpuinfo").read_text().splitlines()
+        name = next((ln.split(":", 1)[1].strip() for ln in lines if ln.startswith("model name")), name)
+    except OSError:
+        pass
     simd = max(levels) if levels else ("+".join(found) or "baseline")
-    return f"{platform.machine()} {simd} numpy {np.__version__} numba {numba.__version__}"
+    libc = "-".join(platform.libc_ver()) or "unknown"
+    return {"model": name, "numpy_simd": simd, "numba_target": numba.config.CPU_NAME or "host", "libc": libc}
+
+
+@functools.cache  # what is installed does not change while a process runs
+def environment() -> dict[str, Any]:
+    """Every installed distribution and its version, and whether they are exactly the lock's
+    (requirements/lock.txt, the versions CI and the README's test command install)."""
+    installed = {}
+    for dist in importlib.metadata.distributions():
+        name = (dist.metadata["Name"] or "").lower().replace("_", "-")
+        if name:
+            installed[name] = dist.version
+    lock = Path(__file__).resolve().parents[1] / "requirements" / "lock.txt"
+    locked = read_lock(lock) if lock.exists() else {}
+    differ = sorted(f"{k} {installed.get(k)} (lock: {v})" for k, v in locked.items() if installed.get(k, v) != v)
+    return {"packages": dict(sorted(installed.items())), "lock": "requirements/lock.txt" if locked else None,
+            "matches_lock": (not differ) if locked else None, "differs_from_lock": differ}  # fmt: skip
+
+
+def read_lock(path: Path) -> dict[str, str]:
+    """name -> version of every `name==version` line of a lock file that applies to this interpreter (its
+    environment marker, if any, evaluated); hashes and comments ignored."""
+    from packaging.markers import Marker
+
+    out = {}
+    for line in path.read_text().splitlines():
+        line = line.split("#", 1)[0].strip().rstrip("\\").strip()
+        spec, _, marker = line.partition(";")
+        name, sep, version = spec.partition("==")
+        if sep and (not marker.strip() or Marker(marker.strip()).evaluate()):
+            out[name.strip().lower().replace("_", "-").split("[", 1)[0]] = version.strip()
+    return out
 
 
 def commit() -> dict[str, Any]:

@@ -1,7 +1,7 @@
 """The radio channel between range-and-bearing boards: loss, bursts, latency, jitter, receiver cap.
 
 Every packet is measured by the receiving board at the tick it is sent and delivered, whole
-(measurement and payload), `delay` ticks later. All randomness comes from the generator handed in
+(measurement and payload), `delay` ticks later. All randomness comes from the draws handed in
 (the run seed). The models, each a field of the scenario's `[channel]` table:
 
 - loss `bernoulli`: each packet is lost with probability `loss`, independently.
@@ -28,6 +28,9 @@ from collections import defaultdict
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from world import kernels
+from world.draws import Draws
 
 
 @dataclass(slots=True)
@@ -60,7 +63,7 @@ class Channel:
     latency_ms: float
     jitter_ms: float
     dt: float
-    rng: np.random.Generator
+    rng: Draws
     model: str = "bernoulli"
     ge_p_gb: float = 0.0
     ge_p_bg: float = 1.0
@@ -82,11 +85,13 @@ class Channel:
         m = len(receivers)
         if self.model == "bernoulli":
             if self.loss_at_range is not None and distance is not None:
-                p = self.loss + (self.loss_at_range - self.loss) * (distance / self.range_m) ** self.loss_exponent
-                return self.rng.random(m) < np.clip(p, 0.0, 1.0)
-            return self.rng.random(m) < self.loss if self.loss > 0.0 else np.zeros(m, dtype=bool)
+                ratio_k = kernels.power_of_ratio(np.ascontiguousarray(distance, dtype=np.float64), self.range_m,
+                                                 self.loss_exponent)  # fmt: skip
+                p = self.loss + (self.loss_at_range - self.loss) * ratio_k
+                return self.rng.uniforms(m) < np.clip(p, 0.0, 1.0)
+            return self.rng.uniforms(m) < self.loss if self.loss > 0.0 else np.zeros(m, dtype=bool)
         if self.model == "gilbert_elliott":
-            u_step, u_loss = self.rng.random(m), self.rng.random(m)
+            u_step, u_loss = self.rng.uniforms(m), self.rng.uniforms(m)
             lost = np.zeros(m, dtype=bool)
             for n, link in enumerate(zip(senders.tolist(), receivers.tolist(), strict=True)):
                 bad = self._bad.get(link, False)
@@ -100,11 +105,11 @@ class Channel:
         delay_ms = np.full(m, self.latency_ms)
         if self.jitter_ms > 0.0:
             if self.jitter == "normal":
-                delay_ms = delay_ms + self.jitter_ms * self.rng.standard_normal(m)
+                delay_ms = delay_ms + self.jitter_ms * self.rng.normals(m)
             elif self.jitter == "exponential":
-                delay_ms = delay_ms + self.rng.exponential(self.jitter_ms, m)
+                delay_ms = delay_ms + self.rng.exponentials(self.jitter_ms, m)
             elif self.jitter == "uniform":
-                delay_ms = delay_ms + self.rng.uniform(-self.jitter_ms, self.jitter_ms, m)
+                delay_ms = delay_ms + self.rng.uniforms_in(-self.jitter_ms, self.jitter_ms, m)
             else:
                 raise ValueError(f"channel.jitter {self.jitter!r}: expected normal, exponential or uniform")
         return np.maximum(np.rint(delay_ms / (1000.0 * self.dt)), 0).astype(np.int64)
@@ -173,7 +178,9 @@ class Channel:
         """Each packet survives with (1 - q)^m, m the other packets arriving at its board this tick."""
         _, inverse, counts = np.unique(receivers, return_inverse=True, return_counts=True)
         others = counts[inverse] - 1
-        lost = self.rng.random(len(receivers)) >= (1.0 - self.collision_per_packet) ** others
+        # (1 - q)^m by repeated products (accumulate multiplies in order), not the C library's pow
+        survive = np.cumprod(np.concatenate([[1.0], np.full(int(others.max()), 1.0 - self.collision_per_packet)]))
+        lost = self.rng.uniforms(len(receivers)) >= survive[others]
         self.counters.collided_load += int(lost.sum())
         return receivers[~lost], records[~lost]
 
@@ -186,7 +193,7 @@ class Channel:
         keep = np.ones(len(receivers), dtype=bool)
         for r in uniq[over][np.argsort(first[over], kind="stable")].tolist():
             idx = np.flatnonzero(receivers == r)
-            chosen = np.sort(self.rng.choice(len(idx), size=self.rx_cap, replace=False))
+            chosen = self.rng.subset(len(idx), self.rx_cap)
             self.counters.collided += len(idx) - self.rx_cap
             keep[idx] = False
             keep[idx[chosen]] = True
@@ -194,7 +201,11 @@ class Channel:
 
     @property
     def in_flight(self) -> int:
-        return sum(len(r) for chunks in self._queue.values() for r, _ in chunks)
+        count = 0
+        for chunks in self._queue.values():
+            for r, _ in chunks:
+                count += len(r)
+        return count
 
     def queued(self) -> list[np.ndarray]:
         """The records still in flight, one array per queued chunk."""

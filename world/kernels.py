@@ -1,20 +1,36 @@
-"""The world's compiled kernels (numba): the loops over every pair of robots and every packet of a tick.
+"""The world's compiled kernels (numba): the loops over every pair of robots and every packet of a tick, and
+every elementary function the world computes.
 
 Only the world imports this module (robot processes never load numba, tests/unit/test_architecture.py). Each
 kernel is the loop a numpy version would spread over dozens of array calls: at 10 robots those calls' own
 overhead was most of a tick, at 1000 robots the temporaries were. Compiled once per machine and cached
 (`cache=True`, beside this file).
+
+Determinism (docs/architecture.md): sin, cos, atan2, exp and log are support/detmath.py's, called by their C
+symbols (`_sin` ...), never numpy's or the C library's, which differ in the last bit from one CPU to another;
+numba compiles without fast-math, so a * b + c stays two roundings and sums keep their order.
 """
 
 from __future__ import annotations
 
 import math
 
+import llvmlite.binding as llvm
 import numpy as np
-from numba import njit
+from numba import njit, types
+
+from support import detmath
 
 TWO_PI = 2.0 * math.pi
 MIN_RANGING_GAIN = 0.25  # a receiver at the edge of its response gives no usable range (eq. 4)
+
+llvm.load_library_permanently(detmath.library_path())  # the symbols resolve by name, also from numba's cache
+_unary, _binary = types.float64(types.float64), types.float64(types.float64, types.float64)
+_sin = types.ExternalFunction(detmath.SYMBOLS["sin"], _unary)
+_cos = types.ExternalFunction(detmath.SYMBOLS["cos"], _unary)
+_exp = types.ExternalFunction(detmath.SYMBOLS["exp"], _unary)
+_log = types.ExternalFunction(detmath.SYMBOLS["log"], _unary)
+_atan2 = types.ExternalFunction(detmath.SYMBOLS["atan2"], _binary)
 
 
 @njit(cache=True, inline="always")
@@ -23,58 +39,196 @@ def _wrap(a: float) -> float:
     return a - TWO_PI * math.ceil((a - math.pi) / TWO_PI)
 
 
+@njit(cache=True, inline="always")
+def _source(rx_pose, tx_xy, p, r):
+    """Receiver p's pose, the point of its emitter's rim that faces it, and that point's bearing from the
+    receiver's centre in its body frame, in [0, 2 pi)."""
+    x, y, th = rx_pose[p, 0], rx_pose[p, 1], rx_pose[p, 2]
+    dx, dy = x - tx_xy[p, 0], y - tx_xy[p, 1]
+    d = max(math.sqrt(dx * dx + dy * dy), 1e-12)
+    sx, sy = tx_xy[p, 0] + r * dx / d, tx_xy[p, 1] + r * dy / d
+    return x, y, th, sx, sy, (_atan2(sy - y, sx - x) - th) % TWO_PI
+
+
+@njit(cache=True, inline="always")
+def _power(x, y, ct, st, ck, sk, sx, sy, r, rel, axis, fov, noise):
+    """Noise-free power on the receiver whose axis is at body angle `axis` (cos ck, sin sk), times `noise`:
+    1 / rho^2 of the distance from the receiver to the source, times the far-field response, a triangle of
+    half-width fov about the axis at the source's bearing from the centre (docs/method.md)."""
+    ax, ay = ct * ck - st * sk, st * ck + ct * sk  # the receiver's axis, world frame
+    ux, uy = sx - (x + r * ax), sy - (y + r * ay)
+    rho2 = max(ux * ux + uy * uy, 1e-12)
+    gain = max(1.0 - abs(_wrap(rel - axis)) / fov, 0.0)
+    return gain / rho2 * noise
+
+
+@njit(cache=True, inline="always")
+def _decode(k1, k2, mu1, mu2, step, fov, r, bearing_noise):
+    """Eq. 2 and 4-6 from the two strongest receivers k1, k2 (powers mu1 >= mu2): the board's bearing and range."""
+    # eq. 2: xi = (phi1 mu1 + phi2 mu2) / (mu1 + mu2), interpolated on the circle
+    frac = mu2 / (mu1 + mu2) if mu1 + mu2 > 0.0 else 0.0
+    xi = _wrap(step * k1 + frac * _wrap(step * k2 - step * k1) + bearing_noise)
+    lam_sum, lam_n = 0.0, 0
+    for c in range(2):
+        k, mu_k = (k1, mu1) if c == 0 else (k2, mu2)
+        delta = abs(_wrap(xi - step * k))
+        g = 1.0 - delta / fov
+        if mu_k > 0.0 and g >= MIN_RANGING_GAIN:
+            rho = math.sqrt(g / mu_k)  # distance from signal strength
+            # eq. 4: lambda^2 - 2 r lambda cos|xi - phi_k| + (r^2 - rho^2) = 0, positive root
+            sd = r * _sin(delta)
+            lam_sum += r * _cos(delta) + math.sqrt(max(rho * rho - sd * sd, 0.0))
+            lam_n += 1
+    return (lam_sum / lam_n + r if lam_n else np.nan), xi  # eq. 5-6: the mean, d = lambda + r
+
+
+@njit(cache=True)
+def _axes(k_n):  # pragma: no cover - compiled
+    step = TWO_PI / k_n
+    cos_k, sin_k = np.empty(k_n), np.empty(k_n)
+    for k in range(k_n):
+        cos_k[k], sin_k[k] = _cos(step * k), _sin(step * k)
+    return step, cos_k, sin_k
+
+
 @njit(cache=True)
 def board_two(rx_pose, tx_xy, r, k_n, fov, z, bearing_sigma, power_sigma):  # pragma: no cover - compiled
     """Range and bearing of each packet by the analytic board (docs/method.md, "The range-and-bearing board
     model") when a receiver's response is one receiver spacing wide: only the two receivers either side of
     the source's bearing see it. z[:, 0] and z[:, 1] are those two receivers' power noise, z[:, 2] the
-    bearing noise (standard normal draws)."""
+    bearing noise (standard normal draws). Noise-free, the same numbers as `board_general`."""
     m = rx_pose.shape[0]
-    out_range = np.empty(m)
-    out_bearing = np.empty(m)
-    step = TWO_PI / k_n
-    cos_k, sin_k = np.cos(step * np.arange(k_n)), np.sin(step * np.arange(k_n))  # receiver axes, body frame
+    out_range, out_bearing = np.empty(m), np.empty(m)
+    step, cos_k, sin_k = _axes(k_n)
     for p in range(m):
-        x, y, th = rx_pose[p, 0], rx_pose[p, 1], rx_pose[p, 2]
-        dx, dy = x - tx_xy[p, 0], y - tx_xy[p, 1]
-        d = max(math.sqrt(dx * dx + dy * dy), 1e-12)
-        sx, sy = tx_xy[p, 0] + r * dx / d, tx_xy[p, 1] + r * dy / d  # the rim of the emitter facing me
-        rel = (math.atan2(sy - y, sx - x) - th) % TWO_PI  # its bearing from my centre, body frame
+        x, y, th, sx, sy, rel = _source(rx_pose, tx_xy, p, r)
         k_lo = int(rel / step) % k_n
-        ct, st = math.cos(th), math.sin(th)
-        mu = (0.0, 0.0)
-        for c in range(2):
-            k = (k_lo + c) % k_n
-            ax, ay = ct * cos_k[k] - st * sin_k[k], st * cos_k[k] + ct * sin_k[k]  # the receiver's axis, world
-            ux, uy = sx - (x + r * ax), sy - (y + r * ay)
-            rho2 = max(ux * ux + uy * uy, 1e-12)
-            # far-field response at the centre's bearing: a triangle of half-width fov about the axis
-            gain = max(1.0 - abs(_wrap(rel - step * k)) / fov, 0.0)
-            power = gain / rho2 * math.exp(power_sigma * z[p, c])
-            mu = (power, mu[1]) if c == 0 else (mu[0], power)
         k_hi = (k_lo + 1) % k_n
+        ct, st = _cos(th), _sin(th)
+        mu_lo = _power(x, y, ct, st, cos_k[k_lo], sin_k[k_lo], sx, sy, r, rel, step * k_lo, fov,
+                       _exp(power_sigma * z[p, 0]))  # fmt: skip
+        mu_hi = _power(x, y, ct, st, cos_k[k_hi], sin_k[k_hi], sx, sy, r, rel, step * k_hi, fov,
+                       _exp(power_sigma * z[p, 1]))  # fmt: skip
         # the two strongest: by power, a tie to the lower receiver index
-        hi_first = mu[1] > mu[0] or (mu[1] == mu[0] and k_hi < k_lo)
-        k1, k2 = (k_hi, k_lo) if hi_first else (k_lo, k_hi)
-        mu1, mu2 = (mu[1], mu[0]) if hi_first else (mu[0], mu[1])
-        # eq. 2: xi = (phi1 mu1 + phi2 mu2) / (mu1 + mu2), interpolated on the circle (adjacent receivers)
-        frac = mu2 / (mu1 + mu2) if mu1 + mu2 > 0.0 else 0.0
-        phi1 = step * k1
-        gap = -step if hi_first else step
-        xi = _wrap(phi1 + frac * gap + bearing_sigma * z[p, 2])
-        lam_sum, lam_n = 0.0, 0
-        for k, mu_k in ((k1, mu1), (k2, mu2)):
-            delta = abs(_wrap(xi - step * k))
-            g = 1.0 - delta / fov
-            if mu_k > 0.0 and g >= MIN_RANGING_GAIN:
-                rho = math.sqrt(g / mu_k)  # distance from signal strength
-                # eq. 4: lambda^2 - 2 r lambda cos|xi - phi_k| + (r^2 - rho^2) = 0, positive root
-                sd = r * math.sin(delta)
-                lam_sum += r * math.cos(delta) + math.sqrt(max(rho * rho - sd * sd, 0.0))
-                lam_n += 1
-        out_range[p] = lam_sum / lam_n + r if lam_n else np.nan  # eq. 5-6: the mean, d = lambda + r
-        out_bearing[p] = xi
+        if mu_hi > mu_lo or (mu_hi == mu_lo and k_hi < k_lo):
+            out_range[p], out_bearing[p] = _decode(k_hi, k_lo, mu_hi, mu_lo, step, fov, r, bearing_sigma * z[p, 2])
+        else:
+            out_range[p], out_bearing[p] = _decode(k_lo, k_hi, mu_lo, mu_hi, step, fov, r, bearing_sigma * z[p, 2])
     return out_range, out_bearing
+
+
+@njit(cache=True)
+def board_general(rx_pose, tx_xy, r, k_n, fov, z_power, z_bearing, bearing_sigma, power_sigma):  # pragma: no cover
+    """Range and bearing of each packet by the analytic board with any number of receivers and any response
+    width: every receiver's power (z_power[p, k] its noise), the two strongest (a tie to the lower index),
+    eq. 2 and 4-6 (z_bearing[p] the bearing noise)."""
+    m = rx_pose.shape[0]
+    out_range, out_bearing = np.empty(m), np.empty(m)
+    step, cos_k, sin_k = _axes(k_n)
+    for p in range(m):
+        x, y, th, sx, sy, rel = _source(rx_pose, tx_xy, p, r)
+        ct, st = _cos(th), _sin(th)
+        k1, k2, mu1, mu2 = -1, -1, -1.0, -1.0
+        for k in range(k_n):
+            noise = _exp(power_sigma * z_power[p, k])
+            mu = _power(x, y, ct, st, cos_k[k], sin_k[k], sx, sy, r, rel, step * k, fov, noise)
+            if mu > mu1:
+                k2, mu2, k1, mu1 = k1, mu1, k, mu
+            elif mu > mu2:
+                k2, mu2 = k, mu
+        out_range[p], out_bearing[p] = _decode(k1, k2, mu1, mu2, step, fov, r, bearing_sigma * z_bearing[p])
+    return out_range, out_bearing
+
+
+@njit(cache=True)
+def integrate_unicycle(pose, v, w, dt):  # pragma: no cover - compiled
+    """Eq. 1 integrated exactly over dt for constant (v, w) per robot; headings wrapped to (-pi, pi]."""
+    n = pose.shape[0]
+    out = np.empty_like(pose)
+    for i in range(n):
+        x, y, th = pose[i, 0], pose[i, 1], pose[i, 2]
+        dth = w[i] * dt
+        if abs(dth) < 1e-9:  # a straight line: the arc's limit
+            dx, dy = v[i] * dt * _cos(th + 0.5 * dth), v[i] * dt * _sin(th + 0.5 * dth)
+        else:
+            dx = v[i] / w[i] * (_sin(th + dth) - _sin(th))
+            dy = -v[i] / w[i] * (_cos(th + dth) - _cos(th))
+        out[i, 0], out[i, 1], out[i, 2] = x + dx, y + dy, _wrap(th + dth)
+    return out
+
+
+@njit(cache=True, inline="always")
+def _interp(x, xp, fp):
+    """fp at x, linear between the points xp (increasing), the end values beyond them."""
+    if x <= xp[0]:
+        return fp[0]
+    last = len(xp) - 1
+    if x >= xp[last]:
+        return fp[last]
+    j = np.searchsorted(xp, x, side="right") - 1
+    return fp[j] + (x - xp[j]) * ((fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j]))
+
+
+@njit(cache=True)
+def real_board_gaps(gap_cm, table_gap, table_mu, table_sigma, z, cal_a, cal_b):  # pragma: no cover - compiled
+    """The real board's measured gaps (cm) for true gaps: a lognormal power exp(mu + sigma z) with mu and sigma
+    interpolated in the table at the true gap, turned back by the calibration curve gap = exp(a + b P)."""
+    out = np.empty(len(gap_cm))
+    for p in range(len(gap_cm)):
+        mu = _interp(gap_cm[p], table_gap, table_mu)
+        sigma = _interp(gap_cm[p], table_gap, table_sigma)
+        out[p] = _exp(cal_a + cal_b * _exp(mu + sigma * z[p]))
+    return out
+
+
+@njit(cache=True)
+def box_muller(u):  # pragma: no cover - compiled
+    """Standard normals from uniforms in [0, 1), two from each pair: sqrt(-2 log(1 - u0)) (cos, sin)(2 pi u1)."""
+    out = np.empty(len(u))
+    for q in range(len(u) // 2):
+        radius = math.sqrt(-2.0 * _log(1.0 - u[2 * q]))
+        angle = TWO_PI * u[2 * q + 1]
+        out[2 * q], out[2 * q + 1] = radius * _cos(angle), radius * _sin(angle)
+    return out
+
+
+@njit(cache=True)
+def neg_log_1m(u):  # pragma: no cover - compiled
+    """-log(1 - u) of uniforms in [0, 1): unit exponential draws."""
+    out = np.empty(len(u))
+    for q in range(len(u)):
+        out[q] = -_log(1.0 - u[q])
+    return out
+
+
+@njit(cache=True)
+def partial_shuffle(n, k, u):  # pragma: no cover - compiled
+    """k distinct indices of range(n), increasing, from k uniforms: the first k places of a Fisher-Yates shuffle."""
+    idx = np.arange(n)
+    for q in range(k):
+        j = min(q + int(u[q] * (n - q)), n - 1)
+        idx[q], idx[j] = idx[j], idx[q]
+    return np.sort(idx[:k])
+
+
+@njit(cache=True)
+def power_of_ratio(d, scale, k):  # pragma: no cover - compiled
+    """(d / scale)^k for k > 0, elementwise: exp(k log(d / scale)), 0 at d = 0."""
+    out = np.empty(len(d))
+    for q in range(len(d)):
+        x = d[q] / scale
+        out[q] = _exp(k * _log(x)) if x > 0.0 else 0.0
+    return out
+
+
+@njit(cache=True)
+def heading_sums(theta, members):  # pragma: no cover - compiled
+    """sum cos(theta) and sum sin(theta) over the robots `members`, in their order."""
+    sc, ss = 0.0, 0.0
+    for q in range(len(members)):
+        sc += _cos(theta[members[q]])
+        ss += _sin(theta[members[q]])
+    return sc, ss
 
 
 @njit(cache=True)
@@ -140,15 +294,13 @@ def close_pairs(xy, radius):  # pragma: no cover - compiled
 @njit(cache=True)
 def resolve_contacts(xy, min_d, iterations):  # pragma: no cover - compiled
     """Overlapping bodies pushed apart symmetrically, half each, every pair of a round from the positions at
-    its start, for up to `iterations` rounds; returns the new positions and every pair found in contact.
-    Pairs are looked for among those within 2 min_d, found again once a body has moved min_d / 2 since: a
-    pair further apart cannot have come into contact before then."""
+    its start, for up to `iterations` rounds; returns the new positions. Pairs are looked for among those
+    within 2 min_d, found again once a body has moved min_d / 2 since: a pair further apart cannot have come
+    into contact before then."""
     xy = xy.copy()
     n = xy.shape[0]
     ci, cj = close_pairs(xy, 2.0 * min_d)
     anchor = xy.copy()  # where the bodies were when the candidates were found
-    found_i, found_j = np.empty(0, np.int64), np.empty(0, np.int64)
-    touched = np.zeros(len(ci), np.bool_)
     for _ in range(iterations):
         moved = xy.copy()
         any_contact = False
@@ -158,7 +310,6 @@ def resolve_contacts(xy, min_d, iterations):  # pragma: no cover - compiled
             if dx * dx + dy * dy >= min_d * min_d:
                 continue
             any_contact = True
-            touched[p] = True
             dist = math.sqrt(dx * dx + dy * dy)
             nx, ny = (dx / dist, dy / dist) if dist > 1e-12 else (1.0, 0.0)
             push = 0.5 * (min_d - dist + 1e-9)
@@ -171,13 +322,12 @@ def resolve_contacts(xy, min_d, iterations):  # pragma: no cover - compiled
         xy = moved
         far = 0.0
         for a in range(n):
-            far = max(far, (xy[a, 0] - anchor[a, 0]) ** 2 + (xy[a, 1] - anchor[a, 1]) ** 2)
+            ex, ey = xy[a, 0] - anchor[a, 0], xy[a, 1] - anchor[a, 1]
+            far = max(far, ex * ex + ey * ey)
         if far > 0.25 * min_d * min_d:  # some body moved min_d / 2: look for the candidates again
-            found_i, found_j = np.concatenate((found_i, ci[touched])), np.concatenate((found_j, cj[touched]))
             ci, cj = close_pairs(xy, 2.0 * min_d)
-            touched = np.zeros(len(ci), np.bool_)
             anchor = xy.copy()
-    return xy, np.concatenate((found_i, ci[touched])), np.concatenate((found_j, cj[touched]))
+    return xy
 
 
 @njit(cache=True)

@@ -20,17 +20,9 @@ def wheel_speeds_to_unicycle(
 
 def integrate_unicycle(pose: np.ndarray, v: np.ndarray, w: np.ndarray, dt: float) -> np.ndarray:
     # eq. 1: x' = v cos th, y' = v sin th, th' = w, integrated exactly over dt for constant (v, w)
-    x, y, th = pose[:, 0], pose[:, 1], pose[:, 2]
-    dth = w * dt
-    small = np.abs(dth) < 1e-9
-    safe_w = np.where(small, 1.0, w)
-    dx = np.where(small, v * dt * np.cos(th + 0.5 * dth), v / safe_w * (np.sin(th + dth) - np.sin(th)))
-    dy = np.where(small, v * dt * np.sin(th + 0.5 * dth), -v / safe_w * (np.cos(th + dth) - np.cos(th)))
-    out = np.empty_like(pose)
-    out[:, 0] = x + dx
-    out[:, 1] = y + dy
-    out[:, 2] = np.angle(np.exp(1j * (th + dth)))
-    return out
+    return kernels.integrate_unicycle(np.ascontiguousarray(pose, dtype=np.float64),
+                                      np.ascontiguousarray(v, dtype=np.float64),
+                                      np.ascontiguousarray(w, dtype=np.float64), float(dt))  # fmt: skip
 
 
 def close_pairs(xy: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
@@ -38,9 +30,16 @@ def close_pairs(xy: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
     return kernels.close_pairs(np.ascontiguousarray(xy, dtype=np.float64), float(radius))
 
 
-def resolve_contacts(
-    xy: np.ndarray, robot_radius: float, iterations: int = 8
-) -> tuple[np.ndarray, set[tuple[int, int]]]:
-    """Push overlapping bodies apart symmetrically; returns new positions and the pairs in contact."""
-    out, i, j = kernels.resolve_contacts(np.ascontiguousarray(xy, dtype=np.float64), 2.0 * robot_radius, iterations)
-    return out, set(zip(i.tolist(), j.tolist(), strict=True))
+CONTACT_GAP_M = 1e-4  # bodies closer than this (0.1 mm) at the end of a tick touch: the contacts counted
+
+
+def resolve_contacts(xy: np.ndarray, robot_radius: float, iterations: int = 8) -> np.ndarray:
+    """Push overlapping bodies apart symmetrically; returns the new positions."""
+    return kernels.resolve_contacts(np.ascontiguousarray(xy, dtype=np.float64), 2.0 * robot_radius, iterations)
+
+
+def touching(xy: np.ndarray, robot_radius: float) -> set[tuple[int, int]]:
+    """The pairs (i < j) whose bodies touch: centres within 2r + CONTACT_GAP_M (what a reader of the trajectory
+    counts as a contact, and what the summary's collisions and contact_ticks count)."""
+    i, j = close_pairs(xy, 2.0 * robot_radius + CONTACT_GAP_M)
+    return set(zip(i.tolist(), j.tolist(), strict=True))

@@ -10,11 +10,13 @@ carry on); membership unchanged over the last 20 s; mean |w| < 0.1 rad/s over th
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from support import detmath
 from world import kernels
 from world.kinematics import close_pairs
 
@@ -44,16 +46,25 @@ def groups_from_labels(labels: np.ndarray) -> list[list[int]]:
     return [out[k] for k in sorted(out)]
 
 
+def _heading_sums(theta: np.ndarray) -> tuple[float, float]:
+    """sum cos and sum sin of the headings, in order, by the deterministic functions (world/kernels.py)."""
+    theta = np.ascontiguousarray(theta, dtype=np.float64).ravel()
+    return kernels.heading_sums(theta, np.arange(len(theta)))
+
+
 def mean_heading(theta: np.ndarray) -> float:
     """Direction of the mean heading vector (radians, world frame): where the flock is going."""
-    return float(np.arctan2(np.sin(theta).mean(), np.cos(theta).mean()))
+    sc, ss = _heading_sums(theta)
+    return detmath.atan2(ss, sc)
 
 
 def polarization(theta: np.ndarray) -> float:
     """|mean of e^{i theta}|: 1 when all headings agree, about 0 when random."""
-    if len(theta) == 0:
+    n = len(theta)
+    if n == 0:
         return float("nan")
-    return float(np.abs(np.exp(1j * np.asarray(theta)).mean()))
+    sc, ss = _heading_sums(theta)
+    return math.hypot(sc / n, ss / n)
 
 
 def min_separation_deg(headings_deg: list[float]) -> float:
@@ -148,10 +159,10 @@ def geometry_at(pose: np.ndarray, dt: float, t: float, stimulated: list[int] | N
     if not 0 <= k < len(pose):
         return out
     theta = pose[k, :, 2]
-    out["flock_heading_at_t_on_deg"] = float(np.degrees(mean_heading(theta)))
+    out["flock_heading_at_t_on_deg"] = math.degrees(mean_heading(theta))
     if stimulated is not None and len(stimulated) == 2:
         a, b = stimulated
-        out["stimulated_separation_m"] = float(np.hypot(*(pose[k, a, :2] - pose[k, b, :2])))
+        out["stimulated_separation_m"] = math.hypot(*(pose[k, a, :2] - pose[k, b, :2]).tolist())
     return out
 
 
@@ -192,7 +203,7 @@ def evaluate_split(
     final = labels[-1]
     final_groups = groups_from_labels(final)
     final_pol = [polarization(theta[-1][g]) for g in final_groups]
-    headings = [float(np.degrees(mean_heading(theta[-1][g]))) for g in final_groups]
+    headings = [math.degrees(mean_heading(theta[-1][g])) for g in final_groups]
 
     have_on = k_on <= ticks
     pol_on = polarization(theta[k_on]) if have_on else None
@@ -205,7 +216,7 @@ def evaluate_split(
     stable_last_s = (ticks - stable_from) * dt
 
     w_ticks = max(1, int(round(OMEGA_WINDOW_S / dt)))
-    mean_w = float(np.abs(omega[-w_ticks:]).mean()) if omega.size else 0.0
+    mean_w = math.fsum(np.abs(omega[-w_ticks:]).ravel().tolist()) / omega[-w_ticks:].size if omega.size else 0.0
 
     split_time = None
     if stimulated and have_on and len(stimulated) >= 2:

@@ -20,24 +20,25 @@ from __future__ import annotations
 import math
 
 from bus_schema.messages import Payload
+from support import detmath
 from support.typed_toml import ConfigError
 
 C_BITS, A_BITS, BEARING_BITS = 8, 6, 8
 C_MIN, C_MAX = 0.01, 1e8
-_C_STEP = math.log(C_MAX / C_MIN) / (2**C_BITS - 2)  # codes 1 .. 255 span C_MIN .. C_MAX; 0 is zero
+_C_STEP = detmath.log(C_MAX / C_MIN) / ((1 << C_BITS) - 2)  # codes 1 .. 255 span C_MIN .. C_MAX; 0 is zero
 
 
 def quantise_c(c: float) -> float:
     """c on the board's logarithmic scale (code 0: zero)."""
     if c < C_MIN:
         return 0.0
-    code = min(round(math.log(c / C_MIN) / _C_STEP), 2**C_BITS - 2)
-    return C_MIN * math.exp(code * _C_STEP)
+    code = min(round(detmath.log(c / C_MIN) / _C_STEP), (1 << C_BITS) - 2)
+    return C_MIN * detmath.exp(code * _C_STEP)
 
 
 def quantise_angle(angle: float, bits: int) -> float:
     """An angle on a circle of 2^bits steps, wrapped to (-pi, pi]."""
-    steps = 2**bits
+    steps = 1 << bits
     q = round(angle / (2.0 * math.pi) * steps) % steps
     a = q * 2.0 * math.pi / steps
     return a - 2.0 * math.pi if a > math.pi else a
@@ -49,7 +50,7 @@ class PayloadBudget:
 
     def __init__(self, robots: int, payload_bytes: int) -> None:
         self.bytes = payload_bytes
-        self.id_bits = max(1, math.ceil(math.log2(robots + 1)))
+        self.id_bits = max(1, robots.bit_length())  # ceil(log2(robots + 1)), in integers
         self.header_bits = C_BITS + A_BITS + self.id_bits
         self.entries = (8 * payload_bytes - self.header_bits) // (self.id_bits + BEARING_BITS)
         if payload_bytes and self.entries < 0:
@@ -69,11 +70,11 @@ class PayloadBudget:
             bearings = (bearings + bearings)[start : start + k]
             self._next[sender] = start + k
         ax, ay = p.a
-        angle = quantise_angle(math.atan2(ay, ax), A_BITS) if (ax, ay) != (0.0, 0.0) else 0.0
+        angle = quantise_angle(detmath.atan2(ay, ax), A_BITS) if (ax, ay) != (0.0, 0.0) else 0.0
         return Payload(
             c=quantise_c(p.c),
             w=0.0,
-            a=(math.cos(angle), math.sin(angle)),
+            a=(detmath.cos(angle), detmath.sin(angle)),
             bearings=tuple((rid, quantise_angle(b, BEARING_BITS)) for rid, b in bearings),
             partner=p.partner,
         )

@@ -18,10 +18,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from support.typed_toml import ConfigError
+from world import kernels
+
+if TYPE_CHECKING:
+    from world.draws import Draws
 
 # the board's calibration curve, power -> gap (cm): gap = exp(A + B P), from the same plugin
 CALIBRATION_A = 9.06422181283387
@@ -37,25 +42,27 @@ class RangeTable:
     sigma: np.ndarray
     offset_m: float = 0.07  # centre distance at which the table's gap is 0: two 3.5 cm e-puck radii
 
-    def draw(self, distance_m: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    def draw(self, distance_m: np.ndarray, draws: Draws) -> np.ndarray:
         """Measured centre distances (m) for true centre distances, one lognormal power draw each."""
-        return self.draw_gap_cm(distance_m, rng) / 100.0 + self.offset_m
+        return self.draw_gap_cm(distance_m, draws) / 100.0 + self.offset_m
 
-    def draw_gap_cm(self, distance_m: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    def draw_gap_cm(self, distance_m: np.ndarray, draws: Draws) -> np.ndarray:
         """The gaps (cm) the board measures for true centre distances: a received power drawn from the table's
         lognormal law at the true gap, turned back into a gap by the calibration curve."""
-        gap = 100.0 * (np.asarray(distance_m) - self.offset_m)
-        mu = np.interp(gap, self.gap_cm, self.mu)  # clamped at both ends, as the plugin's interpolation
-        sigma = np.interp(gap, self.gap_cm, self.sigma)
-        power = np.exp(mu + sigma * rng.standard_normal(gap.shape))
-        return np.exp(CALIBRATION_A + CALIBRATION_B * power)
+        gap = 100.0 * (np.asarray(distance_m, dtype=np.float64) - self.offset_m)
+        return self._gaps(gap, draws.normals(gap.shape))
 
     def quantiles(self, distance_m: float, z: float) -> float:
         """The measured centre distance at z standard deviations of the power draw (z > 0: a stronger power,
         a shorter range): the band a user can read the noise from."""
-        gap = 100.0 * (distance_m - self.offset_m)
-        mu, sigma = np.interp(gap, self.gap_cm, self.mu), np.interp(gap, self.gap_cm, self.sigma)
-        return float(np.exp(CALIBRATION_A + CALIBRATION_B * np.exp(mu + z * sigma)) / 100.0 + self.offset_m)
+        gap = np.array([100.0 * (distance_m - self.offset_m)])
+        return float(self._gaps(gap, np.array([z]))[0] / 100.0 + self.offset_m)
+
+    def _gaps(self, gap_cm: np.ndarray, z: np.ndarray) -> np.ndarray:
+        # mu and sigma linear between the table's rows, its end rows beyond them, as the plugin's interpolation
+        return kernels.real_board_gaps(np.ascontiguousarray(gap_cm.ravel()), self.gap_cm, self.mu, self.sigma,
+                                       np.ascontiguousarray(z.ravel()), CALIBRATION_A,
+                                       CALIBRATION_B).reshape(gap_cm.shape)  # fmt: skip
 
 
 def load_range_table(path: str, *, offset_m: float, field: str = "rab.range_table") -> RangeTable:
@@ -117,11 +124,13 @@ def occluded(xy: np.ndarray, rx: np.ndarray, tx: np.ndarray, radius: float) -> n
     pk, cand = pk[keep], cand[keep]
     a, b, c = xy[rx_s[pk]], xy[tx_s[pk]], xy[cand]
     ab = b - a
-    length2 = np.maximum((ab * ab).sum(axis=1), 1e-18)
-    s = ((c - a) * ab).sum(axis=1) / length2
+    ca = c - a
+    length2 = np.maximum(ab[:, 0] * ab[:, 0] + ab[:, 1] * ab[:, 1], 1e-18)
+    s = (ca[:, 0] * ab[:, 0] + ca[:, 1] * ab[:, 1]) / length2
     inside = (s > 0.0) & (s < 1.0)  # the third robot lies between the two, not behind either
     closest = a + s[:, None] * ab
-    near = ((c - closest) ** 2).sum(axis=1) < radius * radius
+    off = c - closest
+    near = off[:, 0] * off[:, 0] + off[:, 1] * off[:, 1] < radius * radius
     blocked = np.zeros(m, dtype=bool)
     np.logical_or.at(blocked, pk[inside & near], True)
     hidden[order] = blocked

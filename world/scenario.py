@@ -6,6 +6,7 @@ The default is `world/scenarios/paper.toml`, the paper's experiment; command-lin
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -19,7 +20,7 @@ from world.real_board import load_range_table
 @dataclass(frozen=True, slots=True)
 class RunSection:
     robots: int = bounded(10, min=1, max=5000)
-    seed: int = bounded(0, min=0, max=2**32 - 1)
+    seed: int = bounded(0, min=0, max=0xFFFFFFFF)
     duration_s: float = bounded(120.0, min=0.0, max=1e6)
     dt: float = bounded(0.064, min=MIN_DT, max=MAX_DT, doc="the control period, s: the one owner of it")
 
@@ -211,7 +212,7 @@ PAPER_ROBOTS, PAPER_SQUARE_M = 10, 0.5  # the paper's start: 10 robots uniform i
 
 def paper_square(robots: int) -> float:
     """The side of the square that holds `robots` at the paper's density."""
-    return PAPER_SQUARE_M * (robots / PAPER_ROBOTS) ** 0.5
+    return PAPER_SQUARE_M * math.sqrt(robots / PAPER_ROBOTS)
 
 
 def load_scenario(name_or_path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> Scenario:

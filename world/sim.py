@@ -21,16 +21,17 @@ from bus_schema.platform import EPUCK, Platform
 from bus_schema.rx_batch import PACKET_DTYPE, RxBatch
 from support.typed_toml import ConfigError
 from world.channel import Channel
-from world.kinematics import close_pairs, integrate_unicycle, resolve_contacts, wheel_speeds_to_unicycle
+from world.draws import Draws
+from world.kinematics import close_pairs, integrate_unicycle, resolve_contacts, touching, wheel_speeds_to_unicycle
 from world.metrics import labels_from_pairs, mean_heading, polarization
 from world.payload import PayloadBudget
 from world.rab import RabModel, measure
 from world.real_board import load_range_table, occluded
 from world.scenario import Scenario, load_scenario
-from world.stimulus import edge_robots, in_body_frame
+from world.stimulus import edge_robots, in_body_frame, rotate
 
 
-def initial_poses(n: int, square_m: float, min_sep: float, rng: np.random.Generator) -> np.ndarray:
+def initial_poses(n: int, square_m: float, min_sep: float, rng: Draws) -> np.ndarray:
     """Uniform positions in the square (rejection-sampled to keep `min_sep`), uniform headings."""
     xy = np.empty((n, 2))
     placed = 0
@@ -41,12 +42,13 @@ def initial_poses(n: int, square_m: float, min_sep: float, rng: np.random.Genera
             raise ConfigError(
                 f"init.square_m: cannot place {n} robots {min_sep:g} m apart in a {square_m:g} m square; widen it"
             )
-        cand = rng.uniform(0.0, square_m, size=2)
-        if placed and np.min(np.sum((xy[:placed] - cand) ** 2, axis=1)) < min_sep * min_sep:
+        cand = rng.uniforms_in(0.0, square_m, 2)
+        off = xy[:placed] - cand
+        if placed and np.min(off[:, 0] * off[:, 0] + off[:, 1] * off[:, 1]) < min_sep * min_sep:
             continue
         xy[placed] = cand
         placed += 1
-    theta = rng.uniform(-np.pi, np.pi, size=n)
+    theta = rng.uniforms_in(-np.pi, np.pi, n)
     return np.column_stack([xy - square_m / 2.0, theta])
 
 
@@ -57,8 +59,8 @@ class Counters:
     rejected_messages: int = 0
     late_replies: int = 0
     unranged: int = 0  # frames the board could not range (no receiver within its ranging response, eq. 4)
-    collisions: int = 0  # new body contacts (pair that was not touching at the previous tick)
-    contact_ticks: int = 0  # pair-ticks spent in contact
+    collisions: int = 0  # new body contacts: pairs touching (kinematics.touching) that were not at the last tick
+    contact_ticks: int = 0  # pair-ticks spent touching
     missed_by_robot: dict[int, int] = field(default_factory=dict)
 
 
@@ -73,9 +75,7 @@ class World:
         # one stream each, so that changing one model moves no other's draws (a stream added later is spawned
         # after the others: the first ones keep their numbers)
         seeds = np.random.SeedSequence(scenario.run.seed).spawn(5)
-        self._rng_init, self._rng_rab, self._rng_chan, rng_links, self._rng_odo = (
-            np.random.default_rng(s) for s in seeds
-        )
+        self._rng_init, self._rng_rab, self._rng_chan, rng_links, self._rng_odo = (Draws(s) for s in seeds)
         self.pose = initial_poses(self.n, scenario.square_m, scenario.init.min_separation_m, self._rng_init)
         self.tick = 0
         self.rab = RabModel(
@@ -100,7 +100,7 @@ class World:
         self.budget = PayloadBudget(self.n, ch.payload_bytes)
         self.view_robots: frozenset[int] = frozenset()  # robots asked each tick for their View (the recording's)
         # one-way links: each sender's range, drawn once per run (all R when range_spread = 0)
-        self.tx_range = platform.sensing_radius_m * (1.0 + ch.range_spread * rng_links.uniform(-1.0, 1.0, self.n))
+        self.tx_range = platform.sensing_radius_m * (1.0 + ch.range_spread * rng_links.uniforms_in(-1.0, 1.0, self.n))
         self.counters = Counters(missed_by_robot={i: 0 for i in range(self.n)})
         self._cmd = np.zeros((self.n, 2))  # last wheel command (rpm), per robot
         self._streak = np.zeros(self.n, dtype=np.int64)  # consecutive missed ticks
@@ -163,7 +163,7 @@ class World:
         tx_idx = np.concatenate([j, i])
         on = broadcasting[tx_idx]
         if self.tx_range.min() < reach:  # one-way links: each sender's own range (pairs are within the longest)
-            on &= np.linalg.norm(xy[rx_idx] - xy[tx_idx], axis=1) <= self.tx_range[tx_idx]
+            on &= self._distance(rx_idx, tx_idx) <= self.tx_range[tx_idx]
         if self.scenario.rab.occlusion:  # a third body between the two (silent robots block light too)
             on &= ~occluded(xy, rx_idx, tx_idx, self.platform.robot_radius_m)
         if not on.all():
@@ -215,7 +215,7 @@ class World:
 
     def _distance(self, rx_idx: np.ndarray, tx_idx: np.ndarray) -> np.ndarray:
         d = self.pose[rx_idx, :2] - self.pose[tx_idx, :2]
-        return np.sqrt((d * d).sum(axis=1))
+        return np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
 
     def _measure_on_arrival(
         self, receivers: np.ndarray, arrived: np.ndarray, tick: int
@@ -251,8 +251,7 @@ class World:
         "Which robots sense the stimulus")."""
         if self.scenario.stimulus.frame == "flock":
             h = mean_heading(self.pose[:, 2])
-            c, s = np.cos(h), np.sin(h)
-            self._stim_vectors = self._stim_vectors @ np.array([[c, s], [-s, c]])  # each row rotated by +h
+            self._stim_vectors = np.array([rotate(v, h) for v in self._stim_vectors.tolist()]).reshape(-1, 2)
         if self.stimulated is None:
             self.stimulated = edge_robots(self.pose[:, :2], self._stim_vectors)
         self._stimulus_placed = True
@@ -285,16 +284,16 @@ class World:
                 self._payloads[rid] = Payload()
         v, w = wheel_speeds_to_unicycle(self._cmd[:, 0], self._cmd[:, 1], self.platform)
         moved = integrate_unicycle(self.pose, v, w, self.dt)
-        xy, touching = resolve_contacts(moved[:, :2], self.platform.robot_radius_m)
-        moved[:, :2] = xy
-        self.counters.collisions += len(touching - self._touching)
-        self.counters.contact_ticks += len(touching)
-        self._touching = touching
+        moved[:, :2] = resolve_contacts(moved[:, :2], self.platform.robot_radius_m)
+        now_touching = touching(moved[:, :2], self.platform.robot_radius_m)
+        self.counters.collisions += len(now_touching - self._touching)
+        self.counters.contact_ticks += len(now_touching)
+        self._touching = now_touching
         # wheel odometry: what the wheels turned, not where the robot ended up after a contact
         slip = self.scenario.odometry.slip_sigma
         if slip > 0.0:  # each wheel's measured travel off by its own slip (docs/robustness.md, "The models")
             vl, vr = v - 0.5 * w * self.platform.wheel_base_m, v + 0.5 * w * self.platform.wheel_base_m
-            ml, mr = np.stack([vl, vr]) * (1.0 + slip * self._rng_odo.standard_normal((2, self.n)))
+            ml, mr = np.stack([vl, vr]) * (1.0 + slip * self._rng_odo.normals((2, self.n)))
             self._odometry[:, 0] = 0.5 * (ml + mr) * self.dt
             self._odometry[:, 1] = (mr - ml) / self.platform.wheel_base_m * self.dt
         else:

@@ -223,7 +223,8 @@ def test_a_run_is_made_again_from_its_summary_bit_for_bit(cli, tmp_path):
     s = json.loads((first / "summary.json").read_text())
     p = s["provenance"]
     assert p["versions"]["swarmsplit"] and p["versions"]["numpy"] and p["versions"]["eclipse-zenoh"]
-    assert p["numerics"].startswith(platform.machine()) and f"numpy {np.__version__}" in p["numerics"]
+    assert p["numerics"] == platform.machine() and p["cpu"]["numpy_simd"]
+    assert p["environment"]["packages"]["numpy"] == np.__version__ and "matches_lock" in p["environment"]
     assert "--set controller.weights.beta=4" in p["command_line"] and p["commit"] is not None
     assert s["scenario_config"]["channel"]["loss"] == 0.1 and s["controller_config"]["weights"]["beta"] == 4.0
     again = tmp_path / "again"
@@ -235,12 +236,12 @@ def test_a_run_is_made_again_from_its_summary_bit_for_bit(cli, tmp_path):
     assert (again / "scenario.toml").exists() and (again / "preset.toml").exists()
     assert "may differ" not in r.stderr  # the same code on the same class of machine: nothing to warn of
     # made on another class of machine (docs/architecture.md, "Determinism"): the replay says it may differ
-    s["provenance"]["numerics"] = "aarch64 ASIMD numpy 0 numba 0"
+    s["provenance"]["numerics"] = "aarch64"
     (tmp_path / "elsewhere.json").write_text(json.dumps(s))
     r = cli.run("run", "--from", str(tmp_path / "elsewhere.json"), "--transport", "inproc", "--quiet", "--no-record",
                 "--out", str(tmp_path / "elsewhere"))  # fmt: skip
     assert r.returncode == 0, r.stderr[-2000:]
-    assert f"made on aarch64 ASIMD numpy 0 numba 0, this machine is {platform.machine()}" in r.stderr
+    assert f"made on aarch64, this machine is {platform.machine()}" in r.stderr
     bad = cli.run("run", "--from", str(first / "summary.json"), "--seed", "5", "--out", str(tmp_path / "x"))
     assert bad.returncode == 2 and "--from runs a run again as it was" in bad.stderr
     missing = cli.run("run", "--from", str(tmp_path / "nope.json"), "--out", str(tmp_path / "y"))

@@ -80,3 +80,66 @@ def test_a_robot_process_loads_neither_numpy_nor_rerun_nor_numba(module):
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, cwd=ROOT)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "[]"
+
+
+# ------------------------------------------------------------------ numerics that do not depend on the CPU
+
+# A run's path: everything that moves a bit of a trajectory or a summary (the recording only draws, and is not).
+RUN_PATH = ("agents", "world", "bus_schema")
+NOT_RUN_PATH = {"world/recording.py"}
+# functions whose last bit the C library or numpy picks by the CPU (docs/architecture.md, "Determinism"); the run's
+# path calls support/detmath.py's instead
+TRANSCENDENTAL = {"sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "asinh", "acosh",
+                  "atanh", "exp", "expm1", "exp2", "log", "log1p", "log2", "log10", "pow", "cbrt", "erf", "erfc",
+                  "gamma", "lgamma"}  # fmt: skip
+NUMPY_ONLY = {"arcsin", "arccos", "arctan", "arctan2", "power", "float_power", "hypot", "angle", "interp", "dot",
+              "matmul", "inner", "vdot", "einsum", "tensordot", "mean", "average", "std", "var", "linalg", "sinc",
+              "logaddexp", "deg2rad", "rad2deg"}  # fmt: skip
+GENERATOR_DRAWS = {"standard_normal", "normal", "exponential", "choice", "integers", "default_rng", "lognormal",
+                   "permutation", "shuffle", "gamma", "beta", "poisson", "binomial"}  # fmt: skip
+
+
+def cpu_dependent_numerics(path: Path) -> list[str]:
+    """Every place in `path` that computes a float in a way whose last bit may depend on the CPU, numpy's SIMD
+    level or the version of numpy or Python: the C library's elementary functions through math or numpy, `**`
+    and pow, matrix products, numpy's float reductions and Generator distributions, and the builtin sum of
+    floats (compensated from Python 3.12 on)."""
+    out = []
+    name = path.relative_to(ROOT).as_posix() if path.is_relative_to(ROOT) else path.name
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        where = f"{name}:{getattr(node, 'lineno', 0)}"
+        if isinstance(node, ast.BinOp) and isinstance(node.op, ast.Pow | ast.MatMult):
+            out.append(f"{where} {'**' if isinstance(node.op, ast.Pow) else '@'}")
+        elif isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name):
+            base, name = node.value.id, node.attr
+            if base == "math" and name in TRANSCENDENTAL:
+                out.append(f"{where} math.{name}")
+            elif base in ("np", "numpy") and name in TRANSCENDENTAL | NUMPY_ONLY:
+                out.append(f"{where} np.{name}")
+        elif isinstance(node, ast.Attribute) and node.attr in GENERATOR_DRAWS | {"mean"}:
+            out.append(f"{where} .{node.attr}")
+        elif isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id in ("pow", "sum"):
+            out.append(f"{where} {node.func.id}()")
+        elif isinstance(node, ast.ImportFrom) and node.module in ("math", "numpy") and node.level == 0:
+            out += [f"{where} from {node.module} import {a.name}" for a in node.names if a.name in TRANSCENDENTAL]
+    return out
+
+
+def test_nothing_on_a_runs_path_computes_a_float_the_cpu_can_change():
+    bad = []
+    for package in RUN_PATH:
+        for path in sources(package):
+            if path.relative_to(ROOT).as_posix() not in NOT_RUN_PATH:
+                bad += cpu_dependent_numerics(path)
+    assert bad == [], "use support/detmath.py, products and ordered loops (docs/architecture.md, 'Determinism')"
+
+
+def test_the_numerics_checker_sees_each_kind_of_cpu_dependent_float(tmp_path):
+    sneaky = tmp_path / "m.py"
+    sneaky.write_text("import math\nimport numpy as np\nfrom math import exp\n"
+                      "a = math.sin(1.0) + np.arctan2(1, 2) + 2.0 ** 0.5 + pow(2, 3) + sum([0.1, 0.2])\n"
+                      "b = np.ones(2) @ np.ones(2) + np.ones(3).mean()\n"
+                      "c = np.random.default_rng(0).standard_normal(3)\n")  # fmt: skip
+    found = {item.split(" ", 1)[1] for item in cpu_dependent_numerics(sneaky)}
+    assert found == {"math.sin", "np.arctan2", "**", "pow()", "sum()", "@", ".mean", ".default_rng",
+                     ".standard_normal", "from math import exp"}  # fmt: skip

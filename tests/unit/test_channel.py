@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from world.channel import Channel
+from world.draws import Draws
 from world.scenario import load_scenario
 from world.sim import World
 
@@ -15,7 +16,7 @@ DT = 0.064
 
 
 def channel(**kw) -> Channel:
-    base = dict(loss=0.0, latency_ms=0.0, jitter_ms=0.0, dt=DT, rng=np.random.default_rng(7))
+    base = dict(loss=0.0, latency_ms=0.0, jitter_ms=0.0, dt=DT, rng=Draws(7))
     return Channel(**{**base, **kw})
 
 
@@ -37,9 +38,9 @@ def test_the_receiver_cap_draws_per_receiver_in_order_of_first_arrival_and_keeps
     receivers = np.array([5, 3, 5, 3, 5, 1, 3])
     ch.send(0, np.arange(7), receivers, np.arange(7))
     to, kept = ch.deliver(0)
-    ref = np.random.default_rng(7)  # the same generator: receiver 5 draws first, then 3; 1 is under the cap
-    first = np.sort(ref.choice(3, size=2, replace=False))
-    second = np.sort(ref.choice(3, size=2, replace=False))
+    ref = Draws(7)  # the same stream: receiver 5 draws first, then 3; 1 is under the cap
+    first = ref.subset(3, 2)
+    second = ref.subset(3, 2)
     want = sorted([[0, 2, 4][k] for k in first] + [[1, 3, 6][k] for k in second] + [5])
     assert kept.tolist() == want and to.tolist() == receivers[want].tolist()
     assert ch.counters.collided == 2 and ch.counters.delivered == 5

@@ -83,7 +83,8 @@ def test_the_bound_force_law_gives_eq_12_to_the_last_bit(d, law, units, sigma, k
     x, s = max(d - 2.0 * R, 1e-4), sigma
     if units == "cm":
         x, s = 100.0 * x, 100.0 * s
-    expected = -k_f * (2.0 * s**4 / x**5 - (s**4 if law == "paper" else s**2) / x**3)
+    s2, x3 = s * s, x * x * x  # powers as products: `**` on floats is the C library's pow (docs/architecture.md)
+    expected = -k_f * (2.0 * s2 * s2 / (x3 * x * x) - (s2 * s2 if law == "paper" else s2) / x3)
     kw = dict(law=law, units=units, sigma_m=sigma, k_f=k_f, robot_radius_m=R, min_gap_m=1e-4)
     assert cm.force_law(**kw)(d) == cm.force(d, **kw) == expected
 

@@ -6,16 +6,24 @@ fingerprints, and the numbers in docs/ that depend on them, with the command bes
 
     python -m tests.unit.test_fingerprints --write
 
-A run is bit-identical only among machines of one numerics class (`tools.provenance.numerics`: the CPU's
-SIMD level for numpy, the numpy and numba versions), so the file holds one set of fingerprints per class.
-`--write` adds this machine's class; where the runs of a class the file had changed (a meant change) it drops
-every other class's set, stale with it, so that the test skips there until someone writes it again.
+A run is the same bits on every machine of one numerics class (`tools.provenance.numerics`: the CPU
+architecture; nothing on a run's path depends on the SIMD level, the C library or the numpy and numba versions,
+docs/architecture.md, "Determinism"), so the file holds one set per architecture. `--write` writes this
+machine's; where the runs changed (a meant change) it drops every other class's set, stale with it. A class
+without pins skips on a developer's machine and fails under CI (`CI` or SWARMSPLIT_REQUIRE_SYSTEM set), with
+the command that writes them: the check across commits cannot switch itself off.
+
+The same pins must hold with the CPU's features turned down (`test_..._at_x86_64_v2`): numpy's SIMD dispatch,
+the C library's FMA builds and numba's target all held to x86-64-v2, the lowest level numpy runs on.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import os
+import platform
+import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -63,14 +71,34 @@ def fingerprint(preset: str, scenario: str | None, overrides: dict, out: Path) -
     return h.hexdigest()
 
 
+WRITE = "python -m tests.unit.test_fingerprints --write"
+
+
+def under_ci() -> bool:
+    return (
+        os.environ.get("CI", "").lower() not in ("", "0", "false") or os.environ.get("SWARMSPLIT_REQUIRE_SYSTEM") == "1"
+    )
+
+
 def committed_set() -> dict:
-    """This machine's class of fingerprints, or a skip that names the classes the file has."""
+    """This machine's class of fingerprints; without one, a skip that names the classes the file has, or under CI
+    a failure with the command that writes them."""
     sets, mine = json.loads(FILE.read_text())["sets"], numerics()
     if mine not in sets:
-        pytest.skip(f"no fingerprints for this machine's numerics ({mine}; the file has: "
-                    f"{'; '.join(sorted(sets))}): python -m tests.unit.test_fingerprints --write on a clean main "
-                    "adds them")  # fmt: skip
+        why = (f"no fingerprints for this machine's numerics class {mine!r} (the file has: {'; '.join(sorted(sets))}): "
+               f"`{WRITE}` on a clean main writes them")  # fmt: skip
+        if under_ci():
+            pytest.fail(why)
+        pytest.skip(why)
     return sets[mine]
+
+
+# numpy's dispatch, the C library's ifunc choice and numba's code generation, each held to x86-64-v2
+LOWER_LEVELS = {
+    "x86_64_v2": {"NPY_DISABLE_CPU_FEATURES": "X86_V3 X86_V4 AVX512_ICL AVX512_SPR",
+                  "GLIBC_TUNABLES": "glibc.cpu.hwcaps=-AVX2,-FMA,-AVX,-AVX512F", "NUMBA_CPU_NAME": "x86-64-v2"},
+}  # fmt: skip
+LEVEL_CASES = ("announced-lossy", "calibrated-bursty", "paper-clean", "robust-real_board")
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
@@ -84,14 +112,40 @@ def test_every_presets_runs_are_bit_identical_to_the_committed_fingerprints(case
     )
 
 
+@pytest.mark.parametrize("level", sorted(LOWER_LEVELS))
+def test_the_fingerprints_hold_with_the_cpus_features_turned_down_to_x86_64_v2(level, tmp_path):
+    if platform.machine() != "x86_64":
+        pytest.skip("the levels are x86-64's")
+    committed = committed_set()
+    env = os.environ | LOWER_LEVELS[level] | {"NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    r = subprocess.run([sys.executable, "-m", "tests.unit.test_fingerprints", "--print", *LEVEL_CASES], env=env,
+                       capture_output=True, text=True, timeout=240, cwd=Path(__file__).parents[2])  # fmt: skip
+    assert r.returncode == 0, r.stderr[-3000:]
+    got = json.loads(r.stdout.splitlines()[-1])
+    assert got["simd"] == "X86_V2" and got["numba"] == "x86-64-v2"  # the features were turned down
+    assert got["runs"] == {case: committed["runs"][case] for case in LEVEL_CASES}
+
+
 def test_the_file_names_the_classes_it_was_made_on():
     sets = json.loads(FILE.read_text())["sets"]
     assert sets and all(set(s["runs"]) == set(CASES) and s["cpu"] for s in sets.values())
 
 
+def _print(cases: list[str]) -> None:
+    """The fingerprints of `cases` as one JSON line, with the SIMD level and numba target they were made at."""
+    from tools.provenance import cpu
+
+    with tempfile.TemporaryDirectory() as tmp:
+        runs = {case: fingerprint(*CASES[case], Path(tmp) / case) for case in cases}
+    print(json.dumps({"simd": cpu()["numpy_simd"], "numba": cpu()["numba_target"], "runs": runs}))
+
+
 if __name__ == "__main__":
+    if sys.argv[1:2] == ["--print"] and set(sys.argv[2:]) <= set(CASES):
+        _print(sys.argv[2:] or sorted(CASES))
+        raise SystemExit(0)
     if sys.argv[1:] != ["--write"]:
-        raise SystemExit("usage: python -m tests.unit.test_fingerprints --write")
+        raise SystemExit(f"usage: {WRITE}  |  python -m tests.unit.test_fingerprints --print [CASE...]")
     with tempfile.TemporaryDirectory() as tmp:
         runs = {case: fingerprint(p, sc, o, Path(tmp) / case) for case, (p, sc, o) in sorted(CASES.items())}
     sets = json.loads(FILE.read_text()).get("sets", {}) if FILE.exists() else {}

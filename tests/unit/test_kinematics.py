@@ -8,7 +8,14 @@ import numpy as np
 import pytest
 
 from bus_schema.platform import EPUCK
-from world.kinematics import close_pairs, integrate_unicycle, resolve_contacts, wheel_speeds_to_unicycle
+from world.kinematics import (
+    CONTACT_GAP_M,
+    close_pairs,
+    integrate_unicycle,
+    resolve_contacts,
+    touching,
+    wheel_speeds_to_unicycle,
+)
 
 
 def test_constant_turn_closes_a_full_circle_exactly():
@@ -47,14 +54,15 @@ def test_grid_neighbour_search_equals_brute_force():
     assert got == want
 
 
-def test_resolved_bodies_never_overlap_and_contacts_are_reported():
+def test_resolved_bodies_never_overlap_and_the_touching_pairs_are_those_within_the_contact_gap():
     rng = np.random.default_rng(4)
     xy = rng.uniform(0, 0.2, size=(40, 2))  # far too dense: many overlaps
-    out, touching = resolve_contacts(xy, EPUCK.robot_radius_m, iterations=200)
+    out = resolve_contacts(xy, EPUCK.robot_radius_m, iterations=200)
     d = np.linalg.norm(out[:, None] - out[None], axis=-1) + np.eye(40)
     assert d.min() >= 2 * EPUCK.robot_radius_m - 1e-6
-    assert touching
+    want = {(a, b) for a, b in zip(*np.nonzero(np.triu(d < 2 * EPUCK.robot_radius_m + CONTACT_GAP_M, k=1)),
+                                   strict=True)}  # fmt: skip
+    assert want and touching(out, EPUCK.robot_radius_m) == want
     # separated pairs are left alone
     far = np.array([[0.0, 0.0], [1.0, 0.0]])
-    same, none = resolve_contacts(far, EPUCK.robot_radius_m)
-    assert np.array_equal(same, far) and not none
+    assert np.array_equal(resolve_contacts(far, EPUCK.robot_radius_m), far) and not touching(far, EPUCK.robot_radius_m)

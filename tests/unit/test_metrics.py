@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from world.metrics import evaluate_split, group_labels, groups_from_labels, polarization
 
@@ -29,7 +30,7 @@ def test_a_chain_within_range_is_one_group():
 
 
 def test_polarization_is_one_for_agreement_and_small_for_opposition():
-    assert polarization(np.full(5, 1.2)) == 1.0
+    assert polarization(np.full(5, 1.2)) == pytest.approx(1.0, abs=1e-15)
     assert polarization(np.array([0.0, np.pi])) < 1e-12
 
 

@@ -8,9 +8,16 @@ import numpy as np
 import pytest
 
 from bus_schema.platform import EPUCK
-from world.rab import RabModel, measure, true_range_bearing
+from world.draws import Draws
+from world.rab import RabModel, measure
 
 R = EPUCK.robot_radius_m
+
+
+def true_range_bearing(pose_rx: np.ndarray, xy_tx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Exact centre distance and body-frame bearing."""
+    delta = xy_tx - pose_rx[:, :2]
+    return np.linalg.norm(delta, axis=1), np.angle(np.exp(1j * (np.arctan2(delta[:, 1], delta[:, 0]) - pose_rx[:, 2])))
 
 
 def grid(d: float) -> tuple[np.ndarray, np.ndarray]:
@@ -45,7 +52,7 @@ def test_noise_free_board_is_accurate_over_a_grid_of_poses(d, max_bearing_deg, m
 def test_bearing_noise_has_the_configured_spread():
     model = RabModel(robot_radius_m=R, bearing_noise_deg=5.0)
     pose, xy = grid(0.2)
-    _, brg = measure(model, pose, xy, np.random.default_rng(0))
+    _, brg = measure(model, pose, xy, Draws(0))
     _, tb = true_range_bearing(pose, xy)
     err = np.degrees(np.angle(np.exp(1j * (brg - tb))))
     assert abs(err.mean()) < 0.2
@@ -56,7 +63,7 @@ def test_power_noise_makes_range_error_grow_with_distance():
     model = RabModel(robot_radius_m=R, power_noise_sigma=0.2)
     spread = []
     for d in (0.08, 0.2, 0.4):
-        _, er = errors(model, d, np.random.default_rng(1))
+        _, er = errors(model, d, Draws(1))
         spread.append(er.std())
     assert spread[0] < spread[1] < spread[2]
     # lognormal power with sigma s gives about s/2 relative error in range (mu ~ 1/rho^2)
@@ -84,35 +91,25 @@ def _random_geometry(seed: int, m: int | None = None) -> tuple[np.ndarray, np.nd
 
 
 @pytest.mark.parametrize("seed", range(20))
-def test_the_two_receiver_fast_path_gives_the_general_models_noise_free_numbers(seed):
-    from world.rab import decode, received_power
-
+def test_the_two_receiver_fast_path_gives_the_general_models_noise_free_numbers_to_the_last_bit(seed):
     model = RabModel(robot_radius_m=EPUCK.robot_radius_m, bearing_noise_deg=2.0, power_noise_sigma=0.05)
     pose, xy = _random_geometry(seed)
-    general = decode(model, received_power(model, pose, xy, None), None)
+    general = measure(model, pose, xy, None, general=True)
     fast = measure(model, pose, xy, None)
-    # the same model; the compiled loop rounds some sums in another order (a last-bit difference at most)
-    assert np.allclose(general[0], fast[0], rtol=1e-12, atol=1e-15, equal_nan=True)
-    assert np.allclose(general[1], fast[1], rtol=0, atol=1e-12)
+    assert np.array_equal(general[0], fast[0], equal_nan=True) and np.array_equal(general[1], fast[1])
 
 
 def test_the_fast_paths_noise_has_the_general_models_distribution():
-    from world.rab import decode, received_power
-
     model = RabModel(robot_radius_m=EPUCK.robot_radius_m, bearing_noise_deg=2.0, power_noise_sigma=0.3)
     pose, xy = _random_geometry(7, m=10)
     pose, xy = np.repeat(pose[3:4], 40_000, axis=0), np.repeat(xy[3:4], 40_000, axis=0)  # one geometry, many draws
-    general = decode(model, received_power(model, pose, xy, np.random.default_rng(1)), np.random.default_rng(2))
-    fast = measure(model, pose, xy, np.random.default_rng(3))
+    general = measure(model, pose, xy, Draws(1), general=True)
+    fast = measure(model, pose, xy, Draws(3))
     for g, f in zip(general, fast, strict=True):
         assert f.mean() == pytest.approx(g.mean(), rel=2e-3, abs=2e-4) and f.std() == pytest.approx(g.std(), rel=0.03)
 
 
-def test_the_receiver_gap_table_holds_the_wrapped_differences_bit_for_bit():
-    from world.rab import _wrap
-
-    model = RabModel(robot_radius_m=EPUCK.robot_radius_m)
-    phi = model.receiver_angles
-    k1, k2 = (a.ravel() for a in np.meshgrid(np.arange(12), np.arange(12)))
-    k1, k2 = np.tile(k1, 50), np.tile(k2, 50)  # a long array, as in a tick of thousands of packets
-    assert np.array_equal(model.receiver_gaps[k1, k2], _wrap(phi[k2] - phi[k1]))
+def test_a_wider_response_than_one_spacing_is_modelled_by_every_receiver():
+    wide = RabModel(robot_radius_m=R, fov_deg=45.0)
+    eb, er = errors(wide, 0.2)
+    assert math.degrees(eb.max()) < 15.0 and np.all(np.isfinite(er))

@@ -11,6 +11,7 @@ import pytest
 from bus_schema.messages import Payload, Tx
 from support.typed_toml import ConfigError
 from world.channel import Channel
+from world.draws import Draws
 from world.payload import A_BITS, BEARING_BITS, PayloadBudget, quantise_angle, quantise_c
 from world.real_board import CALIBRATION_A, CALIBRATION_B, load_range_table, occluded
 from world.scenario import load_scenario
@@ -21,7 +22,7 @@ TABLE = load_range_table("", offset_m=0.07)
 
 @pytest.mark.parametrize("gap_cm, row", [(0, 0), (10, 3), (30, 5), (60, 7)])
 def test_measured_ranges_follow_the_tables_lognormal_power_at_its_rows(gap_cm, row):
-    rng = np.random.default_rng(1)
+    rng = Draws(1)
     d = np.full(200_000, 0.07 + gap_cm / 100)
     gap = TABLE.draw_gap_cm(d, rng)  # measured gaps, cm
     log_power = np.log((np.log(gap) - CALIBRATION_A) / CALIBRATION_B)  # the calibration curve, inverted
@@ -35,7 +36,7 @@ def test_the_30_cm_band_is_the_real_boards_14_to_55_cm():
 
 
 def test_between_rows_the_law_is_interpolated_and_beyond_the_ends_clamped():
-    rng = np.random.default_rng(2)
+    rng = Draws(2)
 
     def median_log_power(distance):
         gap = TABLE.draw_gap_cm(np.full(100_000, distance), rng)
@@ -85,7 +86,7 @@ def test_occlusion_removes_packets_in_a_packed_flock():
 
 
 def _channel(**kw):
-    base = dict(loss=0.0, latency_ms=0.0, jitter_ms=0.0, dt=0.064, rng=np.random.default_rng(5), range_m=0.4)
+    base = dict(loss=0.0, latency_ms=0.0, jitter_ms=0.0, dt=0.064, rng=Draws(5), range_m=0.4)
     return Channel(**(base | kw))
 
 
