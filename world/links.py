@@ -22,6 +22,7 @@ from bus_schema.keys import Keys
 from bus_schema.messages import Control, SchemaError, Tx, View, decode_tx, decode_view, encode
 
 SILENT_AFTER = 3  # consecutive missed replies after which a live robot is no longer waited for
+LATE = object()  # what a codec's accept() returns for a valid reply to an earlier tick
 
 
 @dataclass(slots=True)
@@ -53,11 +54,52 @@ class WorldLink(Protocol):
 
 
 class Codec(Protocol):
-    """What a zenoh link puts on the bus and accepts back."""
+    """What a zenoh link puts on the bus and accepts back: `accept` gives the reply, LATE for a valid reply to an
+    earlier tick (counted in stats.late), or None for a message it rejects (counted in stats.rejected)."""
 
     def encode(self, rx: Any) -> dict[int, bytes]: ...
 
     def accept(self, data: bytes, key_id: int, tick: int, stats: LinkStats) -> Any | None: ...
+
+
+class Silence:
+    """Lockstep's rule for a robot that is alive but does not answer (docs/architecture.md, "Faults"): after
+    `after` consecutive ticks without its reply it is no longer waited for, so that one hung robot stalls the
+    run for `after` reply timeouts only; the first reply it sends again, even one too late for its tick, makes
+    it awaited from the next tick on. Each change is an event (silent, answering) with its tick."""
+
+    def __init__(self, robots: int, after: int = SILENT_AFTER, events: list[dict[str, Any]] | None = None) -> None:
+        self.after = after
+        self.misses = [0] * robots
+        self.silent: set[int] = set()
+        self.events: list[dict[str, Any]] = [] if events is None else events  # appended to, in order
+
+    def awaited(self, alive: set[int]) -> set[int]:
+        """The live robots a tick waits for."""
+        return alive - self.silent
+
+    def end_tick(self, tick: int, replied: Any) -> None:
+        """Count the ticks each robot did not answer; the after-th in a row makes it silent."""
+        for r in range(len(self.misses)):
+            if r in replied:
+                self.misses[r] = 0
+                continue
+            self.misses[r] += 1
+            if self.misses[r] == self.after and r not in self.silent:
+                self.silent.add(r)
+                self.events.append({"id": r, "event": "silent", "tick": tick})
+
+    def heard(self, robot: int, tick: int) -> None:
+        """A valid reply from `robot` (in time or late): a silent robot is awaited again from tick + 1."""
+        self.misses[robot] = 0
+        if robot in self.silent:
+            self.silent.discard(robot)
+            self.events.append({"id": robot, "event": "answering", "tick": tick + 1})
+
+    def rejoined(self, robot: int) -> None:
+        """Its liveliness token came (again): a new process, awaited from the start."""
+        self.misses[robot] = 0
+        self.silent.discard(robot)
 
 
 class TxCodec:
@@ -78,7 +120,7 @@ class TxCodec:
             return None
         if tx.tick != tick:
             stats.late += 1
-            return None
+            return LATE
         stats.tx_bytes += len(data)
         return tx
 
@@ -102,7 +144,7 @@ class InprocLink:
                 handler = self.handlers.get(rid)
                 out = handler.handle(data) if handler is not None else None
                 tx = self._codec.accept(out, rid, tick, self.stats) if out is not None else None
-                if tx is not None:
+                if tx is not None and tx is not LATE:
                     replies[rid] = tx
                     self._take_view(handler)
             return replies
@@ -137,9 +179,9 @@ class ZenohWorldLink:
         self.codec = codec or TxCodec()
         self.stats = LinkStats()
         self.alive: set[int] = set()
-        self.events: list[dict[str, Any]] = []
+        self.events: list[dict[str, Any]] = []  # robots joining, leaving, going silent and answering again
         self.views: deque[View] = deque()  # the robots' Views that came in (on zenoh's threads), for the recording
-        self._misses = [0] * robots
+        self.silence = Silence(robots, events=self.events)
         self._cond = threading.Condition()
         self._tick = -1
         self._last_tick = -1
@@ -163,6 +205,10 @@ class ZenohWorldLink:
                 reply = self.codec.accept(data, key_id, self._tick, self.stats)
                 if reply is None:
                     return
+                if reply is LATE:  # it answers again, too late for that tick: awaited from the next on
+                    self.silence.heard(key_id, max(self._tick, self._last_tick))
+                    return
+                self.silence.heard(key_id, self._tick)
                 self._replies[key_id] = reply
                 self._pending.discard(key_id)
                 if not self._pending:
@@ -194,7 +240,7 @@ class ZenohWorldLink:
                 self.alive.discard(rid)
             else:
                 self.alive.add(rid)
-                self._misses[rid] = 0
+                self.silence.rejoined(rid)
             self.events.append({"id": rid, "event": "left" if left else "joined", "tick": self._last_tick + 1})
             if self._tick >= 0:
                 self._pending = self._awaited() - self._replies.keys()
@@ -202,7 +248,7 @@ class ZenohWorldLink:
 
     def _awaited(self) -> set[int]:
         """Live robots that have not gone silent (a silent one is awaited again once it answers)."""
-        return {r for r in self.alive if self._misses[r] < SILENT_AFTER}
+        return self.silence.awaited(self.alive)
 
     def wait_for_robots(self, timeout_s: float, should_stop: Any = None) -> list[int]:
         """Wait until every robot's liveliness token is seen; returns the ids still missing."""
@@ -236,8 +282,7 @@ class ZenohWorldLink:
             self._replies = {}
             self._tick = -1
             self._last_tick = tick
-            for r in range(self.robots):
-                self._misses[r] = 0 if r in replies else self._misses[r] + 1
+            self.silence.end_tick(tick, replies)
         return replies
 
     def announce_end(self, reason: str = "") -> None:

@@ -146,5 +146,6 @@ def robots_lost(events: list[dict[str, Any]]) -> list[int]:
     """Robots whose last liveliness event is a departure: gone at the end of the run."""
     last: dict[int, str] = {}
     for e in events:
-        last[e["id"]] = e["event"]
+        if e["event"] in ("joined", "left"):
+            last[e["id"]] = e["event"]
     return sorted(r for r, ev in last.items() if ev == "left")

@@ -28,3 +28,32 @@ class StraightAhead:
 
     def step(self, rx: Rx) -> Tx:
         return Tx(self.robot_id, rx.tick, self.config.rpm, self.config.rpm, Payload())
+
+
+@dataclass(frozen=True, slots=True)
+class SlowConfig:
+    """StraightAhead that, every `every` ticks, takes `pause_s` to answer and notes the tick in `log_dir`."""
+
+    name: str = "slow"
+    description: str = ""
+    rpm: float = 30.0
+    every: int = 10
+    pause_s: float = 0.3
+    log_dir: str = "."
+
+
+class SlowOnCue(StraightAhead):
+    """A robot whose reply comes after the world's reply timeout on cue: each reply it made late is a line of
+    `log_dir/late-<id>.txt`, the count the world's `late_replies` and `missed_by_robot` must match."""
+
+    Config = SlowConfig
+
+    def step(self, rx: Rx) -> Tx:
+        if rx.tick % self.config.every == self.config.every - 1:
+            import time
+            from pathlib import Path
+
+            time.sleep(self.config.pause_s)
+            with open(Path(self.config.log_dir) / f"late-{self.robot_id}.txt", "a") as log:
+                log.write(f"{rx.tick}\n")
+        return super().step(rx)

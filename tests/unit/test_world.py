@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -162,3 +163,22 @@ def test_the_scenarios_control_period_reaches_every_equation_of_the_robots(dt):
         arrived.append(sorted({(fresh.tick, p.tick) for m in msgs.values() for p in m.packets}))
         fresh.step({})
     assert arrived == [[], [], [(2, 0)]]
+
+
+def test_the_summarys_contacts_are_the_touching_pairs_a_reader_counts_in_the_trajectory(tmp_path):
+    from tools.launch import RunRequest
+    from tools.launch import run as launch
+    from world.kinematics import CONTACT_GAP_M, close_pairs
+
+    # a dense start: the paper's literal preset keeps bumping robots into each other
+    scenario = load_scenario(None, {"run.duration_s": 20.0, "init.square_m": 0.15, "init.min_separation_m": 0.038})
+    assert launch(RunRequest(scenario=scenario, preset="paper", out=tmp_path, record=False, transport="inproc",
+                             progress=False)).exit_code == 0  # fmt: skip
+    s = json.loads((tmp_path / "summary.json").read_text())
+    pose = np.load(tmp_path / "trajectory.npz")["pose"]
+    contact = 2 * World(scenario).platform.robot_radius_m + CONTACT_GAP_M
+    before, new, pair_ticks = set(), 0, 0
+    for k in range(1, len(pose)):  # every tick's end; none touch at the start (min_separation_m > 2r)
+        now = set(zip(*(a.tolist() for a in close_pairs(pose[k, :, :2], contact)), strict=True))
+        new, pair_ticks, before = new + len(now - before), pair_ticks + len(now), now
+    assert new > 5 and (s["collisions"], s["contact_ticks"]) == (new, pair_ticks)
