@@ -248,3 +248,30 @@ def parse_sets(items: list[str]) -> dict[str, Any]:
             raise ConfigError(f"--set {item!r}: expected key=value, e.g. channel.loss=0.3")
         out[key.strip()] = parse_value(value.strip())
     return out
+
+
+def output_dir(path: str | Path, *, flag: str = "--out", create: bool = True) -> Path:
+    """The directory a command writes into: created (with its parents), or a ConfigError naming the flag, the
+    path and why. With create=False (`--check`) only whether it could be: the path is a directory already, or a
+    probe directory can be made (and is removed at once) in its nearest existing ancestor."""
+    import tempfile
+
+    p = Path(path)
+    if create:
+        try:
+            p.mkdir(parents=True, exist_ok=True)
+        except FileExistsError:
+            raise ConfigError(f"{flag} {p}: exists and is not a directory") from None
+        except OSError as exc:
+            raise ConfigError(f"{flag} {p}: cannot create the directory ({exc.strerror or exc})") from None
+        return p
+    at = p
+    while not at.exists() and at != at.parent:
+        at = at.parent
+    if not at.is_dir():
+        raise ConfigError(f"{flag} {p}: {at} is not a directory")
+    try:
+        Path(tempfile.mkdtemp(prefix=".swarmsplit-check-", dir=at)).rmdir()
+    except OSError as exc:
+        raise ConfigError(f"{flag} {p}: cannot create a directory in {at} ({exc.strerror or exc})") from None
+    return p

@@ -27,6 +27,7 @@ from agents.interface import controller_factory
 from agents.process import Agent
 from bus_schema.keys import Keys
 from bus_schema.messages import Payload, Tx
+from support.typed_toml import output_dir
 from tools.launch import agent_id, spawn_agent, stop_processes
 from world.links import InprocLink, LinkStats
 from world.loop import Lockstep, PhaseTimes
@@ -323,5 +324,5 @@ def format_report(res: dict[str, Any]) -> str:
 
 
 def save(res: dict[str, Any], path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
+    output_dir(path.parent, flag="--out")
     path.write_text(json.dumps(res, indent=2) + "\n")

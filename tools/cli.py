@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from agents.process import add_controller_arg, add_controller_args
-from support.typed_toml import ConfigError, parse_sets
+from support.typed_toml import ConfigError, output_dir, parse_sets
 from support.zenoh_session import add_tls_arg
 from tools.sweep import default_jobs
 
@@ -742,6 +742,7 @@ def check_run(args: argparse.Namespace, scenario: Any, controller: dict[str, Any
 
     controller_factory(args.controller, args.preset, controller)(0)
     World(scenario)  # the initial placement (init.square_m) and every model's tables
+    output_dir(args.out or Path("runs"), create=False)
     if getattr(args, "transport", "zenoh") == "zenoh":
         from support.zenoh_session import make_config
 

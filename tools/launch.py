@@ -22,7 +22,7 @@ from typing import Any
 
 from agents.interface import DEFAULT_CONTROLLER, controller_factory
 from bus_schema.keys import Keys
-from support.typed_toml import to_dict
+from support.typed_toml import output_dir, to_dict
 from tools.provenance import provenance
 from world.links import InprocLink, LinkStats, WorldLink
 from world.loop import Outcome, clock_for
@@ -151,7 +151,7 @@ def progress_bar(total: int, enabled: bool) -> Any:
 def run(req: RunRequest) -> RunResult:
     """Stage a complete run; always leaves `summary.json` (and `run.rrd` unless disabled) in `req.out`."""
     make = controller_factory(req.controller, req.preset, req.controller_overrides)  # fail before anything starts
-    req.out.mkdir(parents=True, exist_ok=True)
+    output_dir(req.out)
     run_id = req.run_id or uuid.uuid4().hex[:12]
     info = RunInfo(run_id=run_id, preset=req.preset, controller=req.controller,
                    controller_config=to_dict(make.config), scenario_config=to_dict(req.scenario),

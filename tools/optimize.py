@@ -23,7 +23,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from support.typed_toml import ConfigError, parse_value, read_toml, to_toml
+from support.typed_toml import ConfigError, output_dir, parse_value, read_toml, to_toml
 from tools.sweep import CONTROLLER_PREFIX, Cell, CellRunner, SweepRequest, _done, cells_of, validate, wilson
 
 KINDS = ("float", "int", "choice", "bool")
@@ -88,7 +88,10 @@ def parse_param(text: str) -> Param:
 def params_from_toml(path: str) -> list[Param]:
     """A [params] table: one sub-table per field, e.g. `"controller.weights.alpha" = {kind = "float", low = 1,
     high = 12, log = true}`; `choices = [...]` for a choice."""
-    data = read_toml(path)
+    try:
+        data = read_toml(path)
+    except ConfigError as exc:
+        raise ConfigError(f"--params {exc}") from None
     table = data.get("params")
     if not isinstance(table, dict) or not table or set(data) - {"params"}:
         raise ConfigError(f"{path}: expected one [params] table of fields to search, and nothing else")
@@ -222,6 +225,7 @@ def check(req: StudyRequest) -> None:
         raise ConfigError(f"swarmsplit optimize needs Optuna: {INSTALL}") from None
     if not req.params:
         raise ConfigError("--param: give at least one field to search (or --params FILE.toml)")
+    output_dir(req.out, create=False)
     if req.sampler not in ("tpe", "cmaes"):
         raise ConfigError(f"--sampler {req.sampler!r}: expected tpe or cmaes")
     names = [c.name for c in req.conditions]
@@ -238,7 +242,7 @@ def optimize(req: StudyRequest) -> dict[str, Any]:
     import optuna
     from tqdm import tqdm
 
-    req.out.mkdir(parents=True, exist_ok=True)
+    output_dir(req.out)
     setup_file = req.out / "study.json"
     setup = json.loads(json.dumps(req.setup()))  # as it reads back from the file (tuples become lists)
     if setup_file.exists() and json.loads(setup_file.read_text()) != setup:

@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.interface import DEFAULT_CONTROLLER
-from support.typed_toml import ConfigError, parse_value
+from support.typed_toml import ConfigError, output_dir, parse_value
 
 CONTROLLER_PREFIX = "controller."
 
@@ -144,6 +144,7 @@ def validate(req: SweepRequest) -> None:
     from agents.interface import controller_factory
     from world.scenario import load_scenario
 
+    output_dir(req.out, create=False)
     seen = set()
     for cell in cells_of(req):
         if cell.combo_id in seen:
@@ -479,7 +480,7 @@ def sweep(req: SweepRequest) -> tuple[list[dict[str, Any]], list[dict[str, Any]]
     from tqdm import tqdm
 
     validate(req)
-    req.out.mkdir(parents=True, exist_ok=True)
+    output_dir(req.out)
     (req.out / "sweep.json").write_text(
         json.dumps({"grid": req.grid, "seeds": req.seeds, "seed_start": req.seed_start, "preset": req.preset,
                     "controller": req.controller, "scenario": req.scenario, "fixed": req.fixed,

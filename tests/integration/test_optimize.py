@@ -19,16 +19,38 @@ STUDY = ("--preset", "announced", "--seeds", "3", "--holdout", "2", "--jobs", "2
          "--quiet")  # fmt: skip
 
 
+def _complete_trials(out) -> dict[int, tuple[dict, float, object]]:
+    """The study's finished trials in its database: number -> (values, score, when it finished). The time tells a
+    trial kept from one made again: the runs are deterministic, so a study rebuilt from nothing would make the
+    same trials with the same values and scores."""
+    import optuna
+
+    if not (out / "study.db").exists():
+        return {}
+    try:
+        study = optuna.load_study(study_name="swarmsplit", storage=f"sqlite:///{out / 'study.db'}")
+    except KeyError:  # the study is not in the database yet
+        return {}
+    done = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
+    return {t.number: (t.params, t.value, t.datetime_complete) for t in done}
+
+
 def test_a_study_resumes_after_an_interruption_and_reports_on_held_out_seeds(cli, tmp_path):
     out = tmp_path / "study"
     p = cli.start("optimize", "--out", str(out), "--trials", "40", *STUDY)
-    assert wait_until(lambda: len(list((out / "cells").glob("*/summary.json"))) >= 4, timeout=120)
+    assert wait_until(lambda: len(_complete_trials(out)) >= 2, timeout=180)
     os.kill(p.pid, signal.SIGTERM)
     assert p.wait(timeout=60) == 130
-    r = cli.run("optimize", "--out", str(out), "--trials", "4", *STUDY, timeout=240)
+    before = _complete_trials(out)
+    total = len(before) + 2  # --trials counts the trials already done: two more
+    r = cli.run("optimize", "--out", str(out), "--trials", str(total), *STUDY, timeout=240)
     assert r.returncode == 0, r.stderr[-3000:]
+    after = _complete_trials(out)
+    # the trials made before the interruption are kept (numbers, values, scores, finishing times); two more follow
+    assert {n: after[n] for n in before} == before and len(after) == total
+    assert min(set(after) - set(before)) > max(before)
     report = json.loads((out / "report.json").read_text())
-    assert report["trials"] >= 4 and report["holdout_seeds"] == [1000, 1001]
+    assert report["trials"] == total and report["holdout_seeds"] == [1000, 1001]
     assert report["holdout_best"]["runs"] == 2 and report["holdout_base"]["runs"] == 2
     cfg = load_preset(str(out / "best.toml"))
     assert cfg.weights.alpha == pytest.approx(report["best_params"]["controller.weights.alpha"])

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import json
-import subprocess
+import os
+import signal
 import time
 from pathlib import Path
 
@@ -16,7 +17,6 @@ from bus_schema.messages import SCHEMA_VERSION
 from support.security import Credentials, authenticate, load_credentials
 from support.zenoh_session import free_tcp_port, make_config
 from tests.conftest import descendants, wait_until
-from tools.viewer import rerun_command
 
 pytestmark = pytest.mark.timeout(180)
 
@@ -41,9 +41,32 @@ def secure_run(cli, tmp_path):
     agents = cli.start("agent", "--ids", "0-5", "--run", "sec", "--connect", endpoint, "--credentials-dir", str(creds))
     # once the recording has grown the run is under way: every process of it is up
     assert wait_until(lambda: (out / "run.rrd").exists() and (out / "run.rrd").stat().st_size > 50_000, timeout=30)
-    cmdlines = [Path(f"/proc/{pid}/cmdline").read_bytes() for pid in (world.pid, agents.pid, *descendants(agents.pid))]
-    assert len(cmdlines) == 8  # the world, the launcher of the robots, and the six robots
+    cmdlines = process_texts([world.pid, agents.pid, *descendants(agents.pid)])
+    assert len(cmdlines) == 16  # the world, the launcher of the robots and the six robots: command line, environment
     return endpoint, creds, out, world, agents, cmdlines
+
+
+def process_texts(pids: list[int]) -> list[bytes]:
+    """Every process's command line and environment, as the kernel shows them to anyone who may look."""
+    return [Path(f"/proc/{pid}/{what}").read_bytes() for pid in pids for what in ("cmdline", "environ")]
+
+
+def recording_data(rrd: Path) -> bytes:
+    """Every chunk of a recording read back with the rerun SDK, each column's data whole: the Arrow IPC bytes of
+    each chunk's record batch (no printer shortening long values)."""
+    import pyarrow as pa
+    from rerun.chunk import RrdReader
+
+    out, rows = [], 0
+    for chunk in RrdReader(rrd).stream():
+        batch = chunk.to_record_batch()
+        rows += batch.num_rows
+        sink = pa.BufferOutputStream()
+        with pa.ipc.new_stream(sink, batch.schema) as writer:
+            writer.write_batch(batch)
+        out.append(sink.getvalue().to_pybytes())
+    assert rows > 1000, f"{rrd}: {rows} rows read back"
+    return b"".join(out)
 
 
 def test_robot_3_cannot_read_robot_5s_rx_nor_publish_on_robot_5s_tx(secure_run):
@@ -92,7 +115,7 @@ def test_an_agent_without_credentials_cannot_join(cli, secure_run):
     assert "cannot join the world" in r.stderr
 
 
-def test_secrets_never_appear_in_outputs_logs_recordings_or_command_lines(secure_run):
+def test_secrets_never_appear_in_outputs_logs_recordings_command_lines_or_environments(secure_run):
     _endpoint, creds, out, world, agents, cmdlines = secure_run
     world.wait(timeout=120)
     agents.wait(timeout=20)
@@ -102,10 +125,33 @@ def test_secrets_never_appear_in_outputs_logs_recordings_or_command_lines(secure
     blobs += [world.stdout.read(), world.stderr.read(), agents.stdout.read(), agents.stderr.read(), *cmdlines]
     traj = np.load(out / "trajectory.npz")  # compressed on disk: read every array decompressed
     blobs += [traj[k].tobytes() for k in traj.files]
-    dump = subprocess.run([*rerun_command(), "rrd", "print", "-vvv", str(out / "run.rrd")], capture_output=True,
-                          timeout=120)  # fmt: skip
-    assert dump.returncode == 0 and b"sim_time" in dump.stdout  # every chunk of the recording, decoded
-    blobs.append(dump.stdout)
+    data = recording_data(out / "run.rrd")
+    assert b"sim_time" in data  # the recording's columns, decoded
+    blobs.append(data)
     for secret in secrets:
         assert all(secret.encode() not in b for b in blobs)
     assert all((p.stat().st_mode & 0o077) == 0 for p in creds.iterdir())
+
+
+def test_a_runs_own_credentials_stay_in_a_private_directory_that_goes_with_the_run(cli, tmp_path):
+    out = tmp_path / "run"
+    run = cli.start("run", "--robots", "3", "--duration", "200", "--out", str(out), "--quiet")
+    assert wait_until(lambda: len(descendants(run.pid)) == 3, timeout=60)
+    robots = descendants(run.pid)
+    cli.extra_pids.extend(robots)
+    args = [Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0") for pid in robots]
+    files = [Path(a[a.index(b"--credentials") + 1].decode()) for a in args]  # a path, never the password
+    where = files[0].parent
+    assert {f.parent for f in files} == {where} and where.name.startswith("swarmsplit-credentials-")
+    assert (where.stat().st_mode & 0o077) == 0 and all((f.stat().st_mode & 0o077) == 0 for f in where.iterdir())
+    secrets = [load_credentials(f).password for f in where.glob("*.json")]
+    assert len(secrets) == 4  # the world's and each robot's
+    texts = process_texts([run.pid, *robots])
+    assert wait_until(lambda: (out / "run.rrd").exists() and (out / "run.rrd").stat().st_size > 50_000, timeout=60)
+    os.kill(run.pid, signal.SIGINT)  # the run ends early; what it leaves is checked all the same
+    assert run.wait(timeout=60) == 130
+    assert not where.exists()  # the credentials went with the run
+    blobs = [*texts, run.stdout.read(), run.stderr.read(), recording_data(out / "run.rrd")]
+    blobs += [p.read_bytes() for p in out.iterdir() if p.is_file()]
+    for secret in secrets:
+        assert all(secret.encode() not in b for b in blobs)

@@ -2,8 +2,11 @@
 
 Each generated case runs `swarmsplit --check COMMAND ...` in this process (--check validates everything a
 command would use and starts nothing) and must end in exit 0, or exit 2 with one line that names what is
-wrong. The cases generated are written to `cli_fuzz_cases.jsonl` in the test's temporary directory (its path
-is printed), one JSON line each: argv, exit code, the error line.
+wrong: an option, field or file of the case (not the command's name, which every line starts with), and no
+option or field that does not exist. A share of the `run` cases run for real instead (a short in-process run,
+with its output directory among the values drawn), so that what --check does not see is tried too. The cases
+are written to `cli_fuzz_cases.jsonl` in the test's temporary directory (its path is printed), one JSON line
+each: argv, exit code, the error line.
 """
 
 from __future__ import annotations
@@ -42,6 +45,10 @@ FIELDS = [  # real fields, so that files and --set reach the validation of their
     "controller.weights.alpha", "controller.motion.k_w", "controller.pairing.c_star",
     "controller.perception.track_headings", "odometry.slip_sigma", "nosuch.field", "run.nosuch",
 ]  # fmt: skip
+# the values a real run may not take from the fuzzer: they would make it long or start processes
+REAL_RUN_SKIPS = {"--duration", "--robots", "--transport", "--from", "--out"}
+REAL_RUN_FIELDS = [f for f in FIELDS if f not in ("run.robots", "run.duration_s", "run.dt")]
+REAL_RUN_EVERY = 3  # one run case in three runs for real
 CASES: list[dict] = []
 # the suite runs a fixed set of examples (derandomized: the same cases every run); SWARMSPLIT_FUZZ_EXAMPLES=5000
 # explores further, with fresh random cases
@@ -92,21 +99,67 @@ def _run(argv: list[str]) -> tuple[int, str, str]:
     return code, out.getvalue(), err.getvalue()
 
 
-def _names_something(line: str, argv: list[str]) -> bool:
-    """The error says which option, field or file: one of the arguments, or a dotted field name."""
-    tokens = [a.split("=")[0] for a in argv if len(a) > 1] + [a for a in argv if a.startswith("/")]
-    return any(t and t in line for t in tokens) or re.search(r"[a-z_]+\.[a-z_]+|--[a-z]", line) is not None
+def _all_options() -> set[str]:
+    sub = next(a for a in build_parser()._actions if a.__class__.__name__ == "_SubParsersAction")
+    return {o for p in [build_parser(), *sub.choices.values()] for a in p._actions for o in a.option_strings}
 
 
-def _check(argv: list[str]) -> None:
+def _all_fields() -> set[str]:
+    """Every field of a scenario and a preset, dotted (run.robots, pairing.c_star, controller.pairing.c_star),
+    and its table alone (run, pairing)."""
+    import dataclasses
+
+    from agents.config import ControllerConfig
+    from world.scenario import Scenario
+
+    out = set()
+    for cls, prefixes in ((Scenario, ("",)), (ControllerConfig, ("", "controller."))):
+        for table in dataclasses.fields(cls):
+            if dataclasses.is_dataclass(table.type) or isinstance(table.default_factory, type):
+                kind = table.default_factory if isinstance(table.default_factory, type) else table.type
+                for f in dataclasses.fields(kind):
+                    out |= {f"{pre}{table.name}.{f.name}" for pre in prefixes} | {table.name}
+            out.add(table.name)
+    return out
+
+
+OPTIONS, KNOWN_FIELDS = _all_options(), _all_fields()
+
+
+def _offender_named(line: str, command: str, argv: list[str], fixed: int) -> str | None:
+    """What is wrong with the error line `line`, or None: it must name an option, field, value or file of the
+    case (the options of argv after its `fixed` leading items, or a field or option of the command), beyond the
+    command's own name, and every option and field it names must exist."""
+    body = re.sub(rf"^swarmsplit( {command})?:( error:)? ", "", line)
+    flags = set(re.findall(r"(?<![\w-])--[a-z][a-z0-9-]*", body))
+    if flags - OPTIONS:
+        return f"names options that do not exist: {sorted(flags - OPTIONS)}"
+    dotted = {d for d in re.findall(r"(?<![\w./-])[a-z_]+(?:\.[a-z_]+)+(?![\w./-])", body)
+              if not re.search(r"\.(toml|json|csv|md|rrd|pem|py|txt)$", d)}  # fmt: skip
+    argv_words = {w for a in argv for w in re.split(r"[=,]", a)}
+    if dotted - KNOWN_FIELDS - argv_words:
+        return f"names fields that do not exist: {sorted(dotted - KNOWN_FIELDS - argv_words)}"
+    own = argv[fixed:]
+    tokens = {t for a in own for t in {a, *re.split(r"[=,]", a)} if t.strip()} | flags | (dotted & KNOWN_FIELDS)
+    tokens |= {a for a in argv if a.startswith("/")}  # a file or directory, wherever it came from
+    if not any(re.search(rf"(?<![\w.]){re.escape(t)}(?![\w])", body) for t in tokens - {command}):
+        return "names no option, field, value or file of the case"
+    return None
+
+
+def _check(argv: list[str], *, fixed: int = 0) -> None:
     code, out, err = _run(argv)
     lines = [ln for ln in err.splitlines() if ln.strip()]
     CASES.append({"argv": argv, "exit": code, "error": lines[-1] if lines else ""})
     assert "Traceback" not in err + out, f"{argv}: {err[-2000:]}"
     assert code in (0, 2), f"{argv}: exit {code}: {err[-2000:]}"
     if code == 2:
+        command = next(a for a in argv if not a.startswith("-"))
+        if argv[0] != "--check":  # a real run says what it starts before it finds what is wrong: the error is last
+            lines = lines[-1:]
         assert len(lines) == 1, f"{argv}: the error takes {len(lines)} lines: {err}"
-        assert _names_something(lines[0], argv), f"{argv}: {lines[0]!r} names no option or field"
+        wrong = _offender_named(lines[0], command, argv, fixed)
+        assert wrong is None, f"{argv}: {lines[0]!r} {wrong}"
 
 
 @pytest.fixture(scope="module")
@@ -124,12 +177,25 @@ def tmp(tmp_path_factory):
 @given(data=st.data())
 def test_every_option_of_every_command_ends_in_exit_0_or_one_line_naming_what_is_wrong(tmp, data):
     command = data.draw(st.sampled_from(sorted(COMMANDS)))
-    opts = _options(command)
+    real = command == "run" and data.draw(st.integers(0, REAL_RUN_EVERY - 1)) == 0
+    opts = [o for o in _options(command) if not (real and o[0] in REAL_RUN_SKIPS)]
     chosen = data.draw(st.lists(st.sampled_from(opts), max_size=4, unique=True)) if opts else []
-    argv = ["--check", command, *(a.format(tmp=tmp) for a in COMMANDS[command])]
+    fixed = [a.format(tmp=tmp) for a in COMMANDS[command]]
+    if real:  # a short run in this process, for real, into a new directory or one it cannot write
+        out = data.draw(st.sampled_from([str(tmp / f"real{len(CASES)}")] * 3 + [str(tmp / "empty.toml"),
+                                                                               "/proc/forbidden/x"]))  # fmt: skip
+        fixed += ["--duration", "0.3", "--no-record", "--quiet", "--out", out]
+    argv = ([] if real else ["--check"]) + [command, *fixed]
+    head = len(argv) - (2 if real else 0)  # a real run's --out is the case's own
     for flag, takes in chosen:
-        argv += [flag, data.draw(_value(tmp))] if takes else [flag]
-    _check(argv)
+        if not takes:
+            argv += [flag]
+        elif flag == "--set" and real:
+            argv += [flag, data.draw(st.builds(lambda k, v: f"{k}={v}", st.sampled_from(REAL_RUN_FIELDS),
+                                               st.one_of(numbers.map(str), words)))]  # fmt: skip
+        else:
+            argv += [flag, data.draw(_value(tmp))]
+    _check(argv, fixed=head)
 
 
 def _toml_value(v: object) -> str:
@@ -172,7 +238,11 @@ def test_every_scenario_and_preset_file_ends_in_exit_0_or_one_line_naming_the_fi
     flag = data.draw(st.sampled_from(["--scenario", "--preset"]))
     command = data.draw(st.sampled_from(["run", "sweep"]))
     extra = ["--transport", "inproc"] if command == "run" else ["--out", str(tmp / "sweep")]
-    _check(["--check", command, *extra, flag, str(path)])
+    if command == "run" and data.draw(st.integers(0, REAL_RUN_EVERY - 1)) == 0:  # for real: short and small
+        extra += ["--robots", "4", "--duration", "0.3", "--no-record", "--quiet", "--out", str(tmp / f"r{len(CASES)}")]
+        _check([command, *extra, flag, str(path)], fixed=len(extra) + 1)
+    else:
+        _check(["--check", command, *extra, flag, str(path)], fixed=len(extra) + 2)
 
 
 def test_ctrl_c_in_any_command_is_one_line_and_exit_130(monkeypatch, capsys):
@@ -184,3 +254,20 @@ def test_ctrl_c_in_any_command_is_one_line_and_exit_130(monkeypatch, capsys):
     monkeypatch.setattr(cli, "cmd_table", interrupted)
     assert main(["table", "nowhere"]) == 130
     assert capsys.readouterr().err == "swarmsplit table: interrupted\n"
+
+
+@pytest.mark.parametrize("out", ["/proc/forbidden/x", "{tmp}/empty.toml/x", "{tmp}/empty.toml"])
+@pytest.mark.parametrize(
+    "command",
+    [["run", "--transport", "inproc", "--duration", "0.3", "--no-record", "--quiet"],
+     ["sweep", "--seeds", "1", "--set", "run.duration_s=0.3", "--quiet"],
+     ["bench", "--ticks", "1", "--repeats", "1", "--robots", "2", "--world-scaling", "2", "--quiet"]],
+    ids=lambda c: c[0],
+)  # fmt: skip
+def test_an_output_directory_that_cannot_be_made_ends_in_one_line_naming_out_for_real(tmp, command, out):
+    path = out.format(tmp=tmp)
+    flag = ["--out", f"{path}/bench.json"] if command[0] == "bench" else ["--out", path]
+    code, _out, err = _run([*command, *flag])
+    last = err.strip().splitlines()[-1]
+    assert code == 2 and "Traceback" not in err, err[-2000:]
+    assert re.match(rf"swarmsplit {command[0]}: error: --out {re.escape(path)}", last), last
