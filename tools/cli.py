@@ -339,7 +339,8 @@ def cmd_optimize(args: argparse.Namespace) -> int:
                        controller=args.controller, fixed=parse_sets(args.fix), seeds=args.seeds,
                        seed_start=args.seed_start, holdout=args.holdout, holdout_start=args.holdout_start,
                        trials=args.trials, jobs=args.jobs, sampler=args.sampler, progress=not args.quiet,
-                       conditions=[parse_condition(t) for t in args.condition])  # fmt: skip
+                       conditions=[parse_condition(t) for t in args.condition],
+                       stages=positive_ints(args.stages, "--stages") if args.stages else [])  # fmt: skip
     if args.seed_start < 0 or args.holdout_start < 0:
         raise ConfigError("--seed-start and --holdout-start take integers >= 0")
     if args.check:
@@ -397,6 +398,8 @@ def _add_optimize_parser(sub: Any) -> None:
     p.add_argument("--trials", type=int, default=40, help="trials in all, counting those already done (default: 40)")
     p.add_argument("--jobs", type=int, default=default_jobs(), help="runs in parallel (default: cores)")
     p.add_argument("--sampler", choices=("tpe", "cmaes"), default="tpe", help="Optuna's sampler (default: tpe)")
+    p.add_argument("--stages", metavar="N,N,...", help="seeds after which a trial that cannot beat the best is "
+                   "pruned, e.g. 10,30 (default: none, every trial runs every seed)")  # fmt: skip
     add_controller_arg(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_optimize)

@@ -1,12 +1,15 @@
 """`swarmsplit optimize`: search preset (or scenario) fields for the highest split rate, with Optuna.
 
-Each trial is one set of values for the searched fields, run on every seed of the search set (in parallel,
-as a sweep runs its cells, and kept on disk in OUT/cells like a sweep's). Its score is the 95 % Wilson lower
-bound of its split rate over those seeds: a rate measured on few seeds counts for less. The study lives in
-OUT/study.db (Optuna's SQLite storage): running the same command again resumes it, a trial cut short by an
-interruption runs again, and cells already run are not rerun. At the end the best trial and the base preset
-are run on held-out seeds the search never saw, and OUT/report.md, OUT/best.toml (a preset: the base plus the
-best values) and OUT/trials.csv are written.
+Each trial is one set of values for the searched fields, run on the seeds of the search set under every
+condition (in parallel, as a sweep runs its cells, and kept on disk in OUT/cells like a sweep's). Its score is
+the 95 % Wilson lower bound of its split rate over all those runs: a rate measured on few runs counts for less.
+With --stages the seeds come in stages (e.g. 10, 30, then all): after each, a trial whose 99 % Wilson upper
+bound is below the best score so far cannot beat the best and is pruned; only promising trials pay for every
+seed. The study lives in OUT/study.db (Optuna's SQLite storage) and OUT/trials.csv (every finished or pruned
+trial, rewritten after each): running the same command again resumes it, from study.db or, on a machine that
+has only the committed trials.csv, from that; a trial cut short runs again and cells already run are not
+rerun. At the end the best trial and the base preset are run on held-out seeds the search never saw, and
+OUT/report.md, OUT/report.json and OUT/best.toml (a preset: the base plus the best values) are written.
 
     swarmsplit optimize --out studies/opt --preset announced --scenario real_board --seeds 20 --trials 40 \\
         --param controller.weights.alpha=float:1:12 --param controller.perception.track_headings=bool \\
@@ -50,6 +53,17 @@ class Param:
         if self.kind == "bool":
             return False, True
         return self.choices[0], self.choices[-1]
+
+    def distribution(self) -> Any:
+        """Optuna's distribution of this field, as `suggest` samples it."""
+        import optuna
+
+        d = optuna.distributions
+        if self.kind == "float":
+            return d.FloatDistribution(self.low, self.high, log=self.log)
+        if self.kind == "int":
+            return d.IntDistribution(int(self.low), int(self.high), log=self.log)
+        return d.CategoricalDistribution([False, True] if self.kind == "bool" else list(self.choices))
 
     def suggest(self, trial: Any) -> Any:
         if self.kind == "float":
@@ -168,6 +182,7 @@ class StudyRequest:
     sampler: str = "tpe"
     progress: bool = True
     conditions: list[Condition] = field(default_factory=list)  # none: the one of --scenario and --fix
+    stages: list[int] = field(default_factory=list)  # seeds after which a trial may be pruned (empty: none)
 
     def setup(self) -> dict[str, Any]:
         """What makes two studies the same study (resuming another is refused)."""
@@ -176,7 +191,13 @@ class StudyRequest:
                  "seed_start": self.seed_start}  # fmt: skip
         if self.conditions:  # (a study of one condition keeps the setup it had before conditions existed)
             setup["conditions"] = [asdict(c) for c in self.conditions]
+        if self.stages:
+            setup["stages"] = list(self.stages)
         return setup
+
+    def seed_stages(self) -> list[int]:
+        """The number of seeds a trial has run after each stage; the last is every seed."""
+        return sorted({s for s in self.stages if 0 < s < self.seeds} | {self.seeds})
 
     def each_condition(self) -> list[Condition]:
         """The conditions a trial runs under: the given ones on top of --scenario and --fix, or just those."""
@@ -256,39 +277,60 @@ def optimize(req: StudyRequest) -> dict[str, Any]:
         except ImportError:
             raise ConfigError("--sampler cmaes needs the cmaes package: pip install cmaes") from None
     else:
-        sampler = optuna.samplers.TPESampler(seed=0)
+        sampler = optuna.samplers.TPESampler(seed=0, multivariate=True, warn_independent_sampling=False)
+    fresh = not (req.out / "study.db").exists()
     study = optuna.create_study(storage=f"sqlite:///{req.out / 'study.db'}", study_name="swarmsplit",
                                 direction="maximize", sampler=sampler, load_if_exists=True)  # fmt: skip
+    if fresh and (req.out / "trials.csv").exists():
+        restore_trials(study, req)  # a committed study on a machine without its database
     for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
         study.tell(t.number, state=optuna.trial.TrialState.FAIL)  # cut short: its values run again
         study.enqueue_trial(t.params, skip_if_exists=False)
-    complete = (optuna.trial.TrialState.COMPLETE,)
-    todo = max(0, req.trials - len(study.get_trials(deepcopy=False, states=complete)))
+    finished = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
+    todo = max(0, req.trials - len(study.get_trials(deepcopy=False, states=finished)))
     bar = tqdm(total=req.trials, initial=req.trials - todo, unit="trial", desc="optimize", file=sys.stderr,
                disable=not req.progress, dynamic_ncols=True)  # fmt: skip
+    runs_per_seed = len(req.each_condition())
 
     with CellRunner(req.jobs) as runner:
-        runs = req.seeds * len(req.each_condition())
 
         def objective(trial: Any) -> float:
             values = {p.key: p.suggest(trial) for p in req.params}
-            by_cond = evaluate_all(runner, req, values, req.seeds, req.seed_start)
-            summaries = [s for rows in by_cond.values() for s in rows]
-            value, k = score(summaries, runs)
-            trial.set_user_attr("splits", k)
-            trial.set_user_attr("splits_by_condition", {n: score(r, req.seeds)[1] for n, r in by_cond.items()})
-            trial.set_user_attr("mean_abs_omega_final", _mean_w(summaries))
-            bar.update(1)
-            bar.set_postfix_str(f"best {max(value, _best(study)):.2f}")
+            for seeds in req.seed_stages():
+                by_cond = evaluate_all(runner, req, values, seeds, req.seed_start)
+                summaries = [s for rows in by_cond.values() for s in rows]
+                value, k = score(summaries, seeds * runs_per_seed)
+                trial.set_user_attr("splits", k)
+                trial.set_user_attr("runs", seeds * runs_per_seed)
+                trial.set_user_attr("splits_by_condition", {n: score(r, seeds)[1] for n, r in by_cond.items()})
+                trial.set_user_attr("mean_abs_omega_final", _mean_w(summaries))
+                trial.report(k / (seeds * runs_per_seed), seeds)
+                if seeds < req.seeds and cannot_beat(k, seeds * runs_per_seed, _best(study)):
+                    raise optuna.TrialPruned()
             return value
 
+        def after(study: Any, _trial: Any) -> None:
+            write_trials(req, study)  # the table a search is audited and resumed by, after every trial
+            bar.update(1)
+            bar.set_postfix_str(f"best {_best(study):.2f}")
+
         if todo:
-            study.optimize(objective, n_trials=todo)
+            study.optimize(objective, n_trials=todo, callbacks=[after])
         bar.close()
+        write_trials(req, study)
         best = study.best_trial
         held_best = evaluate_all(runner, req, best.params, req.holdout, req.holdout_start)
         held_base = evaluate_all(runner, req, {}, req.holdout, req.holdout_start)
     return write_report(req, study, held_best, held_base)
+
+
+PRUNE_Z = 2.5758  # a trial is pruned when even its 99 % Wilson upper bound is below the best score
+
+
+def cannot_beat(splits: int, runs: int, best_score: float) -> bool:
+    """After `runs` of a trial's runs: is its split rate, at 99 % confidence, below the best score so far (the
+    best trial's 95 % Wilson lower bound)? Then it cannot beat the best and need not run more seeds."""
+    return best_score > 0.0 and wilson(splits, runs, z=PRUNE_Z)[1] < best_score
 
 
 def _best(study: Any) -> float:
@@ -305,11 +347,12 @@ def _mean_w(summaries: list[dict[str, Any]]) -> float | None:
 
 def write_report(req: StudyRequest, study: Any, held_best: dict[str, list[dict[str, Any]]],
                  held_base: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:  # fmt: skip
-    """OUT/report.md, OUT/best.toml and OUT/trials.csv; `held_*` are the held-out summaries by condition."""
+    """OUT/report.md, OUT/report.json and OUT/best.toml; `held_*` are the held-out summaries by condition."""
     import optuna
 
     trials = [t for t in study.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.COMPLETE]
     trials.sort(key=lambda t: (-t.value, t.number))
+    pruned = len(study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.PRUNED,)))
     best = study.best_trial
     conds = req.each_condition()
     runs = req.seeds * len(conds)
@@ -324,21 +367,12 @@ def write_report(req: StudyRequest, study: Any, held_best: dict[str, list[dict[s
         "search_splits": best.user_attrs.get("splits"), "search_runs": runs,
         "search_seeds": [req.seed_start, req.seed_start + req.seeds - 1],
         "holdout_seeds": [req.holdout_start, req.holdout_start + req.holdout - 1],
-        "holdout_best": pooled["best"], "holdout_base": pooled["base"], "trials": len(trials),
+        "holdout_best": pooled["best"], "holdout_base": pooled["base"], "trials": len(trials) + pruned,
+        "complete": len(trials), "pruned": pruned, "stages": req.seed_stages(),
         "conditions": [{"name": c.name, "scenario": c.scenario, "fixed": c.fixed,
                         "holdout_best": held(held_best[c.name]), "holdout_base": held(held_base[c.name])}
                        for c in conds] if req.conditions else [],
     }  # fmt: skip
-    with (req.out / "trials.csv").open("w", newline="") as f:
-        keys = [p.key for p in req.params]
-        w = csv.writer(f)
-        by = [f"splits:{c.name}" for c in req.conditions]
-        w.writerow(["trial", *keys, "splits", "runs", *by, "score", "mean_abs_omega_final"])
-        for t in trials:
-            per = t.user_attrs.get("splits_by_condition", {})
-            w.writerow([t.number, *(t.params.get(k) for k in keys), t.user_attrs.get("splits"), runs,
-                        *(per.get(c.name) for c in req.conditions), f"{t.value:.4f}",
-                        t.user_attrs.get("mean_abs_omega_final")])  # fmt: skip
     (req.out / "best.toml").write_text(best_preset(req.preset, best.params))
 
     def rate(h: dict[str, Any]) -> str:
@@ -350,7 +384,9 @@ def write_report(req: StudyRequest, study: Any, held_best: dict[str, list[dict[s
     lines = [
         f"# Study: preset {req.preset}, {where}",
         "",
-        f"{len(trials)} trials, each scored by the 95 % Wilson lower bound of its split rate over seeds "
+        (f"{len(trials) + pruned} trials ({pruned} pruned after a stage of "
+         f"{', '.join(map(str, req.seed_stages()[:-1]))} seeds), " if pruned else f"{len(trials)} trials, ")
+        + "each scored by the 95 % Wilson lower bound of its split rate over seeds "
         f"{req.seed_start}-{req.seed_start + req.seeds - 1}" + (" under every condition" if req.conditions else "")
         + f"; the best and the base preset then on held-out seeds "
         f"{req.holdout_start}-{req.holdout_start + req.holdout - 1}.",
@@ -385,6 +421,52 @@ def write_report(req: StudyRequest, study: Any, held_best: dict[str, list[dict[s
     (req.out / "report.md").write_text("\n".join(lines) + "\n")
     (req.out / "report.json").write_text(json.dumps(report, indent=2) + "\n")
     return report
+
+
+TRIAL_COLUMNS = ("trial", "state", "splits", "runs", "score", "mean_abs_omega_final")
+
+
+def write_trials(req: StudyRequest, study: Any) -> None:
+    """OUT/trials.csv: every finished trial (complete or pruned) in the order it was made, with its values, its
+    splits and runs (a pruned trial's when it was stopped), per condition, and its score (complete ones)."""
+    import optuna
+
+    keys = [p.key for p in req.params]
+    by = [f"splits:{c.name}" for c in req.conditions]
+    states = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
+    tmp = req.out / "trials.csv.tmp"
+    with tmp.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["trial", "state", *keys, "splits", "runs", *by, "score", "mean_abs_omega_final"])
+        for t in study.get_trials(deepcopy=False, states=states):
+            per = t.user_attrs.get("splits_by_condition", {})
+            values = [json.dumps(t.params.get(k)) for k in keys]
+            splits = [t.user_attrs.get("splits"), t.user_attrs.get("runs"), *(per.get(c.name) for c in req.conditions)]
+            w.writerow([t.number, t.state.name.lower(), *values, *splits, "" if t.value is None else repr(t.value),
+                        t.user_attrs.get("mean_abs_omega_final")])  # fmt: skip
+    tmp.replace(req.out / "trials.csv")
+
+
+def restore_trials(study: Any, req: StudyRequest) -> None:
+    """Put the trials of OUT/trials.csv into an empty study, in their order (so with their numbers): the
+    committed table of a study is enough to audit it and to resume it elsewhere."""
+    import optuna
+
+    dists = {p.key: p.distribution() for p in req.params}
+    with (req.out / "trials.csv").open(newline="") as f:
+        for row in csv.DictReader(f):
+            params = {k: json.loads(row[k]) for k in dists}
+            per = {c.name: int(row[f"splits:{c.name}"]) for c in req.conditions if row.get(f"splits:{c.name}")}
+            w = row["mean_abs_omega_final"]
+            attrs = {"splits": int(row["splits"]), "runs": int(row["runs"]), "splits_by_condition": per,
+                     "mean_abs_omega_final": float(w) if w else None}  # fmt: skip
+            complete = row["state"] == "complete"
+            study.add_trial(optuna.trial.create_trial(
+                params=params, distributions=dists, user_attrs=attrs,
+                state=optuna.trial.TrialState.COMPLETE if complete else optuna.trial.TrialState.PRUNED,
+                value=float(row["score"]) if complete else None,
+                intermediate_values={} if complete else {int(row["runs"]): int(row["splits"]) / int(row["runs"])},
+            ))  # fmt: skip
 
 
 def _fmt(params: dict[str, Any]) -> str:

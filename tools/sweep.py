@@ -66,7 +66,7 @@ def parse_grid(items: Iterable[str]) -> dict[str, list[Any]]:
 
 
 def wilson(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
-    """95 % Wilson score interval of a binomial proportion."""
+    """Wilson score interval of a binomial proportion (95 % by default; z = 2.5758 for 99 %)."""
     if n == 0:
         return (0.0, 1.0)
     p = successes / n
@@ -191,6 +191,7 @@ def _done(req: SweepRequest, cell: Cell) -> dict[str, Any] | None:
 
 SCALARS = (
     "split", "split_time_s", "polarization_at_stimulus", "final_polarization", "mean_abs_omega_final",
+    "max_robot_abs_omega_final", "min_group_polarization_window", "min_heading_separation_window_deg",
     "stable_last_s", "collisions", "missed_commands", "rejected_messages", "ticks", "duration_s", "wall_s",
     "ticks_per_s", "flock_heading_at_t_on_deg", "stimulated_separation_m", "paired_before_t_on",
 )  # fmt: skip

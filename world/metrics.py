@@ -1,11 +1,14 @@
 """Flock metrics from true state, shared by the world's summary, the recording and every tool.
 
-Group: connected component of the "within R" graph on true positions. Polarization: norm of the
-mean heading unit vector. The `split` verdict follows the reproduction issue: one aligned group at
-t_on; at the end one group per stimulus direction, each with exactly one stimulated robot, at least
-2 robots and polarization >= 0.9, the groups heading apart (their mean headings at least 30 degrees
-from each other: they part, as the paper's Fig. 5 shows, rather than one drifting off while the rest
-carry on); membership unchanged over the last 20 s; mean |w| < 0.1 rad/s over the last 10 s.
+Group: connected component of the "within R" graph on true positions (R the board's range). Polarization:
+norm of the mean heading unit vector. The `split` verdict (docs/reproduction.md, "The split criterion"): one
+aligned group at t_on; at the end one group per stimulus direction, each with exactly one stimulated robot and
+at least 2 robots; over the last 20 s, sampled every second: the membership unchanged, every group polarized
+(>= 0.9) and the groups' mean headings at least 30 degrees apart at every sample, and their centroids further
+apart at the end than at the start (they part, as the paper's Fig. 5 shows, rather than one drifting off
+while the rest carry on); every robot settled (its own mean |w| over the last 10 s below 0.1 rad/s); and the
+stimulated robots apart for good before the stimulus ended (a split first reached after t_off is its own
+outcome).
 """
 
 from __future__ import annotations
@@ -21,9 +24,10 @@ from world import kernels
 from world.kinematics import close_pairs
 
 POLARIZATION_MIN = 0.9
-STABLE_WINDOW_S = 20.0
+STABLE_WINDOW_S = 20.0  # the window of the final checks, sampled every SAMPLE_S
+SAMPLE_S = 1.0
 OMEGA_WINDOW_S = 10.0
-OMEGA_MAX = 0.1
+OMEGA_MAX = 0.1  # rad/s, every robot's own mean |w| over the last OMEGA_WINDOW_S
 MIN_GROUP_SIZE = 2
 HEADINGS_APART_DEG = 30.0
 
@@ -86,8 +90,10 @@ OUTCOMES = (
     ("one_stimulated_robot_per_group", "stimulated robots together"),
     ("omega_settled", "not settled"),
     ("groups_head_apart", "groups heading together"),
+    ("groups_moving_apart", "groups not moving apart"),
     ("groups_polarized", "groups not polarized"),
     ("membership_stable", "membership not stable"),
+    ("split_during_stimulus", "split after t_off"),
 )
 
 
@@ -115,6 +121,10 @@ class SplitReport:
     final_polarization: float
     mean_abs_omega_final: float
     stable_last_s: float
+    max_robot_abs_omega_final: float = 0.0  # the least settled robot's own mean |w| over the last 10 s
+    min_group_polarization_window: float | None = None  # over the window's samples, the least polarized group
+    min_heading_separation_window_deg: float | None = None  # over the window's samples, the closest two groups
+    centroid_separation_m: tuple[float, float] | None = None  # the closest two groups' centroids, window start/end
 
     def as_dict(self) -> dict:
         return {
@@ -129,6 +139,10 @@ class SplitReport:
             "final_group_headings_deg": self.final_group_headings_deg,
             "final_polarization": self.final_polarization,
             "mean_abs_omega_final": self.mean_abs_omega_final,
+            "max_robot_abs_omega_final": self.max_robot_abs_omega_final,
+            "min_group_polarization_window": self.min_group_polarization_window,
+            "min_heading_separation_window_deg": self.min_heading_separation_window_deg,
+            "centroid_separation_m": list(self.centroid_separation_m) if self.centroid_separation_m else None,
             "stable_last_s": self.stable_last_s,
         }
 
@@ -187,17 +201,38 @@ def recruitment(
     return out
 
 
+def window_samples(ticks: int, dt: float) -> list[int]:
+    """The ticks of the final window's samples: every SAMPLE_S over the last STABLE_WINDOW_S, the last tick last
+    (fewer when the run is shorter)."""
+    step = max(1, int(round(SAMPLE_S / dt)))
+    first = max(0, ticks - int(round(STABLE_WINDOW_S / dt)))
+    return list(range(ticks, first - 1, -step))[::-1]
+
+
+def _centroid(xy: np.ndarray) -> tuple[float, float]:
+    n = len(xy)
+    return math.fsum(xy[:, 0].tolist()) / n, math.fsum(xy[:, 1].tolist()) / n
+
+
+def _closest_centroids(xy: np.ndarray, groups: list[list[int]]) -> float:
+    """The distance between the two closest groups' centroids."""
+    cs = [_centroid(xy[g]) for g in groups]
+    return min(math.hypot(a[0] - b[0], a[1] - b[1]) for i, a in enumerate(cs) for b in cs[i + 1 :])
+
+
 def evaluate_split(
     *,
     labels: np.ndarray,
-    theta: np.ndarray,
+    pose: np.ndarray,
     omega: np.ndarray,
     dt: float,
     t_on: float,
+    t_off: float,
     stimulated: list[int] | None,
     directions: int,
 ) -> SplitReport:
-    """Split verdict from per-tick history: labels and theta of shape (T+1, N), omega of shape (T, N)."""
+    """Split verdict from per-tick history: labels of shape (T+1, N), poses (T+1, N, 3), omega (T, N)."""
+    theta = pose[:, :, 2]
     ticks = labels.shape[0] - 1
     k_on = int(round(t_on / dt))
     final = labels[-1]
@@ -215,8 +250,21 @@ def evaluate_split(
     stable_from = int(changed[-1]) + 1 if len(changed) else 0
     stable_last_s = (ticks - stable_from) * dt
 
+    # settled: every robot's own mean |w| over the last 10 s, and the swarm's
     w_ticks = max(1, int(round(OMEGA_WINDOW_S / dt)))
-    mean_w = math.fsum(np.abs(omega[-w_ticks:]).ravel().tolist()) / omega[-w_ticks:].size if omega.size else 0.0
+    window_w = np.abs(omega[-w_ticks:])
+    per_robot = [math.fsum(col.tolist()) / len(col) for col in window_w.T] if omega.size else [0.0]
+    mean_w = math.fsum(window_w.ravel().tolist()) / window_w.size if omega.size else 0.0
+
+    # over the window, at every sampled second: each final group's polarization, their headings' separation and
+    # (start and end) the distance of their centroids
+    samples = window_samples(ticks, dt)
+    several = len(final_groups) >= 2
+    pol_window = min(polarization(theta[k][g]) for k in samples for g in final_groups)
+    sep_window = (min(min_separation_deg([math.degrees(mean_heading(theta[k][g])) for g in final_groups])
+                      for k in samples) if several else None)  # fmt: skip
+    centroids = ((_closest_centroids(pose[samples[0], :, :2], final_groups),
+                  _closest_centroids(pose[samples[-1], :, :2], final_groups)) if several else None)  # fmt: skip
 
     split_time = None
     if stimulated and have_on and len(stimulated) >= 2:
@@ -234,10 +282,12 @@ def evaluate_split(
         "one_group_per_direction": len(final_groups) == directions,
         "one_stimulated_robot_per_group": bool(stim) and all(len(stim.intersection(g)) == 1 for g in final_groups),
         "groups_of_at_least_two": all(len(g) >= MIN_GROUP_SIZE for g in final_groups),
-        "groups_polarized": all(p >= POLARIZATION_MIN for p in final_pol),
-        "groups_head_apart": len(headings) >= 2 and min_separation_deg(headings) >= HEADINGS_APART_DEG - 1e-9,
+        "groups_polarized": pol_window >= POLARIZATION_MIN,
+        "groups_head_apart": sep_window is not None and sep_window >= HEADINGS_APART_DEG - 1e-9,
+        "groups_moving_apart": centroids is not None and centroids[1] > centroids[0],
         "membership_stable": stable_last_s >= STABLE_WINDOW_S - 1e-9,
-        "omega_settled": mean_w < OMEGA_MAX,
+        "omega_settled": max(per_robot) < OMEGA_MAX,
+        "split_during_stimulus": split_time is not None and split_time <= t_off + 1e-9,
     }
     return SplitReport(
         split=all(checks.values()),
@@ -251,4 +301,8 @@ def evaluate_split(
         final_polarization=polarization(theta[-1]),
         mean_abs_omega_final=mean_w,
         stable_last_s=stable_last_s,
+        max_robot_abs_omega_final=max(per_robot),
+        min_group_polarization_window=pol_window,
+        min_heading_separation_window_deg=sep_window,
+        centroid_separation_m=centroids,
     )

@@ -53,10 +53,11 @@ def build_summary(
     k = world.tick
     report = evaluate_split(
         labels=world.history_labels[: k + 1],
-        theta=world.history_pose[: k + 1, :, 2],
+        pose=world.history_pose[: k + 1],
         omega=world.history_omega[:k],
         dt=world.dt,
         t_on=sc.stimulus.t_on,
+        t_off=sc.stimulus.t_off,
         stimulated=world.stimulated,
         directions=len(sc.stimulus.vectors),
     )

@@ -12,11 +12,18 @@ R = 0.4
 
 
 def history(xy_per_tick, theta_per_tick, omega=None):
+    """labels, poses and omega of a hand-built run."""
     labels = np.array([group_labels(np.asarray(xy), R) for xy in xy_per_tick])
     theta = np.asarray(theta_per_tick, dtype=float)
+    pose = np.concatenate([np.asarray(xy_per_tick, dtype=float), theta[:, :, None]], axis=2)
     if omega is None:
         omega = np.zeros((len(labels) - 1, labels.shape[1]))
-    return labels, theta, np.asarray(omega, dtype=float)
+    return labels, pose, np.asarray(omega, dtype=float)
+
+
+def verdict(labels, pose, omega, *, stimulated=(0, 9), t_on=40.0, t_off=60.0):
+    return evaluate_split(labels=labels, pose=pose, omega=omega, dt=DT, t_on=t_on, t_off=t_off,
+                          stimulated=list(stimulated) if stimulated else None, directions=2)  # fmt: skip
 
 
 def test_two_far_groups_are_two_groups():
@@ -34,18 +41,18 @@ def test_polarization_is_one_for_agreement_and_small_for_opposition():
     assert polarization(np.array([0.0, np.pi])) < 1e-12
 
 
-def _split_history(ticks=1875, t_on=40.0, spin=False):
-    """One aligned group until t_on, then two aligned groups of 5 moving apart."""
+def _split_history(ticks=1875, t_on=40.0, spin=False, parted_at=100, apart_speed=0.02):
+    """One aligned group until t_on, then (parted_at ticks after t_on) two aligned groups of 5 moving apart."""
     n = 10
     k_on = int(round(t_on / DT))
     xy = []
     for k in range(ticks + 1):
         base = np.column_stack([np.arange(n) * 0.05, np.zeros(n)])
-        if k > k_on + 100:
-            base[5:] += [0, 10.0]
+        if k > k_on + parted_at:
+            base[5:] += [0, 10.0 + apart_speed * (k - k_on - parted_at) * DT]
         xy.append(base)
     theta = np.zeros((ticks + 1, n))
-    theta[k_on + 100 :, 5:] = 1.0
+    theta[k_on + parted_at :, 5:] = 1.0
     omega = np.zeros((ticks, n))
     if spin:
         omega[:, 3] = 3.0
@@ -53,25 +60,52 @@ def _split_history(ticks=1875, t_on=40.0, spin=False):
 
 
 def test_clean_split_is_a_split_with_its_time():
-    labels, theta, omega = _split_history()
-    rep = evaluate_split(labels=labels, theta=theta, omega=omega, dt=DT, t_on=40.0, stimulated=[0, 9], directions=2)
+    labels, pose, omega = _split_history()
+    rep = verdict(labels, pose, omega)
     assert rep.split, rep.checks
     assert rep.final_groups == [[0, 1, 2, 3, 4], [5, 6, 7, 8, 9]]
     assert abs(rep.split_time_s - (int(round(40 / DT)) + 101) * DT) < 1e-9
     assert rep.polarization_at_stimulus == 1.0
 
 
-def test_a_spinning_robot_fails_the_settled_omega_criterion():
-    labels, theta, omega = _split_history(spin=True)
-    rep = evaluate_split(labels=labels, theta=theta, omega=omega, dt=DT, t_on=40.0, stimulated=[0, 9], directions=2)
+def test_one_robot_still_turning_fails_the_settled_criterion_though_the_swarms_mean_passes():
+    labels, pose, omega = _split_history()
+    omega[-200:, 3] = 0.5  # one robot of ten turning at 0.5 rad/s over the last 10 s: a swarm mean of 0.05
+    rep = verdict(labels, pose, omega)
+    assert rep.mean_abs_omega_final < 0.1 and rep.max_robot_abs_omega_final == pytest.approx(0.5)
+    assert rep.checks["omega_settled"] is False and not rep.split
+
+
+def test_a_group_unpolarized_at_one_second_of_the_window_fails_though_the_last_instant_passes():
+    labels, pose, omega = _split_history()
+    pose[-210:-190, :5, 2] = np.linspace(-2.0, 2.0, 5)  # group 1 scattered for 1.3 s, 13 s before the end
+    rep = verdict(labels, pose, omega)
+    assert rep.final_group_polarization[0] == pytest.approx(1.0) and rep.min_group_polarization_window < 0.9
+    assert rep.checks["groups_polarized"] is False and rep.as_dict()["outcome"] == "groups not polarized"
     assert not rep.split
-    assert rep.checks["omega_settled"] is False
-    assert rep.mean_abs_omega_final > 0.1
+
+
+def test_groups_whose_headings_meet_within_the_window_or_that_do_not_move_apart_fail():
+    labels, pose, omega = _split_history()
+    pose[-150:-130, 5:, 2] = 0.0  # the two groups head the same way for 1.3 s of the window
+    rep = verdict(labels, pose, omega)
+    assert rep.checks["groups_head_apart"] is False and not rep.split
+    labels, pose, omega = _split_history(apart_speed=-0.02)  # parted, then closing in again
+    rep = verdict(labels, pose, omega)
+    assert rep.checks["groups_moving_apart"] is False and rep.centroid_separation_m[1] < rep.centroid_separation_m[0]
+
+
+def test_a_split_first_reached_after_the_stimulus_ended_is_its_own_outcome():
+    labels, pose, omega = _split_history(parted_at=int(round(25.0 / DT)))  # apart 65 s in: after t_off = 60 s
+    rep = verdict(labels, pose, omega)
+    assert rep.split_time_s > 60.0 and rep.checks["split_during_stimulus"] is False and not rep.split
+    assert rep.as_dict()["outcome"] == "split after t_off"
+    assert verdict(labels, pose, omega, t_off=70.0).split  # the same run, with the stimulus lasting past it
 
 
 def test_both_stimulated_robots_in_one_group_is_not_a_split():
-    labels, theta, omega = _split_history()
-    rep = evaluate_split(labels=labels, theta=theta, omega=omega, dt=DT, t_on=40.0, stimulated=[0, 1], directions=2)
+    labels, pose, omega = _split_history()
+    rep = verdict(labels, pose, omega, stimulated=(0, 1))
     assert not rep.split and rep.checks["one_stimulated_robot_per_group"] is False
     assert rep.split_time_s is None
 
@@ -82,21 +116,21 @@ def test_a_lone_robot_leaving_is_not_a_split():
     for k in range(800, ticks + 1):
         xy[k] = xy[k].copy()
         xy[k][9] = [20, 20]
-    labels, theta, omega = history(xy, np.zeros((ticks + 1, n)))
-    rep = evaluate_split(labels=labels, theta=theta, omega=omega, dt=DT, t_on=40.0, stimulated=[0, 9], directions=2)
+    labels, pose, omega = history(xy, np.zeros((ticks + 1, n)))
+    rep = verdict(labels, pose, omega)
     assert not rep.split and rep.checks["groups_of_at_least_two"] is False
 
 
 def test_membership_that_changed_recently_is_not_stable():
-    labels, theta, omega = _split_history(ticks=1875)
+    labels, pose, omega = _split_history(ticks=1875)
     labels[-10:, 4] = 5  # robot 4 hops to the other group in the last ticks
-    rep = evaluate_split(labels=labels, theta=theta, omega=omega, dt=DT, t_on=40.0, stimulated=[0, 9], directions=2)
+    rep = verdict(labels, pose, omega)
     assert rep.checks["membership_stable"] is False and not rep.split
 
 
 def test_a_run_shorter_than_t_on_has_no_stimulus_polarization():
-    labels, theta, omega = _split_history(ticks=100)
-    rep = evaluate_split(labels=labels, theta=theta, omega=omega, dt=DT, t_on=40.0, stimulated=None, directions=2)
+    labels, pose, omega = _split_history(ticks=100)
+    rep = verdict(labels, pose, omega, stimulated=None)
     assert rep.polarization_at_stimulus is None and not rep.split
 
 

@@ -77,3 +77,57 @@ def test_a_condition_names_its_scenario_and_fields():
 def test_a_bad_condition_is_refused_naming_it(text, message):
     with pytest.raises(ConfigError, match=message):
         parse_condition(text)
+
+
+def test_a_trial_is_pruned_only_when_even_its_99_percent_upper_bound_is_below_the_best_score():
+    from tools.optimize import cannot_beat
+
+    assert cannot_beat(15, 30, 0.80)  # half its runs split: it will not reach a lower bound of 0.8
+    assert not cannot_beat(25, 30, 0.80)  # 83 %: it still can
+    assert not cannot_beat(0, 30, 0.0)  # no best yet: nothing is pruned
+    assert StudyRequest_stages([10, 30], 100) == [10, 30, 100]
+    assert StudyRequest_stages([10, 200], 100) == [10, 100]  # a stage at or beyond every seed is the last
+
+
+def StudyRequest_stages(stages, seeds):
+    from pathlib import Path
+
+    from tools.optimize import StudyRequest
+
+    return StudyRequest(out=Path("."), params=[], seeds=seeds, stages=stages).seed_stages()
+
+
+def test_a_study_is_restored_from_its_trials_table_with_the_same_numbers_values_and_states(tmp_path):
+    import optuna
+
+    from tools.optimize import StudyRequest, restore_trials, write_trials
+
+    params = [parse_param("controller.weights.alpha=float:1:12"), parse_param("controller.pairing.term=choice:a,b"),
+              parse_param("controller.perception.track_headings=bool")]  # fmt: skip
+    req = StudyRequest(out=tmp_path, params=params, conditions=[Condition("t30"), Condition("t50")])
+    made = optuna.create_study(direction="maximize")
+    for n, (alpha, term, track, state) in enumerate([(2.5, "a", True, "complete"), (7.0, "b", False, "pruned"),
+                                                     (11.0, "a", False, "complete")]):  # fmt: skip
+        complete = state == "complete"
+        made.add_trial(optuna.trial.create_trial(
+            params={"controller.weights.alpha": alpha, "controller.pairing.term": term,
+                    "controller.perception.track_headings": track},
+            distributions={p.key: p.distribution() for p in params},
+            state=optuna.trial.TrialState.COMPLETE if complete else optuna.trial.TrialState.PRUNED,
+            value=0.5 + n / 7 if complete else None,  # not a short decimal: the table keeps every bit
+            intermediate_values={} if complete else {20: 0.25},
+            user_attrs={"splits": 10 + n, "runs": 200 if complete else 20, "mean_abs_omega_final": 0.05,
+                        "splits_by_condition": {"t30": 5, "t50": 5 + n}},
+        ))  # fmt: skip
+    write_trials(req, made)
+    again = optuna.create_study(direction="maximize")
+    restore_trials(again, req)
+    for a, b in zip(made.trials, again.trials, strict=True):
+        assert (a.number, a.state, a.params, a.value, a.user_attrs) == (
+            b.number,
+            b.state,
+            b.params,
+            b.value,
+            b.user_attrs,
+        )
+    assert again.best_trial.number == 2

@@ -235,11 +235,11 @@ def test_a_huge_declared_array_is_rejected_before_it_is_built():
 
 
 def test_a_reply_for_another_tick_or_from_a_spoofed_sender_is_not_accepted():
-    from world.links import LinkStats, TxCodec
+    from world.links import LATE, LinkStats, TxCodec
 
     stats, accept = LinkStats(), TxCodec().accept
     assert accept(encode(TX), 3, 42, stats) == TX
-    assert accept(encode(TX), 3, 43, stats) is None and stats.late == 1  # wrong tick
+    assert accept(encode(TX), 3, 43, stats) is LATE and stats.late == 1  # another tick: a valid reply, late
     assert accept(encode(TX), 5, 42, stats) is None and stats.rejected == 1  # robot 3 speaking on 5's key
     assert accept(b"\x00", 3, 42, stats) is None and stats.rejected == 2
 
