@@ -74,16 +74,16 @@ def alignment(relative_headings: Sequence[float]) -> Vec:
 
 
 def force(
-    distance: float, *, law: str, units: str, sigma_m: float, k_f: float, robot_radius_m: float, min_gap_m: float
+    distance: float, *, law: str, units: str, sigma_m: float, k_f: float, body_radius_m: float, min_gap_m: float
 ) -> float:
     """f(d) of eq. 12 (positive attracts, negative repels); `force_law` binds the parameters once."""
-    return force_law(
-        law=law, units=units, sigma_m=sigma_m, k_f=k_f, robot_radius_m=robot_radius_m, min_gap_m=min_gap_m
-    )(distance)
+    return force_law(law=law, units=units, sigma_m=sigma_m, k_f=k_f, body_radius_m=body_radius_m, min_gap_m=min_gap_m)(
+        distance
+    )
 
 
 def force_law(
-    *, law: str, units: str, sigma_m: float, k_f: float, robot_radius_m: float, min_gap_m: float
+    *, law: str, units: str, sigma_m: float, k_f: float, body_radius_m: float, min_gap_m: float
 ) -> Callable[[float], float]:
     """f(d) of eq. 12 as a function of the distance alone, its constant powers computed once (the position
     term calls it for every neighbour every tick)."""
@@ -92,7 +92,7 @@ def force_law(
     s = 100.0 * sigma_m if units == "cm" else sigma_m
     s2 = s * s
     two_s4, s_far = 2.0 * s2 * s2, s2 * s2 if law == "paper" else s2
-    contact, cm = 2.0 * robot_radius_m, units == "cm"
+    contact, cm = 2.0 * body_radius_m, units == "cm"
 
     def f(distance: float) -> float:
         # eq. 12: f(d) = -k_f (2 s^4 / x^5 - s^2 / x^3) with x = d - 2r ("glj"; s^4 / x^3 as printed: "paper")

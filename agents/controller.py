@@ -18,7 +18,7 @@ from agents.config import ControllerConfig
 from agents.pairing import Announcement, LeaderChoice
 from agents.perception import NeighbourTable, Seen
 from bus_schema.messages import Payload, Rx, Tx, View
-from bus_schema.platform import EPUCK, Platform
+from bus_schema.platform import Platform
 
 
 class Decision(NamedTuple):
@@ -42,13 +42,11 @@ class PairingController:
 
     Config = ControllerConfig
 
-    def __init__(self, robot_id: int, config: ControllerConfig, platform: Platform = EPUCK) -> None:
+    def __init__(self, robot_id: int, config: ControllerConfig) -> None:
         self.robot_id = int(robot_id)
         self.config = config
-        self.platform = platform
-        f, pc = config.force, config.pairing
-        self._force = cm.force_law(law=f.law, units=f.units, sigma_m=f.sigma_m, k_f=f.k_f,
-                                   robot_radius_m=platform.robot_radius_m, min_gap_m=f.min_gap_m)  # fmt: skip
+        self.platform: Platform | None = None  # the robot's body and wheels, as its first Rx says (eq. 12, 17-18)
+        pc = config.pairing
         pe, mo = config.perception, config.motion
         self.table = NeighbourTable(
             self.robot_id,
@@ -71,8 +69,17 @@ class PairingController:
         self._a_prev: cm.Vec | None = None  # last tick's control vector, for motion.control_filter
         self.last: Decision | None = None
 
+    def _bind(self, platform: Platform) -> None:
+        """Eq. 12's force law for this body: the gap x = d - 2r is measured from the platform's radius."""
+        f = self.config.force
+        self._force = cm.force_law(law=f.law, units=f.units, sigma_m=f.sigma_m, k_f=f.k_f,
+                                   body_radius_m=platform.body_radius_m, min_gap_m=f.min_gap_m)  # fmt: skip
+        self.platform = platform
+
     def step(self, rx: Rx) -> Tx:
         """One control period: Rx in, wheel command and broadcast out."""
+        if rx.platform != self.platform:
+            self._bind(rx.platform)
         seen = self.announcement.heard(self.table.update(rx))
         sensing = rx.stimulus is not None
         leader = self.pairing.choose(seen, t=rx.t, sensing=sensing)
@@ -84,7 +91,7 @@ class PairingController:
         self._a_prev = a
         v = cm.linear_speed(a, mo.v_max)  # eq. 15
         w = cm.angular_speed(a, mo.k_w, mo.w_max)  # eq. 16
-        wl, wr = cm.wheel_rpm(v, w, self.platform.wheel_base_m, self.platform.wheel_radius_m)  # eq. 17-18
+        wl, wr = cm.wheel_rpm(v, w, rx.platform.wheel_base_m, rx.platform.wheel_radius_m)  # eq. 17-18
         c_own = cm.turn_rate(rx.odometry[1], rx.dt)  # eq. 7, own
         c_sent = self.announcement.broadcast_c(c_own, sensing=sensing, robot_id=self.robot_id, seen=seen)
         self.last = Decision(seen, leader, c_own, c_sent, h, p, d, s, a, v, w)

@@ -12,7 +12,6 @@ from __future__ import annotations
 from agents.config import ControllerConfig
 from agents.controller import PairingController
 from agents.perception import Seen
-from bus_schema.platform import EPUCK, Platform
 
 
 class NoLeader:
@@ -30,6 +29,6 @@ class NoLeader:
 class FlockingController(PairingController):
     """Flocking without pairing: the paper's pipeline with a pairing policy that never picks a leader."""
 
-    def __init__(self, robot_id: int, config: ControllerConfig, platform: Platform = EPUCK) -> None:
-        super().__init__(robot_id, config, platform)
+    def __init__(self, robot_id: int, config: ControllerConfig) -> None:
+        super().__init__(robot_id, config)
         self.pairing = NoLeader()

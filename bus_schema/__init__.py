@@ -2,8 +2,8 @@
 
 Everything two processes agree on lives here and nothing else: message types and their wire encoding
 (`messages`; `rx_batch`, the world's array form of a tick's Rx and the same bytes written from it), key
-expressions (`keys`) and the E-puck platform constants (`platform`). Nothing here imports zenoh; only
-`rx_batch` imports numpy, and only the world imports `rx_batch`.
+expressions (`keys`) and what a robot knows of its own body (`platform`, sent in every Rx). Nothing here
+imports zenoh; only `rx_batch` imports numpy, and only the world imports `rx_batch`.
 """
 
 from bus_schema.keys import Keys
@@ -20,10 +20,9 @@ from bus_schema.messages import (
     decode_tx,
     encode,
 )
-from bus_schema.platform import EPUCK, Platform
+from bus_schema.platform import Platform
 
 __all__ = [
-    "EPUCK",
     "SCHEMA_VERSION",
     "Control",
     "Keys",

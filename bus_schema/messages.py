@@ -10,8 +10,9 @@ Wire form (short keys keep packets small):
               "b": bin, one 12-byte record per neighbour heard: uint32 id, float64 bearing (little-endian),
               "l": paired neighbour id or -1}
     Packet   [sender, range_m, bearing_rad, sender_tick, age_ticks, Payload]
-    Rx       {"v", "k": "rx", "id", "tick", "t", "dt": control period s, "odo": [distance_m, dtheta_rad],
-              "pk": [Packet...], "stim": [x, y] | None, "vw": bool (send a View this tick)}
+    Rx       {"v", "k": "rx", "id", "tick", "t", "dt": control period s, "pf": [body radius, wheel base,
+              wheel radius] m, "odo": [distance_m, dtheta_rad], "pk": [Packet...], "stim": [x, y] | None,
+              "vw": bool (send a View this tick)}
     Tx       {"v", "k": "tx", "id", "tick", "wl": rpm, "wr": rpm, "p": Payload}
     View     {"v", "k": "vw", "id", "tick", "c", "cs", "l", "t": [10 floats], "nb": bin, one 20-byte record per
               neighbour: uint32 id, float32 range, bearing, c_j, phi_ij (NaN: unknown)}
@@ -29,7 +30,9 @@ from typing import Any, NamedTuple
 
 import msgpack
 
-SCHEMA_VERSION = 4  # 2: bearings as one binary block; 4: "dt" in every Rx, a packet's age, no payload epoch
+from bus_schema.platform import Platform
+
+SCHEMA_VERSION = 5  # 2: bearings as one binary block; 4: "dt" in every Rx, a packet's age; 5: "pf", the platform
 
 MAX_MESSAGE_BYTES = 1 << 20
 MAX_PACKETS = 4096
@@ -40,6 +43,7 @@ MAX_AGE = 0xFFFF  # a packet's age travels as a uint16
 MAX_ABS_VALUE = 1e9
 MAX_REASON_CHARS = 256
 MIN_DT, MAX_DT = 1e-3, 1.0  # the control period's bounds, as the scenario validates them
+MAX_PLATFORM_M = 10.0  # a robot's body radius, wheel base and wheel radius are within (0, this] m
 CONTROL_COMMANDS = ("end",)
 
 
@@ -85,6 +89,7 @@ class Rx:
     tick: int
     t: float
     dt: float  # the control period: the scenario's, the one owner of it (eq. 7 divides by it)
+    platform: Platform  # the robot's body and wheels: the scenario's (eq. 12 and eq. 17-18 need them)
     odometry: tuple[float, float]  # (distance travelled, heading change) over the last tick
     packets: tuple[Packet, ...] = ()
     stimulus: tuple[float, float] | None = None  # a^e_i in the body frame when g_i = 1
@@ -172,7 +177,7 @@ def _rx_bytes(msg: Rx, payload_bytes: Any) -> bytes:
     which the world writes for thousands of packets at once: `packet_heads`); tests/unit/test_schema.py checks
     that msgpack reads back exactly that map."""
     packets = msg.packets
-    parts = [rx_head(msg.robot_id, msg.tick, msg.t, msg.dt, msg.odometry, len(packets))]
+    parts = [rx_head(msg.robot_id, msg.tick, msg.t, msg.dt, msg.platform, msg.odometry, len(packets))]
     head = _PACKET_HEAD.pack
     for p in packets:
         parts.append(head(0x96, 0xCE, p.sender, 0xCB, p.range_m, 0xCB, p.bearing, 0xCF, p.tick, 0xCD, p.age))
@@ -181,11 +186,13 @@ def _rx_bytes(msg: Rx, payload_bytes: Any) -> bytes:
     return b"".join(parts)
 
 
-def rx_head(robot_id: int, tick: int, t: float, dt: float, odometry: Sequence[float], n_packets: int) -> bytes:
+def rx_head(robot_id: int, tick: int, t: float, dt: float, platform: Sequence[float], odometry: Sequence[float],
+            n_packets: int) -> bytes:  # fmt: skip
     """The bytes of an Rx up to its first packet (for encoders that write the packets themselves)."""
     odo = _PACK([float(odometry[0]), float(odometry[1])])
+    pf = _PACK([float(x) for x in platform])
     return b"".join((_RX_HEAD, _PACK(int(robot_id)), _K_TICK, _PACK(int(tick)), _K_T, _PACK(float(t)), _K_DT,
-                     _PACK(float(dt)), _K_ODO, odo, _K_PK, _array_header(n_packets)))  # fmt: skip
+                     _PACK(float(dt)), _K_PF, pf, _K_ODO, odo, _K_PK, _array_header(n_packets)))  # fmt: skip
 
 
 def rx_tail(stimulus: tuple[float, float] | None, view: bool = False) -> bytes:
@@ -228,11 +235,14 @@ def _array_header(n: int) -> bytes:
     return b"\xdd" + n.to_bytes(4, "big")
 
 
-_RX_HEAD = b"\x8a" + _PACK("v") + _PACK(SCHEMA_VERSION) + _PACK("k") + _PACK("rx") + _PACK("id")
-_K_TICK, _K_T, _K_DT, _K_ODO, _K_PK, _K_STIM, _K_VW = (_PACK(k) for k in ("tick", "t", "dt", "odo", "pk", "stim", "vw"))
-# the fixed bytes of an Rx between its values, in order: up to the id, the tick, t, dt, the odometry pair, the
-# packets, the stimulus, the view flag (an encoder that writes the values itself lays these around them)
-RX_FIXED_PARTS = (_RX_HEAD, _K_TICK, _K_T, _K_DT, _K_ODO + b"\x92", _K_PK, _K_STIM, _K_VW)
+_RX_HEAD = b"\x8b" + _PACK("v") + _PACK(SCHEMA_VERSION) + _PACK("k") + _PACK("rx") + _PACK("id")
+_K_TICK, _K_T, _K_DT, _K_PF, _K_ODO, _K_PK, _K_STIM, _K_VW = (
+    _PACK(k) for k in ("tick", "t", "dt", "pf", "odo", "pk", "stim", "vw")
+)
+# the fixed bytes of an Rx between its values, in order: up to the id, the tick, t, dt, the platform's three, the
+# odometry pair, the packets, the stimulus, the view flag (an encoder that writes the values itself lays these
+# around them)
+RX_FIXED_PARTS = (_RX_HEAD, _K_TICK, _K_T, _K_DT, _K_PF + b"\x93", _K_ODO + b"\x92", _K_PK, _K_STIM, _K_VW)
 
 
 def _wire(msg: Tx | Control | View) -> dict[str, Any]:
@@ -469,7 +479,7 @@ def _packet_checked(item: Any, n: int) -> Packet:
 
 def decode_rx(data: bytes) -> Rx:
     """Bytes -> Rx, or SchemaError naming the field."""
-    m = _unpack(data, "rx", ("id", "tick", "t", "dt", "odo", "pk", "stim", "vw"))
+    m = _unpack(data, "rx", ("id", "tick", "t", "dt", "pf", "odo", "pk", "stim", "vw"))
     packets = []
     for n, item in enumerate(_list(m["pk"], "rx.pk", MAX_PACKETS)):
         try:
@@ -482,6 +492,7 @@ def decode_rx(data: bytes) -> Rx:
         tick=_int(m["tick"], "rx.tick"),
         t=_float(m["t"], "rx.t", 0.0),
         dt=_float(m["dt"], "rx.dt", MIN_DT, MAX_DT),
+        platform=_platform(m["pf"]),
         odometry=_vec2(m["odo"], "rx.odo"),
         packets=tuple(packets),
         stimulus=stim,
@@ -523,6 +534,14 @@ def decode_view(data: bytes) -> View:
         terms=tuple(_float(x, f"vw.t[{k}]") for k, x in enumerate(terms)),
         neighbours=tuple(records),
     )
+
+
+def _platform(v: Any) -> Platform:
+    values = _list(v, "rx.pf", 3, exact=3)
+    r, wb, wr = (_float(x, f"rx.pf[{k}]", 0.0, MAX_PLATFORM_M) for k, x in enumerate(values))
+    if min(r, wb, wr) <= 0.0:
+        raise SchemaError("rx.pf: the body radius, wheel base and wheel radius must be positive")
+    return Platform(r, wb, wr)
 
 
 def _bool(v: Any, name: str) -> bool:

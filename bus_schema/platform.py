@@ -1,40 +1,25 @@
-"""E-puck platform constants, loaded from `epuck.toml`."""
+"""What a robot knows of its own body: the part of the scenario's platform it needs, sent in every Rx.
+
+The scenario's `[platform]` section is the one owner of the robot's dimensions (world/scenario.py); the world
+sends these three to every robot with each tick's Rx, as it sends dt, because the controller's equations need
+them: eq. 12 measures the gap x = d - 2r from the body's radius, eq. 17-18 turn (v, w) into wheel speeds with
+the wheel base and the wheel radius.
+"""
 
 from __future__ import annotations
 
 import math
-import tomllib
-from dataclasses import dataclass
-from importlib import resources
+from typing import NamedTuple
 
 
-@dataclass(frozen=True, slots=True)
-class Platform:
-    """Physical constants of one robot: what both the world and the controller must agree on."""
+class Platform(NamedTuple):
+    """The robot's body radius r, wheel base l and wheel radius r_w, in metres."""
 
+    body_radius_m: float
     wheel_base_m: float
-    robot_radius_m: float
     wheel_radius_m: float
-    sensing_radius_m: float
-    max_wheel_rpm: float
 
     @property
     def rpm_per_mps(self) -> float:
         """Wheel rpm per m/s of rim speed: the factor 60 / (2 pi r_w) of eq. 17-18."""
         return 60.0 / (2.0 * math.pi * self.wheel_radius_m)
-
-    @property
-    def max_wheel_speed_mps(self) -> float:
-        return self.max_wheel_rpm / self.rpm_per_mps
-
-
-def load_platform() -> Platform:
-    text = resources.files("bus_schema").joinpath("epuck.toml").read_text()
-    data = tomllib.loads(text)
-    fields = set(Platform.__dataclass_fields__)
-    if set(data) != fields:
-        raise ValueError(f"epuck.toml: expected fields {sorted(fields)}, got {sorted(data)}")
-    return Platform(**{k: float(v) for k, v in data.items()})
-
-
-EPUCK = load_platform()

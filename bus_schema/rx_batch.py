@@ -15,6 +15,7 @@ import numpy as np
 from numba import njit
 
 from bus_schema.messages import PACKET_HEAD_BYTES, RX_FIXED_PARTS, Packet, Payload, Rx, encode_all, encode_payload
+from bus_schema.platform import Platform
 
 # one packet as the board measured it: who sent it, range and bearing as measured, the sender's tick (its
 # payload's) and the tick the board measured range and bearing
@@ -30,6 +31,7 @@ class RxBatch:
     tick: int
     t: float
     dt: float
+    platform: Platform  # every robot's body and wheels (the scenario's)
     odometry: list[list[float]]  # per robot: distance, heading change over the last tick
     stimulus: dict[int, tuple[float, float]]
     offsets: list[int]
@@ -53,7 +55,7 @@ class RxBatch:
         else:
             logs = self.payloads
             packets = [Packet(s, r, b, k, logs[k][s], g) for s, r, b, k, g in cols]
-        o, odo, stim, tick, t, dt, view = (
+        o, odo, stim, tick, t, dt, view, pf = (
             self.offsets,
             self.odometry,
             self.stimulus,
@@ -61,10 +63,11 @@ class RxBatch:
             self.t,
             self.dt,
             self.view,
+            self.platform,
         )
         return {
-            rid: Rx(rid, tick, t, dt, (odo[rid][0], odo[rid][1]), tuple(packets[o[rid] : o[rid + 1]]), stim.get(rid),
-                    rid in view)
+            rid: Rx(rid, tick, t, dt, pf, (odo[rid][0], odo[rid][1]), tuple(packets[o[rid] : o[rid + 1]]),
+                    stim.get(rid), rid in view)
             for rid in range(len(o) - 1)
         }  # fmt: skip
 
@@ -90,7 +93,8 @@ class RxBatch:
         asked = np.zeros(n, dtype=np.bool_)
         asked[list(self.view)] = True
         col = np.ascontiguousarray
-        buf, at = write_rx(self.tick, self.t, self.dt, odo, np.asarray(self.offsets, dtype=np.int64), col(senders),
+        pf = np.asarray(self.platform, dtype=np.float64)
+        buf, at = write_rx(self.tick, self.t, self.dt, pf, odo, np.asarray(self.offsets, dtype=np.int64), col(senders),
                            col(pk["range"]), col(pk["bearing"]), col(ticks), self.tick - pk["measured"],
                            which.astype(np.int64), pay, pay_off, stim, has_stim, asked, _KEYS)  # fmt: skip
         at = at.tolist()
@@ -116,7 +120,7 @@ class RxMessages:
 
 
 _KEYS = np.frombuffer(b"".join(RX_FIXED_PARTS), dtype=np.uint8)
-KEY_HEAD, KEY_TICK, KEY_T, KEY_DT, KEY_ODO, KEY_PK, KEY_STIM, KEY_VW = np.cumsum(
+KEY_HEAD, KEY_TICK, KEY_T, KEY_DT, KEY_PF, KEY_ODO, KEY_PK, KEY_STIM, KEY_VW = np.cumsum(
     [len(p) for p in RX_FIXED_PARTS]
 ).tolist()
 PACKET_HEAD_BYTES_MAX = PACKET_HEAD_BYTES  # every packet head is fixed-width
@@ -158,15 +162,17 @@ def _copy(out, at, src, lo, hi):  # pragma: no cover - compiled
 
 @njit(cache=True)
 def write_rx(
-    tick, t, dt, odo, offsets, sender, rng, brg, ptick, age, which, pay, pay_off, stim, has_stim, view, keys
+    tick, t, dt, pf, odo, offsets, sender, rng, brg, ptick, age, which, pay, pay_off, stim, has_stim, view, keys
 ):  # pragma: no cover - compiled
     """Every robot's Rx bytes into one buffer; robot r's message is buf[at[r]:at[r + 1]]. The bytes are
     `messages._rx_bytes`' (tests/unit/test_schema.py checks it): the map head and keys from `keys`
     (`messages.RX_FIXED_PARTS`), each packet's fixed-width head, then the bytes of the payload it carries."""
     n = len(offsets) - 1
     size = 0
-    for r in range(n):  # an upper bound on every message: fixed parts, widest ints, each packet and payload
-        size += keys.shape[0] + 64
+    # an upper bound on every message: the fixed parts, then its values at their widest (id 5, tick 9, t 9, dt 9,
+    # platform 27, odometry 18, packet count 5, stimulus 19, view 1: 102 bytes), each packet and its payload
+    for r in range(n):
+        size += keys.shape[0] + 128
         for q in range(offsets[r], offsets[r + 1]):
             size += PACKET_HEAD_BYTES_MAX + pay_off[which[q] + 1] - pay_off[which[q]]
     out = np.empty(size, np.uint8)
@@ -176,7 +182,7 @@ def write_rx(
     w = 0
     for r in range(n):
         at[r] = w
-        w = _copy(out, w, keys, 0, KEY_HEAD)  # {"v": 4, "k": "rx", "id":
+        w = _copy(out, w, keys, 0, KEY_HEAD)  # {"v": 5, "k": "rx", "id":
         w = _uint(out, w, r)
         w = _copy(out, w, keys, KEY_HEAD, KEY_TICK)  # "tick":
         w = _uint(out, w, tick)
@@ -184,7 +190,10 @@ def write_rx(
         w = _f64(out, w, t, f, u)
         w = _copy(out, w, keys, KEY_T, KEY_DT)  # "dt":
         w = _f64(out, w, dt, f, u)
-        w = _copy(out, w, keys, KEY_DT, KEY_ODO)  # "odo": [
+        w = _copy(out, w, keys, KEY_DT, KEY_PF)  # "pf": [
+        for k in range(3):
+            w = _f64(out, w, pf[k], f, u)
+        w = _copy(out, w, keys, KEY_PF, KEY_ODO)  # "odo": [
         w = _f64(out, w, odo[r, 0], f, u)
         w = _f64(out, w, odo[r, 1], f, u)
         w = _copy(out, w, keys, KEY_ODO, KEY_PK)  # "pk":

@@ -54,7 +54,7 @@ def world_breakdown(n: int, ticks: int) -> str:
     world = World(load_scenario(None, {"run.robots": n, "init.square_m": square_for(n), "run.duration_s": 5 * dt}))
     run(world, ReplayLink(n, 5), Lockstep(1.0))
     xy = world.pose[:, :2].copy()
-    i, j = close_pairs(xy, world.platform.sensing_radius_m)
+    i, j = close_pairs(xy, world.platform.board_range_m)
     rx, tx = np.concatenate([i, j]), np.concatenate([j, i])
     pose_rx, xy_tx, rng = world.pose[rx], world.pose[tx, :2], Draws(0)
 
@@ -67,10 +67,10 @@ def world_breakdown(n: int, ticks: int) -> str:
         return 1000 * statistics.median(times)
 
     parts = {
-        "neighbour search (pairs within R)": median_ms(lambda: close_pairs(xy, world.platform.sensing_radius_m)),
+        "neighbour search (pairs within R)": median_ms(lambda: close_pairs(xy, world.platform.board_range_m)),
         "board model (eq. 2, 4-6 with noise)": median_ms(lambda: measure(world.rab, pose_rx, xy_tx, rng)),
         "  of which the noise draws": median_ms(lambda: rng.normals((len(rx), 3))),
-        "contacts (pairs within 2r, pushes)": median_ms(lambda: resolve_contacts(xy, world.platform.robot_radius_m)),
+        "contacts (pairs within 2r, pushes)": median_ms(lambda: resolve_contacts(xy, world.platform.body_radius_m)),
     }
     whole = timed_world_ticks(n, ticks=ticks, warmup=5)  # whole ticks of a moving flock
     parts["World.sense_batch (board model, channel, Rx arrays)"] = 1000 * statistics.median(whole.sense)

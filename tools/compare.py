@@ -10,12 +10,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 from types import SimpleNamespace
+from typing import Any
 
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from bus_schema.platform import EPUCK
 from support.typed_toml import ConfigError
 from world.metrics import polarization
 from world.recording import APP_ID, Recorder, trajectories_view
@@ -34,7 +34,7 @@ class ReplayedWorld:
         self._labels, self._partner, self._t = traj["labels"], traj["partner"], traj["t"]
         self.n = self.history_pose.shape[1]
         self.dt = float(self.summary["dt"])
-        self.platform = EPUCK
+        self.platform = run_platform(self.summary)
         self.stimulated = self.summary.get("stimulated")
         win = self.summary.get("stimulus_window") or {}
         self._window = (win.get("t_on", np.inf), win.get("t_off", np.inf))
@@ -108,3 +108,11 @@ def _names(run_dirs: list[Path]) -> list[str]:
             name, k = f"{base}_{k}", k + 1
         out.append(name)
     return out
+
+
+def run_platform(summary: dict[str, Any]) -> Any:
+    """The platform a finished run was made with (its scenario's), for drawing its robots."""
+    from support.typed_toml import from_dict
+    from world.scenario import PlatformSection
+
+    return from_dict(PlatformSection, (summary.get("scenario_config") or {}).get("platform") or {}, "platform")

@@ -277,7 +277,7 @@ def optimize(req: StudyRequest) -> dict[str, Any]:
         except ImportError:
             raise ConfigError("--sampler cmaes needs the cmaes package: pip install cmaes") from None
     else:
-        sampler = optuna.samplers.TPESampler(seed=0, multivariate=True, warn_independent_sampling=False)
+        sampler = optuna.samplers.TPESampler(seed=0, multivariate=True)
     fresh = not (req.out / "study.db").exists()
     study = optuna.create_study(storage=f"sqlite:///{req.out / 'study.db'}", study_name="swarmsplit",
                                 direction="maximize", sampler=sampler, load_if_exists=True)  # fmt: skip
@@ -286,6 +286,9 @@ def optimize(req: StudyRequest) -> dict[str, Any]:
     for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
         study.tell(t.number, state=optuna.trial.TrialState.FAIL)  # cut short: its values run again
         study.enqueue_trial(t.params, skip_if_exists=False)
+    base = base_values(req)
+    if base is not None:  # the base preset itself is a trial: the best so far from the start, so pruning has a bar
+        study.enqueue_trial(base, skip_if_exists=True)
     finished = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
     todo = max(0, req.trials - len(study.get_trials(deepcopy=False, states=finished)))
     bar = tqdm(total=req.trials, initial=req.trials - todo, unit="trial", desc="optimize", file=sys.stderr,
@@ -322,6 +325,26 @@ def optimize(req: StudyRequest) -> dict[str, Any]:
         held_best = evaluate_all(runner, req, best.params, req.holdout, req.holdout_start)
         held_base = evaluate_all(runner, req, {}, req.holdout, req.holdout_start)
     return write_report(req, study, held_best, held_base)
+
+
+def base_values(req: StudyRequest) -> dict[str, Any] | None:
+    """The searched fields' values in the base preset (and scenario), or None when one lies outside its range."""
+    from agents.config import load_preset
+    from support.typed_toml import to_dict
+    from world.scenario import load_scenario
+
+    tables = {"controller": to_dict(load_preset(req.preset)), **to_dict(load_scenario(req.scenario))}
+    out: dict[str, Any] = {}
+    for p in req.params:
+        node: Any = tables
+        for part in p.key.split("."):
+            node = node.get(part) if isinstance(node, dict) else None
+        inside = (p.kind in ("float", "int") and isinstance(node, int | float) and p.low <= node <= p.high) or (
+            p.kind == "bool" and isinstance(node, bool)) or (p.kind == "choice" and node in p.choices)  # fmt: skip
+        if not inside:
+            return None
+        out[p.key] = node
+    return out
 
 
 PRUNE_Z = 2.5758  # a trial is pruned when even its 99 % Wilson upper bound is below the best score

@@ -1,21 +1,24 @@
 """The radio channel between range-and-bearing boards: loss, bursts, latency, jitter, receiver cap.
 
 Every packet is measured by the receiving board at the tick it is sent and delivered, whole
-(measurement and payload), `delay` ticks later. All randomness comes from the draws handed in
-(the run seed). The models, each a field of the scenario's `[channel]` table:
+(measurement and payload), `delay` ticks later. At its arrival a board's packets of the tick go, in this order,
+through collisions with each other, the board's cap and the loss model: the real board's order (the ARGoS
+e-puck plugin counts its packets before it draws their loss; docs/robustness.md, "The real E-puck"). All
+randomness comes from the draws handed in (the run seed). The models, each a field of the scenario's
+`[channel]` table:
 
 - loss `bernoulli`: each packet is lost with probability `loss`, independently.
 - loss `gilbert_elliott`: each directed link (sender, receiver) is a two-state Markov chain that
-  steps once per packet: good -> bad with `ge_p_gb`, bad -> good with `ge_p_bg`; a packet is lost
-  with `ge_loss_good` in the good state and `ge_loss_bad` in the bad one. The stationary loss is
-  pi_b * loss_bad + (1 - pi_b) * loss_good with pi_b = p_gb / (p_gb + p_bg); bad runs last
-  1 / p_bg packets on average (Gilbert 1960, Elliott 1963).
+  steps once per packet that reaches its receiver's loss stage: good -> bad with `ge_p_gb`, bad -> good
+  with `ge_p_bg`; a packet is lost with `ge_loss_good` in the good state and `ge_loss_bad` in the bad one.
+  The stationary loss is pi_b * loss_bad + (1 - pi_b) * loss_good with pi_b = p_gb / (p_gb + p_bg); bad runs
+  last 1 / p_bg packets on average (Gilbert 1960, Elliott 1963).
 - delay = round((latency_ms + jitter) / dt) ticks, clipped at 0, with jitter drawn from `jitter`
   (`normal`: N(0, jitter_ms^2); `exponential`: Exp(mean jitter_ms); `uniform`: U(-jitter_ms, jitter_ms)).
   With `reorder = false` a link never delivers a packet before one sent earlier on it (FIFO);
   with `reorder = true` jitter may reorder packets, and receivers keep the newest by measurement tick.
 - `loss_at_range` (with `bernoulli`): loss grows with distance, p(d) = loss + (loss_at_range - loss) (d / R)^k
-  with k = `loss_exponent`, d the true centre distance and R the board's range.
+  with k = `loss_exponent`, d the true centre distance when sent and R the board's range.
 - `collision_per_packet`: loss with load: a packet that arrives at a board with m others in the same tick
   survives with probability (1 - q)^m, independently (frames that overlap in time corrupt each other).
 - `rx_cap`: a board decodes at most this many packets per tick; when more arrive in one tick the
@@ -77,7 +80,8 @@ class Channel:
     range_m: float = 1.0  # R of the distance-dependent loss
     collision_per_packet: float = 0.0
     counters: ChannelCounters = field(default_factory=ChannelCounters)
-    _queue: dict[int, list[tuple[np.ndarray, np.ndarray]]] = field(default_factory=lambda: defaultdict(list))
+    # due tick -> chunks of (receivers, records, senders, distances) sent for it
+    _queue: dict[int, list[tuple[np.ndarray, ...]]] = field(default_factory=lambda: defaultdict(list))
     _bad: dict[tuple[int, int], bool] = field(default_factory=dict)
     _last_due: dict[tuple[int, int], int] = field(default_factory=dict)
 
@@ -128,68 +132,66 @@ class Channel:
         if m == 0:
             return
         self.counters.sent += m
-        lost = self._lost(senders, receivers, distance)
-        n_lost = int(lost.sum())
-        self.counters.dropped += n_lost
-        if n_lost:
-            kept = np.flatnonzero(~lost)
-            receivers, records = receivers[kept], records[kept]
-        else:
-            kept = None
+        dist = distance if distance is not None else np.full(m, np.nan)
         if self.jitter_ms <= 0.0:
             # one delay for every packet: links stay FIFO by themselves, queue the lot in one go
-            due = tick + int(self._delays(1)[0])
-            if len(records):
-                self._queue[due].append((receivers, records))
+            self._queue[tick + int(self._delays(1)[0])].append((receivers, records, senders, dist))
             return
-        delay = self._delays(m) if kept is None else self._delays(m)[kept]
-        due_all = tick + delay
+        due_all = tick + self._delays(m)
         if not self.reorder:
-            snd = senders if kept is None else senders[kept]
             due_list = due_all.tolist()
-            for n, link in enumerate(zip(snd.tolist(), receivers.tolist(), strict=True)):
+            for n, link in enumerate(zip(senders.tolist(), receivers.tolist(), strict=True)):
                 due = max(due_list[n], self._last_due.get(link, due_list[n]))
                 self._last_due[link] = due_list[n] = due
             due_all = np.asarray(due_list, dtype=np.int64)
         # one chunk per due tick, packets in their sending order within it
         for due in np.unique(due_all).tolist():
             sel = np.flatnonzero(due_all == due)
-            self._queue[due].append((receivers[sel], records[sel]))
+            self._queue[due].append((receivers[sel], records[sel], senders[sel], dist[sel]))
 
     def deliver(self, tick: int) -> tuple[np.ndarray, np.ndarray]:
-        """The packets that arrive at `tick` (at most `rx_cap` per receiver): (receivers, records), in the order
-        they were queued."""
+        """The packets that arrive at `tick`: (receivers, records), in the order they were queued. As the real
+        board does it (docs/robustness.md, "The real E-puck"): of the packets that reach a board in a tick,
+        overlapping frames corrupt each other (collision_per_packet), at most `rx_cap` are decoded, and each of
+        those is then lost or not (the loss model)."""
         chunks = self._queue.pop(tick, None)
         if not chunks:
             return np.empty(0, dtype=np.int64), np.empty(0)
         if len(chunks) == 1:
-            receivers, records = chunks[0]
+            receivers, records, senders, dist = chunks[0]
         else:
-            receivers = np.concatenate([c[0] for c in chunks])
-            records = np.concatenate([c[1] for c in chunks])
+            receivers, records, senders, dist = (np.concatenate([c[k] for c in chunks]) for k in range(4))
         if self.collision_per_packet > 0.0 and len(receivers) > 1:
-            receivers, records = self._collide(receivers, records)
+            keep = self._collide(receivers)
+            receivers, records, senders, dist = receivers[keep], records[keep], senders[keep], dist[keep]
         if self.rx_cap > 0 and len(receivers) > self.rx_cap:
-            receivers, records = self._cap(receivers, records)
+            keep = self._cap(receivers)
+            receivers, records, senders, dist = receivers[keep], records[keep], senders[keep], dist[keep]
+        lost = self._lost(senders, receivers, None if self.loss_at_range is None else dist)
+        n_lost = int(lost.sum())
+        if n_lost:
+            self.counters.dropped += n_lost
+            receivers, records = receivers[~lost], records[~lost]
         self.counters.delivered += len(receivers)
         return receivers, records
 
-    def _collide(self, receivers: np.ndarray, records: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Each packet survives with (1 - q)^m, m the other packets arriving at its board this tick."""
+    def _collide(self, receivers: np.ndarray) -> np.ndarray:
+        """Which packets survive, each with (1 - q)^m, m the other packets arriving at its board this tick."""
         _, inverse, counts = np.unique(receivers, return_inverse=True, return_counts=True)
         others = counts[inverse] - 1
         # (1 - q)^m by repeated products (accumulate multiplies in order), not the C library's pow
         survive = np.cumprod(np.concatenate([[1.0], np.full(int(others.max()), 1.0 - self.collision_per_packet)]))
         lost = self.rng.uniforms(len(receivers)) >= survive[others]
         self.counters.collided_load += int(lost.sum())
-        return receivers[~lost], records[~lost]
+        return ~lost
 
-    def _cap(self, receivers: np.ndarray, records: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Keep a random `rx_cap` of each receiver's packets, receivers taken in the order they first appear."""
+    def _cap(self, receivers: np.ndarray) -> np.ndarray:
+        """Which packets are kept: a random `rx_cap` of each receiver's, receivers taken in the order they first
+        appear."""
         uniq, first, counts = np.unique(receivers, return_index=True, return_counts=True)
         over = counts > self.rx_cap
         if not over.any():
-            return receivers, records
+            return np.ones(len(receivers), dtype=bool)
         keep = np.ones(len(receivers), dtype=bool)
         for r in uniq[over][np.argsort(first[over], kind="stable")].tolist():
             idx = np.flatnonzero(receivers == r)
@@ -197,16 +199,16 @@ class Channel:
             self.counters.collided += len(idx) - self.rx_cap
             keep[idx] = False
             keep[idx[chosen]] = True
-        return receivers[keep], records[keep]
+        return keep
 
     @property
     def in_flight(self) -> int:
         count = 0
         for chunks in self._queue.values():
-            for r, _ in chunks:
-                count += len(r)
+            for chunk in chunks:
+                count += len(chunk[0])
         return count
 
     def queued(self) -> list[np.ndarray]:
         """The records still in flight, one array per queued chunk."""
-        return [rec for chunks in self._queue.values() for _, rec in chunks]
+        return [chunk[1] for chunks in self._queue.values() for chunk in chunks]

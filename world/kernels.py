@@ -159,14 +159,13 @@ def integrate_unicycle(pose, v, w, dt):  # pragma: no cover - compiled
 
 @njit(cache=True, inline="always")
 def _interp(x, xp, fp):
-    """fp at x, linear between the points xp (increasing), the end values beyond them."""
-    if x <= xp[0]:
-        return fp[0]
+    """fp at x on the line through the two points of xp (increasing) around it; beyond the first or the last
+    point, the end segment's line extended: the interpolation the real board's plugin calls, in its form
+    (docs/robustness.md, "The real E-puck")."""
     last = len(xp) - 1
-    if x >= xp[last]:
-        return fp[last]
-    j = np.searchsorted(xp, x, side="right") - 1
-    return fp[j] + (x - xp[j]) * ((fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j]))
+    j = min(max(np.searchsorted(xp, x, side="left") - 1, 0), last - 1)
+    x0, y0, x1, y1 = xp[j], fp[j], xp[j + 1], fp[j + 1]
+    return (x * (y0 - y1)) / (x0 - x1) + (-x1 * y0 + x0 * y1) / (x0 - x1)
 
 
 @njit(cache=True)

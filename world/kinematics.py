@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
-from bus_schema.platform import Platform
 from world import kernels
+
+if TYPE_CHECKING:
+    from world.scenario import PlatformSection
 
 
 def wheel_speeds_to_unicycle(
-    left_rpm: np.ndarray, right_rpm: np.ndarray, platform: Platform
+    left_rpm: np.ndarray, right_rpm: np.ndarray, platform: PlatformSection
 ) -> tuple[np.ndarray, np.ndarray]:
     # eq. 17-18 inverted: v = (v_R + v_L) / 2, w = (v_R - v_L) / l, wheel rim speeds from rpm
     m = platform.max_wheel_rpm  # np.minimum/maximum: the same values as np.clip, without its wrapper's cost

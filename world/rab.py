@@ -37,7 +37,7 @@ MIN_RANGING_GAIN = kernels.MIN_RANGING_GAIN  # a receiver at the edge of its res
 class RabModel:
     """Parameters of the board model."""
 
-    robot_radius_m: float
+    body_radius_m: float
     receivers: int = 12
     fov_deg: float = 30.0
     bearing_noise_deg: float = 0.0
@@ -64,7 +64,7 @@ def measure(
     pose, xy = np.ascontiguousarray(pose_rx, dtype=np.float64), np.ascontiguousarray(xy_tx, dtype=np.float64)
     bearing_sigma = math.radians(model.bearing_noise_deg) if draws is not None else 0.0
     power_sigma = model.power_noise_sigma if draws is not None else 0.0
-    r, fov = model.robot_radius_m, math.radians(model.fov_deg)
+    r, fov = model.body_radius_m, math.radians(model.fov_deg)
     if model.two_receivers and not general:
         z = draws.normals((m, 3)) if draws is not None else np.zeros((m, 3))
         return kernels.board_two(pose, xy, r, model.receivers, fov, z, bearing_sigma, power_sigma)

@@ -1,13 +1,14 @@
 """What the real E-puck range-and-bearing board adds to the analytic model of world/rab.py.
 
 - Range from the real board's measured received power (`rab.range_model = "real_epuck"`): the ARGoS e-puck
-  plugin's fit of the real board (demiurge-project/argos3-epuck, the e-puck range-and-bearing sensor) gives,
-  per gap (centre distance minus the two 3.5 cm radii of the measured e-pucks), the received power as a
-  lognormal law, exp(N(mu, sigma)), with mu and sigma measured at 0, 2, 5, 10, 15, 30, 45, 60 and 80 cm
-  (`world/data/epuck_real_range_noise.tsv`). The board turns a power P back into a gap with its calibration
-  curve gap_cm = exp(a + b P). Between rows mu and sigma are interpolated linearly, beyond the ends clamped,
-  as the plugin does. At a 30 cm gap the +-1 sigma band of the measured gap is about 14-55 cm; above 45 cm mu
-  no longer falls, so the board cannot tell 45 cm from 80 cm.
+  plugin's fit of the real board (docs/robustness.md, "The real E-puck") gives, per gap (the centre distance
+  minus two body radii: the plugin's two 3.5 cm e-puck radii, the scenario's platform.body_radius_m here), the
+  received power as a lognormal law, exp(N(mu, sigma)), with mu and sigma measured at 0, 2, 5, 10, 15, 30, 45,
+  60 and 80 cm (`world/data/epuck_real_range_noise.tsv`). The board turns a power P back into a gap with its
+  calibration curve gap_cm = exp(a + b P). Between rows mu and sigma are interpolated linearly and beyond the
+  ends the end rows' lines extended, as the plugin does (the last two rows are equal: beyond 80 cm the law
+  stays at theirs). At a 30 cm gap the +-1 sigma band of the measured gap is about 14-55 cm; above 45 cm mu no
+  longer falls, so the board cannot tell 45 cm from 80 cm.
 - Occlusion by robot bodies (`rab.occlusion`): a packet is not received when the segment between the two
   robots' centres passes through the body of a third robot, as ARGoS's range-and-bearing medium checks with a
   ray between the two.
@@ -40,7 +41,7 @@ class RangeTable:
     gap_cm: np.ndarray
     mu: np.ndarray
     sigma: np.ndarray
-    offset_m: float = 0.07  # centre distance at which the table's gap is 0: two 3.5 cm e-puck radii
+    offset_m: float  # centre distance at which the table's gap is 0: two of the scenario's body radii
 
     def draw(self, distance_m: np.ndarray, draws: Draws) -> np.ndarray:
         """Measured centre distances (m) for true centre distances, one lognormal power draw each."""
@@ -59,7 +60,7 @@ class RangeTable:
         return float(self._gaps(gap, np.array([z]))[0] / 100.0 + self.offset_m)
 
     def _gaps(self, gap_cm: np.ndarray, z: np.ndarray) -> np.ndarray:
-        # mu and sigma linear between the table's rows, its end rows beyond them, as the plugin's interpolation
+        # mu and sigma linear between the table's rows and extended beyond its ends, as the plugin's interpolation
         return kernels.real_board_gaps(np.ascontiguousarray(gap_cm.ravel()), self.gap_cm, self.mu, self.sigma,
                                        np.ascontiguousarray(z.ravel()), CALIBRATION_A,
                                        CALIBRATION_B).reshape(gap_cm.shape)  # fmt: skip

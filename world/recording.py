@@ -186,7 +186,7 @@ class Recorder:
         names = [f"robot {i}" for i in range(self.n)]
         rec = self.rec
         ids = [str(i) for i in range(self.n)]
-        rec.log("world/robots", rr.Points2D.from_fields(radii=world.platform.robot_radius_m, labels=ids), static=True)
+        rec.log("world/robots", rr.Points2D.from_fields(radii=world.platform.body_radius_m, labels=ids), static=True)
         rec.log("world/trails", rr.Points2D.from_fields(radii=0.0015, colors=robot_colors), static=True)
         rec.log("world/pairing", rr.Arrows2D.from_fields(colors=[[255, 215, 0]], radii=0.002), static=True)
         rec.log("world/stimulus", rr.Arrows2D.from_fields(colors=[[220, 20, 60]]), static=True)

@@ -11,7 +11,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from bus_schema.messages import MAX_DT, MIN_DT
+from bus_schema.messages import MAX_DT, MAX_PLATFORM_M, MIN_DT
+from bus_schema.platform import Platform
 from support.typed_toml import ConfigError, bounded, build, named_or_file, to_dict
 from world.payload import PayloadBudget
 from world.real_board import load_range_table
@@ -23,6 +24,30 @@ class RunSection:
     seed: int = bounded(0, min=0, max=0xFFFFFFFF)
     duration_s: float = bounded(120.0, min=0.0, max=1e6)
     dt: float = bounded(0.064, min=MIN_DT, max=MAX_DT, doc="the control period, s: the one owner of it")
+
+
+@dataclass(frozen=True, slots=True)
+class PlatformSection:
+    """The robot (docs/method.md, "The robot"): its body, its wheels and its board. Its body and wheels are sent
+    to the robots in every Rx (eq. 12 and eq. 17-18 need them); the world alone uses the rest."""
+
+    body_radius_m: float = bounded(0.0185, min=0.005, max=MAX_PLATFORM_M, doc="r: bodies touch at 2r (eq. 12)")
+    wheel_base_m: float = bounded(0.0375, min=0.005, max=MAX_PLATFORM_M, doc="l, between the wheels (eq. 17-18)")
+    wheel_radius_m: float = bounded(0.0205, min=0.001, max=MAX_PLATFORM_M, doc="r_w (eq. 17-18)")
+    max_wheel_rpm: float = bounded(60.0, min=1.0, max=1e4, doc="each wheel's speed limit, rpm")
+    board_range_m: float = bounded(
+        0.4, min=0.01, max=100.0, doc="R: the range-and-bearing board's range, and the distance that makes a group"
+    )
+
+    @property
+    def for_robots(self) -> Platform:
+        """What a robot is sent of its platform with every Rx."""
+        return Platform(self.body_radius_m, self.wheel_base_m, self.wheel_radius_m)
+
+    @property
+    def rpm_per_mps(self) -> float:
+        """Wheel rpm per m/s of rim speed: the factor 60 / (2 pi r_w) of eq. 17-18."""
+        return self.for_robots.rpm_per_mps
 
 
 @dataclass(frozen=True, slots=True)
@@ -74,9 +99,10 @@ class RabSection:
         doc="analytic: eq. 4-6 on the receivers' powers; real_epuck: the real board's measured power per gap, "
         "turned back into a gap by its calibration curve (world/real_board.py)",
     )
-    range_table: str = bounded("", doc="real_epuck: a TSV of gap_cm, mu, sigma ('': the packaged ARGoS e-puck fit)")
-    range_offset_m: float = bounded(
-        0.07, min=0.0, max=1.0, doc="real_epuck: the centre distance of the table's zero gap (two 3.5 cm radii)"
+    range_table: str = bounded(
+        "",
+        doc="real_epuck: a TSV of gap_cm, mu, sigma ('': the packaged ARGoS e-puck fit); the gap is measured "
+        "between the scenario's bodies (centre distance minus 2 platform.body_radius_m)",
     )
     occlusion: bool = bounded(False, doc="a robot's body between two others blocks their packets (ARGoS's medium)")
 
@@ -158,6 +184,7 @@ class Scenario:
     name: str = "custom"
     description: str = ""
     run: RunSection = field(default_factory=RunSection)
+    platform: PlatformSection = field(default_factory=PlatformSection)
     init: InitSection = field(default_factory=InitSection)
     stimulus: StimulusSection = field(default_factory=StimulusSection)
     rab: RabSection = field(default_factory=RabSection)
@@ -172,8 +199,13 @@ class Scenario:
                 raise ConfigError(f"stimulus.robots: ids {bad} outside 0..{self.run.robots - 1}")
         elif len(self.stimulus.vectors) > self.run.robots:
             raise ConfigError(f"stimulus.vectors: {len(self.stimulus.vectors)} directions need at least as many robots")
+        contact = 2.0 * self.platform.body_radius_m
+        if self.init.min_separation_m <= contact:
+            raise ConfigError(f"init.min_separation_m: {self.init.min_separation_m:g} m is not above two body radii "
+                              f"(platform.body_radius_m {self.platform.body_radius_m:g}): the robots would start "
+                              "touching")  # fmt: skip
         if self.rab.range_model == "real_epuck":
-            load_range_table(self.rab.range_table, offset_m=self.rab.range_offset_m)  # the file, checked now
+            load_range_table(self.rab.range_table, offset_m=contact)  # the file, checked now
         PayloadBudget(self.run.robots, self.channel.payload_bytes)  # the header must fit
         gb = (self.ticks + 1) * self.run.robots * HISTORY_BYTES_PER_ROBOT_TICK / 1e9
         if gb > MAX_HISTORY_GB:
@@ -215,9 +247,18 @@ def paper_square(robots: int) -> float:
     return PAPER_SQUARE_M * math.sqrt(robots / PAPER_ROBOTS)
 
 
+# fields that existed once: a scenario or --set that names one gets this instead of "unknown field"
+REMOVED = {"rab.range_offset_m": "removed: the range table's gap is measured between the scenario's bodies, two "
+           "platform.body_radius_m (docs/robustness.md, 'The real E-puck')"}  # fmt: skip
+
+
 def load_scenario(name_or_path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> Scenario:
     """A scenario by name (`paper`, the default, or `real_board`) or a path to a scenario TOML file, with dotted
     overrides (`channel.loss`). A scenario may start from a named one (`base = "paper"`)."""
     where, data = named_or_file(str(name_or_path or "paper"), kind="scenario", package="world", folder="scenarios",
                                 names=SCENARIOS)  # fmt: skip
+    named = [f"{k}.{f}" for k, table in data.items() if isinstance(table, dict) for f in table]
+    for key in [*named, *(overrides or {})]:
+        if key in REMOVED:
+            raise ConfigError(f"{where}: {key}: {REMOVED[key]}")
     return build(Scenario, data, where=where, overrides=overrides)

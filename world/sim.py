@@ -17,7 +17,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bus_schema.messages import Payload, Tx
-from bus_schema.platform import EPUCK, Platform
 from bus_schema.rx_batch import PACKET_DTYPE, RxBatch
 from support.typed_toml import ConfigError
 from world.channel import Channel
@@ -67,9 +66,9 @@ class Counters:
 class World:
     """True state of a run and everything computed from it."""
 
-    def __init__(self, scenario: Scenario, platform: Platform = EPUCK) -> None:
+    def __init__(self, scenario: Scenario) -> None:
         self.scenario = scenario
-        self.platform = platform
+        self.platform = platform = scenario.platform
         self.n = scenario.run.robots
         self.dt = scenario.run.dt
         # one stream each, so that changing one model moves no other's draws (a stream added later is spawned
@@ -79,7 +78,7 @@ class World:
         self.pose = initial_poses(self.n, scenario.square_m, scenario.init.min_separation_m, self._rng_init)
         self.tick = 0
         self.rab = RabModel(
-            robot_radius_m=platform.robot_radius_m,
+            body_radius_m=platform.body_radius_m,
             receivers=scenario.rab.receivers,
             fov_deg=scenario.rab.fov_deg,
             bearing_noise_deg=scenario.rab.bearing_noise_deg,
@@ -90,17 +89,20 @@ class World:
             loss=ch.loss, latency_ms=ch.latency_ms, jitter_ms=ch.jitter_ms, dt=self.dt, rng=self._rng_chan,
             model=ch.model, ge_p_gb=ch.ge_p_gb, ge_p_bg=ch.ge_p_bg, ge_loss_good=ch.ge_loss_good,
             ge_loss_bad=ch.ge_loss_bad, jitter=ch.jitter, reorder=ch.reorder, rx_cap=ch.rx_cap,
-            loss_at_range=ch.loss_at_range, loss_exponent=ch.loss_exponent, range_m=platform.sensing_radius_m,
+            loss_at_range=ch.loss_at_range, loss_exponent=ch.loss_exponent, range_m=platform.board_range_m,
             collision_per_packet=ch.collision_per_packet,
         )  # fmt: skip
         rab = scenario.rab
+        # the real board's table measures the gap between two of this scenario's bodies
+        contact = 2.0 * platform.body_radius_m
         self.range_table = (
-            load_range_table(rab.range_table, offset_m=rab.range_offset_m) if rab.range_model == "real_epuck" else None
+            load_range_table(rab.range_table, offset_m=contact) if rab.range_model == "real_epuck" else None
         )
         self.budget = PayloadBudget(self.n, ch.payload_bytes)
+        self._robot_platform = platform.for_robots  # what every Rx tells each robot of its body
         self.view_robots: frozenset[int] = frozenset()  # robots asked each tick for their View (the recording's)
         # one-way links: each sender's range, drawn once per run (all R when range_spread = 0)
-        self.tx_range = platform.sensing_radius_m * (1.0 + ch.range_spread * rng_links.uniforms_in(-1.0, 1.0, self.n))
+        self.tx_range = platform.board_range_m * (1.0 + ch.range_spread * rng_links.uniforms_in(-1.0, 1.0, self.n))
         self.counters = Counters(missed_by_robot={i: 0 for i in range(self.n)})
         self._cmd = np.zeros((self.n, 2))  # last wheel command (rpm), per robot
         self._streak = np.zeros(self.n, dtype=np.int64)  # consecutive missed ticks
@@ -165,7 +167,7 @@ class World:
         if self.tx_range.min() < reach:  # one-way links: each sender's own range (pairs are within the longest)
             on &= self._distance(rx_idx, tx_idx) <= self.tx_range[tx_idx]
         if self.scenario.rab.occlusion:  # a third body between the two (silent robots block light too)
-            on &= ~occluded(xy, rx_idx, tx_idx, self.platform.robot_radius_m)
+            on &= ~occluded(xy, rx_idx, tx_idx, self.platform.body_radius_m)
         if not on.all():
             rx_idx, tx_idx = rx_idx[on], tx_idx[on]
         tick = self.tick
@@ -199,7 +201,16 @@ class World:
         logs = {k: self._payload_log[k] for k in in_batch} if len(ticks) else {}
         self._forget_payloads()
         return RxBatch(
-            tick, self.t, self.dt, self._odometry.tolist(), stim_of, offsets, arrived, logs, self.view_robots
+            tick,
+            self.t,
+            self.dt,
+            self._robot_platform,
+            self._odometry.tolist(),
+            stim_of,
+            offsets,
+            arrived,
+            logs,
+            self.view_robots,
         )
 
     def _measure(self, rx_idx: np.ndarray, tx_idx: np.ndarray, tick: int) -> np.ndarray:
@@ -284,8 +295,8 @@ class World:
                 self._payloads[rid] = Payload()
         v, w = wheel_speeds_to_unicycle(self._cmd[:, 0], self._cmd[:, 1], self.platform)
         moved = integrate_unicycle(self.pose, v, w, self.dt)
-        moved[:, :2] = resolve_contacts(moved[:, :2], self.platform.robot_radius_m)
-        now_touching = touching(moved[:, :2], self.platform.robot_radius_m)
+        moved[:, :2] = resolve_contacts(moved[:, :2], self.platform.body_radius_m)
+        now_touching = touching(moved[:, :2], self.platform.body_radius_m)
         self.counters.collisions += len(now_touching - self._touching)
         self.counters.contact_ticks += len(now_touching)
         self._touching = now_touching
@@ -307,7 +318,7 @@ class World:
 
     def _record_state(self) -> None:
         self.history_pose[self.tick] = self.pose
-        pairs = self._close_pairs(self.platform.sensing_radius_m)
+        pairs = self._close_pairs(self.platform.board_range_m)
         self.history_labels[self.tick] = labels_from_pairs(self.n, *pairs)
 
     def _close_pairs(self, radius: float) -> tuple[np.ndarray, np.ndarray]:

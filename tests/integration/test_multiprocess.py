@@ -17,10 +17,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bus_schema.platform import EPUCK
 from tests.conftest import pid_alive, wait_until
 from tools.viewer import rerun_command
 from world.metrics import group_labels, groups_from_labels, recruits
+from world.scenario import load_scenario
+
+EPUCK = load_scenario(None).platform  # the paper's robot (Table 1), as the default scenario has it
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -96,7 +98,7 @@ def test_a_distributed_run_across_the_stimulus_splits_equals_the_in_process_run_
     dt, t_on = s["dt"], s["stimulus_window"]["t_on"]
     assert s["split"] and all(s["split_checks"].values())
     assert s["final_groups"] == groups_from_labels(traj["labels"][-1]) and len(s["final_groups"]) == 2
-    assert s["final_groups"] == groups_from_labels(group_labels(traj["pose"][-1, :, :2], EPUCK.sensing_radius_m))
+    assert s["final_groups"] == groups_from_labels(group_labels(traj["pose"][-1, :, :2], EPUCK.board_range_m))
     apart = [len(set(lab[s["stimulated"]].tolist())) == 2 for lab in traj["labels"]]
     first_apart = len(apart) - apart[::-1].index(False)  # from this tick to the end, the two are apart
     assert s["split_time_s"] == pytest.approx(first_apart * dt) and t_on < s["split_time_s"] < 120.0
@@ -209,7 +211,7 @@ def test_a_run_with_90_percent_loss_and_10_ticks_of_latency_finishes_and_writes_
     s, traj = load(out)
     assert s["completed"] and s["missed_commands"] == 0
     c = s["comms"]
-    assert abs(c["dropped"] / c["sent"] - 0.9) < 0.02
+    assert abs(c["dropped"] / (c["sent"] - c["in_flight"]) - 0.9) < 0.02  # the loss is drawn as packets arrive
     assert c["sent"] == c["delivered"] + c["dropped"] + c["in_flight"]
     assert np.all(np.isfinite(traj["pose"]))
 

@@ -133,3 +133,15 @@ def test_mean_loss_of_the_burst_model_is_its_stationary_loss():
     sc = load_scenario(None, {"channel.model": "gilbert_elliott", "channel.ge_p_gb": 0.1, "channel.ge_p_bg": 0.3,
                               "channel.ge_loss_bad": 0.8, "channel.ge_loss_good": 0.1})  # fmt: skip
     assert sc.channel.mean_loss == pytest.approx(0.25 * 0.8 + 0.75 * 0.1)
+
+
+def test_the_cap_picks_its_packets_before_the_loss_as_the_real_board_does():
+    # 9 packets reach one board each tick, 5 are decoded, then each is lost with 0.5: 2.5 a tick on average
+    # (losing first and capping after would deliver min(5, Binomial(9, 0.5)): 4.1)
+    ch = channel(rx_cap=5, loss=0.5)
+    got = []
+    for tick in range(4000):
+        ch.send(tick, np.arange(9), np.zeros(9, dtype=np.int64), np.arange(9))
+        got.append(len(ch.deliver(tick)[1]))
+    assert np.mean(got) == pytest.approx(2.5, abs=0.08) and max(got) <= 5
+    assert ch.counters.collided == 4 * 4000 and ch.counters.dropped == 4000 * 5 - sum(got)

@@ -10,10 +10,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from agents import control_math as cm
-from bus_schema.platform import EPUCK
 from world.kinematics import wheel_speeds_to_unicycle
+from world.scenario import load_scenario
 
-R = EPUCK.robot_radius_m
+EPUCK = load_scenario(None).platform  # the paper's robot (Table 1), as the default scenario has it
+
+R = EPUCK.body_radius_m
 
 
 def test_wrap_maps_every_angle_into_minus_pi_exclusive_to_pi_inclusive():
@@ -44,7 +46,7 @@ def test_turn_rate_is_the_absolute_wrapped_heading_change_per_second():
 
 
 def test_glj_force_repels_below_and_attracts_above_its_zero_at_sqrt2_sigma():
-    kw = dict(law="glj", units="cm", sigma_m=0.02, k_f=4.0, robot_radius_m=R, min_gap_m=1e-4)
+    kw = dict(law="glj", units="cm", sigma_m=0.02, k_f=4.0, body_radius_m=R, min_gap_m=1e-4)
     gap0 = cm.force_zero_gap(law="glj", units="cm", sigma_m=0.02)
     assert gap0 == pytest.approx(math.sqrt(2) * 0.02)
     d0 = 2 * R + gap0
@@ -54,7 +56,7 @@ def test_glj_force_repels_below_and_attracts_above_its_zero_at_sqrt2_sigma():
 
 
 def test_paper_force_as_printed_balances_at_sqrt2_in_its_units():
-    kw = dict(law="paper", units="m", sigma_m=0.01, k_f=4.0, robot_radius_m=R, min_gap_m=1e-4)
+    kw = dict(law="paper", units="m", sigma_m=0.01, k_f=4.0, body_radius_m=R, min_gap_m=1e-4)
     d0 = 2 * R + math.sqrt(2)
     assert abs(cm.force(d0, **kw)) < 1e-12
     assert cm.force(d0 - 0.1, **kw) < 0 < cm.force(d0 + 0.1, **kw)
@@ -63,7 +65,7 @@ def test_paper_force_as_printed_balances_at_sqrt2_in_its_units():
 
 
 def test_force_units_cm_equals_si_glj_force_scaled():
-    si = dict(law="glj", units="m", sigma_m=0.02, k_f=4.0, robot_radius_m=R, min_gap_m=1e-4)
+    si = dict(law="glj", units="m", sigma_m=0.02, k_f=4.0, body_radius_m=R, min_gap_m=1e-4)
     cmu = dict(si, units="cm")
     for d in (0.05, 0.08, 0.2):
         # f_cm(x) = -k (2 (100 s)^4 / (100 x)^5 - (100 s)^2 / (100 x)^3) = f_si(x) / 100
@@ -85,7 +87,7 @@ def test_the_bound_force_law_gives_eq_12_to_the_last_bit(d, law, units, sigma, k
         x, s = 100.0 * x, 100.0 * s
     s2, x3 = s * s, x * x * x  # powers as products: `**` on floats is the C library's pow (docs/architecture.md)
     expected = -k_f * (2.0 * s2 * s2 / (x3 * x * x) - (s2 * s2 if law == "paper" else s2) / x3)
-    kw = dict(law=law, units=units, sigma_m=sigma, k_f=k_f, robot_radius_m=R, min_gap_m=1e-4)
+    kw = dict(law=law, units=units, sigma_m=sigma, k_f=k_f, body_radius_m=R, min_gap_m=1e-4)
     assert cm.force_law(**kw)(d) == cm.force(d, **kw) == expected
 
 
@@ -97,7 +99,7 @@ def test_alignment_points_along_the_mean_of_neighbour_headings():
 
 
 def test_position_term_pulls_towards_far_neighbours_and_pushes_from_near_ones():
-    kw = dict(law="glj", units="cm", sigma_m=0.02, k_f=4.0, robot_radius_m=R, min_gap_m=1e-4)
+    kw = dict(law="glj", units="cm", sigma_m=0.02, k_f=4.0, body_radius_m=R, min_gap_m=1e-4)
     far = cm.position_term([(0.3, 0.7)], cm.force_law(**kw))
     near = cm.position_term([(0.045, 0.7)], cm.force_law(**kw))
     assert math.atan2(far[1], far[0]) == pytest.approx(0.7)

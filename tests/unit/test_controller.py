@@ -16,6 +16,9 @@ from agents.pairing import ANNOUNCED_C, MAX_RECRUIT, Announcement, LeaderChoice
 from agents.perception import NeighbourTable, Seen, relative_intensity
 from bus_schema.messages import Packet, Payload, Rx
 from support.typed_toml import ConfigError
+from world.scenario import load_scenario
+
+PLATFORM = load_scenario(None).platform.for_robots  # the paper's robot, as the world sends it
 
 DT = 0.064
 
@@ -26,7 +29,16 @@ def _packet(sender, c, bearing_of_me, a=(1.0, 0.0), partner=-1, tick=0, range_m=
 
 
 def _rx(tick, *packets, robot_id=0, stimulus=None, dt=DT, odometry=(0.0, 0.0)):
-    return Rx(robot_id=robot_id, tick=tick, t=tick * dt, dt=dt, odometry=odometry, packets=packets, stimulus=stimulus)
+    return Rx(
+        robot_id=robot_id,
+        tick=tick,
+        t=tick * dt,
+        dt=dt,
+        platform=PLATFORM,
+        odometry=odometry,
+        packets=packets,
+        stimulus=stimulus,
+    )
 
 
 BROADCAST = {"pairing.intensity_source": "broadcast", "pairing.c_star": 3.0, "pairing.score": "intensity",

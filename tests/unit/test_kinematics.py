@@ -7,7 +7,6 @@ import math
 import numpy as np
 import pytest
 
-from bus_schema.platform import EPUCK
 from world.kinematics import (
     CONTACT_GAP_M,
     close_pairs,
@@ -16,6 +15,9 @@ from world.kinematics import (
     touching,
     wheel_speeds_to_unicycle,
 )
+from world.scenario import load_scenario
+
+EPUCK = load_scenario(None).platform  # the paper's robot (Table 1), as the default scenario has it
 
 
 def test_constant_turn_closes_a_full_circle_exactly():
@@ -40,7 +42,7 @@ def test_exact_integration_lands_on_the_arc():
 
 def test_wheel_speeds_are_clipped_at_the_motor_limit():
     v, w = wheel_speeds_to_unicycle(np.array([1000.0]), np.array([1000.0]), EPUCK)
-    assert v[0] == pytest.approx(EPUCK.max_wheel_speed_mps)
+    assert v[0] == pytest.approx(EPUCK.max_wheel_rpm / EPUCK.rpm_per_mps)
     assert w[0] == 0.0
 
 
@@ -57,12 +59,12 @@ def test_grid_neighbour_search_equals_brute_force():
 def test_resolved_bodies_never_overlap_and_the_touching_pairs_are_those_within_the_contact_gap():
     rng = np.random.default_rng(4)
     xy = rng.uniform(0, 0.2, size=(40, 2))  # far too dense: many overlaps
-    out = resolve_contacts(xy, EPUCK.robot_radius_m, iterations=200)
+    out = resolve_contacts(xy, EPUCK.body_radius_m, iterations=200)
     d = np.linalg.norm(out[:, None] - out[None], axis=-1) + np.eye(40)
-    assert d.min() >= 2 * EPUCK.robot_radius_m - 1e-6
-    want = {(a, b) for a, b in zip(*np.nonzero(np.triu(d < 2 * EPUCK.robot_radius_m + CONTACT_GAP_M, k=1)),
+    assert d.min() >= 2 * EPUCK.body_radius_m - 1e-6
+    want = {(a, b) for a, b in zip(*np.nonzero(np.triu(d < 2 * EPUCK.body_radius_m + CONTACT_GAP_M, k=1)),
                                    strict=True)}  # fmt: skip
-    assert want and touching(out, EPUCK.robot_radius_m) == want
+    assert want and touching(out, EPUCK.body_radius_m) == want
     # separated pairs are left alone
     far = np.array([[0.0, 0.0], [1.0, 0.0]])
-    assert np.array_equal(resolve_contacts(far, EPUCK.robot_radius_m), far) and not touching(far, EPUCK.robot_radius_m)
+    assert np.array_equal(resolve_contacts(far, EPUCK.body_radius_m), far) and not touching(far, EPUCK.body_radius_m)

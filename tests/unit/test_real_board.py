@@ -35,16 +35,19 @@ def test_the_30_cm_band_is_the_real_boards_14_to_55_cm():
     assert 13.0 < low < 15.0 and 54.0 < high < 57.0
 
 
-def test_between_rows_the_law_is_interpolated_and_beyond_the_ends_clamped():
+def test_between_rows_the_law_is_interpolated_and_beyond_the_ends_the_end_segments_extended():
     rng = Draws(2)
 
     def median_log_power(distance):
         gap = TABLE.draw_gap_cm(np.full(100_000, distance), rng)
         return float(np.median(np.log((np.log(gap) - CALIBRATION_A) / CALIBRATION_B)))
 
-    # 37.5 cm: half way between the 30 and 45 cm rows; 2 m: clamped at the 80 cm row
+    # 37.5 cm: half way between the 30 and 45 cm rows; 2 m: on the 60-80 cm segment's line, flat (equal rows)
     assert median_log_power(0.07 + 0.375) == pytest.approx(0.5 * (TABLE.mu[5] + TABLE.mu[6]), abs=0.003)
     assert median_log_power(2.0) == pytest.approx(TABLE.mu[-1], abs=0.003)
+    # 1 cm closer than the table's zero gap: the 0-2 cm segment's line, one half-segment beyond its start
+    slope = (TABLE.mu[1] - TABLE.mu[0]) / (TABLE.gap_cm[1] - TABLE.gap_cm[0])
+    assert median_log_power(0.07 - 0.01) == pytest.approx(TABLE.mu[0] - slope, abs=0.003)
 
 
 @pytest.mark.parametrize(

@@ -25,6 +25,7 @@ from bus_schema.messages import (
     decode_tx,
     encode,
 )
+from bus_schema.platform import Platform
 
 PAYLOAD = Payload(c=1.5, w=-0.7, a=(0.6, 0.8), bearings=((2, 0.3), (7, -2.9)), partner=7)
 RX = Rx(
@@ -32,6 +33,7 @@ RX = Rx(
     tick=42,
     t=2.688,
     dt=0.064,
+    platform=Platform(0.0185, 0.0375, 0.0205),
     odometry=(0.0019, -0.01),
     packets=(Packet(sender=2, range_m=0.12, bearing=1.1, tick=42, payload=PAYLOAD),),
     stimulus=(3.2, -1.0),
@@ -51,7 +53,10 @@ def test_rx_tx_and_control_survive_a_round_trip_exactly():
     assert decode_rx(encode(RX)) == RX
     assert decode_tx(encode(TX)) == TX
     assert decode_control(encode(Control("end", "done"))) == Control("end", "done")
-    assert decode_rx(encode(Rx(robot_id=0, tick=0, t=0.0, dt=0.064, odometry=(0.0, 0.0)))).stimulus is None
+    assert (
+        decode_rx(encode(Rx(robot_id=0, tick=0, t=0.0, dt=0.064, platform=RX.platform, odometry=(0.0, 0.0)))).stimulus
+        is None
+    )
 
 
 def test_every_message_carries_the_schema_version():
@@ -183,12 +188,15 @@ def test_rx_bytes_are_msgpack_of_the_rx_map_and_every_encoder_writes_the_same_by
         ]  # fmt: skip
         stim = None if rx.stimulus is None else list(rx.stimulus)
         return pack({"v": SCHEMA_VERSION, "k": "rx", "id": rx.robot_id, "tick": rx.tick, "t": rx.t, "dt": rx.dt,
-                     "odo": list(rx.odometry), "pk": packets, "stim": stim, "vw": rx.view})  # fmt: skip
+                     "pf": list(rx.platform), "odo": list(rx.odometry), "pk": packets, "stim": stim,
+                     "vw": rx.view})  # fmt: skip
 
     def read(b: bytes) -> object:
         return msgpack.unpackb(b, raw=False)
 
-    other = Rx(robot_id=4, tick=42, t=2.688, dt=0.064, odometry=(0.0, 0.0), packets=RX.packets * 20)  # 16+ packets
+    other = Rx(
+        robot_id=4, tick=42, t=2.688, dt=0.064, platform=RX.platform, odometry=(0.0, 0.0), packets=RX.packets * 20
+    )  # 16+ packets
     # the same map as msgpack's own packing (which writes small ints shorter than the fixed-width packet heads)
     assert read(encode(RX)) == read(canonical(RX)) and read(encode(other)) == read(canonical(other))
     # sender 2, tick 42 and age 0 as uint32, uint64 and uint16, not fixints

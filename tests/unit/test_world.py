@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from agents import control_math as cm
 from agents.interface import controller_factory
 from agents.process import Agent
 from bus_schema.messages import Payload, Tx
@@ -176,9 +177,40 @@ def test_the_summarys_contacts_are_the_touching_pairs_a_reader_counts_in_the_tra
                              progress=False)).exit_code == 0  # fmt: skip
     s = json.loads((tmp_path / "summary.json").read_text())
     pose = np.load(tmp_path / "trajectory.npz")["pose"]
-    contact = 2 * World(scenario).platform.robot_radius_m + CONTACT_GAP_M
+    contact = 2 * World(scenario).platform.body_radius_m + CONTACT_GAP_M
     before, new, pair_ticks = set(), 0, 0
     for k in range(1, len(pose)):  # every tick's end; none touch at the start (min_separation_m > 2r)
         now = set(zip(*(a.tolist() for a in close_pairs(pose[k, :, :2], contact)), strict=True))
         new, pair_ticks, before = new + len(now - before), pair_ticks + len(now), now
     assert new > 5 and (s["collisions"], s["contact_ticks"]) == (new, pair_ticks)
+
+
+def test_the_scenarios_platform_reaches_the_robots_and_moves_them_as_it_says():
+    over = {"platform.body_radius_m": 0.035, "platform.wheel_base_m": 0.053, "platform.board_range_m": 0.8,
+            "init.min_separation_m": 0.08, "run.duration_s": 3.0}  # fmt: skip
+    world, link = inproc_world(**over)
+    msgs = world.sense_batch().messages()
+    assert {m.platform for m in msgs.values()} == {(0.035, 0.053, 0.0205)}
+    assert run_lockstep(world, link).completed
+    checked = 0
+    for rid, agent in link.handlers.items():
+        ctl = agent.controller
+        assert ctl.platform == (0.035, 0.053, 0.0205)
+        # eq. 17-18 with the wheel base it was sent: the world's kinematics turn its wheel command back into the
+        # very w it decided (with another wheel base the two would differ by their ratio)
+        wl, wr = cm.wheel_rpm(ctl.last.v, ctl.last.w, 0.053, 0.0205)
+        if max(abs(wl), abs(wr)) < 60.0:  # not clipped by the motors
+            assert world.history_omega[world.tick - 1, rid] == pytest.approx(ctl.last.w, rel=1e-9, abs=1e-12)
+            checked += 1
+    assert checked >= 5
+    pairs = world._close_pairs(0.8)
+    assert len(pairs[0]) > 0 and world.history_labels[-1].max() == 0  # at 0.8 m the flock is one group
+
+
+def test_a_start_closer_than_two_bodies_is_refused_naming_the_field():
+    from support.typed_toml import ConfigError
+
+    with pytest.raises(ConfigError, match=r"init\.min_separation_m: 0\.045 m is not above two body radii"):
+        load_scenario(None, {"platform.body_radius_m": 0.035})
+    with pytest.raises(ConfigError, match=r"rab\.range_offset_m: removed"):
+        load_scenario(None, {"rab.range_offset_m": 0.07})
