@@ -11,7 +11,15 @@ or the in-process transport feeds it.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import ClassVar, NamedTuple, Protocol
+
+try:
+    from mypy_extensions import mypyc_attr
+except ImportError:  # not compiled, and mypy's helper not installed: the decorator changes nothing
+
+    def mypyc_attr(*_a: object, **_kw: object):  # type: ignore[no-untyped-def,misc]
+        return lambda cls: cls
+
 
 from agents import control_math as cm
 from agents.config import ControllerConfig
@@ -37,10 +45,21 @@ class Decision(NamedTuple):
     w: float
 
 
+class PairingPolicy(Protocol):
+    """Who a robot follows this tick (agents/pairing.py: LeaderChoice; agents/flocking.py: NoLeader)."""
+
+    leader: int | None
+
+    def reset(self) -> None: ...
+
+    def choose(self, seen: list[Seen], *, t: float, sensing: bool) -> int | None: ...
+
+
+@mypyc_attr(allow_interpreted_subclasses=True)  # the flocking baseline and plug-ins build on it
 class PairingController:
     """Flocking with self-organized pairing (the paper's method), built from a `ControllerConfig` (a preset)."""
 
-    Config = ControllerConfig
+    Config: ClassVar[type[ControllerConfig]] = ControllerConfig
 
     def __init__(self, robot_id: int, config: ControllerConfig) -> None:
         self.robot_id = int(robot_id)
@@ -58,7 +77,7 @@ class PairingController:
             k_w=mo.k_w,
             w_max=mo.w_max,
         )
-        self.pairing = LeaderChoice(self.robot_id, pc)
+        self.pairing: PairingPolicy = LeaderChoice(self.robot_id, pc)
         self.announcement = Announcement(pc)
         self.reset()
 

@@ -17,12 +17,12 @@ from agents.perception import Seen
 class NoLeader:
     """The pairing policy that never pairs."""
 
-    leader = None
+    leader: int | None = None
 
     def reset(self) -> None:
         pass
 
-    def choose(self, seen: list[Seen], *, t: float, sensing: bool) -> None:
+    def choose(self, seen: list[Seen], *, t: float, sensing: bool) -> int | None:
         return None
 
 

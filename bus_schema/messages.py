@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from itertools import chain
 from typing import Any, NamedTuple
 
-import msgpack
+import msgpack  # type: ignore[import-untyped]
 
 from bus_schema.platform import Platform
 
@@ -145,12 +145,16 @@ def _bearings_struct(n: int) -> struct.Struct:
     return s
 
 
-def _bearings_bin(bearings: tuple[tuple[int, float], ...]) -> bytes:
+def _bearings_bin(bearings: Any) -> bytes:  # Any: a caller may hand numpy scalars or a float id, coerced below
     pack = _bearings_struct(len(bearings)).pack
     try:
         return pack(*chain.from_iterable(bearings))  # ints and floats as they are: packed in C
     except struct.error:  # ids or bearings of other types (e.g. a float id): coerced, as always
-        return pack(*[x for i, b in bearings for x in (int(i), float(b))])
+        coerced: list[Any] = []
+        for i, b in bearings:
+            coerced.append(int(i))
+            coerced.append(float(b))
+        return pack(*coerced)
 
 
 def _payload_wire(p: Payload) -> dict[str, Any]:

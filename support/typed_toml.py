@@ -68,7 +68,7 @@ def _check_scalar(value: Any, tp: Any, name: str) -> Any:
         inner = args[0] if args else Any
         items = [_check_scalar(v, inner, f"{name}[{i}]") for i, v in enumerate(value)]
         return tuple(items) if origin is tuple else items
-    if dataclasses.is_dataclass(tp):
+    if isinstance(tp, type) and dataclasses.is_dataclass(tp):
         return from_dict(tp, value, name)
     if tp is bool:
         if not isinstance(value, bool):
