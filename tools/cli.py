@@ -301,6 +301,32 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_ablate(args: argparse.Namespace) -> int:
+    from tools.ablate import AblationRequest, ablate, variants
+
+    if not (1 <= args.seeds <= MAX_SEEDS and 1 <= args.jobs <= 4096 and 0 <= args.seed_start <= 2**32 - 1):
+        raise ConfigError(f"--seeds takes 1 to {MAX_SEEDS}, --jobs 1 to 4096, --seed-start 0 to 2^32 - 1")
+    req = AblationRequest(out=args.out, preset=args.preset, against=args.against, scenario=args.scenario,
+                          fixed=parse_sets(args.fix), seeds=args.seeds, seed_start=args.seed_start, jobs=args.jobs,
+                          progress=not args.quiet, dask=args.dask)  # fmt: skip
+    if args.check:
+        from tools.sweep import SweepRequest, validate
+
+        output_dir(args.out, create=False)
+        import tempfile
+
+        with tempfile.TemporaryDirectory() as tmp:
+            vs = variants(AblationRequest(out=Path(tmp), preset=args.preset, against=args.against))
+            validate(SweepRequest(out=Path(tmp), grid={"preset": [str(v.path) for v in vs if v.path]}, seeds=1,
+                                  scenario=args.scenario, fixed=req.fixed))  # fmt: skip
+        print(f"swarmsplit ablate: check passed: {len(vs)} variants x {args.seeds} seeds; nothing run")
+        return 0
+    table = ablate(req)
+    print((args.out / "ablation.md").read_text())
+    print(f"results: {args.out}/ablation.md, {args.out}/ablation.csv, {args.out}/variants/ ({len(table)} variants)")
+    return 0
+
+
 def cmd_certs(args: argparse.Namespace) -> int:
     from support.tls import make_certificates
 
@@ -657,6 +683,34 @@ def _parse_ids(text: str) -> list[int]:
     return ids
 
 
+def _add_ablate_parser(sub: Any) -> None:
+    p = sub.add_parser(
+        "ablate",
+        help="what each field in which two presets differ is worth: each alone, both ways, one sweep",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="For every field whose value differs between --preset and --against: --preset with that "
+        "field reverted, and --against with it added, each alone, beside the two presets themselves; one sweep "
+        "over the same seeds, resumable, and one table of split rates with their 95 % Wilson intervals and each "
+        "variant's change from its baseline.",
+        epilog="examples:\n"
+        "  swarmsplit ablate --out studies/ablate/calibrated --preset calibrated --against paper --seeds 50\n"
+        "  swarmsplit ablate --out studies/ablate/announced --preset announced --against calibrated \\\n"
+        "      --scenario real_board --seeds 50\n"
+        "outputs: ablation.md, ablation.csv, variants/*.toml (each variant a preset), the sweep's files and cells/",
+    )
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="ablation directory (resumable)")
+    p.add_argument("--preset", default="calibrated", help="the preset whose fields are reverted (default: calibrated)")
+    p.add_argument("--against", default="paper", help="the preset they are reverted to (default: paper)")
+    p.add_argument("--scenario", metavar="NAME|FILE.toml", help="scenario (default: the paper's)")
+    p.add_argument("--fix", action="append", default=[], metavar="KEY=VALUE", help="a scenario field held in every run")
+    p.add_argument("--seeds", type=int, default=50, metavar="N", help="seeds per variant (default: 50)")
+    p.add_argument("--seed-start", type=int, default=0, metavar="S", help="first seed (default: 0)")
+    p.add_argument("--jobs", type=int, default=default_jobs(), metavar="J", help="runs in parallel (default: cores)")
+    p.add_argument("--dask", metavar="ADDRESS", help="run on an existing Dask cluster (as sweep --dask)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_ablate)
+
+
 def _add_sweep_parser(sub: Any) -> None:
     p = sub.add_parser(
         "sweep",
@@ -854,6 +908,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_certs)
 
     _add_sweep_parser(sub)
+    _add_ablate_parser(sub)
     p = sub.add_parser(
         "table",
         help="one markdown table of several sweeps",

@@ -182,3 +182,26 @@ def test_a_grid_may_vary_the_preset_and_the_scenario_and_swarmsplit_table_joins_
     assert "| real_board |" in r.stdout and "failures" in lines[0]
     bad = cli.run("table", str(tmp_path / "nothing"))
     assert bad.returncode == 2 and "not a sweep directory" in bad.stderr
+
+
+def test_an_ablation_tries_each_differing_field_alone_both_ways_in_one_sweep(cli, tmp_path):
+    a, b = tmp_path / "a.toml", tmp_path / "b.toml"
+    a.write_text('base = "calibrated"\nname = "a"\n[motion]\nk_w = 3.0\n[weights]\nalpha = 6.0\n')
+    b.write_text('base = "calibrated"\nname = "b"\n')
+    out = tmp_path / "ablate"
+    r = cli.run("ablate", "--out", str(out), "--preset", str(a), "--against", str(b), "--seeds", "2", "--jobs", "2",
+                "--fix", "run.duration_s=6", "--fix", "stimulus.t_on=2", "--fix", "stimulus.t_off=4", "--quiet",
+                timeout=300)  # fmt: skip
+    assert r.returncode == 0, r.stderr[-3000:]
+    table = list(csv.DictReader((out / "ablation.csv").open()))
+    assert [row["variant"] for row in table] == [
+        str(a), str(b), f"{a} with weights.alpha as in {b}", f"{b} with weights.alpha as in {a}",
+        f"{a} with motion.k_w as in {b}", f"{b} with motion.k_w as in {a}",
+    ]  # fmt: skip
+    assert all(row["runs"] == "2" for row in table)
+    cells = {
+        json.loads(p.read_text())["controller_config"]["weights"]["alpha"]
+        for p in (out / "cells").glob("*/summary.json")
+    }
+    assert cells == {6.0, 2.0} and len(list((out / "cells").glob("*/summary.json"))) == 12
+    assert "| variant | value | split rate | 95 % CI | change | failures |" in (out / "ablation.md").read_text()
