@@ -7,12 +7,15 @@ give only what it changes. docs/method.md says which field selects which reading
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from support.typed_toml import ConfigError, bounded, build, named_or_file, to_dict
 
 PRESETS = ("paper", "calibrated", "announced", "robust")
+CONTROLLER_PREFIX = "controller."  # a --set key with it names a preset field, without it a scenario field
+DEFAULT_PRESET = "calibrated"  # the preset every command and the API run unless told: the paper's method as searched
 
 # Options that existed once and were removed because no preset used them and no study in docs/ needs them;
 # docs/method.md ("Options removed") says where their results are recorded. A preset that still sets one gets
@@ -168,3 +171,11 @@ def _dotted(data: dict[str, Any]) -> list[str]:
 def preset_tables(name_or_path: str) -> tuple[str, dict[str, Any]]:
     """Where a preset comes from and its tables, those of its `base` preset (if any) under its own."""
     return named_or_file(name_or_path, kind="preset", package="agents", folder="presets", names=PRESETS)
+
+
+def split_sets(values: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Dotted keys of a run (`--set`, a sweep's grid, a study's space) parted into the scenario's fields and the
+    preset's (those with the `controller.` prefix, which goes)."""
+    scenario = {k: v for k, v in values.items() if not k.startswith(CONTROLLER_PREFIX)}
+    controller = {k.removeprefix(CONTROLLER_PREFIX): v for k, v in values.items() if k.startswith(CONTROLLER_PREFIX)}
+    return scenario, controller

@@ -10,25 +10,58 @@ the run, when the world disappears, on SIGINT/SIGTERM, or when nothing arrives f
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import signal
+import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 from typing import Any
 
+from agents.config import DEFAULT_PRESET
 from agents.interface import DEFAULT_CONTROLLER, SwarmController, controller_factory
 from bus_schema.keys import Keys
 from bus_schema.messages import Rx, SchemaError, Tx, View, decode_control, decode_rx, encode
+from support.processes import Exit
 from support.security import authenticate, load_credentials
-from support.typed_toml import ConfigError, parse_sets
+from support.typed_toml import ConfigError, name_or_file, parse_sets
 from support.zenoh_session import BusError, add_zenoh_args, config_from_args, open_session
 
-EXIT_OK = 0
-EXIT_USAGE = 2
-EXIT_WORLD_GONE = 3
-EXIT_IDLE = 4
-EXIT_CONNECT = 5
+
+def spawn_agent(
+    robot_id: int,
+    *,
+    run_id: str,
+    endpoint: str | None,
+    log: Any,
+    preset: str = DEFAULT_PRESET,
+    controller: str = DEFAULT_CONTROLLER,
+    overrides: dict[str, Any] | None = None,
+    credentials: Path | None = None,
+    module: str = "agents.process",
+    extra: list[str] | None = None,
+    own_session: bool = True,
+) -> subprocess.Popen:
+    """One robot process (`module`: the robot, or the bench's echo robot), connected to the world's endpoint,
+    exiting with its parent. `own_session`: the leader of its own session and process group (a terminal's
+    Ctrl-C reaches only the world, which stops it by its group); `swarmsplit agent --ids` keeps its robots in
+    its own, so that Ctrl-C reaches them all."""
+    cmd = [sys.executable, "-m", module, "--id", str(robot_id), "--run", run_id, "--mode", "client",
+           *(["--connect", endpoint] if endpoint else []), "--exit-with-parent"]  # fmt: skip
+    if module == "agents.process":
+        cmd += ["--preset", preset, "--controller", controller]
+        for key, value in (overrides or {}).items():
+            cmd += ["--set", f"{key}={json.dumps(value)}"]
+    if credentials is not None:
+        cmd += ["--credentials", str(credentials)]  # a path: the password never appears on a command line
+    cmd += extra or []
+    return subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log, stderr=log, start_new_session=own_session)
+
+
+def agent_id(p: subprocess.Popen) -> int:
+    return int(p.args[p.args.index("--id") + 1])
 
 
 def add_controller_arg(p: argparse.ArgumentParser) -> None:
@@ -44,7 +77,8 @@ def add_controller_arg(p: argparse.ArgumentParser) -> None:
 
 def add_controller_args(p: argparse.ArgumentParser) -> None:
     """Which controller a robot runs, and with which preset (shared with `swarmsplit agent`)."""
-    p.add_argument("--preset", default="calibrated", help="controller preset name or TOML file (default: calibrated)")
+    p.add_argument("--preset", default=DEFAULT_PRESET, type=name_or_file,
+                   help=f"controller preset name or TOML file (default: {DEFAULT_PRESET})")  # fmt: skip
     add_controller_arg(p)
     p.add_argument(
         "--set",
@@ -55,23 +89,21 @@ def add_controller_args(p: argparse.ArgumentParser) -> None:
     )
 
 
+def add_robot_timeouts(p: Any) -> None:
+    """When a robot gives up on its world (shared with `swarmsplit agent`)."""
+    p.add_argument("--idle-timeout-s", type=float, default=60.0, metavar="S",
+                   help="exit when no message has arrived for this long (default: 60)")  # fmt: skip
+    p.add_argument("--world-timeout-s", type=float, default=2.5, metavar="S",
+                   help="once ticks have come, exit when none has come for this long: the world is gone (default: "
+                   "2.5; longer rides out a longer network partition)")  # fmt: skip
+
+
 def robot_parser(prog: str, description: str) -> argparse.ArgumentParser:
     """The flags of every process that plays a robot on the bus: who it is, which run, when to give up."""
     p = argparse.ArgumentParser(prog=prog, description=description)
     p.add_argument("--id", type=int, required=True, help="robot id (0-based)")
     p.add_argument("--run", required=True, help="run id: the key-expression prefix shared with the world")
-    p.add_argument(
-        "--idle-timeout-s",
-        type=float,
-        default=60.0,
-        help="exit when no message has arrived for this long (default: 60)",
-    )
-    p.add_argument(
-        "--world-timeout-s",
-        type=float,
-        default=2.5,
-        help="once ticks have come, exit when none has come for this long: the world is gone (default: 2.5)",
-    )
+    add_robot_timeouts(p)
     p.add_argument(
         "--exit-with-parent",
         action="store_true",
@@ -154,7 +186,7 @@ class Stop:
 
     def __init__(self) -> None:
         self.event = threading.Event()
-        self.code, self.reason = EXIT_OK, "stopped"
+        self.code, self.reason = Exit.OK, "stopped"
 
     def __call__(self, code: int, reason: str) -> None:
         if not self.event.is_set():
@@ -186,11 +218,11 @@ def serve(agent: Any, bus: Any, keys: Keys, stop: Stop) -> None:
             agent.rejected += 1
             return
         if ctl.cmd == "end":
-            stop(EXIT_OK, f"run ended ({ctl.reason})" if ctl.reason else "run ended")
+            stop(Exit.OK, f"run ended ({ctl.reason})" if ctl.reason else "run ended")
 
     def on_world(sample: zenoh.Sample) -> None:
         if sample.kind == zenoh.SampleKind.DELETE:
-            stop(EXIT_WORLD_GONE, "world disappeared")
+            stop(Exit.WORLD_GONE, "world disappeared")
 
     bus.subscriber(keys.rx(agent.robot_id), on_rx)
     bus.subscriber(keys.control, on_control)
@@ -203,21 +235,30 @@ def watch(agent: Any, args: argparse.Namespace, stop: Stop) -> None:
     """The event loop of the main thread: wake every 0.1 s and end when the world is gone or silent."""
     parent = os.getppid()
     while not stop.event.wait(0.1):
-        if args.exit_with_parent and os.getppid() != parent:
-            stop(EXIT_WORLD_GONE, "parent process gone")
+        if getattr(args, "exit_with_parent", False) and os.getppid() != parent:
+            stop(Exit.WORLD_GONE, "parent process gone")
         elif agent.received and time.monotonic() - agent.last_message > args.world_timeout_s:
-            stop(EXIT_WORLD_GONE, f"no tick for {args.world_timeout_s:g} s: the world is gone")
+            stop(Exit.WORLD_GONE, f"no tick for {args.world_timeout_s:g} s: the world is gone")
         elif time.monotonic() - agent.last_message > args.idle_timeout_s:
-            stop(EXIT_IDLE, f"nothing received for {args.idle_timeout_s:g} s")
+            stop(Exit.IDLE, f"nothing received for {args.idle_timeout_s:g} s")
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    return start_robot(args.id, args)
+
+
+def start_robot(robot_id: int, args: argparse.Namespace) -> int:
+    """Robot `robot_id` from parsed flags (its controller, preset and --set; its run, bus flags, credentials and
+    timeouts): its controller built, then run on the bus until the run ends (`run_robot`)."""
+    if args.world_timeout_s <= 0 or args.idle_timeout_s <= 0:
+        print(f"agent {robot_id}: --world-timeout-s and --idle-timeout-s take a time > 0", file=sys.stderr)
+        return Exit.USAGE
     try:
-        agent = Agent(args.id, controller_factory(args.controller, args.preset, parse_sets(args.set))(args.id))
+        agent = Agent(robot_id, controller_factory(args.controller, args.preset, parse_sets(args.set))(robot_id))
     except (ConfigError, ValueError) as exc:
-        print(f"agent {args.id}: {exc}", file=sys.stderr)
-        return EXIT_USAGE
+        print(f"agent {robot_id}: {exc}", file=sys.stderr)
+        return Exit.USAGE
     return run_robot(agent, args)
 
 
@@ -225,7 +266,7 @@ def run_robot(agent: Any, args: argparse.Namespace) -> int:
     """A robot process's life on the bus: join, answer every Rx until the run ends, leave, report.
 
     `agent` is an `Agent` or anything with its `handle(bytes) -> bytes | None`, `received`, `rejected` and
-    `last_message` (the bench's echo robot, tools/echo_robot.py)."""
+    `last_message` (the bench's echo robot, tools/bench/echo_robot.py)."""
     try:
         keys = Keys(args.run)
         conf = config_from_args(args)
@@ -233,16 +274,16 @@ def run_robot(agent: Any, args: argparse.Namespace) -> int:
             authenticate(conf, load_credentials(args.credentials))
     except (ConfigError, ValueError) as exc:
         print(f"agent {agent.robot_id}: {exc}", file=sys.stderr)
-        return EXIT_USAGE
+        return Exit.USAGE
     stop = Stop()
-    signal.signal(signal.SIGINT, lambda *_: stop(EXIT_OK, "interrupted"))
-    signal.signal(signal.SIGTERM, lambda *_: stop(EXIT_OK, "terminated"))
+    signal.signal(signal.SIGINT, lambda *_: stop(Exit.OK, "interrupted"))
+    signal.signal(signal.SIGTERM, lambda *_: stop(Exit.OK, "terminated"))
     cpu0 = time.process_time()
     try:
         bus = open_session(conf)
     except BusError as exc:
         print(f"agent {agent.robot_id}: cannot join the world ({exc})", file=sys.stderr)
-        return EXIT_CONNECT
+        return Exit.CONNECT
     with bus:
         serve(agent, bus, keys, stop)
         watch(agent, args, stop)

@@ -23,7 +23,7 @@ from typing import Any
 
 def profile_world(n: int, ticks: int) -> str:
     """cProfile of whole world ticks (sense, encode, step) for a moving flock of N robots, as in `bench`."""
-    from tools.bench import ReplayLink, square_for
+    from tools.bench.system import ReplayLink, square_for
     from world.loop import Lockstep, run
     from world.scenario import load_scenario
     from world.sim import World
@@ -41,7 +41,7 @@ def world_breakdown(n: int, ticks: int) -> str:
 
     import numpy as np
 
-    from tools.bench import ReplayLink, square_for, timed_world_ticks
+    from tools.bench.system import ReplayLink, square_for, timed_world_ticks
     from world.draws import Draws
     from world.kinematics import close_pairs, resolve_contacts
     from world.loop import Lockstep, run
@@ -108,7 +108,7 @@ def _recorded_rx(world: Any) -> list[dict[int, bytes]]:
 def _agent_frames(n: int, ticks: int) -> list[dict[int, bytes]]:
     """The Rx bytes of a recorded run with N agents (N = 10: the paper's scenario; otherwise the bench's, at the
     paper's density)."""
-    from tools.bench import scenario_for
+    from tools.bench.system import scenario_for
     from world.scenario import load_scenario
     from world.sim import World
 
@@ -219,7 +219,7 @@ def agent_wakeup(ticks: int, sleep_ms: float) -> str:
     as an agent process lives: it wakes once per tick while other processes run."""
     import time
 
-    from tools.bench import scenario_for
+    from tools.bench.system import scenario_for
     from world.sim import World
 
     frames = [data[3] for data in _recorded_rx(World(scenario_for(10, ticks)))]  # robot 3's Rx bytes
@@ -342,7 +342,7 @@ def study_breakdown(n: int, preset: str = "calibrated", repeats: int = 3) -> str
     import agents.controller as ac
     import world.links as wl
     import world.sim as ws
-    from tools.launch import RunRequest, run
+    from tools.experiment.launch import RunRequest, run
     from world.scenario import load_scenario
 
     parts = {"controller steps": (ac.PairingController, "step"), "world: sensing": (ws.World, "sense_batch"),
@@ -367,7 +367,7 @@ def study_breakdown(n: int, preset: str = "calibrated", repeats: int = 3) -> str
             t0 = time.perf_counter()
             s = run(RunRequest(scenario, preset, Path(tmp), transport="inproc", record=False, progress=False,
                                keep_trajectory=False)).summary  # fmt: skip
-            return time.perf_counter() - t0, s["ticks"]
+            return time.perf_counter() - t0, s.ticks
 
     one()  # imports, numba's cache
     best: tuple[float, dict[str, float], int] | None = None

@@ -7,6 +7,7 @@ Unknown keys are errors (a typo must not be silently ignored); missing keys take
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import json
 import math
@@ -173,12 +174,22 @@ def read_toml(path: str | Path) -> dict[str, Any]:
         raise ConfigError(f"{p}: not valid TOML ({exc})") from None
 
 
+def name_or_file(text: str) -> str:
+    """An option's value that names a shipped data file or a path to one (argparse `type=`): not empty, which
+    would be the current directory."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("empty: expected a name or a TOML file")
+    return text
+
+
 def named_or_file(
     name_or_path: str, *, kind: str, package: str, folder: str, names: tuple[str, ...], seen: tuple[str, ...] = ()
 ) -> tuple[str, dict[str, Any]]:
     """Where a data file comes from and its tables: one of `names` (a TOML file shipped in `package/folder/`) or
     a path to a TOML file; a file may start from a named one (`base = "..."`) and give only what it changes,
     its tables laid over those of its base."""
+    if not name_or_path.strip():
+        raise ConfigError(f"an empty {kind} name: expected one of {list(names)} or a TOML file")
     if name_or_path in names:
         where = f"{kind} {name_or_path}"
         data = tomllib.loads(resources.files(package).joinpath(f"{folder}/{name_or_path}.toml").read_text())

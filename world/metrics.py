@@ -97,10 +97,13 @@ OUTCOMES = (
 )
 
 
-def outcome(checks: dict[str, bool], final_groups: int) -> str:
-    """One word for a run: 'split', 'one flock' (no split at all), or the first criterion it fails (OUTCOMES)."""
+def outcome(checks: dict[str, bool], final_groups: int, *, reached_t_on: bool = True) -> str:
+    """One word for a run: 'split', 'one flock' (no split at all), 'ended before t_on' (too short to tell), or
+    the first criterion it fails (OUTCOMES)."""
     if all(checks.values()):
         return "split"
+    if not reached_t_on:
+        return "ended before t_on"
     if final_groups == 1 and checks.get("aligned_single_group_at_t_on", True):
         return "one flock"
     return next((label for key, label in OUTCOMES if not checks.get(key, True)), "not split")
@@ -129,7 +132,9 @@ class SplitReport:
     def as_dict(self) -> dict:
         return {
             "split": self.split,
-            "outcome": outcome(self.checks, len(self.final_groups)),
+            "outcome": outcome(
+                self.checks, len(self.final_groups), reached_t_on=self.polarization_at_stimulus is not None
+            ),
             "split_checks": self.checks,
             "split_time_s": self.split_time_s,
             "polarization_at_stimulus": self.polarization_at_stimulus,

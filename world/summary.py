@@ -1,25 +1,136 @@
 """What a finished (or interrupted) run leaves behind: `summary.json` and `trajectory.npz`, built in one place.
 
 Every metric comes from the world's true state (world/metrics.py); the rest says how the run was made.
+`RunSummary` is summary.json as a typed record: `build_summary` makes it, `RunSummary.write` writes it and
+`read_summary` reads it back; every tool that reads a run's summary goes through it.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from bus_schema.messages import SCHEMA_VERSION
 from support.typed_toml import to_dict
-from world.links import LinkStats
-from world.loop import Outcome
-from world.metrics import evaluate_split, geometry_at, recruitment
-from world.sim import World
+
+if TYPE_CHECKING:  # reading a summary needs none of the world (sweeps and the API read thousands)
+    from world.links import LinkStats
+    from world.loop import Outcome
+    from world.sim import World
 
 SUMMARY_SCHEMA = "swarmsplit.summary/1"
+
+
+@dataclass(frozen=True, kw_only=True)
+class RunSummary:
+    """summary.json: a run's outcome, its measurements and how it was made (the keys of the file, in order)."""
+
+    schema: str = SUMMARY_SCHEMA
+    bus_schema_version: int = SCHEMA_VERSION
+    completed: bool = False
+    reason: str = ""
+    scenario: str = ""
+    seed: int = 0
+    robots: int = 0
+    preset: str = ""
+    controller: str = ""
+    duration_s: float = 0.0
+    duration_requested_s: float = 0.0
+    dt: float = 0.0
+    ticks: int = 0
+    mode: str = "lockstep"
+    transport: str = "zenoh"
+    agents: list[dict[str, Any]] = field(default_factory=list)  # id, pid, exit_code of each robot process
+    stimulated: list[int] | None = None
+    stimulus_window: dict[str, Any] = field(default_factory=dict)
+    # the verdict (world/metrics.py: SplitReport)
+    split: bool = False
+    outcome: str = ""
+    split_checks: dict[str, bool] = field(default_factory=dict)
+    split_time_s: float | None = None
+    polarization_at_stimulus: float | None = None
+    groups_at_stimulus: list[list[int]] | None = None
+    final_groups: list[list[int]] = field(default_factory=list)
+    final_group_polarization: list[float] = field(default_factory=list)
+    final_group_headings_deg: list[float] = field(default_factory=list)
+    final_polarization: float = 0.0
+    mean_abs_omega_final: float = 0.0
+    max_robot_abs_omega_final: float = 0.0
+    min_group_polarization_window: float | None = None
+    min_heading_separation_window_deg: float | None = None
+    centroid_separation_m: list[float] | None = None
+    stable_last_s: float = 0.0
+    recruits_before_t_on: list[int] | None = None
+    recruits_after_t_on: list[int] | None = None
+    recruits_at_t_off: list[int] | None = None
+    paired_before_t_on: int | None = None
+    flock_heading_at_t_on_deg: float | None = None
+    stimulated_separation_m: float | None = None
+    # the bus and the channel
+    comms: dict[str, int] = field(default_factory=dict)
+    channel: dict[str, Any] = field(default_factory=dict)
+    missed_commands: int = 0
+    missed_by_robot: dict[str, int] = field(default_factory=dict)
+    watchdog_stops: int = 0
+    robot_events: list[dict[str, Any]] = field(default_factory=list)
+    robots_lost: list[int] = field(default_factory=list)
+    rejected_messages: int = 0
+    late_replies: int = 0
+    bus_bytes: dict[str, int] = field(default_factory=dict)
+    unranged_packets: int = 0
+    warnings: list[str] = field(default_factory=list)
+    collisions: int = 0
+    contact_ticks: int = 0
+    # time
+    wall_s: float = 0.0
+    ticks_per_s: float = 0.0
+    realtime_factor: float = 0.0
+    tick_wall_p50_ms: float | None = None  # lockstep
+    tick_wall_max_ms: float | None = None
+    tick_period_error_p50_ms: float | None = None  # realtime
+    tick_period_error_p99_ms: float | None = None
+    tick_period_error_max_ms: float | None = None
+    # how it was made
+    run_id: str = ""
+    controller_config: dict[str, Any] = field(default_factory=dict)
+    scenario_config: dict[str, Any] = field(default_factory=dict)
+    provenance: dict[str, Any] = field(default_factory=dict)
+    controller_overrides: dict[str, Any] = field(default_factory=dict)
+    outputs: dict[str, Any] = field(default_factory=dict)
+    sweep_cell: dict[str, Any] | None = None  # the sweep's cell the run is: its combination, seed and id
+
+    def as_dict(self) -> dict[str, Any]:
+        """The file's map (a timing field that does not apply to the run's clock, or no sweep cell, left out)."""
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        clock = ("tick_wall_p50_ms", "tick_wall_max_ms", "tick_period_error_p50_ms", "tick_period_error_p99_ms",
+                 "tick_period_error_max_ms")  # fmt: skip
+        return {k: v for k, v in out.items() if not ((k in clock or k == "sweep_cell") and v is None)}
+
+    def write(self, out_dir: Path) -> None:
+        """OUT/summary.json, replaced whole (a reader never sees half a file)."""
+        tmp = Path(out_dir) / "summary.json.tmp"
+        tmp.write_text(json.dumps(self.as_dict(), indent=2, sort_keys=False) + "\n")
+        tmp.replace(Path(out_dir) / "summary.json")
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> RunSummary:
+        """A summary from its map; keys this version does not know are dropped (an older or newer file)."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        return cls(**{k: v for k, v in data.items() if k in known})
+
+
+def read_summary(path: str | Path) -> RunSummary:
+    """A run's summary: `path` is its summary.json or the run's directory. OSError or ValueError when there is no
+    readable summary."""
+    p = Path(path)
+    p = p / "summary.json" if p.is_dir() else p
+    data = json.loads(p.read_text())
+    if not isinstance(data, dict) or not str(data.get("schema", "")).startswith("swarmsplit.summary/"):
+        raise ValueError(f"{p}: not a swarmsplit summary.json")
+    return RunSummary.from_dict(data)
 
 
 @dataclass(frozen=True, slots=True)
@@ -36,7 +147,7 @@ class RunInfo:
     transport: str = "zenoh"
     mode: str = "lockstep"
     record: bool = True
-    tags: dict[str, Any] = field(default_factory=dict)  # added to the summary as they are (a sweep's cell)
+    sweep_cell: dict[str, Any] | None = None  # the sweep's cell the run is (tools/studies/sweep.py)
 
 
 def build_summary(
@@ -47,8 +158,10 @@ def build_summary(
     stats: LinkStats,
     events: list[dict[str, Any]],
     agents: list[dict[str, Any]],
-) -> dict[str, Any]:
+) -> RunSummary:
     """Everything `summary.json` reports; the metrics come from true state only."""
+    from world.metrics import evaluate_split, geometry_at, recruitment
+
     sc = world.scenario
     k = world.tick
     report = evaluate_split(
@@ -64,7 +177,7 @@ def build_summary(
     sim_s = k * world.dt
     wall = max(outcome.wall_s, 1e-9)
     comms = world.channel.counters.as_dict(in_flight=world.channel.in_flight)
-    return {
+    return RunSummary.from_dict({
         "schema": SUMMARY_SCHEMA,
         "bus_schema_version": SCHEMA_VERSION,
         "completed": outcome.completed,
@@ -120,13 +233,15 @@ def build_summary(
             "trajectory": "trajectory.npz",
             "recording": "run.rrd" if info.record else None,
         },
-        **info.tags,
-    }
+        "sweep_cell": info.sweep_cell,
+    })  # fmt: skip
 
 
-def write_outputs(out_dir: Path, world: World, summary: dict[str, Any], *, trajectory: bool = True) -> None:
+def write_outputs(out_dir: Path, world: World, summary: RunSummary, *, trajectory: bool = True) -> None:
     """`summary.json` and (unless asked not to) `trajectory.npz`: true poses, angular velocities, groups and
     partners per tick."""
+    import numpy as np
+
     out_dir.mkdir(parents=True, exist_ok=True)
     k = world.tick
     if trajectory:
@@ -138,9 +253,7 @@ def write_outputs(out_dir: Path, world: World, summary: dict[str, Any], *, traje
             labels=world.history_labels[: k + 1],
             partner=world.history_partner[:k],
         )
-    tmp = out_dir / "summary.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=2, sort_keys=False) + "\n")
-    tmp.replace(out_dir / "summary.json")
+    summary.write(out_dir)
 
 
 def robots_lost(events: list[dict[str, Any]]) -> list[int]:

@@ -31,7 +31,7 @@ def test_bench_smoke_measures_system_floor_and_world_scaling(cli, tmp_path):
 
 
 def test_medians_of_an_even_number_of_runs_keep_counts_as_integers():
-    from tools.bench import _median_row
+    from tools.bench.system import _median_row
 
     rows = [{"robots": 10, "missed": 0, "tick_ms": 4.0}, {"robots": 10, "missed": 2, "tick_ms": 5.0}]
     out = _median_row(rows)

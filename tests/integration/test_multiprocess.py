@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from tests.conftest import pid_alive, wait_until
-from tools.viewer import rerun_command
+from tools.review.viewer import rerun_command
 from world.metrics import group_labels, groups_from_labels, recruits
 from world.scenario import load_scenario
 

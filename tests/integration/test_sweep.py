@@ -12,7 +12,7 @@ import pytest
 from support.typed_toml import ConfigError
 from tests.conftest import pid_alive, wait_until
 from tests.integration.test_multiprocess import children_of
-from tools.sweep import SweepRequest, cells_of, parse_grid, split_values, sweep, wilson
+from tools.studies.sweep import SweepRequest, cells_of, parse_grid, split_values, sweep, wilson
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -119,7 +119,7 @@ def test_terminating_a_sweep_stops_its_workers_and_the_same_sweep_resumes_rerunn
 
 
 def test_the_heading_plot_shows_every_run_that_reached_t_on(tmp_path):
-    from tools.sweep import plot_by_heading
+    from tools.studies.sweep import plot_by_heading
 
     rows = [
         {"k": 1, "seed": 0, "split": True, "flock_heading_at_t_on_deg": 10.0},

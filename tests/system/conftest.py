@@ -1,11 +1,11 @@
-"""What the system tests share: two hosts made of network namespaces the test creates (tools/netfaults.py)."""
+"""What the system tests share: two hosts made of network namespaces the test creates (tools/netlab/netfaults.py)."""
 
 from __future__ import annotations
 
 import pytest
 
 from tests.conftest import require
-from tools.netfaults import netns_unavailable, two_hosts
+from tools.netlab.netfaults import netns_unavailable, two_hosts
 
 
 @pytest.fixture

@@ -16,7 +16,7 @@ import time
 import pytest
 
 from tests.conftest import kill_tree, pid_alive, wait_until
-from tools.netfaults import in_ns
+from tools.netlab.netfaults import in_ns
 
 pytestmark = pytest.mark.timeout(180)
 

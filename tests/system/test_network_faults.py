@@ -1,5 +1,5 @@
 """The real bus degraded between two hosts (network namespaces the test creates): delay, jitter and loss through
-a userspace TCP proxy, a partition healed or not, and TLS on the link (tools/netfaults.py does the work;
+a userspace TCP proxy, a partition healed or not, and TLS on the link (tools/netlab/netfaults.py does the work;
 docs/operations.md has the table of every case).
 
 Skipped with the reason where namespaces cannot be made, or failing under SWARMSPLIT_REQUIRE_SYSTEM=1 (CI).
@@ -10,7 +10,7 @@ from __future__ import annotations
 import pytest
 
 from support.tls import make_certificates
-from tools.netfaults import CLEAN, Case, Fault, in_ns, ip, run_case, same_trajectory
+from tools.netlab.netfaults import CLEAN, Case, Fault, in_ns, ip, run_case, same_trajectory
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -58,7 +58,7 @@ def test_realtime_keeps_the_clock_through_a_partition_and_the_robots_pick_up_whe
 
 def _capture(hosts, seconds: float, out):
     return in_ns(hosts.agent_ns, "capture", "--dev", hosts.agent_dev, "--seconds", str(seconds), "--out", str(out),
-                 module="tools.netfaults")  # fmt: skip
+                 module="tools.netlab.netfaults")  # fmt: skip
 
 
 def test_tls_encrypts_the_bus_and_a_robot_without_the_authority_cannot_join(hosts, tmp_path):

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from tests.conftest import require
-from tools.viewer import find_chromium, paper_panels_drawn, read_png
+from tools.review.viewer import find_chromium, paper_panels_drawn, read_png
 from world.recording import save_paper_blueprint
 
 pytestmark = pytest.mark.timeout(400)
@@ -53,8 +53,8 @@ def test_view_screenshot_shows_the_three_paper_panels_of_a_recorded_run(cli, rec
 def test_a_200_robot_recording_opens_in_the_web_viewer_and_answers_a_click_on_its_timeline(tmp_path: Path):
     require(find_chromium() is not None, "Debian's chromium is not installed (apt-get install chromium)")
     require(importlib.util.find_spec("playwright") is not None, "the playwright package is not installed")
-    from tools.launch import RunRequest, run
-    from tools.viewer import time_viewer
+    from tools.experiment.launch import RunRequest, run
+    from tools.review.viewer import time_viewer
     from world.scenario import load_scenario
 
     out = tmp_path / "large"

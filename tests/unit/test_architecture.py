@@ -67,14 +67,17 @@ def test_the_checker_sees_an_import_hidden_in_a_function(tmp_path):
     assert imports_of(sneaky) == {"world", "rerun"}
 
 
-@pytest.mark.parametrize("module", ["agents.process", "tools.echo_robot", "tools.cli"])  # cli: `swarmsplit agent --id`
-def test_a_robot_process_loads_neither_numpy_nor_rerun_nor_numba(module):
+@pytest.mark.parametrize(
+    "module, setup",
+    [("agents.process", ""), ("tools.bench.echo_robot", ""), ("tools.cli", "tools.cli.build_parser()")],
+)  # cli: `swarmsplit agent --id` parses with every command's parser
+def test_a_robot_process_loads_neither_numpy_nor_rerun_nor_numba(module, setup):
     # what a robot process has loaded once its controller is built and zenoh imported, as in its main()
     code = (
-        f"import sys, zenoh, {module}\n"
+        f"import sys, zenoh, {module}\n{setup}\n"
         "from agents.interface import controller_factory\n"
         "controller_factory('pairing', 'announced')(0)\n"
-        "heavy = ('numpy', 'rerun', 'numba', 'matplotlib', 'world', 'tools.bench')\n"
+        "heavy = ('numpy', 'rerun', 'numba', 'matplotlib', 'pandas', 'world', 'tools.api', 'tools.bench.system')\n"
         "print(sorted(m for m in heavy if m in sys.modules))"
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, cwd=ROOT)

@@ -142,6 +142,7 @@ def _offender_named(line: str, command: str, argv: list[str], fixed: int) -> str
     own = argv[fixed:]
     tokens = {t for a in own for t in {a, *re.split(r"[=,]", a)} if t.strip()} | flags | (dotted & KNOWN_FIELDS)
     tokens |= {a for a in argv if a.startswith("/")}  # a file or directory, wherever it came from
+    tokens |= {repr(t)[1:-1] for t in tokens}  # a control character is shown escaped, to keep the error one line
     if not any(re.search(rf"(?<![\w.]){re.escape(t)}(?![\w])", body) for t in tokens - {command}):
         return "names no option, field, value or file of the case"
     return None
@@ -246,12 +247,12 @@ def test_every_scenario_and_preset_file_ends_in_exit_0_or_one_line_naming_the_fi
 
 
 def test_ctrl_c_in_any_command_is_one_line_and_exit_130(monkeypatch, capsys):
-    import tools.cli as cli
+    import tools.cli.studies as studies
 
     def interrupted(_args):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli, "cmd_table", interrupted)
+    monkeypatch.setattr(studies, "cmd_table", interrupted)
     assert main(["table", "nowhere"]) == 130
     assert capsys.readouterr().err == "swarmsplit table: interrupted\n"
 

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tools.provenance import numerics
+from tools.experiment.provenance import numerics
 
 FILE = Path(__file__).with_name("fingerprints.json")
 SHORT = {"run.duration_s": 25.0, "stimulus.t_on": 5.0, "stimulus.t_off": 15.0}  # the stimulus inside 25 s
@@ -57,7 +57,7 @@ def cpu_model() -> str:
 
 def fingerprint(preset: str, scenario: str | None, overrides: dict, out: Path) -> str:
     """sha256 of every array of the run's trajectory.npz (seed 0, in process, as `swarmsplit run` makes it)."""
-    from tools.launch import RunRequest, run
+    from tools.experiment.launch import RunRequest, run
     from world.scenario import load_scenario
 
     req = RunRequest(scenario=load_scenario(scenario, {**SHORT, **overrides}), preset=preset, out=out, record=False,
@@ -133,7 +133,7 @@ def test_the_file_names_the_classes_it_was_made_on():
 
 def _print(cases: list[str]) -> None:
     """The fingerprints of `cases` as one JSON line, with the SIMD level and numba target they were made at."""
-    from tools.provenance import cpu
+    from tools.experiment.provenance import cpu
 
     with tempfile.TemporaryDirectory() as tmp:
         runs = {case: fingerprint(*CASES[case], Path(tmp) / case) for case in cases}

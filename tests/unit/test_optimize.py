@@ -6,7 +6,7 @@ import pytest
 
 from agents.config import load_preset
 from support.typed_toml import ConfigError
-from tools.optimize import Condition, Param, best_preset, params_from_toml, parse_condition, parse_param, score
+from tools.studies.optimize import Condition, Param, best_preset, params_from_toml, parse_condition, parse_param, score
 
 
 def test_search_fields_are_read_from_the_command_line():
@@ -46,7 +46,9 @@ def test_search_fields_are_read_from_a_toml_file(tmp_path):
 
 
 def test_the_score_is_the_wilson_lower_bound_and_a_missing_run_counts_as_no_split():
-    ten = [{"split": True}] * 10
+    from world.summary import RunSummary
+
+    ten = [RunSummary(split=True)] * 10
     assert score(ten, 10)[0] == pytest.approx(0.722, abs=1e-3) and score(ten, 10)[1] == 10
     assert score(ten[:9], 10)[0] < score(ten, 10)[0]
 
@@ -80,7 +82,7 @@ def test_a_bad_condition_is_refused_naming_it(text, message):
 
 
 def test_a_trial_is_pruned_only_when_even_its_99_percent_upper_bound_is_below_the_best_score():
-    from tools.optimize import cannot_beat
+    from tools.studies.optimize import cannot_beat
 
     assert cannot_beat(15, 30, 0.80)  # half its runs split: it will not reach a lower bound of 0.8
     assert not cannot_beat(25, 30, 0.80)  # 83 %: it still can
@@ -92,7 +94,7 @@ def test_a_trial_is_pruned_only_when_even_its_99_percent_upper_bound_is_below_th
 def StudyRequest_stages(stages, seeds):
     from pathlib import Path
 
-    from tools.optimize import StudyRequest
+    from tools.studies.optimize import StudyRequest
 
     return StudyRequest(out=Path("."), params=[], seeds=seeds, stages=stages).seed_stages()
 
@@ -100,7 +102,7 @@ def StudyRequest_stages(stages, seeds):
 def test_a_study_is_restored_from_its_trials_table_with_the_same_numbers_values_and_states(tmp_path):
     import optuna
 
-    from tools.optimize import StudyRequest, restore_trials, write_trials
+    from tools.studies.optimize import StudyRequest, restore_trials, write_trials
 
     params = [parse_param("controller.weights.alpha=float:1:12"), parse_param("controller.pairing.term=choice:a,b"),
               parse_param("controller.perception.track_headings=bool")]  # fmt: skip

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from tools.launch import RunRequest, run
-from tools.viewer import rerun_command
+from tools.experiment.launch import RunRequest, run
+from tools.review.viewer import rerun_command
 from world.scenario import load_scenario
 
 
@@ -58,7 +58,7 @@ def test_the_robots_view_records_each_robots_neighbours_leader_terms_c_and_leade
 
 
 def test_several_runs_replay_side_by_side_in_one_recording(tmp_path):
-    from tools.compare import compare_recording
+    from tools.review.compare import compare_recording
 
     a = _record(tmp_path, "clean", **{"run.robots": 4, "run.duration_s": 3.0})
     b = _record(tmp_path, "lossy", **{"run.robots": 4, "run.duration_s": 3.0, "channel.loss": 0.5})
@@ -72,7 +72,7 @@ def test_several_runs_replay_side_by_side_in_one_recording(tmp_path):
 
 def test_a_missing_run_is_a_clear_error():
     from support.typed_toml import ConfigError
-    from tools.compare import ReplayedWorld
+    from tools.review.compare import ReplayedWorld
 
     with pytest.raises(ConfigError, match="not a run directory"):
         ReplayedWorld(Path("/nonexistent"))

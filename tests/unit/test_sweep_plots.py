@@ -4,7 +4,7 @@ from __future__ import annotations
 
 
 def test_a_grid_over_presets_and_two_fields_plots_each_preset(tmp_path):
-    from tools.sweep import plot
+    from tools.studies.sweep import plot
 
     agg = [{"preset": p, "channel.loss": loss, "channel.latency_ms": lat, "split_rate": 0.5, "ci95_low": 0.3,
             "ci95_high": 0.7, "median_split_time_s": 50.0, "mean_final_polarization": 0.9,

@@ -167,8 +167,8 @@ def test_the_scenarios_control_period_reaches_every_equation_of_the_robots(dt):
 
 
 def test_the_summarys_contacts_are_the_touching_pairs_a_reader_counts_in_the_trajectory(tmp_path):
-    from tools.launch import RunRequest
-    from tools.launch import run as launch
+    from tools.experiment.launch import RunRequest
+    from tools.experiment.launch import run as launch
     from world.kinematics import CONTACT_GAP_M, close_pairs
 
     # a dense start: the paper's literal preset keeps bumping robots into each other

@@ -21,13 +21,15 @@ from __future__ import annotations
 import csv
 import json
 import math
-import sys
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from agents.config import CONTROLLER_PREFIX, DEFAULT_PRESET
+from support.progress import progress
 from support.typed_toml import ConfigError, output_dir, parse_value, read_toml, to_toml
-from tools.sweep import CONTROLLER_PREFIX, Cell, CellRunner, SweepRequest, _done, cells_of, validate, wilson
+from tools.studies.sweep import Cell, CellRunner, SweepRequest, _done, cells_of, validate, wilson
+from world.summary import RunSummary
 
 KINDS = ("float", "int", "choice", "bool")
 INSTALL = 'pip install -e ".[optimize]"'
@@ -169,7 +171,7 @@ def parse_condition(text: str) -> Condition:
 class StudyRequest:
     out: Path
     params: list[Param]
-    preset: str = "calibrated"
+    preset: str = DEFAULT_PRESET
     scenario: str | None = None
     controller: str = "agents.controller:PairingController"
     fixed: dict[str, Any] = field(default_factory=dict)
@@ -215,7 +217,7 @@ def _sweep_of(req: StudyRequest, values: dict[str, Any], seeds: int, seed_start:
                         transport="inproc", progress=False, controller=req.controller)  # fmt: skip
 
 
-def evaluate(runner: CellRunner, sweep_req: SweepRequest) -> list[dict[str, Any]]:
+def evaluate(runner: CellRunner, sweep_req: SweepRequest) -> list[RunSummary]:
     """The summaries of every cell of this combination, running the ones not yet on disk."""
     cells: list[Cell] = cells_of(sweep_req)
     runner.run(sweep_req, [c for c in cells if _done(sweep_req, c) is None])
@@ -223,7 +225,7 @@ def evaluate(runner: CellRunner, sweep_req: SweepRequest) -> list[dict[str, Any]
 
 
 def evaluate_all(runner: CellRunner, req: StudyRequest, values: dict[str, Any], seeds: int,
-                 seed_start: int) -> dict[str, list[dict[str, Any]]]:  # fmt: skip
+                 seed_start: int) -> dict[str, list[RunSummary]]:  # fmt: skip
     """The summaries of one set of values under every condition, by condition name (its cells run together,
     so that the workers stay busy across conditions)."""
     sweeps = {c.name: _sweep_of(req, values, seeds, seed_start, c) for c in req.each_condition()}
@@ -231,13 +233,13 @@ def evaluate_all(runner: CellRunner, req: StudyRequest, values: dict[str, Any], 
     return {name: [s for c in cells_of(sw) if (s := _done(sw, c)) is not None] for name, sw in sweeps.items()}
 
 
-def score(summaries: list[dict[str, Any]], seeds: int) -> tuple[float, int]:
+def score(summaries: list[RunSummary], seeds: int) -> tuple[float, int]:
     """The 95 % Wilson lower bound of the split rate over the seeds (a run that failed counts as no split)."""
-    k = sum(bool(s.get("split")) for s in summaries)
+    k = sum(bool(s.split) for s in summaries)
     return wilson(k, seeds)[0], k
 
 
-def check(req: StudyRequest) -> None:
+def check_study(req: StudyRequest) -> None:
     """Everything a study needs before it runs: Optuna, fields to search, a sampler, conditions with their own
     names, and every field loading at both ends of its range under every condition."""
     try:
@@ -259,9 +261,8 @@ def check(req: StudyRequest) -> None:
 
 def optimize(req: StudyRequest) -> dict[str, Any]:
     """Run (or resume) the study; returns the report it writes."""
-    check(req)
+    check_study(req)
     import optuna
-    from tqdm import tqdm
 
     output_dir(req.out)
     setup_file = req.out / "study.json"
@@ -291,8 +292,7 @@ def optimize(req: StudyRequest) -> dict[str, Any]:
         study.enqueue_trial(base, skip_if_exists=True)
     finished = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
     todo = max(0, req.trials - len(study.get_trials(deepcopy=False, states=finished)))
-    bar = tqdm(total=req.trials, initial=req.trials - todo, unit="trial", desc="optimize", file=sys.stderr,
-               disable=not req.progress, dynamic_ncols=True)  # fmt: skip
+    bar = progress(total=req.trials, initial=req.trials - todo, unit="trial", desc="optimize", enabled=req.progress)
     runs_per_seed = len(req.each_condition())
 
     with CellRunner(req.jobs) as runner:
@@ -363,13 +363,13 @@ def _best(study: Any) -> float:
         return 0.0
 
 
-def _mean_w(summaries: list[dict[str, Any]]) -> float | None:
-    w = [s["mean_abs_omega_final"] for s in summaries if s.get("mean_abs_omega_final") is not None]
+def _mean_w(summaries: list[RunSummary]) -> float | None:
+    w = [s.mean_abs_omega_final for s in summaries]
     return sum(w) / len(w) if w else None
 
 
-def write_report(req: StudyRequest, study: Any, held_best: dict[str, list[dict[str, Any]]],
-                 held_base: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:  # fmt: skip
+def write_report(req: StudyRequest, study: Any, held_best: dict[str, list[RunSummary]],
+                 held_base: dict[str, list[RunSummary]]) -> dict[str, Any]:  # fmt: skip
     """OUT/report.md, OUT/report.json and OUT/best.toml; `held_*` are the held-out summaries by condition."""
     import optuna
 
@@ -380,8 +380,8 @@ def write_report(req: StudyRequest, study: Any, held_best: dict[str, list[dict[s
     conds = req.each_condition()
     runs = req.seeds * len(conds)
 
-    def held(rows: list[dict[str, Any]]) -> dict[str, Any]:
-        k = sum(bool(s.get("split")) for s in rows)
+    def held(rows: list[RunSummary]) -> dict[str, Any]:
+        k = sum(bool(s.split) for s in rows)
         return {"splits": k, "runs": len(rows), "wilson95": wilson(k, len(rows))}
 
     pooled = {name: held([s for r in h.values() for s in r]) for name, h in (("best", held_best), ("base", held_base))}
@@ -503,12 +503,11 @@ def _round(v: Any) -> Any:
 def best_preset(base: str, params: dict[str, Any]) -> str:
     """A preset file of the best trial: a named base preset and the controller fields it changes, or, from a
     preset file, every field (scenario fields searched are said in a comment)."""
-    from agents.config import PRESETS, load_preset
+    from agents.config import PRESETS, load_preset, split_sets
 
-    ctl = {k.removeprefix(CONTROLLER_PREFIX): v for k, v in params.items() if k.startswith(CONTROLLER_PREFIX)}
+    scen, ctl = split_sets(params)
     head = ["# The best trial of a `swarmsplit optimize` study (its report.md says on which seeds)."]
-    head += [f"# searched scenario field, not a preset field: {k} = {v!r}" for k, v in params.items()
-             if not k.startswith(CONTROLLER_PREFIX)]  # fmt: skip
+    head += [f"# searched scenario field, not a preset field: {k} = {v!r}" for k, v in scen.items()]
     if base in PRESETS:
         tables: dict[str, dict[str, Any]] = {}
         for key, value in ctl.items():

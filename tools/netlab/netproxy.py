@@ -11,7 +11,7 @@ connection, both ways, holding each chunk of bytes back before passing it on:
 It stands in for `tc netem` where the kernel has no netem qdisc; a partition is a link taken down
 (`ip link set DEV down`), which the proxy's connections ride out as TCP does. Seeded (`--seed`), so a fault
 is the same from one run to the next. Used by the network tests (tests/system/test_network_faults.py) and
-`python -m tools.netfaults`; useful on its own to try a WAN's delay on one machine.
+`python -m tools.netlab.netfaults`; useful on its own to try a WAN's delay on one machine.
 """
 
 from __future__ import annotations
@@ -118,7 +118,7 @@ DESCRIPTION = __doc__.split("\n\n")[0]
 
 
 def add_args(p: argparse.ArgumentParser) -> None:
-    """The proxy's options (`swarmsplit netproxy` and `python -m tools.netproxy`)."""
+    """The proxy's options (`swarmsplit netproxy` and `python -m tools.netlab.netproxy`)."""
     p.add_argument("--listen", type=_address, required=True, metavar="HOST:PORT", help="where clients connect")
     p.add_argument("--to", type=_address, required=True, metavar="HOST:PORT", help="where to forward")
     p.add_argument("--delay-ms", type=float, default=0.0, help="one-way delay added to each chunk (default: 0)")

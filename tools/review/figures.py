@@ -5,11 +5,12 @@ Everything is drawn from a run directory's `trajectory.npz` and `summary.json`: 
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from world.summary import RunSummary, read_summary
 
 COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f"]
 
@@ -25,24 +26,24 @@ def _plt() -> Any:
 
 def load_run(run_dir: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     traj = dict(np.load(run_dir / "trajectory.npz"))
-    summary = json.loads((run_dir / "summary.json").read_text())
+    summary = read_summary(run_dir)
     return traj, summary
 
 
-def group_color_of(summary: dict[str, Any], n: int) -> list[str]:
+def group_color_of(summary: RunSummary, n: int) -> list[str]:
     """Each robot's colour: the colour of its final subgroup."""
     colors = ["#333333"] * n
-    for g, members in enumerate(summary["final_groups"]):
+    for g, members in enumerate(summary.final_groups):
         for rid in members:
             colors[rid] = COLORS[g % len(COLORS)]
     return colors
 
 
-def _window(ax: Any, summary: dict[str, Any]) -> None:
-    sc = summary.get("stimulus_window") or {}
+def _window(ax: Any, summary: RunSummary) -> None:
+    sc = summary.stimulus_window or {}
     t_on, t_off = sc.get("t_on"), sc.get("t_off")
-    if t_on is not None and t_off is not None and t_on < summary["duration_s"]:
-        ax.axvspan(t_on, min(t_off, summary["duration_s"]), color="#f4c542", alpha=0.25, lw=0, label="stimulus")
+    if t_on is not None and t_off is not None and t_on < summary.duration_s:
+        ax.axvspan(t_on, min(t_off, summary.duration_s), color="#f4c542", alpha=0.25, lw=0, label="stimulus")
 
 
 def _break_wraps(values: np.ndarray, jump: float) -> np.ndarray:
@@ -52,12 +53,12 @@ def _break_wraps(values: np.ndarray, jump: float) -> np.ndarray:
     return out
 
 
-def fig4_trajectories(traj: dict[str, np.ndarray], summary: dict[str, Any], path: Path) -> None:
+def fig4_trajectories(traj: dict[str, np.ndarray], summary: RunSummary, path: Path) -> None:
     plt = _plt()
     pose, t = traj["pose"], traj["t"]
     n = pose.shape[1]
     colors = group_color_of(summary, n)
-    win = summary.get("stimulus_window") or {}
+    win = summary.stimulus_window or {}
     on = t >= win.get("t_on", np.inf)
     during = on & (t < win.get("t_off", np.inf))
     fig, ax = plt.subplots(figsize=(7, 6), dpi=120)
@@ -67,16 +68,16 @@ def fig4_trajectories(traj: dict[str, np.ndarray], summary: dict[str, Any], path
             ax.plot(pose[during, i, 0], pose[during, i, 1], color=colors[i], lw=2.2)
         ax.plot(*pose[0, i, :2], "o", color=colors[i], ms=4, mfc="white")
         ax.plot(*pose[-1, i, :2], "o", color=colors[i], ms=5)
-    for rid in summary.get("stimulated") or []:
+    for rid in summary.stimulated or []:
         ax.annotate(f"stimulated {rid}", pose[-1, rid, :2], textcoords="offset points", xytext=(5, 5), fontsize=8)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    sizes = "+".join(str(len(g)) for g in summary["final_groups"])
+    sizes = "+".join(str(len(g)) for g in summary.final_groups)
     ax.set_title(
-        f"Trajectories (Fig. 4): {summary['robots']} robots, preset {summary['preset']}, seed {summary['seed']}\n"
+        f"Trajectories (Fig. 4): {summary.robots} robots, preset {summary.preset}, seed {summary.seed}\n"
         f"open circle: start, dot: end, thick: stimulus window; final groups {sizes}, "
-        f"split {'yes' if summary['split'] else 'no'}",
+        f"split {'yes' if summary.split else 'no'}",
         fontsize=9,
     )
     fig.tight_layout()
@@ -84,7 +85,7 @@ def fig4_trajectories(traj: dict[str, np.ndarray], summary: dict[str, Any], path
     plt.close(fig)
 
 
-def fig5_headings(traj: dict[str, np.ndarray], summary: dict[str, Any], path: Path) -> None:
+def fig5_headings(traj: dict[str, np.ndarray], summary: RunSummary, path: Path) -> None:
     plt = _plt()
     pose, t = traj["pose"], traj["t"]
     colors = group_color_of(summary, pose.shape[1])
@@ -103,7 +104,7 @@ def fig5_headings(traj: dict[str, np.ndarray], summary: dict[str, Any], path: Pa
     plt.close(fig)
 
 
-def fig6_omega(traj: dict[str, np.ndarray], summary: dict[str, Any], path: Path) -> None:
+def fig6_omega(traj: dict[str, np.ndarray], summary: RunSummary, path: Path) -> None:
     plt = _plt()
     omega, t = traj["omega"], traj["t"][1:]
     colors = group_color_of(summary, omega.shape[1])
@@ -114,7 +115,7 @@ def fig6_omega(traj: dict[str, np.ndarray], summary: dict[str, Any], path: Path)
     ax.set_xlabel("t (s)")
     ax.set_ylabel("angular velocity (rad/s)")
     ax.set_title(
-        f"Angular velocities (Fig. 6); mean abs(w) over the last 10 s: {summary['mean_abs_omega_final']:.3f} rad/s",
+        f"Angular velocities (Fig. 6); mean abs(w) over the last 10 s: {summary.mean_abs_omega_final:.3f} rad/s",
         fontsize=9,
     )
     ax.legend(loc="upper right", fontsize=8)

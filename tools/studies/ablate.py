@@ -19,9 +19,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from agents.config import load_preset
+from agents.config import DEFAULT_PRESET, load_preset
 from support.typed_toml import ConfigError, output_dir, to_dict, to_toml
-from tools.sweep import SweepRequest, failure_counts, sweep, wilson
+from tools.studies.sweep import SweepRequest, failure_counts, sweep, wilson
 
 IGNORED = ("name", "description")  # what a preset says of itself, not what it does
 
@@ -41,7 +41,7 @@ class Variant:
 @dataclass(slots=True)
 class AblationRequest:
     out: Path
-    preset: str = "calibrated"
+    preset: str = DEFAULT_PRESET
     against: str = "paper"
     scenario: str | None = None
     fixed: dict[str, Any] = field(default_factory=dict)  # scenario fields held in every run (--fix)

@@ -6,9 +6,7 @@ driven by the `playwright` package with that executable: no browser download.
 
 from __future__ import annotations
 
-import os
 import shutil
-import signal
 import subprocess
 import sys
 import time
@@ -21,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from support.processes import stop
 from support.zenoh_session import free_tcp_port
 
 CHROMIUM_ARGS = [
@@ -77,15 +76,7 @@ def serve_web(*files: Path, grpc_port: int | None = None, http_port: int | None 
             url=f"http://127.0.0.1:{http}/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{grpc}%2Fproxy", pid=proc.pid
         )
     finally:
-        try:
-            os.killpg(proc.pid, signal.SIGTERM)
-            proc.wait(timeout=10)
-        except (ProcessLookupError, subprocess.TimeoutExpired):
-            try:
-                os.killpg(proc.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-            proc.wait(timeout=5)
+        stop([proc], term_s=10.0, kill_s=5.0)
 
 
 def without_robot_view(rrd: Path, robots: int, out: Path) -> Path:
@@ -234,3 +225,78 @@ def paper_panels_drawn(image: np.ndarray, robots: int) -> bool:
         and sum(has_colour(top_right, c) for c in colours) >= need
         and sum(has_colour(bottom_right, c) for c in colours) >= need
     )
+
+
+# --------------------------------------------------------------------------- what `swarmsplit view` opens
+
+
+@dataclass(frozen=True, slots=True)
+class Viewing:
+    """What the viewer opens for some run directories: one recording (a run's, or several runs side by side
+    in a recording made in `tmp`), the blueprints beside it, the time of the last tick and the robot count."""
+
+    rrd: Path
+    extra: tuple[Path, ...]
+    end_s: float | None
+    robots: int
+
+
+def viewing(dirs: list[Path], tmp: Path) -> Viewing:
+    """The recording of one run (a directory or an .rrd file), or of several runs side by side replayed from
+    their trajectories; ConfigError for a run without a recording."""
+    from support.typed_toml import ConfigError
+    from world.summary import read_summary
+
+    def summary(d: Path) -> Any:
+        try:
+            return read_summary(d)
+        except (OSError, ValueError):
+            return None
+
+    runs = [d if d.is_dir() else d.parent for d in dirs]
+    found = [s for s in map(summary, runs) if s is not None]
+    robots = found[0].robots if found else 1
+    if len(dirs) > 1:
+        from tools.review.compare import compare_recording
+
+        end = max((s.duration_s for s in found), default=None)
+        return Viewing(compare_recording(list(dirs), tmp / "compare.rrd"), (), end, robots)
+    rrd = dirs[0] / "run.rrd" if dirs[0].is_dir() else dirs[0]
+    if not rrd.exists():
+        raise ConfigError(f"{rrd}: no recording (was the run made with --no-record?)")
+    blueprint = rrd.parent / "reproduce.rbl"
+    return Viewing(rrd, (blueprint,) if blueprint.exists() else (), found[0].duration_s if found else None, robots)
+
+
+def viewer_command(v: Viewing, *, web: bool = False, port: int = 9090) -> list[str]:
+    """The rerun viewer's command line for a Viewing: a native window, or the web viewer on 127.0.0.1:port."""
+    cmd = rerun_command()
+    if web:
+        cmd += ["--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(port)]
+    return [*cmd, str(v.rrd), *map(str, v.extra)]
+
+
+def screenshot_runs(v: Viewing, png: Path, tmp: Path) -> bool:
+    """The web viewer on loopback, its time cursor at the run's end (every trail drawn), screenshot by headless
+    Chromium into `png`; whether the paper's three panels were all drawn. ConfigError naming what to install
+    when the browser or playwright is missing."""
+    import importlib.util
+
+    from support.typed_toml import ConfigError
+    from world.recording import save_paper_blueprint
+
+    if importlib.util.find_spec("playwright") is None:
+        raise ConfigError('--screenshot drives a browser with playwright: pip install -e ".[view]"')
+    if find_chromium() is None:
+        raise ConfigError("--screenshot needs Debian's chromium: apt-get install chromium")
+    rrd, extra = v.rrd, list(v.extra)
+    if rrd.name != "compare.rrd":  # one run: the paper's three panels, whatever the recording's blueprint
+        extra = [tmp / "paper.rbl"]
+        save_paper_blueprint(extra[0])
+        rrd = without_robot_view(rrd, v.robots, tmp / "paper.rrd")
+    with serve_web(rrd, *extra) as viewer:
+        url = viewer.url + (f"#when=sim_time@{max(0.0, v.end_s - 0.01):.3f}s" if v.end_s else "")
+        # settled: drawn and unchanged a second later, so the whole recording has streamed in
+        ready = lambda im: paper_panels_drawn(im, v.robots)  # noqa: E731
+        _title, image = screenshot(url, png, ready=ready, timeout_s=120.0, settle=True)
+    return paper_panels_drawn(image, v.robots)

@@ -19,7 +19,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from tools.bench import square_for
+from agents.config import DEFAULT_PRESET
+from tools.bench.system import square_for
 
 
 def memory_mb(pid: int | str = "self") -> tuple[float, float] | None:
@@ -82,10 +83,10 @@ def growth(samples: list[tuple[float, float]], after_s: float) -> float | None:
     return later[-1] / later[0] - 1.0
 
 
-def soak(*, robots: int, minutes: float, every_s: float = 10.0, preset: str = "calibrated",
+def soak(*, robots: int, minutes: float, every_s: float = 10.0, preset: str = DEFAULT_PRESET,
          progress: bool = True) -> dict[str, Any]:  # fmt: skip
     """The soak run and its memory samples."""
-    from tools.launch import RunRequest, run
+    from tools.experiment.launch import RunRequest, run
     from world.scenario import load_scenario
 
     seconds = minutes * 60.0
@@ -104,10 +105,10 @@ def soak(*, robots: int, minutes: float, every_s: float = 10.0, preset: str = "c
     s = result.summary
     pids = sorted({p for _, _, a in sampler.samples for p in a})
     out: dict[str, Any] = {
-        "kind": "soak", "robots": robots, "minutes": minutes, "preset": preset, "completed": s["completed"],
-        "ticks": s["ticks"], "missed_commands": s["missed_commands"], "late_replies": s.get("late_replies"),
-        "watchdog_stops": s["watchdog_stops"], "tick_period_error_p99_ms": s.get("tick_period_error_p99_ms"),
-        "tick_period_error_max_ms": s.get("tick_period_error_max_ms"),
+        "kind": "soak", "robots": robots, "minutes": minutes, "preset": preset, "completed": s.completed,
+        "ticks": s.ticks, "missed_commands": s.missed_commands, "late_replies": s.late_replies,
+        "watchdog_stops": s.watchdog_stops, "tick_period_error_p99_ms": s.tick_period_error_p99_ms,
+        "tick_period_error_max_ms": s.tick_period_error_max_ms,
         "sample_s": [round(t, 1) for t, _, _ in sampler.samples], "agents_sampled": len(pids),
     }  # fmt: skip
     for k, (kind, _) in enumerate(KINDS):  # the same report for the resident set and its private part

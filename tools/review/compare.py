@@ -7,7 +7,6 @@ for each run in one row: the same seed on a clean and on a lossy channel, tick a
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
@@ -19,6 +18,7 @@ import rerun.blueprint as rrb
 from support.typed_toml import ConfigError
 from world.metrics import polarization
 from world.recording import APP_ID, Recorder, trajectories_view
+from world.summary import RunSummary, read_summary
 
 
 class ReplayedWorld:
@@ -27,16 +27,16 @@ class ReplayedWorld:
     def __init__(self, run_dir: Path) -> None:
         try:
             traj = np.load(run_dir / "trajectory.npz")
-            self.summary = json.loads((run_dir / "summary.json").read_text())
+            self.summary = read_summary(run_dir)
         except FileNotFoundError as exc:
             raise ConfigError(f"swarmsplit view: {run_dir}: not a run directory ({exc.filename} missing)") from None
         self.history_pose, self.history_omega = traj["pose"], traj["omega"]
         self._labels, self._partner, self._t = traj["labels"], traj["partner"], traj["t"]
         self.n = self.history_pose.shape[1]
-        self.dt = float(self.summary["dt"])
+        self.dt = float(self.summary.dt)
         self.platform = run_platform(self.summary)
-        self.stimulated = self.summary.get("stimulated")
-        win = self.summary.get("stimulus_window") or {}
+        self.stimulated = self.summary.stimulated
+        win = self.summary.stimulus_window or {}
         self._window = (win.get("t_on", np.inf), win.get("t_off", np.inf))
         self.stimulus_vectors = np.asarray(win.get("world_vectors") or [[1.0, 0.0]], dtype=float)
         self.channel = SimpleNamespace(counters=SimpleNamespace(sent=0, dropped=0))
@@ -110,9 +110,9 @@ def _names(run_dirs: list[Path]) -> list[str]:
     return out
 
 
-def run_platform(summary: dict[str, Any]) -> Any:
+def run_platform(summary: RunSummary) -> Any:
     """The platform a finished run was made with (its scenario's), for drawing its robots."""
     from support.typed_toml import from_dict
     from world.scenario import PlatformSection
 
-    return from_dict(PlatformSection, (summary.get("scenario_config") or {}).get("platform") or {}, "platform")
+    return from_dict(PlatformSection, (summary.scenario_config or {}).get("platform") or {}, "platform")

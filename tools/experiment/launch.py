@@ -7,13 +7,10 @@ child it started, by its process group.
 
 from __future__ import annotations
 
-import json
-import os
 import signal
 import subprocess
 import sys
 import threading
-import time
 import uuid
 from contextlib import ExitStack
 from dataclasses import dataclass, field
@@ -21,21 +18,21 @@ from pathlib import Path
 from typing import Any
 
 from agents.interface import DEFAULT_CONTROLLER, controller_factory
+from agents.process import agent_id, spawn_agent
 from bus_schema.keys import Keys
+from support.processes import Exit, stop
+from support.progress import progress
 from support.typed_toml import output_dir, to_dict
-from tools.provenance import provenance
+from tools.experiment.provenance import provenance
 from world.links import InprocLink, LinkStats, WorldLink
 from world.loop import Outcome, clock_for
 from world.loop import run as run_world
 from world.process import WorldError, open_world_bus, wait_for_robots
 from world.scenario import Scenario
 from world.sim import World
-from world.summary import RunInfo, build_summary, write_outputs
+from world.summary import RunInfo, RunSummary, build_summary, write_outputs
 
 AGENT_EXIT_GRACE_S = 3.0
-EXIT_OK = 0
-EXIT_FAILED = 1
-EXIT_INTERRUPTED = 130
 
 
 @dataclass(slots=True)
@@ -59,13 +56,14 @@ class RunRequest:
     progress: bool = True
     run_id: str | None = None
     keep_trajectory: bool = True  # False: a sweep keeps only the summary of each run
-    tags: dict[str, Any] = field(default_factory=dict)  # extra summary fields (a sweep's cell)
+    sweep_cell: dict[str, Any] | None = None  # the sweep's cell this run is, said in its summary
+    preset_label: str | None = None  # how the summary names the preset (default: `preset` as given)
     robot_view: str = "auto"  # the robots' View in the recording: on, off, auto (on up to ROBOT_VIEW_AUTO_MAX)
 
 
 @dataclass(slots=True)
 class RunResult:
-    summary: dict[str, Any]
+    summary: RunSummary
     exit_code: int
     message: str
 
@@ -85,67 +83,14 @@ class StopFlag:
         self.event.set()
 
 
-def spawn_agent(
-    robot_id: int,
-    *,
-    run_id: str,
-    endpoint: str,
-    log: Any,
-    preset: str = "calibrated",
-    controller: str = DEFAULT_CONTROLLER,
-    overrides: dict[str, Any] | None = None,
-    credentials: Path | None = None,
-    module: str = "agents.process",
-    extra: list[str] | None = None,
-) -> subprocess.Popen:
-    """One robot process (`module`: the robot, or the bench's echo robot), connected to the world's endpoint."""
-    cmd = [sys.executable, "-m", module, "--id", str(robot_id), "--run", run_id, "--mode", "client",
-           "--connect", endpoint, "--exit-with-parent"]  # fmt: skip
-    if module == "agents.process":
-        cmd += ["--preset", preset, "--controller", controller]
-        for key, value in (overrides or {}).items():
-            cmd += ["--set", f"{key}={json.dumps(value)}"]
-    if credentials is not None:
-        cmd += ["--credentials", str(credentials)]  # a path: the password never appears on a command line
-    cmd += extra or []
-    return subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log, stderr=log, start_new_session=True)
-
-
-def agent_id(p: subprocess.Popen) -> int:
-    return int(p.args[p.args.index("--id") + 1])
-
-
 def stop_processes(procs: list[subprocess.Popen], grace_s: float = AGENT_EXIT_GRACE_S) -> None:
-    """Wait for children to exit; then SIGTERM and SIGKILL the process group of each that does not (each was
-    started as the leader of its own group, so nothing it started survives it)."""
-    deadline = time.monotonic() + grace_s
-    for p in procs:
-        try:
-            p.wait(timeout=max(deadline - time.monotonic(), 0.01))
-        except subprocess.TimeoutExpired:
-            pass
-    for sig, wait_s in ((signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
-        alive = [p for p in procs if p.poll() is None]
-        if not alive:
-            return
-        for p in alive:
-            try:
-                os.killpg(p.pid, sig)
-            except ProcessLookupError:
-                pass
-        for p in alive:
-            try:
-                p.wait(timeout=wait_s)
-            except subprocess.TimeoutExpired:
-                pass
+    """Wait for the robots to exit (they do on the world's `end`), then stop those that do not, by process group."""
+    stop(procs, grace_s=grace_s)
 
 
 def progress_bar(total: int, enabled: bool) -> Any:
-    from tqdm import tqdm
-
     fmt = "{l_bar}{bar}| {n_fmt}/{total_fmt} ticks [{elapsed}<{remaining}, {rate_fmt}]{postfix}"
-    return tqdm(total=total, unit="tick", desc="sim", disable=not enabled, file=sys.stderr, dynamic_ncols=True,
-                mininterval=0.5, bar_format=fmt)  # fmt: skip
+    return progress(total=total, unit="tick", desc="sim", enabled=enabled, bar_format=fmt)
 
 
 def run(req: RunRequest) -> RunResult:
@@ -153,11 +98,11 @@ def run(req: RunRequest) -> RunResult:
     make = controller_factory(req.controller, req.preset, req.controller_overrides)  # fail before anything starts
     output_dir(req.out)
     run_id = req.run_id or uuid.uuid4().hex[:12]
-    info = RunInfo(run_id=run_id, preset=req.preset, controller=req.controller,
+    info = RunInfo(run_id=run_id, preset=req.preset_label or req.preset, controller=req.controller,
                    controller_config=to_dict(make.config), scenario_config=to_dict(req.scenario),
                    provenance=provenance(),
                    controller_overrides=req.controller_overrides, transport=req.transport, mode=req.mode,
-                   record=req.record, tags=req.tags)  # fmt: skip
+                   record=req.record, sweep_cell=req.sweep_cell)  # fmt: skip
     world = World(req.scenario)
     stop = StopFlag()
     # a run on a worker's thread (a Dask worker) leaves the signals to its process
@@ -206,10 +151,10 @@ def run(req: RunRequest) -> RunResult:
         summary = build_summary(world, outcome, info, stats=stats, events=events, agents=agents)
         write_outputs(req.out, world, summary, trajectory=req.keep_trajectory)
     if outcome.completed:
-        return RunResult(summary, EXIT_OK, "completed")
+        return RunResult(summary, Exit.OK, "completed")
     if stop():
-        return RunResult(summary, EXIT_INTERRUPTED, outcome.reason)
-    return RunResult(summary, EXIT_FAILED, message or outcome.reason)
+        return RunResult(summary, Exit.INTERRUPTED, outcome.reason)
+    return RunResult(summary, Exit.FAILED, message or outcome.reason)
 
 
 def _zenoh_robots(

@@ -25,10 +25,11 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from agents.config import DEFAULT_PRESET, split_sets
 from agents.interface import DEFAULT_CONTROLLER
+from support.progress import progress
 from support.typed_toml import ConfigError, output_dir, parse_value
-
-CONTROLLER_PREFIX = "controller."
+from world.summary import RunSummary, read_summary
 
 
 def split_values(text: str) -> list[str]:
@@ -93,6 +94,10 @@ class Cell:
     def name(self) -> str:
         return f"{self.combo_id}-s{self.seed}"
 
+    def tag(self) -> dict[str, Any]:
+        """What a run's summary says of the cell it is."""
+        return {"combo": dict(self.combo), "seed": self.seed, "combo_id": self.combo_id}
+
 
 @dataclass(slots=True)
 class SweepRequest:
@@ -101,7 +106,7 @@ class SweepRequest:
     seeds: int = 10
     seed_start: int = 0
     jobs: int = 2
-    preset: str = "calibrated"
+    preset: str = DEFAULT_PRESET
     scenario: str | None = None
     fixed: dict[str, Any] = field(default_factory=dict)  # --fix key=value applied to every cell
     transport: str = "inproc"
@@ -133,8 +138,7 @@ def _run_choice(req: SweepRequest, cell: Cell) -> tuple[str, str | None]:
 
 def _overrides(req: SweepRequest, cell: Cell) -> tuple[dict[str, Any], dict[str, Any]]:
     values = {k: v for k, v in {**req.fixed, **dict(cell.combo)}.items() if k not in RUN_KEYS}
-    scen = {k: v for k, v in values.items() if not k.startswith(CONTROLLER_PREFIX)}
-    ctl = {k.removeprefix(CONTROLLER_PREFIX): v for k, v in values.items() if k.startswith(CONTROLLER_PREFIX)}
+    scen, ctl = split_sets(values)
     scen["run.seed"] = cell.seed
     return scen, ctl
 
@@ -156,9 +160,13 @@ def validate(req: SweepRequest) -> None:
         controller_factory(req.controller, preset, ctl)
 
 
-def run_cell(req: SweepRequest, cell: Cell, out: Path | None = None) -> dict[str, Any]:
-    """One run in this (worker) process, its outputs in `out` (default: the cell's directory); its summary."""
-    from tools.launch import RunRequest, run
+def run_cell(
+    req: SweepRequest, cell: Cell, out: Path | None = None, *, named: tuple[Cell, str] | None = None
+) -> RunSummary:
+    """One run in this (worker) process, its outputs in `out` (default: the cell's directory); its summary.
+    `named`: the cell and its preset as the user named them, when `req` and `cell` point at local copies of
+    their files (a Dask worker's)."""
+    from tools.experiment.launch import RunRequest, run
     from world.scenario import load_scenario
 
     scen, ctl = _overrides(req, cell)
@@ -174,19 +182,20 @@ def run_cell(req: SweepRequest, cell: Cell, out: Path | None = None) -> dict[str
             transport=req.transport,
             progress=False,
             keep_trajectory=req.record,  # a 1000-run sweep keeps only what it reports
-            tags={"sweep_cell": {"combo": dict(cell.combo), "seed": cell.seed, "combo_id": cell.combo_id}},
+            sweep_cell=(named[0] if named else cell).tag(),
+            preset_label=named[1] if named else None,
         )
     )
     return result.summary
 
 
-def _done(req: SweepRequest, cell: Cell) -> dict[str, Any] | None:
-    path = req.out / "cells" / cell.name / "summary.json"
+def _done(req: SweepRequest, cell: Cell) -> RunSummary | None:
+    """The summary of a cell that has run to its end, or None."""
     try:
-        s = json.loads(path.read_text())
+        s = read_summary(req.out / "cells" / cell.name)
     except (OSError, ValueError):
         return None
-    return s if s.get("completed") and "sweep_cell" in s else None
+    return s if s.completed and s.sweep_cell else None
 
 
 SCALARS = (
@@ -197,26 +206,26 @@ SCALARS = (
 )  # fmt: skip
 
 
-def row_of(summary: dict[str, Any], keys: list[str]) -> dict[str, Any]:
+def row_of(summary: RunSummary, keys: list[str]) -> dict[str, Any]:
     """One results.csv row: the varied fields, the seed and every scalar metric."""
-    cell = summary["sweep_cell"]
+    cell = summary.sweep_cell or {}
     row: dict[str, Any] = {
         k: json.dumps(cell["combo"][k]) if isinstance(cell["combo"][k], list) else cell["combo"][k] for k in keys
     }
     row["seed"] = cell["seed"]
     row["combo_id"] = cell["combo_id"]
     for k in SCALARS:
-        row[k] = summary.get(k)
-    row["outcome"] = summary.get("outcome")
-    row["final_groups"] = len(summary["final_groups"])
-    row["final_group_sizes"] = "-".join(str(len(g)) for g in sorted(summary["final_groups"], key=len, reverse=True))
-    row["min_group_polarization"] = min(summary["final_group_polarization"], default=None)
+        row[k] = getattr(summary, k)
+    row["outcome"] = summary.outcome
+    row["final_groups"] = len(summary.final_groups)
+    row["final_group_sizes"] = "-".join(str(len(g)) for g in sorted(summary.final_groups, key=len, reverse=True))
+    row["min_group_polarization"] = min(summary.final_group_polarization, default=None)
     for k in ("recruits_before_t_on", "recruits_after_t_on", "recruits_at_t_off"):  # per stimulated robot: "4-6"
-        v = summary.get(k)
+        v = getattr(summary, k)
         row[k] = "-".join(map(str, v)) if v else None
-    for k, v in summary["comms"].items():
+    for k, v in summary.comms.items():
         row[f"comms_{k}"] = v
-    for k, v in summary["split_checks"].items():
+    for k, v in summary.split_checks.items():
         row[f"check_{k}"] = v
     return row
 
@@ -335,6 +344,24 @@ def combined_table(dirs: list[Path]) -> str:
     return format_table(agg, ["sweep", *keys])
 
 
+def settle(fut: Any, cell: Cell, results: dict[str, RunSummary], on_done: Any, *, keep: Any = None,
+           where: str = "") -> int:  # fmt: skip
+    """One finished cell of either runner: its summary kept in `results` (and `keep(summary)` first), or its
+    failure said and the rest going on; `on_done(summary or None)`. Returns 1 if it failed, else 0."""
+    try:
+        s = fut.result()
+        if keep is not None:
+            keep(s)
+        results[cell.name] = s
+        bad = not s.completed
+    except Exception as exc:  # a broken cell is reported, the rest go on
+        s, bad = None, True
+        print(f"sweep: run {cell.name} failed{where}: {exc}", file=sys.stderr)
+    if on_done is not None:
+        on_done(s)
+    return int(bad)
+
+
 class CellRunner:
     """Runs cells on long-lived worker processes (the `spawn` start method: no fork of a process that may hold
     a zenoh session), at most `jobs` at a time; a worker serves many cells, so each pays its imports once.
@@ -347,33 +374,22 @@ class CellRunner:
         self.jobs = max(1, jobs)
         self.pool = ProcessPoolExecutor(max_workers=self.jobs, mp_context=ctx)
 
-    def run(self, req: SweepRequest, cells: list[Cell], on_done: Any = None) -> tuple[dict[str, dict[str, Any]], int]:
+    def run(self, req: SweepRequest, cells: list[Cell], on_done: Any = None) -> tuple[dict[str, RunSummary], int]:
         """Run every cell; returns the summaries by cell name and the number of cells that failed.
         `on_done(summary or None)` is called as each finishes."""
         return self.run_many([(req, c) for c in cells], on_done)
 
     def run_many(self, work: list[tuple[SweepRequest, Cell]], on_done: Any = None
-                 ) -> tuple[dict[str, dict[str, Any]], int]:  # fmt: skip
+                 ) -> tuple[dict[str, RunSummary], int]:  # fmt: skip
         """`run` for cells of several sweeps at once (a study's conditions), the workers kept busy across them."""
-        results: dict[str, dict[str, Any]] = {}
+        results: dict[str, RunSummary] = {}
         failed = 0
         it = iter(work)
         pending = {self.pool.submit(run_cell, r, c): c for r, c in itertools.islice(it, self.jobs * 2)}
         while pending:
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
             for fut in done:
-                cell = pending.pop(fut)
-                try:
-                    s = fut.result()
-                    if not s.get("completed"):
-                        failed += 1
-                    results[cell.name] = s
-                except Exception as exc:  # a broken cell is reported, the rest go on
-                    failed += 1
-                    s = None
-                    print(f"sweep: run {cell.name} failed: {exc}", file=sys.stderr)
-                if on_done is not None:
-                    on_done(s)
+                failed += settle(fut, pending.pop(fut), results, on_done)
                 nxt = next(it, None)
                 if nxt is not None:
                     pending[self.pool.submit(run_cell, *nxt)] = nxt[1]
@@ -403,7 +419,7 @@ class CellRunner:
             self.kill()
 
 
-def run_cell_elsewhere(req: SweepRequest, cell: Cell, files: dict[str, str]) -> dict[str, Any]:
+def run_cell_elsewhere(req: SweepRequest, cell: Cell, files: dict[str, str]) -> RunSummary:
     """One run on a machine that does not share this one's disk (a Dask worker): the scenario and preset files
     it names come with it (`files`: path -> text), its outputs stay in a temporary directory, and its summary
     comes back to be written here."""
@@ -416,11 +432,10 @@ def run_cell_elsewhere(req: SweepRequest, cell: Cell, files: dict[str, str]) -> 
         here = replace(req, scenario=str(local[req.scenario]) if req.scenario in local else req.scenario,
                        preset=str(local[req.preset]) if req.preset in local else req.preset)  # fmt: skip
         combo = tuple((k, str(local[v]) if k in RUN_KEYS and v in local else v) for k, v in cell.combo)
-        summary = run_cell(here, replace(cell, combo=combo), out=Path(tmp) / "run")
-    # as the user named them, not the worker's copies
-    summary["preset"] = _run_choice(req, cell)[0]
-    summary["sweep_cell"] = {"combo": dict(cell.combo), "seed": cell.seed, "combo_id": cell.combo_id}
-    return summary
+        # named as the user named them, not by the worker's copies
+        return run_cell(
+            here, replace(cell, combo=combo), out=Path(tmp) / "run", named=(cell, _run_choice(req, cell)[0])
+        )
 
 
 class DaskRunner:
@@ -438,27 +453,18 @@ class DaskRunner:
         except (OSError, TimeoutError, ValueError) as exc:
             raise ConfigError(f"--dask {address}: no Dask scheduler there ({exc})") from None
 
-    def run(self, req: SweepRequest, cells: list[Cell], on_done: Any = None) -> tuple[dict[str, dict[str, Any]], int]:
+    def run(self, req: SweepRequest, cells: list[Cell], on_done: Any = None) -> tuple[dict[str, RunSummary], int]:
         from dask.distributed import as_completed
 
         named = [req.scenario, req.preset, *(v for k in RUN_KEYS for v in req.grid.get(k, []))]
         files = {p: Path(p).read_text() for p in named if isinstance(p, str) and Path(p).is_file()}
         futures = {self.client.submit(run_cell_elsewhere, req, c, files, pure=False): c for c in cells}
-        results: dict[str, dict[str, Any]] = {}
+        results: dict[str, RunSummary] = {}
         failed = 0
         for fut in as_completed(futures):
-            cell = futures[fut]
-            try:
-                s = fut.result()
-                _write_summary(req, cell, s)
-                results[cell.name] = s
-                failed += not s.get("completed")
-            except Exception as exc:  # a broken cell is reported, the rest go on
-                failed += 1
-                s = None
-                print(f"sweep: run {cell.name} failed on the cluster: {exc}", file=sys.stderr)
-            if on_done is not None:
-                on_done(s)
+            cell = futures[fut]  # the summary came back from elsewhere: written here
+            failed += settle(fut, cell, results, on_done, keep=lambda s, c=cell: _write_summary(req, c, s),
+                             where=" on the cluster")  # fmt: skip
         return results, failed
 
     def __enter__(self) -> DaskRunner:
@@ -468,18 +474,14 @@ class DaskRunner:
         self.client.close()
 
 
-def _write_summary(req: SweepRequest, cell: Cell, summary: dict[str, Any]) -> None:
-    path = req.out / "cells" / cell.name / "summary.json"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(summary, indent=2) + "\n")
-    tmp.replace(path)
+def _write_summary(req: SweepRequest, cell: Cell, summary: RunSummary) -> None:
+    where = req.out / "cells" / cell.name
+    where.mkdir(parents=True, exist_ok=True)
+    summary.write(where)
 
 
 def sweep(req: SweepRequest) -> tuple[list[dict[str, Any]], list[dict[str, Any]], int]:
     """Run every cell not yet done; returns (rows, aggregate, number of cells that failed)."""
-    from tqdm import tqdm
-
     validate(req)
     output_dir(req.out)
     (req.out / "sweep.json").write_text(
@@ -489,13 +491,12 @@ def sweep(req: SweepRequest) -> tuple[list[dict[str, Any]], list[dict[str, Any]]
     )  # fmt: skip
     todo = [c for c in cells_of(req) if _done(req, c) is None]
     total = len(cells_of(req))
-    bar = tqdm(total=total, initial=total - len(todo), unit="run", desc="sweep", file=sys.stderr,
-               disable=not req.progress, dynamic_ncols=True, mininterval=0.5)  # fmt: skip
+    bar = progress(total=total, initial=total - len(todo), unit="run", desc="sweep", enabled=req.progress)
     splits = [0, 0]
 
     def done(s: dict[str, Any] | None) -> None:
-        splits[0] += bool(s and s.get("split"))
-        splits[1] += not (s and s.get("completed"))
+        splits[0] += bool(s and s.split)
+        splits[1] += not (s and s.completed)
         bar.update(1)
         bar.set_postfix_str(f"splits {splits[0]}, failed {splits[1]}")
 
@@ -515,10 +516,6 @@ def sweep(req: SweepRequest) -> tuple[list[dict[str, Any]], list[dict[str, Any]]
 
 def _raise_interrupt(_signum: int, _frame: Any) -> None:
     raise KeyboardInterrupt
-
-
-def default_jobs() -> int:
-    return max(1, len(os.sched_getaffinity(0)))
 
 
 def _order(v: Any) -> tuple[int, Any]:

@@ -7,7 +7,7 @@ for good. Each case runs the same seed as a clean run and reports ticks complete
 missed commands, watchdog stops, robots lost, how each robot process ended, and, for lockstep, whether the
 trajectory is bit-identical to the clean run's.
 
-    sudo python -m tools.netfaults --out studies/netfaults        # the table of docs/operations.md
+    sudo python -m tools.netlab.netfaults --out studies/netfaults        # the table of docs/operations.md
 
 Needs root and iproute2 (`ip netns`). The namespaces, veth and processes are the ones made here, removed
 and stopped (by pid) afterwards. tests/system/test_network_faults.py runs a few of these cases.
@@ -17,9 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import re
-import signal
 import socket
 import subprocess
 import sys
@@ -30,6 +28,9 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+from support.processes import stop as stop_processes
+from world.summary import read_summary
 
 PORT = 7447
 
@@ -96,25 +97,13 @@ def in_ns(ns: str, *args: str, module: str = "tools.cli", log: Any = subprocess.
     return subprocess.Popen(
         ["ip", "netns", "exec", ns, sys.executable, "-m", module, *args],
         stdin=subprocess.DEVNULL, stdout=log, stderr=log, start_new_session=True,
-        cwd=str(Path(__file__).resolve().parents[1]),
+        cwd=str(Path(__file__).resolve().parents[2]),
     )  # fmt: skip
 
 
 def stop(*procs: subprocess.Popen) -> None:
     """SIGTERM then SIGKILL each process group these started (by pid), and reap them."""
-    for sig in (signal.SIGTERM, signal.SIGKILL):
-        alive = [p for p in procs if p.poll() is None]
-        for p in alive:
-            try:
-                os.killpg(p.pid, sig)
-            except ProcessLookupError:
-                pass
-        deadline = time.monotonic() + 3.0
-        for p in alive:
-            try:
-                p.wait(timeout=max(0.05, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                pass
+    stop_processes(procs, term_s=3.0, kill_s=3.0)
 
 
 def set_link(h: Hosts, up: bool) -> None:
@@ -193,7 +182,7 @@ def run_case(h: Hosts, case: Case, out: Path, *, partition_after_s: float = 1.5,
             f = case.fault
             procs.append(in_ns(h.agent_ns, "--listen", f"{h.agent_ip}:{PORT}", "--to", f"{h.world_ip}:{PORT}",
                                "--delay-ms", str(f.delay_ms), "--jitter-ms", str(f.jitter_ms), "--loss", str(f.loss),
-                               "--seed", str(case.seed), module="tools.netproxy", log=agent_log))  # fmt: skip
+                               "--seed", str(case.seed), module="tools.netlab.netproxy", log=agent_log))  # fmt: skip
             _wait_listening(h.agent_ns, h.agent_ip, PORT)
         agents = in_ns(h.agent_ns, "agent", "--ids", f"0-{case.robots - 1}", "--run", run_id, "--connect", target,
                        "--credentials-dir", str(creds), "--world-timeout-s", str(case.world_timeout_s), *robot_tls,
@@ -223,14 +212,14 @@ def run_case(h: Hosts, case: Case, out: Path, *, partition_after_s: float = 1.5,
     report |= {"world_exit": world.returncode, "agents_exit": agents.returncode,
                "agent_reasons": agent_reasons((out / "agents.log").read_text(errors="replace"))}  # fmt: skip
     try:
-        s = json.loads((out / "run" / "summary.json").read_text())
+        s = read_summary(out / "run")
     except (OSError, ValueError):  # the world gave up before the run began (robots that never joined)
         return report | {"completed": False, "ticks": 0}
+    longest = s.tick_wall_max_ms if s.tick_wall_max_ms is not None else s.tick_period_error_max_ms
     report |= {
-        "completed": s["completed"], "ticks": s["ticks"], "ticks_planned": int(round(case.duration_s / s["dt"])),
-        "wall_s": s["wall_s"], "missed_commands": s["missed_commands"], "watchdog_stops": s["watchdog_stops"],
-        "late_replies": s.get("late_replies"), "robots_lost": s.get("robots_lost"),
-        "longest_tick_ms": s.get("tick_wall_max_ms", s.get("tick_period_error_max_ms")),
+        "completed": s.completed, "ticks": s.ticks, "ticks_planned": int(round(case.duration_s / s.dt)),
+        "wall_s": s.wall_s, "missed_commands": s.missed_commands, "watchdog_stops": s.watchdog_stops,
+        "late_replies": s.late_replies, "robots_lost": s.robots_lost, "longest_tick_ms": longest,
     }  # fmt: skip
     return report
 
@@ -288,7 +277,7 @@ def capture(dev: str, seconds: float, out: Path) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m tools.netfaults", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m tools.netlab.netfaults", description=__doc__.split("\n\n")[0])
     sub = p.add_subparsers(dest="command")
     c = sub.add_parser("capture", help="(inside a namespace) capture a device's frames to a file")
     c.add_argument("--dev", required=True)
@@ -303,7 +292,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     reason = netns_unavailable()
     if reason:
-        print(f"python -m tools.netfaults: {reason}", file=sys.stderr)
+        print(f"python -m tools.netlab.netfaults: {reason}", file=sys.stderr)
         return 2
     rows = []
     with two_hosts() as h:

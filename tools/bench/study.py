@@ -22,13 +22,14 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+from support.progress import progress as show_progress
 from support.typed_toml import ConfigError
-from tools.bench import square_for
+from tools.bench.system import square_for
 
 
 def repository() -> Path:
     """The git checkout this code runs from (for --baseline)."""
-    here = Path(__file__).resolve().parents[1]
+    here = Path(__file__).resolve().parents[2]
     r = subprocess.run(["git", "-C", str(here), "rev-parse", "--show-toplevel"], capture_output=True, text=True)
     if r.returncode != 0:
         raise ConfigError("--baseline needs this code to run from a git checkout (it checks the commit out beside)")
@@ -72,11 +73,10 @@ def time_sweep(code: Path | None, n: int, runs: int, jobs: int, preset: str) -> 
 def study_bench(*, robots: list[int], runs: dict[int, int], jobs: int, repeats: int, preset: str,
                 baseline: str | None, progress: bool = True) -> dict[str, Any]:  # fmt: skip
     """Runs a minute for this code (and the baseline), at each N, medians over `repeats` alternations."""
-    from tqdm import tqdm
 
     codes = ["current", "baseline"] if baseline else ["current"]
-    bar = tqdm(total=len(robots) * repeats * len(codes) * 2, unit="sweep", desc="study bench", file=sys.stderr,
-               disable=not progress, dynamic_ncols=True)  # fmt: skip
+    bar = show_progress(total=len(robots) * repeats * len(codes) * 2, unit="sweep", desc="study bench",
+                        enabled=progress)  # fmt: skip
     rows = []
     with checked_out(baseline) if baseline else _nothing() as base_dir:
         dirs = {"current": None, "baseline": base_dir}

@@ -77,7 +77,7 @@ def environment() -> dict[str, Any]:
         name = (dist.metadata["Name"] or "").lower().replace("_", "-")
         if name:
             installed[name] = dist.version
-    lock = Path(__file__).resolve().parents[1] / "requirements" / "lock.txt"
+    lock = Path(__file__).resolve().parents[2] / "requirements" / "lock.txt"
     locked = read_lock(lock) if lock.exists() else {}
     differ = sorted(f"{k} {installed.get(k)} (lock: {v})" for k, v in locked.items() if installed.get(k, v) != v)
     return {"packages": dict(sorted(installed.items())), "lock": "requirements/lock.txt" if locked else None,
@@ -102,7 +102,7 @@ def read_lock(path: Path) -> dict[str, str]:
 def commit() -> dict[str, Any]:
     """The commit of the checkout this code runs from, and whether it had changes not committed (None outside
     a checkout)."""
-    here = Path(__file__).resolve().parents[1]
+    here = Path(__file__).resolve().parents[2]
 
     def git(*args: str) -> str | None:
         try:

@@ -24,11 +24,12 @@ from pathlib import Path
 from typing import Any
 
 from agents.interface import controller_factory
-from agents.process import Agent
+from agents.process import Agent, agent_id, spawn_agent
 from bus_schema.keys import Keys
 from bus_schema.messages import Payload, Tx
+from support.progress import progress as show_progress
 from support.typed_toml import output_dir
-from tools.launch import agent_id, spawn_agent, stop_processes
+from tools.experiment.launch import stop_processes
 from world.links import InprocLink, LinkStats
 from world.loop import Lockstep, PhaseTimes
 from world.loop import run as run_world
@@ -135,7 +136,7 @@ def bench_one(n: int, *, ticks: int, warmup: int, preset: str, floor_sizes: tupl
         with open(os.environ.get("SWARMSPLIT_BENCH_LOG", os.devnull), "ab") as log:
             extra: dict[str, Any] = {}
             if floor_sizes:
-                extra = {"module": "tools.echo_robot", "extra": ["--reply-bytes", str(floor_sizes[1])]}
+                extra = {"module": "tools.bench.echo_robot", "extra": ["--reply-bytes", str(floor_sizes[1])]}
             procs = [spawn_agent(i, run_id=run_id, preset=preset, endpoint=wb.endpoint, log=log,
                                  credentials=wb.robot_credentials(i), **extra) for i in range(n)]  # fmt: skip
             wait_for_robots(wb.link, 120.0)
@@ -247,10 +248,9 @@ def timed_world_ticks(n: int, *, ticks: int, warmup: int) -> WorldTicks:
 
 def run_bench(*, robots: list[int], ticks: int, warmup: int, repeats: int, scaling: list[int], preset: str,
               progress: bool = True) -> dict[str, Any]:  # fmt: skip
-    from tqdm import tqdm
 
     total = len(robots) * repeats * 2 + len(scaling)
-    bar = tqdm(total=total, unit="step", desc="bench", file=sys.stderr, disable=not progress, dynamic_ncols=True)
+    bar = show_progress(total=total, unit="step", desc="bench", enabled=progress)
     system_rows, floor_rows = [], []
     for n in robots:
         rx_b, tx_b = message_sizes(n, preset)

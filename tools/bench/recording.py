@@ -14,12 +14,13 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from support.progress import progress as show_progress
 from support.typed_toml import ConfigError
-from tools.bench import square_for
+from tools.bench.system import square_for
 
 
 def _one(n: int, seconds: float, preset: str, out: Path, record: bool, robot_view: str) -> dict[str, Any]:
-    from tools.launch import RunRequest, run
+    from tools.experiment.launch import RunRequest, run
     from world.scenario import load_scenario
 
     scenario = load_scenario(None, {"run.robots": n, "run.duration_s": seconds, "init.square_m": square_for(n)})
@@ -27,7 +28,7 @@ def _one(n: int, seconds: float, preset: str, out: Path, record: bool, robot_vie
                      keep_trajectory=False)  # fmt: skip
     summary = run(req).summary
     rrd = out / "run.rrd"
-    return {"ticks": summary["ticks"], "ticks_per_s": summary["ticks_per_s"],
+    return {"ticks": summary.ticks, "ticks_per_s": summary.ticks_per_s,
             "rrd_bytes": rrd.stat().st_size if record and rrd.exists() else 0}  # fmt: skip
 
 
@@ -36,10 +37,9 @@ def recording_bench(*, robots: list[int], seconds: float, repeats: int, preset: 
                     progress: bool = True) -> dict[str, Any]:  # fmt: skip
     """Rows of ticks/s with and without the recording at each N (medians of `repeats` alternating pairs), the
     recording's bytes, and (with `viewer`) the web viewer's load and click times on the last recording."""
-    from tqdm import tqdm
 
     rows = []
-    bar = tqdm(total=len(robots) * repeats * 2, desc="bench --recording", unit="run", disable=not progress)
+    bar = show_progress(total=len(robots) * repeats * 2, desc="bench --recording", unit="run", enabled=progress)
     with tempfile.TemporaryDirectory(prefix="swarmsplit-bench-rec-") as tmp:
         for n in robots:
             rec, plain = [], []
@@ -58,7 +58,7 @@ def recording_bench(*, robots: list[int], seconds: float, repeats: int, preset: 
                 "bytes_per_robot_tick": size / (n * rec[0]["ticks"]),
             }  # fmt: skip
             if viewer:
-                from tools.viewer import time_viewer
+                from tools.review.viewer import time_viewer
 
                 last = (keep or Path(tmp)) / f"n{n}-r{repeats - 1}-rec"
                 timing = time_viewer(last / "run.rrd", last / "viewer.png", timeout_s=900.0)
@@ -70,7 +70,7 @@ def recording_bench(*, robots: list[int], seconds: float, repeats: int, preset: 
 
 def viewer_bench(rrds: list[Path], *, timeout_s: float = 1800.0) -> dict[str, Any]:
     """The web viewer's load and click times on recordings already made (`bench --viewer-load RRD ...`)."""
-    from tools.viewer import time_viewer
+    from tools.review.viewer import time_viewer
 
     rows = []
     for rrd in rrds:

@@ -1,0 +1,56 @@
+"""The `swarmsplit` command line: a thin layer over the Python API (tools/api.py), one module per command.
+
+    swarmsplit run | world | reproduce     tools/cli/run.py       one run, the world alone, the paper reproduced
+    swarmsplit sweep | ablate | optimize   tools/cli/studies.py   many runs, and their tables
+    swarmsplit table                       tools/cli/studies.py
+    swarmsplit bench                       tools/cli/bench.py     speed, scaling, memory, the recording's cost
+    swarmsplit view                        tools/cli/view.py      the rerun viewer
+    swarmsplit agent                       tools/cli/robots.py    robot processes that join a world
+    swarmsplit certs | netproxy            tools/cli/misc.py      TLS for the bus, a WAN on loopback
+
+Each command module adds its parsers (`add(sub)`) and their functions; `main` parses, calls, and turns a
+ConfigError into one line and exit status 2, Ctrl-C into one line and 130.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from support.processes import Exit
+from support.typed_toml import ConfigError
+from tools.cli.common import Parser, one_line
+
+# command modules, in the order `swarmsplit --help` lists their commands
+COMMANDS = ("run", "studies", "bench", "view", "robots", "misc")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = Parser(
+        prog="swarmsplit",
+        description="Flock splitting of E-puck robots by self-organized pairing: every robot its own process "
+        "on a zenoh bus, one world process, every run recorded with rerun.",
+    )
+    parser.add_argument("--check", action="store_true",
+                        help="check every option and file of the command; start nothing")  # fmt: skip
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name in COMMANDS:
+        importlib.import_module(f"tools.cli.{name}").add(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except ConfigError as exc:
+        print(f"swarmsplit {args.command}: error: {one_line(str(exc))}", file=sys.stderr)
+        return Exit.USAGE
+    except KeyboardInterrupt:  # Ctrl-C in a command that has nothing of its own to save (run and sweep do)
+        print(f"swarmsplit {args.command}: interrupted", file=sys.stderr)
+        return Exit.INTERRUPTED
+
+
+__all__ = ["build_parser", "main"]
