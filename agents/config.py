@@ -8,7 +8,7 @@ give only what it changes. docs/method.md says which field selects which reading
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Literal
 
 from support.typed_toml import ConfigError, bounded, build, named_or_file, to_dict
@@ -36,62 +36,58 @@ for _name in ("range_filter", "alignment_radius_m", "heading_lag_compensation", 
     REMOVED[f"perception.{_name}"] = _GONE
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class Weights:
     """Weights of the four terms of the control vector (eq. 9)."""
 
-    alpha: float = bounded(2.0, min=0.0, doc="heading alignment h_i")
-    beta: float = bounded(5.0, min=0.0, doc="position term p_i")
-    gamma: float = bounded(10.0, min=0.0, doc="pairing term d_i")
-    eta: float = bounded(50.0, min=0.0, doc="stimulus term s_i")
+    alpha: float = bounded(min=0.0, doc="heading alignment h_i")
+    beta: float = bounded(min=0.0, doc="position term p_i")
+    gamma: float = bounded(min=0.0, doc="pairing term d_i")
+    eta: float = bounded(min=0.0, doc="stimulus term s_i")
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class Force:
     """Distance force f(d) of eq. 12 (docs/method.md, "The force law")."""
 
     law: Literal["paper", "glj"] = bounded(
-        "paper", doc="paper: -k(2s^4/x^5 - s^4/x^3) as printed; glj: -k(2s^4/x^5 - s^2/x^3) (Ferrante 2012)"
+        doc="paper: -k(2s^4/x^5 - s^4/x^3) as printed; glj: -k(2s^4/x^5 - s^2/x^3) (Ferrante 2012)"
     )
-    units: Literal["m", "cm"] = bounded("m", doc="units in which x = d - 2r and sigma enter the law")
-    sigma_m: float = bounded(0.01, min=1e-5, max=1.0)
-    k_f: float = bounded(4.0, min=0.0)
-    min_gap_m: float = bounded(0.001, min=1e-6, max=0.1, doc="x is clamped to this: f is finite at contact")
+    units: Literal["m", "cm"] = bounded(doc="units in which x = d - 2r and sigma enter the law")
+    sigma_m: float = bounded(min=1e-5, max=1.0)
+    k_f: float = bounded(min=0.0)
+    min_gap_m: float = bounded(min=1e-6, max=0.1, doc="x is clamped to this: f is finite at contact")
     direction: Literal["bearing", "heading"] = bounded(
-        "bearing",
         doc="eq. 11: f(d_ij) along the bearing of j, or along theta_j, j's relative heading, as printed",
     )
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class Pairing:
     """Self-organized pairing: who a robot follows (eq. 7-8) and how it follows (eq. 13)."""
 
-    c_star: float = bounded(1.0, min=0.0, doc="threshold c* of eq. 8, rad/s (not given in the paper)")
+    c_star: float = bounded(min=0.0, doc="threshold c* of eq. 8, rad/s (not given in the paper)")
     term: Literal["difference", "follow"] = bounded(
-        "difference", doc="difference: d = a_l - a_ic (eq. 13 as printed); follow: d = a_l"
+        doc="difference: d = a_l - a_ic (eq. 13 as printed); follow: d = a_l"
     )
     intensity_source: Literal["broadcast", "relative"] = bounded(
-        "broadcast",
         doc="broadcast: c_j is j's own turn rate from its odometry, as j broadcasts it; relative: c_j is the rate "
         "of change of j's relative heading phi_ij as I measure it (eq. 7 on eq. 3's relative heading)",
     )
-    relative_window_ticks: int = bounded(4, min=1, max=100, doc="relative: differentiate phi_ij over this many ticks")
+    relative_window_ticks: int = bounded(min=1, max=100, doc="relative: differentiate phi_ij over this many ticks")
     score: Literal["intensity", "intensity_over_range"] = bounded(
-        "intensity", doc="rank the candidates by c_j (eq. 8) or by c_j / d_ij (the nearer of two as excited wins)"
+        doc="rank the candidates by c_j (eq. 8) or by c_j / d_ij (the nearer of two as excited wins)"
     )
-    avoid_mutual: bool = bounded(False, doc="never pair with a neighbour that is paired with me")
-    sticky_s: float = bounded(0.0, min=0.0, doc="keep the leader up to this long while in range (0: re-pick each tick)")
+    avoid_mutual: bool = bounded(doc="never pair with a neighbour that is paired with me")
+    sticky_s: float = bounded(min=0.0, doc="keep the leader up to this long while in range (0: re-pick each tick)")
     stimulated_leads: bool = bounded(
-        False, doc="a robot that senses the stimulus follows no one while it does (it leads, eq. 14 alone)"
+        doc="a robot that senses the stimulus follows no one while it does (it leads, eq. 14 alone)"
     )
     announce_stimulus: bool = bounded(
-        False,
         doc="beyond the paper: a robot that senses the stimulus broadcasts the intensity c = 1000 rad/s (no turn "
         "reaches it), and a neighbour that hears such a c takes it as that robot's c_j, whatever it measures",
     )
     announce_recruit: float = bounded(
-        1.0,
         min=1.0,
         max=10.0,
         doc="announce_stimulus: while no neighbour follows me, my announced c grows by this factor a tick (up to "
@@ -104,46 +100,43 @@ class Pairing:
             raise ConfigError("pairing.announce_recruit raises the announcement, so it needs pairing.announce_stimulus")
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class Motion:
     """Speed and turn-rate laws (eq. 15-16)."""
 
-    v_max: float = bounded(0.01, min=0.0, max=0.2, doc="m/s")
-    w_max: float = bounded(6.28, min=0.0, max=20.0, doc="rad/s")
-    k_w: float = bounded(5.0, min=0.0)
+    v_max: float = bounded(min=0.0, max=0.2, doc="m/s")
+    w_max: float = bounded(min=0.0, max=20.0, doc="rad/s")
+    k_w: float = bounded(min=0.0)
     control_filter: float = bounded(
-        1.0, min=0.01, max=1.0, doc="weight of the new a_i in a moving average of the control vector (1: none)"
+        min=0.01, max=1.0, doc="weight of the new a_i in a moving average of the control vector (1: none)"
     )
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class Perception:
     """How the robot turns what its board received into what it knows of its neighbours."""
 
-    neighbor_memory_ticks: int = bounded(
-        0, min=0, max=1000, doc="keep a neighbour this many ticks after its last packet"
-    )
+    neighbor_memory_ticks: int = bounded(min=0, max=1000, doc="keep a neighbour this many ticks after its last packet")
     track_headings: bool = bounded(
-        False,
         doc="carry each neighbour's relative heading and bearing between the packets that give them, turned by my "
         "odometry and by its turn read from its control vector (docs/method.md, 'Perception on the real board')",
     )
     range_window_ticks: int = bounded(
-        1, min=1, max=100, doc="range: the log-domain median of the last this many of the sender's ticks (1: the last)"
+        min=1, max=100, doc="range: the log-domain median of the last this many of the sender's ticks (1: the last)"
     )
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class ControllerConfig:
     """A complete controller configuration (one preset)."""
 
-    name: str = "custom"
-    description: str = ""
-    weights: Weights = field(default_factory=Weights)
-    force: Force = field(default_factory=Force)
-    pairing: Pairing = field(default_factory=Pairing)
-    motion: Motion = field(default_factory=Motion)
-    perception: Perception = field(default_factory=Perception)
+    name: str = bounded(doc="what the preset is called in summaries and tables (a file's: its own, or its stem)")
+    description: str = bounded(doc="one line on what it is for")
+    weights: Weights
+    force: Force
+    pairing: Pairing
+    motion: Motion
+    perception: Perception
 
     def to_dict(self) -> dict:
         return to_dict(self)
@@ -156,7 +149,7 @@ def load_preset(
     overrides (`pairing.c_star`), validated into `config_type` (default: `ControllerConfig`; another
     controller's `Config`, agents/interface.py)."""
     config_type = config_type or ControllerConfig
-    where, data = preset_tables(name_or_path)
+    where, data = preset_tables(name_or_path, paper_under=config_type is ControllerConfig)
     if config_type is ControllerConfig:
         for key in [*_dotted(data), *(overrides or {})]:
             if key in REMOVED:
@@ -168,9 +161,11 @@ def _dotted(data: dict[str, Any]) -> list[str]:
     return [f"{k}.{f}" for k, table in data.items() if isinstance(table, dict) for f in table]
 
 
-def preset_tables(name_or_path: str) -> tuple[str, dict[str, Any]]:
-    """Where a preset comes from and its tables, those of its `base` preset (if any) under its own."""
-    return named_or_file(name_or_path, kind="preset", package="agents", folder="presets", names=PRESETS)
+def preset_tables(name_or_path: str, *, paper_under: bool = True) -> tuple[str, dict[str, Any]]:
+    """Where a preset comes from and its tables, those of its `base` preset under its own; without a base, the
+    paper's (which sets every field) unless `paper_under` is off (another controller's own preset shape)."""
+    return named_or_file(name_or_path, kind="preset", package="agents", folder="presets", names=PRESETS,
+                         complete="paper" if paper_under else None)  # fmt: skip
 
 
 def split_sets(values: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:

@@ -1,25 +1,21 @@
 """The interface every swarm controller meets, and how a controller is chosen (`--controller module:Class`).
 
-A controller is a class with
-
-    Config                      a frozen dataclass: the preset's tables are validated into it (agents.config)
-    __init__(robot_id, config)  one robot's controller, built from the preset's data
-    reset()                     forget everything learnt (ARGoS's Reset)
-    step(rx: Rx) -> Tx          one control period: what the board received in, wheel command and broadcast out
-
-It sees only its `Rx` and answers with its `Tx` (bus_schema); it never imports zenoh, numpy or anything of the
-world. The robot process and the in-process transport run any such class: the world, the board, the channel,
-sweeps and the recording serve it as they serve the paper's controller.
+A controller is a class that meets `SwarmController`, below, which `controller_class` checks member by member
+before anything runs. It sees only its `Rx` and answers with its `Tx` (bus_schema); it never imports zenoh,
+numpy or anything of the world. The robot process and the in-process transport run any such class: the world,
+the board, the channel, sweeps and the recording serve it as they serve the paper's controller.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
+import inspect
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, ClassVar, Protocol
 
 from agents.config import load_preset
-from bus_schema.messages import Rx, Tx
+from bus_schema.messages import Rx, Tx, View
 from support.typed_toml import ConfigError
 
 DEFAULT_CONTROLLER = "agents.controller:PairingController"
@@ -27,9 +23,48 @@ BUILTIN = {"pairing": DEFAULT_CONTROLLER, "flocking": "agents.flocking:FlockingC
 
 
 class SwarmController(Protocol):
-    def reset(self) -> None: ...
+    """What the robot process and the in-process transport call on a controller, and nothing else."""
 
-    def step(self, rx: Rx) -> Tx: ...
+    Config: ClassVar[type]  # a frozen dataclass: the preset's tables are validated into it (agents/config.py)
+
+    def __init__(self, robot_id: int, config: Any) -> None:
+        """One robot's controller, built from the validated preset."""
+
+    def reset(self) -> None:
+        """Forget everything learnt (ARGoS's Reset)."""
+
+    def step(self, rx: Rx) -> Tx:
+        """One control period: what the board received in, the wheel command and the broadcast out."""
+
+    def view(self, tick: int) -> View | None:
+        """What it perceived and decided at its last step, for the recording; None if it has nothing to show."""
+
+
+# the members a controller class must have: the Protocol's own, read from it so that they cannot disagree
+MEMBERS = tuple(
+    n for n in [*SwarmController.__annotations__, *vars(SwarmController)]
+    if n == "__init__" or not n.startswith("_")
+)  # fmt: skip
+
+
+def check_controller(cls: Any, spec: str) -> None:
+    """ConfigError naming what `cls` lacks of SwarmController: a member, a dataclass Config, a constructor
+    that takes (robot_id, config)."""
+    missing = [m for m in MEMBERS if m != "__init__" and not hasattr(cls, m)]
+    if missing:
+        raise ConfigError(f"--controller {spec!r}: {cls.__name__} lacks {', '.join(missing)} "
+                          "(agents/interface.py: SwarmController)")  # fmt: skip
+    if not dataclasses.is_dataclass(cls.Config):
+        raise ConfigError(f"--controller {spec!r}: {cls.__name__}.Config is not a dataclass")
+    not_methods = [m for m in MEMBERS if m not in ("Config", "__init__") and not callable(getattr(cls, m))]
+    if not_methods:
+        raise ConfigError(f"--controller {spec!r}: {cls.__name__}.{not_methods[0]} is not a method")
+    try:
+        inspect.signature(cls).bind(0, None)
+    except TypeError:
+        raise ConfigError(f"--controller {spec!r}: {cls.__name__}(robot_id, config) is not how it is built") from None
+    except ValueError:  # a compiled class whose signature Python cannot read: built and seen at its first run
+        pass
 
 
 @dataclass(frozen=True, slots=True)
@@ -57,9 +92,7 @@ def controller_class(spec: str) -> Any:
     cls = getattr(module, class_name, None)
     if cls is None:
         raise ConfigError(f"--controller {spec!r}: {module_name} has no {class_name}")
-    missing = [a for a in ("Config", "reset", "step") if not hasattr(cls, a)]
-    if missing:
-        raise ConfigError(f"--controller {spec!r}: {class_name} lacks {', '.join(missing)} (see agents/interface.py)")
+    check_controller(cls, spec)
     return cls
 
 

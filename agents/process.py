@@ -167,8 +167,7 @@ class Agent:
     def take_view(self) -> View | None:
         """The View the last Rx asked for (once), if the controller gives one: for after the Tx is out."""
         asked, self._view_asked = self._view_asked, False
-        view = getattr(self.controller, "view", None)
-        return view(self.last_tick) if asked and view is not None else None
+        return self.controller.view(self.last_tick) if asked else None
 
     def cpu_report(self, process_cpu_s: float) -> str:
         """Where this process's CPU went, per tick answered (printed when the agent exits)."""

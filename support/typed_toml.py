@@ -26,17 +26,18 @@ class ConfigError(ValueError):
 
 
 def bounded(
-    default: Any,
+    default: Any = dataclasses.MISSING,
     *,
     min: float | None = None,
     max: float | None = None,
     choices: tuple[Any, ...] | None = None,
     doc: str = "",
 ) -> Any:
-    """A dataclass field with validation bounds."""
+    """A dataclass field with validation bounds. It has no default: every value comes from a data file (the
+    kind's `paper` file is complete, the others lay over it), except `None`, "unset", which TOML cannot write."""
     meta = {"min": min, "max": max, "choices": choices, "doc": doc}
-    if isinstance(default, list | dict):
-        return dataclasses.field(default_factory=lambda: _deepcopy(default), metadata=meta)
+    if default is not dataclasses.MISSING and default is not None:
+        raise TypeError("bounded: the only default a field takes is None (unset); values live in the data files")
     return dataclasses.field(default=default, metadata=meta)
 
 
@@ -105,9 +106,12 @@ def from_dict(cls: type[T], data: Any, path: str = "") -> T:
     if unknown:
         raise ConfigError(f"{where}: unknown field(s) {unknown}; known: {sorted(fields)}")
     values = {}
+    missing: list[str] = []
     for name, f in fields.items():
         full = f"{path}.{name}" if path else name
         if name not in data:
+            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+                missing.append(full)
             continue
         value = _check_scalar(data[name], hints[name], full)
         meta = f.metadata
@@ -119,6 +123,8 @@ def from_dict(cls: type[T], data: Any, path: str = "") -> T:
             if meta.get("max") is not None and value > meta["max"]:
                 raise ConfigError(f"{full}: {value} is above the maximum {meta['max']}")
         values[name] = value
+    if missing:
+        raise ConfigError(f"{where}: missing field(s) {missing}")
     try:
         return cls(**values)
     except ConfigError:
@@ -183,11 +189,19 @@ def name_or_file(text: str) -> str:
 
 
 def named_or_file(
-    name_or_path: str, *, kind: str, package: str, folder: str, names: tuple[str, ...], seen: tuple[str, ...] = ()
+    name_or_path: str,
+    *,
+    kind: str,
+    package: str,
+    folder: str,
+    names: tuple[str, ...],
+    complete: str | None = None,
+    seen: tuple[str, ...] = (),
 ) -> tuple[str, dict[str, Any]]:
     """Where a data file comes from and its tables: one of `names` (a TOML file shipped in `package/folder/`) or
-    a path to a TOML file; a file may start from a named one (`base = "..."`) and give only what it changes,
-    its tables laid over those of its base."""
+    a path to a TOML file. A file may start from a named one (`base = "..."`) and give only what it changes,
+    its tables laid over those of its base; with `complete` (the kind's file that sets every field), a file
+    without a base lays over that one, and one that names itself nowhere is named after its file."""
     if not name_or_path.strip():
         raise ConfigError(f"an empty {kind} name: expected one of {list(names)} or a TOML file")
     if name_or_path in names:
@@ -198,12 +212,18 @@ def named_or_file(
         if not (p.suffix == ".toml" or p.exists()):
             raise ConfigError(f"{kind} {name_or_path!r}: not one of {list(names)} and not a TOML file")
         where, data = str(p), read_toml(p)
+        if complete is not None and "base" not in data:
+            data.setdefault("name", p.stem)
+            data.setdefault("description", "")
+    if "base" not in data and complete is not None and name_or_path != complete:
+        data["base"] = complete
     if "base" not in data:
         return where, data
     base = data.pop("base")
     if not isinstance(base, str) or base not in names or base in (*seen, name_or_path):
         raise ConfigError(f"{where}: base: expected a {kind} name, one of {list(names)} and not itself, got {base!r}")
-    _, under = named_or_file(base, kind=kind, package=package, folder=folder, names=names, seen=(*seen, name_or_path))
+    _, under = named_or_file(base, kind=kind, package=package, folder=folder, names=names, complete=complete,
+                             seen=(*seen, name_or_path))  # fmt: skip
     own = {f"{k}.{f}": v for k, table in data.items() if isinstance(table, dict) for f, v in table.items()}
     own |= {k: v for k, v in data.items() if not isinstance(v, dict)}
     return where, apply_overrides(under, own)

@@ -34,6 +34,7 @@ import numpy as np
 
 from world import kernels
 from world.draws import Draws
+from world.scenario import ChannelSection
 
 
 @dataclass(slots=True)
@@ -60,25 +61,14 @@ class ChannelCounters:
 
 @dataclass(slots=True)
 class Channel:
-    """Loss and delay per packet, on arrays of packets (one record per row, opaque to the channel)."""
+    """Loss and delay per packet, on arrays of packets (one record per row, opaque to the channel): the
+    scenario's `[channel]` section (`cfg`) applied at control period `dt`, the board's range `range_m` for
+    distance-dependent loss."""
 
-    loss: float
-    latency_ms: float
-    jitter_ms: float
+    cfg: ChannelSection
     dt: float
+    range_m: float  # R of the distance-dependent loss
     rng: Draws
-    model: str = "bernoulli"
-    ge_p_gb: float = 0.0
-    ge_p_bg: float = 1.0
-    ge_loss_good: float = 0.0
-    ge_loss_bad: float = 1.0
-    jitter: str = "normal"
-    reorder: bool = True
-    rx_cap: int = 0
-    loss_at_range: float | None = None
-    loss_exponent: float = 2.0
-    range_m: float = 1.0  # R of the distance-dependent loss
-    collision_per_packet: float = 0.0
     counters: ChannelCounters = field(default_factory=ChannelCounters)
     # due tick -> chunks of (receivers, records, senders, distances) sent for it
     _queue: dict[int, list[tuple[np.ndarray, ...]]] = field(default_factory=lambda: defaultdict(list))
@@ -87,35 +77,35 @@ class Channel:
 
     def _lost(self, senders: np.ndarray, receivers: np.ndarray, distance: np.ndarray | None) -> np.ndarray:
         m = len(receivers)
-        if self.model == "bernoulli":
-            if self.loss_at_range is not None and distance is not None:
+        if self.cfg.model == "bernoulli":
+            if self.cfg.loss_at_range is not None and distance is not None:
                 ratio_k = kernels.power_of_ratio(np.ascontiguousarray(distance, dtype=np.float64), self.range_m,
-                                                 self.loss_exponent)  # fmt: skip
-                p = self.loss + (self.loss_at_range - self.loss) * ratio_k
+                                                 self.cfg.loss_exponent)  # fmt: skip
+                p = self.cfg.loss + (self.cfg.loss_at_range - self.cfg.loss) * ratio_k
                 return self.rng.uniforms(m) < np.clip(p, 0.0, 1.0)
-            return self.rng.uniforms(m) < self.loss if self.loss > 0.0 else np.zeros(m, dtype=bool)
-        if self.model == "gilbert_elliott":
+            return self.rng.uniforms(m) < self.cfg.loss if self.cfg.loss > 0.0 else np.zeros(m, dtype=bool)
+        if self.cfg.model == "gilbert_elliott":
             u_step, u_loss = self.rng.uniforms(m), self.rng.uniforms(m)
             lost = np.zeros(m, dtype=bool)
             for n, link in enumerate(zip(senders.tolist(), receivers.tolist(), strict=True)):
                 bad = self._bad.get(link, False)
-                bad = (u_step[n] >= self.ge_p_bg) if bad else (u_step[n] < self.ge_p_gb)
+                bad = (u_step[n] >= self.cfg.ge_p_bg) if bad else (u_step[n] < self.cfg.ge_p_gb)
                 self._bad[link] = bad
-                lost[n] = u_loss[n] < (self.ge_loss_bad if bad else self.ge_loss_good)
+                lost[n] = u_loss[n] < (self.cfg.ge_loss_bad if bad else self.cfg.ge_loss_good)
             return lost
-        raise ValueError(f"channel.model {self.model!r}: expected bernoulli or gilbert_elliott")
+        raise ValueError(f"channel.model {self.cfg.model!r}: expected bernoulli or gilbert_elliott")
 
     def _delays(self, m: int) -> np.ndarray:
-        delay_ms = np.full(m, self.latency_ms)
-        if self.jitter_ms > 0.0:
-            if self.jitter == "normal":
-                delay_ms = delay_ms + self.jitter_ms * self.rng.normals(m)
-            elif self.jitter == "exponential":
-                delay_ms = delay_ms + self.rng.exponentials(self.jitter_ms, m)
-            elif self.jitter == "uniform":
-                delay_ms = delay_ms + self.rng.uniforms_in(-self.jitter_ms, self.jitter_ms, m)
+        delay_ms = np.full(m, self.cfg.latency_ms)
+        if self.cfg.jitter_ms > 0.0:
+            if self.cfg.jitter == "normal":
+                delay_ms = delay_ms + self.cfg.jitter_ms * self.rng.normals(m)
+            elif self.cfg.jitter == "exponential":
+                delay_ms = delay_ms + self.rng.exponentials(self.cfg.jitter_ms, m)
+            elif self.cfg.jitter == "uniform":
+                delay_ms = delay_ms + self.rng.uniforms_in(-self.cfg.jitter_ms, self.cfg.jitter_ms, m)
             else:
-                raise ValueError(f"channel.jitter {self.jitter!r}: expected normal, exponential or uniform")
+                raise ValueError(f"channel.jitter {self.cfg.jitter!r}: expected normal, exponential or uniform")
         return np.maximum(np.rint(delay_ms / (1000.0 * self.dt)), 0).astype(np.int64)
 
     def send(
@@ -133,12 +123,12 @@ class Channel:
             return
         self.counters.sent += m
         dist = distance if distance is not None else np.full(m, np.nan)
-        if self.jitter_ms <= 0.0:
+        if self.cfg.jitter_ms <= 0.0:
             # one delay for every packet: links stay FIFO by themselves, queue the lot in one go
             self._queue[tick + int(self._delays(1)[0])].append((receivers, records, senders, dist))
             return
         due_all = tick + self._delays(m)
-        if not self.reorder:
+        if not self.cfg.reorder:
             due_list = due_all.tolist()
             for n, link in enumerate(zip(senders.tolist(), receivers.tolist(), strict=True)):
                 due = max(due_list[n], self._last_due.get(link, due_list[n]))
@@ -161,13 +151,13 @@ class Channel:
             receivers, records, senders, dist = chunks[0]
         else:
             receivers, records, senders, dist = (np.concatenate([c[k] for c in chunks]) for k in range(4))
-        if self.collision_per_packet > 0.0 and len(receivers) > 1:
+        if self.cfg.collision_per_packet > 0.0 and len(receivers) > 1:
             keep = self._collide(receivers)
             receivers, records, senders, dist = receivers[keep], records[keep], senders[keep], dist[keep]
-        if self.rx_cap > 0 and len(receivers) > self.rx_cap:
+        if self.cfg.rx_cap > 0 and len(receivers) > self.cfg.rx_cap:
             keep = self._cap(receivers)
             receivers, records, senders, dist = receivers[keep], records[keep], senders[keep], dist[keep]
-        lost = self._lost(senders, receivers, None if self.loss_at_range is None else dist)
+        lost = self._lost(senders, receivers, None if self.cfg.loss_at_range is None else dist)
         n_lost = int(lost.sum())
         if n_lost:
             self.counters.dropped += n_lost
@@ -180,7 +170,7 @@ class Channel:
         _, inverse, counts = np.unique(receivers, return_inverse=True, return_counts=True)
         others = counts[inverse] - 1
         # (1 - q)^m by repeated products (accumulate multiplies in order), not the C library's pow
-        survive = np.cumprod(np.concatenate([[1.0], np.full(int(others.max()), 1.0 - self.collision_per_packet)]))
+        survive = np.cumprod(np.concatenate([[1.0], np.full(int(others.max()), 1.0 - self.cfg.collision_per_packet)]))
         lost = self.rng.uniforms(len(receivers)) >= survive[others]
         self.counters.collided_load += int(lost.sum())
         return ~lost
@@ -189,14 +179,14 @@ class Channel:
         """Which packets are kept: a random `rx_cap` of each receiver's, receivers taken in the order they first
         appear."""
         uniq, first, counts = np.unique(receivers, return_index=True, return_counts=True)
-        over = counts > self.rx_cap
+        over = counts > self.cfg.rx_cap
         if not over.any():
             return np.ones(len(receivers), dtype=bool)
         keep = np.ones(len(receivers), dtype=bool)
         for r in uniq[over][np.argsort(first[over], kind="stable")].tolist():
             idx = np.flatnonzero(receivers == r)
-            chosen = self.rng.subset(len(idx), self.rx_cap)
-            self.counters.collided += len(idx) - self.rx_cap
+            chosen = self.rng.subset(len(idx), self.cfg.rx_cap)
+            self.counters.collided += len(idx) - self.cfg.rx_cap
             keep[idx] = False
             keep[idx[chosen]] = True
         return keep

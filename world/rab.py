@@ -29,24 +29,22 @@ from world import kernels
 
 if TYPE_CHECKING:
     from world.draws import Draws
+    from world.scenario import RabSection
 
 MIN_RANGING_GAIN = kernels.MIN_RANGING_GAIN  # a receiver at the edge of its response gives no usable range (eq. 4)
 
 
 @dataclass(frozen=True, slots=True)
 class RabModel:
-    """Parameters of the board model."""
+    """The board model: the scenario's `[rab]` section on bodies of radius `body_radius_m` (eq. 2-4)."""
 
+    board: RabSection
     body_radius_m: float
-    receivers: int = 12
-    fov_deg: float = 30.0
-    bearing_noise_deg: float = 0.0
-    power_noise_sigma: float = 0.0
 
     @property
     def two_receivers(self) -> bool:
         """A response one receiver spacing wide: only the two receivers either side of a source see it."""
-        return self.fov_deg * self.receivers == 360.0 and self.receivers >= 3
+        return self.board.fov_deg * self.board.receivers == 360.0 and self.board.receivers >= 3
 
 
 def measure(
@@ -62,12 +60,13 @@ def measure(
     if m == 0:
         return np.empty(0), np.empty(0)
     pose, xy = np.ascontiguousarray(pose_rx, dtype=np.float64), np.ascontiguousarray(xy_tx, dtype=np.float64)
-    bearing_sigma = math.radians(model.bearing_noise_deg) if draws is not None else 0.0
-    power_sigma = model.power_noise_sigma if draws is not None else 0.0
-    r, fov = model.body_radius_m, math.radians(model.fov_deg)
+    bearing_sigma = math.radians(model.board.bearing_noise_deg) if draws is not None else 0.0
+    power_sigma = model.board.power_noise_sigma if draws is not None else 0.0
+    r, fov = model.body_radius_m, math.radians(model.board.fov_deg)
     if model.two_receivers and not general:
         z = draws.normals((m, 3)) if draws is not None else np.zeros((m, 3))
-        return kernels.board_two(pose, xy, r, model.receivers, fov, z, bearing_sigma, power_sigma)
-    z_power = draws.normals((m, model.receivers)) if draws is not None else np.zeros((m, model.receivers))
+        return kernels.board_two(pose, xy, r, model.board.receivers, fov, z, bearing_sigma, power_sigma)
+    n_rx = model.board.receivers
+    z_power = draws.normals((m, n_rx)) if draws is not None else np.zeros((m, n_rx))
     z_bearing = draws.normals(m) if draws is not None else np.zeros(m)
-    return kernels.board_general(pose, xy, r, model.receivers, fov, z_power, z_bearing, bearing_sigma, power_sigma)
+    return kernels.board_general(pose, xy, r, n_rx, fov, z_power, z_bearing, bearing_sigma, power_sigma)

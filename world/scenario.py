@@ -7,7 +7,7 @@ The default is `world/scenarios/paper.toml`, the paper's experiment; command-lin
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
@@ -18,25 +18,25 @@ from world.payload import PayloadBudget
 from world.real_board import load_range_table
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class RunSection:
-    robots: int = bounded(10, min=1, max=5000)
-    seed: int = bounded(0, min=0, max=0xFFFFFFFF)
-    duration_s: float = bounded(120.0, min=0.0, max=1e6)
-    dt: float = bounded(0.064, min=MIN_DT, max=MAX_DT, doc="the control period, s: the one owner of it")
+    robots: int = bounded(min=1, max=5000)
+    seed: int = bounded(min=0, max=0xFFFFFFFF)
+    duration_s: float = bounded(min=0.0, max=1e6)
+    dt: float = bounded(min=MIN_DT, max=MAX_DT, doc="the control period, s: the one owner of it")
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class PlatformSection:
     """The robot (docs/method.md, "The robot"): its body, its wheels and its board. Its body and wheels are sent
     to the robots in every Rx (eq. 12 and eq. 17-18 need them); the world alone uses the rest."""
 
-    body_radius_m: float = bounded(0.0185, min=0.005, max=MAX_PLATFORM_M, doc="r: bodies touch at 2r (eq. 12)")
-    wheel_base_m: float = bounded(0.0375, min=0.005, max=MAX_PLATFORM_M, doc="l, between the wheels (eq. 17-18)")
-    wheel_radius_m: float = bounded(0.0205, min=0.001, max=MAX_PLATFORM_M, doc="r_w (eq. 17-18)")
-    max_wheel_rpm: float = bounded(60.0, min=1.0, max=1e4, doc="each wheel's speed limit, rpm")
+    body_radius_m: float = bounded(min=0.005, max=MAX_PLATFORM_M, doc="r: bodies touch at 2r (eq. 12)")
+    wheel_base_m: float = bounded(min=0.005, max=MAX_PLATFORM_M, doc="l, between the wheels (eq. 17-18)")
+    wheel_radius_m: float = bounded(min=0.001, max=MAX_PLATFORM_M, doc="r_w (eq. 17-18)")
+    max_wheel_rpm: float = bounded(min=1.0, max=1e4, doc="each wheel's speed limit, rpm")
     board_range_m: float = bounded(
-        0.4, min=0.01, max=100.0, doc="R: the range-and-bearing board's range, and the distance that makes a group"
+        min=0.01, max=100.0, doc="R: the range-and-bearing board's range, and the distance that makes a group"
     )
 
     @property
@@ -50,7 +50,7 @@ class PlatformSection:
         return self.for_robots.rpm_per_mps
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class InitSection:
     square_m: float | None = bounded(
         None,
@@ -59,19 +59,19 @@ class InitSection:
         doc="robots start uniform in a square this wide (unset: the paper's density, 0.5 m for 10 robots, growing "
         "as the square root of the number of robots)",
     )
-    min_separation_m: float = bounded(0.045, min=0.0, max=1.0, doc="centre distance kept at start (> 2r)")
+    min_separation_m: float = bounded(min=0.0, max=1.0, doc="centre distance kept at start (> 2r)")
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class StimulusSection:
-    t_on: float = bounded(40.0, min=0.0)
-    t_off: float = bounded(60.0, min=0.0)
-    vectors: list[tuple[float, float]] = bounded([(5.0, 5.0), (5.0, -5.0)], doc="a^e per direction, world frame")
+    t_on: float = bounded(min=0.0)
+    t_off: float = bounded(min=0.0)
+    vectors: list[tuple[float, float]] = bounded(doc="a^e per direction, world frame")
     robots: str | list[int] = bounded(
-        "edge", doc="'edge' (the robot furthest along each direction at t_on) or one robot id per vector"
+        doc="'edge' (the robot furthest along each direction at t_on) or one robot id per vector"
     )
     frame: Literal["world", "flock"] = bounded(
-        "world", doc="world: vectors as given; flock: turned by the flock's mean heading at t_on (x = its heading)"
+        doc="world: vectors as given; flock: turned by the flock's mean heading at t_on (x = its heading)"
     )
 
     def __post_init__(self) -> None:
@@ -86,62 +86,58 @@ class StimulusSection:
                 raise ConfigError(f"stimulus.robots: ids repeat in {self.robots}")
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class RabSection:
     """The IR range-and-bearing board (eq. 2-6)."""
 
-    receivers: int = bounded(12, min=3, max=64)
-    fov_deg: float = bounded(30.0, min=5.0, max=180.0, doc="half-width of a receiver's triangular angular response")
-    bearing_noise_deg: float = bounded(2.0, min=0.0, max=180.0, doc="Gaussian noise added to eq. 2")
-    power_noise_sigma: float = bounded(0.05, min=0.0, max=3.0, doc="lognormal sigma of received power")
+    receivers: int = bounded(min=3, max=64)
+    fov_deg: float = bounded(min=5.0, max=180.0, doc="half-width of a receiver's triangular angular response")
+    bearing_noise_deg: float = bounded(min=0.0, max=180.0, doc="Gaussian noise added to eq. 2")
+    power_noise_sigma: float = bounded(min=0.0, max=3.0, doc="lognormal sigma of received power")
     range_model: Literal["analytic", "real_epuck"] = bounded(
-        "analytic",
         doc="analytic: eq. 4-6 on the receivers' powers; real_epuck: the real board's measured power per gap, "
         "turned back into a gap by its calibration curve (world/real_board.py)",
     )
     range_table: str = bounded(
-        "",
         doc="real_epuck: a TSV of gap_cm, mu, sigma ('': the packaged ARGoS e-puck fit); the gap is measured "
         "between the scenario's bodies (centre distance minus 2 platform.body_radius_m)",
     )
-    occlusion: bool = bounded(False, doc="a robot's body between two others blocks their packets (ARGoS's medium)")
+    occlusion: bool = bounded(doc="a robot's body between two others blocks their packets (ARGoS's medium)")
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class ChannelSection:
     """The radio channel between boards (models documented in `world/channel.py`)."""
 
-    model: Literal["bernoulli", "gilbert_elliott"] = bounded("bernoulli", doc="packet loss model")
-    loss: float = bounded(0.0, min=0.0, max=1.0, doc="bernoulli: loss probability per packet")
-    ge_p_gb: float = bounded(0.0, min=0.0, max=1.0, doc="gilbert_elliott: P(good -> bad) per packet on a link")
-    ge_p_bg: float = bounded(1.0, min=0.0, max=1.0, doc="gilbert_elliott: P(bad -> good) per packet on a link")
-    ge_loss_good: float = bounded(0.0, min=0.0, max=1.0, doc="gilbert_elliott: loss probability in the good state")
-    ge_loss_bad: float = bounded(1.0, min=0.0, max=1.0, doc="gilbert_elliott: loss probability in the bad state")
-    latency_ms: float = bounded(0.0, min=0.0, max=60000.0, doc="delay, rounded to whole ticks")
-    jitter_ms: float = bounded(0.0, min=0.0, max=60000.0, doc="scale of the jitter added to the delay")
-    jitter: Literal["normal", "exponential", "uniform"] = bounded("normal", doc="jitter distribution")
-    reorder: bool = bounded(True, doc="false: each link delivers in order (FIFO)")
-    rx_cap: int = bounded(0, min=0, max=100000, doc="packets a board decodes per tick; the excess collide (0: no cap)")
+    model: Literal["bernoulli", "gilbert_elliott"] = bounded(doc="packet loss model")
+    loss: float = bounded(min=0.0, max=1.0, doc="bernoulli: loss probability per packet")
+    ge_p_gb: float = bounded(min=0.0, max=1.0, doc="gilbert_elliott: P(good -> bad) per packet on a link")
+    ge_p_bg: float = bounded(min=0.0, max=1.0, doc="gilbert_elliott: P(bad -> good) per packet on a link")
+    ge_loss_good: float = bounded(min=0.0, max=1.0, doc="gilbert_elliott: loss probability in the good state")
+    ge_loss_bad: float = bounded(min=0.0, max=1.0, doc="gilbert_elliott: loss probability in the bad state")
+    latency_ms: float = bounded(min=0.0, max=60000.0, doc="delay, rounded to whole ticks")
+    jitter_ms: float = bounded(min=0.0, max=60000.0, doc="scale of the jitter added to the delay")
+    jitter: Literal["normal", "exponential", "uniform"] = bounded(doc="jitter distribution")
+    reorder: bool = bounded(doc="false: each link delivers in order (FIFO)")
+    rx_cap: int = bounded(min=0, max=100000, doc="packets a board decodes per tick; the excess collide (0: no cap)")
     range_spread: float = bounded(
-        0.0, min=0.0, max=0.9, doc="each sender's range is R (1 + spread U(-1, 1)): one-way links (0: symmetric R)"
+        min=0.0, max=0.9, doc="each sender's range is R (1 + spread U(-1, 1)): one-way links (0: symmetric R)"
     )
     loss_at_range: float | None = bounded(
         None, min=0.0, max=1.0, doc="bernoulli: loss grows with distance, p(d) = loss + (this - loss)(d / R)^k"
     )
-    loss_exponent: float = bounded(2.0, min=1e-3, max=100.0, doc="k of the distance-dependent loss (> 0)")
+    loss_exponent: float = bounded(min=1e-3, max=100.0, doc="k of the distance-dependent loss (> 0)")
     collision_per_packet: float = bounded(
-        0.0,
         min=0.0,
         max=1.0,
         doc="loss with load: a packet arriving with m others at a board in one tick survives with (1 - this)^m",
     )
     measure_at: Literal["send", "delivery"] = bounded(
-        "send",
         doc="a delayed packet's range and bearing measured when it was sent, or when it arrives (only its "
         "payload is old)",
     )
     payload_bytes: int = bounded(
-        0, min=0, max=1024, doc="the board's bytes a message: each field quantised, bearings in turn (0: no budget)"
+        min=0, max=1024, doc="the board's bytes a message: each field quantised, bearings in turn (0: no budget)"
     )
 
     def __post_init__(self) -> None:
@@ -159,38 +155,38 @@ class ChannelSection:
         return pi_b * self.ge_loss_bad + (1.0 - pi_b) * self.ge_loss_good
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class OdometrySection:
     """What a robot's wheel odometry tells it of its own motion (eq. 7 and the control filter read it)."""
 
     slip_sigma: float = bounded(
-        0.0, min=0.0, max=1.0, doc="each wheel's measured travel is the true one times 1 + N(0, this^2), each tick"
+        min=0.0, max=1.0, doc="each wheel's measured travel is the true one times 1 + N(0, this^2), each tick"
     )
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class LockstepSection:
-    reply_timeout_s: float = bounded(0.5, min=0.001, max=60.0, doc="wait this long for a robot's tick-k reply")
-    watchdog_ticks: int = bounded(3, min=0, max=1000, doc="keep the last command this many missed ticks, then stop")
-    join_timeout_s: float = bounded(60.0, min=0.1, max=3600.0, doc="wait this long for every robot to join")
+    reply_timeout_s: float = bounded(min=0.001, max=60.0, doc="wait this long for a robot's tick-k reply")
+    watchdog_ticks: int = bounded(min=0, max=1000, doc="keep the last command this many missed ticks, then stop")
+    join_timeout_s: float = bounded(min=0.1, max=3600.0, doc="wait this long for every robot to join")
 
 
 HISTORY_BYTES_PER_ROBOT_TICK = 48  # the world keeps pose (24), omega, group label and partner (8 each) per tick
 MAX_HISTORY_GB = 16
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class Scenario:
-    name: str = "custom"
-    description: str = ""
-    run: RunSection = field(default_factory=RunSection)
-    platform: PlatformSection = field(default_factory=PlatformSection)
-    init: InitSection = field(default_factory=InitSection)
-    stimulus: StimulusSection = field(default_factory=StimulusSection)
-    rab: RabSection = field(default_factory=RabSection)
-    channel: ChannelSection = field(default_factory=ChannelSection)
-    odometry: OdometrySection = field(default_factory=OdometrySection)
-    lockstep: LockstepSection = field(default_factory=LockstepSection)
+    name: str = bounded(doc="what the scenario is called in summaries and tables (a file's: its own, or its stem)")
+    description: str = bounded(doc="one line on what it is for")
+    run: RunSection
+    platform: PlatformSection
+    init: InitSection
+    stimulus: StimulusSection
+    rab: RabSection
+    channel: ChannelSection
+    odometry: OdometrySection
+    lockstep: LockstepSection
 
     def __post_init__(self) -> None:
         if isinstance(self.stimulus.robots, list):
@@ -256,7 +252,7 @@ def load_scenario(name_or_path: str | Path | None = None, overrides: dict[str, A
     """A scenario by name (`paper`, the default, or `real_board`) or a path to a scenario TOML file, with dotted
     overrides (`channel.loss`). A scenario may start from a named one (`base = "paper"`)."""
     where, data = named_or_file(str(name_or_path or "paper"), kind="scenario", package="world", folder="scenarios",
-                                names=SCENARIOS)  # fmt: skip
+                                names=SCENARIOS, complete="paper")  # fmt: skip
     named = [f"{k}.{f}" for k, table in data.items() if isinstance(table, dict) for f in table]
     for key in [*named, *(overrides or {})]:
         if key in REMOVED:

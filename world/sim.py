@@ -77,21 +77,9 @@ class World:
         self._rng_init, self._rng_rab, self._rng_chan, rng_links, self._rng_odo = (Draws(s) for s in seeds)
         self.pose = initial_poses(self.n, scenario.square_m, scenario.init.min_separation_m, self._rng_init)
         self.tick = 0
-        self.rab = RabModel(
-            body_radius_m=platform.body_radius_m,
-            receivers=scenario.rab.receivers,
-            fov_deg=scenario.rab.fov_deg,
-            bearing_noise_deg=scenario.rab.bearing_noise_deg,
-            power_noise_sigma=scenario.rab.power_noise_sigma,
-        )
+        self.rab = RabModel(scenario.rab, platform.body_radius_m)
         ch = scenario.channel
-        self.channel = Channel(
-            loss=ch.loss, latency_ms=ch.latency_ms, jitter_ms=ch.jitter_ms, dt=self.dt, rng=self._rng_chan,
-            model=ch.model, ge_p_gb=ch.ge_p_gb, ge_p_bg=ch.ge_p_bg, ge_loss_good=ch.ge_loss_good,
-            ge_loss_bad=ch.ge_loss_bad, jitter=ch.jitter, reorder=ch.reorder, rx_cap=ch.rx_cap,
-            loss_at_range=ch.loss_at_range, loss_exponent=ch.loss_exponent, range_m=platform.board_range_m,
-            collision_per_packet=ch.collision_per_packet,
-        )  # fmt: skip
+        self.channel = Channel(ch, dt=self.dt, range_m=platform.board_range_m, rng=self._rng_chan)
         rab = scenario.rab
         # the real board's table measures the gap between two of this scenario's bodies
         contact = 2.0 * platform.body_radius_m

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from bus_schema.messages import Payload, Rx, Tx
+from bus_schema.messages import Payload, Rx, Tx, View
 
 
 @dataclass(frozen=True, slots=True)
@@ -28,6 +28,9 @@ class StraightAhead:
 
     def step(self, rx: Rx) -> Tx:
         return Tx(self.robot_id, rx.tick, self.config.rpm, self.config.rpm, Payload())
+
+    def view(self, tick: int) -> View | None:
+        return None  # nothing of interest to record
 
 
 @dataclass(frozen=True, slots=True)

@@ -15,9 +15,10 @@ from world.sim import World
 DT = 0.064
 
 
-def channel(**kw) -> Channel:
-    base = dict(loss=0.0, latency_ms=0.0, jitter_ms=0.0, dt=DT, rng=Draws(7))
-    return Channel(**{**base, **kw})
+def channel(*, rng: Draws | None = None, range_m: float = 1.0, **fields) -> Channel:
+    """The paper's channel (no loss, no delay) with some of its `[channel]` fields changed."""
+    section = load_scenario(None, {f"channel.{k}": v for k, v in fields.items()}).channel
+    return Channel(section, dt=DT, range_m=range_m, rng=rng or Draws(7))
 
 
 def pump(ch: Channel, ticks: int, links: int = 20) -> list[list[tuple[int, int]]]:

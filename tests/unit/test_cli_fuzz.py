@@ -108,18 +108,18 @@ def _all_fields() -> set[str]:
     """Every field of a scenario and a preset, dotted (run.robots, pairing.c_star, controller.pairing.c_star),
     and its table alone (run, pairing)."""
     import dataclasses
+    import typing
 
     from agents.config import ControllerConfig
     from world.scenario import Scenario
 
     out = set()
     for cls, prefixes in ((Scenario, ("",)), (ControllerConfig, ("", "controller."))):
-        for table in dataclasses.fields(cls):
-            if dataclasses.is_dataclass(table.type) or isinstance(table.default_factory, type):
-                kind = table.default_factory if isinstance(table.default_factory, type) else table.type
+        for name, kind in typing.get_type_hints(cls).items():
+            if dataclasses.is_dataclass(kind):
                 for f in dataclasses.fields(kind):
-                    out |= {f"{pre}{table.name}.{f.name}" for pre in prefixes} | {table.name}
-            out.add(table.name)
+                    out |= {f"{pre}{name}.{f.name}" for pre in prefixes}
+            out.add(name)
     return out
 
 

@@ -66,6 +66,50 @@ def test_a_preset_file_can_start_from_a_named_preset_and_a_bad_base_is_named(tmp
         load_preset(str(mine))
 
 
+def _sections(cls):
+    import typing
+
+    for name, kind in typing.get_type_hints(cls).items():
+        yield name, kind
+        if dataclasses.is_dataclass(kind):
+            yield from ((f"{name}.{f}", k) for f, k in _sections(kind))
+
+
+@pytest.mark.parametrize("cls", ["agents.config:ControllerConfig", "world.scenario:Scenario"])
+def test_no_field_has_a_default_but_unset_so_the_paper_files_are_the_one_owner_of_every_value(cls):
+    import importlib
+    import typing
+
+    module, _, name = cls.partition(":")
+    top = getattr(importlib.import_module(module), name)
+    kinds = [top] + [k for _, k in _sections(top) if dataclasses.is_dataclass(k)]
+    defaults = [f"{k.__name__}.{f.name} = {f.default!r}" for k in kinds for f in dataclasses.fields(k)
+                if f.default_factory is not dataclasses.MISSING
+                or f.default not in (dataclasses.MISSING, None)]  # fmt: skip
+    assert defaults == []
+    unset_ok = [f"{k.__name__}.{f.name}" for k in kinds for f in dataclasses.fields(k) if f.default is None
+                and type(None) not in typing.get_args(typing.get_type_hints(k)[f.name])]  # fmt: skip
+    assert unset_ok == []  # only a field that may be None ("unset") defaults to it
+
+
+def test_a_file_without_a_base_lays_over_the_paper_and_is_named_after_itself(tmp_path):
+    mine = tmp_path / "slow.toml"
+    mine.write_text("[motion]\nv_max = 0.02\n")
+    cfg, paper = load_preset(str(mine)), load_preset("paper")
+    assert cfg.name == "slow" and cfg.motion.v_max == 0.02 and cfg.pairing == paper.pairing
+    (tmp_path / "s.toml").write_text("[run]\nrobots = 4\n")
+    sc = load_scenario(tmp_path / "s.toml")
+    assert sc.name == "s" and sc.run.robots == 4 and sc.channel == load_scenario("paper").channel
+
+
+def test_a_missing_field_is_an_error_naming_it(tmp_path):
+    from support.typed_toml import from_dict
+
+    with pytest.raises(ConfigError, match=r"missing field\(s\) \['motion\.k_w'\]"):
+        from_dict(ControllerConfig, load_preset("paper").to_dict() | {"motion": {"v_max": 0.01, "w_max": 6.0,
+                                                                              "control_filter": 1.0}})  # fmt: skip
+
+
 def test_more_robots_keep_the_papers_density_unless_the_scenario_sets_a_square():
     from world.scenario import paper_square
     from world.sim import World

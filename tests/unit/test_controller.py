@@ -4,6 +4,7 @@ step, and the plug-in interface."""
 from __future__ import annotations
 
 import math
+import sys
 
 import pytest
 
@@ -219,6 +220,35 @@ def test_a_controller_is_named_by_module_and_class_or_a_short_name_and_bad_names
                       ("agents.controller:Nope", "has no Nope"), ("agents.config:Weights", "lacks")):  # fmt: skip
         with pytest.raises(ConfigError, match=why):
             controller_class(spec)
+
+
+def test_the_check_is_the_protocol_member_by_member(monkeypatch):
+    import dataclasses
+    import types
+
+    from agents.interface import MEMBERS, SwarmController
+
+    assert set(MEMBERS) == {"Config", "__init__", "reset", "step", "view"}
+    assert all(hasattr(SwarmController, m) or m in SwarmController.__annotations__ for m in MEMBERS)
+
+    @dataclasses.dataclass(frozen=True)
+    class Cfg:
+        name: str = "x"
+
+    def make(**members):
+        body = {"Config": Cfg, "__init__": lambda self, robot_id, config: None, "reset": lambda self: None,
+                "step": lambda self, rx: None, "view": lambda self, tick: None} | members  # fmt: skip
+        module = types.ModuleType("fake_controllers")
+        module.C = type("C", (), {k: v for k, v in body.items() if v is not None})
+        monkeypatch.setitem(sys.modules, "fake_controllers", module)
+        return "fake_controllers:C"
+
+    controller_class(make())  # meets it
+    for members, why in (({"view": None}, "lacks view"), ({"Config": dict}, "Config is not a dataclass"),
+                         ({"step": 3}, "C.step is not a method"),
+                         ({"__init__": lambda self: None}, r"C\(robot_id, config\) is not how")):  # fmt: skip
+        with pytest.raises(ConfigError, match=why):
+            controller_class(make(**members))
 
 
 def test_options_removed_from_presets_are_refused_with_where_to_read_about_them(tmp_path):

@@ -16,6 +16,13 @@ EPUCK = load_scenario(None).platform  # the paper's robot (Table 1), as the defa
 R = EPUCK.body_radius_m
 
 
+def board(body_radius_m: float = R, **fields) -> RabModel:
+    """The paper's board without noise (unless given), some of its `[rab]` fields changed."""
+    noise_free = {"bearing_noise_deg": 0.0, "power_noise_sigma": 0.0}
+    section = load_scenario(None, {f"rab.{k}": v for k, v in (noise_free | fields).items()}).rab
+    return RabModel(section, body_radius_m)
+
+
 def true_range_bearing(pose_rx: np.ndarray, xy_tx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Exact centre distance and body-frame bearing."""
     delta = xy_tx - pose_rx[:, :2]
@@ -45,14 +52,14 @@ def errors(model: RabModel, d: float, rng=None) -> tuple[np.ndarray, np.ndarray]
 )
 def test_noise_free_board_is_accurate_over_a_grid_of_poses(d, max_bearing_deg, max_range_mm):
     """Without noise the eq. 2 / eq. 4-6 decoder inverts the board model; errors are near-field only."""
-    eb, er = errors(RabModel(body_radius_m=R), d)
+    eb, er = errors(board(body_radius_m=R), d)
     assert np.all(np.isfinite(er))
     assert math.degrees(eb.max()) < max_bearing_deg
     assert np.abs(er).max() * 1000 < max_range_mm
 
 
 def test_bearing_noise_has_the_configured_spread():
-    model = RabModel(body_radius_m=R, bearing_noise_deg=5.0)
+    model = board(body_radius_m=R, bearing_noise_deg=5.0)
     pose, xy = grid(0.2)
     _, brg = measure(model, pose, xy, Draws(0))
     _, tb = true_range_bearing(pose, xy)
@@ -62,7 +69,7 @@ def test_bearing_noise_has_the_configured_spread():
 
 
 def test_power_noise_makes_range_error_grow_with_distance():
-    model = RabModel(body_radius_m=R, power_noise_sigma=0.2)
+    model = board(body_radius_m=R, power_noise_sigma=0.2)
     spread = []
     for d in (0.08, 0.2, 0.4):
         _, er = errors(model, d, Draws(1))
@@ -73,7 +80,7 @@ def test_power_noise_makes_range_error_grow_with_distance():
 
 
 def test_the_two_strongest_receivers_bracket_the_source():
-    model = RabModel(body_radius_m=R)
+    model = board(body_radius_m=R)
     pose = np.array([[0.0, 0.0, 0.0]])
     for deg in (0.0, 10.0, 15.0, 29.0, 100.0, -170.0):
         b = math.radians(deg)
@@ -94,7 +101,7 @@ def _random_geometry(seed: int, m: int | None = None) -> tuple[np.ndarray, np.nd
 
 @pytest.mark.parametrize("seed", range(20))
 def test_the_two_receiver_fast_path_gives_the_general_models_noise_free_numbers_to_the_last_bit(seed):
-    model = RabModel(body_radius_m=EPUCK.body_radius_m, bearing_noise_deg=2.0, power_noise_sigma=0.05)
+    model = board(body_radius_m=EPUCK.body_radius_m, bearing_noise_deg=2.0, power_noise_sigma=0.05)
     pose, xy = _random_geometry(seed)
     general = measure(model, pose, xy, None, general=True)
     fast = measure(model, pose, xy, None)
@@ -102,7 +109,7 @@ def test_the_two_receiver_fast_path_gives_the_general_models_noise_free_numbers_
 
 
 def test_the_fast_paths_noise_has_the_general_models_distribution():
-    model = RabModel(body_radius_m=EPUCK.body_radius_m, bearing_noise_deg=2.0, power_noise_sigma=0.3)
+    model = board(body_radius_m=EPUCK.body_radius_m, bearing_noise_deg=2.0, power_noise_sigma=0.3)
     pose, xy = _random_geometry(7, m=10)
     pose, xy = np.repeat(pose[3:4], 40_000, axis=0), np.repeat(xy[3:4], 40_000, axis=0)  # one geometry, many draws
     general = measure(model, pose, xy, Draws(1), general=True)
@@ -112,6 +119,6 @@ def test_the_fast_paths_noise_has_the_general_models_distribution():
 
 
 def test_a_wider_response_than_one_spacing_is_modelled_by_every_receiver():
-    wide = RabModel(body_radius_m=R, fov_deg=45.0)
+    wide = board(body_radius_m=R, fov_deg=45.0)
     eb, er = errors(wide, 0.2)
     assert math.degrees(eb.max()) < 15.0 and np.all(np.isfinite(er))

@@ -88,9 +88,9 @@ def test_occlusion_removes_packets_in_a_packed_flock():
     assert 0 < n_hidden < n_open
 
 
-def _channel(**kw):
-    base = dict(loss=0.0, latency_ms=0.0, jitter_ms=0.0, dt=0.064, rng=Draws(5), range_m=0.4)
-    return Channel(**(base | kw))
+def _channel(**fields):
+    section = load_scenario(None, {f"channel.{k}": v for k, v in fields.items()}).channel
+    return Channel(section, dt=0.064, range_m=0.4, rng=Draws(5))
 
 
 def test_loss_grows_with_distance_as_p0_plus_growth_times_d_over_r_to_the_k():
