@@ -177,7 +177,8 @@ def build_summary(
     sim_s = k * world.dt
     wall = max(outcome.wall_s, 1e-9)
     comms = world.channel.counters.as_dict(in_flight=world.channel.in_flight)
-    return RunSummary.from_dict({
+    # as the file has it (lists, not tuples; string keys): the record in memory is the one read back
+    return RunSummary.from_dict(json.loads(json.dumps({
         "schema": SUMMARY_SCHEMA,
         "bus_schema_version": SCHEMA_VERSION,
         "completed": outcome.completed,
@@ -234,7 +235,7 @@ def build_summary(
             "recording": "run.rrd" if info.record else None,
         },
         "sweep_cell": info.sweep_cell,
-    })  # fmt: skip
+    })))  # fmt: skip
 
 
 def write_outputs(out_dir: Path, world: World, summary: RunSummary, *, trajectory: bool = True) -> None:
