@@ -121,7 +121,7 @@ RUN_DEFAULTS: dict[str, Any] = dict(
     scenario=None, preset=DEFAULT_PRESET, controller=DEFAULT_CONTROLLER, robots=None, seed=None, duration=None,
     loss=None, latency_ms=None, jitter_ms=None, set=None, out=None, record=True, robot_view="auto", transport="zenoh",
     mode="lockstep", tls=None, insecure=False, progress=False, spawn_agents=True, listen=None, connect=None,
-    run_id=None, zenoh_config=None, credentials_dir=None, from_summary=None,
+    run_id=None, zenoh_config=None, credentials_dir=None, from_summary=None, dask=None,
 )  # fmt: skip
 
 
@@ -165,12 +165,13 @@ def run(*, scenario: str | Path | None = None, preset: str = DEFAULT_PRESET, con
         mode: str = "lockstep", tls: str | Path | None = None, insecure: bool = False, progress: bool = False,
         spawn_agents: bool = True, listen: str | None = None, connect: str | None = None, run_id: str | None = None,
         zenoh_config: str | None = None, credentials_dir: str | Path | None = None,
-        from_summary: str | Path | None = None) -> Run:  # fmt: skip
+        from_summary: str | Path | None = None, dask: str | None = None) -> Run:  # fmt: skip
     """Stage one run (`swarmsplit run`; with spawn_agents=False, `swarmsplit world`): the world here, the robots
     as OS processes on a zenoh bus (transport="zenoh") or in this process ("inproc"). Returns the finished run,
     whose summary.json, trajectory.npz and run.rrd are in `out`. A run that fails or is interrupted returns too,
     with its exit code and the reason; bad input raises ConfigError. `from_summary`: run a summary.json's run
-    again as it was (its scenario and preset), in `out` or beside it."""
+    again as it was (its scenario and preset), in `out` or beside it. `dask`: the robot processes on the
+    workers of the Dask cluster at that address (tools/experiment/placement.py)."""
     from tools.experiment.launch import RunRequest
     from tools.experiment.launch import run as launch
 
@@ -183,7 +184,7 @@ def run(*, scenario: str | Path | None = None, preset: str = DEFAULT_PRESET, con
                                credentials_dir=Path(kw["credentials_dir"]) if kw["credentials_dir"] else None,
                                listen=kw["listen"], connect=kw["connect"], run_id=kw["run_id"],
                                zenoh_config=kw["zenoh_config"], tls_dir=Path(kw["tls"]) if kw["tls"] else None,
-                               robot_view=kw["robot_view"]))  # fmt: skip
+                               robot_view=kw["robot_view"], dask=kw["dask"]))  # fmt: skip
     return Run(plan.out, result.summary, int(result.exit_code), result.message, plan.warnings)
 
 
@@ -192,7 +193,7 @@ def check_run(*, scenario: str | Path | None = None, preset: str = DEFAULT_PRESE
               loss: float | None = None, latency_ms: float | None = None, jitter_ms: float | None = None,
               set: Mapping[str, Any] | None = None, out: str | Path | None = None, transport: str = "zenoh",
               tls: str | Path | None = None, listen: str | None = None, connect: str | None = None,
-              zenoh_config: str | None = None, **_ignored: Any) -> Scenario:  # fmt: skip
+              zenoh_config: str | None = None, dask: str | None = None, **_ignored: Any) -> Scenario:  # fmt: skip
     """What `run(...)` would check before it starts anything (`swarmsplit --check run`): the preset builds a
     controller, the robots can be placed, the output directory can be made, the bus configuration loads.
     Returns the scenario; ConfigError naming what is wrong."""
@@ -212,6 +213,12 @@ def check_run(*, scenario: str | Path | None = None, preset: str = DEFAULT_PRESE
                     tls_dir=tls)  # fmt: skip
     elif transport != "inproc":
         raise ConfigError(f"--transport: {transport!r} is not one of zenoh, inproc")
+    if dask is not None:
+        if transport != "zenoh":
+            raise ConfigError("--dask places the robot processes on a cluster: it needs --transport zenoh")
+        from tools.experiment.placement import DaskRobots
+
+        DaskRobots(dask).client.close()  # the scheduler answers and has workers
     return sc
 
 

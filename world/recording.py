@@ -43,8 +43,14 @@ from world.sim import World
 APP_ID = "swarmsplit"
 FLUSH_EVERY = 128  # ticks buffered before one columnar send: every send costs its schema again (about 1.3 kB)
 FLUSH_WALL_S = 1.0  # ... or this much wall time, whichever comes first
-TRAIL_EVERY = 4  # trail sample every this many ticks
+TRAIL_EVERY = 4  # trail sample every this many recorded frames
 ROBOT_VIEW_AUTO_MAX = 20  # the robots' view is on by default up to this many robots
+# level of detail by swarm size (docs/recording.md): what a viewer can draw, not what the world computes
+ROBOTS_PER_FRAME = 100  # above this many robots, a frame every ceil(N / 100) ticks: about as many robot-frames
+SERIES_ROBOTS_MAX = 50  # a line per robot in Fig. 5-6 for at most this many robots, spread over the ids
+# the rerun 2D view draws y down (an image's convention); the world and the figures have it up: every spatial
+# entity lives under a frame that flips y, so a robot turning counter-clockwise is drawn turning so
+Y_UP = rr.Transform3D(mat3x3=[[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0]])
 TERM_COLORS = np.array([[31, 119, 180], [44, 160, 44], [214, 39, 40], [220, 20, 60], [0, 0, 0]], dtype=np.uint8)
 
 PALETTE = np.array(
@@ -80,10 +86,19 @@ def series_view(name: str, origin: str) -> rrb.TimeSeriesView:
 
 
 def trajectories_view(name: str, origin: str = "world") -> rrb.Spatial2DView:
-    """The world view with the trails drawn from the start up to the time cursor."""
-    return rrb.Spatial2DView(
-        name=name, origin=origin, overrides={f"{origin}/trails": rrb.VisibleTimeRanges([_ALL_SO_FAR])}
-    )
+    """The world view with the trails drawn from the start up to the time cursor, y up (the view's space is the
+    parent of `origin`, so that the frame's flip `Y_UP` applies)."""
+    parent = "/" + origin.rpartition("/")[0]
+    return rrb.Spatial2DView(name=name, origin=parent, contents=[f"+ /{origin}/**"],
+                             overrides={f"{origin}/trails": rrb.VisibleTimeRanges([_ALL_SO_FAR])})  # fmt: skip
+
+
+def level_of_detail(robots: int) -> tuple[int, np.ndarray]:
+    """Record a frame of the swarm every this many ticks, and the robots whose headings and angular velocities
+    get a line (docs/recording.md): the recording grows with what a viewer can draw."""
+    every = max(1, -(-robots // ROBOTS_PER_FRAME))
+    lines = np.unique(np.linspace(0, robots - 1, min(robots, SERIES_ROBOTS_MAX)).round().astype(np.int64))
+    return every, lines
 
 
 def blueprint(*, robot_view: bool = False, prefix: str = "") -> rrb.Blueprint:
@@ -182,18 +197,23 @@ class Recorder:
             self.rec = _Prefixed(stream, prefix) if prefix else stream
         self.n = world.n
         self.robot_view = robot_view
+        self.every, self.lines = level_of_detail(self.n)
+        self._frames = 0  # frames recorded so far (a trail point every TRAIL_EVERY of them)
         robot_colors = PALETTE[np.arange(self.n) % len(PALETTE)]
-        names = [f"robot {i}" for i in range(self.n)]
+        names = [f"robot {i}" for i in self.lines.tolist()]
         rec = self.rec
         ids = [str(i) for i in range(self.n)]
+        rec.log("world", Y_UP, static=True)
+        if robot_view:
+            rec.log("view/world", Y_UP, static=True)
         rec.log("world/robots", rr.Points2D.from_fields(radii=world.platform.body_radius_m, labels=ids), static=True)
         rec.log("world/trails", rr.Points2D.from_fields(radii=0.0015, colors=robot_colors), static=True)
         rec.log("world/pairing", rr.Arrows2D.from_fields(colors=[[255, 215, 0]], radii=0.002), static=True)
         rec.log("world/stimulus", rr.Arrows2D.from_fields(colors=[[220, 20, 60]]), static=True)
         for kind in ("heading", "omega"):
-            rec.log(f"series/{kind}", rr.SeriesLines(colors=robot_colors, names=names), static=True)
+            rec.log(f"series/{kind}", rr.SeriesLines(colors=robot_colors[self.lines], names=names), static=True)
         self._reset_buffers()
-        self._last_heading = world.pose[:, 2].copy()
+        self._last_heading = world.pose[self.lines, 2].copy()
         self._views: list[View] = []
         self._styled: set[int] = set()  # robots whose view entities have their static style logged
         self.log(world)
@@ -213,7 +233,11 @@ class Recorder:
         self._scalars: dict[str, list[float]] = {}
 
     def log(self, world: World) -> None:
-        """Buffer the world's current tick; send every FLUSH_EVERY ticks or FLUSH_WALL_S."""
+        """Buffer the world's current tick (every `every` ticks, and the last); send every FLUSH_EVERY frames or
+        FLUSH_WALL_S."""
+        if world.tick % self.every and not world.done:
+            return
+        self._frames += 1
         xy, th = world.pose[:, :2].copy(), world.pose[:, 2].copy()
         labels = world.labels()
         self._t.append(world.t)
@@ -228,13 +252,15 @@ class Recorder:
             self._stim.append((xy[world.stimulated], 0.1 * vec / np.linalg.norm(vec, axis=1, keepdims=True)))
         else:
             self._stim.append((np.empty((0, 2)), np.empty((0, 2))))
-        if world.tick % TRAIL_EVERY == 0:
+        if (self._frames - 1) % TRAIL_EVERY == 0:
             self._trail_t.append(world.t)
             self._trail.append(xy)
         # a wrapped heading that jumps across +-pi is logged as NaN: a gap in the line, not a vertical stroke
-        self._heading.append(np.where(np.abs(th - self._last_heading) > np.pi, np.nan, th))
-        self._last_heading = th
-        self._omega.append(world.history_omega[world.tick - 1] if world.tick else np.zeros(self.n))
+        th_lines = th[self.lines]
+        self._heading.append(np.where(np.abs(th_lines - self._last_heading) > np.pi, np.nan, th_lines))
+        self._last_heading = th_lines
+        omega = world.history_omega[world.tick - 1] if world.tick else np.zeros(self.n)
+        self._omega.append(omega[self.lines])
         c = world.channel.counters
         for key, value in (("flock/polarization", world.polarization()), ("flock/groups", len(set(labels.tolist()))),
                            ("comms/sent", c.sent), ("comms/dropped", c.dropped),
@@ -277,7 +303,7 @@ class Recorder:
             send("world/trails", indexes=[trail_times], columns=trail.partition([n] * len(self._trail)))
         for kind, rows in (("heading", self._heading), ("omega", self._omega)):
             scalars = rr.Scalars.columns(scalars=np.concatenate(rows))
-            send(f"series/{kind}", indexes=[times], columns=scalars.partition([n] * k))
+            send(f"series/{kind}", indexes=[times], columns=scalars.partition([len(self.lines)] * k))
         for key, values in self._scalars.items():
             send(f"series/{key}", indexes=[times], columns=rr.Scalars.columns(scalars=np.asarray(values)))
         self._reset_buffers()

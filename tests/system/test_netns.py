@@ -75,3 +75,30 @@ def test_robots_on_another_host_exit_within_3_s_when_the_world_is_killed(two_hos
         assert not pid_alive(agents.pid)
     finally:
         _stop(world, agents)
+
+
+def test_robots_placed_on_a_dask_worker_on_the_other_host_complete_a_run(hosts, tmp_path):
+    pytest.importorskip("dask.distributed")
+    scheduler = f"tcp://{hosts.agent_ip}:8786"
+    sched = in_ns(hosts.agent_ns, "--host", hosts.agent_ip, "--port", "8786", "--no-dashboard",
+                  module="distributed.cli.dask_scheduler", log=subprocess.DEVNULL)  # fmt: skip
+    worker = in_ns(hosts.agent_ns, scheduler, "--nworkers", "1", "--nthreads", "1", "--no-dashboard",
+                   "--host", hosts.agent_ip, module="distributed.cli.dask_worker", log=subprocess.DEVNULL)  # fmt: skip
+    out = tmp_path / "run"
+    try:
+        world = None
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:  # the scheduler and its worker take a few seconds to come up
+            check = in_ns(hosts.world_ns, "--check", "run", "--dask", scheduler, "--robots", "3")
+            if check.wait(timeout=60) == 0:
+                break
+            time.sleep(1.0)
+        world = in_ns(hosts.world_ns, "run", "--dask", scheduler, "--listen", f"tcp/{hosts.world_ip}:7447",
+                      "--robots", "3", "--duration", "3", "--out", str(out), "--quiet", "--no-record")  # fmt: skip
+        world.wait(timeout=120)
+        assert world.returncode == 0, world.stderr.read().decode()[-3000:]
+    finally:
+        _stop(*[p for p in (world, worker, sched) if p is not None])
+    s = json.loads((out / "summary.json").read_text())
+    assert s["completed"] and s["missed_commands"] == 0
+    assert {a["worker"].split("//")[1].split(":")[0] for a in s["agents"]} == {hosts.agent_ip}

@@ -50,18 +50,56 @@ def test_view_screenshot_shows_the_three_paper_panels_of_a_recorded_run(cli, rec
     assert leftovers == [], "the web viewer it served was left running"
 
 
-def test_a_200_robot_recording_opens_in_the_web_viewer_and_answers_a_click_on_its_timeline(tmp_path: Path):
+def _two_robots(path: Path, upper: tuple[float, float], lower: tuple[float, float]) -> Path:
+    """A recording of one frame: robot 0 (blue) at `upper`, robot 1 (orange) at `lower`, both heading +x."""
+    from world.recording import Recorder
+    from world.scenario import load_scenario
+    from world.sim import World
+
+    world = World(load_scenario(None, {"run.robots": 2, "run.duration_s": 1.0}))
+    world.pose[:] = [[upper[0], upper[1], 0.0], [lower[0], lower[1], 0.0]]
+    world.history_labels[0] = [0, 1]  # two groups: robot 0 in the first colour, robot 1 in the second
+    Recorder(path, run_id="orientation", world=world).close(world)
+    return path
+
+
+def test_the_viewer_draws_y_up_as_the_figures_do(tmp_path: Path):
+    require(find_chromium() is not None, "Debian's chromium is not installed (apt-get install chromium)")
+    require(importlib.util.find_spec("playwright") is not None, "the playwright package is not installed")
+    from tools.review.viewer import has_colour, screenshot, serve_web
+    from world.recording import PALETTE
+
+    rrd = _two_robots(tmp_path / "two.rrd", upper=(0.0, 0.3), lower=(0.0, -0.3))
+    png = tmp_path / "two.png"
+
+    def panel(im: np.ndarray) -> np.ndarray:  # the trajectories' panel, below the viewer's own header
+        return im[int(0.08 * im.shape[0]) :, : im.shape[1] // 2, :3]
+
+    with serve_web(rrd) as viewer:
+        drawn = lambda im: has_colour(panel(im), PALETTE[0]) and has_colour(panel(im), PALETTE[1])  # noqa: E731
+        _title, image = screenshot(viewer.url, png, ready=drawn, timeout_s=120.0, settle=True)
+    left = panel(image).astype(int)
+    rows = {}
+    for rid in (0, 1):
+        hit = np.all(np.abs(left - PALETTE[rid].astype(int)) <= 30, axis=-1)
+        assert hit.sum() >= 20, f"robot {rid} is not drawn; see {png}"
+        rows[rid] = float(np.nonzero(hit)[0].mean())
+    assert rows[0] < rows[1], f"the robot at +y is drawn below the one at -y (rows {rows}); see {png}"
+
+
+def test_a_1000_robot_recording_opens_in_the_web_viewer_and_answers_a_click(tmp_path: Path):
     require(find_chromium() is not None, "Debian's chromium is not installed (apt-get install chromium)")
     require(importlib.util.find_spec("playwright") is not None, "the playwright package is not installed")
     from tools.experiment.launch import RunRequest, run
     from tools.review.viewer import time_viewer
     from world.scenario import load_scenario
 
-    out = tmp_path / "large"
-    scenario = load_scenario(None, {"run.robots": 200, "run.duration_s": 4.0, "stimulus.t_on": 2.0})
+    out = tmp_path / "n1000"
+    scenario = load_scenario(None, {"run.robots": 1000, "run.duration_s": 3.0, "stimulus.t_on": 1.0,
+                                    "stimulus.t_off": 2.0})  # fmt: skip
     assert run(RunRequest(scenario, "calibrated", out, transport="inproc", progress=False)).exit_code == 0
-    timing = time_viewer(out / "run.rrd", tmp_path / "large.png", timeout_s=150.0)
-    assert timing.loaded_s is not None, f"the viewer did not draw the recording; see {tmp_path / 'large.png'}"
+    timing = time_viewer(out / "run.rrd", tmp_path / "n1000.png", timeout_s=150.0)
+    assert timing.loaded_s is not None, f"the viewer did not draw the recording; see {tmp_path / 'n1000.png'}"
     assert timing.click_s is not None, "a click on the timeline did not redraw the viewer: it is not interactive"
 
 

@@ -61,6 +61,61 @@ def test_no_module_imports_across_its_layer(package):
     assert bad == []
 
 
+# tools/ as rooms (docs/architecture.md): which room may not import which, by module path
+ROOMS = ("experiment", "studies", "bench", "netlab", "review", "api", "cli")
+ROOM_FORBIDDEN = {
+    "experiment": {"studies", "bench", "netlab", "review", "api", "cli"},
+    "studies": {"bench", "netlab", "review", "api", "cli"},
+    "bench": {"api", "cli"},
+    "netlab": {"experiment", "studies", "bench", "review", "api", "cli"},
+    "review": {"studies", "bench", "netlab", "api", "cli"},
+    "api": {"cli"},
+    "cli": {"experiment", "studies", "bench", "netlab", "review"},  # through the API
+}
+# what the command line takes from a room directly, and why
+CLI_DIRECT = {
+    "tools/cli/bench.py": {"bench"},  # the reports' text and their file (tools/bench/*: format_*, save)
+    "tools/cli/misc.py": {"netlab"},  # `swarmsplit netproxy` is the proxy's own parser and loop
+    "tools/cli/studies.py": {"studies"},  # the --set grid's syntax, to count the runs it names
+}
+
+
+def room_of(path: Path) -> str | None:
+    rel = path.relative_to(ROOT / "tools").parts
+    room = rel[0].removesuffix(".py")
+    return room if room in ROOMS else None
+
+
+def rooms_imported(path: Path) -> set[str]:
+    """The rooms of tools/ that `path` imports, anywhere in it."""
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        names = []
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names = [node.module] + ([f"{node.module}.{a.name}" for a in node.names] if node.module == "tools" else [])
+        for name in names:
+            parts = name.split(".")
+            if parts[0] == "tools" and len(parts) > 1 and parts[1] in ROOMS:
+                out.add(parts[1])
+    return out
+
+
+def test_every_module_of_tools_is_in_a_room_and_no_room_imports_across_its_walls():
+    bad, homeless = [], []
+    for path in sources("tools"):
+        rel = path.relative_to(ROOT).as_posix()
+        room = room_of(path)
+        if room is None:
+            if path.name != "__init__.py" or path.parent != ROOT / "tools":
+                homeless.append(rel)
+            continue
+        forbidden = ROOM_FORBIDDEN[room] - CLI_DIRECT.get(rel, set())
+        bad += [f"{rel} imports tools.{r}" for r in sorted(rooms_imported(path) & forbidden)]
+    assert homeless == [] and bad == []
+
+
 def test_the_checker_sees_an_import_hidden_in_a_function(tmp_path):
     sneaky = tmp_path / "m.py"
     sneaky.write_text("def f():\n    from world.sim import World\n    import rerun as rr\n")

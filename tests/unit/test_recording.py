@@ -57,6 +57,20 @@ def test_the_robots_view_records_each_robots_neighbours_leader_terms_c_and_leade
     assert not any(n.startswith("/view") for n in _entities(off / "run.rrd"))
 
 
+def test_a_large_swarm_is_recorded_at_a_level_of_detail_a_viewer_can_draw(tmp_path):
+    from world.recording import ROBOTS_PER_FRAME, SERIES_ROBOTS_MAX, level_of_detail
+
+    assert level_of_detail(10)[0] == 1 and level_of_detail(ROBOTS_PER_FRAME)[0] == 1
+    every, lines = level_of_detail(1000)
+    assert every == 10 and len(lines) == SERIES_ROBOTS_MAX and lines[0] == 0 and lines[-1] == 999
+    assert list(level_of_detail(7)[1]) == list(range(7))
+    # 400 robots a frame every 4 ticks: about the bytes of 100 robots every tick, not 4 times them
+    small = _record(tmp_path, "n100", **{"run.robots": 100, "run.duration_s": 3.0})
+    large = _record(tmp_path, "n400", **{"run.robots": 400, "run.duration_s": 3.0})
+    ratio = (large / "run.rrd").stat().st_size / (small / "run.rrd").stat().st_size
+    assert ratio < 2.0, ratio
+
+
 def test_several_runs_replay_side_by_side_in_one_recording(tmp_path):
     from tools.review.compare import compare_recording
 

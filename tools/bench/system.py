@@ -27,9 +27,10 @@ from agents.interface import controller_factory
 from agents.process import Agent, agent_id, spawn_agent
 from bus_schema.keys import Keys
 from bus_schema.messages import Payload, Tx
+from support.processes import stop
 from support.progress import progress as show_progress
 from support.typed_toml import output_dir
-from tools.experiment.launch import stop_processes
+from tools.experiment.placement import AGENT_EXIT_GRACE_S
 from world.links import InprocLink, LinkStats
 from world.loop import Lockstep, PhaseTimes
 from world.loop import run as run_world
@@ -155,7 +156,7 @@ def bench_one(n: int, *, ticks: int, warmup: int, preset: str, floor_sizes: tupl
             world_rss = _hwm_mb()
             wb.link.announce_end("bench done")
     finally:
-        stop_processes(procs)
+        stop(procs, grace_s=AGENT_EXIT_GRACE_S)
         wb.close()
     (w0, c0, a0, m0), (w1, c1, a1, m1) = marks["start"], marks["end"]
     wall = w1 - w0

@@ -115,5 +115,5 @@ def run_keywords(args: argparse.Namespace) -> dict[str, Any]:
         "tls": getattr(args, "tls", None), "insecure": getattr(args, "insecure", False),
         "progress": not args.quiet, "listen": getattr(args, "listen", None), "connect": getattr(args, "connect", None),
         "run_id": getattr(args, "run_id", None), "zenoh_config": getattr(args, "zenoh_config", None),
-        "credentials_dir": getattr(args, "credentials_dir", None),
+        "credentials_dir": getattr(args, "credentials_dir", None), "dask": getattr(args, "dask", None),
     }  # fmt: skip

@@ -38,6 +38,13 @@ def add(sub: Any) -> None:
     p.add_argument("--insecure", action="store_true",
                    help="no per-robot credentials or access control on the bus (default: both on)")  # fmt: skip
     add_tls_arg(p)
+    p.add_argument("--listen", metavar="ENDPOINT",
+                   help="the world's zenoh endpoint (default: a free port on 127.0.0.1); with --dask on other hosts, "
+                   "an address of this host they reach, e.g. tcp/192.0.2.10:7447")  # fmt: skip
+    p.add_argument("--dask", metavar="ADDRESS",
+                   help="start the robot processes on the workers of the Dask cluster at ADDRESS (tcp://HOST:8786), "
+                   "each worker given only its robots' credentials; the world's --listen endpoint must be reachable "
+                   "from the workers (pip install -e \".[dask]\")")  # fmt: skip
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser(

@@ -8,7 +8,6 @@ child it started, by its process group.
 from __future__ import annotations
 
 import signal
-import subprocess
 import sys
 import threading
 import uuid
@@ -18,11 +17,11 @@ from pathlib import Path
 from typing import Any
 
 from agents.interface import DEFAULT_CONTROLLER, controller_factory
-from agents.process import agent_id, spawn_agent
 from bus_schema.keys import Keys
-from support.processes import Exit, stop
+from support.processes import Exit
 from support.progress import progress
 from support.typed_toml import output_dir, to_dict
+from tools.experiment.placement import DaskRobots, LocalRobots
 from tools.experiment.provenance import provenance
 from world.links import InprocLink, LinkStats, WorldLink
 from world.loop import Outcome, clock_for
@@ -31,8 +30,6 @@ from world.process import WorldError, open_world_bus, wait_for_robots
 from world.scenario import Scenario
 from world.sim import World
 from world.summary import RunInfo, RunSummary, build_summary, write_outputs
-
-AGENT_EXIT_GRACE_S = 3.0
 
 
 @dataclass(slots=True)
@@ -59,6 +56,7 @@ class RunRequest:
     sweep_cell: dict[str, Any] | None = None  # the sweep's cell this run is, said in its summary
     preset_label: str | None = None  # how the summary names the preset (default: `preset` as given)
     robot_view: str = "auto"  # the robots' View in the recording: on, off, auto (on up to ROBOT_VIEW_AUTO_MAX)
+    dask: str | None = None  # zenoh: the robot processes on this Dask cluster's workers (tools/experiment/placement.py)
 
 
 @dataclass(slots=True)
@@ -83,11 +81,6 @@ class StopFlag:
         self.event.set()
 
 
-def stop_processes(procs: list[subprocess.Popen], grace_s: float = AGENT_EXIT_GRACE_S) -> None:
-    """Wait for the robots to exit (they do on the world's `end`), then stop those that do not, by process group."""
-    stop(procs, grace_s=grace_s)
-
-
 def progress_bar(total: int, enabled: bool) -> Any:
     fmt = "{l_bar}{bar}| {n_fmt}/{total_fmt} ticks [{elapsed}<{remaining}, {rate_fmt}]{postfix}"
     return progress(total=total, unit="tick", desc="sim", enabled=enabled, bar_format=fmt)
@@ -108,7 +101,7 @@ def run(req: RunRequest) -> RunResult:
     # a run on a worker's thread (a Dask worker) leaves the signals to its process
     main = threading.current_thread() is threading.main_thread()
     old = {s: signal.signal(s, stop.handler) for s in (signal.SIGINT, signal.SIGTERM)} if main else {}
-    procs: list[subprocess.Popen] = []
+    robots: LocalRobots | DaskRobots = LocalRobots()
     recorder = None
     link: WorldLink | None = None
     outcome = Outcome(False, "not started", 0.0, 0)
@@ -121,7 +114,7 @@ def run(req: RunRequest) -> RunResult:
 
                 link = InprocLink({i: Agent(i, make(i)) for i in range(world.n)}, wire=req.inproc_wire)
             elif req.transport == "zenoh":
-                link, procs = _zenoh_robots(req, run_id, world.n, stack, stop)
+                link, robots = _zenoh_robots(req, run_id, world.n, stack, stop)
             else:
                 raise WorldError(f"--transport: {req.transport!r} is not one of zenoh, inproc")
             if req.record:
@@ -146,9 +139,10 @@ def run(req: RunRequest) -> RunResult:
             if link is not None:
                 recorder.log_views(_take(link.views), world)
             recorder.close(world)
-        agents = [{"id": agent_id(p), "pid": p.pid, "exit_code": p.returncode} for p in procs]
         stats = link.stats if link is not None else LinkStats()
-        summary = build_summary(world, outcome, info, stats=stats, events=events, agents=agents)
+        if isinstance(robots, DaskRobots):
+            outcome.extra["placement_warnings"] = robots.warnings
+        summary = build_summary(world, outcome, info, stats=stats, events=events, agents=robots.agents())
         write_outputs(req.out, world, summary, trajectory=req.keep_trajectory)
     if outcome.completed:
         return RunResult(summary, Exit.OK, "completed")
@@ -159,35 +153,33 @@ def run(req: RunRequest) -> RunResult:
 
 def _zenoh_robots(
     req: RunRequest, run_id: str, n: int, stack: ExitStack, stop: StopFlag
-) -> tuple[WorldLink, list[subprocess.Popen]]:
-    """The world's bus, and the robot processes on it (spawned here, or started elsewhere by the user)."""
+) -> tuple[WorldLink, LocalRobots | DaskRobots]:
+    """The world's bus, and the robot processes on it: spawned here, on a Dask cluster's workers, or started
+    elsewhere by the user (`swarmsplit world`)."""
+    robots: LocalRobots | DaskRobots = DaskRobots(req.dask) if req.dask else LocalRobots()
     wb = open_world_bus(Keys(run_id), n, listen=req.listen, connect=req.connect, secure=req.secure,
                         credentials_dir=req.credentials_dir, zenoh_config=req.zenoh_config,
                         tls_dir=req.tls_dir)  # fmt: skip
     stack.callback(wb.close)
     log = stack.enter_context(open(req.out / "agents.log", "ab"))  # noqa: SIM115 (closed by the stack)
-    procs: list[subprocess.Popen] = []
     # on the way out, last in first out: tell the robots the run is over, wait for them, then close the bus
-    stack.callback(stop_processes, procs)
+    stack.callback(robots.stop)
     stack.callback(wb.link.announce_end, "world finished")
     if req.spawn_agents:
-        tls = ["--tls", str(req.tls_dir)] if req.tls_dir else None
-        procs += [spawn_agent(i, run_id=run_id, endpoint=wb.endpoint, log=log, preset=req.preset,
-                              controller=req.controller, overrides=req.controller_overrides,
-                              credentials=wb.robot_credentials(i), extra=tls) for i in range(n)]  # fmt: skip
+        robots.start(list(range(n)), log=log, credentials={i: wb.robot_credentials(i) for i in range(n)},
+                     run_id=run_id, endpoint=wb.endpoint, preset=req.preset, controller=req.controller,
+                     overrides=req.controller_overrides,
+                     extra=["--tls", str(req.tls_dir)] if req.tls_dir else None)  # fmt: skip
     else:
         creds = f" --credentials-dir {wb.credentials_dir}" if wb.credentials_dir else ""
         creds += f" --tls DIR (with {req.tls_dir}/ca.pem)" if req.tls_dir else ""
         print(f"world: run {run_id} listening on {wb.endpoint}; start the robots with\n"
               f"  swarmsplit agent --ids 0-{n - 1} --run {run_id} --connect {wb.endpoint}{creds}",
               file=sys.stderr, flush=True)  # fmt: skip
-
-    def why_missing(_missing: list[int]) -> str:
-        dead = {agent_id(p): p.returncode for p in procs if p.poll() is not None}
-        return (f"; exited early (id: code): {dead}" if dead else "") + f"; see {req.out / 'agents.log'}"
-
-    wait_for_robots(wb.link, req.scenario.lockstep.join_timeout_s, should_stop=stop, why_missing=why_missing)
-    return wb.link, procs
+    log_path = req.out / "agents.log"
+    wait_for_robots(wb.link, req.scenario.lockstep.join_timeout_s, should_stop=stop,
+                    why_missing=lambda missing: robots.why_missing(missing, log_path))  # fmt: skip
+    return wb.link, robots
 
 
 def _take(queue: Any) -> list[Any]:
