@@ -331,22 +331,26 @@ def perf_profile(n: int, seconds: float, warmup_s: float | None = None) -> str:
     return "\n".join(lines)
 
 
-def study_breakdown(n: int, preset: str = "calibrated", repeats: int = 3) -> str:
+def study_breakdown(n: int, preset: str = "calibrated", repeats: int = 3, *, batched: bool = True) -> str:
     """A study's run (the paper's scenario, 120 s, in process, no recording), its wall time a tick split into the
-    robots' controller steps, the world's sensing and step, the rest of the in-process exchange, and the loop:
-    the controllers alone bound how fast a run of pure-Python robots can be. Best of `repeats`."""
+    robots' controller steps, the world's sensing and step, the rest of the in-process exchange, and the loop.
+    `batched`: every robot stepped in one compiled loop, as a study runs (tools/experiment/batched.py); else each
+    robot's own controller. Best of `repeats`."""
     import tempfile
     import time
     from pathlib import Path
 
     import agents.controller as ac
+    import tools.experiment.batched as tb
     import world.links as wl
     import world.sim as ws
     from tools.experiment.launch import RunRequest, run
     from world.scenario import load_scenario
 
-    parts = {"controller steps": (ac.PairingController, "step"), "world: sensing": (ws.World, "sense_batch"),
-             "world: step": (ws.World, "step"), "exchange": (wl.InprocLink, "exchange")}  # fmt: skip
+    steps = (tb, "step_all") if batched else (ac.PairingController, "step")
+    exchange = (tb.BatchedControllers, "exchange") if batched else (wl.InprocLink, "exchange")
+    parts = {"controller steps": steps, "world: sensing": (ws.World, "sense_batch"), "world: step": (ws.World, "step"),
+             "exchange": exchange}  # fmt: skip
     originals = {k: getattr(cls, name) for k, (cls, name) in parts.items()}
     spent: dict[str, float] = {}
 
@@ -366,7 +370,7 @@ def study_breakdown(n: int, preset: str = "calibrated", repeats: int = 3) -> str
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
             s = run(RunRequest(scenario, preset, Path(tmp), transport="inproc", record=False, progress=False,
-                               keep_trajectory=False)).summary  # fmt: skip
+                               keep_trajectory=False, batched=batched)).summary  # fmt: skip
             return time.perf_counter() - t0, s.ticks
 
     one()  # imports, numba's cache
@@ -392,7 +396,8 @@ def study_breakdown(n: int, preset: str = "calibrated", repeats: int = 3) -> str
         ("exchange, besides the steps", ms["exchange"] - ms["controller steps"]),
         ("loop, start and end", total - ms["world: sensing"] - ms["world: step"] - ms["exchange"]),
     ]
-    lines = [f"{n} robots, preset {preset}, {ticks} ticks in process, best of {repeats}: {wall:.2f} s a run, "
+    how = "all robots in one compiled loop" if batched else "each robot's own controller"
+    lines = [f"{n} robots, preset {preset}, {ticks} ticks in process ({how}), best of {repeats}: {wall:.2f} s a run, "
              f"{total:.3f} ms a tick", "", "| part | ms a tick | share |", "|---|---|---|"]  # fmt: skip
     lines += [f"| {k} | {v:.3f} | {100 * v / total:.0f} % |" for k, v in rows]
     return "\n".join(lines)
@@ -433,9 +438,11 @@ def main() -> None:
     p.add_argument("--seconds", type=float, default=8.0, help="with --perf: seconds sampled (default: 8)")
     p.add_argument("--study", action="store_true", help="where an in-process run of the paper's scenario spends a tick")
     p.add_argument("--preset", default="calibrated", help="with --study (default: calibrated)")
+    p.add_argument("--per-robot", action="store_true",
+                   help="with --study: each robot's own controller, not the batched loop a study runs")  # fmt: skip
     args = p.parse_args()
     if args.study:
-        print(study_breakdown(args.robots or 10, args.preset))
+        print(study_breakdown(args.robots or 10, args.preset, batched=not args.per_robot))
     elif args.perf:
         print(perf_profile(args.robots or 10, args.seconds))
     elif args.breakdown and args.agent:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import socket
+import threading
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -109,6 +110,9 @@ def free_tcp_port(host: str = "127.0.0.1") -> int:
         return int(s.getsockname()[1])
 
 
+CLOSE_TIMEOUT_S = 3.0  # how long a process waits for zenoh's close before it exits without it
+
+
 class Declared:
     """A zenoh session and everything declared on it, undeclared in reverse order and the session closed on exit.
 
@@ -145,12 +149,24 @@ class Declared:
                 pass
         self._declared = []
 
-    def close(self) -> None:
+    def close(self, timeout_s: float = CLOSE_TIMEOUT_S) -> bool:
+        """Undeclare everything and close the session; False when the close did not end within `timeout_s`.
+
+        zenoh's close waits on peers that a partition took away (tens of seconds, its lease and link timeouts):
+        the close goes on in a daemon thread while this process carries on to its exit, so that a world whose
+        robot host vanished still exits when its run is done (docs/operations.md, "Faults")."""
         self.undeclare()
-        try:
-            self.session.close()
-        except Exception:
-            pass
+
+        def close() -> None:
+            try:
+                self.session.close()
+            except Exception:
+                pass
+
+        closer = threading.Thread(target=close, name="zenoh-close", daemon=True)
+        closer.start()
+        closer.join(timeout_s)
+        return not closer.is_alive()
 
     def __enter__(self) -> Declared:
         return self

@@ -61,6 +61,6 @@ def test_bench_soak_smoke_samples_the_world_and_every_robot_process(cli, tmp_pat
     assert res["completed"] and res["ticks"] == round(15 / 0.064) and res["agents_sampled"] == 3
     assert res["world_rss_mb"] and all(m > 0 for m in res["world_rss_mb"])
     assert res["agent_rss_mb_max"] > 0 and "robot RSS growth" in r.stdout
-    # the private part of each process's memory, beside its resident set: a part of it, never more
-    assert all(0 < p <= m for p, m in zip(res["world_private_mb"], res["world_rss_mb"], strict=True))
-    assert 0 < res["agent_private_mb_max"] <= res["agent_rss_mb_max"] and "robot private memory growth" in r.stdout
+    # the anonymous part of each process's memory (what it allocated), beside its resident set: a part of it
+    assert all(0 < p <= m for p, m in zip(res["world_anon_mb"], res["world_rss_mb"], strict=True))
+    assert 0 < res["agent_anon_mb_max"] <= res["agent_rss_mb_max"] and "robot anonymous memory growth" in r.stdout

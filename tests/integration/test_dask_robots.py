@@ -9,10 +9,10 @@ import pytest
 
 pytest.importorskip("dask.distributed")
 
-from dask.distributed import LocalCluster  # noqa: E402
+from dask.distributed import LocalCluster
 
-from tools.experiment.launch import RunRequest, run  # noqa: E402
-from world.scenario import load_scenario  # noqa: E402
+from tools.experiment.launch import RunRequest, run
+from world.scenario import load_scenario
 
 pytestmark = pytest.mark.timeout(300)
 

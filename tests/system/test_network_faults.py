@@ -61,16 +61,22 @@ def _capture(hosts, seconds: float, out):
                  module="tools.netlab.netfaults")  # fmt: skip
 
 
+def _end(cap) -> None:
+    """The run is over: the capture ends on SIGTERM with what it saw (its 30 s are a bound, not a wait)."""
+    cap.terminate()
+    assert cap.wait(timeout=10) == 0
+
+
 def test_tls_encrypts_the_bus_and_a_robot_without_the_authority_cannot_join(hosts, tmp_path):
     tls = tmp_path / "tls"
     make_certificates(tls, [hosts.world_ip])
     plain_cap, tls_cap = tmp_path / "plain.bin", tmp_path / "tls.bin"
-    cap = _capture(hosts, 12.0, plain_cap)
+    cap = _capture(hosts, 30.0, plain_cap)
     plain = run_case(hosts, Case(CLEAN, duration_s=4.0), tmp_path / "plain")
-    cap.wait(timeout=30)
-    cap = _capture(hosts, 12.0, tls_cap)
+    _end(cap)
+    cap = _capture(hosts, 30.0, tls_cap)
     secret = run_case(hosts, Case(CLEAN, duration_s=4.0, tls=tls), tmp_path / "secret")
-    cap.wait(timeout=30)
+    _end(cap)
     assert plain["completed"] and secret["completed"] and secret["missed_commands"] == 0
     assert secret["agent_reasons"] == ["4 x run ended (world finished)"]
     # the key expressions (swarmsplit/<run>/robot/<i>/tx ...) travel in clear on plain TCP, never under TLS

@@ -43,10 +43,11 @@ def test_perf_samples_are_split_by_process_and_library():
     }
 
 
-def test_the_study_breakdown_splits_a_runs_tick_into_parts_that_add_up():
+@pytest.mark.parametrize("batched", [True, False])
+def test_the_study_breakdown_splits_a_runs_tick_into_parts_that_add_up(batched):
     from dev.profile_world import study_breakdown
 
-    text = study_breakdown(3, repeats=1)
+    text = study_breakdown(3, repeats=1, batched=batched)
     rows = {line.split(" | ")[0].strip("| "): float(line.split(" | ")[1]) for line in text.splitlines()
             if line.startswith("| ") and "ms a tick" not in line}  # fmt: skip
     assert set(rows) == {"controller steps", "world: sensing", "world: step", "exchange, besides the steps",

@@ -2,11 +2,14 @@
 
 One realtime run of N robot processes on the zenoh bus (the paper's density), as long as asked in wall time,
 with the memory of the world (this process) and of every robot process sampled every `every_s` seconds: the
-resident set (RSS) and the private part of it (what the process alone holds). Reported: ticks, missed
-commands and late replies (a realtime run that keeps up has none), and each process's growth from the first
-minute to the end in both. A leak shows in private memory. RSS also counts pages shared with other processes:
-a robot that receives its first message over zenoh's size threshold for shared memory maps the sender's
-segment and its RSS steps up by the pages it touches there, which the world and the other robots hold too.
+resident set (RSS) and the anonymous memory in it (`Anonymous` of /proc/PID/smaps_rollup: the heap, malloc's
+arenas and the stacks, what the process allocated, whoever else maps a page of it after a fork). Reported:
+ticks, missed commands and late replies (a realtime run that keeps up has none), and each process's growth
+from the first minute to the end in both. A leak shows in anonymous memory. RSS also counts the pages of
+files and shared segments a process maps: a robot that receives its first message over zenoh's size
+threshold for shared memory maps the sender's segment (a file in /dev/shm) and its RSS steps up by the pages
+it touches there, which are not its allocation; the private-pages count (Private_Clean + Private_Dirty) moves
+too, as those pages go from private to shared when another process touches them, so it is not reported.
 The world fills its history arrays at the start, so it should not grow either.
 """
 
@@ -24,8 +27,8 @@ from tools.bench.system import square_for
 
 
 def memory_mb(pid: int | str = "self") -> tuple[float, float] | None:
-    """(resident, private) memory of a process in MB, None once it is gone. Private is Private_Clean +
-    Private_Dirty of /proc/PID/smaps_rollup: the resident pages no other process maps."""
+    """(resident, anonymous) memory of a process in MB, None once it is gone: Rss and Anonymous of
+    /proc/PID/smaps_rollup (anonymous: what it allocated, not the files and shared segments it maps)."""
     try:
         fields = {}
         for line in Path(f"/proc/{pid}/smaps_rollup").read_text().splitlines()[1:]:
@@ -35,7 +38,7 @@ def memory_mb(pid: int | str = "self") -> tuple[float, float] | None:
         return None
     if "Rss" not in fields:
         return None
-    return fields["Rss"] / 1024.0, (fields.get("Private_Clean", 0) + fields.get("Private_Dirty", 0)) / 1024.0
+    return fields["Rss"] / 1024.0, fields.get("Anonymous", 0) / 1024.0
 
 
 def children(pid: int) -> list[int]:
@@ -51,8 +54,8 @@ def children(pid: int) -> list[int]:
     return out
 
 
-Memory = tuple[float, float]  # (resident, private) MB
-KINDS = (("rss", "RSS"), ("private", "private memory"))  # the two parts of a Memory, as the report names them
+Memory = tuple[float, float]  # (resident, anonymous) MB
+KINDS = (("rss", "RSS"), ("anon", "anonymous memory"))  # the two parts of a Memory, as the report names them
 
 
 class Sampler(threading.Thread):
@@ -111,7 +114,7 @@ def soak(*, robots: int, minutes: float, every_s: float = 10.0, preset: str = DE
         "tick_period_error_max_ms": s.tick_period_error_max_ms,
         "sample_s": [round(t, 1) for t, _, _ in sampler.samples], "agents_sampled": len(pids),
     }  # fmt: skip
-    for k, (kind, _) in enumerate(KINDS):  # the same report for the resident set and its private part
+    for k, (kind, _) in enumerate(KINDS):  # the same report for the resident set and its anonymous part
         world = [(t, w[k]) for t, w, _ in sampler.samples]
         per_agent = {p: [(t, a[p][k]) for t, _, a in sampler.samples if p in a] for p in pids}
         agent_growth = [g for p in pids if (g := growth(per_agent[p], 60.0)) is not None]

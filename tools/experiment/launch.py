@@ -50,6 +50,7 @@ class RunRequest:
     zenoh_config: str | None = None  # a full zenoh configuration file for the world's session
     tls_dir: Path | None = None  # TLS on the bus (support/tls.py): the world's certificate, the robots' CA
     inproc_wire: bool = False  # inproc: pass messages as bytes (True) or as objects (False, same results)
+    batched: bool = True  # inproc: every robot's step in one compiled loop where it can (tools/experiment/batched.py)
     progress: bool = True
     run_id: str | None = None
     keep_trajectory: bool = True  # False: a sweep keeps only the summary of each run
@@ -110,17 +111,15 @@ def run(req: RunRequest) -> RunResult:
     try:
         with ExitStack() as stack:
             if req.transport == "inproc":
-                from agents.process import Agent
-
-                link = InprocLink({i: Agent(i, make(i)) for i in range(world.n)}, wire=req.inproc_wire)
+                link = _inproc_robots(req, make, world, view=_robot_view(req, world.n))
             elif req.transport == "zenoh":
                 link, robots = _zenoh_robots(req, run_id, world.n, stack, stop)
             else:
                 raise WorldError(f"--transport: {req.transport!r} is not one of zenoh, inproc")
             if req.record:
-                from world.recording import ROBOT_VIEW_AUTO_MAX, Recorder
+                from world.recording import Recorder
 
-                view = req.robot_view == "on" or (req.robot_view == "auto" and world.n <= ROBOT_VIEW_AUTO_MAX)
+                view = _robot_view(req, world.n)
                 world.view_robots = frozenset(range(world.n)) if view else frozenset()
                 recorder = Recorder(req.out / "run.rrd", run_id=run_id, world=world, robot_view=view)
             bar = stack.enter_context(progress_bar(world.ticks, req.progress))
@@ -149,6 +148,29 @@ def run(req: RunRequest) -> RunResult:
     if stop():
         return RunResult(summary, Exit.INTERRUPTED, outcome.reason)
     return RunResult(summary, Exit.FAILED, message or outcome.reason)
+
+
+def _robot_view(req: RunRequest, n: int) -> bool:
+    """Whether the recording holds the robots' own view (docs/recording.md)."""
+    from world.recording import ROBOT_VIEW_AUTO_MAX
+
+    return req.record and (req.robot_view == "on" or (req.robot_view == "auto" and n <= ROBOT_VIEW_AUTO_MAX))
+
+
+def _inproc_robots(req: RunRequest, make: Any, world: World, *, view: bool) -> WorldLink:
+    """Every controller in this process: all of them stepped together in one compiled loop where the run allows
+    it (tools/experiment/batched.py, the same bits), else each robot's own controller."""
+    from agents.interface import BUILTIN
+    from agents.process import Agent
+
+    spec = BUILTIN.get(req.controller, req.controller)
+    if req.batched and not req.inproc_wire:
+        from tools.experiment.batched import BatchedControllers
+
+        views = frozenset(range(world.n)) if view else frozenset()
+        if BatchedControllers.supports(spec, make.config, world.n, views) is None:
+            return BatchedControllers(world.n, make.config, pairing=spec == BUILTIN["pairing"])
+    return InprocLink({i: Agent(i, make(i)) for i in range(world.n)}, wire=req.inproc_wire)
 
 
 def _zenoh_robots(

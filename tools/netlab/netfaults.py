@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import re
+import signal
 import socket
 import subprocess
 import sys
@@ -258,15 +259,17 @@ def same_trajectory(a: Path, b: Path) -> bool:
 
 
 def capture(dev: str, seconds: float, out: Path) -> int:
-    """Every frame seen on `dev` for `seconds` (a raw AF_PACKET socket; run inside the namespace), appended
-    to `out`; returns the bytes captured."""
+    """Every frame seen on `dev` for `seconds` or until SIGTERM (a raw AF_PACKET socket; run inside the
+    namespace), appended to `out`; returns the bytes captured."""
+    stopped: list[int] = []
+    signal.signal(signal.SIGTERM, lambda signum, _frame: stopped.append(signum))  # end now, keep what was seen
     s = socket.socket(socket.AF_PACKET, socket.SOCK_RAW, socket.ntohs(0x0003))
     s.bind((dev, 0))
     s.settimeout(0.2)
     total = 0
     deadline = time.monotonic() + seconds
     with open(out, "ab") as f:
-        while time.monotonic() < deadline:
+        while time.monotonic() < deadline and not stopped:
             try:
                 frame = s.recv(65535)
             except TimeoutError:

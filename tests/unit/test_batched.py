@@ -1,0 +1,93 @@
+"""The study's fast path (tools/experiment/batched.py) is the robots' own controller, bit for bit: stepped beside
+one `agents.process.Agent` per robot on the same worlds, of every preset on every channel, of the flocking
+baseline and of configurations drawn from the search space, every Tx it answers is the same to the last bit,
+and so is every tick of the world that follows."""
+
+from __future__ import annotations
+
+import math
+import random
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from agents.config import load_preset
+from agents.interface import BUILTIN, controller_factory
+from agents.process import Agent
+from tools.experiment.batched import BatchedControllers, _hypot
+from world.scenario import load_scenario
+from world.sim import World
+
+ROOT = Path(__file__).resolve().parents[2]
+LOSSY = {"channel.loss": 0.2, "channel.latency_ms": 64.0, "channel.jitter_ms": 40.0, "channel.reorder": False}
+BURSTY = {"channel.model": "gilbert_elliott", "channel.ge_p_gb": 0.05, "channel.ge_p_bg": 0.3, "channel.rx_cap": 4}
+CHANNELS = {"clean": (None, {}), "lossy": (None, LOSSY), "bursty": (None, BURSTY), "real_board": ("real_board", {})}
+# the stimulus early, so that a short run sees the pairing, the holds and the announcements at work
+SHORT = {"run.duration_s": 40.0, "stimulus.t_on": 10.0, "stimulus.t_off": 30.0}
+
+
+def _same_run(controller: str, preset: str, overrides: dict, scenario: str | None, channel: dict) -> None:
+    sc = load_scenario(scenario, {**SHORT, **channel})
+    make = controller_factory(controller, preset, overrides)
+    own, together = World(sc), World(sc)
+    agents = {i: Agent(i, make(i)) for i in range(sc.run.robots)}
+    batched = BatchedControllers(sc.run.robots, make.config, pairing=BUILTIN.get(controller) == BUILTIN["pairing"])
+    for k in range(sc.ticks):
+        rx_own, rx_together = own.sense_batch(), together.sense_batch()
+        ref = {i: agents[i].handle_rx(m) for i, m in rx_own.messages().items()}
+        got = batched.exchange(k, rx_together, 1.0)
+        assert got == ref, f"tick {k}: robots {[i for i in ref if ref[i] != got[i]]} answer otherwise"
+        own.step(ref)
+        together.step(got)
+    assert (own.history_pose == together.history_pose).all()
+
+
+@pytest.mark.parametrize("channel", sorted(CHANNELS))
+@pytest.mark.parametrize("preset", ["paper", "calibrated", "announced", "robust"])
+def test_every_preset_on_every_channel_answers_the_same_bits(preset, channel):
+    scenario, fields = CHANNELS[channel]
+    _same_run("pairing", preset, {}, scenario, fields)
+
+
+def test_the_flocking_baseline_answers_the_same_bits():
+    _same_run("flocking", "calibrated", {}, None, LOSSY)
+
+
+@pytest.mark.parametrize("draw", range(6))
+def test_configurations_drawn_from_the_search_space_answer_the_same_bits(draw):
+    space = tomllib.loads((ROOT / "studies/search/calibrated/space.toml").read_text())["params"]
+    rng = random.Random(draw)
+    overrides = {}
+    for key, p in space.items():
+        if p["kind"] == "choice":
+            value = rng.choice(p["choices"])
+        elif p["kind"] == "bool":
+            value = rng.random() < 0.5
+        elif p["kind"] == "int":
+            value = rng.randint(p["low"], p["high"])
+        else:
+            lo, hi = p["low"], p["high"]
+            value = math.exp(rng.uniform(math.log(lo), math.log(hi))) if p.get("log") else rng.uniform(lo, hi)
+        overrides[key.removeprefix("controller.")] = value
+    load_preset("calibrated", overrides)  # a valid preset
+    _same_run("pairing", "calibrated", overrides, None, LOSSY if draw % 2 else {})
+
+
+def test_hypot_is_cpythons_to_the_last_bit():
+    rng = random.Random(3)
+    for _ in range(200_000):
+        x = rng.gauss(0.0, 1.0) * 10.0 ** rng.randint(-6, 6)
+        y = rng.gauss(0.0, 1.0) * 10.0 ** rng.randint(-6, 6)
+        assert _hypot(x, y) == math.hypot(x, y), (x, y)
+    for x, y in ((0.0, 0.0), (-0.0, 3.0), (5e-324, 1e-320), (math.inf, 1.0), (3.0, 4.0)):
+        assert _hypot(x, y) == math.hypot(x, y)
+
+
+def test_the_fast_path_is_refused_where_it_does_not_apply():
+    cfg = load_preset("calibrated")
+    assert BatchedControllers.supports(BUILTIN["pairing"], cfg, 10, frozenset()) is None
+    assert "View" in BatchedControllers.supports(BUILTIN["pairing"], cfg, 10, frozenset({0}))
+    assert "neither" in BatchedControllers.supports("tests.integration.plain_controller:StraightAhead", cfg, 10,
+                                                    frozenset())  # fmt: skip
+    assert "MB" in BatchedControllers.supports(BUILTIN["pairing"], cfg, 20_000, frozenset())

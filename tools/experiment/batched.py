@@ -1,0 +1,584 @@
+"""The paper's controller for every robot of an in-process run at once: the study's fast path.
+
+A second form of agents/controller.py (and of agents/perception.py, agents/pairing.py, agents/control_math.py,
+which stay the one definition of what a robot does): every robot's step of a tick in one compiled loop over
+the tick's packet arrays (bus_schema/rx_batch.py), instead of a Python object per packet and per robot. It
+computes the same thing operation by operation, in the same order, with the same elementary functions
+(support/detmath.py's, and CPython's correctly rounded hypot written out), so that it answers bit for bit
+what the robots' own controllers answer: tests/unit/test_batched.py steps both on recorded Rx streams of
+every preset on every channel and compares every Tx, and the fingerprints run both ways.
+
+A run takes this path when its transport is `inproc`, its controller is the paper's (`pairing`) or the
+flocking baseline, and nothing asks the robots for their View (the recording's robots' view); otherwise the
+robots' own controllers run (`BatchedControllers.supports` says why not). docs/performance.md has what it
+gains.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from agents.config import ControllerConfig
+from bus_schema.messages import Payload, Tx
+from world.kernels import _atan2, _cos, _exp, _log, _sin
+from world.links import LinkStats
+
+PI = math.pi
+TWO_PI = 2.0 * math.pi
+HEADING_HISTORY_TICKS = 1024  # agents/perception.py: my odometric heading is kept this long
+ANNOUNCED_C, ANNOUNCEMENT, MAX_RECRUIT = 1000.0, 100.0, 1e5  # agents/pairing.py
+NONE = -1  # no leader, no partner
+SPLIT = 134217729.0  # 2^27 + 1: Dekker's split of a double into two halves
+
+
+# --------------------------------------------------------------- control_math, as agents/control_math.py has it
+
+
+@njit(cache=True, inline="always")
+def _max(a, b):  # Python's max(a, b): the first unless the second is greater (signed zeros as Python keeps them)
+    return b if b > a else a
+
+
+@njit(cache=True, inline="always")
+def _min(a, b):  # Python's min(a, b)
+    return b if b < a else a
+
+
+@njit(cache=True, inline="always")
+def _wrap(angle):
+    a = np.fmod(angle + PI, TWO_PI)  # exact, as math.fmod (numba has no math.fmod)
+    if a <= 0.0:
+        a += TWO_PI
+    return a - PI
+
+
+@njit(cache=True, inline="always")
+def _two_prod(a, b):
+    """a * b = p + e exactly (Dekker): the pair CPython's hypot takes from fma."""
+    p = a * b
+    t = SPLIT * a
+    ah = t - (t - a)
+    al = a - ah
+    t = SPLIT * b
+    bh = t - (t - b)
+    bl = b - bh
+    return p, ((ah * bh - p) + ah * bl + al * bh) + al * bl
+
+
+@njit(cache=True)
+def _hypot(x, y):
+    """math.hypot(x, y) as CPython computes it (Modules/mathmodule.c: vector_norm), to the last bit."""
+    x, y = abs(x), abs(y)
+    if math.isinf(x) or math.isinf(y):
+        return math.inf
+    if math.isnan(x) or math.isnan(y):
+        return math.nan
+    mx = y if y > x else x
+    if mx == 0.0:
+        return mx
+    _m, e = math.frexp(mx)
+    if e < -1023:  # subnormal: as CPython, scaled into the normals first
+        return 2.2250738585072014e-308 * _hypot(x / 2.2250738585072014e-308, y / 2.2250738585072014e-308)
+    scale = math.ldexp(1.0, -e)
+    csum, frac1, frac2 = 1.0, 0.0, 0.0
+    for v in (x, y):
+        hi, lo = _two_prod(v * scale, v * scale)
+        s = csum + hi
+        frac2 += (csum - s) + hi
+        csum = s
+        frac1 += lo
+    h = math.sqrt(csum - 1.0 + (frac1 + frac2))
+    hi, lo = _two_prod(-h, h)
+    s = csum + hi
+    frac2 += (csum - s) + hi
+    csum = s
+    frac1 += lo
+    h += (csum - 1.0 + (frac1 + frac2)) / (2.0 * h)
+    return h / scale
+
+
+@njit(cache=True, inline="always")
+def _normalize(x, y):
+    n = _hypot(x, y)
+    if n < 1e-12:
+        return 0.0, 0.0
+    return x / n, y / n
+
+
+@njit(cache=True, inline="always")
+def _rotate(x, y, angle):
+    c, s = _cos(angle), _sin(angle)
+    return c * x - s * y, s * x + c * y
+
+
+@njit(cache=True, inline="always")
+def _angular_speed(ax, ay, k_w, w_max):  # eq. 16
+    return _max(-w_max, _min(w_max, k_w * _atan2(ay, ax)))
+
+
+@njit(cache=True, inline="always")
+def _force(distance, contact, min_gap, cm, k_f, two_s4, s_far):  # eq. 12, as control_math.force_law binds it
+    x = _max(distance - contact, min_gap)
+    if cm:
+        x = 100.0 * x
+    x3 = x * x * x
+    return -k_f * (two_s4 / (x3 * x * x) - s_far / x3)
+
+
+@njit(cache=True, inline="always")
+def _relative_intensity(ht, hp, n, dt):  # eq. 7 on eq. 3's relative heading, over the kept history
+    if n < 2 or ht[n - 1] == ht[0]:
+        return 0.0
+    return abs(_wrap(hp[n - 1] - hp[0])) / ((ht[n - 1] - ht[0]) * dt)
+
+
+@njit(cache=True, inline="always")
+def _median(values, n, buf):
+    """The median of values[:n] (perception.py: _median), sorted by insertion into `buf`."""
+    for q in range(n):
+        v, r = values[q], q
+        while r > 0 and buf[r - 1] > v:
+            buf[r] = buf[r - 1]
+            r -= 1
+        buf[r] = v
+    return buf[n // 2] if n % 2 else 0.5 * (buf[n // 2 - 1] + buf[n // 2])
+
+
+# --------------------------------------------------------------- one tick of every robot
+
+
+# each robot's state, packed so that a call passes a few arrays (numba unpacks every argument on every call):
+# per pair (robot, neighbour): floats fs[i, j, F_*] and ints si[i, j, I_*] (agents/perception.py's table entry)
+F_BEARING, F_C, F_AX, F_AY, F_BJI, F_RANGE, F_PHI, F_TURN, F_FIELDS = range(9)
+I_PRESENT, I_TICK, I_PARTNER, I_ARRIVED, I_MEASURED, I_LOGN, I_HISTN, I_PHITICK, I_FIELDS = range(9)
+# per robot: floats rf[i, R_*] and ints ri[i, RI_*] (the pairing choice, the announcement, the control filter)
+R_HEADING, R_SINCE, R_RECRUIT, R_APX, R_APY, R_FIELDS = range(6)
+RI_LEADER, RI_CNT, RI_HASPREV, RI_FIELDS = range(4)
+# per packet of the tick: floats pf[p, P_*] (range, bearing and what its payload says)
+P_RANGE, P_BEARING, P_C, P_AX, P_AY, P_BJI, P_FIELDS = range(7)
+# the outputs of robot i: floats out[i, O_*]
+O_WL, O_WR, O_C, O_W, O_AX, O_AY, O_FIELDS = range(7)
+
+
+@njit(cache=True)
+def step_all(tick, t, dt, offsets, senders, pk_ticks, ages, partners, pf, odometry, stimulus, has_stim, flags, nums,
+             fs, si, rf, ri, order, log_t, log_v, hist_t, hist_p, hd_tick, hd_val, out, out_partner):  # fmt: skip
+    """Every robot's step of tick `tick` (agents/controller.py: PairingController.step), from its packets
+    (rows offsets[i]:offsets[i + 1]), odometry and stimulus; its wheel command and broadcast into out."""
+    relative, track, rwin, wticks, memory = flags[0] != 0, flags[1] != 0, flags[2], flags[3], flags[4]
+    avoid_mutual, by_range, stim_leads, announce = flags[5] != 0, flags[6] != 0, flags[7] != 0, flags[8] != 0
+    recruit_on, follow, bearing_dir, pairs, cm = flags[9] != 0, flags[10] != 0, flags[11] != 0, flags[12] != 0, \
+        flags[13] != 0  # fmt: skip
+    k_w, w_max, c_star, sticky_s, recruit_factor, alpha = nums[0], nums[1], nums[2], nums[3], nums[4], nums[5]
+    beta, gamma, eta, control_filter, v_max, wheel_base = nums[6], nums[7], nums[8], nums[9], nums[10], nums[11]
+    wheel_radius, contact, min_gap, k_f, two_s4, s_far = nums[12], nums[13], nums[14], nums[15], nums[16], nums[17]
+    n = offsets.shape[0] - 1
+    cap = order.shape[1]
+    buf = np.empty(max(1, log_v.shape[2]))
+    seen_id = np.empty(cap, np.int64)
+    seen_range = np.empty(cap)
+    seen_bearing = np.empty(cap)
+    seen_phi = np.empty(cap)
+    seen_c = np.empty(cap)
+    fresh = np.zeros(cap, np.bool_)
+    for me in range(n):
+        dtheta = odometry[me, 1]
+        # ---------------------------------------------------------- perceive (agents/perception.py: update)
+        if track:
+            rf[me, R_HEADING] += dtheta
+            slot = tick % HEADING_HISTORY_TICKS
+            hd_tick[me, slot], hd_val[me, slot] = tick, rf[me, R_HEADING]
+        for j in range(ri[me, RI_CNT]):
+            fresh[order[me, j]] = False
+        for p in range(offsets[me], offsets[me + 1]):
+            s = senders[p]
+            if s == me:
+                continue
+            if not si[me, s, I_PRESENT]:
+                si[me, s, I_PRESENT] = 1
+                order[me, ri[me, RI_CNT]] = s
+                ri[me, RI_CNT] += 1
+                si[me, s, I_LOGN], si[me, s, I_HISTN] = 0, 0
+                fs[me, s, F_PHI], si[me, s, I_PHITICK], fs[me, s, F_RANGE], fs[me, s, F_TURN] = math.nan, -1, 0.0, 0.0
+            elif not pk_ticks[p] > si[me, s, I_TICK]:
+                continue  # a late packet older than the one kept is ignored
+            si[me, s, I_TICK], fs[me, s, F_BEARING] = pk_ticks[p], pf[p, P_BEARING]
+            fs[me, s, F_C], fs[me, s, F_AX], fs[me, s, F_AY] = pf[p, P_C], pf[p, P_AX], pf[p, P_AY]
+            si[me, s, I_PARTNER], fs[me, s, F_BJI] = partners[p], pf[p, P_BJI]
+            si[me, s, I_ARRIVED], si[me, s, I_MEASURED] = tick, tick - ages[p]
+            fresh[s] = True
+            if rwin > 1:
+                k = si[me, s, I_LOGN]
+                log_t[me, s, k], log_v[me, s, k] = pk_ticks[p], _log(_max(pf[p, P_RANGE], 1e-6))
+                k += 1
+                oldest = pk_ticks[p] - rwin
+                drop = 0
+                while log_t[me, s, drop] <= oldest:
+                    drop += 1
+                if drop:
+                    for q in range(k - drop):
+                        log_t[me, s, q], log_v[me, s, q] = log_t[me, s, q + drop], log_v[me, s, q + drop]
+                    k -= drop
+                si[me, s, I_LOGN] = k
+                fs[me, s, F_RANGE] = _exp(_median(log_v[me, s], k, buf))
+            else:
+                fs[me, s, F_RANGE] = pf[p, P_RANGE]
+            if track:
+                fs[me, s, F_TURN] = _angular_speed(pf[p, P_AX], pf[p, P_AY], k_w, w_max)
+        # forget neighbours not heard for `memory` ticks, keeping the others' order
+        kept = 0
+        for j in range(ri[me, RI_CNT]):
+            s = order[me, j]
+            if tick - si[me, s, I_ARRIVED] > memory:
+                si[me, s, I_PRESENT] = 0
+            else:
+                order[me, kept] = s
+                kept += 1
+        ri[me, RI_CNT] = kept
+        m = ri[me, RI_CNT]
+        for j in range(m):
+            s = order[me, j]
+            seen_id[j] = s
+            seen_range[j] = fs[me, s, F_RANGE]
+            if track:  # perception.py: _tracked
+                h_now = rf[me, R_HEADING]
+                mt = si[me, s, I_MEASURED]
+                slot = mt % HEADING_HISTORY_TICKS
+                turned = h_now - (hd_val[me, slot] if hd_tick[me, slot] == mt else h_now)
+                seen_bearing[j] = _wrap(fs[me, s, F_BEARING] - turned)
+                w_j = fs[me, s, F_TURN]
+                bji = fs[me, s, F_BJI] if fresh[s] else math.nan
+                if not math.isnan(bji):
+                    age = tick - mt
+                    fs[me, s, F_PHI] = _wrap(_wrap(fs[me, s, F_BEARING] - bji + PI) - turned + w_j * age * dt)
+                    si[me, s, I_PHITICK] = tick
+                elif not math.isnan(fs[me, s, F_PHI]) and si[me, s, I_PHITICK] < tick:
+                    pt = si[me, s, I_PHITICK]
+                    slot = pt % HEADING_HISTORY_TICKS
+                    mine = h_now - (hd_val[me, slot] if hd_tick[me, slot] == pt else h_now)
+                    fs[me, s, F_PHI] = _wrap(fs[me, s, F_PHI] - mine + w_j * (tick - pt) * dt)
+                    si[me, s, I_PHITICK] = tick
+                phi = fs[me, s, F_PHI]
+                seen_phi[j] = phi
+                if not relative:
+                    seen_c[j] = fs[me, s, F_C]
+                elif math.isnan(phi):
+                    seen_c[j] = 0.0
+                else:
+                    k = si[me, s, I_HISTN]
+                    hist_t[me, s, k], hist_p[me, s, k] = tick, phi
+                    k += 1
+                    oldest = tick - wticks
+                    drop = 0
+                    while hist_t[me, s, drop] < oldest:
+                        drop += 1
+                    if drop:
+                        for q in range(k - drop):
+                            hist_t[me, s, q], hist_p[me, s, q] = hist_t[me, s, q + drop], hist_p[me, s, q + drop]
+                        k -= drop
+                    si[me, s, I_HISTN] = k
+                    seen_c[j] = _relative_intensity(hist_t[me, s], hist_p[me, s], k, dt)
+            else:  # perception.py: _seen
+                seen_bearing[j] = fs[me, s, F_BEARING]
+                bji = fs[me, s, F_BJI]
+                phi = math.nan if math.isnan(bji) else _wrap(fs[me, s, F_BEARING] - bji + PI)  # eq. 3
+                seen_phi[j] = phi
+                if not relative:
+                    seen_c[j] = fs[me, s, F_C]
+                elif math.isnan(phi):
+                    seen_c[j] = 0.0
+                else:
+                    k = si[me, s, I_HISTN]
+                    pt = si[me, s, I_TICK]
+                    if k == 0 or hist_t[me, s, k - 1] != pt:
+                        hist_t[me, s, k], hist_p[me, s, k] = pt, phi
+                        k += 1
+                        if k > wticks + 1:
+                            drop = k - (wticks + 1)
+                            for q in range(k - drop):
+                                hist_t[me, s, q], hist_p[me, s, q] = hist_t[me, s, q + drop], hist_p[me, s, q + drop]
+                            k -= drop
+                        si[me, s, I_HISTN] = k
+                    seen_c[j] = _relative_intensity(hist_t[me, s], hist_p[me, s], k, dt)
+            if announce and fs[me, s, F_C] >= ANNOUNCEMENT:  # pairing.py: Announcement.heard
+                seen_c[j] = fs[me, s, F_C]
+        sensing = has_stim[me]
+        # ---------------------------------------------------------- choose a leader (agents/pairing.py)
+        chosen = NONE
+        if pairs:
+            if stim_leads and sensing:
+                ri[me, RI_LEADER] = NONE
+            else:
+                best, best_score, c_best = NONE, -math.inf, 0.0
+                for j in range(m):
+                    s = seen_id[j]
+                    if math.isnan(seen_phi[j]) or (avoid_mutual and si[me, s, I_PARTNER] == me):
+                        continue
+                    c = seen_c[j]
+                    if c < c_star:
+                        continue
+                    score = c / _max(seen_range[j], 1e-3) if by_range else c
+                    if score < -math.inf:
+                        continue
+                    if score > best_score or (score == best_score and best != NONE and s < best):
+                        best, best_score, c_best = s, score, c
+                holding = False
+                lead = ri[me, RI_LEADER]
+                if sticky_s > 0.0 and lead != NONE and not t - rf[me, R_SINCE] >= sticky_s:
+                    for j in range(m):
+                        if seen_id[j] == lead and not math.isnan(seen_phi[j]):
+                            holding = True
+                            break
+                yields = False
+                if holding and recruit_on and best != NONE and best != lead and c_best > ANNOUNCED_C:
+                    found = -1
+                    for j in range(m):
+                        if seen_id[j] == lead:
+                            found = j
+                            break
+                    if found < 0 or seen_c[found] < ANNOUNCEMENT:
+                        yields = True
+                    else:
+                        for j in range(m):
+                            if si[me, seen_id[j], I_PARTNER] == lead:
+                                yields = True
+                                break
+                if holding and not yields:
+                    chosen = lead
+                else:
+                    if best != lead:
+                        rf[me, R_SINCE] = t
+                    ri[me, RI_LEADER] = best
+                    chosen = best
+        # ---------------------------------------------------------- the four terms (controller.py: _terms)
+        sx = sy = 0.0
+        for j in range(m):
+            if not math.isnan(seen_phi[j]):
+                sx += _cos(seen_phi[j])
+                sy += _sin(seen_phi[j])
+        hx, hy = _normalize(sx, sy)  # eq. 10
+        px = py = 0.0
+        for j in range(m):
+            if bearing_dir:
+                ang = seen_bearing[j]
+            elif math.isnan(seen_phi[j]):
+                continue
+            else:
+                ang = seen_phi[j]
+            f = _force(seen_range[j], contact, min_gap, cm, k_f, two_s4, s_far)
+            px += f * _cos(ang)
+            py += f * _sin(ang)  # eq. 11-12
+        dx = dy = 0.0
+        if chosen != NONE:
+            for j in range(m):
+                if seen_id[j] == chosen:
+                    if not math.isnan(seen_phi[j]):
+                        lx, ly = _rotate(fs[me, chosen, F_AX], fs[me, chosen, F_AY], seen_phi[j])
+                        if follow:
+                            dx, dy = lx, ly
+                        else:
+                            dx, dy = lx - 1.0, ly - 0.0  # eq. 13 as printed: a_l - a_ic
+                    break
+        stx, sty = (stimulus[me, 0], stimulus[me, 1]) if sensing else (0.0, 0.0)  # eq. 14
+        # ---------------------------------------------------------- the control vector and the command
+        ax = alpha * hx + beta * px + gamma * dx + eta * stx
+        ay = alpha * hy + beta * py + gamma * dy + eta * sty
+        ax, ay = _normalize(ax, ay)  # eq. 9
+        if ax == 0.0 and ay == 0.0:
+            ax, ay = 1.0, 0.0
+        if ri[me, RI_HASPREV] and not control_filter >= 1.0:
+            qx, qy = _rotate(rf[me, R_APX], rf[me, R_APY], -dtheta)
+            mx, my = _normalize(control_filter * ax + (1.0 - control_filter) * qx,
+                                control_filter * ay + (1.0 - control_filter) * qy)  # fmt: skip
+            ax, ay = (1.0, 0.0) if mx == 0.0 and my == 0.0 else (mx, my)
+        rf[me, R_APX], rf[me, R_APY], ri[me, RI_HASPREV] = ax, ay, 1
+        dot = ax * 1.0 + ay * 0.0
+        v = dot * v_max if dot >= 0.0 else 0.0  # eq. 15
+        w = _angular_speed(ax, ay, k_w, w_max)  # eq. 16
+        kk = 60.0 / (2.0 * PI * wheel_radius)
+        out[me, O_WL] = (v - 0.5 * w * wheel_base) * kk  # eq. 17-18
+        out[me, O_WR] = (v + 0.5 * w * wheel_base) * kk
+        c_own = abs(_wrap(dtheta)) / dt  # eq. 7, own
+        if not (announce and sensing):
+            rf[me, R_RECRUIT] = 1.0
+            out[me, O_C] = c_own
+        else:
+            if recruit_factor > 1.0:
+                named = False
+                for j in range(m):
+                    if si[me, seen_id[j], I_PARTNER] == me:
+                        named = True
+                        break
+                rf[me, R_RECRUIT] = 1.0 if named else _min(rf[me, R_RECRUIT] * recruit_factor, MAX_RECRUIT)
+            out[me, O_C] = ANNOUNCED_C * rf[me, R_RECRUIT]
+        out[me, O_W], out[me, O_AX], out[me, O_AY] = w, ax, ay
+        out_partner[me] = chosen
+
+
+MAX_STATE_BYTES = 1 << 30  # the per-pair state grows with N^2: above this the robots' own controllers run
+
+
+@njit(cache=True)
+def _bearings_of(n, counts, ids, values):
+    """Each sender's list of (id, bearing) as a matrix: out[s, r] = the first bearing s lists for r (NaN: none),
+    as Payload.bearing_of reads it."""
+    out = np.full((counts.shape[0], n), np.nan)
+    at = 0
+    for s in range(counts.shape[0]):
+        for q in range(at, at + counts[s]):
+            r = ids[q]
+            if 0 <= r < n and math.isnan(out[s, r]):
+                out[s, r] = values[q]
+        at += counts[s]
+    return out
+
+
+@njit(cache=True)
+def _gather(offsets, senders, which, c, ax, ay, partner, bji, pf, out_partner):
+    """Each packet's payload fields, from its sender's broadcast of its tick (`which`: that tick's index);
+    whether any robot received its own packet."""
+    own = False
+    for r in range(offsets.shape[0] - 1):
+        for p in range(offsets[r], offsets[r + 1]):
+            k, s = which[p], senders[p]
+            pf[p, P_C], pf[p, P_AX], pf[p, P_AY], pf[p, P_BJI] = c[k, s], ax[k, s], ay[k, s], bji[k, s, r]
+            out_partner[p] = partner[k, s]
+            own |= s == r
+    return own
+
+
+class BatchedControllers:
+    """Every robot's controller of an in-process run, stepped together (a WorldLink: `exchange` answers each
+    tick's RxBatch with every robot's Tx). `pairing=False` is the flocking baseline (agents/flocking.py)."""
+
+    def __init__(self, n: int, config: ControllerConfig, *, pairing: bool = True) -> None:
+        pc, pe, f = config.pairing, config.perception, config.force
+        self.n, self.config = n, config
+        self.stats = LinkStats()
+        self.events: list[dict[str, Any]] = []
+        self.views: deque[Any] = deque()
+        self.flags = np.array([
+            pc.intensity_source == "relative", pe.track_headings, pe.range_window_ticks, pc.relative_window_ticks,
+            pe.neighbor_memory_ticks, pc.avoid_mutual, pc.score == "intensity_over_range", pc.stimulated_leads,
+            pc.announce_stimulus, pc.announce_recruit > 1.0, pc.term == "follow", f.direction == "bearing", pairing,
+            f.units == "cm",
+        ], dtype=np.int64)  # fmt: skip
+        if f.law not in ("paper", "glj") or pc.term not in ("difference", "follow"):
+            raise ValueError(f"force.law {f.law!r} or pairing.term {pc.term!r}: not a reading the controller has")
+        self._nums = np.zeros(18)
+        self._platform: Any = None
+        r_hist, w_hist = max(1, pe.range_window_ticks) + 1, pc.relative_window_ticks + 2
+        self.fs = np.zeros((n, n, F_FIELDS))
+        self.fs[:, :, F_PHI] = np.nan
+        self.si = np.zeros((n, n, I_FIELDS), dtype=np.int64)
+        self.rf = np.zeros((n, R_FIELDS))
+        self.rf[:, R_RECRUIT] = 1.0
+        self.ri = np.zeros((n, RI_FIELDS), dtype=np.int64)
+        self.ri[:, RI_LEADER] = NONE
+        self.order = np.zeros((n, n), dtype=np.int64)
+        self.log_t, self.log_v = np.zeros((n, n, r_hist), dtype=np.int64), np.zeros((n, n, r_hist))
+        self.hist_t, self.hist_p = np.zeros((n, n, w_hist), dtype=np.int64), np.zeros((n, n, w_hist))
+        self.hd_tick = np.full((n, HEADING_HISTORY_TICKS), -1, dtype=np.int64)
+        self.hd_val = np.zeros((n, HEADING_HISTORY_TICKS))
+        self.out, self.out_partner = np.zeros((n, O_FIELDS)), np.zeros(n, dtype=np.int64)
+        self._payload_cache: dict[int, tuple[np.ndarray, ...]] = {}
+
+    @staticmethod
+    def state_bytes(n: int, config: ControllerConfig) -> int:
+        hist = max(1, config.perception.range_window_ticks) + config.pairing.relative_window_ticks + 3
+        return 8 * n * n * (F_FIELDS + I_FIELDS + 1 + 2 * hist)
+
+    @classmethod
+    def supports(cls, controller: str, config: Any, n: int, view_robots: frozenset[int]) -> str | None:
+        """Why this run cannot take the batched path, or None when it can."""
+        from agents.interface import BUILTIN
+
+        if controller not in (BUILTIN["pairing"], BUILTIN["flocking"]):
+            return f"the controller {controller} is neither the paper's nor the flocking baseline"
+        if not isinstance(config, ControllerConfig):
+            return "its preset is not the paper's controller's"
+        if view_robots:
+            return "the recording asks the robots for their View"
+        if cls.state_bytes(n, config) > MAX_STATE_BYTES:
+            return f"{n} robots' pairwise state would take more than {MAX_STATE_BYTES >> 20} MB"
+        return None
+
+    def _bind(self, platform: Any) -> None:
+        """Eq. 12's constants for this body, as control_math.force_law binds them."""
+        f, w8, mo, pc = self.config.force, self.config.weights, self.config.motion, self.config.pairing
+        s = 100.0 * f.sigma_m if f.units == "cm" else f.sigma_m
+        s2 = s * s
+        two_s4, s_far = 2.0 * s2 * s2, s2 * s2 if f.law == "paper" else s2
+        self._nums = np.array([mo.k_w, mo.w_max, pc.c_star, pc.sticky_s, pc.announce_recruit, w8.alpha, w8.beta,
+                               w8.gamma, w8.eta, mo.control_filter, mo.v_max, platform.wheel_base_m,
+                               platform.wheel_radius_m, 2.0 * platform.body_radius_m, f.min_gap_m, f.k_f, two_s4,
+                               s_far], dtype=np.float64)  # fmt: skip
+        self._platform = platform
+
+    def _payload_fields(self, tick: int, payloads: list[Payload]) -> tuple[np.ndarray, ...]:
+        """Every sender's broadcast of `tick` as arrays: c, a, partner, and the bearing at which it heard each
+        robot (`_bearings_of`)."""
+        got = self._payload_cache.get(tick)
+        if got is None:
+            c = np.array([pl.c for pl in payloads])
+            a = np.array([pl.a for pl in payloads]).reshape(-1, 2)
+            partner = np.array([pl.partner for pl in payloads], dtype=np.int64)
+            counts = np.array([len(pl.bearings) for pl in payloads], dtype=np.int64)
+            flat = [e for pl in payloads for e in pl.bearings]
+            ids = np.array([e[0] for e in flat], dtype=np.int64)
+            values = np.array([e[1] for e in flat], dtype=np.float64)
+            got = self._payload_cache[tick] = (c, a[:, 0].copy(), a[:, 1].copy(), partner,
+                                               _bearings_of(self.n, counts, ids, values))  # fmt: skip
+        return got
+
+    def exchange(self, tick: int, rx: Any, timeout_s: float) -> dict[int, Tx]:
+        """Every robot's Tx of this tick, from the tick's RxBatch."""
+        if rx.platform != self._platform:
+            self._bind(rx.platform)
+        pk = rx.packets
+        n, n_pk = self.n, len(pk)
+        senders, pk_ticks = np.ascontiguousarray(pk["sender"]), np.ascontiguousarray(pk["tick"])
+        offsets = np.asarray(rx.offsets, dtype=np.int64)
+        ticks = sorted(rx.payloads)
+        fields = [self._payload_fields(k, rx.payloads[k]) for k in ticks]
+        for k in [k for k in self._payload_cache if k not in rx.payloads]:  # only ticks still in flight are kept
+            del self._payload_cache[k]
+        which = np.searchsorted(np.asarray(ticks, dtype=np.int64), pk_ticks) if len(ticks) > 1 else \
+            np.zeros(n_pk, dtype=np.int64)  # fmt: skip
+        if len(fields) == 1:
+            stacked = [f[None] for f in fields[0]]
+        elif fields:
+            stacked = [np.stack([f[q] for f in fields]) for q in range(5)]
+        else:
+            stacked = [np.zeros((1, n)), np.zeros((1, n)), np.zeros((1, n)), np.zeros((1, n), np.int64),
+                       np.zeros((1, n, n))]  # fmt: skip
+        pf = np.empty((n_pk, P_FIELDS))
+        pf[:, P_RANGE], pf[:, P_BEARING] = pk["range"], pk["bearing"]
+        partners = np.empty(n_pk, dtype=np.int64)
+        own = _gather(offsets, senders, which, *stacked, pf, partners)
+        odo = np.asarray(rx.odometry, dtype=np.float64).reshape(n, 2)
+        stim, has_stim = np.zeros((n, 2)), np.zeros(n, dtype=np.bool_)
+        for rid, v in rx.stimulus.items():
+            stim[rid], has_stim[rid] = v, True
+        ages = tick - np.ascontiguousarray(pk["measured"])
+        step_all(tick, rx.t, rx.dt, offsets, senders, pk_ticks, ages, partners, pf, odo, stim, has_stim, self.flags,
+                 self._nums, self.fs, self.si, self.rf, self.ri, self.order, self.log_t, self.log_v, self.hist_t,
+                 self.hist_p, self.hd_tick, self.hd_val, self.out, self.out_partner)  # fmt: skip
+        wl, wr, c, w, ax, ay = (self.out[:, q].tolist() for q in range(O_FIELDS))
+        partner = self.out_partner.tolist()
+        s_list, b_list, o = senders.tolist(), pf[:, P_BEARING].tolist(), rx.offsets
+        replies = {}
+        for i in range(n):
+            heard = zip(s_list[o[i] : o[i + 1]], b_list[o[i] : o[i + 1]], strict=True)
+            bearings = tuple(e for e in heard if e[0] != i) if own else tuple(heard)
+            payload = Payload(c=c[i], w=w[i], a=(ax[i], ay[i]), bearings=bearings, partner=partner[i])
+            replies[i] = Tx(robot_id=i, tick=tick, wheel_left_rpm=wl[i], wheel_right_rpm=wr[i], payload=payload)
+        return replies
+
+    def close(self, reason: str = "") -> None:
+        pass
