@@ -13,14 +13,14 @@ from typing import Any, Literal
 
 from support.typed_toml import ConfigError, bounded, build, named_or_file, to_dict
 
-PRESETS = ("paper", "calibrated", "announced", "robust")
+PRESETS = ("paper", "calibrated", "hand_tuned", "announced", "robust")
 CONTROLLER_PREFIX = "controller."  # a --set key with it names a preset field, without it a scenario field
 DEFAULT_PRESET = "calibrated"  # the preset every command and the API run unless told: the paper's method as searched
 
 # Options that existed once and were removed because no preset used them and no study in docs/ needs them;
-# docs/method.md ("Options removed") says where their results are recorded. A preset that still sets one gets
-# this error instead of "unknown field".
-_GONE = "removed: no preset used it (docs/method.md, 'Options removed')"
+# docs/changelog.md ("Options removed") says what each did and where its results are recorded. A preset that
+# still sets one gets this error instead of "unknown field".
+_GONE = "removed: no preset used it (docs/changelog.md, 'Options removed')"
 REMOVED = {
     "perception.dt": "the control period is the scenario's run.dt, sent to the robots in every Rx",
     "motion.turn_deadband_deg": _GONE,

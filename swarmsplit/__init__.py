@@ -9,6 +9,7 @@ The Python API (docs/api.md) lives in tools/api.py; this module hands it on, so 
 from tools.api import (
     Ablation,
     Reproduction,
+    Results,
     Run,
     RunPlan,
     Study,
@@ -25,6 +26,7 @@ from tools.api import (
     optimize,
     plan_run,
     reproduce,
+    results,
     run,
     scenario_of,
     screenshot,
@@ -37,6 +39,7 @@ from world.summary import RunSummary
 __all__ = [
     "Ablation",
     "Reproduction",
+    "Results",
     "Run",
     "RunPlan",
     "RunSummary",
@@ -54,6 +57,7 @@ __all__ = [
     "optimize",
     "plan_run",
     "reproduce",
+    "results",
     "run",
     "scenario_of",
     "screenshot",

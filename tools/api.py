@@ -344,6 +344,54 @@ def table(dirs: Sequence[str | Path]) -> str:
 
 
 @dataclasses.dataclass(frozen=True)
+class Results:
+    """The headline table (markdown) of a results plan's studies, and the files written (`swarmsplit results`)."""
+
+    table: str
+    cells: pd.DataFrame  # one row per (controller, preset, scenario, column): splits, runs, interval, failures
+    written: tuple[Path, ...] = ()
+
+
+def results(*, plan: str | Path = "studies/results/plan.toml", out: str | Path = "studies/results",
+            only: Sequence[str] = (), presets: Sequence[str] = (), jobs: int | None = None, run: bool = False,
+            write: bool = False,
+            progress: bool = False, check: bool = False) -> Results | None:  # fmt: skip
+    """The headline studies (`swarmsplit results`): with run=True every study of the plan not finished runs
+    (resumable sweeps in OUT/<name>); the table is read from their aggregate.csv; write=True writes
+    OUT/results.md and the rates `swarmsplit run` quotes. With check=True only validates (returns None)."""
+    import pandas as pd
+
+    from tools.experiment.provenance import commit
+    from tools.studies import results as res
+    from tools.studies.sweep import SweepRequest, validate
+
+    the_plan = res.load_plan(Path(plan))
+    out = Path(out)
+    unknown = sorted(set(only) - {s.name for s in the_plan.studies})
+    named = {p for s in the_plan.studies for p in s.grid.get("preset", [])}
+    if set(presets) - named:
+        raise ConfigError(f"--preset: {', '.join(sorted(set(presets) - named))} is in no study of {plan}")
+    if unknown:
+        raise ConfigError(f"--only: {', '.join(unknown)} not in {plan} (it has {[s.name for s in the_plan.studies]})")
+    _check_counts(seeds=the_plan.seeds, jobs=jobs or default_jobs(), seed_start=the_plan.seed_start)
+    if check or run:
+        for s in the_plan.studies:
+            if not only or s.name in only:
+                validate(SweepRequest(out=out / s.name, grid=s.grid, seeds=s.seeds, seed_start=s.seed_start,
+                                      fixed=s.fix, controller=res.CONTROLLERS[s.controller]))  # fmt: skip
+    if check:
+        return None
+    if run:
+        res.run_plan(
+            the_plan, out, jobs=jobs or default_jobs(), only=list(only), presets=list(presets), progress=progress
+        )
+    written = res.write(the_plan, out, (commit()["commit"] or "unknown")[:7]) if write else ()
+    cells = pd.DataFrame([{"controller": k[0], "preset": k[1], "scenario": k[2], "column": k[3], **v}
+                          for k, v in res.cells(the_plan, out).items()])  # fmt: skip
+    return Results(res.table(the_plan, out), cells, tuple(written))
+
+
+@dataclasses.dataclass(frozen=True)
 class Ablation:
     """An ablation's table: a row per variant (the two presets, each differing field reverted and added)."""
 

@@ -1,4 +1,4 @@
-"""`swarmsplit sweep`, `ablate`, `optimize` and `table`: many runs, and their tables."""
+"""`swarmsplit sweep`, `ablate`, `optimize`, `table` and `results`: many runs, and their tables."""
 
 from __future__ import annotations
 
@@ -134,6 +134,42 @@ def add(sub: Any) -> None:
     p.add_argument("dirs", nargs="+", metavar="DIR", help="sweep directories (made by swarmsplit sweep)")
     p.set_defaults(func=cmd_table)
 
+    p = sub.add_parser(
+        "results",
+        help="the headline studies (every preset, its flocking control, both scenarios, three stimulus times)",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="The studies behind docs/results.md, listed in a plan (default studies/results/plan.toml): "
+        "with --run, every study not finished runs (each a resumable sweep in OUT/<name>); then the table of "
+        "split rates on the plan's held-out seeds, with 95 % Wilson intervals, is printed from the studies' "
+        "aggregate.csv; --write also writes OUT/results.md and the rates a run quotes when it does not split.",
+        epilog="examples:\n"
+        "  swarmsplit results                                  the table from the committed studies\n"
+        "  swarmsplit results --run --write --jobs 2           run what is missing, then write the table\n"
+        "  swarmsplit results --run --only pairing-t40         one study of the plan",
+    )
+    p.add_argument("--plan", type=Path, default=Path("studies/results/plan.toml"), metavar="FILE.toml",
+                   help="the studies to run and tabulate (default: studies/results/plan.toml)")  # fmt: skip
+    p.add_argument("--out", type=Path, default=Path("studies/results"), metavar="DIR",
+                   help="where the studies are (default: studies/results)")  # fmt: skip
+    p.add_argument("--run", action="store_true", help="run every study of the plan that has not finished")
+    p.add_argument("--only", action="append", default=[], metavar="NAME", help="only this study (repeatable)")
+    p.add_argument(
+        "--preset",
+        action="append",
+        default=[],
+        dest="presets",
+        metavar="NAME",
+        help="with --run: only this preset of each study (repeatable); the rest keep their finished runs",
+    )
+    p.add_argument(
+        "--write",
+        action="store_true",
+        help="write OUT/results.md and tools/experiment/rates.json (the rates `swarmsplit run` quotes)",
+    )
+    add_jobs(p)
+    add_quiet(p)
+    p.set_defaults(func=cmd_results)
+
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     from tools import api  # the API loads the world; `swarmsplit agent` must not
@@ -222,4 +258,24 @@ def cmd_table(args: argparse.Namespace) -> int:
     from tools import api  # the API loads the world; `swarmsplit agent` must not
 
     print(api.table(args.dirs))
+    return Exit.OK
+
+
+def cmd_results(args: argparse.Namespace) -> int:
+    from tools import api  # the API loads the world; `swarmsplit agent` must not
+
+    kw = {"plan": args.plan, "out": args.out, "only": args.only, "presets": args.presets, "jobs": args.jobs}
+    if args.check:
+        api.results(**kw, check=True)
+        print(f"swarmsplit results: check passed: {args.plan}; nothing run")
+        return Exit.OK
+    try:
+        res = api.results(**kw, run=args.run, write=args.write, progress=not args.quiet)
+    except KeyboardInterrupt:
+        print("swarmsplit results: interrupted; finished runs are kept, rerun the command to resume", file=sys.stderr)
+        return Exit.INTERRUPTED
+    assert res is not None
+    print(res.table)
+    if res.written:
+        print("written: " + ", ".join(str(p) for p in res.written))
     return Exit.OK

@@ -29,6 +29,7 @@ from agents.config import DEFAULT_PRESET, split_sets
 from agents.interface import DEFAULT_CONTROLLER
 from support.progress import progress
 from support.typed_toml import ConfigError, output_dir, parse_value
+from world.metrics import min_separation_deg
 from world.summary import RunSummary, read_summary
 
 
@@ -220,6 +221,9 @@ def row_of(summary: RunSummary, keys: list[str]) -> dict[str, Any]:
     row["final_groups"] = len(summary.final_groups)
     row["final_group_sizes"] = "-".join(str(len(g)) for g in sorted(summary.final_groups, key=len, reverse=True))
     row["min_group_polarization"] = min(summary.final_group_polarization, default=None)
+    # the last instant alone, as the criterion read it before it looked over the window (docs/reproduction.md)
+    heads = summary.final_group_headings_deg
+    row["final_heading_separation_deg"] = min_separation_deg(heads) if len(heads) >= 2 else None
     for k in ("recruits_before_t_on", "recruits_after_t_on", "recruits_at_t_off"):  # per stimulated robot: "4-6"
         v = getattr(summary, k)
         row[k] = "-".join(map(str, v)) if v else None
@@ -480,15 +484,20 @@ def _write_summary(req: SweepRequest, cell: Cell, summary: RunSummary) -> None:
     summary.write(where)
 
 
-def sweep(req: SweepRequest) -> tuple[list[dict[str, Any]], list[dict[str, Any]], int]:
-    """Run every cell not yet done; returns (rows, aggregate, number of cells that failed)."""
-    validate(req)
-    output_dir(req.out)
+def write_request(req: SweepRequest) -> None:
+    """sweep.json: what `request_of` reads back to tabulate the sweep's cells again."""
     (req.out / "sweep.json").write_text(
         json.dumps({"grid": req.grid, "seeds": req.seeds, "seed_start": req.seed_start, "preset": req.preset,
                     "controller": req.controller, "scenario": req.scenario, "fixed": req.fixed,
                     "transport": req.transport}, indent=2) + "\n"
     )  # fmt: skip
+
+
+def sweep(req: SweepRequest) -> tuple[list[dict[str, Any]], list[dict[str, Any]], int]:
+    """Run every cell not yet done; returns (rows, aggregate, number of cells that failed)."""
+    validate(req)
+    output_dir(req.out)
+    write_request(req)
     todo = [c for c in cells_of(req) if _done(req, c) is None]
     total = len(cells_of(req))
     bar = progress(total=total, initial=total - len(todo), unit="run", desc="sweep", enabled=req.progress)

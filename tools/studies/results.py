@@ -1,0 +1,244 @@
+"""`swarmsplit results`: the headline studies behind docs/results.md, run from one plan and read into one table.
+
+The plan (`studies/results/plan.toml`) lists sweeps over held-out seeds: each preset with the paper's controller
+and with the flocking control, on each scenario, with the stimulus at each time. `swarmsplit results --run`
+runs what is missing (each a resumable sweep in OUT/<name>/); `swarmsplit results` reads their aggregate.csv,
+prints the table, and with `--write` writes OUT/results.md and the rates a run's verdict line quotes
+(tools/experiment/rates.json). The table is built from the committed aggregate.csv files alone, so the docs'
+table can be checked against them without running anything.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import tomllib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from agents.config import DEFAULT_PRESET
+from support.typed_toml import ConfigError
+
+PLAN = Path("studies/results/plan.toml")
+RATES = Path(__file__).resolve().parent.parent / "experiment" / "rates.json"
+CONTROLLERS = {"pairing": "pairing", "flocking": "flocking"}
+
+
+@dataclass(frozen=True, slots=True)
+class Study:
+    """One sweep of the plan: a controller over a grid of presets and scenarios, with fixed fields."""
+
+    name: str
+    controller: str
+    grid: dict[str, list[Any]]
+    fix: dict[str, Any]
+    column: str  # the table's column for this study's runs, e.g. "t_on 40 s" or "20 robots"
+    seeds: int
+    seed_start: int
+
+
+@dataclass(frozen=True, slots=True)
+class Plan:
+    studies: list[Study]
+    seeds: int
+    seed_start: int
+    rates_column: str  # the column whose rates a run quotes (the scenario as it is)
+    notes: list[str] = field(default_factory=list)
+
+
+def load_plan(path: Path = PLAN) -> Plan:
+    """The plan, validated: every study names a known controller, a grid of presets and scenarios, a column."""
+    try:
+        data = tomllib.loads(path.read_text())
+    except OSError as e:
+        raise ConfigError(f"{path}: cannot read the results plan ({e.strerror})") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{path}: not valid TOML ({e})") from None
+    seeds, start = data.get("seeds"), data.get("seed_start")
+    if not isinstance(seeds, int) or not isinstance(start, int) or seeds < 1 or start < 0:
+        raise ConfigError(f"{path}: seeds (>= 1) and seed_start (>= 0) must be integers")
+    studies = []
+    for i, s in enumerate(data.get("study", [])):
+        where = f"{path}: study[{i}]"
+        for key in ("name", "controller", "grid", "column"):
+            if key not in s:
+                raise ConfigError(f"{where}: missing field '{key}'")
+        if s["controller"] not in CONTROLLERS:
+            raise ConfigError(f"{where}.controller: {s['controller']!r} is not one of {sorted(CONTROLLERS)}")
+        if set(s["grid"]) - {"preset", "scenario"} or not all(isinstance(v, list) for v in s["grid"].values()):
+            raise ConfigError(f"{where}.grid: lists of preset and scenario only")
+        studies.append(Study(name=s["name"], controller=s["controller"], grid=s["grid"], fix=s.get("fix", {}),
+                             column=s["column"], seeds=s.get("seeds", seeds),
+                             seed_start=s.get("seed_start", start)))  # fmt: skip
+    if not studies:
+        raise ConfigError(f"{path}: no [[study]]")
+    names = [s.name for s in studies]
+    if len(set(names)) != len(names):
+        raise ConfigError(f"{path}: study names repeat")
+    return Plan(studies, seeds, start, data.get("rates_column", ""), data.get("notes", []))
+
+
+def run_plan(plan: Plan, out: Path, *, jobs: int, only: list[str] | None = None, presets: list[str] | None = None,
+             progress: bool = False, on_study: Callable[[Study], None] | None = None) -> None:  # fmt: skip
+    """Run every study of the plan that is not finished (each a resumable sweep in out/<name>); `presets`: only
+    these of each study's presets (a cell's id does not depend on the rest of the grid, so the full study later
+    keeps them), then the study's tables again over every finished cell."""
+    from tools.studies.sweep import SweepRequest, collect, sweep, write_request
+
+    for s in plan.studies:
+        grid = dict(s.grid)
+        if presets:
+            grid["preset"] = [p for p in s.grid.get("preset", [DEFAULT_PRESET]) if p in presets]
+        if (only and s.name not in only) or not grid.get("preset", True):
+            continue
+        if on_study:
+            on_study(s)
+        req = SweepRequest(out=out / s.name, grid=grid, seeds=s.seeds, seed_start=s.seed_start, jobs=jobs,
+                           fixed=s.fix, controller=CONTROLLERS[s.controller], progress=progress)  # fmt: skip
+        sweep(req)
+        if grid != s.grid:  # the study's own tables and sweep.json, over every preset that has finished
+            full = SweepRequest(out=req.out, grid=s.grid, seeds=s.seeds, seed_start=s.seed_start, fixed=s.fix,
+                                controller=CONTROLLERS[s.controller], progress=False)  # fmt: skip
+            write_request(full)
+            collect(full)
+
+
+def read_aggregate(path: Path) -> list[dict[str, str]]:
+    with path.open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def cells(plan: Plan, out: Path) -> dict[tuple[str, str, str, str], dict[str, Any]]:
+    """(controller, preset, scenario, column) -> {"splits", "runs", "wilson95", "failures"} from the studies'
+    aggregate.csv files; a study not run yet gives nothing."""
+    got: dict[tuple[str, str, str, str], dict[str, Any]] = {}
+    for s in plan.studies:
+        path = out / s.name / "aggregate.csv"
+        if not path.exists():
+            continue
+        for row in read_aggregate(path):
+            preset = row.get("preset") or s.grid.get("preset", ["?"])[0]
+            scenario = row.get("scenario") or s.grid.get("scenario", ["paper"])[0]
+            got[(s.controller, preset, scenario, s.column)] = {
+                "splits": int(row["splits"]), "runs": int(row["runs"]),
+                "wilson95": [float(row["ci95_low"]), float(row["ci95_high"])], "failures": row.get("failures", ""),
+                "seeds": [s.seed_start, s.seed_start + s.seeds - 1],
+            }  # fmt: skip
+    return got
+
+
+def _cell_text(c: dict[str, Any] | None) -> str:
+    if c is None:
+        return "not run"
+    lo, hi = c["wilson95"]
+    return f"{c['splits'] / c['runs']:.0%} [{lo:.0%}, {hi:.0%}]"
+
+
+def planned(plan: Plan) -> list[tuple[str, str, str, str]]:
+    """Every (controller, preset, scenario, column) the plan runs, in its order."""
+    return [(s.controller, p, sc, s.column) for s in plan.studies
+            for p in s.grid.get("preset", [DEFAULT_PRESET]) for sc in s.grid.get("scenario", ["paper"])]  # fmt: skip
+
+
+def table(plan: Plan, out: Path) -> str:
+    """The headline table: a row per preset and controller, a column per scenario and condition; each cell the
+    split rate on the plan's held-out seeds with its 95 % Wilson interval ("not run" where the plan has it but
+    its study has not run, blank where the plan has no such run)."""
+    got, keys = cells(plan, out), planned(plan)
+    columns = list(dict.fromkeys((sc, col) for _, _, sc, col in keys))
+    scenarios = list(dict.fromkeys(sc for sc, _ in columns))
+    columns.sort(key=lambda c: scenarios.index(c[0]))  # each scenario's conditions side by side, in plan order
+    rows = list(dict.fromkeys((p, ctl) for ctl, p, _, _ in keys))
+    rows.sort(key=lambda r: [k[1] for k in keys].index(r[0]))  # each preset's control beside it
+    head = ["preset", "controller", *[f"`{sc}`, {col}" for sc, col in columns]]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for p, ctl in rows:
+        texts = [_cell_text(got.get((ctl, p, sc, col))) if (ctl, p, sc, col) in keys else ""
+                 for sc, col in columns]  # fmt: skip
+        lines.append(f"| `{p}` | {ctl} | " + " | ".join(texts) + " |")
+    return "\n".join(lines)
+
+
+def failures_table(plan: Plan, out: Path) -> str:
+    """How the runs that did not split failed, per preset and scenario (the pairing controller, every column)."""
+    got = cells(plan, out)
+    lines = ["| preset | controller | scenario | condition | failures |", "|---|---|---|---|---|"]
+    for (ctl, p, sc, col), c in got.items():
+        lines.append(f"| `{p}` | {ctl} | `{sc}` | {col} | {c['failures'] or '-'} |")
+    return "\n".join(lines)
+
+
+# The criterion over the window (world/metrics.py) against the one that read the last instant alone: each change
+# with the check that makes it, and the instant reading it replaced (columns of results.csv).
+CRITERION_CHANGES = (
+    ("every group polarized at every second of the last 20 s", "check_groups_polarized"),
+    ("the groups' headings apart at every second of the last 20 s", "check_groups_head_apart"),
+    ("the groups' centroids moving apart", "check_groups_moving_apart"),
+    ("every robot settled, not the swarm's mean", "check_omega_settled"),
+    ("split before the stimulus ended", "check_split_during_stimulus"),
+)
+INSTANT = ("check_aligned_single_group_at_t_on", "check_groups_of_at_least_two", "check_one_group_per_direction",
+           "check_one_stimulated_robot_per_group", "check_membership_stable")  # fmt: skip
+
+
+def _true(v: str) -> bool:
+    return v == "True"
+
+
+def instant_split(row: dict[str, str]) -> bool:
+    """The verdict of the criterion that looked at the last instant: the checks that did not change, each final
+    group polarized and the groups' headings 30 degrees apart at the end, the swarm's mean |w| settled."""
+    try:
+        return (all(_true(row[k]) for k in INSTANT) and float(row["min_group_polarization"]) >= 0.9
+                and float(row["final_heading_separation_deg"] or "nan") >= 30.0 - 1e-9
+                and float(row["mean_abs_omega_final"]) < 0.1)  # fmt: skip
+    except (KeyError, ValueError):
+        return False
+
+
+def criterion_changes(plan: Plan, out: Path) -> str:
+    """How many runs the criterion over the window turns from split to not split, change by change (a run may
+    fail several), per preset over every study of the plan that ran the paper's controller."""
+    counts: dict[str, dict[str, int]] = {}
+    for s in plan.studies:
+        path = out / s.name / "results.csv"
+        if s.controller != "pairing" or not path.exists():
+            continue
+        for row in read_aggregate(path):
+            c = counts.setdefault(row.get("preset") or s.grid["preset"][0], {"runs": 0, "instant": 0, "turned": 0})
+            c["runs"] += 1
+            if not instant_split(row):
+                continue
+            c["instant"] += 1
+            c["turned"] += not _true(row["split"])
+            for _, check in CRITERION_CHANGES:
+                c[check] = c.get(check, 0) + (not _true(row[check]))
+    presets = list(counts)
+    lines = ["| | " + " | ".join(f"`{p}`" for p in presets) + " |", "|---|" + "---|" * len(presets)]
+    lines.append("| runs | " + " | ".join(str(counts[p]["runs"]) for p in presets) + " |")
+    lines.append("| split by the last instant | " + " | ".join(str(counts[p]["instant"]) for p in presets) + " |")
+    for label, check in CRITERION_CHANGES:
+        lines.append(f"| of those, failing: {label} | " + " | ".join(str(counts[p].get(check, 0)) for p in presets)
+                     + " |")  # fmt: skip
+    lines.append("| of those, not split over the window | " + " | ".join(str(counts[p]["turned"]) for p in presets)
+                 + " |")  # fmt: skip
+    return "\n".join(lines)
+
+
+def rates(plan: Plan, out: Path, commit: str) -> dict[str, Any]:
+    """rates.json: rates[scenario]["default"][preset] for the paper's controller in the plan's rates column."""
+    table_: dict[str, Any] = {}
+    for (ctl, p, sc, col), c in cells(plan, out).items():
+        if ctl == "pairing" and col == plan.rates_column:
+            table_.setdefault(sc, {}).setdefault("default", {})[p] = {**c, "commit": commit}
+    return {"rates": table_, "about": f"swarmsplit results --write, from {out}/*/aggregate.csv"}
+
+
+def write(plan: Plan, out: Path, commit: str) -> tuple[Path, Path]:
+    """Write out/results.md (the table, the failures) and tools/experiment/rates.json."""
+    md = out / "results.md"
+    md.write_text(table(plan, out) + "\n\n" + failures_table(plan, out) + "\n\n" + criterion_changes(plan, out) + "\n")
+    RATES.write_text(json.dumps(rates(plan, out, commit), indent=1, sort_keys=True) + "\n")
+    return md, RATES
