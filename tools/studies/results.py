@@ -46,6 +46,7 @@ class Plan:
     seed_start: int
     rates_column: str  # the column whose rates a run quotes (the scenario as it is)
     notes: list[str] = field(default_factory=list)
+    transpose: bool = False  # a row per condition and a column per preset, for a plan of many conditions
 
 
 def load_plan(path: Path = PLAN) -> Plan:
@@ -77,7 +78,9 @@ def load_plan(path: Path = PLAN) -> Plan:
     names = [s.name for s in studies]
     if len(set(names)) != len(names):
         raise ConfigError(f"{path}: study names repeat")
-    return Plan(studies, seeds, start, data.get("rates_column", ""), data.get("notes", []))
+    return Plan(
+        studies, seeds, start, data.get("rates_column", ""), data.get("notes", []), bool(data.get("transpose", False))
+    )
 
 
 def run_plan(plan: Plan, out: Path, *, jobs: int, only: list[str] | None = None, presets: list[str] | None = None,
@@ -152,12 +155,21 @@ def table(plan: Plan, out: Path) -> str:
     columns.sort(key=lambda c: scenarios.index(c[0]))  # each scenario's conditions side by side, in plan order
     rows = list(dict.fromkeys((p, ctl) for ctl, p, _, _ in keys))
     rows.sort(key=lambda r: [k[1] for k in keys].index(r[0]))  # each preset's control beside it
+
+    def text(p: str, ctl: str, sc: str, col: str) -> str:
+        return _cell_text(got.get((ctl, p, sc, col))) if (ctl, p, sc, col) in keys else ""
+
+    if plan.transpose:
+        controllers = {ctl for _, ctl in rows}
+        names = [f"`{p}`" + (f" ({ctl})" if len(controllers) > 1 else "") for p, ctl in rows]
+        lines = ["| scenario | condition | " + " | ".join(names) + " |", "|---|---|" + "---|" * len(rows)]
+        for sc, col in columns:
+            lines.append(f"| `{sc}` | {col} | " + " | ".join(text(p, ctl, sc, col) for p, ctl in rows) + " |")
+        return "\n".join(lines)
     head = ["preset", "controller", *[f"`{sc}`, {col}" for sc, col in columns]]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for p, ctl in rows:
-        texts = [_cell_text(got.get((ctl, p, sc, col))) if (ctl, p, sc, col) in keys else ""
-                 for sc, col in columns]  # fmt: skip
-        lines.append(f"| `{p}` | {ctl} | " + " | ".join(texts) + " |")
+        lines.append(f"| `{p}` | {ctl} | " + " | ".join(text(p, ctl, sc, col) for sc, col in columns) + " |")
     return "\n".join(lines)
 
 
@@ -236,9 +248,12 @@ def rates(plan: Plan, out: Path, commit: str) -> dict[str, Any]:
     return {"rates": table_, "about": f"swarmsplit results --write, from {out}/*/aggregate.csv"}
 
 
-def write(plan: Plan, out: Path, commit: str) -> tuple[Path, Path]:
-    """Write out/results.md (the table, the failures) and tools/experiment/rates.json."""
+def write(plan: Plan, out: Path, commit: str) -> tuple[Path, ...]:
+    """Write out/results.md (the table, the failures, the criterion's changes) and, for a plan with a rates
+    column (the headline plan), tools/experiment/rates.json."""
     md = out / "results.md"
     md.write_text(table(plan, out) + "\n\n" + failures_table(plan, out) + "\n\n" + criterion_changes(plan, out) + "\n")
+    if not plan.rates_column:  # a plan of other studies (docs/robustness.md's): its table only
+        return (md,)
     RATES.write_text(json.dumps(rates(plan, out, commit), indent=1, sort_keys=True) + "\n")
     return md, RATES
