@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import csv
 import json
+import statistics
 import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -47,6 +48,7 @@ class Plan:
     rates_column: str  # the column whose rates a run quotes (the scenario as it is)
     notes: list[str] = field(default_factory=list)
     transpose: bool = False  # a row per condition and a column per preset, for a plan of many conditions
+    claims_study: str = ""  # the study whose runs measure the paper's claims (the paper's scenario as it is)
 
 
 def load_plan(path: Path = PLAN) -> Plan:
@@ -182,6 +184,58 @@ def failures_table(plan: Plan, out: Path) -> str:
     return "\n".join(lines)
 
 
+def claims_table(plan: Plan, out: Path, study: str, scenario: str = "paper") -> str:
+    """The paper's claims, measured run by run on one study of the plan (its results.csv), a column per preset:
+    the flock aligned at t_on, the split, the subgroups in formation over the last 20 s, the robots settled."""
+    path = out / study / "results.csv"
+    if not path.exists():
+        return f"({study} not run)"
+    by: dict[str, list[dict[str, str]]] = {}
+    for row in read_aggregate(path):
+        if row.get("scenario", scenario) == scenario:
+            by.setdefault(row["preset"], []).append(row)
+    presets = list(by)
+
+    def share(rows: list[dict[str, str]], key: str) -> str:
+        return f"{sum(_true(r[key]) for r in rows)}/{len(rows)}"
+
+    def median(values: list[float]) -> str:
+        return f"{statistics.median(values):.1f} s" if values else "-"
+
+    def sizes(rows: list[dict[str, str]]) -> str:
+        counts: dict[str, int] = {}
+        for r in rows:
+            counts[r["final_group_sizes"]] = counts.get(r["final_group_sizes"], 0) + 1
+        top = sorted(counts.items(), key=lambda kv: (-kv[1], kv[0]))[:3]
+        return ", ".join(f"{k} ({n})" for k, n in top)
+
+    def split_rows(rows: list[dict[str, str]]) -> list[dict[str, str]]:
+        return [r for r in rows if _true(r["split"])]
+
+    def mean(rows: list[dict[str, str]], key: str) -> float:
+        return statistics.fmean(float(r[key]) for r in rows if r[key] not in ("", "None"))
+
+    def least_window_polarization(rows: list[dict[str, str]]) -> str:
+        split = split_rows(rows)
+        return f"{min(float(r['min_group_polarization_window']) for r in split):.3f}" if split else "-"
+
+    measures = [
+        ("one aligned group at t_on (runs)", lambda rs: share(rs, "check_aligned_single_group_at_t_on")),
+        ("mean polarization at t_on", lambda rs: f"{mean(rs, 'polarization_at_stimulus'):.2f}"),
+        ("splits into two subgroups (runs)", lambda rs: share(rs, "split")),
+        ("commonest final group sizes", sizes),
+        ("median split time (split runs)", lambda rs: median([float(r["split_time_s"]) for r in split_rows(rs)])),
+        ("least group polarization over the last 20 s (split runs)", least_window_polarization),
+        ("every robot settled, mean abs(w) < 0.1 rad/s (runs)", lambda rs: share(rs, "check_omega_settled")),
+        ("the least settled robot's mean abs(w), median over runs",
+         lambda rs: f"{statistics.median(float(r['max_robot_abs_omega_final']) for r in rs):.3f} rad/s"),
+    ]  # fmt: skip
+    lines = ["| claim | " + " | ".join(f"`{p}`" for p in presets) + " |", "|---|" + "---|" * len(presets)]
+    for label, f in measures:
+        lines.append(f"| {label} | " + " | ".join(f(by[p]) for p in presets) + " |")
+    return "\n".join(lines)
+
+
 # The criterion over the window (world/metrics.py) against the one that read the last instant alone: each change
 # with the check that makes it, and the instant reading it replaced (columns of results.csv).
 CRITERION_CHANGES = (
@@ -252,7 +306,10 @@ def write(plan: Plan, out: Path, commit: str) -> tuple[Path, ...]:
     """Write out/results.md (the table, the failures, the criterion's changes) and, for a plan with a rates
     column (the headline plan), tools/experiment/rates.json."""
     md = out / "results.md"
-    md.write_text(table(plan, out) + "\n\n" + failures_table(plan, out) + "\n\n" + criterion_changes(plan, out) + "\n")
+    parts = [table(plan, out), failures_table(plan, out), criterion_changes(plan, out)]
+    if plan.claims_study:
+        parts.append(claims_table(plan, out, plan.claims_study))
+    md.write_text("\n\n".join(parts) + "\n")
     if not plan.rates_column:  # a plan of other studies (docs/robustness.md's): its table only
         return (md,)
     RATES.write_text(json.dumps(rates(plan, out, commit), indent=1, sort_keys=True) + "\n")

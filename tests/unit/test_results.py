@@ -1,0 +1,133 @@
+"""The headline results: the plan validated field by field, the table and the rates read from aggregate.csv
+files exactly as the sweeps write them, and the committed table in docs/results.md the one the committed
+studies give."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+
+from support.typed_toml import ConfigError
+from tools.studies import results as res
+
+ROOT = Path(__file__).resolve().parents[2]
+
+PLAN = """
+seeds = 10
+seed_start = 500
+rates_column = "t_on 40 s"
+
+[[study]]
+name = "p40"
+controller = "pairing"
+column = "t_on 40 s"
+grid = {preset = ["paper", "robust"], scenario = ["paper", "real_board"]}
+
+[[study]]
+name = "f40"
+controller = "flocking"
+column = "t_on 40 s"
+grid = {preset = ["robust"], scenario = ["paper"]}
+"""
+
+
+def _aggregate(path: Path, rows: list[dict]) -> None:
+    path.mkdir(parents=True)
+    with (path / "aggregate.csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+
+
+def _row(preset: str, scenario: str, splits: int, runs: int = 10) -> dict:
+    from tools.studies.sweep import wilson
+
+    lo, hi = wilson(splits, runs)
+    return {"preset": preset, "scenario": scenario, "runs": runs, "splits": splits, "ci95_low": lo, "ci95_high": hi,
+            "failures": f"{runs - splits} a lone robot (9-1)" if splits < runs else "-"}  # fmt: skip
+
+
+def test_table_and_rates_from_aggregates(tmp_path: Path) -> None:
+    (tmp_path / "plan.toml").write_text(PLAN)
+    plan = res.load_plan(tmp_path / "plan.toml")
+    rows = [_row("paper", "paper", 0), _row("robust", "paper", 10), _row("paper", "real_board", 1),
+            _row("robust", "real_board", 9)]  # fmt: skip
+    _aggregate(tmp_path / "p40", rows)
+    table = res.table(plan, tmp_path).splitlines()
+    assert table[0] == "| preset | controller | `paper`, t_on 40 s | `real_board`, t_on 40 s |"
+    assert table[2] == "| `paper` | pairing | 0% [0%, 28%] | 10% [2%, 40%] |"
+    assert table[3] == "| `robust` | pairing | 100% [72%, 100%] | 90% [60%, 98%] |"
+    # planned but not run yet, and not planned at all, are told apart
+    assert table[4] == "| `robust` | flocking | not run |  |"
+    rates = res.rates(plan, tmp_path, "abc1234")["rates"]
+    assert rates["real_board"]["default"]["robust"] == {
+        "splits": 9, "runs": 10, "wilson95": pytest.approx([0.596, 0.982], abs=1e-3),
+        "failures": "1 a lone robot (9-1)", "seeds": [500, 509], "commit": "abc1234"}  # fmt: skip
+    assert "flocking" not in json.dumps(rates)  # a run quotes its own controller's rate: the paper's
+
+
+@pytest.mark.parametrize(
+    ("change", "names"),
+    [
+        (("seeds = 10", "seeds = 0"), "seeds"),
+        (('controller = "flocking"', 'controller = "boids"'), "study[1].controller"),
+        (('grid = {preset = ["robust"], scenario = ["paper"]}', 'grid = {"channel.loss" = [0.1]}'), "study[1].grid"),
+        (('column = "t_on 40 s"\ngrid = {preset = ["robust"]', 'grid = {preset = ["robust"]'), "'column'"),
+        (('name = "f40"', 'name = "p40"'), "names repeat"),
+    ],
+)
+def test_bad_plan_names_the_field(tmp_path: Path, change: tuple[str, str], names: str) -> None:
+    assert change[0] in PLAN
+    (tmp_path / "plan.toml").write_text(PLAN.replace(*change))
+    with pytest.raises(ConfigError, match=names.replace("[", r"\[").replace("]", r"\]")):
+        res.load_plan(tmp_path / "plan.toml")
+
+
+def test_the_committed_results_are_the_committed_studies() -> None:
+    """docs/results.md's table and tools/experiment/rates.json are what the committed aggregate.csv files give:
+    a study rerun without `--write`, or a table edited by hand, fails here."""
+    plan = res.load_plan(ROOT / "studies/results/plan.toml")
+    out = ROOT / "studies/results"
+    assert res.table(plan, out) in (ROOT / "docs/results.md").read_text()
+    committed = json.loads(res.RATES.read_text())["rates"]
+    fresh = res.rates(plan, out, "")["rates"]
+    for scenario, by_cond in fresh.items():
+        for preset, rate in by_cond["default"].items():
+            got = {k: v for k, v in committed[scenario]["default"][preset].items() if k != "commit"}
+            assert got == {k: v for k, v in rate.items() if k != "commit"}, (scenario, preset)
+
+
+def _run_row(preset: str, split: bool, **checks: bool) -> dict:
+    """A results.csv row that passes the instant criterion, with the window's checks as given."""
+    window = {k: checks.get(k, True) for k in ("check_groups_polarized", "check_groups_head_apart",
+                                                 "check_groups_moving_apart", "check_omega_settled",
+                                                 "check_split_during_stimulus")}  # fmt: skip
+    return {"preset": preset, "scenario": "paper", "split": split, **dict.fromkeys(res.INSTANT, True), **window,
+            "min_group_polarization": 0.95, "final_heading_separation_deg": 40.0, "mean_abs_omega_final": 0.05,
+            "polarization_at_stimulus": 0.99, "final_group_sizes": "6-4", "split_time_s": 50.0 if split else "",
+            "min_group_polarization_window": 0.93, "max_robot_abs_omega_final": 0.08}  # fmt: skip
+
+
+def test_the_runs_the_criterion_over_time_turns_are_counted_change_by_change(tmp_path: Path) -> None:
+    (tmp_path / "plan.toml").write_text(PLAN)
+    plan = res.load_plan(tmp_path / "plan.toml")
+    rows = [_run_row("robust", True), _run_row("robust", False, check_groups_polarized=False),
+            _run_row("robust", False, check_omega_settled=False, check_split_during_stimulus=False),
+            {**_run_row("robust", False), "final_heading_separation_deg": 10.0}]  # fmt: skip
+    (tmp_path / "p40").mkdir()
+    with (tmp_path / "p40" / "results.csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    table = {ln.split(" | ")[0].lstrip("| "): ln.split(" | ")[1].rstrip(" |") for ln in
+             res.criterion_changes(plan, tmp_path).splitlines()[2:]}  # fmt: skip
+    assert table["runs"] == "4" and table["split by the last instant"] == "3"  # the last failed the instant check too
+    assert table["of those, failing: every group polarized at every second of the last 20 s"] == "1"
+    assert table["of those, failing: every robot settled, not the swarm's mean"] == "1"
+    assert table["of those, failing: split before the stimulus ended"] == "1"
+    assert table["of those, not split over the window"] == "2"
+    claims = res.claims_table(plan, tmp_path, "p40")
+    assert "| splits into two subgroups (runs) | 1/4 |" in claims and "6-4 (4)" in claims
