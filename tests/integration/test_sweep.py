@@ -152,7 +152,8 @@ def test_a_sweep_on_a_dask_cluster_gives_the_local_pools_results_row_for_row(tmp
     assert s["preset"] == str(preset) and s["controller_config"]["motion"]["v_max"] == 0.025
 
 
-def test_a_dask_address_with_no_scheduler_is_a_clear_error(tmp_path):
+def test_a_dask_address_with_no_scheduler_is_a_clear_error(tmp_path, monkeypatch):
+    monkeypatch.setattr("tools.studies.sweep.DASK_CONNECT_TIMEOUT_S", 1.0)  # nothing listens: no need for 10 s
     req = SweepRequest(out=tmp_path / "x", grid={}, seeds=1, fixed={"run.duration_s": 1.0}, progress=False,
                        dask="tcp://127.0.0.1:1")  # fmt: skip
     with pytest.raises(ConfigError, match=r"--dask tcp://127\.0\.0\.1:1: no Dask scheduler there"):

@@ -41,7 +41,9 @@ def add(sub: Any) -> None:
     add_jobs(g)
     g = p.add_argument_group("a long run's memory (--soak: instead of the rest)")
     g.add_argument(
-        "--soak", action="store_true", help="a long realtime run, each process's RSS and private memory sampled"
+        "--soak",
+        action="store_true",
+        help="a long realtime run, each process's RSS and anonymous memory (what it allocated) sampled",
     )
     g.add_argument("--soak-robots", type=int, default=50, metavar="N", help="robot processes (default: 50)")
     g.add_argument("--soak-minutes", type=float, default=10.0, metavar="M", help="wall minutes (default: 10)")

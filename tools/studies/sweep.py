@@ -442,6 +442,9 @@ def run_cell_elsewhere(req: SweepRequest, cell: Cell, files: dict[str, str]) -> 
         )
 
 
+DASK_CONNECT_TIMEOUT_S = 10.0  # how long `--dask ADDRESS` tries to reach the scheduler before it says there is none
+
+
 class DaskRunner:
     """Runs cells on an existing Dask distributed cluster (`swarmsplit sweep --dask ADDRESS`): the same cells,
     the same runs (a run is deterministic wherever it runs), their summaries written here as they come back.
@@ -453,7 +456,7 @@ class DaskRunner:
         except ImportError:
             raise ConfigError('--dask needs Dask distributed: pip install -e ".[dask]"') from None
         try:
-            self.client = Client(address, timeout="10s")
+            self.client = Client(address, timeout=f"{DASK_CONNECT_TIMEOUT_S}s")
         except (OSError, TimeoutError, ValueError) as exc:
             raise ConfigError(f"--dask {address}: no Dask scheduler there ({exc})") from None
 
