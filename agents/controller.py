@@ -126,7 +126,8 @@ class PairingController:
         else:  # eq. 11 as printed: along theta_j, the relative heading of eq. 10
             p = cm.position_term([(n.range_m, n.phi) for n in seen if n.phi is not None], self._force)
         lead = next((n for n in seen if n.id == leader), None) if leader is not None else None
-        # a_l from l's frame into mine: turned by the relative heading phi_il (docs/method.md, "What a_l is")
+        # a_l from l's frame into mine: turned by the relative heading phi_il
+        # (docs/method.md, "Readings of the paper's ambiguities": what a_l is)
         a_l = cm.rotate(lead.payload.a, lead.phi) if lead is not None and lead.phi is not None else None
         d = cm.pairing_term(a_l, self.config.pairing.term)  # eq. 13
         return h, p, d, cm.stimulus_term(rx.stimulus)  # eq. 14

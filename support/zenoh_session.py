@@ -154,7 +154,7 @@ class Declared:
 
         zenoh's close waits on peers that a partition took away (tens of seconds, its lease and link timeouts):
         the close goes on in a daemon thread while this process carries on to its exit, so that a world whose
-        robot host vanished still exits when its run is done (docs/operations.md, "Faults")."""
+        robot host vanished still exits when its run is done (docs/operations.md, "When the network misbehaves")."""
         self.undeclare()
 
         def close() -> None:

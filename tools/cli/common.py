@@ -40,8 +40,9 @@ def positive_ints(text: str, flag: str) -> list[int]:
 
 def add_preset(p: argparse.ArgumentParser, help: str | None = None) -> None:
     p.add_argument("--preset", default=DEFAULT_PRESET, metavar="NAME", type=name_or_file,
-                   help=help or "controller preset: paper, calibrated (the paper's method), announced, robust "
-                   "(beyond the paper: the stimulus is announced), or a preset TOML file "
+                   help=help or "controller preset: paper (the literal readings), calibrated (the paper's method, "
+                   "searched), hand_tuned (the same, tuned by hand), announced, robust (beyond the paper: the "
+                   "stimulus is announced), or a preset TOML file "
                    f"(default: {DEFAULT_PRESET})")  # fmt: skip
 
 
