@@ -39,12 +39,12 @@ def test_scenario_files_are_validated_with_the_file_named(tmp_path):
         load_scenario(bad)
 
 
-def test_the_announced_preset_is_calibrated_plus_exactly_its_four_changes():
+def test_the_announced_preset_is_hand_tuned_plus_exactly_its_four_changes():
     def flat(cfg):
         return {f"{sec}.{k}": v for sec in ("weights", "force", "pairing", "motion", "perception")
                 for k, v in dataclasses.asdict(getattr(cfg, sec)).items()}  # fmt: skip
 
-    cal, ann = flat(load_preset("calibrated")), flat(load_preset("announced"))
+    cal, ann = flat(load_preset("hand_tuned")), flat(load_preset("announced"))
     assert {k: ann[k] for k in ann if ann[k] != cal[k]} == {
         "weights.alpha": 8.0, "pairing.announce_stimulus": True, "pairing.stimulated_leads": True,
         "pairing.announce_recruit": 1.2,

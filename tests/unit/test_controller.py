@@ -83,7 +83,7 @@ def _seen(rid, c, *, phi=0.0, range_m=0.1, partner=-1):
 
 
 def test_the_leader_is_the_most_excited_candidate_above_c_star_and_is_held_while_in_range():
-    choice = LeaderChoice(0, load_preset("calibrated", BROADCAST).pairing)  # c* = 3, held 20 s
+    choice = LeaderChoice(0, load_preset("hand_tuned", BROADCAST).pairing)  # c* = 3, held 20 s
     assert choice.choose([_seen(1, 4.0), _seen(2, 5.0), _seen(3, 9.0, phi=None)], t=0.0, sensing=False) == 2
     assert choice.choose([_seen(1, 4.0), _seen(2, 0.0)], t=1.0, sensing=False) == 2  # calm now, but held
     assert choice.choose([_seen(1, 4.0), _seen(2, 0.0)], t=25.0, sensing=False) == 1  # the hold is over
@@ -92,12 +92,12 @@ def test_the_leader_is_the_most_excited_candidate_above_c_star_and_is_held_while
 
 
 def test_the_leader_is_never_a_neighbour_that_follows_me_nor_one_without_my_bearing():
-    choice = LeaderChoice(0, load_preset("calibrated", BROADCAST).pairing)
+    choice = LeaderChoice(0, load_preset("hand_tuned", BROADCAST).pairing)
     assert choice.choose([_seen(1, 5.0, partner=0), _seen(2, 9.0, phi=None)], t=0.0, sensing=False) is None
 
 
 def test_proximity_scoring_prefers_the_nearer_of_two_as_excited():
-    choice = LeaderChoice(0, load_preset("calibrated").pairing)  # c_j / d_ij, c* = 0.8
+    choice = LeaderChoice(0, load_preset("hand_tuned").pairing)  # c_j / d_ij, c* = 0.8
     near, far = _seen(1, 2.0, range_m=0.05), _seen(2, 3.0, range_m=0.3)
     assert choice.choose([far, near], t=0.0, sensing=False) == 1
 
@@ -127,7 +127,7 @@ def test_a_hold_yields_to_a_raised_announcement_unless_that_leaves_its_announcin
 def test_an_announced_c_is_believed_whatever_i_measure_and_only_with_the_option():
     seen = [_seen(1, 0.0)._replace(payload=Payload(c=ANNOUNCED_C)), _seen(2, 0.5)]
     assert [n.c for n in Announcement(load_preset("announced").pairing).heard(seen)] == [ANNOUNCED_C, 0.5]
-    assert [n.c for n in Announcement(load_preset("calibrated").pairing).heard(seen)] == [0.0, 0.5]
+    assert [n.c for n in Announcement(load_preset("hand_tuned").pairing).heard(seen)] == [0.0, 0.5]
 
 
 def test_an_announcer_no_one_follows_calls_louder_until_one_does():
@@ -148,7 +148,7 @@ def test_an_announcer_no_one_follows_calls_louder_until_one_does():
 
 
 def test_the_controller_turns_a_stimulated_robot_towards_the_stimulus():
-    ctl = PairingController(0, load_preset("calibrated"))
+    ctl = PairingController(0, load_preset("hand_tuned"))
     tx = ctl.step(_rx(0, stimulus=(0.0, 5.0)))
     assert tx.wheel_right_rpm > tx.wheel_left_rpm  # stimulus on the left: turn left
     assert ctl.last.w == pytest.approx(ctl.config.motion.w_max)
@@ -158,12 +158,12 @@ def test_the_controller_broadcasts_the_bearings_it_received_and_its_leader():
     ctl = PairingController(0, load_preset("paper"))
     tx = ctl.step(_rx(0, _packet(4, 0.0, 1.0), _packet(0, 0.0, 1.0)))  # its own echo is not a neighbour
     assert tx.payload.bearings == ((4, 0.5),) and tx.payload.partner == -1
-    ctl = PairingController(0, load_preset("calibrated", BROADCAST))
+    ctl = PairingController(0, load_preset("hand_tuned", BROADCAST))
     assert ctl.step(_rx(0, _packet(1, 4.0, 2.0), _packet(2, 5.0, 2.0))).payload.partner == 2
 
 
 def test_a_follower_takes_its_leaders_control_vector_turned_into_its_own_frame():
-    ctl = PairingController(0, load_preset("calibrated", BROADCAST))
+    ctl = PairingController(0, load_preset("hand_tuned", BROADCAST))
     # the leader heads opposite to me (phi = beta_ij - beta_ji + pi = 0.5 - 0.5 + pi) and steers along its x
     ctl.step(_rx(0, _packet(1, 5.0, 0.5, a=(1.0, 0.0))))
     assert ctl.last.leader == 1 and ctl.last.d == pytest.approx((-1.0, 0.0), abs=1e-12)
@@ -171,29 +171,29 @@ def test_a_follower_takes_its_leaders_control_vector_turned_into_its_own_frame()
 
 @pytest.mark.parametrize("dt", [0.032, 0.064, 0.1])
 def test_the_own_turn_rate_is_the_odometry_turn_over_the_rx_control_period(dt):
-    ctl = PairingController(0, load_preset("calibrated"))
+    ctl = PairingController(0, load_preset("hand_tuned"))
     ctl.step(_rx(0, dt=dt, odometry=(0.0, 0.5 * dt)))
     assert ctl.last.c_own == pytest.approx(0.5)
 
 
 def test_a_robot_that_announces_the_stimulus_broadcasts_it_and_is_followed_though_it_does_not_turn():
     on = {"pairing.announce_stimulus": True}
-    sensing = PairingController(3, load_preset("calibrated", on))
+    sensing = PairingController(3, load_preset("hand_tuned", on))
     assert sensing.step(_rx(0, robot_id=3, stimulus=(5.0, 5.0))).payload.c == ANNOUNCED_C
     assert sensing.step(_rx(1, robot_id=3)).payload.c == 0.0  # stimulus gone
-    assert PairingController(3, load_preset("calibrated")).step(_rx(0, robot_id=3, stimulus=(5.0, 5.0))).payload.c < 1
+    assert PairingController(3, load_preset("hand_tuned")).step(_rx(0, robot_id=3, stimulus=(5.0, 5.0))).payload.c < 1
 
     def partner(ctl, ticks=5):  # neighbours 1 and 2 hold their relative headings: measured c_j = 0 for both
         for k in range(ticks):
             out = ctl.step(_rx(k, _packet(1, 0.0, 2.0, tick=k), _packet(2, ANNOUNCED_C, 2.0, tick=k))).payload
         return out.partner
 
-    assert partner(PairingController(0, load_preset("calibrated"))) == -1  # relative intensities: no one turns
-    assert partner(PairingController(0, load_preset("calibrated", on))) == 2
+    assert partner(PairingController(0, load_preset("hand_tuned"))) == -1  # relative intensities: no one turns
+    assert partner(PairingController(0, load_preset("hand_tuned", on))) == 2
 
 
 def test_reset_forgets_neighbours_leader_and_filter_state():
-    ctl = PairingController(0, load_preset("calibrated", BROADCAST))
+    ctl = PairingController(0, load_preset("hand_tuned", BROADCAST))
     first = ctl.step(_rx(0, _packet(1, 5.0, 2.0)))
     ctl.step(_rx(1, _packet(2, 9.0, 2.0, tick=1)))
     ctl.reset()
@@ -201,7 +201,7 @@ def test_reset_forgets_neighbours_leader_and_filter_state():
 
 
 def test_the_flocking_controller_never_pairs_but_aligns_like_the_pairing_one():
-    cfg = load_preset("calibrated", BROADCAST)
+    cfg = load_preset("hand_tuned", BROADCAST)
     flock, pair = FlockingController(0, cfg), PairingController(0, cfg)
     rx = _rx(0, _packet(1, 5.0, 2.0))
     assert flock.step(rx).payload.partner == -1 and flock.last.d == (0.0, 0.0)
@@ -253,22 +253,22 @@ def test_the_check_is_the_protocol_member_by_member(monkeypatch):
 
 def test_options_removed_from_presets_are_refused_with_where_to_read_about_them(tmp_path):
     with pytest.raises(ConfigError, match=r"pairing\.sticky_yields: removed"):
-        load_preset("calibrated", {"pairing.sticky_yields": True})
+        load_preset("hand_tuned", {"pairing.sticky_yields": True})
     old = tmp_path / "old.toml"
-    old.write_text('base = "calibrated"\n[perception]\ndt = 0.064\n')
+    old.write_text('base = "hand_tuned"\n[perception]\ndt = 0.064\n')
     with pytest.raises(ConfigError, match=r"perception\.dt: the control period is the scenario's run\.dt"):
         load_preset(str(old))
 
 
 def test_announce_recruit_without_the_announcement_is_refused_by_name():
     with pytest.raises(ConfigError, match=r"pairing\.announce_recruit"):
-        load_preset("calibrated", {"pairing.announce_recruit": 1.2})
+        load_preset("hand_tuned", {"pairing.announce_recruit": 1.2})
     with pytest.raises(ConfigError, match=r"pairing\.announce_recruit"):
         load_preset("announced", {"pairing.announce_recruit": 0.5})
 
 
 def test_angles_stay_finite_for_a_neighbour_straight_behind():
-    ctl = PairingController(0, load_preset("calibrated"))
+    ctl = PairingController(0, load_preset("hand_tuned"))
     tx = ctl.step(_rx(0, Packet(1, 0.05, math.pi, 0, Payload(bearings=((0, 0.0),)))))
     assert all(math.isfinite(x) for x in (tx.wheel_left_rpm, tx.wheel_right_rpm, *tx.payload.a))
 
