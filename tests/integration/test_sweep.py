@@ -187,8 +187,8 @@ def test_a_grid_may_vary_the_preset_and_the_scenario_and_swarmsplit_table_joins_
 
 def test_an_ablation_tries_each_differing_field_alone_both_ways_in_one_sweep(cli, tmp_path):
     a, b = tmp_path / "a.toml", tmp_path / "b.toml"
-    a.write_text('base = "calibrated"\nname = "a"\n[motion]\nk_w = 3.0\n[weights]\nalpha = 6.0\n')
-    b.write_text('base = "calibrated"\nname = "b"\n')
+    a.write_text('base = "hand_tuned"\nname = "a"\n[motion]\nk_w = 3.0\n[weights]\nalpha = 6.0\n')
+    b.write_text('base = "hand_tuned"\nname = "b"\n')
     out = tmp_path / "ablate"
     r = cli.run("ablate", "--out", str(out), "--preset", str(a), "--against", str(b), "--seeds", "2", "--jobs", "2",
                 "--fix", "run.duration_s=6", "--fix", "stimulus.t_on=2", "--fix", "stimulus.t_off=4", "--quiet",
