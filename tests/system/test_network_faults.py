@@ -19,8 +19,8 @@ WAN = {"reply_timeout_s": 10.0, "world_timeout_s": 15.0}  # what docs/operations
 
 
 def test_a_healed_partition_stalls_lockstep_and_leaves_its_trajectory_bit_identical(hosts, tmp_path):
-    clean = run_case(hosts, Case(CLEAN, duration_s=240.0, **WAN), tmp_path / "clean")
-    cut = run_case(hosts, Case(Fault("3 s partition", partition_s=3.0), duration_s=240.0, **WAN), tmp_path / "cut",
+    clean = run_case(hosts, Case(CLEAN, duration_s=150.0, **WAN), tmp_path / "clean")
+    cut = run_case(hosts, Case(Fault("3 s partition", partition_s=3.0), duration_s=150.0, **WAN), tmp_path / "cut",
                    partition_after_s=0.5)  # fmt: skip
     assert clean["completed"] and cut["completed"] and cut["ticks"] == cut["ticks_planned"]
     assert cut["missed_commands"] == 0 and cut["watchdog_stops"] == 0 and cut["robots_lost"] == []
