@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from itertools import chain
 from typing import Any, NamedTuple
 
-import msgpack  # type: ignore[import-untyped]
+import msgpack  # type: ignore[import-untyped, import-not-found]  # without stubs; absent from an isolated build
 
 from bus_schema.platform import Platform
 
