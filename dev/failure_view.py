@@ -49,7 +49,11 @@ def views_of_run(preset: str, scenario: str | None, seed: int) -> tuple[World, l
 
 def figure(preset: str, scenario: str | None, seed: int, out: Path) -> str:
     """Draw the three panels; return one line per stimulated robot: who it led, and when each follower left."""
+    import warnings
+
     import matplotlib
+
+    warnings.filterwarnings("ignore", "All-NaN slice")  # a tick where no one hears a stimulated robot: a gap
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -117,7 +121,7 @@ def figure(preset: str, scenario: str | None, seed: int, out: Path) -> str:
     for ax in axes:
         ax.axvline(scen.stimulus.t_on, color="grey", lw=0.8)
     fig.suptitle(f"{preset} on {scenario or 'paper'}, seed {seed}: the robots' own view around the stimulus "
-                 f"(c* = {c_star:g} dashed)")  # fmt: skip
+                 f"(c* = {c_star:.2f} dashed)")  # fmt: skip
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)

@@ -80,9 +80,8 @@ def load_plan(path: Path = PLAN) -> Plan:
     names = [s.name for s in studies]
     if len(set(names)) != len(names):
         raise ConfigError(f"{path}: study names repeat")
-    return Plan(
-        studies, seeds, start, data.get("rates_column", ""), data.get("notes", []), bool(data.get("transpose", False))
-    )
+    return Plan(studies, seeds, start, data.get("rates_column", ""), data.get("notes", []),
+                bool(data.get("transpose", False)), data.get("claims_study", ""))  # fmt: skip
 
 
 def run_plan(plan: Plan, out: Path, *, jobs: int, only: list[str] | None = None, presets: list[str] | None = None,
