@@ -15,7 +15,7 @@ import json
 import statistics
 import tomllib
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -46,7 +46,6 @@ class Plan:
     seeds: int
     seed_start: int
     rates_column: str  # the column whose rates a run quotes (the scenario as it is)
-    notes: list[str] = field(default_factory=list)
     transpose: bool = False  # a row per condition and a column per preset, for a plan of many conditions
     claims_study: str = ""  # the study whose runs measure the paper's claims (the paper's scenario as it is)
 
@@ -80,8 +79,8 @@ def load_plan(path: Path = PLAN) -> Plan:
     names = [s.name for s in studies]
     if len(set(names)) != len(names):
         raise ConfigError(f"{path}: study names repeat")
-    return Plan(studies, seeds, start, data.get("rates_column", ""), data.get("notes", []),
-                bool(data.get("transpose", False)), data.get("claims_study", ""))  # fmt: skip
+    return Plan(studies, seeds, start, data.get("rates_column", ""), bool(data.get("transpose", False)),
+                data.get("claims_study", ""))  # fmt: skip
 
 
 def run_plan(plan: Plan, out: Path, *, jobs: int, only: list[str] | None = None, presets: list[str] | None = None,
@@ -109,7 +108,8 @@ def run_plan(plan: Plan, out: Path, *, jobs: int, only: list[str] | None = None,
             collect(full)
 
 
-def read_aggregate(path: Path) -> list[dict[str, str]]:
+def read_rows(path: Path) -> list[dict[str, str]]:
+    """The rows of a study's CSV table (aggregate.csv or results.csv), as the sweep wrote them."""
     with path.open(newline="") as f:
         return list(csv.DictReader(f))
 
@@ -122,7 +122,7 @@ def cells(plan: Plan, out: Path) -> dict[tuple[str, str, str, str], dict[str, An
         path = out / s.name / "aggregate.csv"
         if not path.exists():
             continue
-        for row in read_aggregate(path):
+        for row in read_rows(path):
             preset = row.get("preset") or s.grid.get("preset", ["?"])[0]
             scenario = row.get("scenario") or s.grid.get("scenario", ["paper"])[0]
             got[(s.controller, preset, scenario, s.column)] = {
@@ -190,7 +190,7 @@ def claims_table(plan: Plan, out: Path, study: str, scenario: str = "paper") -> 
     if not path.exists():
         return f"({study} not run)"
     by: dict[str, list[dict[str, str]]] = {}
-    for row in read_aggregate(path):
+    for row in read_rows(path):
         if row.get("scenario", scenario) == scenario:
             by.setdefault(row["preset"], []).append(row)
     presets = list(by)
@@ -271,7 +271,7 @@ def criterion_changes(plan: Plan, out: Path) -> str:
         path = out / s.name / "results.csv"
         if s.controller != "pairing" or not path.exists():
             continue
-        for row in read_aggregate(path):
+        for row in read_rows(path):
             c = counts.setdefault(row.get("preset") or s.grid["preset"][0], {"runs": 0, "instant": 0, "turned": 0})
             c["runs"] += 1
             if not instant_split(row):
