@@ -67,6 +67,24 @@ def test_a_sweep_runs_every_cell_once_resumes_and_aggregates(tmp_path):
     assert s["sweep_cell"]["combo"]["channel.loss"] == 0.0
 
 
+def test_a_run_made_from_a_preset_edited_since_runs_again_instead_of_joining_the_results(tmp_path, capsys):
+    preset = tmp_path / "mine.toml"
+    preset.write_text('base = "calibrated"\n[pairing]\nc_star = 0.25\n')
+    req = SweepRequest(out=tmp_path / "sw", grid={}, seeds=2, jobs=1, preset=str(preset),
+                       fixed={"run.duration_s": 2.0, "run.robots": 3}, progress=False)  # fmt: skip
+    sweep(req)
+    capsys.readouterr()
+    preset.write_text('base = "calibrated"\n[pairing]\nc_star = 0.125\n')
+    rows, _, failed = sweep(req)
+    assert failed == 0 and len(rows) == 2
+    assert "2 finished runs were made from another preset or scenario" in capsys.readouterr().err
+    for c in cells_of(req):
+        s = json.loads((req.out / "cells" / c.name / "summary.json").read_text())
+        assert s["controller_config"]["pairing"]["c_star"] == 0.125
+    sweep(req)  # made as it is now: kept
+    assert "finished runs were made" not in capsys.readouterr().err
+
+
 def test_a_bad_value_fails_before_any_run(tmp_path):
     req = SweepRequest(out=tmp_path / "bad", grid={"channel.loss": [0.1, 7.0]}, seeds=1, progress=False)
     with pytest.raises(ConfigError, match=r"channel\.loss"):

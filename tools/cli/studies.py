@@ -31,7 +31,8 @@ def add(sub: Any) -> None:
         help="grid of runs over any field x seeds, in parallel, resumable",
         formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Run every combination of the --set values for each seed. Finished runs are kept in "
-        "OUT/cells and never rerun: run the same command again to resume.",
+        "OUT/cells and never rerun: run the same command again to resume (a run made from a preset or scenario "
+        "file edited since runs again).",
         epilog="examples:\n"
         "  swarmsplit sweep --out sweeps/loss --set channel.loss=0,0.3,0.5 --seeds 20\n"
         "  swarmsplit sweep --out sweeps/cstar --set controller.pairing.c_star=1,2,3,4 --seeds 10 --jobs 2\n"

@@ -2,14 +2,16 @@
 
 Each cell (one combination of values, one seed) is one complete run whose `summary.json` is kept in
 `OUT/cells/<cell>/`; a cell with a completed summary is never rerun, so an interrupted sweep picks up
-where it stopped. `results.csv` has one row per run (every varied field, the seed, every scalar
-summary metric); `aggregate.csv` and `aggregate.md` have one row per combination with the split
-success rate and its 95 % Wilson interval.
+where it stopped, unless its summary was made from another preset or scenario than the cell's now (a file
+edited since): that run is made again rather than mixed into the results. `results.csv` has one row per
+run (every varied field, the seed, every scalar summary metric); `aggregate.csv` and `aggregate.md` have one
+row per combination with the split success rate and its 95 % Wilson interval.
 """
 
 from __future__ import annotations
 
 import csv
+import functools
 import hashlib
 import itertools
 import json
@@ -190,13 +192,60 @@ def run_cell(
     return result.summary
 
 
-def _done(req: SweepRequest, cell: Cell) -> RunSummary | None:
-    """The summary of a cell that has run to its end, or None."""
+def _finished(req: SweepRequest, cell: Cell) -> RunSummary | None:
+    """The summary of a cell that has run to its end, whatever it was made from, or None."""
     try:
         s = read_summary(req.out / "cells" / cell.name)
     except (OSError, ValueError):
         return None
     return s if s.completed and s.sweep_cell else None
+
+
+def _done(req: SweepRequest, cell: Cell) -> RunSummary | None:
+    """The summary of a cell that has run to its end from the preset and scenario it would run now, or None.
+
+    A cell is named by the preset and scenario as given (a name or a path), so a preset edited since a run
+    would otherwise keep that run: its summary's resolved configuration must equal the cell's at this code."""
+    s = _finished(req, cell)
+    return s if s is not None and _made_as_now(req, cell, s) else None
+
+
+def _made_as_now(req: SweepRequest, cell: Cell, s: RunSummary) -> bool:
+    ctl_now, scen_now = _configs_now(req, cell)
+    scen = {**s.scenario_config, "run": {k: v for k, v in s.scenario_config.get("run", {}).items() if k != "seed"}}
+    return s.controller_config == ctl_now and scen == scen_now
+
+
+def _configs_now(req: SweepRequest, cell: Cell) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The resolved controller and scenario configuration (its seed left out) a cell's run records, as JSON
+    reads them back; cached by what they are made of, the files' contents included."""
+    scen, ctl = _overrides(req, cell)
+    scen.pop("run.seed")
+    preset, scenario = _run_choice(req, cell)
+    return _resolved(req.controller, preset, scenario, json.dumps(ctl, sort_keys=True),
+                     json.dumps(scen, sort_keys=True), _stamp(preset), _stamp(scenario))  # fmt: skip
+
+
+def _stamp(name: str | None) -> tuple[str, int, int] | None:
+    """A preset or scenario file's identity and version (path, size, mtime); None for a packaged name."""
+    try:
+        st = Path(name).stat() if name and name.endswith(".toml") else None
+    except OSError:
+        return None
+    return (str(Path(name).resolve()), st.st_size, st.st_mtime_ns) if st and name else None
+
+
+@functools.lru_cache(maxsize=256)
+def _resolved(controller: str, preset: str, scenario: str | None, ctl: str, scen: str,
+              *_stamps: tuple[str, int, int] | None) -> tuple[dict[str, Any], dict[str, Any]]:  # fmt: skip
+    from agents.interface import controller_factory
+    from support.typed_toml import to_dict
+    from world.scenario import load_scenario
+
+    config = to_dict(controller_factory(controller, preset, json.loads(ctl)).config)
+    scenario_config = to_dict(load_scenario(scenario, json.loads(scen)))
+    scenario_config["run"].pop("seed")
+    return json.loads(json.dumps(config)), json.loads(json.dumps(scenario_config))
 
 
 SCALARS = (
@@ -502,6 +551,9 @@ def sweep(req: SweepRequest) -> tuple[list[dict[str, Any]], list[dict[str, Any]]
     output_dir(req.out)
     write_request(req)
     todo = [c for c in cells_of(req) if _done(req, c) is None]
+    if stale := sum(_finished(req, c) is not None for c in todo):
+        print(f"sweep: {stale} finished runs were made from another preset or scenario than it is now (edited "
+              "since?): they run again", file=sys.stderr)  # fmt: skip
     total = len(cells_of(req))
     bar = progress(total=total, initial=total - len(todo), unit="run", desc="sweep", enabled=req.progress)
     splits = [0, 0]
