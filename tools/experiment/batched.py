@@ -138,6 +138,29 @@ def _relative_intensity(ht, hp, n, dt):  # eq. 7 on eq. 3's relative heading, ov
 
 
 @njit(cache=True, inline="always")
+def _keep_and_intensity(ht, hp, pair_i, t, phi, wticks, by_time, dt):
+    """Keep the sample (t, phi) of eq. 3's relative heading in a neighbour's history and give eq. 7's intensity
+    over it (perception.py: _tracked keeps a sample every tick and drops those older than the window; _seen keeps
+    one per packet, a repeat skipped, and the last window + 1)."""
+    k = pair_i[I_HISTN]
+    if by_time or k == 0 or ht[k - 1] != t:
+        ht[k], hp[k] = t, phi
+        k += 1
+        drop = 0
+        if by_time:
+            while ht[drop] < t - wticks:
+                drop += 1
+        elif k > wticks + 1:
+            drop = k - (wticks + 1)
+        if drop:
+            for q in range(k - drop):
+                ht[q], hp[q] = ht[q + drop], hp[q + drop]
+            k -= drop
+        pair_i[I_HISTN] = k
+    return _relative_intensity(ht, hp, k, dt)
+
+
+@njit(cache=True, inline="always")
 def _median(values, n, buf):
     """The median of values[:n] (perception.py: _median), sorted by insertion into `buf`."""
     for q in range(n):
@@ -264,47 +287,18 @@ def step_all(tick, t, dt, offsets, senders, pk_ticks, ages, partners, pf, odomet
                     fs[me, s, F_PHI] = _wrap(fs[me, s, F_PHI] - mine + w_j * (tick - pt) * dt)
                     si[me, s, I_PHITICK] = tick
                 phi = fs[me, s, F_PHI]
-                seen_phi[j] = phi
-                if not relative:
-                    seen_c[j] = fs[me, s, F_C]
-                elif math.isnan(phi):
-                    seen_c[j] = 0.0
-                else:
-                    k = si[me, s, I_HISTN]
-                    hist_t[me, s, k], hist_p[me, s, k] = tick, phi
-                    k += 1
-                    oldest = tick - wticks
-                    drop = 0
-                    while hist_t[me, s, drop] < oldest:
-                        drop += 1
-                    if drop:
-                        for q in range(k - drop):
-                            hist_t[me, s, q], hist_p[me, s, q] = hist_t[me, s, q + drop], hist_p[me, s, q + drop]
-                        k -= drop
-                    si[me, s, I_HISTN] = k
-                    seen_c[j] = _relative_intensity(hist_t[me, s], hist_p[me, s], k, dt)
             else:  # perception.py: _seen
                 seen_bearing[j] = fs[me, s, F_BEARING]
                 bji = fs[me, s, F_BJI]
                 phi = math.nan if math.isnan(bji) else _wrap(fs[me, s, F_BEARING] - bji + PI)  # eq. 3
-                seen_phi[j] = phi
-                if not relative:
-                    seen_c[j] = fs[me, s, F_C]
-                elif math.isnan(phi):
-                    seen_c[j] = 0.0
-                else:
-                    k = si[me, s, I_HISTN]
-                    pt = si[me, s, I_TICK]
-                    if k == 0 or hist_t[me, s, k - 1] != pt:
-                        hist_t[me, s, k], hist_p[me, s, k] = pt, phi
-                        k += 1
-                        if k > wticks + 1:
-                            drop = k - (wticks + 1)
-                            for q in range(k - drop):
-                                hist_t[me, s, q], hist_p[me, s, q] = hist_t[me, s, q + drop], hist_p[me, s, q + drop]
-                            k -= drop
-                        si[me, s, I_HISTN] = k
-                    seen_c[j] = _relative_intensity(hist_t[me, s], hist_p[me, s], k, dt)
+            seen_phi[j] = phi
+            if not relative:
+                seen_c[j] = fs[me, s, F_C]
+            elif math.isnan(phi):
+                seen_c[j] = 0.0
+            else:  # tracked: a sample every tick, kept for the window; else one per packet, the last window + 1
+                seen_c[j] = _keep_and_intensity(hist_t[me, s], hist_p[me, s], si[me, s], tick if track else
+                                                si[me, s, I_TICK], phi, wticks, track, dt)  # fmt: skip
             if announce and fs[me, s, F_C] >= ANNOUNCEMENT:  # pairing.py: Announcement.heard
                 seen_c[j] = fs[me, s, F_C]
         sensing = has_stim[me]
