@@ -52,6 +52,12 @@ def test_a_sweep_runs_every_cell_once_resumes_and_aggregates(tmp_path):
     with (req.out / "results.csv").open() as f:
         table = list(csv.DictReader(f))
     assert len(table) == 4 and "check_omega_settled" in table[0] and "comms_dropped" in table[0]
+    from tools.experiment.provenance import commit
+
+    made_at = commit()  # the code the runs were made at, said in each row and in the aggregate
+    if made_at["commit"]:
+        want = made_at["commit"][:7] + ("+dirty" if made_at["dirty"] else "")
+        assert {r["commit"] for r in table} == {want} and all(a["commits"] == want for a in agg)
     assert all(a["runs"] == 2 and 0.0 <= a["ci95_low"] <= a["split_rate"] <= a["ci95_high"] <= 1.0 for a in agg)
     assert (req.out / "aggregate.md").read_text().count("\n") == 4
     assert (req.out / "split_rate.png").stat().st_size > 0

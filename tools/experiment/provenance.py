@@ -99,9 +99,14 @@ def read_lock(path: Path) -> dict[str, str]:
     return out
 
 
+# what a change to does not make a run's code or inputs dirty: reports, figures and the tables studies write
+NOT_INPUTS = (":(exclude,glob)**/*.md", ":(exclude,glob)**/*.png", ":(exclude,glob)**/*.csv",
+              ":(exclude,glob)studies/**/*.json", ":(exclude)tools/experiment/rates.json")  # fmt: skip
+
+
 def commit() -> dict[str, Any]:
-    """The commit of the checkout this code runs from, and whether it had changes not committed (None outside
-    a checkout)."""
+    """The commit of the checkout this code runs from, and whether its code or inputs had changes not committed
+    (a study rewriting its tables as it goes does not count; None outside a checkout)."""
     here = Path(__file__).resolve().parents[2]
 
     def git(*args: str) -> str | None:
@@ -114,7 +119,7 @@ def commit() -> dict[str, Any]:
     head = git("rev-parse", "HEAD")
     if head is None:
         return {"commit": None, "dirty": None}
-    return {"commit": head, "dirty": bool(git("status", "--porcelain", "--untracked-files=no"))}
+    return {"commit": head, "dirty": bool(git("status", "--porcelain", "--untracked-files=no", "--", ".", *NOT_INPUTS))}
 
 
 def replay_files(summary_path: Path, out: Path) -> tuple[Path, Path, dict[str, Any]]:

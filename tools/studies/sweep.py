@@ -267,6 +267,7 @@ def row_of(summary: RunSummary, keys: list[str]) -> dict[str, Any]:
     for k in SCALARS:
         row[k] = getattr(summary, k)
     row["outcome"] = summary.outcome
+    row["commit"] = run_commit(summary)
     row["final_groups"] = len(summary.final_groups)
     row["final_group_sizes"] = "-".join(str(len(g)) for g in sorted(summary.final_groups, key=len, reverse=True))
     row["min_group_polarization"] = min(summary.final_group_polarization, default=None)
@@ -281,6 +282,12 @@ def row_of(summary: RunSummary, keys: list[str]) -> dict[str, Any]:
     for k, v in summary.split_checks.items():
         row[f"check_{k}"] = v
     return row
+
+
+def run_commit(summary: RunSummary) -> str:
+    """The commit a run was made at (short; "+dirty" with changes not committed; "" outside a checkout)."""
+    head = summary.provenance.get("commit") or ""
+    return head[:7] + ("+dirty" if head and summary.provenance.get("dirty") else "")
 
 
 def aggregate(rows: list[dict[str, Any]], keys: list[str]) -> list[dict[str, Any]]:
@@ -302,6 +309,7 @@ def aggregate(rows: list[dict[str, Any]], keys: list[str]) -> list[dict[str, Any
             mean_polarization_at_stimulus=_mean(r["polarization_at_stimulus"] for r in rs),
             common_sizes=statistics.mode(r["final_group_sizes"] for r in rs),
             failures=failure_counts(r.get("outcome") for r in rs),
+            commits=" ".join(sorted({r.get("commit") or "?" for r in rs})),  # the code the runs were made at
         )  # fmt: skip
         out.append(agg)
     return out
