@@ -131,3 +131,40 @@ def test_the_runs_the_criterion_over_time_turns_are_counted_change_by_change(tmp
     assert table["of those, not split over the window"] == "2"
     claims = res.claims_table(plan, tmp_path, "p40")
     assert "| splits into two subgroups (runs) | 1/4 |" in claims and "6-4 (4)" in claims
+
+
+def test_the_searched_preset_is_the_trial_the_results_say_it_is() -> None:
+    """Each searched preset holds, field by field, the values of its search's trial the plan names; each
+    search's table in docs/results.md is its committed trials.csv's."""
+    from agents.config import load_preset
+    from support.typed_toml import to_dict
+
+    plan = res.load_plan(ROOT / "studies/results/plan.toml")
+    assert plan.searches
+    for search in plan.searches:
+        trial = next(t for t in res.read_trials(search, ROOT) if t["trial"] == search.trial)
+        preset = to_dict(load_preset(search.preset))
+        for key, value in trial["values"].items():
+            table, field = key.removeprefix("controller.").split(".")
+            assert preset[table][field] == value, (search.preset, key)
+        assert res.search_table(search, ROOT) in (ROOT / "docs/results.md").read_text()
+
+
+def test_a_search_table_counts_trials_and_names_the_chosen_one(tmp_path: Path) -> None:
+    (tmp_path / "s").mkdir()
+    head = "trial,state,controller.pairing.c_star,splits,runs,splits:a,splits:b,score,mean_abs_omega_final\n"
+    (tmp_path / "s/trials.csv").write_text(head + "0,complete,1.0,10,20,4,6,0.3,0.1\n1,pruned,2.0,0,4,0,0,,\n"
+                                           "2,complete,0.5,14,20,7,7,0.45,0.1\n3,pruned,3.0,1,4,1,0,,\n")  # fmt: skip
+    (tmp_path / "plan.toml").write_text(PLAN + '\n[[search]]\ndir = "s"\ntrials = 10\npreset = "calibrated"\ntrial = 0\n')
+    search = res.load_plan(tmp_path / "plan.toml").searches[0]
+    text = res.search_table(search, tmp_path)
+    assert "| | 4 | 2 | 2 | 10 |" in text
+    assert "| best score so far | 0.300 | 0.300 | 0.450 | 0.450 |" in text
+    assert "| best 1 | 2 | 14 / 20 (7 / 7) | 0.450 |" in text and "| `calibrated` | 0 | 10 / 20 (4 / 6) | 0.300 |" in text
+    assert res.plot_search(search, tmp_path / "f.png", tmp_path).stat().st_size > 0
+    (tmp_path / "plan.toml").write_text(PLAN + '\n[[search]]\ndir = "s"\ntrials = 10\npreset = "calibrated"\ntrial = 1\n')
+    with pytest.raises(ConfigError, match=r"search s: trial 1 is not a complete trial"):
+        res.search_table(res.load_plan(tmp_path / "plan.toml").searches[0], tmp_path)
+    (tmp_path / "plan.toml").write_text(PLAN + '\n[[search]]\ndir = "s"\ntrials = "many"\n')
+    with pytest.raises(ConfigError, match=r"search\[0\]\.trials: missing or not an integer"):
+        res.load_plan(tmp_path / "plan.toml")

@@ -41,6 +41,16 @@ class Study:
 
 
 @dataclass(frozen=True, slots=True)
+class Search:
+    """A search (`swarmsplit optimize`) whose best trial became a preset: its table and figure join the results."""
+
+    dir: Path  # the study directory, with its committed trials.csv
+    trials: int  # the trials it was planned to run
+    preset: str  # the preset its chosen trial became
+    trial: int  # that trial's number
+
+
+@dataclass(frozen=True, slots=True)
 class Plan:
     studies: list[Study]
     seeds: int
@@ -48,6 +58,7 @@ class Plan:
     rates_column: str  # the column whose rates a run quotes (the scenario as it is)
     transpose: bool = False  # a row per condition and a column per preset, for a plan of many conditions
     claims_study: str = ""  # the study whose runs measure the paper's claims (the paper's scenario as it is)
+    searches: tuple[Search, ...] = ()  # the searches whose best trials became presets
 
 
 def load_plan(path: Path = PLAN) -> Plan:
@@ -80,7 +91,19 @@ def load_plan(path: Path = PLAN) -> Plan:
     if len(set(names)) != len(names):
         raise ConfigError(f"{path}: study names repeat")
     return Plan(studies, seeds, start, data.get("rates_column", ""), bool(data.get("transpose", False)),
-                data.get("claims_study", ""))  # fmt: skip
+                data.get("claims_study", ""),
+                tuple(_search(d, f"{path}: search[{i}]") for i, d in enumerate(data.get("search", []))))  # fmt: skip
+
+
+def _search(data: Any, where: str) -> Search:
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where}: a table with dir, trials, preset and trial")
+    for key, kind in (("dir", str), ("trials", int), ("preset", str), ("trial", int)):
+        if not isinstance(data.get(key), kind) or isinstance(data.get(key), bool):
+            raise ConfigError(f"{where}.{key}: missing or not {'an integer' if kind is int else 'a string'}")
+    if data["trials"] < 1 or data["trial"] < 0:
+        raise ConfigError(f"{where}: trials >= 1 and trial >= 0")
+    return Search(Path(data["dir"]), data["trials"], data["preset"], data["trial"])
 
 
 def run_plan(plan: Plan, out: Path, *, jobs: int, only: list[str] | None = None, presets: list[str] | None = None,
@@ -128,7 +151,7 @@ def cells(plan: Plan, out: Path) -> dict[tuple[str, str, str, str], dict[str, An
             got[(s.controller, preset, scenario, s.column)] = {
                 "splits": int(row["splits"]), "runs": int(row["runs"]),
                 "wilson95": [float(row["ci95_low"]), float(row["ci95_high"])], "failures": row.get("failures", ""),
-                "seeds": [s.seed_start, s.seed_start + s.seeds - 1],
+                "seeds": [s.seed_start, s.seed_start + s.seeds - 1], "commits": row.get("commits", ""),
             }  # fmt: skip
     return got
 
@@ -292,12 +315,106 @@ def criterion_changes(plan: Plan, out: Path) -> str:
     return "\n".join(lines)
 
 
+def read_trials(search: Search, root: Path = Path()) -> list[dict[str, Any]]:
+    """The search's trials.csv: each trial's number, state, values (by field), splits, runs, splits per
+    condition and score (None for a pruned trial)."""
+    path = root / search.dir / "trials.csv"
+    try:
+        rows = read_rows(path)
+    except OSError as e:
+        raise ConfigError(f"search.dir: {path}: cannot read its trials ({e.strerror})") from None
+    out = []
+    for r in rows:
+        conds = {k.removeprefix("splits:"): int(v) for k, v in r.items() if k.startswith("splits:") and v}
+        values = {k: json.loads(v) for k, v in r.items() if k.startswith("controller.")}
+        out.append({"trial": int(r["trial"]), "state": r["state"], "values": values, "splits": int(r["splits"]),
+                    "runs": int(r["runs"]), "by_condition": conds,
+                    "score": float(r["score"]) if r["state"] == "complete" and r["score"] else None})  # fmt: skip
+    return out
+
+
+def best_so_far(trials: list[dict[str, Any]]) -> list[float]:
+    """The best score among the first k trials, for each k (0 until a trial completes)."""
+    best, out = 0.0, []
+    for t in trials:
+        best = max(best, t["score"] or 0.0)
+        out.append(best)
+    return out
+
+
+def search_table(search: Search, root: Path = Path()) -> str:
+    """The search's account: trials run of those planned, complete and pruned, the best score after each
+    quarter of the trials run (a plateau says where the ceiling lies), the three best trials and the one the
+    preset is."""
+    trials = read_trials(search, root)
+    complete = [t for t in trials if t["score"] is not None]
+    ranked = sorted(complete, key=lambda t: -t["score"])
+    curve = best_so_far(trials)
+    conds = list(dict.fromkeys(c for t in trials for c in t["by_condition"]))
+
+    def row(label: str, t: dict[str, Any]) -> str:
+        per = " / ".join(str(t["by_condition"].get(c, "")) for c in conds)
+        return f"| {label} | {t['trial']} | {t['splits']} / {t['runs']} ({per}) | {t['score']:.3f} |"
+
+    by = " / ".join(conds)
+    lines = [f"| search `{search.dir}` | trials run | complete | pruned | planned |", "|---|---|---|---|---|",
+             f"| | {len(trials)} | {len(complete)} | {len(trials) - len(complete)} | {search.trials} |", "",
+             "| trials run | " + " | ".join(str(k) for k in _quarters(len(trials))) + " |",
+             "|---|" + "---|" * len(_quarters(len(trials))),
+             "| best score so far | " + " | ".join(f"{curve[k - 1]:.3f}" for k in _quarters(len(trials))) + " |",
+             "", f"| | trial | splits on the search seeds ({by}) | score |", "|---|---|---|---|"]  # fmt: skip
+    chosen = next((t for t in trials if t["trial"] == search.trial), None)
+    if chosen is None or chosen["score"] is None:
+        raise ConfigError(f"search {search.dir}: trial {search.trial} is not a complete trial of {search.dir}/trials.csv")
+    lines += [row(f"best {k + 1}", t) for k, t in enumerate(ranked[:3])]
+    lines.append(row(f"`{search.preset}`", chosen))
+    return "\n".join(lines)
+
+
+def _quarters(n: int) -> list[int]:
+    return sorted({max(1, round(n * q / 4)) for q in range(1, 5)}) if n else []
+
+
+def plot_search(search: Search, png: Path, root: Path = Path()) -> Path:
+    """The search trial by trial: each trial's split rate on the search seeds (a pruned one's when it was
+    stopped), the best score so far (the 95 % Wilson lower bound a trial is ranked by), the chosen trial."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    trials = read_trials(search, root)
+    fig, ax = plt.subplots(figsize=(8, 4), dpi=110)
+    for state, style in (("complete", {"marker": "o", "color": "C0"}),
+                         ("pruned", {"marker": "o", "facecolors": "none", "edgecolors": "C7"})):  # fmt: skip
+        ts = [t for t in trials if t["state"] == state]
+        ax.scatter([t["trial"] for t in ts], [t["splits"] / t["runs"] for t in ts], s=18, label=(
+            "complete: split rate on the search seeds" if state == "complete" else
+            "pruned: split rate when stopped"), **style)  # fmt: skip
+    ax.step([t["trial"] for t in trials], best_so_far(trials), where="post", color="C3",
+            label="best score so far (95 % Wilson lower bound)")  # fmt: skip
+    chosen = next(t for t in trials if t["trial"] == search.trial)
+    ax.scatter([chosen["trial"]], [chosen["splits"] / chosen["runs"]], s=90, marker="*", color="C1", zorder=3,
+               label=f"trial {search.trial}: `{search.preset}`")  # fmt: skip
+    ax.set(xlabel="trial", ylabel="split rate", ylim=(0, 1), title=(
+        f"{search.dir}: {len(trials)} of {search.trials} trials"))  # fmt: skip
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    png.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(png)
+    plt.close(fig)
+    return png
+
+
 def rates(plan: Plan, out: Path, commit: str) -> dict[str, Any]:
-    """rates.json: rates[scenario]["default"][preset] for the paper's controller in the plan's rates column."""
+    """rates.json: rates[scenario]["default"][preset] for the paper's controller in the plan's rates column, each
+    with the commit its runs were made at (their aggregate's; `commit`, the one written at, where it has none)."""
     table_: dict[str, Any] = {}
     for (ctl, p, sc, col), c in cells(plan, out).items():
         if ctl == "pairing" and col == plan.rates_column:
-            table_.setdefault(sc, {}).setdefault("default", {})[p] = {**c, "commit": commit}
+            rate = {k: v for k, v in c.items() if k != "commits"}
+            table_.setdefault(sc, {}).setdefault("default", {})[p] = {**rate, "commit": c["commits"] or commit}
     return {"rates": table_, "about": f"swarmsplit results --write, from {out}/*/aggregate.csv"}
 
 
@@ -308,8 +425,12 @@ def write(plan: Plan, out: Path, commit: str) -> tuple[Path, ...]:
     parts = [table(plan, out), failures_table(plan, out), criterion_changes(plan, out)]
     if plan.claims_study:
         parts.append(claims_table(plan, out, plan.claims_study))
+    figures: tuple[Path, ...] = ()
+    for search in plan.searches:
+        parts.append(search_table(search))
+        figures += (plot_search(search, out / f"search-{search.preset}.png"),)
     md.write_text("\n\n".join(parts) + "\n")
     if not plan.rates_column:  # a plan of other studies (docs/robustness.md's): its table only
-        return (md,)
+        return (md, *figures)
     RATES.write_text(json.dumps(rates(plan, out, commit), indent=1, sort_keys=True) + "\n")
-    return md, RATES
+    return md, *figures, RATES
