@@ -13,7 +13,7 @@ from typing import Any, Literal
 
 from support.typed_toml import ConfigError, bounded, build, named_or_file, to_dict
 
-PRESETS = ("paper", "calibrated", "hand_tuned", "announced", "robust")
+PRESETS = ("paper", "calibrated", "hand_tuned", "announced", "robust", "robust_epuck")
 CONTROLLER_PREFIX = "controller."  # a --set key with it names a preset field, without it a scenario field
 DEFAULT_PRESET = "calibrated"  # the preset every command and the API run unless told: the paper's method as searched
 

@@ -51,6 +51,21 @@ def test_the_announced_preset_is_hand_tuned_plus_exactly_its_four_changes():
     }  # fmt: skip
 
 
+def test_robust_epuck_is_robust_changed_only_in_fields_of_its_search_space():
+    import tomllib
+    from pathlib import Path
+
+    def flat(cfg):
+        return {f"{sec}.{k}": v for sec in ("weights", "force", "pairing", "motion", "perception")
+                for k, v in dataclasses.asdict(getattr(cfg, sec)).items()}  # fmt: skip
+
+    space = Path(__file__).resolve().parents[2] / "studies/search/robust_epuck/space.toml"
+    searched = {k.removeprefix("controller.") for k in tomllib.loads(space.read_text())["params"]}
+    robust, epuck = flat(load_preset("robust")), flat(load_preset("robust_epuck"))
+    assert {k for k in epuck if epuck[k] != robust[k]} <= searched
+    assert not any(k.startswith(("pairing.announce", "pairing.stimulated")) for k in searched)  # never beyond robust
+
+
 def test_a_preset_file_can_start_from_a_named_preset_and_a_bad_base_is_named(tmp_path):
     mine = tmp_path / "mine.toml"
     mine.write_text('base = "calibrated"\nname = "mine"\n[motion]\nv_max = 0.02\n')

@@ -43,7 +43,7 @@ CHANNELS = {
 }  # fmt: skip
 PRESETS = ("paper", "calibrated", "announced", "robust")
 CASES = {f"{preset}-{ch}": (preset, None, CHANNELS[ch]) for preset in PRESETS for ch in CHANNELS}
-CASES |= {f"{preset}-real_board": (preset, "real_board", {}) for preset in ("calibrated", "robust")}
+CASES |= {f"{preset}-real_board": (preset, "real_board", {}) for preset in ("calibrated", "robust", "robust_epuck")}
 
 
 def cpu_model() -> str:

@@ -42,7 +42,7 @@ def add_preset(p: argparse.ArgumentParser, help: str | None = None) -> None:
     p.add_argument("--preset", default=DEFAULT_PRESET, metavar="NAME", type=name_or_file,
                    help=help or "controller preset: paper (the literal readings), calibrated (the paper's method, "
                    "searched), hand_tuned (the same, tuned by hand), announced, robust (beyond the paper: the "
-                   "stimulus is announced), or a preset TOML file "
+                   "stimulus is announced), robust_epuck (robust searched on the real E-puck), or a preset TOML file "
                    f"(default: {DEFAULT_PRESET})")  # fmt: skip
 
 
