@@ -155,14 +155,16 @@ def test_a_search_table_counts_trials_and_names_the_chosen_one(tmp_path: Path) -
     head = "trial,state,controller.pairing.c_star,splits,runs,splits:a,splits:b,score,mean_abs_omega_final\n"
     (tmp_path / "s/trials.csv").write_text(head + "0,complete,1.0,10,20,4,6,0.3,0.1\n1,pruned,2.0,0,4,0,0,,\n"
                                            "2,complete,0.5,14,20,7,7,0.45,0.1\n3,pruned,3.0,1,4,1,0,,\n")  # fmt: skip
-    (tmp_path / "plan.toml").write_text(PLAN + '\n[[search]]\ndir = "s"\ntrials = 10\npreset = "calibrated"\ntrial = 0\n')
+    search_toml = '\n[[search]]\ndir = "s"\ntrials = 10\npreset = "calibrated"\ntrial = {}\n'
+    (tmp_path / "plan.toml").write_text(PLAN + search_toml.format(0))
     search = res.load_plan(tmp_path / "plan.toml").searches[0]
     text = res.search_table(search, tmp_path)
     assert "| | 4 | 2 | 2 | 10 |" in text
     assert "| best score so far | 0.300 | 0.300 | 0.450 | 0.450 |" in text
-    assert "| best 1 | 2 | 14 / 20 (7 / 7) | 0.450 |" in text and "| `calibrated` | 0 | 10 / 20 (4 / 6) | 0.300 |" in text
+    assert "| best 1 | 2 | 14 / 20 (7 / 7) | 0.450 |" in text
+    assert "| `calibrated` | 0 | 10 / 20 (4 / 6) | 0.300 |" in text
     assert res.plot_search(search, tmp_path / "f.png", tmp_path).stat().st_size > 0
-    (tmp_path / "plan.toml").write_text(PLAN + '\n[[search]]\ndir = "s"\ntrials = 10\npreset = "calibrated"\ntrial = 1\n')
+    (tmp_path / "plan.toml").write_text(PLAN + search_toml.format(1))
     with pytest.raises(ConfigError, match=r"search s: trial 1 is not a complete trial"):
         res.search_table(res.load_plan(tmp_path / "plan.toml").searches[0], tmp_path)
     (tmp_path / "plan.toml").write_text(PLAN + '\n[[search]]\ndir = "s"\ntrials = "many"\n')

@@ -365,7 +365,7 @@ def search_table(search: Search, root: Path = Path()) -> str:
              "", f"| | trial | splits on the search seeds ({by}) | score |", "|---|---|---|---|"]  # fmt: skip
     chosen = next((t for t in trials if t["trial"] == search.trial), None)
     if chosen is None or chosen["score"] is None:
-        raise ConfigError(f"search {search.dir}: trial {search.trial} is not a complete trial of {search.dir}/trials.csv")
+        raise ConfigError(f"search {search.dir}: trial {search.trial} is not a complete trial of its trials.csv")
     lines += [row(f"best {k + 1}", t) for k, t in enumerate(ranked[:3])]
     lines.append(row(f"`{search.preset}`", chosen))
     return "\n".join(lines)
