@@ -99,7 +99,7 @@ def read_lock(path: Path) -> dict[str, str]:
     return out
 
 
-# what a change to does not make a run's code or inputs dirty: reports, figures and the tables studies write
+# changes that leave a run's code and inputs clean: the reports, figures and tables that studies write
 NOT_INPUTS = (":(exclude,glob)**/*.md", ":(exclude,glob)**/*.png", ":(exclude,glob)**/*.csv",
               ":(exclude,glob)studies/**/*.json", ":(exclude)tools/experiment/rates.json")  # fmt: skip
 
