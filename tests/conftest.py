@@ -21,6 +21,23 @@ import pytest
 LAYERS = ("unit", "integration", "system")
 
 
+def pytest_sessionstart(session: pytest.Session) -> None:
+    """Fill numba's cache once, before any test starts a process: on a fresh checkout every process that runs a
+    tick would otherwise compile the same kernels side by side (about 20 s of CPU each on 2 cores)."""
+    import tempfile
+
+    from tools.experiment.launch import RunRequest, run
+    from world.scenario import load_scenario
+    from world.sim import warm_up
+
+    warm_up()  # the world's kernels and the Rx encoder of a distributed run
+    with tempfile.TemporaryDirectory() as tmp:
+        for scenario in (None, "real_board"):  # the batched controllers, the real board's kernels
+            scen = load_scenario(scenario, {"run.duration_s": 1.0})
+            run(RunRequest(scenario=scen, preset="robust", out=Path(tmp) / str(scenario), transport="inproc",
+                           progress=False, record=False))  # fmt: skip
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     for item in items:
         layer = Path(str(item.fspath)).parent.name
