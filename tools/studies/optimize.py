@@ -446,7 +446,7 @@ def write_report(req: StudyRequest, study: Any, held_best: dict[str, list[RunSum
     return report
 
 
-TRIAL_COLUMNS = ("trial", "state", "splits", "runs", "score", "mean_abs_omega_final")
+TRIAL_COLUMNS = ("trial", "state", "splits", "runs", "score", "mean_abs_omega_final")  # beside the values and splits:*
 
 
 def write_trials(req: StudyRequest, study: Any) -> None:
@@ -470,26 +470,43 @@ def write_trials(req: StudyRequest, study: Any) -> None:
     tmp.replace(req.out / "trials.csv")
 
 
+def read_trials(path: Path) -> list[dict[str, Any]]:
+    """A trials.csv as `write_trials` writes it: each trial's number, state ("complete" or "pruned"), values by
+    field, splits and runs, splits by condition, score (None for a pruned trial) and final mean abs(w)."""
+    with path.open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    out = []
+    for r in rows:
+        w = r["mean_abs_omega_final"]
+        per = {k.removeprefix("splits:"): v for k, v in r.items() if k.startswith("splits:")}
+        fields = [k for k in r if k not in TRIAL_COLUMNS and not k.startswith("splits:")]
+        out.append({
+            "trial": int(r["trial"]), "state": r["state"], "values": {k: json.loads(r[k]) for k in fields},
+            "splits": int(r["splits"]), "runs": int(r["runs"]),
+            "by_condition": {c: int(v) for c, v in per.items() if v},
+            "score": float(r["score"]) if r["state"] == "complete" and r["score"] else None,
+            "mean_abs_omega_final": float(w) if w else None,
+        })  # fmt: skip
+    return out
+
+
 def restore_trials(study: Any, req: StudyRequest) -> None:
     """Put the trials of OUT/trials.csv into an empty study, in their order (so with their numbers): the
     committed table of a study is enough to audit it and to resume it elsewhere."""
     import optuna
 
     dists = {p.key: p.distribution() for p in req.params}
-    with (req.out / "trials.csv").open(newline="") as f:
-        for row in csv.DictReader(f):
-            params = {k: json.loads(row[k]) for k in dists}
-            per = {c.name: int(row[f"splits:{c.name}"]) for c in req.conditions if row.get(f"splits:{c.name}")}
-            w = row["mean_abs_omega_final"]
-            attrs = {"splits": int(row["splits"]), "runs": int(row["runs"]), "splits_by_condition": per,
-                     "mean_abs_omega_final": float(w) if w else None}  # fmt: skip
-            complete = row["state"] == "complete"
-            study.add_trial(optuna.trial.create_trial(
-                params=params, distributions=dists, user_attrs=attrs,
-                state=optuna.trial.TrialState.COMPLETE if complete else optuna.trial.TrialState.PRUNED,
-                value=float(row["score"]) if complete else None,
-                intermediate_values={} if complete else {int(row["runs"]): int(row["splits"]) / int(row["runs"])},
-            ))  # fmt: skip
+    for t in read_trials(req.out / "trials.csv"):
+        per = {c.name: t["by_condition"][c.name] for c in req.conditions if c.name in t["by_condition"]}
+        attrs = {"splits": t["splits"], "runs": t["runs"], "splits_by_condition": per,
+                 "mean_abs_omega_final": t["mean_abs_omega_final"]}  # fmt: skip
+        complete = t["state"] == "complete"
+        study.add_trial(optuna.trial.create_trial(
+            params={k: t["values"][k] for k in dists}, distributions=dists, user_attrs=attrs,
+            state=optuna.trial.TrialState.COMPLETE if complete else optuna.trial.TrialState.PRUNED,
+            value=t["score"] if complete else None,
+            intermediate_values={} if complete else {t["runs"]: t["splits"] / t["runs"]},
+        ))  # fmt: skip
 
 
 def _fmt(params: dict[str, Any]) -> str:

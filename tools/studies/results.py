@@ -316,21 +316,14 @@ def criterion_changes(plan: Plan, out: Path) -> str:
 
 
 def read_trials(search: Search, root: Path = Path()) -> list[dict[str, Any]]:
-    """The search's trials.csv: each trial's number, state, values (by field), splits, runs, splits per
-    condition and score (None for a pruned trial)."""
+    """The search's trials.csv, read as `swarmsplit optimize` reads it to resume (tools/studies/optimize.py)."""
+    from tools.studies.optimize import read_trials as read
+
     path = root / search.dir / "trials.csv"
     try:
-        rows = read_rows(path)
+        return read(path)
     except OSError as e:
         raise ConfigError(f"search.dir: {path}: cannot read its trials ({e.strerror})") from None
-    out = []
-    for r in rows:
-        conds = {k.removeprefix("splits:"): int(v) for k, v in r.items() if k.startswith("splits:") and v}
-        values = {k: json.loads(v) for k, v in r.items() if k.startswith("controller.")}
-        out.append({"trial": int(r["trial"]), "state": r["state"], "values": values, "splits": int(r["splits"]),
-                    "runs": int(r["runs"]), "by_condition": conds,
-                    "score": float(r["score"]) if r["state"] == "complete" and r["score"] else None})  # fmt: skip
-    return out
 
 
 def best_so_far(trials: list[dict[str, Any]]) -> list[float]:

@@ -228,11 +228,13 @@ def _configs_now(req: SweepRequest, cell: Cell) -> tuple[dict[str, Any], dict[st
 
 def _stamp(name: str | None) -> tuple[str, int, int] | None:
     """A preset or scenario file's identity and version (path, size, mtime); None for a packaged name."""
+    if not name or not name.endswith(".toml"):
+        return None
     try:
-        st = Path(name).stat() if name and name.endswith(".toml") else None
+        st = Path(name).stat()
     except OSError:
         return None
-    return (str(Path(name).resolve()), st.st_size, st.st_mtime_ns) if st and name else None
+    return (str(Path(name).resolve()), st.st_size, st.st_mtime_ns)
 
 
 @functools.lru_cache(maxsize=256)
