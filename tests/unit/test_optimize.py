@@ -133,3 +133,25 @@ def test_a_study_is_restored_from_its_trials_table_with_the_same_numbers_values_
             b.user_attrs,
         )
     assert again.best_trial.number == 2
+
+
+def test_a_study_resumed_with_other_stages_records_from_which_trial_each_applied(tmp_path):
+    import json
+
+    from tools.studies.optimize import StudyRequest, _stages_text, _what_is_searched, with_stage_history
+
+    req = StudyRequest(out=tmp_path, params=[parse_param("controller.weights.alpha=float:1:12")], seeds=100,
+                       stages=[10, 30])  # fmt: skip
+    first = with_stage_history(req.setup(), None, 0)
+    assert first["stage_history"] == [{"from_trial": 0, "stages": [10, 30]}]
+    assert with_stage_history(req.setup(), first, 12) == first  # the same stages again: nothing to record
+    # a study.json written before the history existed still says its stages; they applied from trial 0
+    later = StudyRequest(out=tmp_path, params=req.params, seeds=100, stages=[10, 30, 60])
+    old = {k: v for k, v in first.items() if k != "stage_history"}
+    now = with_stage_history(later.setup(), old, 57)
+    assert now["stage_history"] == [{"from_trial": 0, "stages": [10, 30]}, {"from_trial": 57, "stages": [10, 30, 60]}]
+    assert _what_is_searched(now) == _what_is_searched(first)  # the same study: only how soon a trial stops differs
+    (tmp_path / "study.json").write_text(json.dumps(now))
+    assert _stages_text(later) == "10, 30 (trials 0-56); 10, 30, 60 (from trial 57) seeds"
+    more_seeds = StudyRequest(out=tmp_path, params=req.params, seeds=200, stages=[10, 30])
+    assert _what_is_searched(more_seeds.setup()) != _what_is_searched(first)  # more seeds: another study

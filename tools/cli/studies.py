@@ -120,7 +120,8 @@ def add(sub: Any) -> None:
     add_jobs(p)
     p.add_argument("--sampler", choices=("tpe", "cmaes"), default="tpe", help="Optuna's sampler (default: tpe)")
     p.add_argument("--stages", metavar="N,N,...", help="seeds after which a trial that cannot beat the best is "
-                   "pruned, e.g. 10,30 (default: none, every trial runs every seed)")  # fmt: skip
+                   "pruned, e.g. 10,30 (default: none, every trial runs every seed); a study may "
+                   "resume with other stages, recorded in its study.json")  # fmt: skip
     add_controller_arg(p)
     add_quiet(p)
     p.set_defaults(func=cmd_optimize)

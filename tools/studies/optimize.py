@@ -8,8 +8,10 @@ bound is below the best score so far cannot beat the best and is pruned; only pr
 seed. The study lives in OUT/study.db (Optuna's SQLite storage) and OUT/trials.csv (every finished or pruned
 trial, rewritten after each): running the same command again resumes it, from study.db or, on a machine that
 has only the committed trials.csv, from that; a trial cut short runs again and cells already run are not
-rerun. At the end the best trial and the base preset are run on held-out seeds the search never saw, and
-OUT/report.md, OUT/report.json and OUT/best.toml (a preset: the base plus the best values) are written.
+rerun. Other --stages may resume it (they change how soon a hopeless trial stops, not a complete trial's
+score); study.json's stage_history says from which trial each applied. At the end the best trial and the
+base preset are run on held-out seeds the search never saw, and OUT/report.md, OUT/report.json and
+OUT/best.toml (a preset: the base plus the best values) are written.
 
     swarmsplit optimize --out studies/opt --preset announced --scenario real_board --seeds 20 --trials 40 \\
         --param controller.weights.alpha=float:1:12 --param controller.perception.track_headings=bool \\
@@ -19,6 +21,7 @@ OUT/report.md, OUT/report.json and OUT/best.toml (a preset: the base plus the be
 from __future__ import annotations
 
 import csv
+import itertools
 import json
 import math
 from dataclasses import asdict, dataclass, field
@@ -267,9 +270,9 @@ def optimize(req: StudyRequest) -> dict[str, Any]:
     output_dir(req.out)
     setup_file = req.out / "study.json"
     setup = json.loads(json.dumps(req.setup()))  # as it reads back from the file (tuples become lists)
-    if setup_file.exists() and json.loads(setup_file.read_text()) != setup:
+    before = json.loads(setup_file.read_text()) if setup_file.exists() else None
+    if before is not None and _what_is_searched(before) != _what_is_searched(setup):
         raise ConfigError(f"--out {req.out}: holds another study (see {setup_file}); choose another directory")
-    setup_file.write_text(json.dumps(req.setup(), indent=2) + "\n")
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     if req.sampler == "cmaes":
@@ -284,6 +287,8 @@ def optimize(req: StudyRequest) -> dict[str, Any]:
                                 direction="maximize", sampler=sampler, load_if_exists=True)  # fmt: skip
     if fresh and (req.out / "trials.csv").exists():
         restore_trials(study, req)  # a committed study on a machine without its database
+    setup_file.write_text(json.dumps(with_stage_history(setup, before, len(study.get_trials(deepcopy=False))),
+                                     indent=2) + "\n")  # fmt: skip
     for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
         study.tell(t.number, state=optuna.trial.TrialState.FAIL)  # cut short: its values run again
         study.enqueue_trial(t.params, skip_if_exists=False)
@@ -325,6 +330,45 @@ def optimize(req: StudyRequest) -> dict[str, Any]:
         held_best = evaluate_all(runner, req, best.params, req.holdout, req.holdout_start)
         held_base = evaluate_all(runner, req, {}, req.holdout, req.holdout_start)
     return write_report(req, study, held_best, held_base)
+
+
+def _what_is_searched(setup: dict[str, Any]) -> dict[str, Any]:
+    """A study's identity: its setup but for its pruning stages, which say how soon a hopeless trial stops, not
+    what a trial scores (a complete trial runs every seed whatever the stages)."""
+    return {k: v for k, v in setup.items() if k not in ("stages", "stage_history")}
+
+
+def with_stage_history(setup: dict[str, Any], before: dict[str, Any] | None, next_trial: int) -> dict[str, Any]:
+    """The setup to write to study.json, with `stage_history`: the stages each run of the study pruned by and the
+    first trial number each applied to, so that a table whose pruned trials stopped at different seeds says why."""
+    history = list((before or {}).get("stage_history") or
+                   ([{"from_trial": 0, "stages": before.get("stages", [])}] if before else []))  # fmt: skip
+    stages = setup.get("stages", [])
+    if not history or history[-1]["stages"] != stages:
+        history.append({"from_trial": next_trial if history else 0, "stages": stages})
+    return {**setup, "stage_history": history}
+
+
+def _history(req: StudyRequest) -> list[dict[str, Any]]:
+    return json.loads((req.out / "study.json").read_text()).get("stage_history", [])
+
+
+def _stages_text(req: StudyRequest) -> str:
+    """The stages as the report says them: "10, 30 seeds", or if they changed during the study
+    "10, 30 (trials 0-56); 10, 30, 60 (from trial 57) seeds"."""
+
+    def seeds(stages: list[int]) -> str:
+        return ", ".join(str(s) for s in sorted(stages) if 0 < s < req.seeds)
+
+    history = _history(req)
+    if len(history) < 2:
+        return f"{seeds(req.stages)} seeds"
+    parts = [f"{seeds(h['stages']) or 'none'} (trials {h['from_trial']}-{nxt['from_trial'] - 1})"
+             for h, nxt in itertools.pairwise(history)]  # fmt: skip
+    return (
+        "; ".join([*parts, f"{seeds(history[-1]['stages']) or 'none'} (from trial {history[-1]['from_trial']})"])
+        + " seeds"
+    )
 
 
 def base_values(req: StudyRequest) -> dict[str, Any] | None:
@@ -391,7 +435,7 @@ def write_report(req: StudyRequest, study: Any, held_best: dict[str, list[RunSum
         "search_seeds": [req.seed_start, req.seed_start + req.seeds - 1],
         "holdout_seeds": [req.holdout_start, req.holdout_start + req.holdout - 1],
         "holdout_best": pooled["best"], "holdout_base": pooled["base"], "trials": len(trials) + pruned,
-        "complete": len(trials), "pruned": pruned, "stages": req.seed_stages(),
+        "complete": len(trials), "pruned": pruned, "stages": req.seed_stages(), "stage_history": _history(req),
         "conditions": [{"name": c.name, "scenario": c.scenario, "fixed": c.fixed,
                         "holdout_best": held(held_best[c.name]), "holdout_base": held(held_base[c.name])}
                        for c in conds] if req.conditions else [],
@@ -407,8 +451,8 @@ def write_report(req: StudyRequest, study: Any, held_best: dict[str, list[RunSum
     lines = [
         f"# Study: preset {req.preset}, {where}",
         "",
-        (f"{len(trials) + pruned} trials ({pruned} pruned after a stage of "
-         f"{', '.join(map(str, req.seed_stages()[:-1]))} seeds), " if pruned else f"{len(trials)} trials, ")
+        (f"{len(trials) + pruned} trials ({pruned} pruned after a stage of {_stages_text(req)}), " if pruned
+         else f"{len(trials)} trials, ")
         + "each scored by the 95 % Wilson lower bound of its split rate over seeds "
         f"{req.seed_start}-{req.seed_start + req.seeds - 1}" + (" under every condition" if req.conditions else "")
         + f"; the best and the base preset then on held-out seeds "
