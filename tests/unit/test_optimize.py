@@ -108,14 +108,15 @@ def test_a_study_is_restored_from_its_trials_table_with_the_same_numbers_values_
               parse_param("controller.perception.track_headings=bool")]  # fmt: skip
     req = StudyRequest(out=tmp_path, params=params, conditions=[Condition("t30"), Condition("t50")])
     made = optuna.create_study(direction="maximize")
-    for n, (alpha, term, track, state) in enumerate([(2.5, "a", True, "complete"), (7.0, "b", False, "pruned"),
-                                                     (11.0, "a", False, "complete")]):  # fmt: skip
+    trials = [(2.5, "a", True, "complete"), (4.0, "b", True, "fail"), (7.0, "b", False, "pruned"),
+              (11.0, "a", False, "complete")]  # fmt: skip
+    for n, (alpha, term, track, state) in enumerate(trials):
         complete = state == "complete"
         made.add_trial(optuna.trial.create_trial(
             params={"controller.weights.alpha": alpha, "controller.pairing.term": term,
                     "controller.perception.track_headings": track},
             distributions={p.key: p.distribution() for p in params},
-            state=optuna.trial.TrialState.COMPLETE if complete else optuna.trial.TrialState.PRUNED,
+            state=getattr(optuna.trial.TrialState, state.upper()),
             value=0.5 + n / 7 if complete else None,  # not a short decimal: the table keeps every bit
             intermediate_values={} if complete else {20: 0.25},
             user_attrs={"splits": 10 + n, "runs": 200 if complete else 20, "mean_abs_omega_final": 0.05,
@@ -124,15 +125,12 @@ def test_a_study_is_restored_from_its_trials_table_with_the_same_numbers_values_
     write_trials(req, made)
     again = optuna.create_study(direction="maximize")
     restore_trials(again, req)
+    # a trial cut short (failed) is not in the table; its number stays taken, so every trial keeps its number
+    assert [t.state for t in again.trials] == [t.state for t in made.trials]
     for a, b in zip(made.trials, again.trials, strict=True):
-        assert (a.number, a.state, a.params, a.value, a.user_attrs) == (
-            b.number,
-            b.state,
-            b.params,
-            b.value,
-            b.user_attrs,
-        )
-    assert again.best_trial.number == 2
+        if a.state != optuna.trial.TrialState.FAIL:
+            assert (a.number, a.params, a.value, a.user_attrs) == (b.number, b.params, b.value, b.user_attrs)
+    assert again.best_trial.number == 3
 
 
 def test_a_study_resumed_with_other_stages_records_from_which_trial_each_applied(tmp_path):

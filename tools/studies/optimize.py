@@ -535,12 +535,15 @@ def read_trials(path: Path) -> list[dict[str, Any]]:
 
 
 def restore_trials(study: Any, req: StudyRequest) -> None:
-    """Put the trials of OUT/trials.csv into an empty study, in their order (so with their numbers): the
-    committed table of a study is enough to audit it and to resume it elsewhere."""
+    """Put the trials of OUT/trials.csv into an empty study with their numbers: the committed table of a study is
+    enough to audit it and to resume it elsewhere. A number missing from the table (a trial cut short, which
+    ran again under the next number) stays taken by a failed trial, as in the study the table was written from."""
     import optuna
 
     dists = {p.key: p.distribution() for p in req.params}
     for t in read_trials(req.out / "trials.csv"):
+        while len(study.trials) < t["trial"]:
+            study.add_trial(optuna.trial.create_trial(state=optuna.trial.TrialState.FAIL))
         per = {c.name: t["by_condition"][c.name] for c in req.conditions if c.name in t["by_condition"]}
         attrs = {"splits": t["splits"], "runs": t["runs"], "splits_by_condition": per,
                  "mean_abs_omega_final": t["mean_abs_omega_final"]}  # fmt: skip
