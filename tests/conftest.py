@@ -24,6 +24,8 @@ LAYERS = ("unit", "integration", "system")
 def pytest_sessionstart(session: pytest.Session) -> None:
     """Fill numba's cache once, before any test starts a process: on a fresh checkout every process that runs a
     tick would otherwise compile the same kernels side by side (about 20 s of CPU each on 2 cores)."""
+    if hasattr(session.config, "workerinput"):
+        return  # a pytest-xdist worker: the controller filled the cache before it started the workers
     import tempfile
 
     from tools.experiment.launch import RunRequest, run

@@ -14,7 +14,7 @@ from dask.distributed import LocalCluster
 from tools.experiment.launch import RunRequest, run
 from world.scenario import load_scenario
 
-pytestmark = pytest.mark.timeout(300)
+pytestmark = [pytest.mark.timeout(300), pytest.mark.xdist_group("dask_cluster")]  # one cluster for the module
 
 
 @pytest.fixture(scope="module")
