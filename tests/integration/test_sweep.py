@@ -6,6 +6,7 @@ import csv
 import json
 import os
 import signal
+from pathlib import Path
 
 import pytest
 
@@ -89,6 +90,22 @@ def test_a_run_made_from_a_preset_edited_since_runs_again_instead_of_joining_the
         assert s["controller_config"]["pairing"]["c_star"] == 0.125
     sweep(req)  # made as it is now: kept
     assert "finished runs were made" not in capsys.readouterr().err
+
+
+def test_the_configuration_check_sees_a_packaged_base_preset_edited_within_one_process():
+    import os
+    from importlib import resources
+
+    from tools.studies.sweep import _packaged
+
+    base = Path(str(resources.files("agents").joinpath("presets/calibrated.toml")))
+    before, st = _packaged(), base.stat()
+    try:  # a newer version of the file, its contents untouched (other tests may be reading it)
+        os.utime(base, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))
+        assert _packaged() != before
+    finally:
+        os.utime(base, ns=(st.st_atime_ns, st.st_mtime_ns))
+    assert _packaged() == before
 
 
 def test_a_bad_value_fails_before_any_run(tmp_path):

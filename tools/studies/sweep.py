@@ -223,7 +223,7 @@ def _configs_now(req: SweepRequest, cell: Cell) -> tuple[dict[str, Any], dict[st
     scen.pop("run.seed")
     preset, scenario = _run_choice(req, cell)
     return _resolved(req.controller, preset, scenario, json.dumps(ctl, sort_keys=True),
-                     json.dumps(scen, sort_keys=True), _stamp(preset), _stamp(scenario))  # fmt: skip
+                     json.dumps(scen, sort_keys=True), _stamp(preset), _stamp(scenario), _packaged())  # fmt: skip
 
 
 def _stamp(name: str | None) -> tuple[str, int, int] | None:
@@ -235,6 +235,16 @@ def _stamp(name: str | None) -> tuple[str, int, int] | None:
     except OSError:
         return None
     return (str(Path(name).resolve()), st.st_size, st.st_mtime_ns)
+
+
+def _packaged() -> tuple[tuple[str, int, int], ...]:
+    """The version of every packaged preset and scenario file: a named one, or the base a file starts from,
+    edited while a long-lived process (a notebook's) sweeps, is then seen as a file given by its path is."""
+    from importlib import resources
+
+    files = [f for pkg, folder in (("agents", "presets"), ("world", "scenarios"))
+             for f in resources.files(pkg).joinpath(folder).iterdir() if f.name.endswith(".toml")]  # fmt: skip
+    return tuple(sorted((str(f), (st := Path(str(f)).stat()).st_size, st.st_mtime_ns) for f in files))
 
 
 @functools.lru_cache(maxsize=256)
