@@ -249,7 +249,7 @@ def _packaged() -> tuple[tuple[str, int, int], ...]:
 
 @functools.lru_cache(maxsize=256)
 def _resolved(controller: str, preset: str, scenario: str | None, ctl: str, scen: str,
-              *_stamps: tuple[str, int, int] | None) -> tuple[dict[str, Any], dict[str, Any]]:  # fmt: skip
+              *_stamps: Any) -> tuple[dict[str, Any], dict[str, Any]]:  # fmt: skip
     from agents.interface import controller_factory
     from support.typed_toml import to_dict
     from world.scenario import load_scenario
