@@ -25,8 +25,8 @@ def _complete_trials(out) -> dict[int, tuple[dict, float, object]]:
     same trials with the same values and scores."""
     import optuna
 
-    if not (out / "study.db").exists():
-        return {}
+    if not (out / "trials.csv").exists():  # written after the first trial: the database is made by then (opened
+        return {}  # while the study creates it, both would create its tables, and one fails)
     try:
         study = optuna.load_study(study_name="swarmsplit", storage=f"sqlite:///{out / 'study.db'}")
     except KeyError:  # the study is not in the database yet
