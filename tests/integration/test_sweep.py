@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import shutil
 import signal
 from pathlib import Path
 
@@ -222,6 +223,10 @@ def test_a_grid_may_vary_the_preset_and_the_scenario_and_swarmsplit_table_joins_
     lines = r.stdout.strip().splitlines()
     assert lines[0].startswith("| sweep | preset | scenario | runs |") and len(lines) == 2 + 4
     assert "| real_board |" in r.stdout and "failures" in lines[0]
+    for req in (a, b):  # as committed: the tables without the runs (cells/ is not kept), the same table
+        shutil.rmtree(req.out / "cells")
+    again = cli.run("table", str(a.out), str(b.out))
+    assert again.returncode == 0 and again.stdout == r.stdout, again.stderr
     bad = cli.run("table", str(tmp_path / "nothing"))
     assert bad.returncode == 2 and "not a sweep directory" in bad.stderr
 

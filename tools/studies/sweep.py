@@ -401,20 +401,42 @@ def request_of(out: Path) -> SweepRequest:
 
 def combined_table(dirs: list[Path]) -> str:
     """One markdown table of several sweeps (`swarmsplit table`): a row per combination of each, labelled by
-    what the sweep held fixed (or its directory), with the union of their varied fields."""
+    what the sweep held fixed (or its directory), with the union of their varied fields. A sweep whose runs are
+    not on disk (a committed study: its cells/ are not kept) gives the rows of its aggregate.csv."""
     reqs = [request_of(d) for d in dirs]
     keys = list(dict.fromkeys(k for r in reqs for k in r.grid))
     agg: list[dict[str, Any]] = []
     for req in reqs:
         rows = [row_of(s, list(req.grid)) for c in cells_of(req) if (s := _done(req, c)) is not None]
-        if not rows:
+        combos = aggregate(rows, list(req.grid)) if rows else committed_aggregate(req.out)
+        if not combos:
             raise ConfigError(f"{req.out}: no finished runs yet")
         label = ", ".join(f"{k}={v}" for k, v in req.fixed.items()) or req.out.name
         if req.scenario and "scenario" not in req.grid:
             label = f"scenario {req.scenario}" + (f", {label}" if req.fixed else "")
-        for a in aggregate(rows, list(req.grid)):
+        for a in combos:
             agg.append({"sweep": label, **{k: a.get(k, "-") for k in keys}, **a})
     return format_table(agg, ["sweep", *keys])
+
+
+_AGG_INTS = ("runs", "splits")
+_AGG_FLOATS = ("split_rate", "ci95_low", "ci95_high", "median_split_time_s", "mean_final_polarization",
+               "mean_abs_omega_final", "mean_polarization_at_stimulus")  # fmt: skip
+
+
+def committed_aggregate(out: Path) -> list[dict[str, Any]]:
+    """The sweep's aggregate.csv as `collect` wrote it, typed again ([] where there is none)."""
+    try:
+        with (out / "aggregate.csv").open(newline="") as f:
+            rows = list(csv.DictReader(f))
+    except OSError:
+        return []
+    for r in rows:
+        for k in _AGG_INTS:
+            r[k] = int(r[k])
+        for k in _AGG_FLOATS:
+            r[k] = float(r[k]) if r.get(k) not in (None, "") else None
+    return rows
 
 
 def settle(fut: Any, cell: Cell, results: dict[str, RunSummary], on_done: Any, *, keep: Any = None,
