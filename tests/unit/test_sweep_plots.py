@@ -13,3 +13,33 @@ def test_a_grid_over_presets_and_two_fields_plots_each_preset(tmp_path):
     names = sorted(p.name for p in plot(agg, ["preset", "channel.loss", "channel.latency_ms"], tmp_path))
     assert names == sorted(f"{p}_{k}.png" for p in ("calibrated", "robust")
                            for k in ("split_rate", "split_time", "final_polarization", "final_omega"))  # fmt: skip
+
+
+def test_a_table_of_committed_sweeps_labels_each_by_what_sets_it_apart(tmp_path):
+    """`swarmsplit table` on sweeps as committed (aggregate.csv, no cells/): each row labelled by its scenario,
+    fixed fields, a controller other than the paper's, and its seeds where the sweeps' seeds differ."""
+    import json
+
+    from tools.studies.sweep import _write_csv, combined_table
+
+    agg = {"runs": 100, "splits": 7, "split_rate": 0.07, "ci95_low": 0.03, "ci95_high": 0.14,
+           "median_split_time_s": 41.0, "mean_final_polarization": 0.84, "mean_abs_omega_final": 0.05,
+           "mean_polarization_at_stimulus": "", "common_sizes": "9-1", "failures": "93 a lone robot (9-1)",
+           "commits": "abc1234"}  # fmt: skip
+    dirs = []
+    for name, controller, start, seeds in (("a", "agents.controller:PairingController", 500, 100),
+                                           ("b", "flocking", 500, 100), ("c", "pairing", 0, 30)):  # fmt: skip
+        d = tmp_path / name
+        d.mkdir()
+        meta = {"grid": {}, "seeds": seeds, "seed_start": start, "preset": "calibrated", "controller": controller,
+                "scenario": "real_board", "fixed": {"stimulus.t_on": 30}, "transport": "inproc"}  # fmt: skip
+        (d / "sweep.json").write_text(json.dumps(meta))
+        _write_csv(d / "aggregate.csv", [agg])
+        dirs.append(d)
+    rows = combined_table(dirs).splitlines()[2:]
+    assert [r.split(" | ")[0] for r in rows] == [
+        "| scenario real_board, stimulus.t_on=30, seeds 500-599",
+        "| scenario real_board, stimulus.t_on=30, controller flocking, seeds 500-599",
+        "| scenario real_board, stimulus.t_on=30, seeds 0-29",
+    ]
+    assert all("| 7/100 = 7% | [0.03, 0.14] | 41.0 |" in r and r.endswith("| 93 a lone robot (9-1) |") for r in rows)

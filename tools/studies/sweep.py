@@ -405,15 +405,20 @@ def combined_table(dirs: list[Path]) -> str:
     not on disk (a committed study: its cells/ are not kept) gives the rows of its aggregate.csv."""
     reqs = [request_of(d) for d in dirs]
     keys = list(dict.fromkeys(k for r in reqs for k in r.grid))
+    spans = {(r.seed_start, r.seeds) for r in reqs}  # the seeds join the label where the sweeps' seeds differ
     agg: list[dict[str, Any]] = []
     for req in reqs:
         rows = [row_of(s, list(req.grid)) for c in cells_of(req) if (s := _done(req, c)) is not None]
         combos = aggregate(rows, list(req.grid)) if rows else committed_aggregate(req.out)
         if not combos:
             raise ConfigError(f"{req.out}: no finished runs yet")
-        label = ", ".join(f"{k}={v}" for k, v in req.fixed.items()) or req.out.name
-        if req.scenario and "scenario" not in req.grid:
-            label = f"scenario {req.scenario}" + (f", {label}" if req.fixed else "")
+        parts = [f"scenario {req.scenario}"] if req.scenario and "scenario" not in req.grid else []
+        parts += [f"{k}={v}" for k, v in req.fixed.items()]
+        if req.controller not in ("pairing", DEFAULT_CONTROLLER):
+            parts.append(f"controller {req.controller}")
+        if len(spans) > 1:
+            parts.append(f"seeds {req.seed_start}-{req.seed_start + req.seeds - 1}")
+        label = ", ".join(parts) or req.out.name
         for a in combos:
             agg.append({"sweep": label, **{k: a.get(k, "-") for k in keys}, **a})
     return format_table(agg, ["sweep", *keys])
