@@ -86,6 +86,19 @@ def test_every_command_in_the_docs_is_accepted_at_this_code(where, argv, capsys,
     assert code == 0, f"{where}\n{capsys.readouterr().err}"
 
 
+def test_every_table_of_committed_sweeps_in_the_docs_is_what_the_command_beside_it_prints():
+    """A `swarmsplit table` of sweeps whose tables are committed (their runs are not) prints, on a fresh clone,
+    the table the page shows beside it."""
+    from tools.studies.sweep import combined_table
+
+    tables = [(w, a[1:]) for w, a in commands() if a[0] == "table" and all((ROOT / d / "aggregate.csv").exists()
+                                                                       for d in a[1:])]  # fmt: skip
+    assert tables, "no `swarmsplit table` of committed sweeps in the docs"
+    for where, dirs in tables:
+        page = next(p for p in PAGES if p.name == where.split(":")[0]).read_text()
+        assert combined_table([ROOT / d for d in dirs]).replace(str(ROOT) + "/", "") in page, where
+
+
 def test_the_results_command_of_the_docs_runs_for_real():
     """`swarmsplit results` (docs/results.md) reads the committed studies and prints the table the page shows."""
     r = subprocess.run([*CLI, "results"], capture_output=True, text=True, timeout=120, cwd=ROOT)

@@ -142,11 +142,12 @@ def test_the_searched_preset_is_the_trial_the_results_say_it_is() -> None:
     plan = res.load_plan(ROOT / "studies/results/plan.toml")
     assert plan.searches
     for search in plan.searches:
-        trial = next(t for t in res.read_trials(search, ROOT) if t["trial"] == search.trial)
-        preset = to_dict(load_preset(search.preset))
-        for key, value in trial["values"].items():
-            table, field = key.removeprefix("controller.").split(".")
-            assert preset[table][field] == value, (search.preset, key)
+        if search.preset is not None:
+            trial = res.chosen_trial(search, res.read_trials(search, ROOT))
+            preset = to_dict(load_preset(search.preset))
+            for key, value in trial["values"].items():
+                table, field = key.removeprefix("controller.").split(".")
+                assert preset[table][field] == value, (search.preset, key)
         assert res.search_table(search, ROOT) in (ROOT / "docs/results.md").read_text()
 
 
@@ -170,3 +171,22 @@ def test_a_search_table_counts_trials_and_names_the_chosen_one(tmp_path: Path) -
     (tmp_path / "plan.toml").write_text(PLAN + '\n[[search]]\ndir = "s"\ntrials = "many"\n')
     with pytest.raises(ConfigError, match=r"search\[0\]\.trials: missing or not an integer"):
         res.load_plan(tmp_path / "plan.toml")
+    (tmp_path / "plan.toml").write_text(PLAN + '\n[[search]]\ndir = "s"\ntrials = 10\npreset = "calibrated"\n')
+    with pytest.raises(ConfigError, match=r"search\[0\]\.trial: missing or not an integer"):
+        res.load_plan(tmp_path / "plan.toml")
+    (tmp_path / "plan.toml").write_text(PLAN + '\n[[search]]\ndir = "s"\ntrials = 10\ntrail = 2\n')
+    with pytest.raises(ConfigError, match=r"search\[0\]: unknown field 'trail'"):
+        res.load_plan(tmp_path / "plan.toml")
+
+
+def test_a_search_that_made_no_preset_reports_its_best_trials_and_names_none(tmp_path: Path) -> None:
+    (tmp_path / "s").mkdir()
+    head = "trial,state,controller.pairing.c_star,splits,runs,splits:a,splits:b,score,mean_abs_omega_final\n"
+    (tmp_path / "s/trials.csv").write_text(head + "0,complete,1.0,10,20,4,6,0.3,0.1\n1,pruned,2.0,0,4,0,0,,\n")
+    (tmp_path / "plan.toml").write_text(PLAN + '\n[[search]]\ndir = "s"\ntrials = 10\n')
+    search = res.load_plan(tmp_path / "plan.toml").searches[0]
+    assert search.preset is None and search.trial is None
+    text = res.search_table(search, tmp_path)
+    assert "| best 1 | 0 | 10 / 20 (4 / 6) | 0.300 |" in text
+    assert not any(line.startswith("| `") for line in text.splitlines())  # no row names a preset
+    assert res.plot_search(search, tmp_path / "f.png", tmp_path).stat().st_size > 0

@@ -42,12 +42,13 @@ class Study:
 
 @dataclass(frozen=True, slots=True)
 class Search:
-    """A search (`swarmsplit optimize`) whose best trial became a preset: its table and figure join the results."""
+    """A search (`swarmsplit optimize`) whose table and figure join the results: one whose chosen trial became a
+    preset, or one that made none (its best trials are reported, none is named)."""
 
     dir: Path  # the study directory, with its committed trials.csv
     trials: int  # the trials it was planned to run
-    preset: str  # the preset its chosen trial became
-    trial: int  # that trial's number
+    preset: str | None = None  # the preset its chosen trial became (None: no preset)
+    trial: int | None = None  # that trial's number
 
 
 @dataclass(frozen=True, slots=True)
@@ -58,7 +59,7 @@ class Plan:
     rates_column: str  # the column whose rates a run quotes (the scenario as it is)
     transpose: bool = False  # a row per condition and a column per preset, for a plan of many conditions
     claims_study: str = ""  # the study whose runs measure the paper's claims (the paper's scenario as it is)
-    searches: tuple[Search, ...] = ()  # the searches whose best trials became presets
+    searches: tuple[Search, ...] = ()  # the searches whose tables and figures join the results
 
 
 def load_plan(path: Path = PLAN) -> Plan:
@@ -97,13 +98,17 @@ def load_plan(path: Path = PLAN) -> Plan:
 
 def _search(data: Any, where: str) -> Search:
     if not isinstance(data, dict):
-        raise ConfigError(f"{where}: a table with dir, trials, preset and trial")
-    for key, kind in (("dir", str), ("trials", int), ("preset", str), ("trial", int)):
+        raise ConfigError(f"{where}: a table with dir and trials, and preset with trial where one became a preset")
+    unknown = sorted(set(data) - {"dir", "trials", "preset", "trial"})
+    if unknown:
+        raise ConfigError(f"{where}: unknown field '{unknown[0]}' (dir, trials, preset, trial)")
+    named = ("preset", "trial") if "preset" in data or "trial" in data else ()
+    for key, kind in (("dir", str), ("trials", int), *((k, {"preset": str, "trial": int}[k]) for k in named)):
         if not isinstance(data.get(key), kind) or isinstance(data.get(key), bool):
             raise ConfigError(f"{where}.{key}: missing or not {'an integer' if kind is int else 'a string'}")
-    if data["trials"] < 1 or data["trial"] < 0:
+    if data["trials"] < 1 or data.get("trial", 0) < 0:
         raise ConfigError(f"{where}: trials >= 1 and trial >= 0")
-    return Search(Path(data["dir"]), data["trials"], data["preset"], data["trial"])
+    return Search(Path(data["dir"]), data["trials"], data.get("preset"), data.get("trial"))
 
 
 def run_plan(plan: Plan, out: Path, *, jobs: int, only: list[str] | None = None, presets: list[str] | None = None,
@@ -338,7 +343,7 @@ def best_so_far(trials: list[dict[str, Any]]) -> list[float]:
 def search_table(search: Search, root: Path = Path()) -> str:
     """The search's account: trials run of those planned, complete and pruned, the best score after each
     quarter of the trials run (a plateau says where the ceiling lies), the three best trials and the one the
-    preset is."""
+    preset is (where one is)."""
     trials = read_trials(search, root)
     complete = [t for t in trials if t["score"] is not None]
     ranked = sorted(complete, key=lambda t: -t["score"])
@@ -356,12 +361,18 @@ def search_table(search: Search, root: Path = Path()) -> str:
              "|---|" + "---|" * len(_quarters(len(trials))),
              "| best score so far | " + " | ".join(f"{curve[k - 1]:.3f}" for k in _quarters(len(trials))) + " |",
              "", f"| | trial | splits on the search seeds ({by}) | score |", "|---|---|---|---|"]  # fmt: skip
+    lines += [row(f"best {k + 1}", t) for k, t in enumerate(ranked[:3])]
+    if search.preset is not None:
+        lines.append(row(f"`{search.preset}`", chosen_trial(search, trials)))
+    return "\n".join(lines)
+
+
+def chosen_trial(search: Search, trials: list[dict[str, Any]]) -> dict[str, Any]:
+    """The complete trial the search's preset is, or an error naming the search and the trial."""
     chosen = next((t for t in trials if t["trial"] == search.trial), None)
     if chosen is None or chosen["score"] is None:
         raise ConfigError(f"search {search.dir}: trial {search.trial} is not a complete trial of its trials.csv")
-    lines += [row(f"best {k + 1}", t) for k, t in enumerate(ranked[:3])]
-    lines.append(row(f"`{search.preset}`", chosen))
-    return "\n".join(lines)
+    return chosen
 
 
 def _quarters(n: int) -> list[int]:
@@ -386,9 +397,10 @@ def plot_search(search: Search, png: Path, root: Path = Path()) -> Path:
             "pruned: split rate when stopped"), **style)  # fmt: skip
     ax.step([t["trial"] for t in trials], best_so_far(trials), where="post", color="C3",
             label="best score so far (95 % Wilson lower bound)")  # fmt: skip
-    chosen = next(t for t in trials if t["trial"] == search.trial)
-    ax.scatter([chosen["trial"]], [chosen["splits"] / chosen["runs"]], s=90, marker="*", color="C1", zorder=3,
-               label=f"trial {search.trial}: `{search.preset}`")  # fmt: skip
+    if search.preset is not None:
+        chosen = chosen_trial(search, trials)
+        ax.scatter([chosen["trial"]], [chosen["splits"] / chosen["runs"]], s=90, marker="*", color="C1", zorder=3,
+                   label=f"trial {search.trial}: `{search.preset}`")  # fmt: skip
     ax.set(xlabel="trial", ylabel="split rate", ylim=(0, 1), title=(
         f"{search.dir}: {len(trials)} of {search.trials} trials"))  # fmt: skip
     ax.grid(alpha=0.3)
@@ -421,7 +433,7 @@ def write(plan: Plan, out: Path, commit: str) -> tuple[Path, ...]:
     figures: tuple[Path, ...] = ()
     for search in plan.searches:
         parts.append(search_table(search))
-        figures += (plot_search(search, out / f"search-{search.preset}.png"),)
+        figures += (plot_search(search, out / f"search-{search.dir.name}.png"),)
     md.write_text("\n\n".join(parts) + "\n")
     if not plan.rates_column:  # a plan of other studies (docs/robustness.md's): its table only
         return (md, *figures)
