@@ -96,7 +96,7 @@ def test_every_table_of_committed_sweeps_in_the_docs_is_what_the_command_beside_
     assert tables, "no `swarmsplit table` of committed sweeps in the docs"
     for where, dirs in tables:
         page = next(p for p in PAGES if p.name == where.split(":")[0]).read_text()
-        assert combined_table([ROOT / d for d in dirs]).replace(str(ROOT) + "/", "") in page, where
+        assert combined_table([ROOT / d for d in dirs]) in page, where
 
 
 def test_the_results_command_of_the_docs_runs_for_real():

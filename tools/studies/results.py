@@ -10,7 +10,6 @@ table can be checked against them without running anything.
 
 from __future__ import annotations
 
-import csv
 import json
 import statistics
 import tomllib
@@ -21,6 +20,7 @@ from typing import Any
 
 from agents.config import DEFAULT_PRESET
 from support.typed_toml import ConfigError
+from tools.studies.sweep import SweepRequest, collect, read_rows, sweep, write_request
 
 PLAN = Path("studies/results/plan.toml")
 RATES = Path(__file__).resolve().parent.parent / "experiment" / "rates.json"
@@ -102,8 +102,8 @@ def _search(data: Any, where: str) -> Search:
     unknown = sorted(set(data) - {"dir", "trials", "preset", "trial"})
     if unknown:
         raise ConfigError(f"{where}: unknown field '{unknown[0]}' (dir, trials, preset, trial)")
-    named = ("preset", "trial") if "preset" in data or "trial" in data else ()
-    for key, kind in (("dir", str), ("trials", int), *((k, {"preset": str, "trial": int}[k]) for k in named)):
+    kinds = {"dir": str, "trials": int} | ({"preset": str, "trial": int} if {"preset", "trial"} & set(data) else {})
+    for key, kind in kinds.items():
         if not isinstance(data.get(key), kind) or isinstance(data.get(key), bool):
             raise ConfigError(f"{where}.{key}: missing or not {'an integer' if kind is int else 'a string'}")
     if data["trials"] < 1 or data.get("trial", 0) < 0:
@@ -116,8 +116,6 @@ def run_plan(plan: Plan, out: Path, *, jobs: int, only: list[str] | None = None,
     """Run every study of the plan that is not finished (each a resumable sweep in out/<name>); `presets`: only
     these of each study's presets (a cell's id does not depend on the rest of the grid, so the full study later
     keeps them), then the study's tables again over every finished cell."""
-    from tools.studies.sweep import SweepRequest, collect, sweep, write_request
-
     for s in plan.studies:
         grid = dict(s.grid)
         if presets:
@@ -134,12 +132,6 @@ def run_plan(plan: Plan, out: Path, *, jobs: int, only: list[str] | None = None,
                                 controller=CONTROLLERS[s.controller], progress=False)  # fmt: skip
             write_request(full)
             collect(full)
-
-
-def read_rows(path: Path) -> list[dict[str, str]]:
-    """The rows of a study's CSV table (aggregate.csv or results.csv), as the sweep wrote them."""
-    with path.open(newline="") as f:
-        return list(csv.DictReader(f))
 
 
 def cells(plan: Plan, out: Path) -> dict[tuple[str, str, str, str], dict[str, Any]]:

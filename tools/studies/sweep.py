@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.config import DEFAULT_PRESET, split_sets
-from agents.interface import DEFAULT_CONTROLLER
+from agents.interface import BUILTIN, DEFAULT_CONTROLLER
 from support.progress import progress
 from support.typed_toml import ConfigError, output_dir, parse_value
 from world.metrics import min_separation_deg
@@ -414,7 +414,7 @@ def combined_table(dirs: list[Path]) -> str:
             raise ConfigError(f"{req.out}: no finished runs yet")
         parts = [f"scenario {req.scenario}"] if req.scenario and "scenario" not in req.grid else []
         parts += [f"{k}={v}" for k, v in req.fixed.items()]
-        if req.controller not in ("pairing", DEFAULT_CONTROLLER):
+        if BUILTIN.get(req.controller, req.controller) != DEFAULT_CONTROLLER:
             parts.append(f"controller {req.controller}")
         if len(spans) > 1:
             parts.append(f"seeds {req.seed_start}-{req.seed_start + req.seeds - 1}")
@@ -429,13 +429,17 @@ _AGG_FLOATS = ("split_rate", "ci95_low", "ci95_high", "median_split_time_s", "me
                "mean_abs_omega_final", "mean_polarization_at_stimulus")  # fmt: skip
 
 
+def read_rows(path: Path) -> list[dict[str, str]]:
+    """The rows of a sweep's CSV table (aggregate.csv or results.csv), as `_write_csv` wrote them."""
+    with path.open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
 def committed_aggregate(out: Path) -> list[dict[str, Any]]:
     """The sweep's aggregate.csv as `collect` wrote it, typed again ([] where there is none)."""
-    try:
-        with (out / "aggregate.csv").open(newline="") as f:
-            rows = list(csv.DictReader(f))
-    except OSError:
+    if not (out / "aggregate.csv").exists():
         return []
+    rows: list[dict[str, Any]] = list(read_rows(out / "aggregate.csv"))
     for r in rows:
         for k in _AGG_INTS:
             r[k] = int(r[k])
