@@ -354,11 +354,13 @@ class Results:
 
 def results(*, plan: str | Path = "studies/results/plan.toml", out: str | Path = "studies/results",
             only: Sequence[str] = (), presets: Sequence[str] = (), jobs: int | None = None, run: bool = False,
-            write: bool = False,
+            write: bool = False, docs: Sequence[str | Path] = (),
             progress: bool = False, check: bool = False) -> Results | None:  # fmt: skip
     """The headline studies (`swarmsplit results`): with run=True every study of the plan not finished runs
     (resumable sweeps in OUT/<name>); the table is read from their aggregate.csv; write=True writes
-    OUT/results.md and the rates `swarmsplit run` quotes. With check=True only validates (returns None)."""
+    OUT/results.md and the rates `swarmsplit run` quotes; each page of `docs` has its generated blocks
+    (`<!-- swarmsplit results: NAME -->`) replaced by the tables they name, and is listed in `written` when one
+    changed. With check=True only validates (returns None)."""
     import pandas as pd
 
     from tools.experiment.provenance import commit
@@ -380,12 +382,18 @@ def results(*, plan: str | Path = "studies/results/plan.toml", out: str | Path =
                 validate(SweepRequest(out=out / s.name, grid=s.grid, seeds=s.seeds, seed_start=s.seed_start,
                                       fixed=s.fix, controller=res.CONTROLLERS[s.controller]))  # fmt: skip
     if check:
+        parts = res.parts(the_plan, out) if docs else {}
+        for page in docs:
+            res.refresh_page(Path(page), parts, write=False)
         return None
     if run:
         res.run_plan(
             the_plan, out, jobs=jobs or default_jobs(), only=list(only), presets=list(presets), progress=progress
         )
     written = res.write(the_plan, out, (commit()["commit"] or "unknown")[:7]) if write else ()
+    if docs:
+        parts = res.parts(the_plan, out)
+        written += tuple(Path(page) for page in docs if res.refresh_page(Path(page), parts))
     cells = pd.DataFrame([{"controller": k[0], "preset": k[1], "scenario": k[2], "column": k[3], **v}
                           for k, v in res.cells(the_plan, out).items()])  # fmt: skip
     return Results(res.table(the_plan, out), cells, tuple(written))

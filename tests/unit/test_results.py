@@ -91,7 +91,6 @@ def test_the_committed_results_are_the_committed_studies() -> None:
     a study rerun without `--write`, or a table edited by hand, fails here."""
     plan = res.load_plan(ROOT / "studies/results/plan.toml")
     out = ROOT / "studies/results"
-    assert res.table(plan, out) in (ROOT / "docs/results.md").read_text()
     committed = json.loads(res.RATES.read_text())["rates"]
     fresh = res.rates(plan, out, "")["rates"]
     for scenario, by_cond in fresh.items():
@@ -134,8 +133,8 @@ def test_the_runs_the_criterion_over_time_turns_are_counted_change_by_change(tmp
 
 
 def test_the_searched_preset_is_the_trial_the_results_say_it_is() -> None:
-    """Each searched preset holds, field by field, the values of its search's trial the plan names; each
-    search's table in docs/results.md is its committed trials.csv's."""
+    """Each searched preset holds, field by field, the values of its search's trial the plan names (each
+    search's table in docs/results.md is its committed trials.csv's: the test of the pages' blocks)."""
     from agents.config import load_preset
     from support.typed_toml import to_dict
 
@@ -148,7 +147,49 @@ def test_the_searched_preset_is_the_trial_the_results_say_it_is() -> None:
             for key, value in trial["values"].items():
                 table, field = key.removeprefix("controller.").split(".")
                 assert preset[table][field] == value, (search.preset, key)
-        assert res.search_table(search, ROOT) in (ROOT / "docs/results.md").read_text()
+
+
+@pytest.mark.parametrize("plan, page", [("studies/results/plan.toml", "docs/results.md"),
+                                        ("studies/robustness/plan.toml", "docs/robustness.md")])  # fmt: skip
+def test_the_pages_generated_tables_are_the_committed_studies(plan: str, page: str) -> None:
+    """Every generated block of the page is the table the committed studies and searches give today (a study
+    rerun without `swarmsplit results --docs`, or a table edited by hand, fails here), and docs/results.md has a
+    block for every table of its plan."""
+    the_plan = res.load_plan(ROOT / plan)
+    parts = res.parts(the_plan, (ROOT / plan).parent, ROOT)
+    assert res.refresh_page(ROOT / page, parts, write=False) == []
+    names = [b["name"] for b in res.BLOCK.finditer((ROOT / page).read_text())]
+    assert "table" in names
+    if page == "docs/results.md":
+        assert sorted(names) == sorted(parts)
+
+
+def test_a_page_s_blocks_take_the_tables_they_name(tmp_path: Path) -> None:
+    page = tmp_path / "page.md"
+    text = (
+        "# A page\n\nprose\n<!-- swarmsplit results: table -->\n| old |\n<!-- /swarmsplit results -->\n\nmore\n"
+        "<!-- swarmsplit results: search s -->\n| old s |\n\n| two |\n<!-- /swarmsplit results -->\nend\n"
+    )
+    page.write_text(text)
+    parts = {"table": "| new |\n|---|", "search s": "| new s |", "failures": "| f |"}
+    assert res.refresh_page(page, parts, write=False) == ["table", "search s"]
+    assert page.read_text() == text  # write=False leaves it
+    assert res.refresh_page(page, parts) == ["table", "search s"]
+    assert page.read_text() == text.replace("| old |", "| new |\n|---|").replace("| old s |\n\n| two |", "| new s |")
+    mtime = page.stat().st_mtime_ns
+    assert res.refresh_page(page, parts) == []  # nothing changed: not rewritten
+    assert page.stat().st_mtime_ns == mtime
+    page.write_text(text.replace("search s", "search t"))
+    with pytest.raises(ConfigError, match=r"page.md:9: no part 'search t' in the plan's results"):
+        res.refresh_page(page, parts)
+    page.write_text(text.replace("<!-- /swarmsplit results -->\nend", "end"))
+    with pytest.raises(ConfigError, match=r"page.md:9: a block opened with no"):
+        res.refresh_page(page, parts)
+    page.write_text(text.replace("<!-- /swarmsplit results -->\n\nmore", "\nmore"))  # the first left open
+    with pytest.raises(ConfigError, match=r"page.md:4: a block opened with no"):
+        res.refresh_page(page, parts)
+    with pytest.raises(ConfigError, match=r"cannot read it"):
+        res.refresh_page(tmp_path / "none.md", parts)
 
 
 def test_a_search_table_counts_trials_and_names_the_chosen_one(tmp_path: Path) -> None:

@@ -147,7 +147,8 @@ def add(sub: Any) -> None:
         epilog="examples:\n"
         "  swarmsplit results                                  the table from the committed studies\n"
         "  swarmsplit results --run --write --jobs 2           run what is missing, then write the table\n"
-        "  swarmsplit results --run --only pairing-t40         one study of the plan",
+        "  swarmsplit results --run --only pairing-t40         one study of the plan\n"
+        "  swarmsplit results --write --docs docs/results.md   the page's generated tables from the studies",
     )
     p.add_argument("--plan", type=Path, default=Path("studies/results/plan.toml"), metavar="FILE.toml",
                    help="the studies to run and tabulate (default: studies/results/plan.toml)")  # fmt: skip
@@ -167,6 +168,15 @@ def add(sub: Any) -> None:
         "--write",
         action="store_true",
         help="write OUT/results.md and tools/experiment/rates.json (the rates `swarmsplit run` quotes)",
+    )
+    p.add_argument(
+        "--docs",
+        action="append",
+        default=[],
+        metavar="PAGE.md",
+        help="replace each generated block of this page (between '<!-- swarmsplit results: NAME -->' and "
+        "'<!-- /swarmsplit results -->'; NAME: table, failures, criterion, claims or 'search DIRNAME') by the "
+        "table it names, from the committed studies (repeatable)",
     )
     add_jobs(p)
     add_quiet(p)
@@ -266,10 +276,11 @@ def cmd_table(args: argparse.Namespace) -> int:
 def cmd_results(args: argparse.Namespace) -> int:
     from tools import api  # the API loads the world; `swarmsplit agent` must not
 
-    kw = {"plan": args.plan, "out": args.out, "only": args.only, "presets": args.presets, "jobs": args.jobs}
+    kw = {"plan": args.plan, "out": args.out, "only": args.only, "presets": args.presets, "jobs": args.jobs,
+          "docs": args.docs}  # fmt: skip
     if args.check:
         api.results(**kw, check=True)
-        print(f"swarmsplit results: check passed: {args.plan}; nothing run")
+        print(f"swarmsplit results: check passed: {args.plan}" + "".join(f", {d}" for d in args.docs) + "; nothing run")
         return Exit.OK
     try:
         res = api.results(**kw, run=args.run, write=args.write, progress=not args.quiet)

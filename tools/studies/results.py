@@ -11,6 +11,7 @@ table can be checked against them without running anything.
 from __future__ import annotations
 
 import json
+import re
 import statistics
 import tomllib
 from collections.abc import Callable
@@ -415,18 +416,63 @@ def rates(plan: Plan, out: Path, commit: str) -> dict[str, Any]:
     return {"rates": table_, "about": f"swarmsplit results --write, from {out}/*/aggregate.csv"}
 
 
-def write(plan: Plan, out: Path, commit: str) -> tuple[Path, ...]:
-    """Write out/results.md (the table, the failures, the criterion's changes) and, for a plan with a rates
-    column (the headline plan), tools/experiment/rates.json."""
-    md = out / "results.md"
-    parts = [table(plan, out), failures_table(plan, out), criterion_changes(plan, out)]
+def parts(plan: Plan, out: Path, root: Path = Path()) -> dict[str, str]:
+    """Every table of OUT/results.md, by the name a page's markers give it (`refresh_page`): "table",
+    "failures", "criterion", "claims" (a plan with a claims study) and "search <dir name>" for each search."""
+    got = {"table": table(plan, out), "failures": failures_table(plan, out), "criterion": criterion_changes(plan, out)}
     if plan.claims_study:
-        parts.append(claims_table(plan, out, plan.claims_study))
-    figures: tuple[Path, ...] = ()
+        got["claims"] = claims_table(plan, out, plan.claims_study)
     for search in plan.searches:
-        parts.append(search_table(search))
-        figures += (plot_search(search, out / f"search-{search.dir.name}.png"),)
-    md.write_text("\n\n".join(parts) + "\n")
+        got[f"search {search.dir.name}"] = search_table(search, root)
+    return got
+
+
+# a generated block of a page: its opening marker names the part, the closing one ends it (invisible in markdown)
+BLOCK = re.compile(r"^<!-- swarmsplit results: (?P<name>[^>]*?) -->\n(?P<body>.*?)^<!-- /swarmsplit results -->$",
+                   re.M | re.S)  # fmt: skip
+
+
+def refresh_page(page: Path, parts_: dict[str, str], *, write: bool = True) -> list[str]:
+    """Put each part into every block of `page` that names it, so that a page's generated tables are the committed
+    studies' without copying by hand; returns the names of the blocks whose text changed (write=False: would
+    change, and the page is left as it is). A block naming no part, or an opening marker without its closing one,
+    is an error naming the page and the line."""
+    try:
+        text = page.read_text()
+    except OSError as e:
+        raise ConfigError(f"--docs {page}: cannot read it ({e.strerror})") from None
+    opened = [m.start() for m in re.finditer(r"^<!-- swarmsplit results: ", text, re.M)]
+    blocks = list(BLOCK.finditer(text))
+    # a block is unclosed where its opening marker matched no block, or a later one opened inside its body
+    unclosed = sorted(
+        set(opened) - {b.start() for b in blocks}
+        | {b.start() for b in blocks if "<!-- swarmsplit results: " in b["body"]}
+    )
+    if unclosed:
+        line = text.count("\n", 0, unclosed[0]) + 1
+        raise ConfigError(f"{page}:{line}: a block opened with no '<!-- /swarmsplit results -->' after it")
+    changed, pieces, at = [], [], 0
+    for b in blocks:
+        name = b["name"]
+        if name not in parts_:
+            line = text.count("\n", 0, b.start()) + 1
+            raise ConfigError(f"{page}:{line}: no part '{name}' in the plan's results (it has {', '.join(parts_)})")
+        body = parts_[name].strip("\n") + "\n"
+        if body != b["body"]:
+            changed.append(name)
+        pieces += [text[at : b.start("body")], body]
+        at = b.end("body")
+    if changed and write:
+        page.write_text("".join(pieces) + text[at:])
+    return changed
+
+
+def write(plan: Plan, out: Path, commit: str) -> tuple[Path, ...]:
+    """Write out/results.md (the table, the failures, the criterion's changes, the searches') and, for a plan with
+    a rates column (the headline plan), tools/experiment/rates.json."""
+    md = out / "results.md"
+    figures = tuple(plot_search(s, out / f"search-{s.dir.name}.png") for s in plan.searches)
+    md.write_text("\n\n".join(parts(plan, out).values()) + "\n")
     if not plan.rates_column:  # a plan of other studies (docs/robustness.md's): its table only
         return (md, *figures)
     RATES.write_text(json.dumps(rates(plan, out, commit), indent=1, sort_keys=True) + "\n")
