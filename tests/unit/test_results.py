@@ -192,6 +192,22 @@ def test_a_page_s_blocks_take_the_tables_they_name(tmp_path: Path) -> None:
         res.refresh_page(tmp_path / "none.md", parts)
 
 
+def test_an_ablation_joins_the_results_by_its_table(tmp_path: Path) -> None:
+    (tmp_path / "a").mkdir()
+    (tmp_path / "a/ablation.md").write_text(
+        "# Ablation: x against y\n\nscenario paper; seeds 0-1\n\n| variant |\n|---|\n"
+    )
+    (tmp_path / "plan.toml").write_text(PLAN + '\n[[ablation]]\ndir = "a"\n')
+    plan = res.load_plan(tmp_path / "plan.toml")
+    assert res.parts(plan, tmp_path, tmp_path)["ablation a"] == "scenario paper; seeds 0-1\n\n| variant |\n|---|"
+    (tmp_path / "plan.toml").write_text(PLAN + '\n[[ablation]]\ndir = "b"\n')
+    with pytest.raises(ConfigError, match=r"ablation .*b: cannot read its ablation.md"):
+        res.parts(res.load_plan(tmp_path / "plan.toml"), tmp_path, tmp_path)
+    (tmp_path / "plan.toml").write_text(PLAN + '\n[[ablation]]\ndir = "a"\nseeds = 5\n')
+    with pytest.raises(ConfigError, match=r"ablation\[0\]: a table with dir"):
+        res.load_plan(tmp_path / "plan.toml")
+
+
 def test_a_search_table_counts_trials_and_names_the_chosen_one(tmp_path: Path) -> None:
     (tmp_path / "s").mkdir()
     head = "trial,state,controller.pairing.c_star,splits,runs,splits:a,splits:b,score,mean_abs_omega_final\n"

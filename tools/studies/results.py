@@ -61,6 +61,7 @@ class Plan:
     transpose: bool = False  # a row per condition and a column per preset, for a plan of many conditions
     claims_study: str = ""  # the study whose runs measure the paper's claims (the paper's scenario as it is)
     searches: tuple[Search, ...] = ()  # the searches whose tables and figures join the results
+    ablations: tuple[Path, ...] = ()  # the ablations (`swarmsplit ablate` directories) whose tables join them
 
 
 def load_plan(path: Path = PLAN) -> Plan:
@@ -92,9 +93,16 @@ def load_plan(path: Path = PLAN) -> Plan:
     names = [s.name for s in studies]
     if len(set(names)) != len(names):
         raise ConfigError(f"{path}: study names repeat")
+    searches = tuple(_search(d, f"{path}: search[{i}]") for i, d in enumerate(data.get("search", [])))
+    ablations = tuple(_ablation(d, f"{path}: ablation[{i}]") for i, d in enumerate(data.get("ablation", [])))
     return Plan(studies, seeds, start, data.get("rates_column", ""), bool(data.get("transpose", False)),
-                data.get("claims_study", ""),
-                tuple(_search(d, f"{path}: search[{i}]") for i, d in enumerate(data.get("search", []))))  # fmt: skip
+                data.get("claims_study", ""), searches, ablations)  # fmt: skip
+
+
+def _ablation(data: Any, where: str) -> Path:
+    if not isinstance(data, dict) or set(data) != {"dir"} or not isinstance(data["dir"], str):
+        raise ConfigError(f"{where}: a table with dir (a `swarmsplit ablate` directory) and nothing else")
+    return Path(data["dir"])
 
 
 def _search(data: Any, where: str) -> Search:
@@ -418,13 +426,28 @@ def rates(plan: Plan, out: Path, commit: str) -> dict[str, Any]:
 
 def parts(plan: Plan, out: Path, root: Path = Path()) -> dict[str, str]:
     """Every table of OUT/results.md, by the name a page's markers give it (`refresh_page`): "table",
-    "failures", "criterion", "claims" (a plan with a claims study) and "search <dir name>" for each search."""
+    "failures", "criterion", "claims" (a plan with a claims study), "search <dir name>" for each search and
+    "ablation <dir name>" for each ablation."""
     got = {"table": table(plan, out), "failures": failures_table(plan, out), "criterion": criterion_changes(plan, out)}
     if plan.claims_study:
         got["claims"] = claims_table(plan, out, plan.claims_study)
     for search in plan.searches:
         got[f"search {search.dir.name}"] = search_table(search, root)
+    for ablation in plan.ablations:
+        got[f"ablation {ablation.name}"] = ablation_table(root / ablation)
     return got
+
+
+def ablation_table(out: Path) -> str:
+    """An ablation's OUT/ablation.md (`swarmsplit ablate`) without its title: the line saying what it ran, and
+    its table."""
+    try:
+        text = (out / "ablation.md").read_text()
+    except OSError as e:
+        raise ConfigError(
+            f"ablation {out}: cannot read its ablation.md ({e.strerror}); run its swarmsplit ablate"
+        ) from None
+    return text.split("\n\n", 1)[1].strip("\n") if text.startswith("# ") else text.strip("\n")
 
 
 # a generated block of a page: its opening marker names the part, the closing one ends it (invisible in markdown)
