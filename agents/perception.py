@@ -182,10 +182,6 @@ class NeighbourTable:
             c = relative_intensity(hist, dt)
         return Seen(rid, entry.range_m, bearing, phi, c, pk.payload)
 
-    def _turned_since(self, tick: int) -> float:
-        """My own rotation (odometry) from `tick` to now."""
-        return self._heading - self._headings.get(tick, self._heading)
-
 
 def relative_intensity(hist: list[tuple[int, float]], dt: float) -> float:
     # eq. 7 on eq. 3's relative heading: c_j = |wrap(phi_ij(t1) - phi_ij(t0))| / (t1 - t0), over j's history

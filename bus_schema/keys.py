@@ -41,10 +41,6 @@ class Keys:
         return f"{self.base}/robot/{int(robot_id)}/view"
 
     @property
-    def tx_all(self) -> str:
-        return f"{self.base}/robot/*/tx"
-
-    @property
     def control(self) -> str:
         return f"{self.base}/control"
 
