@@ -87,8 +87,8 @@ def test_bad_plan_names_the_field(tmp_path: Path, change: tuple[str, str], names
 
 
 def test_the_committed_results_are_the_committed_studies() -> None:
-    """docs/results.md's table and tools/experiment/rates.json are what the committed aggregate.csv files give:
-    a study rerun without `--write`, or a table edited by hand, fails here."""
+    """tools/experiment/rates.json is what the committed aggregate.csv files give: a study rerun without
+    `--write`, or a rate edited by hand, fails here (the page's table: the test of the pages' blocks)."""
     plan = res.load_plan(ROOT / "studies/results/plan.toml")
     out = ROOT / "studies/results"
     committed = json.loads(res.RATES.read_text())["rates"]

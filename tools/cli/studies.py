@@ -175,7 +175,8 @@ def add(sub: Any) -> None:
         default=[],
         metavar="PAGE.md",
         help="replace each generated block of this page (between '<!-- swarmsplit results: NAME -->' and "
-        "'<!-- /swarmsplit results -->'; NAME: table, failures, criterion, claims or 'search DIRNAME') by the "
+        "'<!-- /swarmsplit results -->'; NAME: table, failures, criterion, claims, 'search DIRNAME' or "
+        "'ablation DIRNAME', the plan's) by the "
         "table it names, from the committed studies (repeatable)",
     )
     add_jobs(p)

@@ -5,7 +5,8 @@ and with the flocking control, on each scenario, with the stimulus at each time.
 runs what is missing (each a resumable sweep in OUT/<name>/); `swarmsplit results` reads their aggregate.csv,
 prints the table, and with `--write` writes OUT/results.md and the rates a run's verdict line quotes
 (tools/experiment/rates.json). The table is built from the committed aggregate.csv files alone, so the docs'
-table can be checked against them without running anything.
+table can be checked against them without running anything; `--docs PAGE` puts each table into the page's block
+that names it (`refresh_page`).
 """
 
 from __future__ import annotations
@@ -491,8 +492,9 @@ def refresh_page(page: Path, parts_: dict[str, str], *, write: bool = True) -> l
 
 
 def write(plan: Plan, out: Path, commit: str) -> tuple[Path, ...]:
-    """Write out/results.md (the table, the failures, the criterion's changes, the searches') and, for a plan with
-    a rates column (the headline plan), tools/experiment/rates.json."""
+    """Write out/results.md (the table, the failures, the criterion's changes, the searches' and the ablations'
+    tables), the searches' figures and, for a plan with a rates column (the headline plan),
+    tools/experiment/rates.json."""
     md = out / "results.md"
     figures = tuple(plot_search(s, out / f"search-{s.dir.name}.png") for s in plan.searches)
     md.write_text("\n\n".join(parts(plan, out).values()) + "\n")
