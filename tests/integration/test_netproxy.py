@@ -48,14 +48,16 @@ def test_the_proxy_delays_each_way_and_keeps_the_stream_whole_and_in_order():
                               f"127.0.0.1:{back}", *impair])  # fmt: skip
     try:
 
-        def up() -> bool:
+        def up(port: int) -> bool:
             try:
-                socket.create_connection(("127.0.0.1", front), timeout=0.2).close()
+                socket.create_connection(("127.0.0.1", port), timeout=0.2).close()
                 return True
             except OSError:
                 return False
 
-        assert wait_until(up, timeout=20)
+        # the echo server too: a proxy that cannot reach it closes the client's connection (a reset, seen in CI)
+        assert wait_until(lambda: up(back), timeout=20)
+        assert wait_until(lambda: up(front), timeout=20)
         payload = random.Random(1).randbytes(300_000)
         got, rtt = _round_trip(front, payload)
         assert got == payload  # nothing lost, nothing reordered: loss on TCP is delay
