@@ -390,10 +390,9 @@ def results(*, plan: str | Path = "studies/results/plan.toml", out: str | Path =
         res.run_plan(
             the_plan, out, jobs=jobs or default_jobs(), only=list(only), presets=list(presets), progress=progress
         )
-    written = res.write(the_plan, out, (commit()["commit"] or "unknown")[:7]) if write else ()
-    if docs:
-        parts = res.parts(the_plan, out)
-        written += tuple(Path(page) for page in docs if res.refresh_page(Path(page), parts))
+    parts = res.parts(the_plan, out) if write or docs else {}  # once, for results.md and the pages alike
+    written = res.write(the_plan, out, (commit()["commit"] or "unknown")[:7], parts) if write else ()
+    written += tuple(Path(page) for page in docs if res.refresh_page(Path(page), parts))
     cells = pd.DataFrame([{"controller": k[0], "preset": k[1], "scenario": k[2], "column": k[3], **v}
                           for k, v in res.cells(the_plan, out).items()])  # fmt: skip
     return Results(res.table(the_plan, out), cells, tuple(written))

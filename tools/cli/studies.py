@@ -176,8 +176,7 @@ def add(sub: Any) -> None:
         metavar="PAGE.md",
         help="replace each generated block of this page (between '<!-- swarmsplit results: NAME -->' and "
         "'<!-- /swarmsplit results -->'; NAME: table, failures, criterion, claims, 'search DIRNAME' or "
-        "'ablation DIRNAME', the plan's) by the "
-        "table it names, from the committed studies (repeatable)",
+        "'ablation DIRNAME', the plan's) by the table it names, from the committed studies (repeatable)",
     )
     add_jobs(p)
     add_quiet(p)

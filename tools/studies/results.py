@@ -491,13 +491,13 @@ def refresh_page(page: Path, parts_: dict[str, str], *, write: bool = True) -> l
     return changed
 
 
-def write(plan: Plan, out: Path, commit: str) -> tuple[Path, ...]:
-    """Write out/results.md (the table, the failures, the criterion's changes, the searches' and the ablations'
-    tables), the searches' figures and, for a plan with a rates column (the headline plan),
-    tools/experiment/rates.json."""
+def write(plan: Plan, out: Path, commit: str, parts_: dict[str, str]) -> tuple[Path, ...]:
+    """Write out/results.md (`parts_`, the plan's tables as `parts` made them: the table, the failures, the
+    criterion's changes, the searches' and the ablations'), the searches' figures and, for a plan with a rates
+    column (the headline plan), tools/experiment/rates.json."""
     md = out / "results.md"
     figures = tuple(plot_search(s, out / f"search-{s.dir.name}.png") for s in plan.searches)
-    md.write_text("\n\n".join(parts(plan, out).values()) + "\n")
+    md.write_text("\n\n".join(parts_.values()) + "\n")
     if not plan.rates_column:  # a plan of other studies (docs/robustness.md's): its table only
         return (md, *figures)
     RATES.write_text(json.dumps(rates(plan, out, commit), indent=1, sort_keys=True) + "\n")

@@ -439,7 +439,7 @@ def committed_aggregate(out: Path) -> list[dict[str, Any]]:
     """The sweep's aggregate.csv as `collect` wrote it, typed again ([] where there is none)."""
     if not (out / "aggregate.csv").exists():
         return []
-    rows: list[dict[str, Any]] = list(read_rows(out / "aggregate.csv"))
+    rows: list[dict[str, Any]] = read_rows(out / "aggregate.csv")
     for r in rows:
         for k in _AGG_INTS:
             r[k] = int(r[k])
