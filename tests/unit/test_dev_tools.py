@@ -54,3 +54,25 @@ def test_the_study_breakdown_splits_a_runs_tick_into_parts_that_add_up(batched):
                          "loop, start and end"}  # fmt: skip
     total = float(text.split(" s a run, ")[1].split(" ms")[0])
     assert sum(rows.values()) == pytest.approx(total, abs=0.003) and all(v >= 0 for v in rows.values())  # 3 decimals
+
+
+def test_the_turn_gap_bins_runs_by_how_much_further_one_stimulated_robot_turns():
+    from dev.turn_gap import table, tally, turn_deg
+
+    vectors = [(5.0, 5.0), (5.0, -5.0)]  # +-45 degrees, the paper's stimulus (eq. 19-20)
+    assert turn_deg(62.0, vectors[0]) == pytest.approx(17.0) and turn_deg(62.0, vectors[1]) == pytest.approx(107.0)
+    assert turn_deg(-170.0, vectors[0]) == pytest.approx(145.0)  # the short way round
+    runs = [
+        {"flock_heading_at_t_on_deg": "0", "split": "True", "outcome": "split", "recruits_at_t_off": "5-5"},
+        {"flock_heading_at_t_on_deg": "62", "split": "False", "outcome": "a lone robot (9-1)",
+         "recruits_at_t_off": "1-9"},  # the robot at +45 turns 17 degrees, less, and is left alone
+        {"flock_heading_at_t_on_deg": "-100", "split": "False", "outcome": "a lone robot (9-1)",
+         "recruits_at_t_off": "1-9"},  # here the one at +45 turns further (145 against 55) and is the one alone
+        {"flock_heading_at_t_on_deg": "40", "split": "False", "outcome": "one flock", "recruits_at_t_off": "5-4"},
+    ]  # fmt: skip
+    counts, lone, less = tally(runs, vectors)
+    assert counts[(0.0, 30.0)] == [1, 1, 0] and counts[(60.0, 89.9)] == [1, 0, 0]  # 40: turns 5 and 85
+    assert counts[(89.9, 180.1)] == [2, 0, 2] and (lone, less) == (2, 1)
+    text = table(counts, lone, less)
+    assert "| 0-30 | 1 | 1 (100 %) | 0 |" in text and "| 30-60 | 0 | | |" in text
+    assert text.endswith("the lone robot is the one that turns less in 1 of 2 runs")
