@@ -12,11 +12,13 @@ method fails").
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 from collections.abc import Iterable
 from pathlib import Path
 
+from support.typed_toml import ConfigError
+from tools.studies.sweep import read_rows
+from world.metrics import OUTCOMES, min_separation_deg
 from world.scenario import load_scenario
 
 BINS = (
@@ -25,12 +27,12 @@ BINS = (
     (60.0, 89.9),
     (89.9, 180.1),
 )  # degrees; exactly 90 when both vectors lie on one side of the heading
+LONE = dict(OUTCOMES)["groups_of_at_least_two"]  # the outcome world/metrics.py names a lone stimulated robot
 
 
 def turn_deg(heading_deg: float, vector: tuple[float, float]) -> float:
     """How far a robot heading `heading_deg` turns to face `vector` (eq. 19-20's a^e), in degrees."""
-    aim = math.degrees(math.atan2(vector[1], vector[0]))
-    return abs((aim - heading_deg + 180.0) % 360.0 - 180.0)
+    return min_separation_deg([heading_deg, math.degrees(math.atan2(vector[1], vector[0]))])
 
 
 def tally(runs: Iterable[dict[str, str]], vectors: list[tuple[float, float]]) -> tuple[dict, int, int]:
@@ -44,7 +46,7 @@ def tally(runs: Iterable[dict[str, str]], vectors: list[tuple[float, float]]) ->
         row = counts[next(b for b in BINS if b[0] <= gap < b[1])]
         row[0] += 1
         row[1] += r["split"] == "True"
-        if r["outcome"].startswith("a lone robot"):
+        if r["outcome"] == LONE:
             row[2] += 1
             lone += 1
             led = [int(x) for x in r["recruits_at_t_off"].split("-")]  # in the order of the vectors
@@ -72,18 +74,20 @@ def main() -> int:
     p.add_argument("--studies", nargs="+", default=["pairing-t30", "pairing-t40", "pairing-t50"])
     p.add_argument("--root", type=Path, default=Path("studies/results"))
     args = p.parse_args()
-    vectors = load_scenario(args.scenario, {}).stimulus.vectors
+    try:
+        vectors = load_scenario(args.scenario, {}).stimulus.vectors
+    except ConfigError as exc:
+        p.error(f"--scenario {args.scenario}: {exc}")  # one line, exit 2
     if len(vectors) != 2:
-        raise SystemExit(f"--scenario {args.scenario}: {len(vectors)} stimulus vectors, this compares two")
+        p.error(f"--scenario {args.scenario}: {len(vectors)} stimulus vectors, this compares two")
     runs = []
     for study in args.studies:
         path = args.root / study / "results.csv"
         if not path.exists():
-            raise SystemExit(f"--studies {study}: no {path}")
-        with path.open() as f:
-            runs += [r for r in csv.DictReader(f) if r["preset"] == args.preset and r["scenario"] == args.scenario]
+            p.error(f"--studies {study}: no {path}")
+        runs += [r for r in read_rows(path) if r["preset"] == args.preset and r["scenario"] == args.scenario]
     if not runs:
-        raise SystemExit(f"no runs of --preset {args.preset} on --scenario {args.scenario} in {args.studies}")
+        p.error(f"no runs of --preset {args.preset} on --scenario {args.scenario} in {args.studies}")
     print(f"{args.preset} on {args.scenario}, {', '.join(args.studies)}")
     print(table(*tally(runs, vectors)))
     return 0
