@@ -116,6 +116,12 @@ class Motion:
 class Perception:
     """How the robot turns what its board received into what it knows of its neighbours."""
 
+    neighborhood_m: float = bounded(
+        min=0.01,
+        max=100.0,
+        doc="R: my neighbours are the robots whose range I estimate at most this (N_i = {j : d_ij <= R}, Table 1's "
+        "0.4 m), whatever the board's reach (docs/method.md, 'Three ranges')",
+    )
     neighbor_memory_ticks: int = bounded(min=0, max=1000, doc="keep a neighbour this many ticks after its last packet")
     track_headings: bool = bounded(
         doc="carry each neighbour's relative heading and bearing between the packets that give them, turned by my "

@@ -76,6 +76,7 @@ class PairingController:
             range_window_ticks=pe.range_window_ticks,
             k_w=mo.k_w,
             w_max=mo.w_max,
+            radius_m=pe.neighborhood_m,
         )
         self.pairing: PairingPolicy = LeaderChoice(self.robot_id, pc)
         self.announcement = Announcement(pc)

@@ -96,6 +96,13 @@ def controller_class(spec: str) -> Any:
     return cls
 
 
+def neighbourhood_m(config: Any) -> float | None:
+    """R of a controller's preset, its `perception.neighborhood_m` (docs/method.md, "Three ranges"): the radius
+    of the split criterion's groups; None for a controller whose preset has none (the board's reach then)."""
+    r = getattr(getattr(config, "perception", None), "neighborhood_m", None)
+    return float(r) if isinstance(r, int | float) else None
+
+
 def controller_factory(spec: str, preset: str, overrides: dict[str, Any] | None = None) -> ControllerFactory:
     """Validate the preset for the chosen controller once; the factory then builds any robot's controller."""
     cls = controller_class(spec)

@@ -22,6 +22,7 @@ that many of the sender's ticks: a lognormal range noise is symmetric there, and
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -70,6 +71,7 @@ class NeighbourTable:
         range_window_ticks: int = 1,
         k_w: float = 5.0,
         w_max: float = 6.28,
+        radius_m: float = math.inf,
     ) -> None:
         if intensity_source not in ("broadcast", "relative"):
             raise ValueError(f"intensity source {intensity_source!r}: expected 'broadcast' or 'relative'")
@@ -80,6 +82,7 @@ class NeighbourTable:
         self.track = track_headings
         self.range_window = range_window_ticks
         self.k_w, self.w_max = k_w, w_max  # to read a neighbour's turn from its control vector (eq. 16)
+        self.radius = radius_m  # R: a neighbour is one whose range estimate is within it (docs/method.md)
         self.reset()
 
     def reset(self) -> None:
@@ -88,7 +91,8 @@ class NeighbourTable:
         self._headings: dict[int, float] = {}  # tick -> my odometric heading then
 
     def update(self, rx: Rx) -> list[Seen]:
-        """Take this tick's packets; return every neighbour still known, in the table's order."""
+        """Take this tick's packets; return every neighbour still known whose range estimate is within R, in the
+        table's order (every entry is brought up to date, within R or not, so that leaving R loses no history)."""
         me, tick, table, track, window = self.robot_id, rx.tick, self._table, self.track, self.range_window
         if track:
             self._heading += rx.odometry[1]
@@ -123,9 +127,12 @@ class NeighbourTable:
             del table[rid]
         if track:
             tracked = self._tracked
-            return [tracked(rid, e, rx, rid in fresh) for rid, e in table.items()]
-        seen = self._seen
-        return [seen(rid, e, rx.dt) for rid, e in table.items()]
+            every = [tracked(rid, e, rx, rid in fresh) for rid, e in table.items()]
+        else:
+            seen = self._seen
+            every = [seen(rid, e, rx.dt) for rid, e in table.items()]
+        radius = self.radius
+        return [n for n in every if n.range_m <= radius]  # N_i = {j : d_ij <= R}, d_ij my estimate
 
     # ------------------------------------------------------------------ as printed (one packet at a time)
 

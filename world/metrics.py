@@ -1,14 +1,15 @@
 """Flock metrics from true state, shared by the world's summary, the recording and every tool.
 
-Group: connected component of the "within R" graph on true positions (R the board's range). Polarization:
-norm of the mean heading unit vector. The `split` verdict (docs/reproduction.md, "The split criterion"): one
-aligned group at t_on; at the end one group per stimulus direction, each with exactly one stimulated robot and
-at least 2 robots; over the last 20 s, sampled every second: the membership unchanged, every group polarized
-(>= 0.9) and the groups' mean headings at least 30 degrees apart at every sample, and their centroids further
-apart at the end than at the start (they part, as the paper's Fig. 5 shows, rather than one drifting off
-while the rest carry on); every robot settled (its own mean |w| over the last 10 s below 0.1 rad/s); and the
-stimulated robots apart for good before the stimulus ended (a split first reached after t_off is its own
-outcome).
+Group: connected component of the "within R" graph on true positions, R the controller's neighbourhood (two
+groups are independent when no robot of one is a neighbour of another: docs/method.md, "Three ranges").
+Polarization: norm of the mean heading unit vector. The `split` verdict is the paper's four claims over time
+(docs/reproduction.md, "The split criterion"): one aligned group at t_on; at the end one group per stimulus
+direction, each with exactly one stimulated robot and at least 2 robots, whose headings had already parted by
+t_off; over the last 20 s, sampled every second, the membership unchanged, every group polarized (>= 0.9) and
+the groups' mean headings at least 30 degrees apart at every sample; every robot settled (its own mean |w|
+over the last 10 s below 0.1 rad/s). Two stricter checks of the project's own are reported beside it
+(`split_strict`): the stimulated robots apart for good before the stimulus ended, and the groups' centroids
+further apart at the end than at the window's start.
 """
 
 from __future__ import annotations
@@ -81,26 +82,27 @@ def min_separation_deg(headings_deg: list[float]) -> float:
     return out
 
 
-# A run that did not split, by the first criterion it fails in this order (docs/reproduction.md, "The split
-# criterion"): what a reader of a sweep wants to know is which way it failed, not every check at once.
+# A run that did not split, by the first criterion of the headline it fails in this order (docs/reproduction.md,
+# "The split criterion"): what a reader of a sweep wants to know is which way it failed, not every check at once.
 OUTCOMES = (
     ("aligned_single_group_at_t_on", "not aligned at t_on"),
     ("groups_of_at_least_two", "a lone robot (9-1)"),
     ("one_group_per_direction", "not two groups"),
     ("one_stimulated_robot_per_group", "stimulated robots together"),
     ("omega_settled", "not settled"),
+    ("subgroups_formed_by_t_off", "headings not apart at t_off"),
     ("groups_head_apart", "groups heading together"),
-    ("groups_moving_apart", "groups not moving apart"),
     ("groups_polarized", "groups not polarized"),
     ("membership_stable", "membership not stable"),
-    ("split_during_stimulus", "split after t_off"),
 )
+HEADLINE = tuple(key for key, _ in OUTCOMES)  # the paper's four claims: `split`
+STRICT = ("split_during_stimulus", "groups_moving_apart")  # the project's own, reported beside it: `split_strict`
 
 
 def outcome(checks: dict[str, bool], final_groups: int, *, reached_t_on: bool = True) -> str:
     """One word for a run: 'split', 'one flock' (no split at all), 'ended before t_on' (too short to tell), or
-    the first criterion it fails (OUTCOMES)."""
-    if all(checks.values()):
+    the first criterion of the headline it fails (OUTCOMES)."""
+    if all(checks.get(key, True) for key in HEADLINE):
         return "split"
     if not reached_t_on:
         return "ended before t_on"
@@ -113,8 +115,8 @@ def outcome(checks: dict[str, bool], final_groups: int, *, reached_t_on: bool = 
 class SplitReport:
     """The split verdict with every criterion, for `summary.json`."""
 
-    split: bool
-    checks: dict[str, bool]
+    split: bool  # the paper's four claims (HEADLINE)
+    checks: dict[str, bool]  # every check, the headline's and the strict ones
     split_time_s: float | None
     polarization_at_stimulus: float | None
     groups_at_stimulus: list[list[int]] | None
@@ -128,10 +130,13 @@ class SplitReport:
     min_group_polarization_window: float | None = None  # over the window's samples, the least polarized group
     min_heading_separation_window_deg: float | None = None  # over the window's samples, the closest two groups
     centroid_separation_m: tuple[float, float] | None = None  # the closest two groups' centroids, window start/end
+    split_strict: bool = False  # the headline and the project's stricter checks (STRICT)
+    heading_separation_at_t_off_deg: float | None = None  # the final groups' closest two headings at t_off
 
     def as_dict(self) -> dict:
         return {
             "split": self.split,
+            "split_strict": self.split_strict,
             "outcome": outcome(
                 self.checks, len(self.final_groups), reached_t_on=self.polarization_at_stimulus is not None
             ),
@@ -148,6 +153,7 @@ class SplitReport:
             "min_group_polarization_window": self.min_group_polarization_window,
             "min_heading_separation_window_deg": self.min_heading_separation_window_deg,
             "centroid_separation_m": list(self.centroid_separation_m) if self.centroid_separation_m else None,
+            "heading_separation_at_t_off_deg": self.heading_separation_at_t_off_deg,
             "stable_last_s": self.stable_last_s,
         }
 
@@ -271,6 +277,12 @@ def evaluate_split(
     centroids = ((_closest_centroids(pose[samples[0], :, :2], final_groups),
                   _closest_centroids(pose[samples[-1], :, :2], final_groups)) if several else None)  # fmt: skip
 
+    # the paper's claim that the subgroups form under the stimulus: the final groups' headings already apart at
+    # t_off (their members as at the end, their headings as at t_off)
+    k_off = int(round(t_off / dt))
+    sep_off = (min_separation_deg([math.degrees(mean_heading(theta[k_off][g])) for g in final_groups])
+               if several and have_on and k_off <= ticks else None)  # fmt: skip
+
     split_time = None
     if stimulated and have_on and len(stimulated) >= 2:
         sep = np.array([len(set(lab[stimulated].tolist())) == len(stimulated) for lab in labels])
@@ -292,10 +304,14 @@ def evaluate_split(
         "groups_moving_apart": centroids is not None and centroids[1] > centroids[0],
         "membership_stable": stable_last_s >= STABLE_WINDOW_S - 1e-9,
         "omega_settled": max(per_robot) < OMEGA_MAX,
+        "subgroups_formed_by_t_off": sep_off is not None and sep_off >= HEADINGS_APART_DEG - 1e-9,
         "split_during_stimulus": split_time is not None and split_time <= t_off + 1e-9,
     }
+    split = all(checks[key] for key in HEADLINE)
     return SplitReport(
-        split=all(checks.values()),
+        split=split,
+        split_strict=split and all(checks[key] for key in STRICT),
+        heading_separation_at_t_off_deg=sep_off,
         checks=checks,
         split_time_s=split_time,
         polarization_at_stimulus=pol_on,

@@ -66,9 +66,13 @@ class Counters:
 class World:
     """True state of a run and everything computed from it."""
 
-    def __init__(self, scenario: Scenario) -> None:
+    def __init__(self, scenario: Scenario, *, group_radius_m: float | None = None) -> None:
+        """`group_radius_m`: two robots closer than this are in one group (the controller's neighbourhood R, so
+        that two groups are independent when no robot of one is a neighbour of the other: docs/method.md, "Three
+        ranges"); default the board's reach."""
         self.scenario = scenario
         self.platform = platform = scenario.platform
+        self.group_radius_m = platform.board_range_m if group_radius_m is None else float(group_radius_m)
         self.n = scenario.run.robots
         self.dt = scenario.run.dt
         # one stream each, so that changing one model moves no other's draws (a stream added later is spawned
@@ -306,7 +310,15 @@ class World:
 
     def _record_state(self) -> None:
         self.history_pose[self.tick] = self.pose
-        pairs = self._close_pairs(self.platform.board_range_m)
+        reach = float(self.tx_range.max())
+        if self.group_radius_m < reach:  # the groups' pairs from the board's, which the next tick needs anyway
+            i, j = self._close_pairs(reach)
+            xy = self.pose[:, :2]
+            dx, dy = xy[i, 0] - xy[j, 0], xy[i, 1] - xy[j, 1]
+            near = dx * dx + dy * dy < self.group_radius_m * self.group_radius_m  # as close_pairs compares
+            pairs = (i[near], j[near])
+        else:
+            pairs = self._close_pairs(self.group_radius_m)
         self.history_labels[self.tick] = labels_from_pairs(self.n, *pairs)
 
     def _close_pairs(self, radius: float) -> tuple[np.ndarray, np.ndarray]:

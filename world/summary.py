@@ -47,7 +47,8 @@ class RunSummary:
     stimulated: list[int] | None = None
     stimulus_window: dict[str, Any] = field(default_factory=dict)
     # the verdict (world/metrics.py: SplitReport)
-    split: bool = False
+    split: bool = False  # the paper's four claims (world/metrics.py: HEADLINE)
+    split_strict: bool = False  # and the project's stricter checks (STRICT)
     outcome: str = ""
     split_checks: dict[str, bool] = field(default_factory=dict)
     split_time_s: float | None = None
@@ -62,6 +63,8 @@ class RunSummary:
     min_group_polarization_window: float | None = None
     min_heading_separation_window_deg: float | None = None
     centroid_separation_m: list[float] | None = None
+    heading_separation_at_t_off_deg: float | None = None
+    group_radius_m: float | None = None  # the groups' radius: the controller's R (docs/method.md, "Three ranges")
     stable_last_s: float = 0.0
     recruits_before_t_on: list[int] | None = None
     recruits_after_t_on: list[int] | None = None
@@ -204,6 +207,7 @@ def build_summary(
             "world_vectors": world.stimulus_vectors.tolist(),
         },
         **report.as_dict(),
+        "group_radius_m": world.group_radius_m,
         **recruitment(world.history_partner[:k], world.dt, sc.stimulus.t_on, sc.stimulus.t_off, world.stimulated),
         **geometry_at(world.history_pose[: k + 1], world.dt, sc.stimulus.t_on, world.stimulated),
         "comms": comms,

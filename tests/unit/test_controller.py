@@ -59,6 +59,19 @@ def test_the_table_keeps_the_newest_packet_of_each_neighbour_and_forgets_it_afte
     assert [n.id for n in table.update(_rx(3, _packet(2, 5.0, 2.0, tick=3)))] == [2]  # 3 ticks: forgotten
 
 
+def test_a_neighbour_is_one_whose_range_estimate_is_within_r_and_one_beyond_keeps_its_history():
+    table = NeighbourTable(0, memory_ticks=0, intensity_source="relative", window_ticks=2, radius_m=0.4)
+    for k, r in enumerate((0.3, 0.45, 0.35)):  # robot 1 reads beyond R at tick 1: not my neighbour then
+        seen = table.update(_rx(k, _packet(1, 0.0, 2.0 - 0.3 * k, tick=k, range_m=r), _packet(2, 0.0, 2.0, tick=k)))
+        assert [n.id for n in seen] == ([1, 2] if r <= 0.4 else [2])
+    assert seen[0].c == pytest.approx(0.3 / DT)  # its relative heading was followed through tick 1
+    config = load_preset("paper")
+    assert config.perception.neighborhood_m == 0.4  # Table 1's R
+    robot = PairingController(0, config)
+    robot.step(_rx(0, _packet(1, 0.0, 2.0, range_m=0.41)))
+    assert robot.last.seen == []  # heard, but beyond R
+
+
 def test_a_neighbour_that_reported_no_bearing_of_me_has_no_relative_heading():
     table = NeighbourTable(0, memory_ticks=0, intensity_source="relative", window_ticks=3)
     deaf = Packet(sender=4, range_m=0.2, bearing=1.0, tick=0, payload=Payload(bearings=((9, 0.3),)))

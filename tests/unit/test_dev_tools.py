@@ -76,3 +76,16 @@ def test_the_turn_gap_bins_runs_by_how_much_further_one_stimulated_robot_turns()
     text = table(counts, lone, less)
     assert "| 0-30 | 1 | 1 (100 %) | 0 |" in text and "| 30-60 | 0 | | |" in text
     assert text.endswith("the lone robot is the one that turns less in 1 of 2 runs")
+
+
+def test_the_soft_edge_of_the_neighbourhood_is_the_table_of_docs_robustness(capsys):
+    from pathlib import Path
+
+    from dev.soft_edge import main, share_within
+
+    assert share_within("paper", 0.2, 0.4, 1) == (1.0, 1.0) and share_within("paper", 0.6, 0.4, 1) == (0.0, 0.0)
+    near, far = share_within("real_board", 0.2, 0.4, 5), share_within("real_board", 0.8, 0.4, 5)
+    assert near[1] > near[0] > 0.5 > far[0] > far[1] > 0.0  # a soft edge; the median sharpens it
+    assert main(["--radius", "0.4", "--window", "5"]) == 0
+    page = (Path(__file__).parents[2] / "docs" / "robustness.md").read_text()
+    assert capsys.readouterr().out in page

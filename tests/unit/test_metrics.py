@@ -93,14 +93,25 @@ def test_groups_whose_headings_meet_within_the_window_or_that_do_not_move_apart_
     labels, pose, omega = _split_history(apart_speed=-0.02)  # parted, then closing in again
     rep = verdict(labels, pose, omega)
     assert rep.checks["groups_moving_apart"] is False and rep.centroid_separation_m[1] < rep.centroid_separation_m[0]
+    assert rep.split and not rep.split_strict  # a check of the project's own, beside the paper's claims
 
 
-def test_a_split_first_reached_after_the_stimulus_ended_is_its_own_outcome():
+def test_subgroups_whose_headings_part_only_after_the_stimulus_ended_are_no_split():
     labels, pose, omega = _split_history(parted_at=int(round(25.0 / DT)))  # apart 65 s in: after t_off = 60 s
     rep = verdict(labels, pose, omega)
-    assert rep.split_time_s > 60.0 and rep.checks["split_during_stimulus"] is False and not rep.split
-    assert rep.as_dict()["outcome"] == "split after t_off"
+    assert rep.checks["subgroups_formed_by_t_off"] is False and rep.heading_separation_at_t_off_deg == 0.0
+    assert not rep.split and rep.as_dict()["outcome"] == "headings not apart at t_off"
     assert verdict(labels, pose, omega, t_off=70.0).split  # the same run, with the stimulus lasting past it
+
+
+def test_subgroups_that_head_apart_by_t_off_but_part_in_space_after_it_split_though_not_strictly():
+    labels, pose, omega = _split_history(parted_at=int(round(10.0 / DT)))  # headings apart 50 s in
+    k_off = int(round(60.0 / DT))
+    labels[: k_off + 50] = 0  # one group in space until after t_off
+    rep = verdict(labels, pose, omega)
+    assert rep.checks["subgroups_formed_by_t_off"] is True and rep.heading_separation_at_t_off_deg > 50.0
+    assert rep.checks["split_during_stimulus"] is False and rep.split_time_s > 60.0
+    assert rep.split and not rep.split_strict
 
 
 def test_both_stimulated_robots_in_one_group_is_not_a_split():

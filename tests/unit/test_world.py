@@ -214,3 +214,21 @@ def test_a_start_closer_than_two_bodies_is_refused_naming_the_field():
         load_scenario(None, {"platform.body_radius_m": 0.035})
     with pytest.raises(ConfigError, match=r"rab\.range_offset_m: removed"):
         load_scenario(None, {"rab.range_offset_m": 0.07})
+
+
+def test_groups_are_made_at_the_controllers_r_not_at_the_boards_reach(tmp_path):
+    from tools.experiment.launch import RunRequest
+    from tools.experiment.launch import run as launch
+    from world.metrics import group_labels
+
+    sc = load_scenario("real_board", {"run.duration_s": 3.0, "init.square_m": 1.5})
+    assert sc.platform.board_range_m == 0.8  # the board reaches twice the paper's R
+    r = launch(RunRequest(scenario=sc, preset="paper", out=tmp_path, record=False, transport="inproc",
+                          progress=False))  # fmt: skip
+    assert r.summary.group_radius_m == 0.4
+    traj = np.load(tmp_path / "trajectory.npz")
+    for k in (0, len(traj["labels"]) - 1):
+        xy = traj["pose"][k, :, :2]
+        assert traj["labels"][k].tolist() == group_labels(xy, 0.4).tolist()
+    assert any(group_labels(traj["pose"][k, :, :2], 0.4).tolist() != group_labels(traj["pose"][k, :, :2], 0.8).tolist()
+               for k in range(len(traj["labels"])))  # fmt: skip

@@ -200,6 +200,7 @@ def step_all(tick, t, dt, offsets, senders, pk_ticks, ages, partners, pf, odomet
     k_w, w_max, c_star, sticky_s, recruit_factor, alpha = nums[0], nums[1], nums[2], nums[3], nums[4], nums[5]
     beta, gamma, eta, control_filter, v_max, wheel_base = nums[6], nums[7], nums[8], nums[9], nums[10], nums[11]
     wheel_radius, contact, min_gap, k_f, two_s4, s_far = nums[12], nums[13], nums[14], nums[15], nums[16], nums[17]
+    radius = nums[18]
     n = offsets.shape[0] - 1
     cap = order.shape[1]
     buf = np.empty(max(1, log_v.shape[2]))
@@ -301,6 +302,14 @@ def step_all(tick, t, dt, offsets, senders, pk_ticks, ages, partners, pf, odomet
                                                 si[me, s, I_TICK], phi, wticks, track, dt)  # fmt: skip
             if announce and fs[me, s, F_C] >= ANNOUNCEMENT:  # pairing.py: Announcement.heard
                 seen_c[j] = fs[me, s, F_C]
+        # my neighbours: those whose range estimate is within R (perception.py: update), in the table's order
+        kept = 0
+        for j in range(m):
+            if seen_range[j] <= radius:
+                seen_id[kept], seen_range[kept], seen_bearing[kept] = seen_id[j], seen_range[j], seen_bearing[j]
+                seen_phi[kept], seen_c[kept] = seen_phi[j], seen_c[j]
+                kept += 1
+        m = kept
         sensing = has_stim[me]
         # ---------------------------------------------------------- choose a leader (agents/pairing.py)
         chosen = NONE
@@ -464,7 +473,7 @@ class BatchedControllers:
         ], dtype=np.int64)  # fmt: skip
         if f.law not in ("paper", "glj") or pc.term not in ("difference", "follow"):
             raise ValueError(f"force.law {f.law!r} or pairing.term {pc.term!r}: not a reading the controller has")
-        self._nums = np.zeros(18)
+        self._nums = np.zeros(19)
         self._platform: Any = None
         r_hist, w_hist = max(1, pe.range_window_ticks) + 1, pc.relative_window_ticks + 2
         self.fs = np.zeros((n, n, F_FIELDS))
@@ -511,7 +520,7 @@ class BatchedControllers:
         self._nums = np.array([mo.k_w, mo.w_max, pc.c_star, pc.sticky_s, pc.announce_recruit, w8.alpha, w8.beta,
                                w8.gamma, w8.eta, mo.control_filter, mo.v_max, platform.wheel_base_m,
                                platform.wheel_radius_m, 2.0 * platform.body_radius_m, f.min_gap_m, f.k_f, two_s4,
-                               s_far], dtype=np.float64)  # fmt: skip
+                               s_far, self.config.perception.neighborhood_m], dtype=np.float64)  # fmt: skip
         self._platform = platform
 
     def _payload_fields(self, tick: int, payloads: list[Payload]) -> tuple[np.ndarray, ...]:

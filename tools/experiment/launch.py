@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from agents.interface import DEFAULT_CONTROLLER, controller_factory
+from agents.interface import DEFAULT_CONTROLLER, controller_factory, neighbourhood_m
 from bus_schema.keys import Keys
 from support.processes import Exit
 from support.progress import progress
@@ -97,7 +97,7 @@ def run(req: RunRequest) -> RunResult:
                    provenance=provenance(),
                    controller_overrides=req.controller_overrides, transport=req.transport, mode=req.mode,
                    record=req.record, sweep_cell=req.sweep_cell)  # fmt: skip
-    world = World(req.scenario)
+    world = World(req.scenario, group_radius_m=neighbourhood_m(make.config))
     stop = StopFlag()
     # a run on a worker's thread (a Dask worker) leaves the signals to its process
     main = threading.current_thread() is threading.main_thread()

@@ -261,7 +261,8 @@ def _resolved(controller: str, preset: str, scenario: str | None, ctl: str, scen
 
 
 SCALARS = (
-    "split", "split_time_s", "polarization_at_stimulus", "final_polarization", "mean_abs_omega_final",
+    "split", "split_strict", "heading_separation_at_t_off_deg", "group_radius_m", "split_time_s",
+    "polarization_at_stimulus", "final_polarization", "mean_abs_omega_final",
     "max_robot_abs_omega_final", "min_group_polarization_window", "min_heading_separation_window_deg",
     "stable_last_s", "collisions", "missed_commands", "rejected_messages", "ticks", "duration_s", "wall_s",
     "ticks_per_s", "flock_heading_at_t_on_deg", "stimulated_separation_m", "paired_before_t_on",
@@ -315,6 +316,7 @@ def aggregate(rows: list[dict[str, Any]], keys: list[str]) -> list[dict[str, Any
         agg = {key: rs[0][key] for key in keys}
         agg.update(
             runs=n, splits=k, split_rate=k / n, ci95_low=lo, ci95_high=hi,
+            splits_strict=sum(_true(r.get("split_strict")) for r in rs),
             median_split_time_s=statistics.median(times) if times else None,
             mean_final_polarization=statistics.fmean(r["final_polarization"] for r in rs),
             mean_abs_omega_final=statistics.fmean(r["mean_abs_omega_final"] for r in rs),
@@ -325,6 +327,11 @@ def aggregate(rows: list[dict[str, Any]], keys: list[str]) -> list[dict[str, Any
         )  # fmt: skip
         out.append(agg)
     return out
+
+
+def _true(v: Any) -> bool:
+    """A boolean cell, as a row holds it: True, or "True" as the CSV reads back (empty in an older table)."""
+    return v is True or v == "True"
 
 
 def failure_counts(outcomes: Iterable[str | None]) -> str:
