@@ -11,7 +11,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from support.typed_toml import ConfigError, bounded, build, named_or_file, to_dict
+from swarmsplit.runtime.typed_toml import ConfigError, bounded, build, named_or_file, to_dict
 
 PRESETS = ("paper", "calibrated", "hand_tuned", "announced", "robust", "robust_epuck")
 CONTROLLER_PREFIX = "controller."  # a --set key with it names a preset field, without it a scenario field
@@ -26,10 +26,23 @@ REMOVED = {
     "motion.turn_deadband_deg": _GONE,
 }
 _REMOVED_PAIRING = (
-    "require_more_excited", "relay_decay", "hold_s", "threshold_on", "keep_lost_leader", "sticky_grace_s",
-    "sticky_yields", "sticky_yield_factor", "sticky_yield_c", "sticky_yield_once", "repair_on_onset",
-    "repair_delay_s", "repair_spread_s", "sticky_min_c", "radius_m", "exclusive",
-)  # fmt: skip
+    "require_more_excited",
+    "relay_decay",
+    "hold_s",
+    "threshold_on",
+    "keep_lost_leader",
+    "sticky_grace_s",
+    "sticky_yields",
+    "sticky_yield_factor",
+    "sticky_yield_c",
+    "sticky_yield_once",
+    "repair_on_onset",
+    "repair_delay_s",
+    "repair_spread_s",
+    "sticky_min_c",
+    "radius_m",
+    "exclusive",
+)
 for _name in _REMOVED_PAIRING:
     REMOVED[f"pairing.{_name}"] = _GONE
 for _name in ("range_filter", "alignment_radius_m", "heading_lag_compensation", "alignment_weight"):
@@ -170,8 +183,14 @@ def _dotted(data: dict[str, Any]) -> list[str]:
 def preset_tables(name_or_path: str, *, paper_under: bool = True) -> tuple[str, dict[str, Any]]:
     """Where a preset comes from and its tables, those of its `base` preset under its own; without a base, the
     paper's (which sets every field) unless `paper_under` is off (another controller's own preset shape)."""
-    return named_or_file(name_or_path, kind="preset", package="agents", folder="presets", names=PRESETS,
-                         complete="paper" if paper_under else None)  # fmt: skip
+    return named_or_file(
+        name_or_path,
+        kind="preset",
+        package="swarmsplit.agents",
+        folder="presets",
+        names=PRESETS,
+        complete="paper" if paper_under else None,
+    )
 
 
 def split_sets(values: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:

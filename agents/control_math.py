@@ -2,7 +2,7 @@
 
 Body frame: x forward, y left, angles counter-clockwise, wrapped to (-pi, pi]. Vectors are
 (x, y) tuples; plain floats keep an agent process small (no numpy needed for ~10 neighbours). sin, cos and
-atan2 are support/detmath.py's, which give the same bits on every CPU (the C library's do not), and powers
+atan2 are runtime/detmath.py's, which give the same bits on every CPU (the C library's do not), and powers
 are written as products (`**` on floats calls the C library's pow): a run is the same bits everywhere.
 """
 
@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable, Sequence
 
-from support.detmath import atan2, cos, sin
+from swarmsplit.runtime.detmath import atan2, cos, sin
 
 Vec = tuple[float, float]
 HEADING: Vec = (1.0, 0.0)  # a_ic, the robot's current heading, in its own body frame

@@ -21,12 +21,12 @@ except ImportError:  # not compiled, and mypy's helper not installed: the decora
         return lambda cls: cls
 
 
-from agents import control_math as cm
-from agents.config import ControllerConfig
-from agents.pairing import Announcement, LeaderChoice
-from agents.perception import NeighbourTable, Seen
-from bus_schema.messages import Payload, Rx, Tx, View
-from bus_schema.platform import Platform
+from swarmsplit.agents import control_math as cm
+from swarmsplit.agents.config import ControllerConfig
+from swarmsplit.agents.pairing import Announcement, LeaderChoice
+from swarmsplit.agents.perception import NeighbourTable, Seen
+from swarmsplit.bus_schema.messages import Payload, Rx, Tx, View
+from swarmsplit.bus_schema.platform import Platform
 
 
 class Decision(NamedTuple):
@@ -92,8 +92,14 @@ class PairingController:
     def _bind(self, platform: Platform) -> None:
         """Eq. 12's force law for this body: the gap x = d - 2r is measured from the platform's radius."""
         f = self.config.force
-        self._force = cm.force_law(law=f.law, units=f.units, sigma_m=f.sigma_m, k_f=f.k_f,
-                                   body_radius_m=platform.body_radius_m, min_gap_m=f.min_gap_m)  # fmt: skip
+        self._force = cm.force_law(
+            law=f.law,
+            units=f.units,
+            sigma_m=f.sigma_m,
+            k_f=f.k_f,
+            body_radius_m=platform.body_radius_m,
+            min_gap_m=f.min_gap_m,
+        )
         self.platform = platform
 
     def step(self, rx: Rx) -> Tx:
@@ -140,8 +146,15 @@ class PairingController:
             return None
         nan = math.nan
         seen = tuple((n.id, n.range_m, n.bearing, n.c, nan if n.phi is None else n.phi) for n in d.seen)
-        return View(self.robot_id, tick, d.c_own, d.c_sent, -1 if d.leader is None else d.leader,
-                    (*d.h, *d.p, *d.d, *d.s, *d.a), seen)  # fmt: skip
+        return View(
+            self.robot_id,
+            tick,
+            d.c_own,
+            d.c_sent,
+            -1 if d.leader is None else d.leader,
+            (*d.h, *d.p, *d.d, *d.s, *d.a),
+            seen,
+        )
 
 
 def heard_bearings(rx: Rx, robot_id: int) -> tuple[tuple[int, float], ...]:

@@ -9,9 +9,9 @@ paper's controller (their `pairing` table is not used) and runs wherever that on
 
 from __future__ import annotations
 
-from agents.config import ControllerConfig
-from agents.controller import PairingController
-from agents.perception import Seen
+from swarmsplit.agents.config import ControllerConfig
+from swarmsplit.agents.controller import PairingController
+from swarmsplit.agents.perception import Seen
 
 
 class NoLeader:

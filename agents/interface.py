@@ -14,12 +14,30 @@ import inspect
 from dataclasses import dataclass
 from typing import Any, ClassVar, Protocol
 
-from agents.config import load_preset
-from bus_schema.messages import Rx, Tx, View
-from support.typed_toml import ConfigError
+from swarmsplit.agents.config import load_preset
+from swarmsplit.bus_schema.messages import Rx, Tx, View
+from swarmsplit.runtime.typed_toml import ConfigError
 
-DEFAULT_CONTROLLER = "agents.controller:PairingController"
-BUILTIN = {"pairing": DEFAULT_CONTROLLER, "flocking": "agents.flocking:FlockingController"}
+DEFAULT_CONTROLLER = "swarmsplit.agents.controller:PairingController"
+BUILTIN = {"pairing": DEFAULT_CONTROLLER, "flocking": "swarmsplit.agents.flocking:FlockingController"}
+# how the built-in controllers were named before the folders were installed under swarmsplit (docs/changelog.md):
+# the summaries, sweeps and studies made then name them so
+LEGACY = {
+    "agents.controller:PairingController": DEFAULT_CONTROLLER,
+    "agents.flocking:FlockingController": BUILTIN["flocking"],
+}
+
+
+def controller_name(spec: str) -> str:
+    """How a controller is said to a reader: a built-in one by its short name (pairing, flocking)."""
+    full = controller_spec(spec)
+    return next((short for short, target in BUILTIN.items() if target == full), full)
+
+
+def controller_spec(spec: str) -> str:
+    """The `module:Class` a controller name stands for: a short name's (pairing, flocking) or an older name's of a
+    built-in one; any other spec as it is."""
+    return LEGACY.get(spec) or BUILTIN.get(spec, spec)
 
 
 class SwarmController(Protocol):
@@ -42,9 +60,8 @@ class SwarmController(Protocol):
 
 # the members a controller class must have: the Protocol's own, read from it so that they cannot disagree
 MEMBERS = tuple(
-    n for n in [*SwarmController.__annotations__, *vars(SwarmController)]
-    if n == "__init__" or not n.startswith("_")
-)  # fmt: skip
+    n for n in [*SwarmController.__annotations__, *vars(SwarmController)] if n == "__init__" or not n.startswith("_")
+)
 
 
 def check_controller(cls: Any, spec: str) -> None:
@@ -52,8 +69,9 @@ def check_controller(cls: Any, spec: str) -> None:
     that takes (robot_id, config)."""
     missing = [m for m in MEMBERS if m != "__init__" and not hasattr(cls, m)]
     if missing:
-        raise ConfigError(f"--controller {spec!r}: {cls.__name__} lacks {', '.join(missing)} "
-                          "(agents/interface.py: SwarmController)")  # fmt: skip
+        raise ConfigError(
+            f"--controller {spec!r}: {cls.__name__} lacks {', '.join(missing)} (agents/interface.py: SwarmController)"
+        )
     if not dataclasses.is_dataclass(cls.Config):
         raise ConfigError(f"--controller {spec!r}: {cls.__name__}.Config is not a dataclass")
     not_methods = [m for m in MEMBERS if m not in ("Config", "__init__") and not callable(getattr(cls, m))]
@@ -81,7 +99,7 @@ class ControllerFactory:
 def controller_class(spec: str) -> Any:
     """The class named by `module:Class` (or a built-in short name: pairing, flocking); ConfigError if it is
     not a controller."""
-    target = BUILTIN.get(spec, spec)
+    target = controller_spec(spec)
     module_name, sep, class_name = target.partition(":")
     if not sep or not module_name or not class_name:
         raise ConfigError(f"--controller {spec!r}: expected module:Class or one of {sorted(BUILTIN)}")

@@ -10,9 +10,9 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from agents import control_math as cm
-from agents.config import Pairing
-from agents.perception import Seen
+from swarmsplit.agents import control_math as cm
+from swarmsplit.agents.config import Pairing
+from swarmsplit.agents.perception import Seen
 
 ANNOUNCED_C = 1000.0  # pairing.announce_stimulus: the c a sensing robot broadcasts, rad/s
 ANNOUNCEMENT = 100.0  # a broadcast c at least this high is an announcement: no robot turns this fast

@@ -26,9 +26,9 @@ import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
-from agents import control_math as cm
-from bus_schema.messages import Packet, Payload, Rx
-from support.detmath import exp, log
+from swarmsplit.agents import control_math as cm
+from swarmsplit.bus_schema.messages import Packet, Payload, Rx
+from swarmsplit.runtime.detmath import exp, log
 
 HEADING_HISTORY_TICKS = 1024  # my own odometric heading is kept this long, to turn old measurements
 

@@ -4,7 +4,7 @@ It subscribes only to its own `rx` key (plus the run's control key and the world
 publishes only on its own `tx` key; it never sees a global position. It exits when the world ends
 the run, when the world disappears, on SIGINT/SIGTERM, or when nothing arrives for too long.
 
-    python -m agents.process --id 3 --run RUN --connect tcp/127.0.0.1:7447 --preset calibrated
+    python -m swarmsplit.agents.process --id 3 --run RUN --connect tcp/127.0.0.1:7447 --preset calibrated
 """
 
 from __future__ import annotations
@@ -20,14 +20,14 @@ import time
 from pathlib import Path
 from typing import Any
 
-from agents.config import DEFAULT_PRESET
-from agents.interface import DEFAULT_CONTROLLER, SwarmController, controller_factory
-from bus_schema.keys import Keys
-from bus_schema.messages import Rx, SchemaError, Tx, View, decode_control, decode_rx, encode
-from support.processes import Exit
-from support.security import authenticate, load_credentials
-from support.typed_toml import ConfigError, name_or_file, parse_sets
-from support.zenoh_session import BusError, add_zenoh_args, config_from_args, open_session
+from swarmsplit.agents.config import DEFAULT_PRESET
+from swarmsplit.agents.interface import DEFAULT_CONTROLLER, SwarmController, controller_factory
+from swarmsplit.bus_schema.keys import Keys
+from swarmsplit.bus_schema.messages import Rx, SchemaError, Tx, View, decode_control, decode_rx, encode
+from swarmsplit.runtime.processes import Exit
+from swarmsplit.runtime.security import authenticate, load_credentials
+from swarmsplit.runtime.typed_toml import ConfigError, name_or_file, parse_sets
+from swarmsplit.runtime.zenoh_session import BusError, add_zenoh_args, config_from_args, open_session
 
 
 def spawn_agent(
@@ -40,7 +40,7 @@ def spawn_agent(
     controller: str = DEFAULT_CONTROLLER,
     overrides: dict[str, Any] | None = None,
     credentials: Path | None = None,
-    module: str = "agents.process",
+    module: str = "swarmsplit.agents.process",
     extra: list[str] | None = None,
     own_session: bool = True,
 ) -> subprocess.Popen:
@@ -48,9 +48,20 @@ def spawn_agent(
     exiting with its parent. `own_session`: the leader of its own session and process group (a terminal's
     Ctrl-C reaches only the world, which stops it by its group); `swarmsplit agent --ids` keeps its robots in
     its own, so that Ctrl-C reaches them all."""
-    cmd = [sys.executable, "-m", module, "--id", str(robot_id), "--run", run_id, "--mode", "client",
-           *(["--connect", endpoint] if endpoint else []), "--exit-with-parent"]  # fmt: skip
-    if module == "agents.process":
+    cmd = [
+        sys.executable,
+        "-m",
+        module,
+        "--id",
+        str(robot_id),
+        "--run",
+        run_id,
+        "--mode",
+        "client",
+        *(["--connect", endpoint] if endpoint else []),
+        "--exit-with-parent",
+    ]
+    if module == "swarmsplit.agents.process":
         cmd += ["--preset", preset, "--controller", controller]
         for key, value in (overrides or {}).items():
             cmd += ["--set", f"{key}={json.dumps(value)}"]
@@ -77,8 +88,12 @@ def add_controller_arg(p: argparse.ArgumentParser) -> None:
 
 def add_controller_args(p: argparse.ArgumentParser) -> None:
     """Which controller a robot runs, and with which preset (shared with `swarmsplit agent`)."""
-    p.add_argument("--preset", default=DEFAULT_PRESET, type=name_or_file,
-                   help=f"controller preset name or TOML file (default: {DEFAULT_PRESET})")  # fmt: skip
+    p.add_argument(
+        "--preset",
+        default=DEFAULT_PRESET,
+        type=name_or_file,
+        help=f"controller preset name or TOML file (default: {DEFAULT_PRESET})",
+    )
     add_controller_arg(p)
     p.add_argument(
         "--set",
@@ -91,11 +106,21 @@ def add_controller_args(p: argparse.ArgumentParser) -> None:
 
 def add_robot_timeouts(p: Any) -> None:
     """When a robot gives up on its world (shared with `swarmsplit agent`)."""
-    p.add_argument("--idle-timeout-s", type=float, default=60.0, metavar="S",
-                   help="exit when no message has arrived for this long (default: 60)")  # fmt: skip
-    p.add_argument("--world-timeout-s", type=float, default=2.5, metavar="S",
-                   help="once ticks have come, exit when none has come for this long: the world is gone (default: "
-                   "2.5; longer rides out a longer network partition)")  # fmt: skip
+    p.add_argument(
+        "--idle-timeout-s",
+        type=float,
+        default=60.0,
+        metavar="S",
+        help="exit when no message has arrived for this long (default: 60)",
+    )
+    p.add_argument(
+        "--world-timeout-s",
+        type=float,
+        default=2.5,
+        metavar="S",
+        help="once ticks have come, exit when none has come for this long: the world is gone (default: "
+        "2.5; longer rides out a longer network partition)",
+    )
 
 
 def robot_parser(prog: str, description: str) -> argparse.ArgumentParser:

@@ -6,12 +6,12 @@ expressions (`keys`) and what a robot knows of its own body (`platform`, sent in
 imports zenoh; only `rx_batch` imports numpy, and only the world imports `rx_batch`.
 """
 
-from bus_schema._build import refuse_stale
+from swarmsplit.bus_schema._build import refuse_stale
 
 refuse_stale(__path__[0], ("messages",))  # compiled by mypyc (setup.py): never older than its source
 
-from bus_schema.keys import Keys  # noqa: E402
-from bus_schema.messages import (  # noqa: E402
+from swarmsplit.bus_schema.keys import Keys  # noqa: E402
+from swarmsplit.bus_schema.messages import (  # noqa: E402
     SCHEMA_VERSION,
     Control,
     Packet,
@@ -24,7 +24,7 @@ from bus_schema.messages import (  # noqa: E402
     decode_tx,
     encode,
 )
-from bus_schema.platform import Platform  # noqa: E402
+from swarmsplit.bus_schema.platform import Platform  # noqa: E402
 
 __all__ = [
     "SCHEMA_VERSION",

@@ -29,5 +29,7 @@ def refuse_stale(package_dir: str | Path, modules: tuple[str, ...]) -> None:
             continue  # interpreted: the source is what runs
         source = here / f"{name}.py"
         if source.exists() and recorded.get(name) != hashlib.sha256(source.read_bytes()).hexdigest():
-            raise ImportError(f"{here.name}/{name}: compiled from another source than {source} (edited since?): "
-                              f"the old code would run; rebuild it: {REBUILD}")  # fmt: skip
+            raise ImportError(
+                f"{here.name}/{name}: compiled from another source than {source} (edited since?): "
+                f"the old code would run; rebuild it: {REBUILD}"
+            )

@@ -30,7 +30,7 @@ from typing import Any, NamedTuple
 
 import msgpack  # type: ignore[import-untyped, import-not-found]  # without stubs; absent from an isolated build
 
-from bus_schema.platform import Platform
+from swarmsplit.bus_schema.platform import Platform
 
 SCHEMA_VERSION = 5  # 2: bearings as one binary block; 4: "dt" in every Rx, a packet's age; 5: "pf", the platform
 
@@ -190,13 +190,30 @@ def _rx_bytes(msg: Rx, payload_bytes: Any) -> bytes:
     return b"".join(parts)
 
 
-def rx_head(robot_id: int, tick: int, t: float, dt: float, platform: Sequence[float], odometry: Sequence[float],
-            n_packets: int) -> bytes:  # fmt: skip
+def rx_head(
+    robot_id: int, tick: int, t: float, dt: float, platform: Sequence[float], odometry: Sequence[float], n_packets: int
+) -> bytes:
     """The bytes of an Rx up to its first packet (for encoders that write the packets themselves)."""
     odo = _PACK([float(odometry[0]), float(odometry[1])])
     pf = _PACK([float(x) for x in platform])
-    return b"".join((_RX_HEAD, _PACK(int(robot_id)), _K_TICK, _PACK(int(tick)), _K_T, _PACK(float(t)), _K_DT,
-                     _PACK(float(dt)), _K_PF, pf, _K_ODO, odo, _K_PK, _array_header(n_packets)))  # fmt: skip
+    return b"".join(
+        (
+            _RX_HEAD,
+            _PACK(int(robot_id)),
+            _K_TICK,
+            _PACK(int(tick)),
+            _K_T,
+            _PACK(float(t)),
+            _K_DT,
+            _PACK(float(dt)),
+            _K_PF,
+            pf,
+            _K_ODO,
+            odo,
+            _K_PK,
+            _array_header(n_packets),
+        )
+    )
 
 
 def rx_tail(stimulus: tuple[float, float] | None, view: bool = False) -> bytes:
@@ -221,8 +238,17 @@ def encode_payload(p: Payload) -> bytes:
     `_payload_wire`, assembled from fixed-width pieces (a payload is packed for every robot every tick)."""
     block = _bearings_bin(p.bearings)
     n = len(block)
-    head = _PAYLOAD_HEAD.pack(b"\x85\xa1c\xcb", float(p.c), b"\xa1w\xcb", float(p.w), b"\xa1a\x92\xcb",
-                              float(p.a[0]), 0xCB, float(p.a[1]), b"\xa1b")  # fmt: skip
+    head = _PAYLOAD_HEAD.pack(
+        b"\x85\xa1c\xcb",
+        float(p.c),
+        b"\xa1w\xcb",
+        float(p.w),
+        b"\xa1a\x92\xcb",
+        float(p.a[0]),
+        0xCB,
+        float(p.a[1]),
+        b"\xa1b",
+    )
     size = (
         bytes((0xC4, n))
         if n < 0x100
@@ -264,9 +290,17 @@ def _wire(msg: Tx | Control | View) -> dict[str, Any]:
         return {"v": SCHEMA_VERSION, "k": "ctl", "cmd": str(msg.cmd), "reason": str(msg.reason)}
     if isinstance(msg, View):
         nb = b"".join(_VIEW_RECORD.pack(int(i), r, b, c, ph) for i, r, b, c, ph in msg.neighbours)
-        return {"v": SCHEMA_VERSION, "k": "vw", "id": int(msg.robot_id), "tick": int(msg.tick),
-                "c": float(msg.c_own), "cs": float(msg.c_sent), "l": int(msg.leader),
-                "t": [float(x) for x in msg.terms], "nb": nb}  # fmt: skip
+        return {
+            "v": SCHEMA_VERSION,
+            "k": "vw",
+            "id": int(msg.robot_id),
+            "tick": int(msg.tick),
+            "c": float(msg.c_own),
+            "cs": float(msg.c_sent),
+            "l": int(msg.leader),
+            "t": [float(x) for x in msg.terms],
+            "nb": nb,
+        }
     raise TypeError(f"not a bus message: {type(msg).__name__}")
 
 
@@ -284,9 +318,20 @@ def encode(msg: Rx | Tx | Control | View) -> bytes:
     if isinstance(msg, Rx):
         return _rx_bytes(msg, encode_payload)
     if isinstance(msg, Tx):
-        return b"".join((_TX_HEAD, _PACK(int(msg.robot_id)), _K_TICK, _PACK(int(msg.tick)), _K_WL,
-                         _F64.pack(0xCB, float(msg.wheel_left_rpm)), _K_WR, _F64.pack(0xCB, float(msg.wheel_right_rpm)),
-                         _K_P, encode_payload(msg.payload)))  # fmt: skip
+        return b"".join(
+            (
+                _TX_HEAD,
+                _PACK(int(msg.robot_id)),
+                _K_TICK,
+                _PACK(int(msg.tick)),
+                _K_WL,
+                _F64.pack(0xCB, float(msg.wheel_left_rpm)),
+                _K_WR,
+                _F64.pack(0xCB, float(msg.wheel_right_rpm)),
+                _K_P,
+                encode_payload(msg.payload),
+            )
+        )
     return msgpack.packb(_wire(msg), use_bin_type=True)
 
 
@@ -400,8 +445,16 @@ def _payload_fast(v: Any) -> Payload:
         raise _Invalid
     c, w, (a0, a1) = v["c"], v["w"], a
     m = MAX_ABS_VALUE  # the checks of _num, inlined: this runs for every packet of every Rx
-    if (type(c) not in _NUM or not 0.0 <= c <= m or type(w) not in _NUM or not -m <= w <= m
-            or type(a0) not in _NUM or not -m <= a0 <= m or type(a1) not in _NUM or not -m <= a1 <= m):  # fmt: skip
+    if (
+        type(c) not in _NUM
+        or not 0.0 <= c <= m
+        or type(w) not in _NUM
+        or not -m <= w <= m
+        or type(a0) not in _NUM
+        or not -m <= a0 <= m
+        or type(a1) not in _NUM
+        or not -m <= a1 <= m
+    ):
         raise _Invalid
     return Payload(float(c), float(w), (float(a0), float(a1)), bearings, lid)  # type: ignore[arg-type]
 
@@ -462,9 +515,18 @@ def _packet_fast(item: Any) -> Packet:
     if type(item) is not list or len(item) != 6:
         raise _Invalid
     sender, rng, brg, tick, age, payload = item
-    if (type(sender) is not int or not 0 <= sender <= MAX_ROBOT_ID or type(tick) is not int or not 0 <= tick <= MAX_TICK
-            or type(rng) not in _NUM or not 0.0 <= rng <= MAX_ABS_VALUE or type(brg) not in _NUM
-            or not -_ANGLE <= brg <= _ANGLE or type(age) is not int or not 0 <= age <= MAX_AGE):  # fmt: skip
+    if (
+        type(sender) is not int
+        or not 0 <= sender <= MAX_ROBOT_ID
+        or type(tick) is not int
+        or not 0 <= tick <= MAX_TICK
+        or type(rng) not in _NUM
+        or not 0.0 <= rng <= MAX_ABS_VALUE
+        or type(brg) not in _NUM
+        or not -_ANGLE <= brg <= _ANGLE
+        or type(age) is not int
+        or not 0 <= age <= MAX_AGE
+    ):
         raise _Invalid
     return Packet(sender, float(rng), float(brg), tick, _payload_fast(payload), age)
 

@@ -14,13 +14,22 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from bus_schema.messages import PACKET_HEAD_BYTES, RX_FIXED_PARTS, Packet, Payload, Rx, encode_all, encode_payload
-from bus_schema.platform import Platform
+from swarmsplit.bus_schema.messages import (
+    PACKET_HEAD_BYTES,
+    RX_FIXED_PARTS,
+    Packet,
+    Payload,
+    Rx,
+    encode_all,
+    encode_payload,
+)
+from swarmsplit.bus_schema.platform import Platform
 
 # one packet as the board measured it: who sent it, range and bearing as measured, the sender's tick (its
 # payload's) and the tick the board measured range and bearing
-PACKET_DTYPE = np.dtype([("sender", np.int64), ("range", np.float64), ("bearing", np.float64), ("tick", np.int64),
-                         ("measured", np.int64)])  # fmt: skip
+PACKET_DTYPE = np.dtype(
+    [("sender", np.int64), ("range", np.float64), ("bearing", np.float64), ("tick", np.int64), ("measured", np.int64)]
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -47,8 +56,9 @@ class RxBatch:
         """Every robot's Rx as a message."""
         pk = self.packets
         ages = (self.tick - pk["measured"]).tolist()
-        cols = zip(pk["sender"].tolist(), pk["range"].tolist(), pk["bearing"].tolist(), pk["tick"].tolist(), ages,
-                   strict=True)  # fmt: skip
+        cols = zip(
+            pk["sender"].tolist(), pk["range"].tolist(), pk["bearing"].tolist(), pk["tick"].tolist(), ages, strict=True
+        )
         if len(self.payloads) == 1:
             ((k0, log),) = self.payloads.items()
             packets = [Packet(s, r, b, k0, log[s], g) for s, r, b, _, g in cols]
@@ -66,10 +76,19 @@ class RxBatch:
             self.platform,
         )
         return {
-            rid: Rx(rid, tick, t, dt, pf, (odo[rid][0], odo[rid][1]), tuple(packets[o[rid] : o[rid + 1]]),
-                    stim.get(rid), rid in view)
+            rid: Rx(
+                rid,
+                tick,
+                t,
+                dt,
+                pf,
+                (odo[rid][0], odo[rid][1]),
+                tuple(packets[o[rid] : o[rid + 1]]),
+                stim.get(rid),
+                rid in view,
+            )
             for rid in range(len(o) - 1)
-        }  # fmt: skip
+        }
 
     def encode(self) -> dict[int, bytes]:
         """Every robot's Rx wire bytes: `messages.encode_all(self.messages())`, written from the arrays. Each
@@ -94,9 +113,26 @@ class RxBatch:
         asked[list(self.view)] = True
         col = np.ascontiguousarray
         pf = np.asarray(self.platform, dtype=np.float64)
-        buf, at = write_rx(self.tick, self.t, self.dt, pf, odo, np.asarray(self.offsets, dtype=np.int64), col(senders),
-                           col(pk["range"]), col(pk["bearing"]), col(ticks), self.tick - pk["measured"],
-                           which.astype(np.int64), pay, pay_off, stim, has_stim, asked, _KEYS)  # fmt: skip
+        buf, at = write_rx(
+            self.tick,
+            self.t,
+            self.dt,
+            pf,
+            odo,
+            np.asarray(self.offsets, dtype=np.int64),
+            col(senders),
+            col(pk["range"]),
+            col(pk["bearing"]),
+            col(ticks),
+            self.tick - pk["measured"],
+            which.astype(np.int64),
+            pay,
+            pay_off,
+            stim,
+            has_stim,
+            asked,
+            _KEYS,
+        )
         at = at.tolist()
         return {rid: buf[at[rid] : at[rid + 1]].tobytes() for rid in range(n)}  # one copy of each message
 

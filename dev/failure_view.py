@@ -18,13 +18,13 @@ from typing import Any
 
 import numpy as np
 
-from agents.interface import controller_factory
-from agents.process import Agent
-from tools.experiment.launch import InprocLink
-from world.loop import clock_for, run
-from world.metrics import recruits
-from world.scenario import load_scenario
-from world.sim import World
+from swarmsplit.agents.interface import controller_factory
+from swarmsplit.agents.process import Agent
+from swarmsplit.tools.experiment.launch import InprocLink
+from swarmsplit.world.loop import clock_for, run
+from swarmsplit.world.metrics import recruits
+from swarmsplit.world.scenario import load_scenario
+from swarmsplit.world.sim import World
 
 
 def views_of_run(preset: str, scenario: str | None, seed: int) -> tuple[World, list[dict[int, Any]], float]:
@@ -76,13 +76,23 @@ def figure(preset: str, scenario: str | None, seed: int, out: Path) -> str:
     from matplotlib.colors import ListedColormap
 
     cmap = ListedColormap(["0.85", *[f"C{idx}" for idx in range(len(stim))]])  # panel 3's colours
-    axes[0].imshow(colours.T, aspect="auto", interpolation="nearest", cmap=cmap, vmin=-0.5, vmax=len(stim) + 0.5,
-                   extent=(t[0], t[-1] + dt, n - 0.5, -0.5))  # fmt: skip
+    axes[0].imshow(
+        colours.T,
+        aspect="auto",
+        interpolation="nearest",
+        cmap=cmap,
+        vmin=-0.5,
+        vmax=len(stim) + 0.5,
+        extent=(t[0], t[-1] + dt, n - 0.5, -0.5),
+    )
     axes[0].set_yticks(range(n), [f"{i}*" if i in stim else str(i) for i in range(n)], fontsize=7)
     axes[0].set_ylabel("robot (* stimulated)")
-    axes[0].set_title("in whose chain of leaders each robot is: " + ", ".join(
-        f"{name} robot {s}'s" for name, s in zip(("blue", "orange", "green"), stim, strict=False)) + "; grey neither",
-        fontsize=9)  # fmt: skip
+    axes[0].set_title(
+        "in whose chain of leaders each robot is: "
+        + ", ".join(f"{name} robot {s}'s" for name, s in zip(("blue", "orange", "green"), stim, strict=False))
+        + "; grey neither",
+        fontsize=9,
+    )
     # panel 2: how excited the stimulated robots look to the others, against the most excited other neighbour
     others = np.full((len(ticks), n), np.nan)
     lines = []
@@ -96,8 +106,12 @@ def figure(preset: str, scenario: str | None, seed: int, out: Path) -> str:
                 for nb in v.neighbours:
                     if int(nb[0]) == s and i != s:
                         c[row, i] = nb[3]
-        axes[1].semilogy(t, np.clip(np.nanmedian(c, axis=1), 1e-3, None), lw=1.4,
-                         label=f"c_j of robot {s}, median over the robots that hear it")  # fmt: skip
+        axes[1].semilogy(
+            t,
+            np.clip(np.nanmedian(c, axis=1), 1e-3, None),
+            lw=1.4,
+            label=f"c_j of robot {s}, median over the robots that hear it",
+        )
         led = [recruits(leader[row], stim)[stim.index(s)] for row in range(len(ticks))]
         axes[2].plot(t, led, label=f"led by robot {s}")
         after_on = int(round(scen.stimulus.t_on / dt)) - k0 + int(round(1.0 / dt))
@@ -108,10 +122,16 @@ def figure(preset: str, scenario: str | None, seed: int, out: Path) -> str:
             if len(gone):
                 row = after_on + int(gone[0])
                 left.append(f"robot {j} left it at t = {t[row]:.2f} s for {leader[row, j]}")
-        lines.append(f"robot {s}: followed 1 s after t_on by {followers or 'no one'}"
-                     + ("; " + "; ".join(left) if left else ""))  # fmt: skip
-    axes[1].semilogy(t, np.clip(np.nanmedian(others, axis=1), 1e-3, None), lw=1.0, color="grey",
-                     label="the most excited unstimulated neighbour's c_j, median over robots")  # fmt: skip
+        lines.append(
+            f"robot {s}: followed 1 s after t_on by {followers or 'no one'}" + ("; " + "; ".join(left) if left else "")
+        )
+    axes[1].semilogy(
+        t,
+        np.clip(np.nanmedian(others, axis=1), 1e-3, None),
+        lw=1.0,
+        color="grey",
+        label="the most excited unstimulated neighbour's c_j, median over robots",
+    )
     axes[1].legend(fontsize=7, loc="lower left")
     axes[1].axhline(c_star, ls="--", color="k", lw=1)
     axes[1].set_ylabel("perceived intensity c_j (rad/s)")
@@ -120,8 +140,10 @@ def figure(preset: str, scenario: str | None, seed: int, out: Path) -> str:
     axes[2].legend(fontsize=8)
     for ax in axes:
         ax.axvline(scen.stimulus.t_on, color="grey", lw=0.8)
-    fig.suptitle(f"{preset} on {scenario or 'paper'}, seed {seed}: the robots' own view around the stimulus "
-                 f"(c* = {c_star:.2f} dashed)")  # fmt: skip
+    fig.suptitle(
+        f"{preset} on {scenario or 'paper'}, seed {seed}: the robots' own view around the stimulus "
+        f"(c* = {c_star:.2f} dashed)"
+    )
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)

@@ -1,5 +1,5 @@
 """How many last bits the CPU's features change: the C library's elementary functions (what `math` calls)
-against support/detmath.py's, each computed on the same random inputs in a process with the CPU's features
+against runtime/detmath.py's, each computed on the same random inputs in a process with the CPU's features
 as they are and in one with them held to x86-64-v2 (glibc's FMA and AVX2 builds off, numpy's v3 loops off).
 
     python -m dev.numerics_levels [--inputs 200000]
@@ -15,8 +15,10 @@ import os
 import subprocess
 import sys
 
-LOWER = {"GLIBC_TUNABLES": "glibc.cpu.hwcaps=-AVX2,-FMA,-AVX,-AVX512F",
-         "NPY_DISABLE_CPU_FEATURES": "X86_V3 X86_V4 AVX512_ICL AVX512_SPR"}  # fmt: skip
+LOWER = {
+    "GLIBC_TUNABLES": "glibc.cpu.hwcaps=-AVX2,-FMA,-AVX,-AVX512F",
+    "NPY_DISABLE_CPU_FEATURES": "X86_V3 X86_V4 AVX512_ICL AVX512_SPR",
+}
 FUNCTIONS = ("sin", "cos", "exp", "log", "atan2")
 
 
@@ -25,7 +27,7 @@ def _values(n: int) -> dict[str, list[str]]:
     import math
     import random
 
-    from support import detmath
+    from swarmsplit.runtime import detmath
 
     rng = random.Random(1)
     xs = [rng.uniform(-10.0, 10.0) for _ in range(n)]
@@ -34,8 +36,11 @@ def _values(n: int) -> dict[str, list[str]]:
     for lib in (math, detmath):
         for name in FUNCTIONS:
             f = getattr(lib, name)
-            vals = [f(a, b) for a, b in zip(xs, ps, strict=True)] if name == "atan2" else [
-                f(p if name == "log" else x) for x, p in zip(xs, ps, strict=True)]  # fmt: skip
+            vals = (
+                [f(a, b) for a, b in zip(xs, ps, strict=True)]
+                if name == "atan2"
+                else [f(p if name == "log" else x) for x, p in zip(xs, ps, strict=True)]
+            )
             out[f"{lib.__name__.split('.')[-1]}.{name}"] = [v.hex() for v in vals]
     return out
 
@@ -50,14 +55,15 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     cmd = [sys.executable, "-m", "dev.numerics_levels", "--child", "--inputs", str(args.inputs)]
     native = json.loads(subprocess.run(cmd, capture_output=True, text=True, check=True).stdout)
-    lower = json.loads(subprocess.run(cmd, capture_output=True, text=True, check=True,
-                                      env=os.environ | LOWER).stdout)  # fmt: skip
+    lower = json.loads(subprocess.run(cmd, capture_output=True, text=True, check=True, env=os.environ | LOWER).stdout)
     print(f"last bits that differ between this CPU's features and x86-64-v2, of {args.inputs} random inputs each\n")
-    print("| function | the C library (math) | support/detmath.py |")
+    print("| function | the C library (math) | runtime/detmath.py |")
     print("|---|---|---|")
     for name in FUNCTIONS:
-        diff = {lib: sum(a != b for a, b in zip(native[f"{lib}.{name}"], lower[f"{lib}.{name}"], strict=True))
-                for lib in ("math", "detmath")}  # fmt: skip
+        diff = {
+            lib: sum(a != b for a, b in zip(native[f"{lib}.{name}"], lower[f"{lib}.{name}"], strict=True))
+            for lib in ("math", "detmath")
+        }
         print(f"| {name} | {diff['math']} | {diff['detmath']} |")
     return 0
 

@@ -23,10 +23,10 @@ from typing import Any
 
 def profile_world(n: int, ticks: int) -> str:
     """cProfile of whole world ticks (sense, encode, step) for a moving flock of N robots, as in `bench`."""
-    from tools.bench.system import ReplayLink, square_for
-    from world.loop import Lockstep, run
-    from world.scenario import load_scenario
-    from world.sim import World
+    from swarmsplit.tools.bench.system import ReplayLink, square_for
+    from swarmsplit.world.loop import Lockstep, run
+    from swarmsplit.world.scenario import load_scenario
+    from swarmsplit.world.sim import World
 
     dt = load_scenario().run.dt
     world = World(load_scenario(None, {"run.robots": n, "init.square_m": square_for(n), "run.duration_s": ticks * dt}))
@@ -41,13 +41,13 @@ def world_breakdown(n: int, ticks: int) -> str:
 
     import numpy as np
 
-    from tools.bench.system import ReplayLink, square_for, timed_world_ticks
-    from world.draws import Draws
-    from world.kinematics import close_pairs, resolve_contacts
-    from world.loop import Lockstep, run
-    from world.rab import measure
-    from world.scenario import load_scenario
-    from world.sim import World
+    from swarmsplit.tools.bench.system import ReplayLink, square_for, timed_world_ticks
+    from swarmsplit.world.draws import Draws
+    from swarmsplit.world.kinematics import close_pairs, resolve_contacts
+    from swarmsplit.world.loop import Lockstep, run
+    from swarmsplit.world.rab import measure
+    from swarmsplit.world.scenario import load_scenario
+    from swarmsplit.world.sim import World
 
     # a snapshot of the flock after 5 ticks, for the parts timed on their own
     dt = load_scenario().run.dt
@@ -85,7 +85,7 @@ class _RecordingLink:
     """In-process agents whose every Rx (as bytes) is kept: the frames the agent profiles replay."""
 
     def __init__(self, n: int) -> None:
-        from world.links import InprocLink
+        from swarmsplit.world.links import InprocLink
 
         self.inner = InprocLink({i: _fresh_agent(i) for i in range(n)}, wire=True)
         self.stats, self.events = self.inner.stats, self.inner.events
@@ -98,7 +98,7 @@ class _RecordingLink:
 
 def _recorded_rx(world: Any) -> list[dict[int, bytes]]:
     """Every robot's Rx bytes, tick by tick, of a real run of `world` with `calibrated` agents in this process."""
-    from world.loop import Lockstep, run
+    from swarmsplit.world.loop import Lockstep, run
 
     link = _RecordingLink(world.n)
     run(world, link, Lockstep(1.0))
@@ -108,9 +108,9 @@ def _recorded_rx(world: Any) -> list[dict[int, bytes]]:
 def _agent_frames(n: int, ticks: int) -> list[dict[int, bytes]]:
     """The Rx bytes of a recorded run with N agents (N = 10: the paper's scenario; otherwise the bench's, at the
     paper's density)."""
-    from tools.bench.system import scenario_for
-    from world.scenario import load_scenario
-    from world.sim import World
+    from swarmsplit.tools.bench.system import scenario_for
+    from swarmsplit.world.scenario import load_scenario
+    from swarmsplit.world.sim import World
 
     dt = load_scenario().run.dt
     sc = load_scenario(None, {"run.duration_s": ticks * dt}) if n == 10 else scenario_for(n, ticks)
@@ -122,8 +122,8 @@ def _fresh_agents(frames: list[dict[int, bytes]]) -> dict[int, Any]:
 
 
 def _fresh_agent(robot_id: int) -> Any:
-    from agents.interface import controller_factory
-    from agents.process import Agent
+    from swarmsplit.agents.interface import controller_factory
+    from swarmsplit.agents.process import Agent
 
     return Agent(robot_id, controller_factory("pairing", "calibrated")(robot_id))
 
@@ -134,7 +134,7 @@ def profile_agent(n: int, ticks: int) -> str:
     import statistics
     import time
 
-    from bus_schema.messages import decode_rx
+    from swarmsplit.bus_schema.messages import decode_rx
 
     frames = _agent_frames(n, ticks)
     fresh = _fresh_agents(frames)
@@ -163,7 +163,7 @@ def agent_breakdown(n: int, ticks: int, repeats: int = 5) -> str:
 
     import msgpack
 
-    from bus_schema.messages import bearings_of_bin, decode_rx, encode
+    from swarmsplit.bus_schema.messages import bearings_of_bin, decode_rx, encode
 
     frames = _agent_frames(n, ticks)
     data = [(rid, b) for frame in frames for rid, b in frame.items()]
@@ -219,8 +219,8 @@ def agent_wakeup(ticks: int, sleep_ms: float) -> str:
     as an agent process lives: it wakes once per tick while other processes run."""
     import time
 
-    from tools.bench.system import scenario_for
-    from world.sim import World
+    from swarmsplit.tools.bench.system import scenario_for
+    from swarmsplit.world.sim import World
 
     frames = [data[3] for data in _recorded_rx(World(scenario_for(10, ticks)))]  # robot 3's Rx bytes
     out = []
@@ -287,20 +287,35 @@ def perf_profile(n: int, seconds: float, warmup_s: float | None = None) -> str:
         raise SystemExit("--perf needs Linux perf (apt install linux-perf) and the right to profile every process")
     tmp = Path(tempfile.mkdtemp(prefix="swarmsplit-perf-"))
     try:
-        from world.scenario import load_scenario
+        from swarmsplit.world.scenario import load_scenario
 
         warmup_s = 5.0 + 0.4 * n if warmup_s is None else warmup_s
         # enough simulated time to outlast the sampling at 400 ticks a second
         duration = load_scenario().run.dt * 400 * (warmup_s + seconds + 30)
-        cmd = [sys.executable, "-m", "tools.cli", "run", "--no-record", "--quiet", "--robots", str(n),
-               "--duration", f"{duration:.0f}", "--out", str(tmp / "run")]  # fmt: skip
+        cmd = [
+            sys.executable,
+            "-m",
+            "swarmsplit.tools.cli",
+            "run",
+            "--no-record",
+            "--quiet",
+            "--robots",
+            str(n),
+            "--duration",
+            f"{duration:.0f}",
+            "--out",
+            str(tmp / "run"),
+        ]
         run = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         try:
             time.sleep(warmup_s)
             if run.poll() is not None:
                 raise SystemExit(f"the run ended before sampling began (exit {run.returncode})")
-            rec = subprocess.run(["perf", "record", "-a", "-F", "499", "-o", str(tmp / "perf.data"), "--",
-                                  "sleep", f"{seconds:g}"], capture_output=True, text=True)  # fmt: skip
+            rec = subprocess.run(
+                ["perf", "record", "-a", "-F", "499", "-o", str(tmp / "perf.data"), "--", "sleep", f"{seconds:g}"],
+                capture_output=True,
+                text=True,
+            )
             if rec.returncode != 0:
                 raise SystemExit(f"perf record failed: {rec.stderr.strip()[-500:]}")
         finally:
@@ -312,14 +327,20 @@ def perf_profile(n: int, seconds: float, warmup_s: float | None = None) -> str:
                 run.wait()
         summary = json.loads((tmp / "run" / "summary.json").read_text())
         agents = {a["pid"] for a in summary["agents"]}
-        script = subprocess.run(["perf", "script", "-i", str(tmp / "perf.data"), "-F", "pid,ip,dso"],
-                                capture_output=True, text=True, check=True)  # fmt: skip
+        script = subprocess.run(
+            ["perf", "script", "-i", str(tmp / "perf.data"), "-F", "pid,ip,dso"],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
         counts = split_samples(script.stdout.splitlines(), run.pid, agents)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     total = sum(counts.values())
-    lines = [f"{n} agents and the world, {seconds:g} s sampled on {len(os.sched_getaffinity(0))} CPUs, "
-             f"{total} samples: share of all CPU time"]  # fmt: skip
+    lines = [
+        f"{n} agents and the world, {seconds:g} s sampled on {len(os.sched_getaffinity(0))} CPUs, "
+        f"{total} samples: share of all CPU time"
+    ]
     for role in ("world", "agents", "other", "idle"):
         part = {lib: k for (r, lib), k in counts.items() if r == role}
         if not part:
@@ -340,17 +361,21 @@ def study_breakdown(n: int, preset: str = "calibrated", repeats: int = 3, *, bat
     import time
     from pathlib import Path
 
-    import agents.controller as ac
-    import tools.experiment.batched as tb
-    import world.links as wl
-    import world.sim as ws
-    from tools.experiment.launch import RunRequest, run
-    from world.scenario import load_scenario
+    import swarmsplit.agents.controller as ac
+    import swarmsplit.tools.experiment.batched as tb
+    import swarmsplit.world.links as wl
+    import swarmsplit.world.sim as ws
+    from swarmsplit.tools.experiment.launch import RunRequest, run
+    from swarmsplit.world.scenario import load_scenario
 
     steps = (tb, "step_all") if batched else (ac.PairingController, "step")
     exchange = (tb.BatchedControllers, "exchange") if batched else (wl.InprocLink, "exchange")
-    parts = {"controller steps": steps, "world: sensing": (ws.World, "sense_batch"), "world: step": (ws.World, "step"),
-             "exchange": exchange}  # fmt: skip
+    parts = {
+        "controller steps": steps,
+        "world: sensing": (ws.World, "sense_batch"),
+        "world: step": (ws.World, "step"),
+        "exchange": exchange,
+    }
     originals = {k: getattr(cls, name) for k, (cls, name) in parts.items()}
     spent: dict[str, float] = {}
 
@@ -369,8 +394,18 @@ def study_breakdown(n: int, preset: str = "calibrated", repeats: int = 3, *, bat
     def one() -> tuple[float, int]:
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
-            s = run(RunRequest(scenario, preset, Path(tmp), transport="inproc", record=False, progress=False,
-                               keep_trajectory=False, batched=batched)).summary  # fmt: skip
+            s = run(
+                RunRequest(
+                    scenario,
+                    preset,
+                    Path(tmp),
+                    transport="inproc",
+                    record=False,
+                    progress=False,
+                    keep_trajectory=False,
+                    batched=batched,
+                )
+            ).summary
             return time.perf_counter() - t0, s.ticks
 
     one()  # imports, numba's cache
@@ -397,8 +432,13 @@ def study_breakdown(n: int, preset: str = "calibrated", repeats: int = 3, *, bat
         ("loop, start and end", total - ms["world: sensing"] - ms["world: step"] - ms["exchange"]),
     ]
     how = "all robots in one compiled loop" if batched else "each robot's own controller"
-    lines = [f"{n} robots, preset {preset}, {ticks} ticks in process ({how}), best of {repeats}: {wall:.2f} s a run, "
-             f"{total:.3f} ms a tick", "", "| part | ms a tick | share |", "|---|---|---|"]  # fmt: skip
+    lines = [
+        f"{n} robots, preset {preset}, {ticks} ticks in process ({how}), best of {repeats}: {wall:.2f} s a run, "
+        f"{total:.3f} ms a tick",
+        "",
+        "| part | ms a tick | share |",
+        "|---|---|---|",
+    ]
     lines += [f"| {k} | {v:.3f} | {100 * v / total:.0f} % |" for k, v in rows]
     return "\n".join(lines)
 
@@ -438,8 +478,11 @@ def main() -> None:
     p.add_argument("--seconds", type=float, default=8.0, help="with --perf: seconds sampled (default: 8)")
     p.add_argument("--study", action="store_true", help="where an in-process run of the paper's scenario spends a tick")
     p.add_argument("--preset", default="calibrated", help="with --study (default: calibrated)")
-    p.add_argument("--per-robot", action="store_true",
-                   help="with --study: each robot's own controller, not the batched loop a study runs")  # fmt: skip
+    p.add_argument(
+        "--per-robot",
+        action="store_true",
+        help="with --study: each robot's own controller, not the batched loop a study runs",
+    )
     args = p.parse_args()
     if args.study:
         print(study_breakdown(args.robots or 10, args.preset, batched=not args.per_robot))

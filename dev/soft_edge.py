@@ -16,10 +16,10 @@ import argparse
 
 import numpy as np
 
-from world.draws import Draws
-from world.rab import RabModel, measure
-from world.real_board import load_range_table
-from world.scenario import load_scenario
+from swarmsplit.world.draws import Draws
+from swarmsplit.world.rab import RabModel, measure
+from swarmsplit.world.real_board import load_range_table
+from swarmsplit.world.scenario import load_scenario
 
 DRAWS = 20_000
 DISTANCES = (0.2, 0.3, 0.35, 0.4, 0.45, 0.5, 0.6, 0.8)
@@ -33,8 +33,9 @@ def estimates(scenario: str, distance_m: float, n: int, draws: Draws) -> np.ndar
         return table.draw(np.full(n, distance_m), draws)
     heading = draws.uniforms_in(-np.pi, np.pi, n)  # the receiver's heading, uniform: every bearing of the sender
     pose = np.column_stack([np.zeros(n), np.zeros(n), heading])
-    ranges, _ = measure(RabModel(sc.rab, sc.platform.body_radius_m), pose, np.column_stack([np.full(n, distance_m),
-                        np.zeros(n)]), draws)  # fmt: skip
+    ranges, _ = measure(
+        RabModel(sc.rab, sc.platform.body_radius_m), pose, np.column_stack([np.full(n, distance_m), np.zeros(n)]), draws
+    )
     return ranges
 
 
@@ -53,8 +54,10 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     if not 0.0 < args.radius <= 100.0 or not 1 <= args.window <= 100:
         p.error("--radius takes a distance in (0, 100] m, --window 1 to 100 packets")
-    print(f"| true centre distance (m) | paper: one packet | paper: median of {args.window} | real board: one packet "
-          f"| real board: median of {args.window} |")  # fmt: skip
+    print(
+        f"| true centre distance (m) | paper: one packet | paper: median of {args.window} | real board: one packet "
+        f"| real board: median of {args.window} |"
+    )
     print("|---|---|---|---|---|")
     for d in DISTANCES:
         cells = [share_within(sc, d, args.radius, args.window) for sc in ("paper", "real_board")]

@@ -16,10 +16,10 @@ import math
 from collections.abc import Iterable
 from pathlib import Path
 
-from support.typed_toml import ConfigError
-from tools.studies.sweep import read_rows
-from world.metrics import OUTCOMES, min_separation_deg
-from world.scenario import load_scenario
+from swarmsplit.runtime.typed_toml import ConfigError
+from swarmsplit.tools.studies.sweep import read_rows
+from swarmsplit.world.metrics import OUTCOMES, min_separation_deg
+from swarmsplit.world.scenario import load_scenario
 
 BINS = (
     (0.0, 30.0),

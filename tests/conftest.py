@@ -28,16 +28,24 @@ def pytest_sessionstart(session: pytest.Session) -> None:
         return  # a pytest-xdist worker: the controller filled the cache before it started the workers
     import tempfile
 
-    from tools.experiment.launch import RunRequest, run
-    from world.scenario import load_scenario
-    from world.sim import warm_up
+    from swarmsplit.tools.experiment.launch import RunRequest, run
+    from swarmsplit.world.scenario import load_scenario
+    from swarmsplit.world.sim import warm_up
 
     warm_up()  # the world's kernels and the Rx encoder of a distributed run
     with tempfile.TemporaryDirectory() as tmp:
         for scenario in (None, "real_board"):  # the batched controllers, the real board's kernels
             scen = load_scenario(scenario, {"run.duration_s": 1.0})
-            run(RunRequest(scenario=scen, preset="robust", out=Path(tmp) / str(scenario), transport="inproc",
-                           progress=False, record=False))  # fmt: skip
+            run(
+                RunRequest(
+                    scenario=scen,
+                    preset="robust",
+                    out=Path(tmp) / str(scenario),
+                    transport="inproc",
+                    progress=False,
+                    record=False,
+                )
+            )
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
@@ -110,7 +118,7 @@ class Cli:
 
     def start(self, *args: str, **kw) -> subprocess.Popen:
         p = subprocess.Popen(
-            [sys.executable, "-m", "tools.cli", *args],
+            [sys.executable, "-m", "swarmsplit.tools.cli", *args],
             stdin=subprocess.DEVNULL,
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,

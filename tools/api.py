@@ -21,17 +21,17 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from agents.config import DEFAULT_PRESET, split_sets
-from agents.interface import BUILTIN, DEFAULT_CONTROLLER
-from support.processes import default_jobs
-from support.typed_toml import ConfigError, output_dir
-from world.summary import RunSummary, read_summary
+from swarmsplit.agents.config import DEFAULT_PRESET, split_sets
+from swarmsplit.agents.interface import BUILTIN, DEFAULT_CONTROLLER
+from swarmsplit.runtime.processes import default_jobs
+from swarmsplit.runtime.typed_toml import ConfigError, output_dir
+from swarmsplit.world.summary import RunSummary, read_summary
 
 if TYPE_CHECKING:
     import numpy as np
     import pandas as pd
 
-    from world.scenario import Scenario
+    from swarmsplit.world.scenario import Scenario
 
 DEFAULT_RUNS = Path("runs")
 
@@ -71,16 +71,30 @@ class Run:
         return self.summary.split
 
 
-def scenario_of(scenario: str | Path | None = None, *, robots: int | None = None, seed: int | None = None,
-                duration: float | None = None, loss: float | None = None, latency_ms: float | None = None,
-                jitter_ms: float | None = None, set: Mapping[str, Any] | None = None) -> Scenario:  # fmt: skip
+def scenario_of(
+    scenario: str | Path | None = None,
+    *,
+    robots: int | None = None,
+    seed: int | None = None,
+    duration: float | None = None,
+    loss: float | None = None,
+    latency_ms: float | None = None,
+    jitter_ms: float | None = None,
+    set: Mapping[str, Any] | None = None,
+) -> Scenario:
     """The scenario a run would use: a name or file, its fields set by the flags' keywords and by `set` (the
     keys without the controller. prefix)."""
-    from world.scenario import load_scenario
+    from swarmsplit.world.scenario import load_scenario
 
     overrides = split_sets(set or {})[0]
-    flags = {"run.robots": robots, "run.seed": seed, "run.duration_s": duration, "channel.loss": loss,
-             "channel.latency_ms": latency_ms, "channel.jitter_ms": jitter_ms}  # fmt: skip
+    flags = {
+        "run.robots": robots,
+        "run.seed": seed,
+        "run.duration_s": duration,
+        "channel.loss": loss,
+        "channel.latency_ms": latency_ms,
+        "channel.jitter_ms": jitter_ms,
+    }
     for key, value in flags.items():
         if value is not None:
             overrides[key] = value
@@ -95,7 +109,7 @@ def controller_overrides(set: Mapping[str, Any] | None) -> dict[str, Any]:
 def replay_of(summary_path: str | Path, out: Path | None) -> tuple[Path, str, str, str, list[str]]:
     """For `run(from_summary=...)`: the run's own scenario and preset written as files in its new directory
     (`out`, or next to the old one with -again), its controller, and what may make the replay differ."""
-    from tools.experiment.provenance import commit, numerics, replay_files
+    from swarmsplit.tools.experiment.provenance import commit, numerics, replay_files
 
     made_in = Path(summary_path).resolve().parent
     out = out or (made_in.with_name(made_in.name + "-again") if made_in.name else Path("again"))
@@ -105,8 +119,10 @@ def replay_of(summary_path: str | Path, out: Path | None) -> tuple[Path, str, st
     if made.get("commit") and made["commit"] != commit()["commit"]:
         warnings.append(f"that run was made at commit {made['commit'][:12]}, this code is another: the run may differ")
     if made.get("numerics") and made["numerics"] != numerics():
-        warnings.append(f"that run was made on {made['numerics']}, this machine is {numerics()}: the run may differ "
-                        "in the last bits and so in its outcome")  # fmt: skip
+        warnings.append(
+            f"that run was made on {made['numerics']}, this machine is {numerics()}: the run may differ "
+            "in the last bits and so in its outcome"
+        )
     if summary.get("mode") == "realtime":
         warnings.append("that run ticked in real time, which no run repeats exactly")
     return out, str(scenario), str(preset), summary.get("controller", DEFAULT_CONTROLLER), warnings
@@ -118,11 +134,33 @@ def default_out(seed: int) -> Path:
 
 
 RUN_DEFAULTS: dict[str, Any] = dict(
-    scenario=None, preset=DEFAULT_PRESET, controller=DEFAULT_CONTROLLER, robots=None, seed=None, duration=None,
-    loss=None, latency_ms=None, jitter_ms=None, set=None, out=None, record=True, robot_view="auto", transport="zenoh",
-    mode="lockstep", tls=None, insecure=False, progress=False, spawn_agents=True, listen=None, connect=None,
-    run_id=None, zenoh_config=None, credentials_dir=None, from_summary=None, dask=None,
-)  # fmt: skip
+    scenario=None,
+    preset=DEFAULT_PRESET,
+    controller=DEFAULT_CONTROLLER,
+    robots=None,
+    seed=None,
+    duration=None,
+    loss=None,
+    latency_ms=None,
+    jitter_ms=None,
+    set=None,
+    out=None,
+    record=True,
+    robot_view="auto",
+    transport="zenoh",
+    mode="lockstep",
+    tls=None,
+    insecure=False,
+    progress=False,
+    spawn_agents=True,
+    listen=None,
+    connect=None,
+    run_id=None,
+    zenoh_config=None,
+    credentials_dir=None,
+    from_summary=None,
+    dask=None,
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -146,77 +184,149 @@ def plan_run(**keywords: Any) -> RunPlan:
     if kw["from_summary"] is not None:
         fields = ("robots", "seed", "duration", "loss", "latency_ms", "jitter_ms")
         if kw["scenario"] or kw["preset"] != DEFAULT_PRESET or kw["set"] or any(kw[f] is not None for f in fields):
-            raise ConfigError("--from runs a run again as it was: it takes no --scenario, --preset, --set or field "
-                              "flags")  # fmt: skip
+            raise ConfigError(
+                "--from runs a run again as it was: it takes no --scenario, --preset, --set or field flags"
+            )
         out, kw["scenario"], kw["preset"], kw["controller"], warnings = replay_of(
             kw["from_summary"], Path(kw["out"]) if kw["out"] else None
         )
         kw["out"], kw["from_summary"] = out, None
-    sc = scenario_of(kw["scenario"], robots=kw["robots"], seed=kw["seed"], duration=kw["duration"], loss=kw["loss"],
-                     latency_ms=kw["latency_ms"], jitter_ms=kw["jitter_ms"], set=kw["set"])  # fmt: skip
+    sc = scenario_of(
+        kw["scenario"],
+        robots=kw["robots"],
+        seed=kw["seed"],
+        duration=kw["duration"],
+        loss=kw["loss"],
+        latency_ms=kw["latency_ms"],
+        jitter_ms=kw["jitter_ms"],
+        set=kw["set"],
+    )
     kw["out"] = Path(kw["out"]) if kw["out"] is not None else default_out(sc.run.seed)
     return RunPlan(sc, kw["out"], kw, tuple(warnings))
 
 
-def run(*, scenario: str | Path | None = None, preset: str = DEFAULT_PRESET, controller: str = DEFAULT_CONTROLLER,
-        robots: int | None = None, seed: int | None = None, duration: float | None = None, loss: float | None = None,
-        latency_ms: float | None = None, jitter_ms: float | None = None, set: Mapping[str, Any] | None = None,
-        out: str | Path | None = None, record: bool = True, robot_view: str = "auto", transport: str = "zenoh",
-        mode: str = "lockstep", tls: str | Path | None = None, insecure: bool = False, progress: bool = False,
-        spawn_agents: bool = True, listen: str | None = None, connect: str | None = None, run_id: str | None = None,
-        zenoh_config: str | None = None, credentials_dir: str | Path | None = None,
-        from_summary: str | Path | None = None, dask: str | None = None) -> Run:  # fmt: skip
+def run(
+    *,
+    scenario: str | Path | None = None,
+    preset: str = DEFAULT_PRESET,
+    controller: str = DEFAULT_CONTROLLER,
+    robots: int | None = None,
+    seed: int | None = None,
+    duration: float | None = None,
+    loss: float | None = None,
+    latency_ms: float | None = None,
+    jitter_ms: float | None = None,
+    set: Mapping[str, Any] | None = None,
+    out: str | Path | None = None,
+    record: bool = True,
+    robot_view: str = "auto",
+    transport: str = "zenoh",
+    mode: str = "lockstep",
+    tls: str | Path | None = None,
+    insecure: bool = False,
+    progress: bool = False,
+    spawn_agents: bool = True,
+    listen: str | None = None,
+    connect: str | None = None,
+    run_id: str | None = None,
+    zenoh_config: str | None = None,
+    credentials_dir: str | Path | None = None,
+    from_summary: str | Path | None = None,
+    dask: str | None = None,
+) -> Run:
     """Stage one run (`swarmsplit run`; with spawn_agents=False, `swarmsplit world`): the world here, the robots
     as OS processes on a zenoh bus (transport="zenoh") or in this process ("inproc"). Returns the finished run,
     whose summary.json, trajectory.npz and run.rrd are in `out`. A run that fails or is interrupted returns too,
     with its exit code and the reason; bad input raises ConfigError. `from_summary`: run a summary.json's run
     again as it was (its scenario and preset), in `out` or beside it. `dask`: the robot processes on the
     workers of the Dask cluster at that address (tools/experiment/placement.py)."""
-    from tools.experiment.launch import RunRequest
-    from tools.experiment.launch import run as launch
+    from swarmsplit.tools.experiment.launch import RunRequest
+    from swarmsplit.tools.experiment.launch import run as launch
 
     plan = plan_run(**{k: v for k, v in locals().items() if k in RUN_DEFAULTS})
     kw = plan.keywords
-    result = launch(RunRequest(scenario=plan.scenario, preset=kw["preset"], out=plan.out, record=kw["record"],
-                               transport=kw["transport"], progress=kw["progress"], controller=kw["controller"],
-                               controller_overrides=controller_overrides(kw["set"]), spawn_agents=kw["spawn_agents"],
-                               secure=not kw["insecure"], mode=kw["mode"],
-                               credentials_dir=Path(kw["credentials_dir"]) if kw["credentials_dir"] else None,
-                               listen=kw["listen"], connect=kw["connect"], run_id=kw["run_id"],
-                               zenoh_config=kw["zenoh_config"], tls_dir=Path(kw["tls"]) if kw["tls"] else None,
-                               robot_view=kw["robot_view"], dask=kw["dask"]))  # fmt: skip
+    result = launch(
+        RunRequest(
+            scenario=plan.scenario,
+            preset=kw["preset"],
+            out=plan.out,
+            record=kw["record"],
+            transport=kw["transport"],
+            progress=kw["progress"],
+            controller=kw["controller"],
+            controller_overrides=controller_overrides(kw["set"]),
+            spawn_agents=kw["spawn_agents"],
+            secure=not kw["insecure"],
+            mode=kw["mode"],
+            credentials_dir=Path(kw["credentials_dir"]) if kw["credentials_dir"] else None,
+            listen=kw["listen"],
+            connect=kw["connect"],
+            run_id=kw["run_id"],
+            zenoh_config=kw["zenoh_config"],
+            tls_dir=Path(kw["tls"]) if kw["tls"] else None,
+            robot_view=kw["robot_view"],
+            dask=kw["dask"],
+        )
+    )
     return Run(plan.out, result.summary, int(result.exit_code), result.message, plan.warnings)
 
 
-def check_run(*, scenario: str | Path | None = None, preset: str = DEFAULT_PRESET, controller: str = DEFAULT_CONTROLLER,
-              robots: int | None = None, seed: int | None = None, duration: float | None = None,
-              loss: float | None = None, latency_ms: float | None = None, jitter_ms: float | None = None,
-              set: Mapping[str, Any] | None = None, out: str | Path | None = None, transport: str = "zenoh",
-              tls: str | Path | None = None, listen: str | None = None, connect: str | None = None,
-              zenoh_config: str | None = None, dask: str | None = None, **_ignored: Any) -> Scenario:  # fmt: skip
+def check_run(
+    *,
+    scenario: str | Path | None = None,
+    preset: str = DEFAULT_PRESET,
+    controller: str = DEFAULT_CONTROLLER,
+    robots: int | None = None,
+    seed: int | None = None,
+    duration: float | None = None,
+    loss: float | None = None,
+    latency_ms: float | None = None,
+    jitter_ms: float | None = None,
+    set: Mapping[str, Any] | None = None,
+    out: str | Path | None = None,
+    transport: str = "zenoh",
+    tls: str | Path | None = None,
+    listen: str | None = None,
+    connect: str | None = None,
+    zenoh_config: str | None = None,
+    dask: str | None = None,
+    **_ignored: Any,
+) -> Scenario:
     """What `run(...)` would check before it starts anything (`swarmsplit --check run`): the preset builds a
     controller, the robots can be placed, the output directory can be made, the bus configuration loads.
     Returns the scenario; ConfigError naming what is wrong."""
-    from agents.interface import controller_factory
-    from world.sim import World
+    from swarmsplit.agents.interface import controller_factory
+    from swarmsplit.world.sim import World
 
-    sc = scenario_of(scenario, robots=robots, seed=seed, duration=duration, loss=loss, latency_ms=latency_ms,
-                     jitter_ms=jitter_ms, set=set)  # fmt: skip
+    sc = scenario_of(
+        scenario,
+        robots=robots,
+        seed=seed,
+        duration=duration,
+        loss=loss,
+        latency_ms=latency_ms,
+        jitter_ms=jitter_ms,
+        set=set,
+    )
     controller_factory(controller, preset, controller_overrides(set))(0)
     World(sc)  # the initial placement (init.square_m) and every model's tables
     output_dir(out or DEFAULT_RUNS, create=False)
     if transport == "zenoh":
-        from support.zenoh_session import make_config
+        from swarmsplit.runtime.zenoh_session import make_config
 
-        make_config(mode="client" if connect else "router", connect=[connect] if connect else [],
-                    listen=[listen] if listen and not connect else [], config_file=zenoh_config,
-                    tls_dir=tls)  # fmt: skip
+        make_config(
+            mode="client" if connect else "router",
+            connect=[connect] if connect else [],
+            listen=[listen] if listen and not connect else [],
+            config_file=zenoh_config,
+            tls_dir=tls,
+        )
     elif transport != "inproc":
         raise ConfigError(f"--transport: {transport!r} is not one of zenoh, inproc")
     if dask is not None:
         if transport != "zenoh":
             raise ConfigError("--dask places the robot processes on a cluster: it needs --transport zenoh")
-        from tools.experiment.placement import DaskRobots
+        from swarmsplit.tools.experiment.placement import DaskRobots
 
         DaskRobots(dask).client.close()  # the scheduler answers and has workers
     return sc
@@ -242,34 +352,78 @@ class Reproduction:
         return self.splits / self.runs if self.runs else 0.0
 
 
-def reproduce(*, out: str | Path = "runs/reproduce", seeds: int = 20, seed_start: int = 0,
-              scenario: str | Path | None = None, preset: str = DEFAULT_PRESET,
-              controller: str = DEFAULT_CONTROLLER, robots: int | None = None, duration: float | None = None,
-              loss: float | None = None, latency_ms: float | None = None, jitter_ms: float | None = None,
-              set: Mapping[str, Any] | None = None, transport: str = "zenoh", robot_view: str = "auto",
-              jobs: int | None = None, progress: bool = False) -> Reproduction:  # fmt: skip
+def reproduce(
+    *,
+    out: str | Path = "runs/reproduce",
+    seeds: int = 20,
+    seed_start: int = 0,
+    scenario: str | Path | None = None,
+    preset: str = DEFAULT_PRESET,
+    controller: str = DEFAULT_CONTROLLER,
+    robots: int | None = None,
+    duration: float | None = None,
+    loss: float | None = None,
+    latency_ms: float | None = None,
+    jitter_ms: float | None = None,
+    set: Mapping[str, Any] | None = None,
+    transport: str = "zenoh",
+    robot_view: str = "auto",
+    jobs: int | None = None,
+    progress: bool = False,
+) -> Reproduction:
     """`swarmsplit reproduce`: `seeds` runs of the scenario in process (a sweep in OUT/batch), their split rate,
     then the first that split run again with `transport` (robot processes by default) and recorded in
     OUT/run, with Fig. 4-6 and a rerun blueprint of the paper's panels."""
-    from tools.review.figures import make_figures
-    from tools.studies.sweep import wilson
-    from world.recording import save_paper_blueprint
+    from swarmsplit.tools.review.figures import make_figures
+    from swarmsplit.tools.studies.sweep import wilson
+    from swarmsplit.world.recording import save_paper_blueprint
 
     out = Path(out)
-    fields = {k: v for k, v in {"run.robots": robots, "run.duration_s": duration, "channel.loss": loss,
-                                "channel.latency_ms": latency_ms, "channel.jitter_ms": jitter_ms}.items()
-              if v is not None}  # fmt: skip
+    fields = {
+        k: v
+        for k, v in {
+            "run.robots": robots,
+            "run.duration_s": duration,
+            "channel.loss": loss,
+            "channel.latency_ms": latency_ms,
+            "channel.jitter_ms": jitter_ms,
+        }.items()
+        if v is not None
+    }
     fix = {**fields, **dict(set or {})}
-    batch = sweep(out=out / "batch", seeds=seeds, seed_start=seed_start, preset=preset, scenario=scenario, fix=fix,
-                  controller=controller, jobs=jobs, progress=progress)  # fmt: skip
+    batch = sweep(
+        out=out / "batch",
+        seeds=seeds,
+        seed_start=seed_start,
+        preset=preset,
+        scenario=scenario,
+        fix=fix,
+        controller=controller,
+        jobs=jobs,
+        progress=progress,
+    )
     assert batch is not None
     runs = batch.runs.sort_values("seed")
     k, n = int(runs["split"].sum()), len(runs)
     split_seeds = runs.loc[runs["split"].astype(bool), "seed"].tolist()
     shown = int(split_seeds[0]) if split_seeds else seed_start
-    again = run(scenario=scenario, preset=preset, controller=controller, seed=shown, robots=robots, duration=duration,
-                loss=loss, latency_ms=latency_ms, jitter_ms=jitter_ms, set=set, out=out / "run", record=True,
-                robot_view=robot_view, transport=transport, progress=progress)  # fmt: skip
+    again = run(
+        scenario=scenario,
+        preset=preset,
+        controller=controller,
+        seed=shown,
+        robots=robots,
+        duration=duration,
+        loss=loss,
+        latency_ms=latency_ms,
+        jitter_ms=jitter_ms,
+        set=set,
+        out=out / "run",
+        record=True,
+        robot_view=robot_view,
+        transport=transport,
+        progress=progress,
+    )
     figures: tuple[Path, ...] = ()
     if again.exit_code == 0:
         figures = tuple(make_figures(again.out))
@@ -280,7 +434,7 @@ def reproduce(*, out: str | Path = "runs/reproduce", seeds: int = 20, seed_start
 def measured_rate(preset: str, scenario: str | None) -> dict[str, Any] | None:
     """The split rate measured for a named preset on a named scenario, with its interval and the seeds it was
     measured on (docs/results.md, from tools/experiment/rates.json), or None when there is none."""
-    from tools.experiment.rates import rate_of
+    from swarmsplit.tools.experiment.rates import rate_of
 
     return rate_of(preset, scenario or "paper")
 
@@ -305,21 +459,44 @@ def _frame(rows: Sequence[Mapping[str, Any]]) -> pd.DataFrame:
     return pd.DataFrame(list(rows))
 
 
-def sweep(*, out: str | Path, grid: Mapping[str, Sequence[Any]] | None = None, seeds: int = 10, seed_start: int = 0,
-          jobs: int | None = None, preset: str = DEFAULT_PRESET, scenario: str | Path | None = None,
-          fix: Mapping[str, Any] | None = None, transport: str = "inproc", record: bool = False,
-          controller: str = DEFAULT_CONTROLLER, dask: str | None = None, progress: bool = False,
-          check: bool = False) -> Sweep | None:  # fmt: skip
+def sweep(
+    *,
+    out: str | Path,
+    grid: Mapping[str, Sequence[Any]] | None = None,
+    seeds: int = 10,
+    seed_start: int = 0,
+    jobs: int | None = None,
+    preset: str = DEFAULT_PRESET,
+    scenario: str | Path | None = None,
+    fix: Mapping[str, Any] | None = None,
+    transport: str = "inproc",
+    record: bool = False,
+    controller: str = DEFAULT_CONTROLLER,
+    dask: str | None = None,
+    progress: bool = False,
+    check: bool = False,
+) -> Sweep | None:
     """Every combination of the `grid`'s values (field -> values; `preset` and `scenario` may be keys) times
     `seeds` seeds (`swarmsplit sweep`), in parallel, resumable: finished runs in OUT/cells are never run again.
     With check=True only validates (returns None)."""
-    from tools.studies.sweep import SweepRequest, validate
-    from tools.studies.sweep import sweep as run_sweep
+    from swarmsplit.tools.studies.sweep import SweepRequest, validate
+    from swarmsplit.tools.studies.sweep import sweep as run_sweep
 
-    req = SweepRequest(out=Path(out), grid={k: list(v) for k, v in (grid or {}).items()}, seeds=seeds,
-                       seed_start=seed_start, jobs=jobs or default_jobs(), preset=preset,
-                       scenario=str(scenario) if scenario else None, fixed=dict(fix or {}), transport=transport,
-                       record=record, progress=progress, controller=controller, dask=dask)  # fmt: skip
+    req = SweepRequest(
+        out=Path(out),
+        grid={k: list(v) for k, v in (grid or {}).items()},
+        seeds=seeds,
+        seed_start=seed_start,
+        jobs=jobs or default_jobs(),
+        preset=preset,
+        scenario=str(scenario) if scenario else None,
+        fixed=dict(fix or {}),
+        transport=transport,
+        record=record,
+        progress=progress,
+        controller=controller,
+        dask=dask,
+    )
     _check_counts(seeds=seeds, jobs=req.jobs, seed_start=seed_start)
     if check:
         validate(req)
@@ -338,7 +515,7 @@ def _check_counts(*, seeds: int, jobs: int, seed_start: int) -> None:
 
 def table(dirs: Sequence[str | Path]) -> str:
     """One markdown table of several sweeps (`swarmsplit table`): a row per combination of each."""
-    from tools.studies.sweep import combined_table
+    from swarmsplit.tools.studies.sweep import combined_table
 
     return combined_table([Path(d) for d in dirs])
 
@@ -352,10 +529,19 @@ class Results:
     written: tuple[Path, ...] = ()
 
 
-def results(*, plan: str | Path = "studies/results/plan.toml", out: str | Path = "studies/results",
-            only: Sequence[str] = (), presets: Sequence[str] = (), jobs: int | None = None, run: bool = False,
-            write: bool = False, docs: Sequence[str | Path] = (),
-            progress: bool = False, check: bool = False) -> Results | None:  # fmt: skip
+def results(
+    *,
+    plan: str | Path = "studies/results/plan.toml",
+    out: str | Path = "studies/results",
+    only: Sequence[str] = (),
+    presets: Sequence[str] = (),
+    jobs: int | None = None,
+    run: bool = False,
+    write: bool = False,
+    docs: Sequence[str | Path] = (),
+    progress: bool = False,
+    check: bool = False,
+) -> Results | None:
     """The headline studies (`swarmsplit results`): with run=True every study of the plan not finished runs
     (resumable sweeps in OUT/<name>); the table is read from their aggregate.csv; write=True writes
     OUT/results.md and the rates `swarmsplit run` quotes; each page of `docs` has its generated blocks
@@ -363,9 +549,9 @@ def results(*, plan: str | Path = "studies/results/plan.toml", out: str | Path =
     changed. With check=True only validates (returns None)."""
     import pandas as pd
 
-    from tools.experiment.provenance import commit
-    from tools.studies import results as res
-    from tools.studies.sweep import SweepRequest, validate
+    from swarmsplit.tools.experiment.provenance import commit
+    from swarmsplit.tools.studies import results as res
+    from swarmsplit.tools.studies.sweep import SweepRequest, validate
 
     the_plan = res.load_plan(Path(plan))
     out = Path(out)
@@ -379,8 +565,16 @@ def results(*, plan: str | Path = "studies/results/plan.toml", out: str | Path =
     if check or run:
         for s in the_plan.studies:
             if not only or s.name in only:
-                validate(SweepRequest(out=out / s.name, grid=s.grid, seeds=s.seeds, seed_start=s.seed_start,
-                                      fixed=s.fix, controller=res.CONTROLLERS[s.controller]))  # fmt: skip
+                validate(
+                    SweepRequest(
+                        out=out / s.name,
+                        grid=s.grid,
+                        seeds=s.seeds,
+                        seed_start=s.seed_start,
+                        fixed=s.fix,
+                        controller=res.CONTROLLERS[s.controller],
+                    )
+                )
     if check:
         parts = res.parts(the_plan, out) if docs else {}
         for page in docs:
@@ -393,8 +587,12 @@ def results(*, plan: str | Path = "studies/results/plan.toml", out: str | Path =
     parts = res.parts(the_plan, out) if write or docs else {}  # once, for results.md and the pages alike
     written = res.write(the_plan, out, (commit()["commit"] or "unknown")[:7], parts) if write else ()
     written += tuple(Path(page) for page in docs if res.refresh_page(Path(page), parts))
-    cells = pd.DataFrame([{"controller": k[0], "preset": k[1], "scenario": k[2], "column": k[3], **v}
-                          for k, v in res.cells(the_plan, out).items()])  # fmt: skip
+    cells = pd.DataFrame(
+        [
+            {"controller": k[0], "preset": k[1], "scenario": k[2], "column": k[3], **v}
+            for k, v in res.cells(the_plan, out).items()
+        ]
+    )
     return Results(res.table(the_plan, out), cells, tuple(written))
 
 
@@ -406,28 +604,54 @@ class Ablation:
     table: pd.DataFrame
 
 
-def ablate(*, out: str | Path, preset: str = DEFAULT_PRESET, against: str = "paper",
-           scenario: str | Path | None = None, fix: Mapping[str, Any] | None = None, seeds: int = 50,
-           seed_start: int = 0, jobs: int | None = None, dask: str | None = None, progress: bool = False,
-           check: bool = False) -> Ablation | None:  # fmt: skip
+def ablate(
+    *,
+    out: str | Path,
+    preset: str = DEFAULT_PRESET,
+    against: str = "paper",
+    scenario: str | Path | None = None,
+    fix: Mapping[str, Any] | None = None,
+    seeds: int = 50,
+    seed_start: int = 0,
+    jobs: int | None = None,
+    dask: str | None = None,
+    progress: bool = False,
+    check: bool = False,
+) -> Ablation | None:
     """What each field in which `preset` and `against` differ is worth (`swarmsplit ablate`): each alone,
     reverted in one and added to the other, beside both, on the same seeds, as one resumable sweep."""
     import tempfile
 
-    from tools.studies.ablate import AblationRequest, variants
-    from tools.studies.ablate import ablate as run_ablation
-    from tools.studies.sweep import SweepRequest, validate
+    from swarmsplit.tools.studies.ablate import AblationRequest, variants
+    from swarmsplit.tools.studies.ablate import ablate as run_ablation
+    from swarmsplit.tools.studies.sweep import SweepRequest, validate
 
-    req = AblationRequest(out=Path(out), preset=preset, against=against, scenario=str(scenario) if scenario else None,
-                          fixed=dict(fix or {}), seeds=seeds, seed_start=seed_start, jobs=jobs or default_jobs(),
-                          progress=progress, dask=dask)  # fmt: skip
+    req = AblationRequest(
+        out=Path(out),
+        preset=preset,
+        against=against,
+        scenario=str(scenario) if scenario else None,
+        fixed=dict(fix or {}),
+        seeds=seeds,
+        seed_start=seed_start,
+        jobs=jobs or default_jobs(),
+        progress=progress,
+        dask=dask,
+    )
     _check_counts(seeds=seeds, jobs=req.jobs, seed_start=seed_start)
     if check:
         output_dir(req.out, create=False)
         with tempfile.TemporaryDirectory() as tmp:
             vs = variants(dataclasses.replace(req, out=Path(tmp)))
-            validate(SweepRequest(out=Path(tmp), grid={"preset": [str(v.path) for v in vs if v.path]}, seeds=1,
-                                  scenario=req.scenario, fixed=req.fixed))  # fmt: skip
+            validate(
+                SweepRequest(
+                    out=Path(tmp),
+                    grid={"preset": [str(v.path) for v in vs if v.path]},
+                    seeds=1,
+                    scenario=req.scenario,
+                    fixed=req.fixed,
+                )
+            )
         return None
     return Ablation(req.out, _frame(run_ablation(req)))
 
@@ -446,16 +670,37 @@ class Study:
         return self.out / "best.toml"
 
 
-def optimize(*, out: str | Path, params: Sequence[str] = (), params_file: str | Path | None = None,
-             preset: str = DEFAULT_PRESET, scenario: str | Path | None = None, fix: Mapping[str, Any] | None = None,
-             conditions: Sequence[str] = (), seeds: int = 20, seed_start: int = 0, holdout: int = 50,
-             holdout_start: int = 1000, trials: int = 40, jobs: int | None = None, sampler: str = "tpe",
-             stages: Sequence[int] = (), controller: str = DEFAULT_CONTROLLER, progress: bool = False,
-             check: bool = False) -> Study | None:  # fmt: skip
+def optimize(
+    *,
+    out: str | Path,
+    params: Sequence[str] = (),
+    params_file: str | Path | None = None,
+    preset: str = DEFAULT_PRESET,
+    scenario: str | Path | None = None,
+    fix: Mapping[str, Any] | None = None,
+    conditions: Sequence[str] = (),
+    seeds: int = 20,
+    seed_start: int = 0,
+    holdout: int = 50,
+    holdout_start: int = 1000,
+    trials: int = 40,
+    jobs: int | None = None,
+    sampler: str = "tpe",
+    stages: Sequence[int] = (),
+    controller: str = DEFAULT_CONTROLLER,
+    progress: bool = False,
+    check: bool = False,
+) -> Study | None:
     """Search preset (or scenario) fields for the highest split rate (`swarmsplit optimize`), resumable; `params`
     as --param takes them (KEY=float:LO:HI ...), `conditions` as --condition (NAME:KEY=VALUE,...)."""
-    from tools.studies.optimize import StudyRequest, check_study, params_from_toml, parse_condition, parse_param
-    from tools.studies.optimize import optimize as run_study
+    from swarmsplit.tools.studies.optimize import (
+        StudyRequest,
+        check_study,
+        params_from_toml,
+        parse_condition,
+        parse_param,
+    )
+    from swarmsplit.tools.studies.optimize import optimize as run_study
 
     for name, value in (("seeds", seeds), ("trials", trials), ("holdout", holdout)):
         if not 1 <= value <= MAX_SEEDS:
@@ -463,11 +708,24 @@ def optimize(*, out: str | Path, params: Sequence[str] = (), params_file: str | 
     if seed_start < 0 or holdout_start < 0:
         raise ConfigError("--seed-start and --holdout-start take integers >= 0")
     fields = [parse_param(t) for t in params] + (params_from_toml(str(params_file)) if params_file else [])
-    req = StudyRequest(out=Path(out), params=fields, preset=preset, scenario=str(scenario) if scenario else None,
-                       controller=controller, fixed=dict(fix or {}), seeds=seeds, seed_start=seed_start,
-                       holdout=holdout, holdout_start=holdout_start, trials=trials, jobs=jobs or default_jobs(),
-                       sampler=sampler, progress=progress, conditions=[parse_condition(t) for t in conditions],
-                       stages=list(stages))  # fmt: skip
+    req = StudyRequest(
+        out=Path(out),
+        params=fields,
+        preset=preset,
+        scenario=str(scenario) if scenario else None,
+        controller=controller,
+        fixed=dict(fix or {}),
+        seeds=seeds,
+        seed_start=seed_start,
+        holdout=holdout,
+        holdout_start=holdout_start,
+        trials=trials,
+        jobs=jobs or default_jobs(),
+        sampler=sampler,
+        progress=progress,
+        conditions=[parse_condition(t) for t in conditions],
+        stages=list(stages),
+    )
     if not 1 <= req.jobs <= MAX_SEEDS:
         raise ConfigError(f"--jobs: expected an integer from 1 to {MAX_SEEDS}, got {req.jobs}")
     if check:
@@ -508,7 +766,7 @@ def load(path: str | Path) -> Run | Sweep | Study | Ablation:
 
         return Ablation(p, pd.read_csv(p / "ablation.csv"))
     if (p / "sweep.json").exists():
-        from tools.studies.sweep import collect, request_of
+        from swarmsplit.tools.studies.sweep import collect, request_of
 
         rows, agg = collect(request_of(p))
         return Sweep(p, _frame(rows), _frame(agg))
@@ -528,9 +786,17 @@ def _positive(name: str, values: Sequence[int]) -> list[int]:
     return list(values)
 
 
-def bench(*, robots: Sequence[int] = (10, 50, 100), ticks: int = 300, warmup: int = 30, repeats: int = 3,
-          scaling: Sequence[int] = (10, 100, 1000, 3000), preset: str = DEFAULT_PRESET, progress: bool = False,
-          check: bool = False) -> dict[str, Any]:  # fmt: skip
+def bench(
+    *,
+    robots: Sequence[int] = (10, 50, 100),
+    ticks: int = 300,
+    warmup: int = 30,
+    repeats: int = 3,
+    scaling: Sequence[int] = (10, 100, 1000, 3000),
+    preset: str = DEFAULT_PRESET,
+    progress: bool = False,
+    check: bool = False,
+) -> dict[str, Any]:
     """`swarmsplit bench`: lockstep ticks/s, CPU per tick and RSS of the world and N robot processes against
     the bare bus's floor at each N in `robots`, and the world alone at each N in `scaling` (medians of
     `repeats`). Run it on a quiet machine; `check`: validate only (returns {})."""
@@ -539,15 +805,24 @@ def bench(*, robots: Sequence[int] = (10, 50, 100), ticks: int = 300, warmup: in
         raise ConfigError("--ticks and --repeats take positive integers, --warmup one >= 0")
     if check:
         return {}
-    from tools.bench.system import run_bench
+    from swarmsplit.tools.bench.system import run_bench
 
-    return run_bench(robots=robots, ticks=ticks, warmup=warmup, repeats=repeats, scaling=scaling, preset=preset,
-                     progress=progress)  # fmt: skip
+    return run_bench(
+        robots=robots, ticks=ticks, warmup=warmup, repeats=repeats, scaling=scaling, preset=preset, progress=progress
+    )
 
 
-def bench_study(*, robots: Sequence[int] = (10, 50), runs: Mapping[int, int] | None = None, jobs: int | None = None,
-                repeats: int = 3, preset: str = DEFAULT_PRESET, baseline: str | None = None, progress: bool = False,
-                check: bool = False) -> dict[str, Any]:  # fmt: skip
+def bench_study(
+    *,
+    robots: Sequence[int] = (10, 50),
+    runs: Mapping[int, int] | None = None,
+    jobs: int | None = None,
+    repeats: int = 3,
+    preset: str = DEFAULT_PRESET,
+    baseline: str | None = None,
+    progress: bool = False,
+    check: bool = False,
+) -> dict[str, Any]:
     """`swarmsplit bench --study`: runs of the paper's scenario a sweep gets through a minute at each N, from the
     time of sweeps of K and 2K runs (`runs`: N -> K; default 16 at N=10, 4 at N=50, else 160/N), beside the
     code of commit `baseline` when given."""
@@ -560,29 +835,50 @@ def bench_study(*, robots: Sequence[int] = (10, 50), runs: Mapping[int, int] | N
         raise ConfigError("--repeats and --jobs take positive integers")
     if check:
         return {}
-    from tools.bench.study import study_bench
+    from swarmsplit.tools.bench.study import study_bench
 
     counts = {10: 16, 50: 4} | given
-    return study_bench(robots=robots, runs={n: counts.get(n, max(2, 160 // n)) for n in robots}, jobs=jobs,
-                       repeats=repeats, preset=preset, baseline=baseline, progress=progress)  # fmt: skip
+    return study_bench(
+        robots=robots,
+        runs={n: counts.get(n, max(2, 160 // n)) for n in robots},
+        jobs=jobs,
+        repeats=repeats,
+        preset=preset,
+        baseline=baseline,
+        progress=progress,
+    )
 
 
-def bench_soak(*, robots: int = 50, minutes: float = 10.0, preset: str = DEFAULT_PRESET, progress: bool = False,
-               check: bool = False) -> dict[str, Any]:  # fmt: skip
+def bench_soak(
+    *,
+    robots: int = 50,
+    minutes: float = 10.0,
+    preset: str = DEFAULT_PRESET,
+    progress: bool = False,
+    check: bool = False,
+) -> dict[str, Any]:
     """`swarmsplit bench --soak`: a long realtime run of `robots` processes, each process's memory sampled."""
     if not (1 <= robots <= 5000 and 0 < minutes <= 24 * 60):
         raise ConfigError("--soak-robots takes 1 to 5000, --soak-minutes a time > 0 (up to a day)")
     if check:
         return {}
-    from tools.bench.soak import soak
+    from swarmsplit.tools.bench.soak import soak
 
     return soak(robots=robots, minutes=minutes, preset=preset, progress=progress)
 
 
-def bench_recording(*, robots: Sequence[int] = (100,), seconds: float = 30.0, repeats: int = 3,
-                    preset: str = DEFAULT_PRESET, robot_view: str = "auto", viewer: bool = False,
-                    keep: str | Path | None = None, progress: bool = False,
-                    check: bool = False) -> dict[str, Any]:  # fmt: skip
+def bench_recording(
+    *,
+    robots: Sequence[int] = (100,),
+    seconds: float = 30.0,
+    repeats: int = 3,
+    preset: str = DEFAULT_PRESET,
+    robot_view: str = "auto",
+    viewer: bool = False,
+    keep: str | Path | None = None,
+    progress: bool = False,
+    check: bool = False,
+) -> dict[str, Any]:
     """`swarmsplit bench --recording`: in-process runs with and without the recording at each N, the
     recording's size, and (`viewer`) the web viewer's load and click times on the last one."""
     robots = _positive("--recording-robots", robots)
@@ -592,10 +888,18 @@ def bench_recording(*, robots: Sequence[int] = (100,), seconds: float = 30.0, re
         raise ConfigError(f"--robot-view {robot_view!r}: not one of auto, on, off")
     if check:
         return {}
-    from tools.bench.recording import recording_bench
+    from swarmsplit.tools.bench.recording import recording_bench
 
-    return recording_bench(robots=robots, seconds=seconds, repeats=repeats, preset=preset, robot_view=robot_view,
-                           viewer=viewer, keep=Path(keep) if keep else None, progress=progress)  # fmt: skip
+    return recording_bench(
+        robots=robots,
+        seconds=seconds,
+        repeats=repeats,
+        preset=preset,
+        robot_view=robot_view,
+        viewer=viewer,
+        keep=Path(keep) if keep else None,
+        progress=progress,
+    )
 
 
 def bench_viewer(recordings: Sequence[str | Path], *, check: bool = False) -> dict[str, Any]:
@@ -605,7 +909,7 @@ def bench_viewer(recordings: Sequence[str | Path], *, check: bool = False) -> di
         raise ConfigError(f"--viewer-load {missing[0] if missing else ''}: no such recording")
     if check:
         return {}
-    from tools.bench.recording import viewer_bench
+    from swarmsplit.tools.bench.recording import viewer_bench
 
     return viewer_bench([Path(p) for p in recordings])
 
@@ -616,7 +920,7 @@ def view(dirs: Sequence[str | Path], *, web: bool = False, port: int = 9090, che
     import subprocess
     import tempfile
 
-    from tools.review.viewer import viewer_command, viewing
+    from swarmsplit.tools.review.viewer import viewer_command, viewing
 
     with tempfile.TemporaryDirectory(prefix="swarmsplit-view-") as tmp:
         v = viewing([Path(d) for d in dirs], Path(tmp))
@@ -630,7 +934,7 @@ def screenshot(dirs: Sequence[str | Path], png: str | Path, *, check: bool = Fal
     headless Chromium; whether the paper's three panels were all drawn."""
     import tempfile
 
-    from tools.review.viewer import screenshot_runs, viewing
+    from swarmsplit.tools.review.viewer import screenshot_runs, viewing
 
     with tempfile.TemporaryDirectory(prefix="swarmsplit-view-") as tmp:
         v = viewing([Path(d) for d in dirs], Path(tmp))
@@ -639,6 +943,6 @@ def screenshot(dirs: Sequence[str | Path], png: str | Path, *, check: bool = Fal
 
 def figures(run_dir: str | Path) -> list[Path]:
     """The paper's Fig. 4-6 of a finished run, as PNG files in its directory."""
-    from tools.review.figures import make_figures
+    from swarmsplit.tools.review.figures import make_figures
 
     return make_figures(Path(run_dir))

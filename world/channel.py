@@ -32,9 +32,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from world import kernels
-from world.draws import Draws
-from world.scenario import ChannelSection
+from swarmsplit.world import kernels
+from swarmsplit.world.draws import Draws
+from swarmsplit.world.scenario import ChannelSection
 
 
 @dataclass(slots=True)
@@ -79,8 +79,9 @@ class Channel:
         m = len(receivers)
         if self.cfg.model == "bernoulli":
             if self.cfg.loss_at_range is not None and distance is not None:
-                ratio_k = kernels.power_of_ratio(np.ascontiguousarray(distance, dtype=np.float64), self.range_m,
-                                                 self.cfg.loss_exponent)  # fmt: skip
+                ratio_k = kernels.power_of_ratio(
+                    np.ascontiguousarray(distance, dtype=np.float64), self.range_m, self.cfg.loss_exponent
+                )
                 p = self.cfg.loss + (self.cfg.loss_at_range - self.cfg.loss) * ratio_k
                 return self.rng.uniforms(m) < np.clip(p, 0.0, 1.0)
             return self.rng.uniforms(m) < self.cfg.loss if self.cfg.loss > 0.0 else np.zeros(m, dtype=bool)

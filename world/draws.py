@@ -4,14 +4,14 @@ numpy keeps its bit generators stable from release to release (NEP 19), not the 
 draws from them: those may change, and its normal and exponential draws take their tails from the C
 library's log, which differs between CPUs (docs/architecture.md, "Determinism"). So every distribution a run
 uses is computed here from the raw words, in IEEE arithmetic and the deterministic functions of
-support/detmath.py: a seed gives the same draws with any numpy and on any machine.
+runtime/detmath.py: a seed gives the same draws with any numpy and on any machine.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from world import kernels
+from swarmsplit.world import kernels
 
 _TO_UNIT = 1.0 / 9007199254740992.0  # 2^-53: the top 53 bits of a word as a double in [0, 1), as numpy does
 

@@ -6,7 +6,7 @@ kernel is the loop a numpy version would spread over dozens of array calls: at 1
 overhead was most of a tick, at 1000 robots the temporaries were. Compiled once per machine and cached
 (`cache=True`, beside this file).
 
-Determinism (docs/architecture.md): sin, cos, atan2, exp and log are support/detmath.py's, called by their C
+Determinism (docs/architecture.md): sin, cos, atan2, exp and log are runtime/detmath.py's, called by their C
 symbols (`_sin` ...), never numpy's or the C library's, which differ in the last bit from one CPU to another;
 numba compiles without fast-math, so a * b + c stays two roundings and sums keep their order.
 """
@@ -19,7 +19,7 @@ import llvmlite.binding as llvm
 import numpy as np
 from numba import njit, types
 
-from support import detmath
+from swarmsplit.runtime import detmath
 
 TWO_PI = 2.0 * math.pi
 MIN_RANGING_GAIN = 0.25  # a receiver at the edge of its response gives no usable range (eq. 4)
@@ -105,10 +105,12 @@ def board_two(rx_pose, tx_xy, r, k_n, fov, z, bearing_sigma, power_sigma):  # pr
         k_lo = int(rel / step) % k_n
         k_hi = (k_lo + 1) % k_n
         ct, st = _cos(th), _sin(th)
-        mu_lo = _power(x, y, ct, st, cos_k[k_lo], sin_k[k_lo], sx, sy, r, rel, step * k_lo, fov,
-                       _exp(power_sigma * z[p, 0]))  # fmt: skip
-        mu_hi = _power(x, y, ct, st, cos_k[k_hi], sin_k[k_hi], sx, sy, r, rel, step * k_hi, fov,
-                       _exp(power_sigma * z[p, 1]))  # fmt: skip
+        mu_lo = _power(
+            x, y, ct, st, cos_k[k_lo], sin_k[k_lo], sx, sy, r, rel, step * k_lo, fov, _exp(power_sigma * z[p, 0])
+        )
+        mu_hi = _power(
+            x, y, ct, st, cos_k[k_hi], sin_k[k_hi], sx, sy, r, rel, step * k_hi, fov, _exp(power_sigma * z[p, 1])
+        )
         # the two strongest: by power, a tie to the lower receiver index
         if mu_hi > mu_lo or (mu_hi == mu_lo and k_hi < k_lo):
             out_range[p], out_bearing[p] = _decode(k_hi, k_lo, mu_hi, mu_lo, step, fov, r, bearing_sigma * z[p, 2])

@@ -6,10 +6,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from world import kernels
+from swarmsplit.world import kernels
 
 if TYPE_CHECKING:
-    from world.scenario import PlatformSection
+    from swarmsplit.world.scenario import PlatformSection
 
 
 def wheel_speeds_to_unicycle(
@@ -24,9 +24,12 @@ def wheel_speeds_to_unicycle(
 
 def integrate_unicycle(pose: np.ndarray, v: np.ndarray, w: np.ndarray, dt: float) -> np.ndarray:
     # eq. 1: x' = v cos th, y' = v sin th, th' = w, integrated exactly over dt for constant (v, w)
-    return kernels.integrate_unicycle(np.ascontiguousarray(pose, dtype=np.float64),
-                                      np.ascontiguousarray(v, dtype=np.float64),
-                                      np.ascontiguousarray(w, dtype=np.float64), float(dt))  # fmt: skip
+    return kernels.integrate_unicycle(
+        np.ascontiguousarray(pose, dtype=np.float64),
+        np.ascontiguousarray(v, dtype=np.float64),
+        np.ascontiguousarray(w, dtype=np.float64),
+        float(dt),
+    )
 
 
 def close_pairs(xy: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:

@@ -18,8 +18,8 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Any, Protocol
 
-from bus_schema.keys import Keys
-from bus_schema.messages import Control, SchemaError, Tx, View, decode_tx, decode_view, encode
+from swarmsplit.bus_schema.keys import Keys
+from swarmsplit.bus_schema.messages import Control, SchemaError, Tx, View, decode_tx, decode_view, encode
 
 SILENT_AFTER = 3  # consecutive missed replies after which a live robot is no longer waited for
 LATE = object()  # what a codec's accept() returns for a valid reply to an earlier tick
@@ -168,7 +168,7 @@ class InprocLink:
 class ZenohWorldLink:
     """The world's side of the bus: publishes rx/<i>, collects tx/<i>, tracks liveliness.
 
-    `bus` is a `support.zenoh_session.Declared`: everything declared here is undeclared with it."""
+    `bus` is a `runtime.zenoh_session.Declared`: everything declared here is undeclared with it."""
 
     def __init__(self, bus: Any, keys: Keys, robots: int, *, codec: Codec | None = None) -> None:
         import zenoh

@@ -20,7 +20,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from world.links import WorldLink
+from swarmsplit.world.links import WorldLink
 
 
 class Stepped(Protocol):

@@ -20,9 +20,9 @@ from typing import Any
 
 import numpy as np
 
-from support import detmath
-from world import kernels
-from world.kinematics import close_pairs
+from swarmsplit.runtime import detmath
+from swarmsplit.world import kernels
+from swarmsplit.world.kinematics import close_pairs
 
 POLARIZATION_MIN = 0.9
 STABLE_WINDOW_S = 20.0  # the window of the final checks, sampled every SAMPLE_S
@@ -197,13 +197,20 @@ def recruitment(
     """Robots led by each stimulated robot (through the pairing chains) in the last tick before t_on, 1 s
     after t_on and at t_off: a stimulated robot that recruits no one has failed at once; one whose count
     falls by t_off lost followers. Also how many robots follow someone in the last tick before t_on."""
-    out: dict[str, Any] = {"recruits_before_t_on": None, "recruits_after_t_on": None, "recruits_at_t_off": None,
-                           "paired_before_t_on": None}  # fmt: skip
+    out: dict[str, Any] = {
+        "recruits_before_t_on": None,
+        "recruits_after_t_on": None,
+        "recruits_at_t_off": None,
+        "paired_before_t_on": None,
+    }
     if not stimulated or len(partners) == 0:
         return out
     k_on = int(round(t_on / dt))
-    ticks = {"recruits_before_t_on": k_on - 1, "recruits_after_t_on": int(round((t_on + RECRUIT_AFTER_S) / dt)),
-             "recruits_at_t_off": int(round((t_off - dt) / dt))}  # fmt: skip
+    ticks = {
+        "recruits_before_t_on": k_on - 1,
+        "recruits_after_t_on": int(round((t_on + RECRUIT_AFTER_S) / dt)),
+        "recruits_at_t_off": int(round((t_off - dt) / dt)),
+    }
     for key, k in ticks.items():
         if 0 <= k < len(partners):
             out[key] = recruits(partners[k], stimulated)
@@ -272,16 +279,28 @@ def evaluate_split(
     samples = window_samples(ticks, dt)
     several = len(final_groups) >= 2
     pol_window = min(polarization(theta[k][g]) for k in samples for g in final_groups)
-    sep_window = (min(min_separation_deg([math.degrees(mean_heading(theta[k][g])) for g in final_groups])
-                      for k in samples) if several else None)  # fmt: skip
-    centroids = ((_closest_centroids(pose[samples[0], :, :2], final_groups),
-                  _closest_centroids(pose[samples[-1], :, :2], final_groups)) if several else None)  # fmt: skip
+    sep_window = (
+        min(min_separation_deg([math.degrees(mean_heading(theta[k][g])) for g in final_groups]) for k in samples)
+        if several
+        else None
+    )
+    centroids = (
+        (
+            _closest_centroids(pose[samples[0], :, :2], final_groups),
+            _closest_centroids(pose[samples[-1], :, :2], final_groups),
+        )
+        if several
+        else None
+    )
 
     # the paper's claim that the subgroups form under the stimulus: the final groups' headings already apart at
     # t_off (their members as at the end, their headings as at t_off)
     k_off = int(round(t_off / dt))
-    sep_off = (min_separation_deg([math.degrees(mean_heading(theta[k_off][g])) for g in final_groups])
-               if several and have_on and k_off <= ticks else None)  # fmt: skip
+    sep_off = (
+        min_separation_deg([math.degrees(mean_heading(theta[k_off][g])) for g in final_groups])
+        if several and have_on and k_off <= ticks
+        else None
+    )
 
     split_time = None
     if stimulated and have_on and len(stimulated) >= 2:

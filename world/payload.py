@@ -19,9 +19,9 @@ from __future__ import annotations
 
 import math
 
-from bus_schema.messages import Payload
-from support import detmath
-from support.typed_toml import ConfigError
+from swarmsplit.bus_schema.messages import Payload
+from swarmsplit.runtime import detmath
+from swarmsplit.runtime.typed_toml import ConfigError
 
 C_BITS, A_BITS, BEARING_BITS = 8, 6, 8
 C_MIN, C_MAX = 0.01, 1e8

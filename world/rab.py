@@ -25,11 +25,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from world import kernels
+from swarmsplit.world import kernels
 
 if TYPE_CHECKING:
-    from world.draws import Draws
-    from world.scenario import RabSection
+    from swarmsplit.world.draws import Draws
+    from swarmsplit.world.scenario import RabSection
 
 MIN_RANGING_GAIN = kernels.MIN_RANGING_GAIN  # a receiver at the edge of its response gives no usable range (eq. 4)
 

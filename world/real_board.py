@@ -23,11 +23,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from support.typed_toml import ConfigError
-from world import kernels
+from swarmsplit.runtime.typed_toml import ConfigError
+from swarmsplit.world import kernels
 
 if TYPE_CHECKING:
-    from world.draws import Draws
+    from swarmsplit.world.draws import Draws
 
 # the board's calibration curve, power -> gap (cm): gap = exp(A + B P), from the same plugin
 CALIBRATION_A = 9.06422181283387
@@ -61,9 +61,15 @@ class RangeTable:
 
     def _gaps(self, gap_cm: np.ndarray, z: np.ndarray) -> np.ndarray:
         # mu and sigma linear between the table's rows and extended beyond its ends, as the plugin's interpolation
-        return kernels.real_board_gaps(np.ascontiguousarray(gap_cm.ravel()), self.gap_cm, self.mu, self.sigma,
-                                       np.ascontiguousarray(z.ravel()), CALIBRATION_A,
-                                       CALIBRATION_B).reshape(gap_cm.shape)  # fmt: skip
+        return kernels.real_board_gaps(
+            np.ascontiguousarray(gap_cm.ravel()),
+            self.gap_cm,
+            self.mu,
+            self.sigma,
+            np.ascontiguousarray(z.ravel()),
+            CALIBRATION_A,
+            CALIBRATION_B,
+        ).reshape(gap_cm.shape)
 
 
 def load_range_table(path: str, *, offset_m: float, field: str = "rab.range_table") -> RangeTable:
@@ -79,7 +85,7 @@ def load_range_table(path: str, *, offset_m: float, field: str = "rab.range_tabl
             raise ConfigError(f"{field}: {p}: cannot be read ({exc})") from None
         where = str(p)
     else:
-        text = resources.files("world").joinpath("data/epuck_real_range_noise.tsv").read_text()
+        text = resources.files("swarmsplit.world").joinpath("data/epuck_real_range_noise.tsv").read_text()
         where = "the packaged table"
     rows = []
     for n, line in enumerate(text.splitlines(), start=1):

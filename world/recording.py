@@ -37,8 +37,8 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from bus_schema.messages import View
-from world.sim import World
+from swarmsplit.bus_schema.messages import View
+from swarmsplit.world.sim import World
 
 APP_ID = "swarmsplit"
 FLUSH_EVERY = 128  # ticks buffered before one columnar send: every send costs its schema again (about 1.3 kB)
@@ -89,8 +89,12 @@ def trajectories_view(name: str, origin: str = "world") -> rrb.Spatial2DView:
     """The world view with the trails drawn from the start up to the time cursor, y up (the view's space is the
     parent of `origin`, so that the frame's flip `Y_UP` applies)."""
     parent = "/" + origin.rpartition("/")[0]
-    return rrb.Spatial2DView(name=name, origin=parent, contents=[f"+ /{origin}/**"],
-                             overrides={f"{origin}/trails": rrb.VisibleTimeRanges([_ALL_SO_FAR])})  # fmt: skip
+    return rrb.Spatial2DView(
+        name=name,
+        origin=parent,
+        contents=[f"+ /{origin}/**"],
+        overrides={f"{origin}/trails": rrb.VisibleTimeRanges([_ALL_SO_FAR])},
+    )
 
 
 def level_of_detail(robots: int) -> tuple[int, np.ndarray]:
@@ -188,8 +192,16 @@ class Recorder:
     """Streams a run into `path` (.rrd) as it happens, so a partial file stays loadable; or, given `stream`
     and `prefix`, into a recording of several runs (`swarmsplit view A B`)."""
 
-    def __init__(self, path: str | Path | None, *, run_id: str, world: World, robot_view: bool = False,
-                 stream: rr.RecordingStream | None = None, prefix: str = "") -> None:  # fmt: skip
+    def __init__(
+        self,
+        path: str | Path | None,
+        *,
+        run_id: str,
+        world: World,
+        robot_view: bool = False,
+        stream: rr.RecordingStream | None = None,
+        prefix: str = "",
+    ) -> None:
         if stream is None:
             self.rec: Any = rr.RecordingStream(APP_ID, recording_id=run_id)
             self.rec.save(str(path), default_blueprint=blueprint(robot_view=robot_view))
@@ -262,9 +274,13 @@ class Recorder:
         omega = world.history_omega[world.tick - 1] if world.tick else np.zeros(self.n)
         self._omega.append(omega[self.lines])
         c = world.channel.counters
-        for key, value in (("flock/polarization", world.polarization()), ("flock/groups", len(set(labels.tolist()))),
-                           ("comms/sent", c.sent), ("comms/dropped", c.dropped),
-                           ("comms/missed_commands", world.counters.missed_commands)):  # fmt: skip
+        for key, value in (
+            ("flock/polarization", world.polarization()),
+            ("flock/groups", len(set(labels.tolist()))),
+            ("comms/sent", c.sent),
+            ("comms/dropped", c.dropped),
+            ("comms/missed_commands", world.counters.missed_commands),
+        ):
             self._scalars.setdefault(key, []).append(float(value))
         if len(self._t) >= FLUSH_EVERY or world.done or time.monotonic() - self._flushed_at >= FLUSH_WALL_S:
             self.flush()
@@ -334,8 +350,11 @@ class Recorder:
             base, send = f"view/world/{rid}", rec.send_columns
             send(f"{base}/heard", indexes=[times], columns=rr.Points2D.columns(positions=pts).partition(counts))
             leader_arrows = rr.Arrows2D.columns(origins=at[lead, :2], vectors=pts[lead] - at[lead, :2])
-            send(f"{base}/leader", indexes=[times],
-                 columns=leader_arrows.partition(np.bincount(owner[lead], minlength=k)))  # fmt: skip
+            send(
+                f"{base}/leader",
+                indexes=[times],
+                columns=leader_arrows.partition(np.bincount(owner[lead], minlength=k)),
+            )
             arrows = rr.Arrows2D.columns(origins=np.repeat(pose[:, :2], 5, axis=0), vectors=terms.reshape(-1, 2))
             send(f"{base}/terms", indexes=[times], columns=arrows.partition([5] * k))
             c_sent = np.log10(np.maximum([v.c_sent for v in views], 1e-3))

@@ -11,11 +11,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-from bus_schema.messages import MAX_DT, MAX_PLATFORM_M, MIN_DT
-from bus_schema.platform import Platform
-from support.typed_toml import ConfigError, bounded, build, named_or_file, to_dict
-from world.payload import PayloadBudget
-from world.real_board import load_range_table
+from swarmsplit.bus_schema.messages import MAX_DT, MAX_PLATFORM_M, MIN_DT
+from swarmsplit.bus_schema.platform import Platform
+from swarmsplit.runtime.typed_toml import ConfigError, bounded, build, named_or_file, to_dict
+from swarmsplit.world.payload import PayloadBudget
+from swarmsplit.world.real_board import load_range_table
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -197,17 +197,21 @@ class Scenario:
             raise ConfigError(f"stimulus.vectors: {len(self.stimulus.vectors)} directions need at least as many robots")
         contact = 2.0 * self.platform.body_radius_m
         if self.init.min_separation_m <= contact:
-            raise ConfigError(f"init.min_separation_m: {self.init.min_separation_m:g} m is not above two body radii "
-                              f"(platform.body_radius_m {self.platform.body_radius_m:g}): the robots would start "
-                              "touching")  # fmt: skip
+            raise ConfigError(
+                f"init.min_separation_m: {self.init.min_separation_m:g} m is not above two body radii "
+                f"(platform.body_radius_m {self.platform.body_radius_m:g}): the robots would start "
+                "touching"
+            )
         if self.rab.range_model == "real_epuck":
             load_range_table(self.rab.range_table, offset_m=contact)  # the file, checked now
         PayloadBudget(self.run.robots, self.channel.payload_bytes)  # the header must fit
         gb = (self.ticks + 1) * self.run.robots * HISTORY_BYTES_PER_ROBOT_TICK / 1e9
         if gb > MAX_HISTORY_GB:
-            raise ConfigError(f"run.duration_s: {self.ticks} ticks of {self.run.robots} robots keep {gb:.0f} GB of "
-                              f"history in the world (at most {MAX_HISTORY_GB} GB); shorten the run or use fewer "
-                              "robots")  # fmt: skip
+            raise ConfigError(
+                f"run.duration_s: {self.ticks} ticks of {self.run.robots} robots keep {gb:.0f} GB of "
+                f"history in the world (at most {MAX_HISTORY_GB} GB); shorten the run or use fewer "
+                "robots"
+            )
 
     def warnings(self) -> list[str]:
         """What is allowed but makes the run meaningless, said in the summary and by `swarmsplit run`."""
@@ -217,8 +221,10 @@ class Scenario:
         if ch.collision_per_packet >= 1.0:
             out.append("every packet that shares a tick with another is lost (channel.collision_per_packet = 1)")
         if ch.payload_bytes and PayloadBudget(self.run.robots, ch.payload_bytes).entries == 0:
-            out.append(f"channel.payload_bytes = {ch.payload_bytes} carries no bearing: no robot can form a "
-                       "relative heading (eq. 3)")  # fmt: skip
+            out.append(
+                f"channel.payload_bytes = {ch.payload_bytes} carries no bearing: no robot can form a "
+                "relative heading (eq. 3)"
+            )
         return out
 
     @property
@@ -244,15 +250,23 @@ def paper_square(robots: int) -> float:
 
 
 # fields that existed once: a scenario or --set that names one gets this instead of "unknown field"
-REMOVED = {"rab.range_offset_m": "removed: the range table's gap is measured between the scenario's bodies, two "
-           "platform.body_radius_m (docs/robustness.md, 'The real E-puck')"}  # fmt: skip
+REMOVED = {
+    "rab.range_offset_m": "removed: the range table's gap is measured between the scenario's bodies, two "
+    "platform.body_radius_m (docs/robustness.md, 'The real E-puck')"
+}
 
 
 def load_scenario(name_or_path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> Scenario:
     """A scenario by name (`paper`, the default, or `real_board`) or a path to a scenario TOML file, with dotted
     overrides (`channel.loss`). A scenario may start from a named one (`base = "paper"`)."""
-    where, data = named_or_file(str(name_or_path or "paper"), kind="scenario", package="world", folder="scenarios",
-                                names=SCENARIOS, complete="paper")  # fmt: skip
+    where, data = named_or_file(
+        str(name_or_path or "paper"),
+        kind="scenario",
+        package="swarmsplit.world",
+        folder="scenarios",
+        names=SCENARIOS,
+        complete="paper",
+    )
     named = [f"{k}.{f}" for k, table in data.items() if isinstance(table, dict) for f in table]
     for key in [*named, *(overrides or {})]:
         if key in REMOVED:

@@ -16,18 +16,24 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bus_schema.messages import Payload, Tx
-from bus_schema.rx_batch import PACKET_DTYPE, RxBatch
-from support.typed_toml import ConfigError
-from world.channel import Channel
-from world.draws import Draws
-from world.kinematics import close_pairs, integrate_unicycle, resolve_contacts, touching, wheel_speeds_to_unicycle
-from world.metrics import labels_from_pairs, mean_heading, polarization
-from world.payload import PayloadBudget
-from world.rab import RabModel, measure
-from world.real_board import load_range_table, occluded
-from world.scenario import Scenario, load_scenario
-from world.stimulus import edge_robots, in_body_frame, rotate
+from swarmsplit.bus_schema.messages import Payload, Tx
+from swarmsplit.bus_schema.rx_batch import PACKET_DTYPE, RxBatch
+from swarmsplit.runtime.typed_toml import ConfigError
+from swarmsplit.world.channel import Channel
+from swarmsplit.world.draws import Draws
+from swarmsplit.world.kinematics import (
+    close_pairs,
+    integrate_unicycle,
+    resolve_contacts,
+    touching,
+    wheel_speeds_to_unicycle,
+)
+from swarmsplit.world.metrics import labels_from_pairs, mean_heading, polarization
+from swarmsplit.world.payload import PayloadBudget
+from swarmsplit.world.rab import RabModel, measure
+from swarmsplit.world.real_board import load_range_table, occluded
+from swarmsplit.world.scenario import Scenario, load_scenario
+from swarmsplit.world.stimulus import edge_robots, in_body_frame, rotate
 
 
 def initial_poses(n: int, square_m: float, min_sep: float, rng: Draws) -> np.ndarray:

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from support import detmath
+from swarmsplit.runtime import detmath
 
 
 def edge_robots(xy: np.ndarray, vectors: np.ndarray) -> list[int]:

@@ -13,13 +13,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from bus_schema.messages import SCHEMA_VERSION
-from support.typed_toml import to_dict
+from swarmsplit.bus_schema.messages import SCHEMA_VERSION
+from swarmsplit.runtime.typed_toml import to_dict
 
 if TYPE_CHECKING:  # reading a summary needs none of the world (sweeps and the API read thousands)
-    from world.links import LinkStats
-    from world.loop import Outcome
-    from world.sim import World
+    from swarmsplit.world.links import LinkStats
+    from swarmsplit.world.loop import Outcome
+    from swarmsplit.world.sim import World
 
 SUMMARY_SCHEMA = "swarmsplit.summary/1"
 
@@ -108,8 +108,13 @@ class RunSummary:
     def as_dict(self) -> dict[str, Any]:
         """The file's map (a timing field that does not apply to the run's clock, or no sweep cell, left out)."""
         out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
-        clock = ("tick_wall_p50_ms", "tick_wall_max_ms", "tick_period_error_p50_ms", "tick_period_error_p99_ms",
-                 "tick_period_error_max_ms")  # fmt: skip
+        clock = (
+            "tick_wall_p50_ms",
+            "tick_wall_max_ms",
+            "tick_period_error_p50_ms",
+            "tick_period_error_p99_ms",
+            "tick_period_error_max_ms",
+        )
         return {k: v for k, v in out.items() if not ((k in clock or k == "sweep_cell") and v is None)}
 
     def write(self, out_dir: Path) -> None:
@@ -163,7 +168,7 @@ def build_summary(
     agents: list[dict[str, Any]],
 ) -> RunSummary:
     """Everything `summary.json` reports; the metrics come from true state only."""
-    from world.metrics import evaluate_split, geometry_at, recruitment
+    from swarmsplit.world.metrics import evaluate_split, geometry_at, recruitment
 
     sc = world.scenario
     k = world.tick
@@ -181,65 +186,73 @@ def build_summary(
     wall = max(outcome.wall_s, 1e-9)
     comms = world.channel.counters.as_dict(in_flight=world.channel.in_flight)
     # as the file has it (lists, not tuples; string keys): the record in memory is the one read back
-    return RunSummary.from_dict(json.loads(json.dumps({
-        "schema": SUMMARY_SCHEMA,
-        "bus_schema_version": SCHEMA_VERSION,
-        "completed": outcome.completed,
-        "reason": outcome.reason,
-        "scenario": sc.name,
-        "seed": sc.run.seed,
-        "robots": world.n,
-        "preset": info.preset,
-        "controller": info.controller,
-        "duration_s": sim_s,
-        "duration_requested_s": sc.run.duration_s,
-        "dt": world.dt,
-        "ticks": k,
-        "mode": info.mode,
-        "transport": info.transport,
-        "agents": agents,
-        "stimulated": world.stimulated,
-        "stimulus_window": {
-            "t_on": sc.stimulus.t_on,
-            "t_off": sc.stimulus.t_off,
-            "vectors": sc.stimulus.vectors,
-            "frame": sc.stimulus.frame,
-            "world_vectors": world.stimulus_vectors.tolist(),
-        },
-        **report.as_dict(),
-        "group_radius_m": world.group_radius_m,
-        **recruitment(world.history_partner[:k], world.dt, sc.stimulus.t_on, sc.stimulus.t_off, world.stimulated),
-        **geometry_at(world.history_pose[: k + 1], world.dt, sc.stimulus.t_on, world.stimulated),
-        "comms": comms,
-        "channel": {**to_dict(sc.channel), "mean_loss": sc.channel.mean_loss},
-        "missed_commands": world.counters.missed_commands,
-        "missed_by_robot": {str(r): n for r, n in world.counters.missed_by_robot.items() if n},
-        "watchdog_stops": world.counters.watchdog_stops,
-        "robot_events": events,
-        "robots_lost": robots_lost(events),
-        "rejected_messages": stats.rejected,
-        "late_replies": stats.late,
-        "bus_bytes": {"rx": stats.rx_bytes, "tx": stats.tx_bytes},
-        "unranged_packets": world.counters.unranged,
-        "warnings": sc.warnings(),
-        "collisions": world.counters.collisions,
-        "contact_ticks": world.counters.contact_ticks,
-        "wall_s": outcome.wall_s,
-        "ticks_per_s": k / wall,
-        "realtime_factor": sim_s / wall,
-        **outcome.extra,
-        "run_id": info.run_id,
-        "controller_config": info.controller_config,
-        "scenario_config": info.scenario_config,
-        "provenance": info.provenance,
-        "controller_overrides": info.controller_overrides,
-        "outputs": {
-            "summary": "summary.json",
-            "trajectory": "trajectory.npz",
-            "recording": "run.rrd" if info.record else None,
-        },
-        "sweep_cell": info.sweep_cell,
-    })))  # fmt: skip
+    return RunSummary.from_dict(
+        json.loads(
+            json.dumps(
+                {
+                    "schema": SUMMARY_SCHEMA,
+                    "bus_schema_version": SCHEMA_VERSION,
+                    "completed": outcome.completed,
+                    "reason": outcome.reason,
+                    "scenario": sc.name,
+                    "seed": sc.run.seed,
+                    "robots": world.n,
+                    "preset": info.preset,
+                    "controller": info.controller,
+                    "duration_s": sim_s,
+                    "duration_requested_s": sc.run.duration_s,
+                    "dt": world.dt,
+                    "ticks": k,
+                    "mode": info.mode,
+                    "transport": info.transport,
+                    "agents": agents,
+                    "stimulated": world.stimulated,
+                    "stimulus_window": {
+                        "t_on": sc.stimulus.t_on,
+                        "t_off": sc.stimulus.t_off,
+                        "vectors": sc.stimulus.vectors,
+                        "frame": sc.stimulus.frame,
+                        "world_vectors": world.stimulus_vectors.tolist(),
+                    },
+                    **report.as_dict(),
+                    "group_radius_m": world.group_radius_m,
+                    **recruitment(
+                        world.history_partner[:k], world.dt, sc.stimulus.t_on, sc.stimulus.t_off, world.stimulated
+                    ),
+                    **geometry_at(world.history_pose[: k + 1], world.dt, sc.stimulus.t_on, world.stimulated),
+                    "comms": comms,
+                    "channel": {**to_dict(sc.channel), "mean_loss": sc.channel.mean_loss},
+                    "missed_commands": world.counters.missed_commands,
+                    "missed_by_robot": {str(r): n for r, n in world.counters.missed_by_robot.items() if n},
+                    "watchdog_stops": world.counters.watchdog_stops,
+                    "robot_events": events,
+                    "robots_lost": robots_lost(events),
+                    "rejected_messages": stats.rejected,
+                    "late_replies": stats.late,
+                    "bus_bytes": {"rx": stats.rx_bytes, "tx": stats.tx_bytes},
+                    "unranged_packets": world.counters.unranged,
+                    "warnings": sc.warnings(),
+                    "collisions": world.counters.collisions,
+                    "contact_ticks": world.counters.contact_ticks,
+                    "wall_s": outcome.wall_s,
+                    "ticks_per_s": k / wall,
+                    "realtime_factor": sim_s / wall,
+                    **outcome.extra,
+                    "run_id": info.run_id,
+                    "controller_config": info.controller_config,
+                    "scenario_config": info.scenario_config,
+                    "provenance": info.provenance,
+                    "controller_overrides": info.controller_overrides,
+                    "outputs": {
+                        "summary": "summary.json",
+                        "trajectory": "trajectory.npz",
+                        "recording": "run.rrd" if info.record else None,
+                    },
+                    "sweep_cell": info.sweep_cell,
+                }
+            )
+        )
+    )
 
 
 def write_outputs(out_dir: Path, world: World, summary: RunSummary, *, trajectory: bool = True) -> None:

@@ -32,14 +32,26 @@ def main() -> None:
     losses = [0.0, 0.2, 0.4]
     fig, ax = plt.subplots(figsize=(5, 3.5))
     for controller in ("pairing", "flocking"):
-        study = swarmsplit.sweep(out=args.out / controller, grid={"channel.loss": losses}, seeds=args.seeds,
-                                 preset=args.preset, controller=controller, fix=fix)  # fmt: skip
+        study = swarmsplit.sweep(
+            out=args.out / controller,
+            grid={"channel.loss": losses},
+            seeds=args.seeds,
+            preset=args.preset,
+            controller=controller,
+            fix=fix,
+        )
         rates = study.rates.sort_values("channel.loss")
         print(f"{controller}:\n{rates[['channel.loss', 'splits', 'runs', 'split_rate']].to_string(index=False)}")
         low = rates["split_rate"] - rates["ci95_low"]
         high = rates["ci95_high"] - rates["split_rate"]
-        ax.errorbar(rates["channel.loss"], rates["split_rate"], yerr=[low, high], marker="o", capsize=3,
-                    label=f"{args.preset}, {controller}")  # fmt: skip
+        ax.errorbar(
+            rates["channel.loss"],
+            rates["split_rate"],
+            yerr=[low, high],
+            marker="o",
+            capsize=3,
+            label=f"{args.preset}, {controller}",
+        )
     ax.set_xlabel("packet loss")
     ax.set_ylabel("split rate (95 % Wilson)")
     ax.set_ylim(-0.05, 1.05)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from bus_schema.messages import Payload, Rx, Tx, View
+from swarmsplit.bus_schema.messages import Payload, Rx, Tx, View
 
 
 @dataclass(frozen=True, slots=True)

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 import swarmsplit
-from support.typed_toml import ConfigError
+from swarmsplit.runtime.typed_toml import ConfigError
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -35,8 +35,22 @@ def test_bad_input_is_a_config_error_naming_it_and_an_unknown_keyword_a_type_err
 
 def test_the_example_study_runs_and_draws_its_figure(tmp_path):
     out = tmp_path / "study"
-    r = subprocess.run([sys.executable, str(ROOT / "docs/examples/loss_study.py"), "--out", str(out), "--seeds", "2",
-                        "--duration", "3"], capture_output=True, text=True, timeout=300, cwd=tmp_path)  # fmt: skip
+    r = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "docs/examples/loss_study.py"),
+            "--out",
+            str(out),
+            "--seeds",
+            "2",
+            "--duration",
+            "3",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+    )
     assert r.returncode == 0, r.stderr[-3000:]
     assert (out / "split_rate_by_loss.png").stat().st_size > 0
     for controller in ("pairing", "flocking"):

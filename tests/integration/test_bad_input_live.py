@@ -16,9 +16,9 @@ import msgpack
 import numpy as np
 import pytest
 
-from bus_schema.keys import Keys
-from bus_schema.messages import SCHEMA_VERSION
-from support.zenoh_session import free_tcp_port, make_config
+from swarmsplit.bus_schema.keys import Keys
+from swarmsplit.bus_schema.messages import SCHEMA_VERSION
+from swarmsplit.runtime.zenoh_session import free_tcp_port, make_config
 from tests.conftest import wait_until
 
 pytestmark = pytest.mark.timeout(180)
@@ -31,15 +31,33 @@ def garbage(rng: random.Random, kind: str) -> bytes:
     if choice == 1:
         return msgpack.packb({"v": SCHEMA_VERSION, "k": kind, "id": 3, "tick": "x"})
     if choice == 2:
-        return msgpack.packb({"v": SCHEMA_VERSION, "k": kind, "id": 3, "tick": 5, "wl": math.nan, "wr": 0.0,
-                              "p": {"c": 0.0, "w": 0.0, "a": [1.0, 0.0], "b": [], "l": -1}})  # fmt: skip
+        return msgpack.packb(
+            {
+                "v": SCHEMA_VERSION,
+                "k": kind,
+                "id": 3,
+                "tick": 5,
+                "wl": math.nan,
+                "wr": 0.0,
+                "p": {"c": 0.0, "w": 0.0, "a": [1.0, 0.0], "b": [], "l": -1},
+            }
+        )
     if choice == 3:
         return msgpack.packb({"v": 999, "k": kind})
     if choice == 4:
         return msgpack.packb([[[[[]]]]] * 50)
     if choice == 5:  # robot 5's reply sent on robot 3's key: a spoof
-        return msgpack.packb({"v": SCHEMA_VERSION, "k": "tx", "id": 5, "tick": 5, "wl": 1e300, "wr": 0.0,
-                              "p": {"c": 0.0, "w": 0.0, "a": [1.0, 0.0], "b": [], "l": -1}})  # fmt: skip
+        return msgpack.packb(
+            {
+                "v": SCHEMA_VERSION,
+                "k": "tx",
+                "id": 5,
+                "tick": 5,
+                "wl": 1e300,
+                "wr": 0.0,
+                "p": {"c": 0.0, "w": 0.0, "a": [1.0, 0.0], "b": [], "l": -1},
+            }
+        )
     return msgpack.packb({"v": SCHEMA_VERSION, "k": kind, "pk": [[1, math.inf, 0.0, 0, {}]] * 10})
 
 
@@ -60,8 +78,24 @@ def test_world_and_agents_survive_thousands_of_malformed_messages(cli, tmp_path)
     # realtime, so that the run lasts 12 s of wall time from the robots' joining whatever the machine's speed
     # (the flood below takes 4 s); and the robots start only once this test's session sees the world, so that
     # the run cannot begin (and end) while this process is still opening its session
-    world = cli.start("world", "--listen", endpoint, "--robots", "4", "--duration", "12", "--mode", "realtime",
-                      "--run-id", "fuzz", "--out", str(out), "--quiet", "--no-record", "--insecure")  # fmt: skip
+    world = cli.start(
+        "world",
+        "--listen",
+        endpoint,
+        "--robots",
+        "4",
+        "--duration",
+        "12",
+        "--mode",
+        "realtime",
+        "--run-id",
+        "fuzz",
+        "--out",
+        str(out),
+        "--quiet",
+        "--no-record",
+        "--insecure",
+    )
     agents = None
     keys = Keys("fuzz")
     session = None

@@ -11,8 +11,22 @@ pytestmark = pytest.mark.timeout(240)
 
 def test_bench_smoke_measures_system_floor_and_world_scaling(cli, tmp_path):
     out = tmp_path / "bench.json"
-    r = cli.run("bench", "--robots", "3", "--ticks", "15", "--warmup", "3", "--repeats", "1",
-                "--world-scaling", "10,50", "--out", str(out), "--quiet")  # fmt: skip
+    r = cli.run(
+        "bench",
+        "--robots",
+        "3",
+        "--ticks",
+        "15",
+        "--warmup",
+        "3",
+        "--repeats",
+        "1",
+        "--world-scaling",
+        "10,50",
+        "--out",
+        str(out),
+        "--quiet",
+    )
     assert r.returncode == 0, r.stderr[-3000:]
     res = json.loads(out.read_text())
     (s,) = res["system"]
@@ -31,7 +45,7 @@ def test_bench_smoke_measures_system_floor_and_world_scaling(cli, tmp_path):
 
 
 def test_medians_of_an_even_number_of_runs_keep_counts_as_integers():
-    from tools.bench.system import _median_row
+    from swarmsplit.tools.bench.system import _median_row
 
     rows = [{"robots": 10, "missed": 0, "tick_ms": 4.0}, {"robots": 10, "missed": 2, "tick_ms": 5.0}]
     out = _median_row(rows)
@@ -40,8 +54,19 @@ def test_medians_of_an_even_number_of_runs_keep_counts_as_integers():
 
 def test_bench_recording_smoke_measures_runs_with_and_without_the_recording(cli, tmp_path):
     out = tmp_path / "rec.json"
-    r = cli.run("bench", "--recording", "--recording-robots", "4", "--recording-seconds", "2", "--repeats", "1",
-                "--out", str(out), "--quiet")  # fmt: skip
+    r = cli.run(
+        "bench",
+        "--recording",
+        "--recording-robots",
+        "4",
+        "--recording-seconds",
+        "2",
+        "--repeats",
+        "1",
+        "--out",
+        str(out),
+        "--quiet",
+    )
     assert r.returncode == 0, r.stderr[-3000:]
     (row,) = json.loads(out.read_text())["rows"]
     assert row["robots"] == 4 and row["ticks"] > 0 and row["rrd_mb"] > 0
@@ -54,8 +79,9 @@ def test_bench_recording_smoke_measures_runs_with_and_without_the_recording(cli,
 
 def test_bench_soak_smoke_samples_the_world_and_every_robot_process(cli, tmp_path):
     out = tmp_path / "soak.json"
-    r = cli.run("bench", "--soak", "--soak-robots", "3", "--soak-minutes", "0.25", "--out", str(out), "--quiet",
-                timeout=120)  # fmt: skip
+    r = cli.run(
+        "bench", "--soak", "--soak-robots", "3", "--soak-minutes", "0.25", "--out", str(out), "--quiet", timeout=120
+    )
     assert r.returncode == 0, r.stderr[-3000:]
     res = json.loads(out.read_text())
     assert res["completed"] and res["ticks"] == round(15 / 0.064) and res["agents_sampled"] == 3

@@ -12,14 +12,14 @@ import sys
 
 import pytest
 
-from support.zenoh_session import free_tcp_port
+from swarmsplit.runtime.zenoh_session import free_tcp_port
 from tests.conftest import wait_until
 
 pytestmark = pytest.mark.timeout(120)
 
 ROUTER = """
 import sys, threading, signal, zenoh
-from support.zenoh_session import make_config
+from swarmsplit.runtime.zenoh_session import make_config
 s = zenoh.open(make_config(mode="router", listen=[sys.argv[1]]))
 print("ready", flush=True)
 stop = threading.Event()
@@ -31,14 +31,31 @@ s.close()
 
 def test_world_and_robots_run_through_an_existing_router(cli, tmp_path):
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
-    router = subprocess.Popen([sys.executable, "-c", ROUTER, endpoint], stdout=subprocess.PIPE,
-                              stdin=subprocess.DEVNULL, start_new_session=True)  # fmt: skip
+    router = subprocess.Popen(
+        [sys.executable, "-c", ROUTER, endpoint],
+        stdout=subprocess.PIPE,
+        stdin=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     cli.extra_pids.append(router.pid)
     try:
         assert router.stdout.readline().strip() == b"ready"
         out = tmp_path / "run"
-        world = cli.start("world", "--connect", endpoint, "--robots", "3", "--duration", "3", "--run-id", "ext",
-                          "--out", str(out), "--quiet", "--no-record")  # fmt: skip
+        world = cli.start(
+            "world",
+            "--connect",
+            endpoint,
+            "--robots",
+            "3",
+            "--duration",
+            "3",
+            "--run-id",
+            "ext",
+            "--out",
+            str(out),
+            "--quiet",
+            "--no-record",
+        )
         agents = cli.start("agent", "--ids", "0-2", "--run", "ext", "--connect", endpoint)
         world.wait(timeout=60)
         agents.wait(timeout=20)

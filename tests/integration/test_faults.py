@@ -11,10 +11,10 @@ import time
 
 import pytest
 
-from support.zenoh_session import free_tcp_port
+from swarmsplit.runtime.zenoh_session import free_tcp_port
+from swarmsplit.world.links import SILENT_AFTER
+from swarmsplit.world.scenario import load_scenario
 from tests.conftest import wait_until
-from world.links import SILENT_AFTER
-from world.scenario import load_scenario
 
 pytestmark = pytest.mark.timeout(180)
 REALTIME_P50_MS, REALTIME_P99_MS = 1.0, 10.0  # docs/architecture.md, "The world loop"
@@ -23,8 +23,9 @@ REALTIME_P50_MS, REALTIME_P99_MS = 1.0, 10.0  # docs/architecture.md, "The world
 def test_a_real_time_run_ticks_on_the_wall_clock_and_reports_its_tick_period_error(cli, tmp_path):
     out = tmp_path / "run"
     t0 = time.monotonic()
-    r = cli.run("run", "--mode", "realtime", "--robots", "4", "--duration", "3", "--out", str(out), "--quiet",
-                "--no-record")  # fmt: skip
+    r = cli.run(
+        "run", "--mode", "realtime", "--robots", "4", "--duration", "3", "--out", str(out), "--quiet", "--no-record"
+    )
     wall = time.monotonic() - t0
     assert r.returncode == 0, r.stderr[-2000:]
     cli.track_agents(out / "summary.json")
@@ -43,8 +44,23 @@ def test_replies_after_the_reply_timeout_are_counted_late_one_by_one(cli, tmp_pa
     preset.write_text(f'name = "slow"\nevery = 10\npause_s = 0.3\nlog_dir = "{tmp_path}"\n')
     out = tmp_path / "run"
     slow = "tests.integration.plain_controller:SlowOnCue"
-    r = cli.run("run", "--robots", "3", "--duration", "3", "--controller", slow, "--preset", str(preset),
-                "--set", "lockstep.reply_timeout_s=0.2", "--no-record", "--quiet", "--out", str(out))  # fmt: skip
+    r = cli.run(
+        "run",
+        "--robots",
+        "3",
+        "--duration",
+        "3",
+        "--controller",
+        slow,
+        "--preset",
+        str(preset),
+        "--set",
+        "lockstep.reply_timeout_s=0.2",
+        "--no-record",
+        "--quiet",
+        "--out",
+        str(out),
+    )
     assert r.returncode == 0, r.stderr[-2000:]
     cli.track_agents(out / "summary.json")
     s = json.loads((out / "summary.json").read_text())
@@ -60,13 +76,30 @@ def test_a_killed_robot_is_stopped_by_its_watchdog_and_the_run_goes_on(cli, tmp_
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     creds = tmp_path / "credentials"
     out = tmp_path / "run"
-    world = cli.start("world", "--listen", endpoint, "--robots", "3", "--duration", "8", "--mode", "realtime",
-                      "--run-id", "fault", "--out", str(out), "--quiet", "--credentials-dir", str(creds))  # fmt: skip
+    world = cli.start(
+        "world",
+        "--listen",
+        endpoint,
+        "--robots",
+        "3",
+        "--duration",
+        "8",
+        "--mode",
+        "realtime",
+        "--run-id",
+        "fault",
+        "--out",
+        str(out),
+        "--quiet",
+        "--credentials-dir",
+        str(creds),
+    )
     assert wait_until(lambda: (creds / "robot-2.json").exists(), timeout=30)
 
     def agent(i: int):
-        return cli.start("agent", "--id", str(i), "--run", "fault", "--connect", endpoint,
-                         "--credentials-dir", str(creds))  # fmt: skip
+        return cli.start(
+            "agent", "--id", str(i), "--run", "fault", "--connect", endpoint, "--credentials-dir", str(creds)
+        )
 
     agents = {i: agent(i) for i in range(3)}
     # the recording streams tick by tick: a grown file is a run under way (3 robots, about 1 s in)
@@ -102,9 +135,9 @@ class BusWatch:
     ticks of robot 2's replies, as they happen (the test acts on what the bus shows, never on a sleep)."""
 
     def __init__(self, endpoint: str, run_id: str) -> None:
-        from bus_schema.keys import Keys
-        from bus_schema.messages import decode_rx, decode_tx
-        from support.zenoh_session import make_config, open_session
+        from swarmsplit.bus_schema.keys import Keys
+        from swarmsplit.bus_schema.messages import decode_rx, decode_tx
+        from swarmsplit.runtime.zenoh_session import make_config, open_session
 
         keys = Keys(run_id)
         self.tick, self.replies_of_2 = -1, []
@@ -122,8 +155,24 @@ def _fault_run(cli, tmp_path, fault: str) -> tuple[dict, dict]:
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     out, run_id = tmp_path / "run", f"fault-{fault}"
     # 200 s simulated: what the test waits for takes a few hundred ticks of the run's 3125
-    world = cli.start("world", "--listen", endpoint, "--robots", "4", "--duration", "200", "--seed", "1",
-                      "--run-id", run_id, "--insecure", "--quiet", "--no-record", "--out", str(out))  # fmt: skip
+    world = cli.start(
+        "world",
+        "--listen",
+        endpoint,
+        "--robots",
+        "4",
+        "--duration",
+        "200",
+        "--seed",
+        "1",
+        "--run-id",
+        run_id,
+        "--insecure",
+        "--quiet",
+        "--no-record",
+        "--out",
+        str(out),
+    )
     host, port = endpoint.removeprefix("tcp/").split(":")
     assert wait_until(lambda: _listening(host, int(port)), timeout=30)
     watch = BusWatch(endpoint, run_id)
@@ -178,8 +227,21 @@ def test_a_robot_killed_or_hung_in_a_lockstep_run_is_waited_for_no_longer_and_th
 def test_robots_that_never_join_are_named_when_the_join_times_out(cli, tmp_path):
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     out = tmp_path / "run"
-    world = cli.start("world", "--listen", endpoint, "--robots", "3", "--run-id", "few", "--insecure", "--quiet",
-                      "--set", "lockstep.join_timeout_s=4", "--out", str(out))  # fmt: skip
+    world = cli.start(
+        "world",
+        "--listen",
+        endpoint,
+        "--robots",
+        "3",
+        "--run-id",
+        "few",
+        "--insecure",
+        "--quiet",
+        "--set",
+        "lockstep.join_timeout_s=4",
+        "--out",
+        str(out),
+    )
     host, port = endpoint.removeprefix("tcp/").split(":")
     assert wait_until(lambda: _listening(host, int(port)), timeout=30)
     agent = cli.start("agent", "--id", "1", "--run", "few", "--connect", endpoint)

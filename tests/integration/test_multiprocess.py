@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from swarmsplit.tools.review.viewer import rerun_command
+from swarmsplit.world.metrics import group_labels, groups_from_labels, recruits
+from swarmsplit.world.scenario import load_scenario
 from tests.conftest import pid_alive, wait_until
-from tools.review.viewer import rerun_command
-from world.metrics import group_labels, groups_from_labels, recruits
-from world.scenario import load_scenario
 
 EPUCK = load_scenario(None).platform  # the paper's robot (Table 1), as the default scenario has it
 
@@ -71,8 +71,20 @@ def test_a_distributed_run_across_the_stimulus_splits_equals_the_in_process_run_
     runs = {}
     for transport in ("zenoh", "inproc"):
         out = tmp_path / transport
-        r = cli.run("run", "--preset", "announced", "--seed", "0", "--no-record", "--quiet", "--transport",
-                    transport, "--out", str(out), timeout=240)  # fmt: skip
+        r = cli.run(
+            "run",
+            "--preset",
+            "announced",
+            "--seed",
+            "0",
+            "--no-record",
+            "--quiet",
+            "--transport",
+            transport,
+            "--out",
+            str(out),
+            timeout=240,
+        )
         assert r.returncode == 0, r.stderr[-3000:]
         if transport == "zenoh":
             cli.track_agents(out / "summary.json")
@@ -127,8 +139,20 @@ def test_distributed_runs_repeat_exactly_and_equal_the_in_process_transport(cli,
 
 
 def test_any_controller_runs_over_the_bus_as_in_one_process(cli, tmp_path):
-    common = ("--robots", "6", "--duration", "5", "--seed", "3", "--no-record", "--quiet",
-              "--set", "stimulus.t_on=2", "--set", "stimulus.t_off=4")  # fmt: skip
+    common = (
+        "--robots",
+        "6",
+        "--duration",
+        "5",
+        "--seed",
+        "3",
+        "--no-record",
+        "--quiet",
+        "--set",
+        "stimulus.t_on=2",
+        "--set",
+        "stimulus.t_off=4",
+    )
     straight_preset = tmp_path / "straight.toml"
     straight_preset.write_text('name = "straight"\nrpm = 30.0\n')
     presets = {"flocking": "calibrated", "tests.integration.plain_controller:StraightAhead": str(straight_preset)}
@@ -136,8 +160,18 @@ def test_any_controller_runs_over_the_bus_as_in_one_process(cli, tmp_path):
     for controller, preset in presets.items():
         for transport in ("zenoh", "inproc"):
             out = tmp_path / f"{controller.split(':')[-1]}-{transport}"
-            r = cli.run("run", *common, "--controller", controller, "--preset", preset, "--transport", transport,
-                        "--out", str(out))  # fmt: skip
+            r = cli.run(
+                "run",
+                *common,
+                "--controller",
+                controller,
+                "--preset",
+                preset,
+                "--transport",
+                transport,
+                "--out",
+                str(out),
+            )
             assert r.returncode == 0, r.stderr[-3000:]
             if transport == "zenoh":
                 cli.track_agents(out / "summary.json")
@@ -204,8 +238,21 @@ def test_bad_input_gives_a_clear_error_and_starts_nothing(cli, tmp_path, args, c
 
 def test_a_run_with_90_percent_loss_and_10_ticks_of_latency_finishes_and_writes_its_summary(cli, tmp_path):
     out = tmp_path / "run"
-    r = cli.run("run", "--robots", "10", "--duration", "10", "--loss", "0.9", "--latency-ms", "640",
-                "--out", str(out), "--quiet", "--no-record")  # fmt: skip
+    r = cli.run(
+        "run",
+        "--robots",
+        "10",
+        "--duration",
+        "10",
+        "--loss",
+        "0.9",
+        "--latency-ms",
+        "640",
+        "--out",
+        str(out),
+        "--quiet",
+        "--no-record",
+    )
     assert r.returncode == 0, r.stderr[-3000:]
     cli.track_agents(out / "summary.json")
     s, traj = load(out)
@@ -218,9 +265,27 @@ def test_a_run_with_90_percent_loss_and_10_ticks_of_latency_finishes_and_writes_
 
 def test_a_run_is_made_again_from_its_summary_bit_for_bit(cli, tmp_path):
     first = tmp_path / "first"
-    r = cli.run("run", "--transport", "inproc", "--duration", "12", "--seed", "4", "--preset", "announced",
-                "--set", "controller.weights.beta=4", "--set", "channel.loss=0.1", "--set", "stimulus.t_on=3",
-                "--no-record", "--quiet", "--out", str(first))  # fmt: skip
+    r = cli.run(
+        "run",
+        "--transport",
+        "inproc",
+        "--duration",
+        "12",
+        "--seed",
+        "4",
+        "--preset",
+        "announced",
+        "--set",
+        "controller.weights.beta=4",
+        "--set",
+        "channel.loss=0.1",
+        "--set",
+        "stimulus.t_on=3",
+        "--no-record",
+        "--quiet",
+        "--out",
+        str(first),
+    )
     assert r.returncode == 0, r.stderr[-2000:]
     s = json.loads((first / "summary.json").read_text())
     p = s["provenance"]
@@ -230,8 +295,17 @@ def test_a_run_is_made_again_from_its_summary_bit_for_bit(cli, tmp_path):
     assert "--set controller.weights.beta=4" in p["command_line"] and p["commit"] is not None
     assert s["scenario_config"]["channel"]["loss"] == 0.1 and s["controller_config"]["weights"]["beta"] == 4.0
     again = tmp_path / "again"
-    r = cli.run("run", "--from", str(first / "summary.json"), "--transport", "inproc", "--quiet", "--no-record",
-                "--out", str(again))  # fmt: skip
+    r = cli.run(
+        "run",
+        "--from",
+        str(first / "summary.json"),
+        "--transport",
+        "inproc",
+        "--quiet",
+        "--no-record",
+        "--out",
+        str(again),
+    )
     assert r.returncode == 0, r.stderr[-2000:]
     a, b = load(first)[1], load(again)[1]
     assert all(np.array_equal(a[k], b[k]) for k in a)
@@ -240,8 +314,17 @@ def test_a_run_is_made_again_from_its_summary_bit_for_bit(cli, tmp_path):
     # made on another class of machine (docs/architecture.md, "Determinism"): the replay says it may differ
     s["provenance"]["numerics"] = "aarch64"
     (tmp_path / "elsewhere.json").write_text(json.dumps(s))
-    r = cli.run("run", "--from", str(tmp_path / "elsewhere.json"), "--transport", "inproc", "--quiet", "--no-record",
-                "--out", str(tmp_path / "elsewhere"))  # fmt: skip
+    r = cli.run(
+        "run",
+        "--from",
+        str(tmp_path / "elsewhere.json"),
+        "--transport",
+        "inproc",
+        "--quiet",
+        "--no-record",
+        "--out",
+        str(tmp_path / "elsewhere"),
+    )
     assert r.returncode == 0, r.stderr[-2000:]
     assert f"made on aarch64, this machine is {platform.machine()}" in r.stderr
     bad = cli.run("run", "--from", str(first / "summary.json"), "--seed", "5", "--out", str(tmp_path / "x"))

@@ -10,9 +10,9 @@ import time
 
 import pytest
 
-from support.zenoh_session import free_tcp_port
+from swarmsplit.runtime.zenoh_session import free_tcp_port
+from swarmsplit.tools.netlab.netproxy import Impairment
 from tests.conftest import kill_tree, wait_until
-from tools.netlab.netproxy import Impairment
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -44,8 +44,18 @@ def test_the_proxy_delays_each_way_and_keeps_the_stream_whole_and_in_order():
     back, front = free_tcp_port(), free_tcp_port()
     echo = _echo_server(back)
     impair = ["--delay-ms", "50", "--jitter-ms", "20", "--loss", "0.2"]
-    proxy = subprocess.Popen([sys.executable, "-m", "tools.netlab.netproxy", "--listen", f"127.0.0.1:{front}", "--to",
-                              f"127.0.0.1:{back}", *impair])  # fmt: skip
+    proxy = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "swarmsplit.tools.netlab.netproxy",
+            "--listen",
+            f"127.0.0.1:{front}",
+            "--to",
+            f"127.0.0.1:{back}",
+            *impair,
+        ]
+    )
     try:
 
         def up(port: int) -> bool:
@@ -76,6 +86,10 @@ def test_a_loss_costs_one_retransmission_timeout_and_bad_settings_are_refused():
     for bad in ({"loss": 1.0}, {"delay_ms": -1}):
         with pytest.raises(ValueError):
             Impairment(**bad)
-    r = subprocess.run([sys.executable, "-m", "tools.netlab.netproxy", "--listen", "x", "--to", "127.0.0.1:1"],
-                       capture_output=True, text=True, timeout=30)  # fmt: skip
+    r = subprocess.run(
+        [sys.executable, "-m", "swarmsplit.tools.netlab.netproxy", "--listen", "x", "--to", "127.0.0.1:1"],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
     assert r.returncode == 2 and "expected HOST:PORT" in r.stderr

@@ -8,15 +8,32 @@ import signal
 
 import pytest
 
-from agents.config import load_preset
+from swarmsplit.agents.config import load_preset
 from tests.conftest import wait_until
 
 pytestmark = pytest.mark.timeout(300)
 
-STUDY = ("--preset", "announced", "--seeds", "3", "--holdout", "2", "--jobs", "2",
-         "--fix", "run.duration_s=12", "--fix", "stimulus.t_on=3", "--fix", "stimulus.t_off=6",
-         "--param", "controller.weights.alpha=float:1:12", "--param", "controller.perception.track_headings=bool",
-         "--quiet")  # fmt: skip
+STUDY = (
+    "--preset",
+    "announced",
+    "--seeds",
+    "3",
+    "--holdout",
+    "2",
+    "--jobs",
+    "2",
+    "--fix",
+    "run.duration_s=12",
+    "--fix",
+    "stimulus.t_on=3",
+    "--fix",
+    "stimulus.t_off=6",
+    "--param",
+    "controller.weights.alpha=float:1:12",
+    "--param",
+    "controller.perception.track_headings=bool",
+    "--quiet",
+)
 
 
 def _complete_trials(out) -> dict[int, tuple[dict, float, object]]:
@@ -61,9 +78,22 @@ def test_a_study_resumes_after_an_interruption_and_reports_on_held_out_seeds(cli
 
 def test_a_study_under_several_conditions_pools_their_splits_and_reports_each(cli, tmp_path):
     out = tmp_path / "conditions"
-    r = cli.run("optimize", "--out", str(out), "--trials", "2", *STUDY[:-5], "--condition", "clean:",
-                "--condition", "lossy:channel.loss=0.4", "--param", "controller.weights.alpha=float:1:12", "--quiet",
-                timeout=240)  # fmt: skip
+    r = cli.run(
+        "optimize",
+        "--out",
+        str(out),
+        "--trials",
+        "2",
+        *STUDY[:-5],
+        "--condition",
+        "clean:",
+        "--condition",
+        "lossy:channel.loss=0.4",
+        "--param",
+        "controller.weights.alpha=float:1:12",
+        "--quiet",
+        timeout=240,
+    )
     assert r.returncode == 0, r.stderr[-3000:]
     report = json.loads((out / "report.json").read_text())
     assert report["search_runs"] == 6  # 3 seeds x 2 conditions

@@ -12,10 +12,10 @@ import msgpack
 import numpy as np
 import pytest
 
-from bus_schema.keys import Keys
-from bus_schema.messages import SCHEMA_VERSION
-from support.security import Credentials, authenticate, load_credentials
-from support.zenoh_session import free_tcp_port, make_config
+from swarmsplit.bus_schema.keys import Keys
+from swarmsplit.bus_schema.messages import SCHEMA_VERSION
+from swarmsplit.runtime.security import Credentials, authenticate, load_credentials
+from swarmsplit.runtime.zenoh_session import free_tcp_port, make_config
 from tests.conftest import descendants, wait_until
 
 pytestmark = pytest.mark.timeout(180)
@@ -35,8 +35,22 @@ def secure_run(cli, tmp_path):
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     creds = tmp_path / "credentials"
     out = tmp_path / "run"
-    world = cli.start("world", "--listen", endpoint, "--robots", "6", "--duration", "120", "--run-id", "sec",
-                      "--out", str(out), "--quiet", "--credentials-dir", str(creds))  # fmt: skip
+    world = cli.start(
+        "world",
+        "--listen",
+        endpoint,
+        "--robots",
+        "6",
+        "--duration",
+        "120",
+        "--run-id",
+        "sec",
+        "--out",
+        str(out),
+        "--quiet",
+        "--credentials-dir",
+        str(creds),
+    )
     assert wait_until(lambda: (creds / "robot-5.json").exists(), timeout=30)
     agents = cli.start("agent", "--ids", "0-5", "--run", "sec", "--connect", endpoint, "--credentials-dir", str(creds))
     # once the recording has grown the run is under way: every process of it is up
@@ -75,10 +89,21 @@ def test_robot_3_cannot_read_robot_5s_rx_nor_publish_on_robot_5s_tx(secure_run):
     session = _client(endpoint, load_credentials(creds / "robot-3.json"))
     got_5, got_3 = [], []
     try:
-        subs = [session.declare_subscriber(keys.rx(5), lambda s: got_5.append(1)),
-                session.declare_subscriber(keys.rx(3), lambda s: got_3.append(1))]  # fmt: skip
-        spoof = msgpack.packb({"v": SCHEMA_VERSION, "k": "tx", "id": 5, "tick": 0, "wl": 60.0, "wr": -60.0,
-                               "p": {"c": 0.0, "w": 0.0, "a": [1.0, 0.0], "b": [], "l": -1}})  # fmt: skip
+        subs = [
+            session.declare_subscriber(keys.rx(5), lambda s: got_5.append(1)),
+            session.declare_subscriber(keys.rx(3), lambda s: got_3.append(1)),
+        ]
+        spoof = msgpack.packb(
+            {
+                "v": SCHEMA_VERSION,
+                "k": "tx",
+                "id": 5,
+                "tick": 0,
+                "wl": 60.0,
+                "wr": -60.0,
+                "p": {"c": 0.0, "w": 0.0, "a": [1.0, 0.0], "b": [], "l": -1},
+            }
+        )
         pub5 = session.declare_publisher(keys.tx(5))
         pub3 = session.declare_publisher(keys.tx(3))
         for _ in range(200):

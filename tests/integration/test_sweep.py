@@ -11,10 +11,10 @@ from pathlib import Path
 
 import pytest
 
-from support.typed_toml import ConfigError
+from swarmsplit.runtime.typed_toml import ConfigError
+from swarmsplit.tools.studies.sweep import SweepRequest, cells_of, parse_grid, split_values, sweep, wilson
 from tests.conftest import pid_alive, wait_until
 from tests.integration.test_multiprocess import children_of
-from tools.studies.sweep import SweepRequest, cells_of, parse_grid, split_values, sweep, wilson
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -54,7 +54,7 @@ def test_a_sweep_runs_every_cell_once_resumes_and_aggregates(tmp_path):
     with (req.out / "results.csv").open() as f:
         table = list(csv.DictReader(f))
     assert len(table) == 4 and "check_omega_settled" in table[0] and "comms_dropped" in table[0]
-    from tools.experiment.provenance import commit
+    from swarmsplit.tools.experiment.provenance import commit
 
     made_at = commit()  # the code the runs were made at, said in each row and in the aggregate
     if made_at["commit"]:
@@ -78,8 +78,15 @@ def test_a_sweep_runs_every_cell_once_resumes_and_aggregates(tmp_path):
 def test_a_run_made_from_a_preset_edited_since_runs_again_instead_of_joining_the_results(tmp_path, capsys):
     preset = tmp_path / "mine.toml"
     preset.write_text('base = "calibrated"\n[pairing]\nc_star = 0.25\n')
-    req = SweepRequest(out=tmp_path / "sw", grid={}, seeds=2, jobs=1, preset=str(preset),
-                       fixed={"run.duration_s": 2.0, "run.robots": 3}, progress=False)  # fmt: skip
+    req = SweepRequest(
+        out=tmp_path / "sw",
+        grid={},
+        seeds=2,
+        jobs=1,
+        preset=str(preset),
+        fixed={"run.duration_s": 2.0, "run.robots": 3},
+        progress=False,
+    )
     sweep(req)
     capsys.readouterr()
     preset.write_text('base = "calibrated"\n[pairing]\nc_star = 0.125\n')
@@ -97,9 +104,9 @@ def test_the_configuration_check_sees_a_packaged_base_preset_edited_within_one_p
     import os
     from importlib import resources
 
-    from tools.studies.sweep import _packaged
+    from swarmsplit.tools.studies.sweep import _packaged
 
-    base = Path(str(resources.files("agents").joinpath("presets/calibrated.toml")))
+    base = Path(str(resources.files("swarmsplit.agents").joinpath("presets/calibrated.toml")))
     before, st = _packaged(), base.stat()
     try:  # a newer version of the file, its contents untouched (other tests may be reading it)
         os.utime(base, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))
@@ -117,8 +124,9 @@ def test_a_bad_value_fails_before_any_run(tmp_path):
 
 
 def test_a_sweep_without_a_grid_is_one_combination_of_the_fixed_values(tmp_path):
-    req = SweepRequest(out=tmp_path / "one", grid={}, seeds=2, jobs=1,
-                       fixed={"run.duration_s": 2.0, "run.robots": 3}, progress=False)  # fmt: skip
+    req = SweepRequest(
+        out=tmp_path / "one", grid={}, seeds=2, jobs=1, fixed={"run.duration_s": 2.0, "run.robots": 3}, progress=False
+    )
     rows, agg, failed = sweep(req)
     assert failed == 0 and len(rows) == 2 and len(agg) == 1 and agg[0]["runs"] == 2
     s = json.loads((req.out / "cells" / cells_of(req)[0].name / "summary.json").read_text())
@@ -140,8 +148,9 @@ def test_terminating_a_sweep_stops_its_workers_and_the_same_sweep_resumes_rerunn
         except (OSError, ValueError, KeyError):
             return False
 
-    assert wait_until(lambda: all(done(c) for c in short) and all((out / "cells" / c.name).is_dir() for c in long),
-                      timeout=60)  # fmt: skip
+    assert wait_until(
+        lambda: all(done(c) for c in short) and all((out / "cells" / c.name).is_dir() for c in long), timeout=60
+    )
     workers = children_of(p.pid)
     cli.extra_pids.extend(workers)
     assert not any(done(c) for c in long)
@@ -161,7 +170,7 @@ def test_terminating_a_sweep_stops_its_workers_and_the_same_sweep_resumes_rerunn
 
 
 def test_the_heading_plot_shows_every_run_that_reached_t_on(tmp_path):
-    from tools.studies.sweep import plot_by_heading
+    from swarmsplit.tools.studies.sweep import plot_by_heading
 
     rows = [
         {"k": 1, "seed": 0, "split": True, "flock_heading_at_t_on_deg": 10.0},
@@ -178,8 +187,13 @@ def test_a_sweep_on_a_dask_cluster_gives_the_local_pools_results_row_for_row(tmp
 
     preset = tmp_path / "mine.toml"  # a preset file: it must travel to the workers with each cell
     preset.write_text('base = "announced"\n[motion]\nv_max = 0.025\n')
-    common = dict(grid={"channel.loss": [0.0, 0.3]}, seeds=2, fixed={"run.duration_s": 4.0, "run.robots": 5},
-                  preset=str(preset), progress=False)  # fmt: skip
+    common = dict(
+        grid={"channel.loss": [0.0, 0.3]},
+        seeds=2,
+        fixed={"run.duration_s": 4.0, "run.robots": 5},
+        preset=str(preset),
+        progress=False,
+    )
     local = SweepRequest(out=tmp_path / "local", jobs=2, **common)
     rows_local, _, failed_local = sweep(local)
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
@@ -195,9 +209,12 @@ def test_a_sweep_on_a_dask_cluster_gives_the_local_pools_results_row_for_row(tmp
 
 
 def test_a_dask_address_with_no_scheduler_is_a_clear_error(tmp_path, monkeypatch):
-    monkeypatch.setattr("tools.studies.sweep.DASK_CONNECT_TIMEOUT_S", 1.0)  # nothing listens: no need for 10 s
-    req = SweepRequest(out=tmp_path / "x", grid={}, seeds=1, fixed={"run.duration_s": 1.0}, progress=False,
-                       dask="tcp://127.0.0.1:1")  # fmt: skip
+    monkeypatch.setattr(
+        "swarmsplit.tools.studies.sweep.DASK_CONNECT_TIMEOUT_S", 1.0
+    )  # nothing listens: no need for 10 s
+    req = SweepRequest(
+        out=tmp_path / "x", grid={}, seeds=1, fixed={"run.duration_s": 1.0}, progress=False, dask="tcp://127.0.0.1:1"
+    )
     with pytest.raises(ConfigError, match=r"--dask tcp://127\.0\.0\.1:1: no Dask scheduler there"):
         sweep(req)
 
@@ -206,10 +223,22 @@ def test_a_grid_may_vary_the_preset_and_the_scenario_and_swarmsplit_table_joins_
     mine = tmp_path / "mine.toml"
     mine.write_text('base = "announced"\n[motion]\nv_max = 0.025\n')
     fixed = {"run.duration_s": 3.0, "run.robots": 4}
-    a = SweepRequest(out=tmp_path / "presets", grid={"preset": ["calibrated", str(mine)]}, seeds=2, jobs=2,
-                     fixed=fixed, progress=False)  # fmt: skip
-    b = SweepRequest(out=tmp_path / "scenarios", grid={"scenario": ["paper", "real_board"]}, seeds=2, jobs=2,
-                     fixed=fixed, progress=False)  # fmt: skip
+    a = SweepRequest(
+        out=tmp_path / "presets",
+        grid={"preset": ["calibrated", str(mine)]},
+        seeds=2,
+        jobs=2,
+        fixed=fixed,
+        progress=False,
+    )
+    b = SweepRequest(
+        out=tmp_path / "scenarios",
+        grid={"scenario": ["paper", "real_board"]},
+        seeds=2,
+        jobs=2,
+        fixed=fixed,
+        progress=False,
+    )
     for req in (a, b):
         _, agg, failed = sweep(req)
         assert failed == 0 and len(agg) == 2
@@ -236,15 +265,37 @@ def test_an_ablation_tries_each_differing_field_alone_both_ways_in_one_sweep(cli
     a.write_text('base = "hand_tuned"\nname = "a"\n[motion]\nk_w = 3.0\n[weights]\nalpha = 6.0\n')
     b.write_text('base = "hand_tuned"\nname = "b"\n')
     out = tmp_path / "ablate"
-    r = cli.run("ablate", "--out", str(out), "--preset", str(a), "--against", str(b), "--seeds", "2", "--jobs", "2",
-                "--fix", "run.duration_s=6", "--fix", "stimulus.t_on=2", "--fix", "stimulus.t_off=4", "--quiet",
-                timeout=300)  # fmt: skip
+    r = cli.run(
+        "ablate",
+        "--out",
+        str(out),
+        "--preset",
+        str(a),
+        "--against",
+        str(b),
+        "--seeds",
+        "2",
+        "--jobs",
+        "2",
+        "--fix",
+        "run.duration_s=6",
+        "--fix",
+        "stimulus.t_on=2",
+        "--fix",
+        "stimulus.t_off=4",
+        "--quiet",
+        timeout=300,
+    )
     assert r.returncode == 0, r.stderr[-3000:]
     table = list(csv.DictReader((out / "ablation.csv").open()))
     assert [row["variant"] for row in table] == [
-        str(a), str(b), f"{a} with weights.alpha as in {b}", f"{b} with weights.alpha as in {a}",
-        f"{a} with motion.k_w as in {b}", f"{b} with motion.k_w as in {a}",
-    ]  # fmt: skip
+        str(a),
+        str(b),
+        f"{a} with weights.alpha as in {b}",
+        f"{b} with weights.alpha as in {a}",
+        f"{a} with motion.k_w as in {b}",
+        f"{b} with motion.k_w as in {a}",
+    ]
     assert all(row["runs"] == "2" for row in table)
     cells = {
         json.loads(p.read_text())["controller_config"]["weights"]["alpha"]

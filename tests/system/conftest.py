@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
+from swarmsplit.tools.netlab.netfaults import netns_unavailable, two_hosts
 from tests.conftest import require
-from tools.netlab.netfaults import netns_unavailable, two_hosts
 
 
 @pytest.fixture

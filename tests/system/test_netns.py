@@ -15,8 +15,8 @@ import time
 
 import pytest
 
+from swarmsplit.tools.netlab.netfaults import in_ns
 from tests.conftest import kill_tree, pid_alive, wait_until
-from tools.netlab.netfaults import in_ns
 
 pytestmark = pytest.mark.timeout(180)
 
@@ -37,11 +37,28 @@ def test_world_and_robots_on_two_hosts_complete_a_run(two_hosts, tmp_path):
     endpoint = f"tcp/{world_ip}:7447"
     out = tmp_path / "run"
     creds = tmp_path / "credentials"  # the world generates them; robot i's file is all its host needs
-    world = in_ns(world_ns, "world", "--listen", endpoint, "--robots", "4", "--duration", "4", "--run-id", "twohost",
-                   "--out", str(out), "--quiet", "--no-record", "--credentials-dir", str(creds))  # fmt: skip
+    world = in_ns(
+        world_ns,
+        "world",
+        "--listen",
+        endpoint,
+        "--robots",
+        "4",
+        "--duration",
+        "4",
+        "--run-id",
+        "twohost",
+        "--out",
+        str(out),
+        "--quiet",
+        "--no-record",
+        "--credentials-dir",
+        str(creds),
+    )
     assert wait_until(lambda: (creds / "robot-3.json").exists(), timeout=30)
-    agents = in_ns(agent_ns, "agent", "--ids", "0-3", "--run", "twohost", "--connect", endpoint,
-                    "--credentials-dir", str(creds))  # fmt: skip
+    agents = in_ns(
+        agent_ns, "agent", "--ids", "0-3", "--run", "twohost", "--connect", endpoint, "--credentials-dir", str(creds)
+    )
     try:
         world.wait(timeout=90)
         agents.wait(timeout=20)
@@ -58,11 +75,27 @@ def test_robots_on_another_host_exit_within_3_s_when_the_world_is_killed(two_hos
     endpoint = f"tcp/{world_ip}:7447"
     creds = tmp_path / "credentials"
     rrd = tmp_path / "run" / "run.rrd"
-    world = in_ns(world_ns, "world", "--listen", endpoint, "--robots", "3", "--duration", "2000", "--run-id", "kill",
-                   "--out", str(tmp_path / "run"), "--quiet", "--credentials-dir", str(creds))  # fmt: skip
+    world = in_ns(
+        world_ns,
+        "world",
+        "--listen",
+        endpoint,
+        "--robots",
+        "3",
+        "--duration",
+        "2000",
+        "--run-id",
+        "kill",
+        "--out",
+        str(tmp_path / "run"),
+        "--quiet",
+        "--credentials-dir",
+        str(creds),
+    )
     assert wait_until(lambda: (creds / "robot-2.json").exists(), timeout=30)
-    agents = in_ns(agent_ns, "agent", "--ids", "0-2", "--run", "kill", "--connect", endpoint,
-                    "--credentials-dir", str(creds))  # fmt: skip
+    agents = in_ns(
+        agent_ns, "agent", "--ids", "0-2", "--run", "kill", "--connect", endpoint, "--credentials-dir", str(creds)
+    )
     try:
         # the recording streams tick by tick: grown, the run is under way
         assert wait_until(lambda: rrd.exists() and rrd.stat().st_size > 60_000, timeout=60)
@@ -80,10 +113,29 @@ def test_robots_on_another_host_exit_within_3_s_when_the_world_is_killed(two_hos
 def test_robots_placed_on_a_dask_worker_on_the_other_host_complete_a_run(hosts, tmp_path):
     pytest.importorskip("dask.distributed")
     scheduler = f"tcp://{hosts.agent_ip}:8786"
-    sched = in_ns(hosts.agent_ns, "--host", hosts.agent_ip, "--port", "8786", "--no-dashboard",
-                  module="distributed.cli.dask_scheduler", log=subprocess.DEVNULL)  # fmt: skip
-    worker = in_ns(hosts.agent_ns, scheduler, "--nworkers", "1", "--nthreads", "1", "--no-dashboard",
-                   "--host", hosts.agent_ip, module="distributed.cli.dask_worker", log=subprocess.DEVNULL)  # fmt: skip
+    sched = in_ns(
+        hosts.agent_ns,
+        "--host",
+        hosts.agent_ip,
+        "--port",
+        "8786",
+        "--no-dashboard",
+        module="distributed.cli.dask_scheduler",
+        log=subprocess.DEVNULL,
+    )
+    worker = in_ns(
+        hosts.agent_ns,
+        scheduler,
+        "--nworkers",
+        "1",
+        "--nthreads",
+        "1",
+        "--no-dashboard",
+        "--host",
+        hosts.agent_ip,
+        module="distributed.cli.dask_worker",
+        log=subprocess.DEVNULL,
+    )
     out = tmp_path / "run"
     try:
         world = None
@@ -93,8 +145,22 @@ def test_robots_placed_on_a_dask_worker_on_the_other_host_complete_a_run(hosts, 
             if check.wait(timeout=60) == 0:
                 break
             time.sleep(1.0)
-        world = in_ns(hosts.world_ns, "run", "--dask", scheduler, "--listen", f"tcp/{hosts.world_ip}:7447",
-                      "--robots", "3", "--duration", "3", "--out", str(out), "--quiet", "--no-record")  # fmt: skip
+        world = in_ns(
+            hosts.world_ns,
+            "run",
+            "--dask",
+            scheduler,
+            "--listen",
+            f"tcp/{hosts.world_ip}:7447",
+            "--robots",
+            "3",
+            "--duration",
+            "3",
+            "--out",
+            str(out),
+            "--quiet",
+            "--no-record",
+        )
         world.wait(timeout=120)
         assert world.returncode == 0, world.stderr.read().decode()[-3000:]
     finally:

@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from swarmsplit.tools.review.viewer import find_chromium, paper_panels_drawn, read_png
+from swarmsplit.world.recording import save_paper_blueprint
 from tests.conftest import require
-from tools.review.viewer import find_chromium, paper_panels_drawn, read_png
-from world.recording import save_paper_blueprint
 
 pytestmark = pytest.mark.timeout(400)
 
@@ -27,10 +27,25 @@ pytestmark = pytest.mark.timeout(400)
 def recorded_run(tmp_path: Path) -> Path:
     out = tmp_path / "run"
     r = subprocess.run(
-        [sys.executable, "-m", "tools.cli", "run", "--transport", "inproc", "--robots", "5", "--duration", "4",
-         "--out", str(out), "--quiet"],
-        capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "-m",
+            "swarmsplit.tools.cli",
+            "run",
+            "--transport",
+            "inproc",
+            "--robots",
+            "5",
+            "--duration",
+            "4",
+            "--out",
+            str(out),
+            "--quiet",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     save_paper_blueprint(out / "reproduce.rbl")
     return out
@@ -52,9 +67,9 @@ def test_view_screenshot_shows_the_three_paper_panels_of_a_recorded_run(cli, rec
 
 def _two_robots(path: Path, upper: tuple[float, float], lower: tuple[float, float]) -> Path:
     """A recording of one frame: robot 0 (blue) at `upper`, robot 1 (orange) at `lower`, both heading +x."""
-    from world.recording import Recorder
-    from world.scenario import load_scenario
-    from world.sim import World
+    from swarmsplit.world.recording import Recorder
+    from swarmsplit.world.scenario import load_scenario
+    from swarmsplit.world.sim import World
 
     world = World(load_scenario(None, {"run.robots": 2, "run.duration_s": 1.0}))
     world.pose[:] = [[upper[0], upper[1], 0.0], [lower[0], lower[1], 0.0]]
@@ -66,8 +81,8 @@ def _two_robots(path: Path, upper: tuple[float, float], lower: tuple[float, floa
 def test_the_viewer_draws_y_up_as_the_figures_do(tmp_path: Path):
     require(find_chromium() is not None, "Debian's chromium is not installed (apt-get install chromium)")
     require(importlib.util.find_spec("playwright") is not None, "the playwright package is not installed")
-    from tools.review.viewer import has_colour, screenshot, serve_web
-    from world.recording import PALETTE
+    from swarmsplit.tools.review.viewer import has_colour, screenshot, serve_web
+    from swarmsplit.world.recording import PALETTE
 
     rrd = _two_robots(tmp_path / "two.rrd", upper=(0.0, 0.3), lower=(0.0, -0.3))
     png = tmp_path / "two.png"
@@ -90,13 +105,14 @@ def test_the_viewer_draws_y_up_as_the_figures_do(tmp_path: Path):
 def test_a_1000_robot_recording_opens_in_the_web_viewer_and_answers_a_click(tmp_path: Path):
     require(find_chromium() is not None, "Debian's chromium is not installed (apt-get install chromium)")
     require(importlib.util.find_spec("playwright") is not None, "the playwright package is not installed")
-    from tools.experiment.launch import RunRequest, run
-    from tools.review.viewer import time_viewer
-    from world.scenario import load_scenario
+    from swarmsplit.tools.experiment.launch import RunRequest, run
+    from swarmsplit.tools.review.viewer import time_viewer
+    from swarmsplit.world.scenario import load_scenario
 
     out = tmp_path / "n1000"
-    scenario = load_scenario(None, {"run.robots": 1000, "run.duration_s": 3.0, "stimulus.t_on": 1.0,
-                                    "stimulus.t_off": 2.0})  # fmt: skip
+    scenario = load_scenario(
+        None, {"run.robots": 1000, "run.duration_s": 3.0, "stimulus.t_on": 1.0, "stimulus.t_off": 2.0}
+    )
     assert run(RunRequest(scenario, "calibrated", out, transport="inproc", progress=False)).exit_code == 0
     timing = time_viewer(out / "run.rrd", tmp_path / "n1000.png", timeout_s=150.0)
     assert timing.loaded_s is not None, f"the viewer did not draw the recording; see {tmp_path / 'n1000.png'}"

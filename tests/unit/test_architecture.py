@@ -1,8 +1,9 @@
 """The layering of the house, checked: a forbidden import anywhere (at the top of a module or inside a function)
-fails here, naming the file and the import.
+fails here, naming the file and the import. Every folder is installed under `swarmsplit` (`swarmsplit.agents` is
+agents/), so an import is read by the folder it reaches; `swarmsplit` alone is the public face, above them all.
 
     bus_schema   the contract: imports nothing of the project (numpy and numba only in rx_batch, the world's)
-    support      typed TOML, zenoh session, security: only bus_schema
+    runtime      typed TOML, zenoh session, security, deterministic maths: only bus_schema
     agents       the controller and the robot process: never the world, tools, rerun or numpy; only the robot
                  process (agents/process.py) touches zenoh
     world        never agents or tools
@@ -19,27 +20,41 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-PROJECT = ("agents", "world", "bus_schema", "support", "tools", "dev")
+PROJECT = ("agents", "world", "bus_schema", "runtime", "tools")  # the folders installed under swarmsplit
+FACE = "swarmsplit"  # the public face (swarmsplit/__init__.py): above every folder, imported by none of them
 
 FORBIDDEN = {
-    "bus_schema": {"agents", "world", "support", "tools", "dev", "zenoh", "rerun"},
-    "support": {"agents", "world", "tools", "dev", "rerun", "numpy"},
-    "agents": {"world", "tools", "dev", "rerun", "numpy", "numba", "matplotlib"},
-    "world": {"agents", "tools", "dev"},
+    "bus_schema": {"agents", "world", "runtime", "tools", "dev", "zenoh", "rerun", FACE},
+    "runtime": {"agents", "world", "tools", "dev", "rerun", "numpy", FACE},
+    "agents": {"world", "tools", "dev", "rerun", "numpy", "numba", "matplotlib", FACE},
+    "world": {"agents", "tools", "dev", FACE},
+    "tools": {"dev", FACE},
 }
 ZENOH_ALLOWED = {"agents/process.py"}  # the controller's modules never import zenoh; the robot process does
 NUMPY_ALLOWED_IN_BUS_SCHEMA = {"bus_schema/rx_batch.py"}  # the world's array form (numpy, numba); robots never load it
 
 
-def imports_of(path: Path) -> set[str]:
-    """Top-level names of every module `path` imports, anywhere in it."""
-    names = set()
+def place_of(module: str) -> str:
+    """Where an import reaches: a folder of the project (`swarmsplit.world.sim` -> world), the public face
+    (`swarmsplit`), or another package by its top-level name (`numpy.linalg` -> numpy)."""
+    parts = module.split(".")
+    return parts[1] if parts[0] == FACE and len(parts) > 1 else parts[0]
+
+
+def imported_modules(path: Path) -> list[str]:
+    """Every module `path` imports, anywhere in it, as written."""
+    out = []
     for node in ast.walk(ast.parse(path.read_text(), str(path))):
         if isinstance(node, ast.Import):
-            names.update(a.name.split(".")[0] for a in node.names)
+            out += [a.name for a in node.names]
         elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            names.add(node.module.split(".")[0])
-    return names
+            out.append(node.module)
+    return out
+
+
+def imports_of(path: Path) -> set[str]:
+    """The places (`place_of`) of every module `path` imports, anywhere in it."""
+    return {place_of(m) for m in imported_modules(path)}
 
 
 def sources(package: str) -> list[Path]:
@@ -75,7 +90,7 @@ ROOM_FORBIDDEN = {
 # what the command line takes from a room directly, and why
 CLI_DIRECT = {
     "tools/cli/bench.py": {"bench"},  # the reports' text and their file (tools/bench/*: format_*, save)
-    "tools/cli/misc.py": {"netlab"},  # `swarmsplit netproxy` is the proxy's own parser and loop
+    "tools/cli/network.py": {"netlab"},  # `swarmsplit netproxy` is the proxy's own parser and loop
     "tools/cli/studies.py": {"studies"},  # the --set grid's syntax, to count the runs it names
 }
 
@@ -94,11 +109,13 @@ def rooms_imported(path: Path) -> set[str]:
         if isinstance(node, ast.Import):
             names = [a.name for a in node.names]
         elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            names = [node.module] + ([f"{node.module}.{a.name}" for a in node.names] if node.module == "tools" else [])
+            names = [node.module] + (
+                [f"{node.module}.{a.name}" for a in node.names] if node.module == f"{FACE}.tools" else []
+            )
         for name in names:
             parts = name.split(".")
-            if parts[0] == "tools" and len(parts) > 1 and parts[1] in ROOMS:
-                out.add(parts[1])
+            if parts[:2] == [FACE, "tools"] and len(parts) > 2 and parts[2] in ROOMS:
+                out.add(parts[2])
     return out
 
 
@@ -118,21 +135,38 @@ def test_every_module_of_tools_is_in_a_room_and_no_room_imports_across_its_walls
 
 def test_the_checker_sees_an_import_hidden_in_a_function(tmp_path):
     sneaky = tmp_path / "m.py"
-    sneaky.write_text("def f():\n    from world.sim import World\n    import rerun as rr\n")
+    sneaky.write_text("def f():\n    from swarmsplit.world.sim import World\n    import rerun as rr\n")
     assert imports_of(sneaky) == {"world", "rerun"}
+
+
+def test_every_import_of_the_project_goes_through_its_one_installed_name():
+    # `import world` finds the folder only from the checkout (and a second copy of every module with it)
+    bad = [
+        f"{path.relative_to(ROOT)} imports {m}"
+        for folder in (*PROJECT, "swarmsplit", "dev", "tests")
+        for path in sources(folder)
+        for m in imported_modules(path)
+        if m.split(".")[0] in (*PROJECT, "support")
+    ]
+    assert bad == []
 
 
 @pytest.mark.parametrize(
     "module, setup",
-    [("agents.process", ""), ("tools.bench.echo_robot", ""), ("tools.cli", "tools.cli.build_parser()")],
+    [
+        ("swarmsplit.agents.process", ""),
+        ("swarmsplit.tools.bench.echo_robot", ""),
+        ("swarmsplit.tools.cli", "swarmsplit.tools.cli.build_parser()"),
+    ],
 )  # cli: `swarmsplit agent --id` parses with every command's parser
 def test_a_robot_process_loads_neither_numpy_nor_rerun_nor_numba(module, setup):
     # what a robot process has loaded once its controller is built and zenoh imported, as in its main()
     code = (
         f"import sys, zenoh, {module}\n{setup}\n"
-        "from agents.interface import controller_factory\n"
+        "from swarmsplit.agents.interface import controller_factory\n"
         "controller_factory('pairing', 'announced')(0)\n"
-        "heavy = ('numpy', 'rerun', 'numba', 'matplotlib', 'pandas', 'world', 'tools.api', 'tools.bench.system')\n"
+        "heavy = ('numpy', 'rerun', 'numba', 'matplotlib', 'pandas', 'swarmsplit.world', 'swarmsplit.tools.api',\n"
+        "         'swarmsplit.tools.bench.system')\n"
         "print(sorted(m for m in heavy if m in sys.modules))"
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, cwd=ROOT)
@@ -146,15 +180,76 @@ def test_a_robot_process_loads_neither_numpy_nor_rerun_nor_numba(module, setup):
 RUN_PATH = ("agents", "world", "bus_schema")
 NOT_RUN_PATH = {"world/recording.py"}
 # functions whose last bit the C library or numpy picks by the CPU (docs/architecture.md, "Determinism"); the run's
-# path calls support/detmath.py's instead
-TRANSCENDENTAL = {"sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "asinh", "acosh",
-                  "atanh", "exp", "expm1", "exp2", "log", "log1p", "log2", "log10", "pow", "cbrt", "erf", "erfc",
-                  "gamma", "lgamma"}  # fmt: skip
-NUMPY_ONLY = {"arcsin", "arccos", "arctan", "arctan2", "power", "float_power", "hypot", "angle", "interp", "dot",
-              "matmul", "inner", "vdot", "einsum", "tensordot", "mean", "average", "std", "var", "linalg", "sinc",
-              "logaddexp", "deg2rad", "rad2deg"}  # fmt: skip
-GENERATOR_DRAWS = {"standard_normal", "normal", "exponential", "choice", "integers", "default_rng", "lognormal",
-                   "permutation", "shuffle", "gamma", "beta", "poisson", "binomial"}  # fmt: skip
+# path calls runtime/detmath.py's instead
+TRANSCENDENTAL = {
+    "sin",
+    "cos",
+    "tan",
+    "asin",
+    "acos",
+    "atan",
+    "atan2",
+    "sinh",
+    "cosh",
+    "tanh",
+    "asinh",
+    "acosh",
+    "atanh",
+    "exp",
+    "expm1",
+    "exp2",
+    "log",
+    "log1p",
+    "log2",
+    "log10",
+    "pow",
+    "cbrt",
+    "erf",
+    "erfc",
+    "gamma",
+    "lgamma",
+}
+NUMPY_ONLY = {
+    "arcsin",
+    "arccos",
+    "arctan",
+    "arctan2",
+    "power",
+    "float_power",
+    "hypot",
+    "angle",
+    "interp",
+    "dot",
+    "matmul",
+    "inner",
+    "vdot",
+    "einsum",
+    "tensordot",
+    "mean",
+    "average",
+    "std",
+    "var",
+    "linalg",
+    "sinc",
+    "logaddexp",
+    "deg2rad",
+    "rad2deg",
+}
+GENERATOR_DRAWS = {
+    "standard_normal",
+    "normal",
+    "exponential",
+    "choice",
+    "integers",
+    "default_rng",
+    "lognormal",
+    "permutation",
+    "shuffle",
+    "gamma",
+    "beta",
+    "poisson",
+    "binomial",
+}
 
 
 def cpu_dependent_numerics(path: Path) -> list[str]:
@@ -189,15 +284,27 @@ def test_nothing_on_a_runs_path_computes_a_float_the_cpu_can_change():
         for path in sources(package):
             if path.relative_to(ROOT).as_posix() not in NOT_RUN_PATH:
                 bad += cpu_dependent_numerics(path)
-    assert bad == [], "use support/detmath.py, products and ordered loops (docs/architecture.md, 'Determinism')"
+    assert bad == [], "use runtime/detmath.py, products and ordered loops (docs/architecture.md, 'Determinism')"
 
 
 def test_the_numerics_checker_sees_each_kind_of_cpu_dependent_float(tmp_path):
     sneaky = tmp_path / "m.py"
-    sneaky.write_text("import math\nimport numpy as np\nfrom math import exp\n"
-                      "a = math.sin(1.0) + np.arctan2(1, 2) + 2.0 ** 0.5 + pow(2, 3) + sum([0.1, 0.2])\n"
-                      "b = np.ones(2) @ np.ones(2) + np.ones(3).mean()\n"
-                      "c = np.random.default_rng(0).standard_normal(3)\n")  # fmt: skip
+    sneaky.write_text(
+        "import math\nimport numpy as np\nfrom math import exp\n"
+        "a = math.sin(1.0) + np.arctan2(1, 2) + 2.0 ** 0.5 + pow(2, 3) + sum([0.1, 0.2])\n"
+        "b = np.ones(2) @ np.ones(2) + np.ones(3).mean()\n"
+        "c = np.random.default_rng(0).standard_normal(3)\n"
+    )
     found = {item.split(" ", 1)[1] for item in cpu_dependent_numerics(sneaky)}
-    assert found == {"math.sin", "np.arctan2", "**", "pow()", "sum()", "@", ".mean", ".default_rng",
-                     ".standard_normal", "from math import exp"}  # fmt: skip
+    assert found == {
+        "math.sin",
+        "np.arctan2",
+        "**",
+        "pow()",
+        "sum()",
+        "@",
+        ".mean",
+        ".default_rng",
+        ".standard_normal",
+        "from math import exp",
+    }

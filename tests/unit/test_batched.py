@@ -12,12 +12,12 @@ from pathlib import Path
 
 import pytest
 
-from agents.config import load_preset
-from agents.interface import BUILTIN, controller_factory
-from agents.process import Agent
-from tools.experiment.batched import BatchedControllers, _hypot
-from world.scenario import load_scenario
-from world.sim import World
+from swarmsplit.agents.config import load_preset
+from swarmsplit.agents.interface import BUILTIN, controller_factory
+from swarmsplit.agents.process import Agent
+from swarmsplit.tools.experiment.batched import BatchedControllers, _hypot
+from swarmsplit.world.scenario import load_scenario
+from swarmsplit.world.sim import World
 
 ROOT = Path(__file__).resolve().parents[2]
 LOSSY = {"channel.loss": 0.2, "channel.latency_ms": 64.0, "channel.jitter_ms": 40.0, "channel.reorder": False}
@@ -88,6 +88,7 @@ def test_the_fast_path_is_refused_where_it_does_not_apply():
     cfg = load_preset("calibrated")
     assert BatchedControllers.supports(BUILTIN["pairing"], cfg, 10, frozenset()) is None
     assert "View" in BatchedControllers.supports(BUILTIN["pairing"], cfg, 10, frozenset({0}))
-    assert "neither" in BatchedControllers.supports("tests.integration.plain_controller:StraightAhead", cfg, 10,
-                                                    frozenset())  # fmt: skip
+    assert "neither" in BatchedControllers.supports(
+        "tests.integration.plain_controller:StraightAhead", cfg, 10, frozenset()
+    )
     assert "MB" in BatchedControllers.supports(BUILTIN["pairing"], cfg, 20_000, frozenset())

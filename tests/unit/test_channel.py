@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from world.channel import Channel
-from world.draws import Draws
-from world.scenario import load_scenario
-from world.sim import World
+from swarmsplit.world.channel import Channel
+from swarmsplit.world.draws import Draws
+from swarmsplit.world.scenario import load_scenario
+from swarmsplit.world.sim import World
 
 DT = 0.064
 
@@ -131,8 +131,16 @@ def test_one_way_links_follow_the_senders_range():
 
 
 def test_mean_loss_of_the_burst_model_is_its_stationary_loss():
-    sc = load_scenario(None, {"channel.model": "gilbert_elliott", "channel.ge_p_gb": 0.1, "channel.ge_p_bg": 0.3,
-                              "channel.ge_loss_bad": 0.8, "channel.ge_loss_good": 0.1})  # fmt: skip
+    sc = load_scenario(
+        None,
+        {
+            "channel.model": "gilbert_elliott",
+            "channel.ge_p_gb": 0.1,
+            "channel.ge_p_bg": 0.3,
+            "channel.ge_loss_bad": 0.8,
+            "channel.ge_loss_good": 0.1,
+        },
+    )
     assert sc.channel.mean_loss == pytest.approx(0.25 * 0.8 + 0.75 * 0.1)
 
 

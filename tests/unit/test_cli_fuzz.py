@@ -23,7 +23,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from tools.cli import build_parser, main
+from swarmsplit.tools.cli import build_parser, main
 
 COMMANDS = {  # what each command needs to get past argparse, so that the values themselves get tested
     "run": ["--transport", "inproc"],
@@ -39,12 +39,31 @@ COMMANDS = {  # what each command needs to get past argparse, so that the values
     "netproxy": ["--listen", "127.0.0.1:1", "--to", "127.0.0.1:2"],
 }
 FIELDS = [  # real fields, so that files and --set reach the validation of their values
-    "run.robots", "run.seed", "run.duration_s", "run.dt", "init.square_m", "init.min_separation_m",
-    "stimulus.t_on", "stimulus.t_off", "stimulus.vectors", "channel.loss", "channel.latency_ms", "channel.rx_cap",
-    "channel.model", "channel.payload_bytes", "rab.range_model", "rab.bearing_noise_deg", "lockstep.reply_timeout_s",
-    "controller.weights.alpha", "controller.motion.k_w", "controller.pairing.c_star",
-    "controller.perception.track_headings", "odometry.slip_sigma", "nosuch.field", "run.nosuch",
-]  # fmt: skip
+    "run.robots",
+    "run.seed",
+    "run.duration_s",
+    "run.dt",
+    "init.square_m",
+    "init.min_separation_m",
+    "stimulus.t_on",
+    "stimulus.t_off",
+    "stimulus.vectors",
+    "channel.loss",
+    "channel.latency_ms",
+    "channel.rx_cap",
+    "channel.model",
+    "channel.payload_bytes",
+    "rab.range_model",
+    "rab.bearing_noise_deg",
+    "lockstep.reply_timeout_s",
+    "controller.weights.alpha",
+    "controller.motion.k_w",
+    "controller.pairing.c_star",
+    "controller.perception.track_headings",
+    "odometry.slip_sigma",
+    "nosuch.field",
+    "run.nosuch",
+]
 # the values a real run may not take from the fuzzer: they would make it long or start processes
 REAL_RUN_SKIPS = {"--duration", "--robots", "--transport", "--from", "--out"}
 REAL_RUN_FIELDS = [f for f in FIELDS if f not in ("run.robots", "run.duration_s", "run.dt")]
@@ -53,8 +72,13 @@ CASES: list[dict] = []
 # the suite runs a fixed set of examples (derandomized: the same cases every run); SWARMSPLIT_FUZZ_EXAMPLES=5000
 # explores further, with fresh random cases
 EXAMPLES = int(os.environ.get("SWARMSPLIT_FUZZ_EXAMPLES", "0"))
-FUZZ = settings(max_examples=EXAMPLES or 250, derandomize=not EXAMPLES, deadline=None, database=None,
-                suppress_health_check=[HealthCheck.function_scoped_fixture])  # fmt: skip
+FUZZ = settings(
+    max_examples=EXAMPLES or 250,
+    derandomize=not EXAMPLES,
+    deadline=None,
+    database=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture],
+)
 
 
 def _options(command: str) -> list[tuple[str, bool]]:
@@ -77,8 +101,9 @@ words = st.one_of(st.text(max_size=12), st.sampled_from(["", " ", "a,b", "=", "x
 
 
 def _value(tmp: Path) -> st.SearchStrategy[str]:
-    files = st.sampled_from([str(tmp / "missing.toml"), str(tmp / "empty.toml"), str(tmp / "binary.toml"),
-                             str(tmp), str(tmp / "junk.toml")])  # fmt: skip
+    files = st.sampled_from(
+        [str(tmp / "missing.toml"), str(tmp / "empty.toml"), str(tmp / "binary.toml"), str(tmp), str(tmp / "junk.toml")]
+    )
     pairs = st.builds(lambda k, v: f"{k}={v}", st.sampled_from(FIELDS), st.one_of(numbers.map(str), words))
     return st.one_of(numbers.map(str), words, files, pairs)
 
@@ -110,8 +135,8 @@ def _all_fields() -> set[str]:
     import dataclasses
     import typing
 
-    from agents.config import ControllerConfig
-    from world.scenario import Scenario
+    from swarmsplit.agents.config import ControllerConfig
+    from swarmsplit.world.scenario import Scenario
 
     out = set()
     for cls, prefixes in ((Scenario, ("",)), (ControllerConfig, ("", "controller."))):
@@ -134,8 +159,11 @@ def _offender_named(line: str, command: str, argv: list[str], fixed: int) -> str
     flags = set(re.findall(r"(?<![\w-])--[a-z][a-z0-9-]*", body))
     if flags - OPTIONS:
         return f"names options that do not exist: {sorted(flags - OPTIONS)}"
-    dotted = {d for d in re.findall(r"(?<![\w./-])[a-z_]+(?:\.[a-z_]+)+(?![\w./-])", body)
-              if not re.search(r"\.(toml|json|csv|md|rrd|pem|py|txt)$", d)}  # fmt: skip
+    dotted = {
+        d
+        for d in re.findall(r"(?<![\w./-])[a-z_]+(?:\.[a-z_]+)+(?![\w./-])", body)
+        if not re.search(r"\.(toml|json|csv|md|rrd|pem|py|txt)$", d)
+    }
     argv_words = {w for a in argv for w in re.split(r"[=,]", a)}
     if dotted - KNOWN_FIELDS - argv_words:
         return f"names fields that do not exist: {sorted(dotted - KNOWN_FIELDS - argv_words)}"
@@ -183,8 +211,9 @@ def test_every_option_of_every_command_ends_in_exit_0_or_one_line_naming_what_is
     chosen = data.draw(st.lists(st.sampled_from(opts), max_size=4, unique=True)) if opts else []
     fixed = [a.format(tmp=tmp) for a in COMMANDS[command]]
     if real:  # a short run in this process, for real, into a new directory or one it cannot write
-        out = data.draw(st.sampled_from([str(tmp / f"real{len(CASES)}")] * 3 + [str(tmp / "empty.toml"),
-                                                                               "/proc/forbidden/x"]))  # fmt: skip
+        out = data.draw(
+            st.sampled_from([str(tmp / f"real{len(CASES)}")] * 3 + [str(tmp / "empty.toml"), "/proc/forbidden/x"])
+        )
         fixed += ["--duration", "0.3", "--no-record", "--quiet", "--out", out]
     argv = ([] if real else ["--check"]) + [command, *fixed]
     head = len(argv) - (2 if real else 0)  # a real run's --out is the case's own
@@ -192,8 +221,14 @@ def test_every_option_of_every_command_ends_in_exit_0_or_one_line_naming_what_is
         if not takes:
             argv += [flag]
         elif flag == "--set" and real:
-            argv += [flag, data.draw(st.builds(lambda k, v: f"{k}={v}", st.sampled_from(REAL_RUN_FIELDS),
-                                               st.one_of(numbers.map(str), words)))]  # fmt: skip
+            argv += [
+                flag,
+                data.draw(
+                    st.builds(
+                        lambda k, v: f"{k}={v}", st.sampled_from(REAL_RUN_FIELDS), st.one_of(numbers.map(str), words)
+                    )
+                ),
+            ]
         else:
             argv += [flag, data.draw(_value(tmp))]
     _check(argv, fixed=head)
@@ -230,8 +265,9 @@ def test_every_scenario_and_preset_file_ends_in_exit_0_or_one_line_naming_the_fi
         else:
             tables.setdefault(".".join(parts[:-1]), {})[parts[-1]] = value
     text = "".join(f"{k} = {_toml_value(v)}\n" for k, v in top.items())
-    text += "".join(f"\n[{t}]\n" + "".join(f"{k} = {_toml_value(v)}\n" for k, v in fields.items())
-                    for t, fields in tables.items())  # fmt: skip
+    text += "".join(
+        f"\n[{t}]\n" + "".join(f"{k} = {_toml_value(v)}\n" for k, v in fields.items()) for t, fields in tables.items()
+    )
     if data.draw(st.booleans()):
         text = data.draw(st.sampled_from(["", "= =", "[run", "\x00\xff", text[: len(text) // 2]]))
     path = tmp / f"case{len(CASES)}.toml"
@@ -247,7 +283,7 @@ def test_every_scenario_and_preset_file_ends_in_exit_0_or_one_line_naming_the_fi
 
 
 def test_ctrl_c_in_any_command_is_one_line_and_exit_130(monkeypatch, capsys):
-    import tools.cli.studies as studies
+    import swarmsplit.tools.cli.studies as studies
 
     def interrupted(_args):
         raise KeyboardInterrupt
@@ -260,11 +296,13 @@ def test_ctrl_c_in_any_command_is_one_line_and_exit_130(monkeypatch, capsys):
 @pytest.mark.parametrize("out", ["/proc/forbidden/x", "{tmp}/empty.toml/x", "{tmp}/empty.toml"])
 @pytest.mark.parametrize(
     "command",
-    [["run", "--transport", "inproc", "--duration", "0.3", "--no-record", "--quiet"],
-     ["sweep", "--seeds", "1", "--set", "run.duration_s=0.3", "--quiet"],
-     ["bench", "--ticks", "1", "--repeats", "1", "--robots", "2", "--world-scaling", "2", "--quiet"]],
+    [
+        ["run", "--transport", "inproc", "--duration", "0.3", "--no-record", "--quiet"],
+        ["sweep", "--seeds", "1", "--set", "run.duration_s=0.3", "--quiet"],
+        ["bench", "--ticks", "1", "--repeats", "1", "--robots", "2", "--world-scaling", "2", "--quiet"],
+    ],
     ids=lambda c: c[0],
-)  # fmt: skip
+)
 def test_an_output_directory_that_cannot_be_made_ends_in_one_line_naming_out_for_real(tmp, command, out):
     path = out.format(tmp=tmp)
     flag = ["--out", f"{path}/bench.json"] if command[0] == "bench" else ["--out", path]

@@ -21,9 +21,9 @@ TICKS = 200
 # replays every stream through fresh robots and prints one digest per (preset, stream) of all they answered
 REPLAY = """
 import hashlib, json, pickle, sys
-import agents.controller as c
-from agents.interface import controller_factory
-from agents.process import Agent
+import swarmsplit.agents.controller as c
+from swarmsplit.agents.interface import controller_factory
+from swarmsplit.agents.process import Agent
 streams = pickle.load(open(sys.argv[1], "rb"))
 out = {"compiled": c.__file__.endswith(tuple(__import__("importlib").machinery.EXTENSION_SUFFIXES))}
 for (preset, name), frames in sorted(streams.items()):
@@ -42,15 +42,16 @@ print(json.dumps(out))
 
 def _record(preset: str, scenario: str | None, overrides: dict) -> list[dict[int, bytes]]:
     """The Rx bytes each robot received, tick by tick, in an in-process run with the robots' views asked."""
-    from agents.interface import controller_factory
-    from agents.process import Agent
-    from world.links import InprocLink
-    from world.loop import Lockstep, run
-    from world.scenario import load_scenario
-    from world.sim import World
+    from swarmsplit.agents.interface import controller_factory
+    from swarmsplit.agents.process import Agent
+    from swarmsplit.world.links import InprocLink
+    from swarmsplit.world.loop import Lockstep, run
+    from swarmsplit.world.scenario import load_scenario
+    from swarmsplit.world.sim import World
 
-    sc = load_scenario(scenario, {"run.duration_s": TICKS * 0.064, "stimulus.t_on": 4.0, "stimulus.t_off": 10.0,
-                                  **overrides})  # fmt: skip
+    sc = load_scenario(
+        scenario, {"run.duration_s": TICKS * 0.064, "stimulus.t_on": 4.0, "stimulus.t_off": 10.0, **overrides}
+    )
     world = World(sc)
     world.view_robots = frozenset(range(world.n))
     frames: list[dict[int, bytes]] = []
@@ -66,10 +67,11 @@ def _record(preset: str, scenario: str | None, overrides: dict) -> list[dict[int
 
 
 def _pure_copy(where: Path) -> Path:
-    """The project's Python sources without its mypyc modules (the C library of support/ kept: the interpreted
-    robot calls it too)."""
-    for package in ("agents", "bus_schema", "support", "world", "tools"):
-        shutil.copytree(ROOT / package, where / package, ignore=shutil.ignore_patterns("__pycache__"))
+    """The project's Python sources without its mypyc modules (the C library of runtime/ kept: the interpreted
+    robot calls it too), laid out as installed: every folder under swarmsplit/."""
+    shutil.copytree(ROOT / "swarmsplit", where / "swarmsplit", ignore=shutil.ignore_patterns("__pycache__", "*.so"))
+    for package in ("agents", "bus_schema", "runtime", "world", "tools"):
+        shutil.copytree(ROOT / package, where / "swarmsplit" / package, ignore=shutil.ignore_patterns("__pycache__"))
     for so in where.rglob("*"):
         if so.suffix == ".so" and not so.name.startswith("_detmath"):
             so.unlink()
@@ -77,9 +79,9 @@ def _pure_copy(where: Path) -> Path:
 
 
 def test_the_compiled_and_the_interpreted_robot_answer_every_stream_with_the_same_bytes(tmp_path):
-    import agents.controller
+    import swarmsplit.agents.controller as compiled
 
-    if not agents.controller.__file__.endswith(tuple(importlib.machinery.EXTENSION_SUFFIXES)):
+    if not compiled.__file__.endswith(tuple(importlib.machinery.EXTENSION_SUFFIXES)):
         pytest.skip("this build is interpreted (SWARMSPLIT_PURE=1): nothing compiled to compare")
     import pickle
 
@@ -88,8 +90,14 @@ def test_the_compiled_and_the_interpreted_robot_answer_every_stream_with_the_sam
     data.write_bytes(pickle.dumps(streams))
     results = {}
     for form, path in (("compiled", ROOT), ("interpreted", _pure_copy(tmp_path / "pure"))):
-        r = subprocess.run([sys.executable, "-c", REPLAY, str(data)], capture_output=True, text=True, timeout=240,
-                           cwd=path, env={"PYTHONPATH": str(path), "PATH": "/usr/bin:/bin"})  # fmt: skip
+        r = subprocess.run(
+            [sys.executable, "-c", REPLAY, str(data)],
+            capture_output=True,
+            text=True,
+            timeout=240,
+            cwd=path,
+            env={"PYTHONPATH": str(path), "PATH": "/usr/bin:/bin"},
+        )
         assert r.returncode == 0, r.stderr[-3000:]
         results[form] = json.loads(r.stdout)
     assert results["compiled"].pop("compiled") and not results["interpreted"].pop("compiled")
@@ -100,7 +108,7 @@ def test_the_compiled_and_the_interpreted_robot_answer_every_stream_with_the_sam
 def test_a_compiled_module_whose_source_changed_is_refused_with_the_rebuild_command(tmp_path):
     import hashlib
 
-    from bus_schema._build import refuse_stale
+    from swarmsplit.bus_schema._build import refuse_stale
 
     pkg = tmp_path / "pkg"
     pkg.mkdir()

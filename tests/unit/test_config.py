@@ -6,9 +6,9 @@ import dataclasses
 
 import pytest
 
-from agents.config import ControllerConfig, load_preset
-from support.typed_toml import ConfigError
-from world.scenario import load_scenario
+from swarmsplit.agents.config import ControllerConfig, load_preset
+from swarmsplit.runtime.typed_toml import ConfigError
+from swarmsplit.world.scenario import load_scenario
 
 
 def test_bad_configuration_is_rejected_naming_the_field():
@@ -41,14 +41,19 @@ def test_scenario_files_are_validated_with_the_file_named(tmp_path):
 
 def test_the_announced_preset_is_hand_tuned_plus_exactly_its_four_changes():
     def flat(cfg):
-        return {f"{sec}.{k}": v for sec in ("weights", "force", "pairing", "motion", "perception")
-                for k, v in dataclasses.asdict(getattr(cfg, sec)).items()}  # fmt: skip
+        return {
+            f"{sec}.{k}": v
+            for sec in ("weights", "force", "pairing", "motion", "perception")
+            for k, v in dataclasses.asdict(getattr(cfg, sec)).items()
+        }
 
     cal, ann = flat(load_preset("hand_tuned")), flat(load_preset("announced"))
     assert {k: ann[k] for k in ann if ann[k] != cal[k]} == {
-        "weights.alpha": 8.0, "pairing.announce_stimulus": True, "pairing.stimulated_leads": True,
+        "weights.alpha": 8.0,
+        "pairing.announce_stimulus": True,
+        "pairing.stimulated_leads": True,
         "pairing.announce_recruit": 1.2,
-    }  # fmt: skip
+    }
 
 
 def test_robust_epuck_is_robust_changed_only_in_fields_of_its_search_space():
@@ -56,8 +61,11 @@ def test_robust_epuck_is_robust_changed_only_in_fields_of_its_search_space():
     from pathlib import Path
 
     def flat(cfg):
-        return {f"{sec}.{k}": v for sec in ("weights", "force", "pairing", "motion", "perception")
-                for k, v in dataclasses.asdict(getattr(cfg, sec)).items()}  # fmt: skip
+        return {
+            f"{sec}.{k}": v
+            for sec in ("weights", "force", "pairing", "motion", "perception")
+            for k, v in dataclasses.asdict(getattr(cfg, sec)).items()
+        }
 
     space = Path(__file__).resolve().parents[2] / "studies/search/robust_epuck/space.toml"
     searched = {k.removeprefix("controller.") for k in tomllib.loads(space.read_text())["params"]}
@@ -90,7 +98,7 @@ def _sections(cls):
             yield from ((f"{name}.{f}", k) for f, k in _sections(kind))
 
 
-@pytest.mark.parametrize("cls", ["agents.config:ControllerConfig", "world.scenario:Scenario"])
+@pytest.mark.parametrize("cls", ["swarmsplit.agents.config:ControllerConfig", "swarmsplit.world.scenario:Scenario"])
 def test_no_field_has_a_default_but_unset_so_the_paper_files_are_the_one_owner_of_every_value(cls):
     import importlib
     import typing
@@ -98,12 +106,19 @@ def test_no_field_has_a_default_but_unset_so_the_paper_files_are_the_one_owner_o
     module, _, name = cls.partition(":")
     top = getattr(importlib.import_module(module), name)
     kinds = [top] + [k for _, k in _sections(top) if dataclasses.is_dataclass(k)]
-    defaults = [f"{k.__name__}.{f.name} = {f.default!r}" for k in kinds for f in dataclasses.fields(k)
-                if f.default_factory is not dataclasses.MISSING
-                or f.default not in (dataclasses.MISSING, None)]  # fmt: skip
+    defaults = [
+        f"{k.__name__}.{f.name} = {f.default!r}"
+        for k in kinds
+        for f in dataclasses.fields(k)
+        if f.default_factory is not dataclasses.MISSING or f.default not in (dataclasses.MISSING, None)
+    ]
     assert defaults == []
-    unset_ok = [f"{k.__name__}.{f.name}" for k in kinds for f in dataclasses.fields(k) if f.default is None
-                and type(None) not in typing.get_args(typing.get_type_hints(k)[f.name])]  # fmt: skip
+    unset_ok = [
+        f"{k.__name__}.{f.name}"
+        for k in kinds
+        for f in dataclasses.fields(k)
+        if f.default is None and type(None) not in typing.get_args(typing.get_type_hints(k)[f.name])
+    ]
     assert unset_ok == []  # only a field that may be None ("unset") defaults to it
 
 
@@ -118,16 +133,18 @@ def test_a_file_without_a_base_lays_over_the_paper_and_is_named_after_itself(tmp
 
 
 def test_a_missing_field_is_an_error_naming_it(tmp_path):
-    from support.typed_toml import from_dict
+    from swarmsplit.runtime.typed_toml import from_dict
 
     with pytest.raises(ConfigError, match=r"missing field\(s\) \['motion\.k_w'\]"):
-        from_dict(ControllerConfig, load_preset("paper").to_dict() | {"motion": {"v_max": 0.01, "w_max": 6.0,
-                                                                              "control_filter": 1.0}})  # fmt: skip
+        from_dict(
+            ControllerConfig,
+            load_preset("paper").to_dict() | {"motion": {"v_max": 0.01, "w_max": 6.0, "control_filter": 1.0}},
+        )
 
 
 def test_more_robots_keep_the_papers_density_unless_the_scenario_sets_a_square():
-    from world.scenario import paper_square
-    from world.sim import World
+    from swarmsplit.world.scenario import paper_square
+    from swarmsplit.world.sim import World
 
     assert load_scenario(None, {}).square_m == 0.5
     assert load_scenario(None, {"run.robots": 40}).square_m == pytest.approx(1.0)

@@ -9,9 +9,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from agents import control_math as cm
-from world.kinematics import wheel_speeds_to_unicycle
-from world.scenario import load_scenario
+from swarmsplit.agents import control_math as cm
+from swarmsplit.world.kinematics import wheel_speeds_to_unicycle
+from swarmsplit.world.scenario import load_scenario
 
 EPUCK = load_scenario(None).platform  # the paper's robot (Table 1), as the default scenario has it
 

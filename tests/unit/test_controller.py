@@ -8,16 +8,16 @@ import sys
 
 import pytest
 
-from agents import control_math as cm
-from agents.config import load_preset
-from agents.controller import PairingController
-from agents.flocking import FlockingController
-from agents.interface import controller_class, controller_factory
-from agents.pairing import ANNOUNCED_C, MAX_RECRUIT, Announcement, LeaderChoice
-from agents.perception import NeighbourTable, Seen, relative_intensity
-from bus_schema.messages import Packet, Payload, Rx
-from support.typed_toml import ConfigError
-from world.scenario import load_scenario
+from swarmsplit.agents import control_math as cm
+from swarmsplit.agents.config import load_preset
+from swarmsplit.agents.controller import PairingController
+from swarmsplit.agents.flocking import FlockingController
+from swarmsplit.agents.interface import controller_class, controller_factory
+from swarmsplit.agents.pairing import ANNOUNCED_C, MAX_RECRUIT, Announcement, LeaderChoice
+from swarmsplit.agents.perception import NeighbourTable, Seen, relative_intensity
+from swarmsplit.bus_schema.messages import Packet, Payload, Rx
+from swarmsplit.runtime.typed_toml import ConfigError
+from swarmsplit.world.scenario import load_scenario
 
 PLATFORM = load_scenario(None).platform.for_robots  # the paper's robot, as the world sends it
 
@@ -25,8 +25,13 @@ DT = 0.064
 
 
 def _packet(sender, c, bearing_of_me, a=(1.0, 0.0), partner=-1, tick=0, range_m=0.1):
-    return Packet(sender=sender, range_m=range_m, bearing=0.5, tick=tick,
-                  payload=Payload(c=c, a=a, bearings=((0, bearing_of_me),), partner=partner))  # fmt: skip
+    return Packet(
+        sender=sender,
+        range_m=range_m,
+        bearing=0.5,
+        tick=tick,
+        payload=Payload(c=c, a=a, bearings=((0, bearing_of_me),), partner=partner),
+    )
 
 
 def _rx(tick, *packets, robot_id=0, stimulus=None, dt=DT, odometry=(0.0, 0.0)):
@@ -42,8 +47,12 @@ def _rx(tick, *packets, robot_id=0, stimulus=None, dt=DT, odometry=(0.0, 0.0)):
     )
 
 
-BROADCAST = {"pairing.intensity_source": "broadcast", "pairing.c_star": 3.0, "pairing.score": "intensity",
-             "pairing.sticky_s": 20.0}  # fmt: skip
+BROADCAST = {
+    "pairing.intensity_source": "broadcast",
+    "pairing.c_star": 3.0,
+    "pairing.score": "intensity",
+    "pairing.sticky_s": 20.0,
+}
 
 
 # ------------------------------------------------------------------ perception
@@ -227,10 +236,14 @@ def test_the_flocking_controller_never_pairs_but_aligns_like_the_pairing_one():
 
 def test_a_controller_is_named_by_module_and_class_or_a_short_name_and_bad_names_are_refused():
     assert controller_class("pairing") is PairingController
-    assert controller_class("agents.flocking:FlockingController") is FlockingController
+    assert controller_class("swarmsplit.agents.flocking:FlockingController") is FlockingController
     assert controller_factory("flocking", "paper")(4).robot_id == 4
-    for spec, why in (("nope", "expected module:Class"), ("no_such_module:X", "cannot import"),
-                      ("agents.controller:Nope", "has no Nope"), ("agents.config:Weights", "lacks")):  # fmt: skip
+    for spec, why in (
+        ("nope", "expected module:Class"),
+        ("no_such_module:X", "cannot import"),
+        ("swarmsplit.agents.controller:Nope", "has no Nope"),
+        ("swarmsplit.agents.config:Weights", "lacks"),
+    ):
         with pytest.raises(ConfigError, match=why):
             controller_class(spec)
 
@@ -239,7 +252,7 @@ def test_the_check_is_the_protocol_member_by_member(monkeypatch):
     import dataclasses
     import types
 
-    from agents.interface import MEMBERS, SwarmController
+    from swarmsplit.agents.interface import MEMBERS, SwarmController
 
     assert set(MEMBERS) == {"Config", "__init__", "reset", "step", "view"}
     assert all(hasattr(SwarmController, m) or m in SwarmController.__annotations__ for m in MEMBERS)
@@ -249,17 +262,25 @@ def test_the_check_is_the_protocol_member_by_member(monkeypatch):
         name: str = "x"
 
     def make(**members):
-        body = {"Config": Cfg, "__init__": lambda self, robot_id, config: None, "reset": lambda self: None,
-                "step": lambda self, rx: None, "view": lambda self, tick: None} | members  # fmt: skip
+        body = {
+            "Config": Cfg,
+            "__init__": lambda self, robot_id, config: None,
+            "reset": lambda self: None,
+            "step": lambda self, rx: None,
+            "view": lambda self, tick: None,
+        } | members
         module = types.ModuleType("fake_controllers")
         module.C = type("C", (), {k: v for k, v in body.items() if v is not None})
         monkeypatch.setitem(sys.modules, "fake_controllers", module)
         return "fake_controllers:C"
 
     controller_class(make())  # meets it
-    for members, why in (({"view": None}, "lacks view"), ({"Config": dict}, "Config is not a dataclass"),
-                         ({"step": 3}, "C.step is not a method"),
-                         ({"__init__": lambda self: None}, r"C\(robot_id, config\) is not how")):  # fmt: skip
+    for members, why in (
+        ({"view": None}, "lacks view"),
+        ({"Config": dict}, "Config is not a dataclass"),
+        ({"step": 3}, "C.step is not a method"),
+        ({"__init__": lambda self: None}, r"C\(robot_id, config\) is not how"),
+    ):
         with pytest.raises(ConfigError, match=why):
             controller_class(make(**members))
 
@@ -290,8 +311,16 @@ def test_angles_stay_finite_for_a_neighbour_straight_behind():
 
 
 def _tracked_table(**kw):
-    return NeighbourTable(0, memory_ticks=kw.pop("memory", 5), intensity_source="relative", window_ticks=4,
-                          track_headings=True, k_w=5.0, w_max=6.28, **kw)  # fmt: skip
+    return NeighbourTable(
+        0,
+        memory_ticks=kw.pop("memory", 5),
+        intensity_source="relative",
+        window_ticks=4,
+        track_headings=True,
+        k_w=5.0,
+        w_max=6.28,
+        **kw,
+    )
 
 
 def test_a_bearing_measured_ticks_ago_is_turned_by_my_rotation_since():

@@ -14,8 +14,13 @@ def test_the_profiling_tools_run_and_report_what_they_measure():
     assert "function calls" in profile_world(80, 2)
     rows = [line.rsplit(None, 2)[:2] for line in agent_breakdown(10, 3, repeats=2).splitlines()[1:]]
     parts = {name.strip(): float(us) for name, us in rows}
-    assert set(parts) == {"decode_rx", "of which msgpack.unpackb", "of which bearing blocks", "Controller.step",
-                          "encode (Tx)"}  # fmt: skip
+    assert set(parts) == {
+        "decode_rx",
+        "of which msgpack.unpackb",
+        "of which bearing blocks",
+        "Controller.step",
+        "encode (Tx)",
+    }
     assert all(us > 0 for us in parts.values()) and parts["of which msgpack.unpackb"] < parts["decode_rx"]
 
 
@@ -48,10 +53,18 @@ def test_the_study_breakdown_splits_a_runs_tick_into_parts_that_add_up(batched):
     from dev.profile_world import study_breakdown
 
     text = study_breakdown(3, repeats=1, batched=batched)
-    rows = {line.split(" | ")[0].strip("| "): float(line.split(" | ")[1]) for line in text.splitlines()
-            if line.startswith("| ") and "ms a tick" not in line}  # fmt: skip
-    assert set(rows) == {"controller steps", "world: sensing", "world: step", "exchange, besides the steps",
-                         "loop, start and end"}  # fmt: skip
+    rows = {
+        line.split(" | ")[0].strip("| "): float(line.split(" | ")[1])
+        for line in text.splitlines()
+        if line.startswith("| ") and "ms a tick" not in line
+    }
+    assert set(rows) == {
+        "controller steps",
+        "world: sensing",
+        "world: step",
+        "exchange, besides the steps",
+        "loop, start and end",
+    }
     total = float(text.split(" s a run, ")[1].split(" ms")[0])
     assert sum(rows.values()) == pytest.approx(total, abs=0.003) and all(v >= 0 for v in rows.values())  # 3 decimals
 
@@ -64,12 +77,20 @@ def test_the_turn_gap_bins_runs_by_how_much_further_one_stimulated_robot_turns()
     assert turn_deg(-170.0, vectors[0]) == pytest.approx(145.0)  # the short way round
     runs = [
         {"flock_heading_at_t_on_deg": "0", "split": "True", "outcome": "split", "recruits_at_t_off": "5-5"},
-        {"flock_heading_at_t_on_deg": "62", "split": "False", "outcome": "a lone robot (9-1)",
-         "recruits_at_t_off": "1-9"},  # the robot at +45 turns 17 degrees, less, and is left alone
-        {"flock_heading_at_t_on_deg": "-100", "split": "False", "outcome": "a lone robot (9-1)",
-         "recruits_at_t_off": "1-9"},  # here the one at +45 turns further (145 against 55) and is the one alone
+        {
+            "flock_heading_at_t_on_deg": "62",
+            "split": "False",
+            "outcome": "a lone robot (9-1)",
+            "recruits_at_t_off": "1-9",
+        },  # the robot at +45 turns 17 degrees, less, and is left alone
+        {
+            "flock_heading_at_t_on_deg": "-100",
+            "split": "False",
+            "outcome": "a lone robot (9-1)",
+            "recruits_at_t_off": "1-9",
+        },  # here the one at +45 turns further (145 against 55) and is the one alone
         {"flock_heading_at_t_on_deg": "40", "split": "False", "outcome": "one flock", "recruits_at_t_off": "5-4"},
-    ]  # fmt: skip
+    ]
     counts, lone, less = tally(runs, vectors)
     assert counts[(0.0, 30.0)] == [1, 1, 0] and counts[(60.0, 89.9)] == [1, 0, 0]  # 40: turns 5 and 85
     assert counts[(89.9, 180.1)] == [2, 0, 2] and (lone, less) == (2, 1)

@@ -14,19 +14,26 @@ from pathlib import Path
 import pytest
 
 import swarmsplit
-from tools.cli import main
+from swarmsplit.tools.cli import main
 
 ROOT = Path(__file__).resolve().parents[2]
 PAGES = [*sorted((ROOT / "docs").glob("*.md")), ROOT / "README.md"]
-SOURCES = [p for p in ROOT.rglob("*") if p.suffix in (".py", ".toml", ".md") and p.is_file()
-           and not {".venv", "build", ".git", "studies"} & set(p.relative_to(ROOT).parts)
-           and p.name != "test_docs.py"]  # fmt: skip
+SOURCES = [
+    p
+    for p in ROOT.rglob("*")
+    if p.suffix in (".py", ".toml", ".md")
+    and p.is_file()
+    and not {".venv", "build", ".git", "studies"} & set(p.relative_to(ROOT).parts)
+    and p.name != "test_docs.py"
+]
 
 # (docs/robustness.md, "The real E-puck") or docs/method.md ("Options removed") or docs/api.md, 'Run'
-SECTION_REF = re.compile(r"docs/([\w-]+\.md)\)?[,:]?\s*\(?[\"']([^\"'\n]{3,80})[\"']")
+SECTION_REF = re.compile(r"docs/([\w-]+\.md)(?![\"'])\)?[,:]?\s*\(?[\"']([^\"'\n]{3,80})[\"']")
 # `world/rab.py`, `agents/presets/paper.toml`, `world/kinematics.py: integrate_unicycle`
-PATH_REF = re.compile(r"`((?:agents|world|tools|support|bus_schema|dev|docs|tests|requirements|swarmsplit|\.ci)"
-                      r"/[\w./-]*\w)(?::[^`]*)?`")  # fmt: skip
+PATH_REF = re.compile(
+    r"`((?:agents|world|tools|runtime|bus_schema|dev|docs|tests|requirements|swarmsplit|\.ci)"
+    r"/[\w./-]*\w)(?::[^`]*)?`"
+)
 
 
 def headings(page: Path) -> set[str]:
@@ -72,7 +79,7 @@ def commands() -> list[tuple[str, list[str]]]:
     return out
 
 
-CLI = [sys.executable, "-m", "tools.cli"]  # `swarmsplit`, whether or not the venv's bin is on PATH
+CLI = [sys.executable, "-m", "swarmsplit.tools.cli"]  # `swarmsplit`, whether or not the venv's bin is on PATH
 # commands that read what the command before them in the page wrote (a run, a sweep), or start a server
 READS_EARLIER = ("view", "table", "agent", "world")
 
@@ -89,10 +96,13 @@ def test_every_command_in_the_docs_is_accepted_at_this_code(where, argv, capsys,
 def test_every_table_of_committed_sweeps_in_the_docs_is_what_the_command_beside_it_prints():
     """A `swarmsplit table` of sweeps whose tables are committed (their runs are not) prints, on a fresh clone,
     the table the page shows beside it."""
-    from tools.studies.sweep import combined_table
+    from swarmsplit.tools.studies.sweep import combined_table
 
-    tables = [(w, a[1:]) for w, a in commands() if a[0] == "table" and all((ROOT / d / "aggregate.csv").exists()
-                                                                       for d in a[1:])]  # fmt: skip
+    tables = [
+        (w, a[1:])
+        for w, a in commands()
+        if a[0] == "table" and all((ROOT / d / "aggregate.csv").exists() for d in a[1:])
+    ]
     assert tables, "no `swarmsplit table` of committed sweeps in the docs"
     for where, dirs in tables:
         page = next(p for p in PAGES if p.name == where.split(":")[0]).read_text()
@@ -108,9 +118,27 @@ def test_the_results_command_of_the_docs_runs_for_real():
 
 def test_a_sweep_of_the_docs_runs_for_real_with_one_seed(tmp_path):
     """The first sweep of docs/results.md's ablations, cut to one seed and a short run."""
-    r = subprocess.run([*CLI, "sweep", "--out", str(tmp_path / "s"), "--set", "preset=calibrated,robust",
-                        "--scenario", "real_board", "--seeds", "1", "--fix", "run.duration_s=45", "--quiet"],
-                       capture_output=True, text=True, timeout=120, cwd=ROOT)  # fmt: skip
+    r = subprocess.run(
+        [
+            *CLI,
+            "sweep",
+            "--out",
+            str(tmp_path / "s"),
+            "--set",
+            "preset=calibrated,robust",
+            "--scenario",
+            "real_board",
+            "--seeds",
+            "1",
+            "--fix",
+            "run.duration_s=45",
+            "--quiet",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=ROOT,
+    )
     assert r.returncode == 0, r.stderr[-2000:]
     assert "| calibrated |" in r.stdout and "| robust |" in r.stdout
 

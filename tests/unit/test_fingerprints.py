@@ -31,16 +31,22 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tools.experiment.provenance import numerics
+from swarmsplit.tools.experiment.provenance import numerics
 
 FILE = Path(__file__).with_name("fingerprints.json")
 SHORT = {"run.duration_s": 25.0, "stimulus.t_on": 5.0, "stimulus.t_off": 15.0}  # the stimulus inside 25 s
 CHANNELS = {
     "clean": {},
     "lossy": {"channel.loss": 0.1, "channel.latency_ms": 64.0, "channel.jitter_ms": 40.0},
-    "bursty": {"channel.model": "gilbert_elliott", "channel.ge_p_gb": 0.1, "channel.ge_p_bg": 0.3,
-               "channel.rx_cap": 5, "channel.range_spread": 0.2, "rab.power_noise_sigma": 0.6},
-}  # fmt: skip
+    "bursty": {
+        "channel.model": "gilbert_elliott",
+        "channel.ge_p_gb": 0.1,
+        "channel.ge_p_bg": 0.3,
+        "channel.rx_cap": 5,
+        "channel.range_spread": 0.2,
+        "rab.power_noise_sigma": 0.6,
+    },
+}
 PRESETS = ("paper", "calibrated", "announced", "robust")
 CASES = {f"{preset}-{ch}": (preset, None, CHANNELS[ch]) for preset in PRESETS for ch in CHANNELS}
 CASES |= {f"{preset}-real_board": (preset, "real_board", {}) for preset in ("calibrated", "robust", "robust_epuck")}
@@ -57,11 +63,17 @@ def cpu_model() -> str:
 
 def fingerprint(preset: str, scenario: str | None, overrides: dict, out: Path) -> str:
     """sha256 of every array of the run's trajectory.npz (seed 0, in process, as `swarmsplit run` makes it)."""
-    from tools.experiment.launch import RunRequest, run
-    from world.scenario import load_scenario
+    from swarmsplit.tools.experiment.launch import RunRequest, run
+    from swarmsplit.world.scenario import load_scenario
 
-    req = RunRequest(scenario=load_scenario(scenario, {**SHORT, **overrides}), preset=preset, out=out, record=False,
-                     transport="inproc", progress=False)  # fmt: skip
+    req = RunRequest(
+        scenario=load_scenario(scenario, {**SHORT, **overrides}),
+        preset=preset,
+        out=out,
+        record=False,
+        transport="inproc",
+        progress=False,
+    )
     assert run(req).exit_code == 0
     traj = np.load(out / "trajectory.npz")
     h = hashlib.sha256()
@@ -85,8 +97,10 @@ def committed_set() -> dict:
     a failure with the command that writes them."""
     sets, mine = json.loads(FILE.read_text())["sets"], numerics()
     if mine not in sets:
-        why = (f"no fingerprints for this machine's numerics class {mine!r} (the file has: {'; '.join(sorted(sets))}): "
-               f"`{WRITE}` on a clean main writes them")  # fmt: skip
+        why = (
+            f"no fingerprints for this machine's numerics class {mine!r} (the file has: {'; '.join(sorted(sets))}): "
+            f"`{WRITE}` on a clean main writes them"
+        )
         if under_ci():
             pytest.fail(why)
         pytest.skip(why)
@@ -95,9 +109,12 @@ def committed_set() -> dict:
 
 # numpy's dispatch, the C library's ifunc choice and numba's code generation, each held to x86-64-v2
 LOWER_LEVELS = {
-    "x86_64_v2": {"NPY_DISABLE_CPU_FEATURES": "X86_V3 X86_V4 AVX512_ICL AVX512_SPR",
-                  "GLIBC_TUNABLES": "glibc.cpu.hwcaps=-AVX2,-FMA,-AVX,-AVX512F", "NUMBA_CPU_NAME": "x86-64-v2"},
-}  # fmt: skip
+    "x86_64_v2": {
+        "NPY_DISABLE_CPU_FEATURES": "X86_V3 X86_V4 AVX512_ICL AVX512_SPR",
+        "GLIBC_TUNABLES": "glibc.cpu.hwcaps=-AVX2,-FMA,-AVX,-AVX512F",
+        "NUMBA_CPU_NAME": "x86-64-v2",
+    },
+}
 LEVEL_CASES = ("announced-lossy", "calibrated-bursty", "paper-clean", "robust-real_board")
 
 
@@ -118,8 +135,14 @@ def test_the_fingerprints_hold_with_the_cpus_features_turned_down_to_x86_64_v2(l
         pytest.skip("the levels are x86-64's")
     committed = committed_set()
     env = os.environ | LOWER_LEVELS[level] | {"NUMBA_CACHE_DIR": str(tmp_path / "numba")}
-    r = subprocess.run([sys.executable, "-m", "tests.unit.test_fingerprints", "--print", *LEVEL_CASES], env=env,
-                       capture_output=True, text=True, timeout=240, cwd=Path(__file__).parents[2])  # fmt: skip
+    r = subprocess.run(
+        [sys.executable, "-m", "tests.unit.test_fingerprints", "--print", *LEVEL_CASES],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=240,
+        cwd=Path(__file__).parents[2],
+    )
     assert r.returncode == 0, r.stderr[-3000:]
     got = json.loads(r.stdout.splitlines()[-1])
     assert got["simd"] == "X86_V2" and got["numba"] == "x86-64-v2"  # the features were turned down
@@ -133,7 +156,7 @@ def test_the_file_names_the_classes_it_was_made_on():
 
 def _print(cases: list[str]) -> None:
     """The fingerprints of `cases` as one JSON line, with the SIMD level and numba target they were made at."""
-    from tools.experiment.provenance import cpu
+    from swarmsplit.tools.experiment.provenance import cpu
 
     with tempfile.TemporaryDirectory() as tmp:
         runs = {case: fingerprint(*CASES[case], Path(tmp) / case) for case in cases}

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from world.kinematics import (
+from swarmsplit.world.kinematics import (
     CONTACT_GAP_M,
     close_pairs,
     integrate_unicycle,
@@ -15,7 +15,7 @@ from world.kinematics import (
     touching,
     wheel_speeds_to_unicycle,
 )
-from world.scenario import load_scenario
+from swarmsplit.world.scenario import load_scenario
 
 EPUCK = load_scenario(None).platform  # the paper's robot (Table 1), as the default scenario has it
 
@@ -62,8 +62,7 @@ def test_resolved_bodies_never_overlap_and_the_touching_pairs_are_those_within_t
     out = resolve_contacts(xy, EPUCK.body_radius_m, iterations=200)
     d = np.linalg.norm(out[:, None] - out[None], axis=-1) + np.eye(40)
     assert d.min() >= 2 * EPUCK.body_radius_m - 1e-6
-    want = {(a, b) for a, b in zip(*np.nonzero(np.triu(d < 2 * EPUCK.body_radius_m + CONTACT_GAP_M, k=1)),
-                                   strict=True)}  # fmt: skip
+    want = {(a, b) for a, b in zip(*np.nonzero(np.triu(d < 2 * EPUCK.body_radius_m + CONTACT_GAP_M, k=1)), strict=True)}
     assert want and touching(out, EPUCK.body_radius_m) == want
     # separated pairs are left alone
     far = np.array([[0.0, 0.0], [1.0, 0.0]])

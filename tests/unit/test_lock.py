@@ -8,7 +8,7 @@ from pathlib import Path
 
 from packaging.requirements import Requirement
 
-from tools.experiment.provenance import environment, read_lock
+from swarmsplit.tools.experiment.provenance import environment, read_lock
 
 ROOT = Path(__file__).resolve().parents[2]
 LOCK = ROOT / "requirements" / "lock.txt"

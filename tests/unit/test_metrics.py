@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from world.metrics import evaluate_split, group_labels, groups_from_labels, polarization
+from swarmsplit.world.metrics import evaluate_split, group_labels, groups_from_labels, polarization
 
 DT = 0.064
 R = 0.4
@@ -22,8 +22,16 @@ def history(xy_per_tick, theta_per_tick, omega=None):
 
 
 def verdict(labels, pose, omega, *, stimulated=(0, 9), t_on=40.0, t_off=60.0):
-    return evaluate_split(labels=labels, pose=pose, omega=omega, dt=DT, t_on=t_on, t_off=t_off,
-                          stimulated=list(stimulated) if stimulated else None, directions=2)  # fmt: skip
+    return evaluate_split(
+        labels=labels,
+        pose=pose,
+        omega=omega,
+        dt=DT,
+        t_on=t_on,
+        t_off=t_off,
+        stimulated=list(stimulated) if stimulated else None,
+        directions=2,
+    )
 
 
 def test_two_far_groups_are_two_groups():
@@ -146,7 +154,7 @@ def test_a_run_shorter_than_t_on_has_no_stimulus_polarization():
 
 
 def test_group_labels_equal_a_union_find_reference_on_random_swarms():
-    from world.kinematics import close_pairs
+    from swarmsplit.world.kinematics import close_pairs
 
     rng = np.random.default_rng(0)
     for n in (30, 300, 1500):
@@ -167,7 +175,7 @@ def test_group_labels_equal_a_union_find_reference_on_random_swarms():
 
 
 def test_recruits_counts_the_robots_whose_partner_chains_end_at_each_stimulated_robot():
-    from world.metrics import recruitment, recruits
+    from swarmsplit.world.metrics import recruitment, recruits
 
     partners = np.array([-1, 0, 1, 0, -1, 4, 4, 5, 9, 8])  # 8 and 9 follow each other: a cycle, no root
     assert recruits(partners, [0, 4]) == [4, 4]
@@ -177,8 +185,12 @@ def test_recruits_counts_the_robots_whose_partner_chains_end_at_each_stimulated_
     history = np.full((200, 10), -1)
     history[int(round(2.0 / 0.064)) :] = partners  # the forest forms 2 s into the run
     out = recruitment(history, 0.064, t_on=1.5, t_off=12.0, stimulated=[0, 4])
-    assert out == {"recruits_before_t_on": [1, 1], "recruits_after_t_on": [4, 4], "recruits_at_t_off": [4, 4],
-                   "paired_before_t_on": 0}  # fmt: skip
+    assert out == {
+        "recruits_before_t_on": [1, 1],
+        "recruits_after_t_on": [4, 4],
+        "recruits_at_t_off": [4, 4],
+        "paired_before_t_on": 0,
+    }
     formed = recruitment(history, 0.064, t_on=3.0, t_off=12.0, stimulated=[0, 4])
     assert formed["recruits_before_t_on"] == [4, 4] and formed["paired_before_t_on"] == 8
     early = recruitment(history, 0.064, t_on=0.0, t_off=12.0, stimulated=[0, 4])
@@ -187,7 +199,7 @@ def test_recruits_counts_the_robots_whose_partner_chains_end_at_each_stimulated_
 
 
 def test_geometry_at_t_on_gives_the_flock_heading_and_the_stimulated_robots_distance():
-    from world.metrics import geometry_at
+    from swarmsplit.world.metrics import geometry_at
 
     pose = np.zeros((10, 3, 3))
     pose[5, :, 2] = np.radians([170.0, -170.0, 180.0])  # headings around 180 degrees: the mean wraps
@@ -199,13 +211,14 @@ def test_geometry_at_t_on_gives_the_flock_heading_and_the_stimulated_robots_dist
 
 
 def test_a_run_that_did_not_split_is_named_by_the_first_criterion_it_fails():
-    from world.metrics import OUTCOMES, outcome
+    from swarmsplit.world.metrics import OUTCOMES, outcome
 
     ok = {key: True for key, _ in OUTCOMES}
     assert outcome(ok, 2) == "split"
     assert outcome(ok | {"one_group_per_direction": False, "one_stimulated_robot_per_group": False}, 1) == "one flock"
     assert outcome(ok | {"aligned_single_group_at_t_on": False, "one_group_per_direction": False}, 1) == (
-        "not aligned at t_on")  # fmt: skip
+        "not aligned at t_on"
+    )
     assert outcome(ok | {"groups_of_at_least_two": False, "omega_settled": False}, 2) == "a lone robot (9-1)"
     assert outcome(ok | {"omega_settled": False}, 2) == "not settled"
     assert outcome(ok | {"groups_head_apart": False}, 2) == "groups heading together"

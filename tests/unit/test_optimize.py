@@ -4,9 +4,17 @@ from __future__ import annotations
 
 import pytest
 
-from agents.config import load_preset
-from support.typed_toml import ConfigError
-from tools.studies.optimize import Condition, Param, best_preset, params_from_toml, parse_condition, parse_param, score
+from swarmsplit.agents.config import load_preset
+from swarmsplit.runtime.typed_toml import ConfigError
+from swarmsplit.tools.studies.optimize import (
+    Condition,
+    Param,
+    best_preset,
+    params_from_toml,
+    parse_condition,
+    parse_param,
+    score,
+)
 
 
 def test_search_fields_are_read_from_the_command_line():
@@ -15,15 +23,24 @@ def test_search_fields_are_read_from_the_command_line():
     assert parse_param("k=int:2:8").ends() == (2, 8)
     assert parse_param("k=bool").ends() == (False, True)
     assert parse_param("controller.pairing.score=choice:intensity,intensity_over_range").choices == (
-        "intensity", "intensity_over_range")  # fmt: skip
+        "intensity",
+        "intensity_over_range",
+    )
 
 
 @pytest.mark.parametrize(
     "text, message",
-    [("k", "expected KEY="), ("k=float:1", "expected float:LO:HI"), ("k=float:a:b", "must be numbers"),
-     ("k=float:3:1", "low must be below high"), ("k=float:0:1:log", "log range needs low > 0"),
-     ("k=choice:a", "at least two"), ("k=normal:0:1", "is not one of"), ("k=float:1:nan", "finite")],
-)  # fmt: skip
+    [
+        ("k", "expected KEY="),
+        ("k=float:1", "expected float:LO:HI"),
+        ("k=float:a:b", "must be numbers"),
+        ("k=float:3:1", "low must be below high"),
+        ("k=float:0:1:log", "log range needs low > 0"),
+        ("k=choice:a", "at least two"),
+        ("k=normal:0:1", "is not one of"),
+        ("k=float:1:nan", "finite"),
+    ],
+)
 def test_a_bad_search_field_is_refused_naming_it(text, message):
     with pytest.raises(ConfigError, match=message):
         parse_param(text)
@@ -31,8 +48,10 @@ def test_a_bad_search_field_is_refused_naming_it(text, message):
 
 def test_search_fields_are_read_from_a_toml_file(tmp_path):
     f = tmp_path / "space.toml"
-    f.write_text('[params]\n"controller.weights.alpha" = {kind = "float", low = 1, high = 12, log = true}\n'
-                 '"controller.perception.track_headings" = {kind = "bool"}\n')  # fmt: skip
+    f.write_text(
+        '[params]\n"controller.weights.alpha" = {kind = "float", low = 1, high = 12, log = true}\n'
+        '"controller.perception.track_headings" = {kind = "bool"}\n'
+    )
     assert [p.key for p in params_from_toml(str(f))] == [
         "controller.weights.alpha",
         "controller.perception.track_headings",
@@ -46,7 +65,7 @@ def test_search_fields_are_read_from_a_toml_file(tmp_path):
 
 
 def test_the_score_is_the_wilson_lower_bound_and_a_missing_run_counts_as_no_split():
-    from world.summary import RunSummary
+    from swarmsplit.world.summary import RunSummary
 
     ten = [RunSummary(split=True)] * 10
     assert score(ten, 10)[0] == pytest.approx(0.722, abs=1e-3) and score(ten, 10)[1] == 10
@@ -54,8 +73,10 @@ def test_the_score_is_the_wilson_lower_bound_and_a_missing_run_counts_as_no_spli
 
 
 def test_the_best_preset_file_loads_as_the_base_with_the_best_values(tmp_path):
-    text = best_preset("announced", {"controller.weights.alpha": 6.5, "controller.perception.track_headings": True,
-                                     "channel.loss": 0.2})  # fmt: skip
+    text = best_preset(
+        "announced",
+        {"controller.weights.alpha": 6.5, "controller.perception.track_headings": True, "channel.loss": 0.2},
+    )
     assert "searched scenario field, not a preset field: channel.loss = 0.2" in text
     path = tmp_path / "best.toml"
     path.write_text(text)
@@ -70,19 +91,22 @@ def test_the_best_preset_file_loads_as_the_base_with_the_best_values(tmp_path):
 def test_a_condition_names_its_scenario_and_fields():
     assert parse_condition("board:scenario=real_board") == Condition("board", "real_board", {})
     assert parse_condition("lossy:channel.loss=0.3, channel.latency_ms=64") == Condition(
-        "lossy", None, {"channel.loss": 0.3, "channel.latency_ms": 64})  # fmt: skip
+        "lossy", None, {"channel.loss": 0.3, "channel.latency_ms": 64}
+    )
     assert parse_condition("clean:") == Condition("clean", None, {})
 
 
-@pytest.mark.parametrize("text, message", [("nocolon", "expected NAME:"), (":channel.loss=1", "expected NAME:"),
-                                           ("x:channel.loss", "is not KEY=VALUE")])  # fmt: skip
+@pytest.mark.parametrize(
+    "text, message",
+    [("nocolon", "expected NAME:"), (":channel.loss=1", "expected NAME:"), ("x:channel.loss", "is not KEY=VALUE")],
+)
 def test_a_bad_condition_is_refused_naming_it(text, message):
     with pytest.raises(ConfigError, match=message):
         parse_condition(text)
 
 
 def test_a_trial_is_pruned_only_when_even_its_99_percent_upper_bound_is_below_the_best_score():
-    from tools.studies.optimize import cannot_beat
+    from swarmsplit.tools.studies.optimize import cannot_beat
 
     assert cannot_beat(15, 30, 0.80)  # half its runs split: it will not reach a lower bound of 0.8
     assert not cannot_beat(25, 30, 0.80)  # 83 %: it still can
@@ -94,7 +118,7 @@ def test_a_trial_is_pruned_only_when_even_its_99_percent_upper_bound_is_below_th
 def StudyRequest_stages(stages, seeds):
     from pathlib import Path
 
-    from tools.studies.optimize import StudyRequest
+    from swarmsplit.tools.studies.optimize import StudyRequest
 
     return StudyRequest(out=Path("."), params=[], seeds=seeds, stages=stages).seed_stages()
 
@@ -102,26 +126,42 @@ def StudyRequest_stages(stages, seeds):
 def test_a_study_is_restored_from_its_trials_table_with_the_same_numbers_values_and_states(tmp_path):
     import optuna
 
-    from tools.studies.optimize import StudyRequest, restore_trials, write_trials
+    from swarmsplit.tools.studies.optimize import StudyRequest, restore_trials, write_trials
 
-    params = [parse_param("controller.weights.alpha=float:1:12"), parse_param("controller.pairing.term=choice:a,b"),
-              parse_param("controller.perception.track_headings=bool")]  # fmt: skip
+    params = [
+        parse_param("controller.weights.alpha=float:1:12"),
+        parse_param("controller.pairing.term=choice:a,b"),
+        parse_param("controller.perception.track_headings=bool"),
+    ]
     req = StudyRequest(out=tmp_path, params=params, conditions=[Condition("t30"), Condition("t50")])
     made = optuna.create_study(direction="maximize")
-    trials = [(2.5, "a", True, "complete"), (4.0, "b", True, "fail"), (7.0, "b", False, "pruned"),
-              (11.0, "a", False, "complete")]  # fmt: skip
+    trials = [
+        (2.5, "a", True, "complete"),
+        (4.0, "b", True, "fail"),
+        (7.0, "b", False, "pruned"),
+        (11.0, "a", False, "complete"),
+    ]
     for n, (alpha, term, track, state) in enumerate(trials):
         complete = state == "complete"
-        made.add_trial(optuna.trial.create_trial(
-            params={"controller.weights.alpha": alpha, "controller.pairing.term": term,
-                    "controller.perception.track_headings": track},
-            distributions={p.key: p.distribution() for p in params},
-            state=getattr(optuna.trial.TrialState, state.upper()),
-            value=0.5 + n / 7 if complete else None,  # not a short decimal: the table keeps every bit
-            intermediate_values={} if complete else {20: 0.25},
-            user_attrs={"splits": 10 + n, "runs": 200 if complete else 20, "mean_abs_omega_final": 0.05,
-                        "splits_by_condition": {"t30": 5, "t50": 5 + n}},
-        ))  # fmt: skip
+        made.add_trial(
+            optuna.trial.create_trial(
+                params={
+                    "controller.weights.alpha": alpha,
+                    "controller.pairing.term": term,
+                    "controller.perception.track_headings": track,
+                },
+                distributions={p.key: p.distribution() for p in params},
+                state=getattr(optuna.trial.TrialState, state.upper()),
+                value=0.5 + n / 7 if complete else None,  # not a short decimal: the table keeps every bit
+                intermediate_values={} if complete else {20: 0.25},
+                user_attrs={
+                    "splits": 10 + n,
+                    "runs": 200 if complete else 20,
+                    "mean_abs_omega_final": 0.05,
+                    "splits_by_condition": {"t30": 5, "t50": 5 + n},
+                },
+            )
+        )
     write_trials(req, made)
     again = optuna.create_study(direction="maximize")
     restore_trials(again, req)
@@ -136,10 +176,11 @@ def test_a_study_is_restored_from_its_trials_table_with_the_same_numbers_values_
 def test_a_study_resumed_with_other_stages_records_from_which_trial_each_applied(tmp_path):
     import json
 
-    from tools.studies.optimize import StudyRequest, _stages_text, _what_is_searched, with_stage_history
+    from swarmsplit.tools.studies.optimize import StudyRequest, _stages_text, _what_is_searched, with_stage_history
 
-    req = StudyRequest(out=tmp_path, params=[parse_param("controller.weights.alpha=float:1:12")], seeds=100,
-                       stages=[10, 30])  # fmt: skip
+    req = StudyRequest(
+        out=tmp_path, params=[parse_param("controller.weights.alpha=float:1:12")], seeds=100, stages=[10, 30]
+    )
     first = with_stage_history(req.setup(), None, 0)
     assert first["stage_history"] == [{"from_trial": 0, "stages": [10, 30]}]
     assert with_stage_history(req.setup(), first, 12) == first  # the same stages again: nothing to record

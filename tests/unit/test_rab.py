@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from world.draws import Draws
-from world.rab import RabModel, measure
-from world.scenario import load_scenario
+from swarmsplit.world.draws import Draws
+from swarmsplit.world.rab import RabModel, measure
+from swarmsplit.world.scenario import load_scenario
 
 EPUCK = load_scenario(None).platform  # the paper's robot (Table 1), as the default scenario has it
 

@@ -8,14 +8,14 @@ import math
 import numpy as np
 import pytest
 
-from bus_schema.messages import Payload, Tx
-from support.typed_toml import ConfigError
-from world.channel import Channel
-from world.draws import Draws
-from world.payload import A_BITS, BEARING_BITS, PayloadBudget, quantise_angle, quantise_c
-from world.real_board import CALIBRATION_A, CALIBRATION_B, load_range_table, occluded
-from world.scenario import load_scenario
-from world.sim import World
+from swarmsplit.bus_schema.messages import Payload, Tx
+from swarmsplit.runtime.typed_toml import ConfigError
+from swarmsplit.world.channel import Channel
+from swarmsplit.world.draws import Draws
+from swarmsplit.world.payload import A_BITS, BEARING_BITS, PayloadBudget, quantise_angle, quantise_c
+from swarmsplit.world.real_board import CALIBRATION_A, CALIBRATION_B, load_range_table, occluded
+from swarmsplit.world.scenario import load_scenario
+from swarmsplit.world.sim import World
 
 TABLE = load_range_table("", offset_m=0.07)
 
@@ -118,8 +118,13 @@ def test_a_packet_arriving_with_m_others_survives_with_one_minus_q_to_the_m():
 
 
 def test_a_late_packet_is_measured_on_arrival_with_measure_at_delivery_only():
-    kw = {"run.robots": 2, "init.square_m": 0.2, "channel.latency_ms": 128.0, "rab.bearing_noise_deg": 0.0,
-          "rab.power_noise_sigma": 0.0}  # fmt: skip
+    kw = {
+        "run.robots": 2,
+        "init.square_m": 0.2,
+        "channel.latency_ms": 128.0,
+        "rab.bearing_noise_deg": 0.0,
+        "rab.power_noise_sigma": 0.0,
+    }
     ranges = {}
     for mode in ("send", "delivery"):
         world = World(load_scenario(None, kw | {"channel.measure_at": mode}))

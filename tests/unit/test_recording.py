@@ -9,24 +9,26 @@ from pathlib import Path
 
 import pytest
 
-from tools.experiment.launch import RunRequest, run
-from tools.review.viewer import rerun_command
-from world.scenario import load_scenario
+from swarmsplit.tools.experiment.launch import RunRequest, run
+from swarmsplit.tools.review.viewer import rerun_command
+from swarmsplit.world.scenario import load_scenario
 
 
 def _record(tmp: Path, name: str, robot_view: str = "off", **scenario) -> Path:
     out = tmp / name
     scenario = load_scenario(None, {"stimulus.t_on": 2.0, "stimulus.t_off": 4.0, **scenario})
-    req = RunRequest(scenario=scenario, preset="announced", out=out, transport="inproc", progress=False,
-                     robot_view=robot_view)  # fmt: skip
+    req = RunRequest(
+        scenario=scenario, preset="announced", out=out, transport="inproc", progress=False, robot_view=robot_view
+    )
     assert run(req).exit_code == 0
     return out
 
 
 def _entities(rrd: Path) -> set[str]:
     """The entity paths of a recording's data store (from `rerun rrd print -v`; blueprint chunks left out)."""
-    text = subprocess.run([*rerun_command(), "rrd", "print", "-v", str(rrd)], capture_output=True, text=True,
-                          timeout=120).stdout  # fmt: skip
+    text = subprocess.run(
+        [*rerun_command(), "rrd", "print", "-v", str(rrd)], capture_output=True, text=True, timeout=120
+    ).stdout
     names, store, lines = set(), "", text.splitlines()
     for i, line in enumerate(lines):
         if "store_id: StoreId(" in line and i + 1 < len(lines):
@@ -51,14 +53,19 @@ def test_the_robots_view_records_each_robots_neighbours_leader_terms_c_and_leade
     out = _record(tmp_path, "view", robot_view="auto", **{"run.robots": 4, "run.duration_s": 4.0})
     names = _entities(out / "run.rrd")
     for rid in range(4):
-        assert {f"/view/world/{rid}/heard", f"/view/world/{rid}/leader", f"/view/world/{rid}/terms",
-                f"/view/c/{rid}", f"/view/leader/{rid}"} <= names  # fmt: skip
+        assert {
+            f"/view/world/{rid}/heard",
+            f"/view/world/{rid}/leader",
+            f"/view/world/{rid}/terms",
+            f"/view/c/{rid}",
+            f"/view/leader/{rid}",
+        } <= names
     off = _record(tmp_path, "off", robot_view="off", **{"run.robots": 4, "run.duration_s": 4.0})
     assert not any(n.startswith("/view") for n in _entities(off / "run.rrd"))
 
 
 def test_a_large_swarm_is_recorded_at_a_level_of_detail_a_viewer_can_draw(tmp_path):
-    from world.recording import ROBOTS_PER_FRAME, SERIES_ROBOTS_MAX, level_of_detail
+    from swarmsplit.world.recording import ROBOTS_PER_FRAME, SERIES_ROBOTS_MAX, level_of_detail
 
     assert level_of_detail(10)[0] == 1 and level_of_detail(ROBOTS_PER_FRAME)[0] == 1
     every, lines = level_of_detail(1000)
@@ -72,7 +79,7 @@ def test_a_large_swarm_is_recorded_at_a_level_of_detail_a_viewer_can_draw(tmp_pa
 
 
 def test_several_runs_replay_side_by_side_in_one_recording(tmp_path):
-    from tools.review.compare import compare_recording
+    from swarmsplit.tools.review.compare import compare_recording
 
     a = _record(tmp_path, "clean", **{"run.robots": 4, "run.duration_s": 3.0})
     b = _record(tmp_path, "lossy", **{"run.robots": 4, "run.duration_s": 3.0, "channel.loss": 0.5})
@@ -85,8 +92,8 @@ def test_several_runs_replay_side_by_side_in_one_recording(tmp_path):
 
 
 def test_a_missing_run_is_a_clear_error():
-    from support.typed_toml import ConfigError
-    from tools.review.compare import ReplayedWorld
+    from swarmsplit.runtime.typed_toml import ConfigError
+    from swarmsplit.tools.review.compare import ReplayedWorld
 
     with pytest.raises(ConfigError, match="not a run directory"):
         ReplayedWorld(Path("/nonexistent"))

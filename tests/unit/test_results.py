@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from support.typed_toml import ConfigError
-from tools.studies import results as res
+from swarmsplit.runtime.typed_toml import ConfigError
+from swarmsplit.tools.studies import results as res
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -43,18 +43,29 @@ def _aggregate(path: Path, rows: list[dict]) -> None:
 
 
 def _row(preset: str, scenario: str, splits: int, runs: int = 10) -> dict:
-    from tools.studies.sweep import wilson
+    from swarmsplit.tools.studies.sweep import wilson
 
     lo, hi = wilson(splits, runs)
-    return {"preset": preset, "scenario": scenario, "runs": runs, "splits": splits, "ci95_low": lo, "ci95_high": hi,
-            "failures": f"{runs - splits} a lone robot (9-1)" if splits < runs else "-"}  # fmt: skip
+    return {
+        "preset": preset,
+        "scenario": scenario,
+        "runs": runs,
+        "splits": splits,
+        "ci95_low": lo,
+        "ci95_high": hi,
+        "failures": f"{runs - splits} a lone robot (9-1)" if splits < runs else "-",
+    }
 
 
 def test_table_and_rates_from_aggregates(tmp_path: Path) -> None:
     (tmp_path / "plan.toml").write_text(PLAN)
     plan = res.load_plan(tmp_path / "plan.toml")
-    rows = [_row("paper", "paper", 0), _row("robust", "paper", 10), _row("paper", "real_board", 1),
-            _row("robust", "real_board", 9)]  # fmt: skip
+    rows = [
+        _row("paper", "paper", 0),
+        _row("robust", "paper", 10),
+        _row("paper", "real_board", 1),
+        _row("robust", "real_board", 9),
+    ]
     _aggregate(tmp_path / "p40", rows)
     table = res.table(plan, tmp_path).splitlines()
     assert table[0] == "| preset | controller | `paper`, t_on 40 s | `real_board`, t_on 40 s |"
@@ -64,8 +75,13 @@ def test_table_and_rates_from_aggregates(tmp_path: Path) -> None:
     assert table[4] == "| `robust` | flocking | not run |  |"
     rates = res.rates(plan, tmp_path, "abc1234")["rates"]
     assert rates["real_board"]["default"]["robust"] == {
-        "splits": 9, "runs": 10, "wilson95": pytest.approx([0.596, 0.982], abs=1e-3),
-        "failures": "1 a lone robot (9-1)", "seeds": [500, 509], "commit": "abc1234"}  # fmt: skip
+        "splits": 9,
+        "runs": 10,
+        "wilson95": pytest.approx([0.596, 0.982], abs=1e-3),
+        "failures": "1 a lone robot (9-1)",
+        "seeds": [500, 509],
+        "commit": "abc1234",
+    }
     assert "flocking" not in json.dumps(rates)  # a run quotes its own controller's rate: the paper's
 
 
@@ -101,28 +117,51 @@ def test_the_committed_results_are_the_committed_studies() -> None:
 
 def _run_row(preset: str, split: bool, **checks: bool) -> dict:
     """A results.csv row that passes the instant criterion, with the window's checks as given."""
-    window = {k: checks.get(k, True) for k in ("check_groups_polarized", "check_groups_head_apart",
-                                                 "check_groups_moving_apart", "check_omega_settled",
-                                                 "check_split_during_stimulus")}  # fmt: skip
-    return {"preset": preset, "scenario": "paper", "split": split, **dict.fromkeys(res.INSTANT, True), **window,
-            "min_group_polarization": 0.95, "final_heading_separation_deg": 40.0, "mean_abs_omega_final": 0.05,
-            "polarization_at_stimulus": 0.99, "final_group_sizes": "6-4", "split_time_s": 50.0 if split else "",
-            "min_group_polarization_window": 0.93, "max_robot_abs_omega_final": 0.08}  # fmt: skip
+    window = {
+        k: checks.get(k, True)
+        for k in (
+            "check_groups_polarized",
+            "check_groups_head_apart",
+            "check_groups_moving_apart",
+            "check_omega_settled",
+            "check_split_during_stimulus",
+        )
+    }
+    return {
+        "preset": preset,
+        "scenario": "paper",
+        "split": split,
+        **dict.fromkeys(res.INSTANT, True),
+        **window,
+        "min_group_polarization": 0.95,
+        "final_heading_separation_deg": 40.0,
+        "mean_abs_omega_final": 0.05,
+        "polarization_at_stimulus": 0.99,
+        "final_group_sizes": "6-4",
+        "split_time_s": 50.0 if split else "",
+        "min_group_polarization_window": 0.93,
+        "max_robot_abs_omega_final": 0.08,
+    }
 
 
 def test_the_runs_the_criterion_over_time_turns_are_counted_change_by_change(tmp_path: Path) -> None:
     (tmp_path / "plan.toml").write_text(PLAN)
     plan = res.load_plan(tmp_path / "plan.toml")
-    rows = [_run_row("robust", True), _run_row("robust", False, check_groups_polarized=False),
-            _run_row("robust", False, check_omega_settled=False, check_split_during_stimulus=False),
-            {**_run_row("robust", False), "final_heading_separation_deg": 10.0}]  # fmt: skip
+    rows = [
+        _run_row("robust", True),
+        _run_row("robust", False, check_groups_polarized=False),
+        _run_row("robust", False, check_omega_settled=False, check_split_during_stimulus=False),
+        {**_run_row("robust", False), "final_heading_separation_deg": 10.0},
+    ]
     (tmp_path / "p40").mkdir()
     with (tmp_path / "p40" / "results.csv").open("w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    table = {ln.split(" | ")[0].lstrip("| "): ln.split(" | ")[1].rstrip(" |") for ln in
-             res.criterion_changes(plan, tmp_path).splitlines()[2:]}  # fmt: skip
+    table = {
+        ln.split(" | ")[0].lstrip("| "): ln.split(" | ")[1].rstrip(" |")
+        for ln in res.criterion_changes(plan, tmp_path).splitlines()[2:]
+    }
     assert table["runs"] == "4" and table["split by the last instant"] == "3"  # the last failed the instant check too
     assert table["of those, failing: every group polarized at every second of the last 20 s"] == "1"
     assert table["of those, failing: every robot settled, not the swarm's mean"] == "1"
@@ -135,8 +174,8 @@ def test_the_runs_the_criterion_over_time_turns_are_counted_change_by_change(tmp
 def test_the_searched_preset_is_the_trial_the_results_say_it_is() -> None:
     """Each searched preset holds, field by field, the values of its search's trial the plan names (each
     search's table in docs/results.md is its committed trials.csv's: the test of the pages' blocks)."""
-    from agents.config import load_preset
-    from support.typed_toml import to_dict
+    from swarmsplit.agents.config import load_preset
+    from swarmsplit.runtime.typed_toml import to_dict
 
     plan = res.load_plan(ROOT / "studies/results/plan.toml")
     assert plan.searches
@@ -149,8 +188,10 @@ def test_the_searched_preset_is_the_trial_the_results_say_it_is() -> None:
                 assert preset[table][field] == value, (search.preset, key)
 
 
-@pytest.mark.parametrize("plan, page", [("studies/results/plan.toml", "docs/results.md"),
-                                        ("studies/robustness/plan.toml", "docs/robustness.md")])  # fmt: skip
+@pytest.mark.parametrize(
+    "plan, page",
+    [("studies/results/plan.toml", "docs/results.md"), ("studies/robustness/plan.toml", "docs/robustness.md")],
+)
 def test_the_pages_generated_tables_are_the_committed_studies(plan: str, page: str) -> None:
     """Every generated block of the page is the table the committed studies and searches give today (a study
     rerun without `swarmsplit results --docs`, or a table edited by hand, fails here), and docs/results.md has a
@@ -211,8 +252,10 @@ def test_an_ablation_joins_the_results_by_its_table(tmp_path: Path) -> None:
 def test_a_search_table_counts_trials_and_names_the_chosen_one(tmp_path: Path) -> None:
     (tmp_path / "s").mkdir()
     head = "trial,state,controller.pairing.c_star,splits,runs,splits:a,splits:b,score,mean_abs_omega_final\n"
-    (tmp_path / "s/trials.csv").write_text(head + "0,complete,1.0,10,20,4,6,0.3,0.1\n1,pruned,2.0,0,4,0,0,,\n"
-                                           "2,complete,0.5,14,20,7,7,0.45,0.1\n3,pruned,3.0,1,4,1,0,,\n")  # fmt: skip
+    (tmp_path / "s/trials.csv").write_text(
+        head + "0,complete,1.0,10,20,4,6,0.3,0.1\n1,pruned,2.0,0,4,0,0,,\n"
+        "2,complete,0.5,14,20,7,7,0.45,0.1\n3,pruned,3.0,1,4,1,0,,\n"
+    )
     search_toml = '\n[[search]]\ndir = "s"\ntrials = 10\npreset = "calibrated"\ntrial = {}\n'
     (tmp_path / "plan.toml").write_text(PLAN + search_toml.format(0))
     search = res.load_plan(tmp_path / "plan.toml").searches[0]

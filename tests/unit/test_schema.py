@@ -10,8 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from bus_schema.keys import Keys
-from bus_schema.messages import (
+from swarmsplit.bus_schema.keys import Keys
+from swarmsplit.bus_schema.messages import (
     MAX_PACKETS,
     SCHEMA_VERSION,
     Control,
@@ -25,7 +25,7 @@ from bus_schema.messages import (
     decode_tx,
     encode,
 )
-from bus_schema.platform import Platform
+from swarmsplit.bus_schema.platform import Platform
 
 PAYLOAD = Payload(c=1.5, w=-0.7, a=(0.6, 0.8), bearings=((2, 0.3), (7, -2.9)), partner=7)
 RX = Rx(
@@ -177,19 +177,42 @@ def test_keys_name_one_robot_and_parse_back():
 
 
 def test_rx_bytes_are_msgpack_of_the_rx_map_and_every_encoder_writes_the_same_bytes():
-    from bus_schema.messages import encode_all
+    from swarmsplit.bus_schema.messages import encode_all
 
     def canonical(rx: Rx) -> bytes:
         packets = [
-            [p.sender, p.range_m, p.bearing, p.tick, p.age,
-             {"c": p.payload.c, "w": p.payload.w, "a": list(p.payload.a),
-              "b": b"".join(struct.pack("<Id", i, b) for i, b in p.payload.bearings), "l": p.payload.partner}]
+            [
+                p.sender,
+                p.range_m,
+                p.bearing,
+                p.tick,
+                p.age,
+                {
+                    "c": p.payload.c,
+                    "w": p.payload.w,
+                    "a": list(p.payload.a),
+                    "b": b"".join(struct.pack("<Id", i, b) for i, b in p.payload.bearings),
+                    "l": p.payload.partner,
+                },
+            ]
             for p in rx.packets
-        ]  # fmt: skip
+        ]
         stim = None if rx.stimulus is None else list(rx.stimulus)
-        return pack({"v": SCHEMA_VERSION, "k": "rx", "id": rx.robot_id, "tick": rx.tick, "t": rx.t, "dt": rx.dt,
-                     "pf": list(rx.platform), "odo": list(rx.odometry), "pk": packets, "stim": stim,
-                     "vw": rx.view})  # fmt: skip
+        return pack(
+            {
+                "v": SCHEMA_VERSION,
+                "k": "rx",
+                "id": rx.robot_id,
+                "tick": rx.tick,
+                "t": rx.t,
+                "dt": rx.dt,
+                "pf": list(rx.platform),
+                "odo": list(rx.odometry),
+                "pk": packets,
+                "stim": stim,
+                "vw": rx.view,
+            }
+        )
 
     def read(b: bytes) -> object:
         return msgpack.unpackb(b, raw=False)
@@ -206,12 +229,23 @@ def test_rx_bytes_are_msgpack_of_the_rx_map_and_every_encoder_writes_the_same_by
 
 @pytest.mark.parametrize("channel", [{}, {"channel.latency_ms": 100.0, "channel.jitter_ms": 80.0, "channel.loss": 0.2}])
 def test_the_worlds_array_encoder_writes_the_bytes_of_its_messages(channel):
-    from bus_schema.messages import encode_all
-    from world.scenario import load_scenario
-    from world.sim import World
+    from swarmsplit.bus_schema.messages import encode_all
+    from swarmsplit.world.scenario import load_scenario
+    from swarmsplit.world.sim import World
 
-    world = World(load_scenario(None, {"run.robots": 12, "run.duration_s": 3.0, "lockstep.watchdog_ticks": 100,
-                                       "stimulus.t_on": 1.0, "stimulus.t_off": 2.0, **channel}))  # fmt: skip
+    world = World(
+        load_scenario(
+            None,
+            {
+                "run.robots": 12,
+                "run.duration_s": 3.0,
+                "lockstep.watchdog_ticks": 100,
+                "stimulus.t_on": 1.0,
+                "stimulus.t_off": 2.0,
+                **channel,
+            },
+        )
+    )
     several_ticks = 0
     while not world.done:
         batch = world.sense_batch()
@@ -220,8 +254,16 @@ def test_the_worlds_array_encoder_writes_the_bytes_of_its_messages(channel):
         assert batch.encode() == encode_all(rx)
         assert all(decode_rx(b) == rx[rid] for rid, b in batch.encode().items())
         # every robot broadcasts something new each tick, so each packet must carry its own tick's payload
-        replies = {r: Tx(robot_id=r, tick=world.tick, wheel_left_rpm=10.0, wheel_right_rpm=12.0,
-                         payload=Payload(c=world.tick + r / 100)) for r in range(world.n)}  # fmt: skip
+        replies = {
+            r: Tx(
+                robot_id=r,
+                tick=world.tick,
+                wheel_left_rpm=10.0,
+                wheel_right_rpm=12.0,
+                payload=Payload(c=world.tick + r / 100),
+            )
+            for r in range(world.n)
+        }
         for m in rx.values():
             assert all(p.payload.c == (p.tick - 1 + p.sender / 100 if p.tick else 0.0) for p in m.packets)
         world.step(replies)
@@ -243,7 +285,7 @@ def test_a_huge_declared_array_is_rejected_before_it_is_built():
 
 
 def test_a_reply_for_another_tick_or_from_a_spoofed_sender_is_not_accepted():
-    from world.links import LATE, LinkStats, TxCodec
+    from swarmsplit.world.links import LATE, LinkStats, TxCodec
 
     stats, accept = LinkStats(), TxCodec().accept
     assert accept(encode(TX), 3, 42, stats) == TX
@@ -289,12 +331,18 @@ def test_bearings_of_other_numeric_types_are_coerced_to_the_same_bytes():
 
 @settings(max_examples=300, deadline=None)
 @given(
-    st.floats(0, 1e8), st.floats(-1e3, 1e3), st.floats(-1, 1), st.floats(-1, 1),
+    st.floats(0, 1e8),
+    st.floats(-1e3, 1e3),
+    st.floats(-1, 1),
+    st.floats(-1, 1),
     st.lists(st.tuples(st.integers(0, 1_000_000), st.floats(-3.2, 3.2)), max_size=40),
-    st.integers(-1, 1_000_000), st.integers(0, 1_000_000), st.integers(0, 1 << 40), st.floats(-60, 60),
-)  # fmt: skip
+    st.integers(-1, 1_000_000),
+    st.integers(0, 1_000_000),
+    st.integers(0, 1 << 40),
+    st.floats(-60, 60),
+)
 def test_a_tx_is_msgpacks_bytes_of_its_map_however_it_is_assembled(c, w, a0, a1, bearings, partner, rid, tick, wl):
-    from bus_schema.messages import _wire, encode_payload
+    from swarmsplit.bus_schema.messages import _wire, encode_payload
 
     tx = Tx(rid, tick, wl, -wl, Payload(c=c, w=w, a=(a0, a1), bearings=tuple(bearings), partner=partner))
     assert encode(tx) == pack(_wire(tx))

@@ -7,9 +7,9 @@ from __future__ import annotations
 import time
 from types import SimpleNamespace
 
-from bus_schema.keys import Keys
-from bus_schema.messages import Tx, encode
-from world.links import SILENT_AFTER, Silence, ZenohWorldLink
+from swarmsplit.bus_schema.keys import Keys
+from swarmsplit.bus_schema.messages import Tx, encode
+from swarmsplit.world.links import SILENT_AFTER, Silence, ZenohWorldLink
 
 
 def test_a_robot_is_no_longer_awaited_after_the_silent_ticks_and_awaited_again_once_it_answers():
@@ -79,8 +79,9 @@ def test_the_worlds_link_stops_waiting_for_a_hung_robot_and_waits_again_after_it
         bus.callbacks["alive"](SimpleNamespace(key_expr=keys.alive_robot(rid), kind=zenoh.SampleKind.PUT))
 
     def reply(rid: int, tick: int) -> None:
-        bus.callbacks[keys.tx(rid)](_sample(encode(Tx(robot_id=rid, tick=tick, wheel_left_rpm=0.0,
-                                                      wheel_right_rpm=0.0))))  # fmt: skip
+        bus.callbacks[keys.tx(rid)](
+            _sample(encode(Tx(robot_id=rid, tick=tick, wheel_left_rpm=0.0, wheel_right_rpm=0.0)))
+        )
 
     bus.answer[keys.rx(0)] = lambda: reply(0, link._tick)  # robot 0 answers every tick at once
     for tick in range(SILENT_AFTER):  # robot 1 hangs: each of these ticks waits its timeout for it
@@ -93,5 +94,9 @@ def test_the_worlds_link_stops_waiting_for_a_hung_robot_and_waits_again_after_it
     reply(1, 1)  # it answers again, late (tick 1 is long over)
     assert link.stats.late == 1 and link._awaited() == {0, 1}
     events = [(e["id"], e["event"], e["tick"]) for e in link.events]
-    assert events == [(0, "joined", 0), (1, "joined", 0), (1, "silent", SILENT_AFTER - 1),
-                      (1, "answering", SILENT_AFTER + 1)]  # fmt: skip
+    assert events == [
+        (0, "joined", 0),
+        (1, "joined", 0),
+        (1, "silent", SILENT_AFTER - 1),
+        (1, "answering", SILENT_AFTER + 1),
+    ]

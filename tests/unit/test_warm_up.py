@@ -9,7 +9,8 @@ import sys
 def test_warm_up_compiles_every_kernel_a_tick_runs():
     # a fresh interpreter, so that no earlier test has compiled them; the cache may load them, which is the point
     code = (
-        "from world.sim import warm_up; warm_up(); from world import kernels; from bus_schema import rx_batch; "
+        "from swarmsplit.world.sim import warm_up; warm_up(); from swarmsplit.world import kernels; "
+        "from swarmsplit.bus_schema import rx_batch; "
         "fns = [kernels.board_two, kernels.close_pairs, kernels.resolve_contacts, kernels.component_labels, "
         "rx_batch.write_rx]; missing = [f.__name__ for f in fns if not f.signatures]; "
         "print(missing); raise SystemExit(1 if missing else 0)"

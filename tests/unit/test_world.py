@@ -8,15 +8,15 @@ import math
 import numpy as np
 import pytest
 
-from agents import control_math as cm
-from agents.interface import controller_factory
-from agents.process import Agent
-from bus_schema.messages import Payload, Tx
-from world.links import InprocLink
-from world.loop import Lockstep, run
-from world.scenario import load_scenario
-from world.sim import World
-from world.stimulus import edge_robots, in_body_frame
+from swarmsplit.agents import control_math as cm
+from swarmsplit.agents.interface import controller_factory
+from swarmsplit.agents.process import Agent
+from swarmsplit.bus_schema.messages import Payload, Tx
+from swarmsplit.world.links import InprocLink
+from swarmsplit.world.loop import Lockstep, run
+from swarmsplit.world.scenario import load_scenario
+from swarmsplit.world.sim import World
+from swarmsplit.world.stimulus import edge_robots, in_body_frame
 
 
 def inproc_world(preset="calibrated", controller="pairing", **overrides):
@@ -124,8 +124,13 @@ def test_stimulus_is_delivered_in_the_body_frame_only_to_stimulated_robots_in_it
 
 
 def test_stimulus_in_the_flock_frame_is_turned_by_the_flock_heading_at_t_on():
-    kw = {"run.robots": 4, "stimulus.robots": [2, 3], "stimulus.t_on": 0.1, "stimulus.t_off": 0.2,
-          "stimulus.vectors": [[5.0, 0.0], [0.0, 5.0]]}  # fmt: skip
+    kw = {
+        "run.robots": 4,
+        "stimulus.robots": [2, 3],
+        "stimulus.t_on": 0.1,
+        "stimulus.t_off": 0.2,
+        "stimulus.vectors": [[5.0, 0.0], [0.0, 5.0]],
+    }
     world, _ = inproc_world(**kw, **{"stimulus.frame": "flock"})
     world.pose[:, 2] = math.pi / 2  # the flock heads along +y
     for _ in range(2):
@@ -167,14 +172,20 @@ def test_the_scenarios_control_period_reaches_every_equation_of_the_robots(dt):
 
 
 def test_the_summarys_contacts_are_the_touching_pairs_a_reader_counts_in_the_trajectory(tmp_path):
-    from tools.experiment.launch import RunRequest
-    from tools.experiment.launch import run as launch
-    from world.kinematics import CONTACT_GAP_M, close_pairs
+    from swarmsplit.tools.experiment.launch import RunRequest
+    from swarmsplit.tools.experiment.launch import run as launch
+    from swarmsplit.world.kinematics import CONTACT_GAP_M, close_pairs
 
     # a dense start: the paper's literal preset keeps bumping robots into each other
     scenario = load_scenario(None, {"run.duration_s": 20.0, "init.square_m": 0.15, "init.min_separation_m": 0.038})
-    assert launch(RunRequest(scenario=scenario, preset="paper", out=tmp_path, record=False, transport="inproc",
-                             progress=False)).exit_code == 0  # fmt: skip
+    assert (
+        launch(
+            RunRequest(
+                scenario=scenario, preset="paper", out=tmp_path, record=False, transport="inproc", progress=False
+            )
+        ).exit_code
+        == 0
+    )
     s = json.loads((tmp_path / "summary.json").read_text())
     pose = np.load(tmp_path / "trajectory.npz")["pose"]
     contact = 2 * World(scenario).platform.body_radius_m + CONTACT_GAP_M
@@ -186,8 +197,13 @@ def test_the_summarys_contacts_are_the_touching_pairs_a_reader_counts_in_the_tra
 
 
 def test_the_scenarios_platform_reaches_the_robots_and_moves_them_as_it_says():
-    over = {"platform.body_radius_m": 0.035, "platform.wheel_base_m": 0.053, "platform.board_range_m": 0.8,
-            "init.min_separation_m": 0.08, "run.duration_s": 3.0}  # fmt: skip
+    over = {
+        "platform.body_radius_m": 0.035,
+        "platform.wheel_base_m": 0.053,
+        "platform.board_range_m": 0.8,
+        "init.min_separation_m": 0.08,
+        "run.duration_s": 3.0,
+    }
     world, link = inproc_world(**over)
     msgs = world.sense_batch().messages()
     assert {m.platform for m in msgs.values()} == {(0.035, 0.053, 0.0205)}
@@ -208,7 +224,7 @@ def test_the_scenarios_platform_reaches_the_robots_and_moves_them_as_it_says():
 
 
 def test_a_start_closer_than_two_bodies_is_refused_naming_the_field():
-    from support.typed_toml import ConfigError
+    from swarmsplit.runtime.typed_toml import ConfigError
 
     with pytest.raises(ConfigError, match=r"init\.min_separation_m: 0\.045 m is not above two body radii"):
         load_scenario(None, {"platform.body_radius_m": 0.035})
@@ -217,18 +233,19 @@ def test_a_start_closer_than_two_bodies_is_refused_naming_the_field():
 
 
 def test_groups_are_made_at_the_controllers_r_not_at_the_boards_reach(tmp_path):
-    from tools.experiment.launch import RunRequest
-    from tools.experiment.launch import run as launch
-    from world.metrics import group_labels
+    from swarmsplit.tools.experiment.launch import RunRequest
+    from swarmsplit.tools.experiment.launch import run as launch
+    from swarmsplit.world.metrics import group_labels
 
     sc = load_scenario("real_board", {"run.duration_s": 3.0, "init.square_m": 1.5})
     assert sc.platform.board_range_m == 0.8  # the board reaches twice the paper's R
-    r = launch(RunRequest(scenario=sc, preset="paper", out=tmp_path, record=False, transport="inproc",
-                          progress=False))  # fmt: skip
+    r = launch(RunRequest(scenario=sc, preset="paper", out=tmp_path, record=False, transport="inproc", progress=False))
     assert r.summary.group_radius_m == 0.4
     traj = np.load(tmp_path / "trajectory.npz")
     for k in (0, len(traj["labels"]) - 1):
         xy = traj["pose"][k, :, :2]
         assert traj["labels"][k].tolist() == group_labels(xy, 0.4).tolist()
-    assert any(group_labels(traj["pose"][k, :, :2], 0.4).tolist() != group_labels(traj["pose"][k, :, :2], 0.8).tolist()
-               for k in range(len(traj["labels"])))  # fmt: skip
+    assert any(
+        group_labels(traj["pose"][k, :, :2], 0.4).tolist() != group_labels(traj["pose"][k, :, :2], 0.8).tolist()
+        for k in range(len(traj["labels"]))
+    )

@@ -4,7 +4,7 @@ Each message it receives starts with an 8-byte tick tag; it answers with that ta
 bytes of padding, so that the world's exchange carries messages of a real run's sizes with no controller and
 no decoding at either end. It lives on the bus as a robot does (agents.process.run_robot).
 
-    python -m tools.bench.echo_robot --id 3 --run RUN --connect tcp/127.0.0.1:7447 --reply-bytes 400
+    python -m swarmsplit.tools.bench.echo_robot --id 3 --run RUN --connect tcp/127.0.0.1:7447 --reply-bytes 400
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from __future__ import annotations
 import sys
 import time
 
-from agents.process import robot_parser, run_robot
+from swarmsplit.agents.process import robot_parser, run_robot
 
 
 class EchoAgent:

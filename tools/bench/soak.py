@@ -22,8 +22,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from agents.config import DEFAULT_PRESET
-from tools.bench.system import square_for
+from swarmsplit.agents.config import DEFAULT_PRESET
+from swarmsplit.tools.bench.system import square_for
 
 
 def memory_mb(pid: int | str = "self") -> tuple[float, float] | None:
@@ -86,34 +86,59 @@ def growth(samples: list[tuple[float, float]], after_s: float) -> float | None:
     return later[-1] / later[0] - 1.0
 
 
-def soak(*, robots: int, minutes: float, every_s: float = 10.0, preset: str = DEFAULT_PRESET,
-         progress: bool = True) -> dict[str, Any]:  # fmt: skip
+def soak(
+    *, robots: int, minutes: float, every_s: float = 10.0, preset: str = DEFAULT_PRESET, progress: bool = True
+) -> dict[str, Any]:
     """The soak run and its memory samples."""
-    from tools.experiment.launch import RunRequest, run
-    from world.scenario import load_scenario
+    from swarmsplit.tools.experiment.launch import RunRequest, run
+    from swarmsplit.world.scenario import load_scenario
 
     seconds = minutes * 60.0
-    scenario = load_scenario(None, {"run.robots": robots, "run.duration_s": seconds,
-                                    "init.square_m": square_for(robots), "stimulus.t_on": seconds / 3,
-                                    "stimulus.t_off": seconds / 2})  # fmt: skip
+    scenario = load_scenario(
+        None,
+        {
+            "run.robots": robots,
+            "run.duration_s": seconds,
+            "init.square_m": square_for(robots),
+            "stimulus.t_on": seconds / 3,
+            "stimulus.t_off": seconds / 2,
+        },
+    )
     sampler = Sampler(every_s)
     with tempfile.TemporaryDirectory(prefix="swarmsplit-soak-") as tmp:
         sampler.start()
         try:
-            result = run(RunRequest(scenario, preset, Path(tmp) / "run", mode="realtime", record=False,
-                                    progress=progress, keep_trajectory=False))  # fmt: skip
+            result = run(
+                RunRequest(
+                    scenario,
+                    preset,
+                    Path(tmp) / "run",
+                    mode="realtime",
+                    record=False,
+                    progress=progress,
+                    keep_trajectory=False,
+                )
+            )
         finally:
             sampler.stop.set()
             sampler.join()
     s = result.summary
     pids = sorted({p for _, _, a in sampler.samples for p in a})
     out: dict[str, Any] = {
-        "kind": "soak", "robots": robots, "minutes": minutes, "preset": preset, "completed": s.completed,
-        "ticks": s.ticks, "missed_commands": s.missed_commands, "late_replies": s.late_replies,
-        "watchdog_stops": s.watchdog_stops, "tick_period_error_p99_ms": s.tick_period_error_p99_ms,
+        "kind": "soak",
+        "robots": robots,
+        "minutes": minutes,
+        "preset": preset,
+        "completed": s.completed,
+        "ticks": s.ticks,
+        "missed_commands": s.missed_commands,
+        "late_replies": s.late_replies,
+        "watchdog_stops": s.watchdog_stops,
+        "tick_period_error_p99_ms": s.tick_period_error_p99_ms,
         "tick_period_error_max_ms": s.tick_period_error_max_ms,
-        "sample_s": [round(t, 1) for t, _, _ in sampler.samples], "agents_sampled": len(pids),
-    }  # fmt: skip
+        "sample_s": [round(t, 1) for t, _, _ in sampler.samples],
+        "agents_sampled": len(pids),
+    }
     for k, (kind, _) in enumerate(KINDS):  # the same report for the resident set and its anonymous part
         world = [(t, w[k]) for t, w, _ in sampler.samples]
         per_agent = {p: [(t, a[p][k]) for t, _, a in sampler.samples if p in a] for p in pids}
@@ -121,16 +146,19 @@ def soak(*, robots: int, minutes: float, every_s: float = 10.0, preset: str = DE
         out |= {
             f"world_{kind}_mb": [round(w, 1) for _, w in world],
             f"world_{kind}_growth_after_1_min": growth(world, 60.0),
-            f"agent_{kind}_mb_median": [round(statistics.median(m[k] for m in a.values()), 1)
-                                        for _, _, a in sampler.samples],
+            f"agent_{kind}_mb_median": [
+                round(statistics.median(m[k] for m in a.values()), 1) for _, _, a in sampler.samples
+            ],
             f"agent_{kind}_mb_max": max((m[k] for _, _, a in sampler.samples for m in a.values()), default=None),
             f"agent_{kind}_growth_after_1_min_max": max(agent_growth, default=None),
             f"agent_{kind}_growth_after_1_min_median": statistics.median(agent_growth) if agent_growth else None,
             # each robot's memory at its first sample after the first minute and at its last, and when it was
             # first seen: the one that grew most is the one to look at
-            f"agent_{kind}_after_1_min": {str(p): [next((m for t, m in per_agent[p] if t >= 60.0), None),
-                                                   per_agent[p][-1][1], per_agent[p][0][0]] for p in pids},
-        }  # fmt: skip
+            f"agent_{kind}_after_1_min": {
+                str(p): [next((m for t, m in per_agent[p] if t >= 60.0), None), per_agent[p][-1][1], per_agent[p][0][0]]
+                for p in pids
+            },
+        }
     return out
 
 
@@ -141,20 +169,41 @@ def format_soak(r: dict[str, Any]) -> str:
     rows = [
         ("robots x minutes", f"{r['robots']} x {r['minutes']:g} (realtime)"),
         ("ticks (completed)", f"{r['ticks']} ({r['completed']})"),
-        ("missed commands / late replies / watchdog stops",
-         f"{r['missed_commands']} / {r['late_replies']} / {r['watchdog_stops']}"),
-        ("tick period error p99 / max (ms)",
-         f"{r['tick_period_error_p99_ms'] or 0:.2f} / {r['tick_period_error_max_ms'] or 0:.2f}"),
-        *((f"world {name} first / last sample (MB)",
-           f"{r[f'world_{kind}_mb'][0]:.1f} / {r[f'world_{kind}_mb'][-1]:.1f}" if r[f"world_{kind}_mb"] else "-")
-          for kind, name in KINDS),
-        *((f"world {name} growth after the first minute", pct(r[f"world_{kind}_growth_after_1_min"]))
-          for kind, name in KINDS),
-        *((f"robot {name} median first / last sample (MB)",
-           f"{r[f'agent_{kind}_mb_median'][0]:.1f} / {r[f'agent_{kind}_mb_median'][-1]:.1f}"
-           if r[f"agent_{kind}_mb_median"] else "-") for kind, name in KINDS),
-        *((f"robot {name} growth after the first minute, median / max",
-           f"{pct(r[f'agent_{kind}_growth_after_1_min_median'])} / {pct(r[f'agent_{kind}_growth_after_1_min_max'])} "
-           f"({r['agents_sampled']} processes)") for kind, name in KINDS),
-    ]  # fmt: skip
+        (
+            "missed commands / late replies / watchdog stops",
+            f"{r['missed_commands']} / {r['late_replies']} / {r['watchdog_stops']}",
+        ),
+        (
+            "tick period error p99 / max (ms)",
+            f"{r['tick_period_error_p99_ms'] or 0:.2f} / {r['tick_period_error_max_ms'] or 0:.2f}",
+        ),
+        *(
+            (
+                f"world {name} first / last sample (MB)",
+                f"{r[f'world_{kind}_mb'][0]:.1f} / {r[f'world_{kind}_mb'][-1]:.1f}" if r[f"world_{kind}_mb"] else "-",
+            )
+            for kind, name in KINDS
+        ),
+        *(
+            (f"world {name} growth after the first minute", pct(r[f"world_{kind}_growth_after_1_min"]))
+            for kind, name in KINDS
+        ),
+        *(
+            (
+                f"robot {name} median first / last sample (MB)",
+                f"{r[f'agent_{kind}_mb_median'][0]:.1f} / {r[f'agent_{kind}_mb_median'][-1]:.1f}"
+                if r[f"agent_{kind}_mb_median"]
+                else "-",
+            )
+            for kind, name in KINDS
+        ),
+        *(
+            (
+                f"robot {name} growth after the first minute, median / max",
+                f"{pct(r[f'agent_{kind}_growth_after_1_min_median'])} / "
+                f"{pct(r[f'agent_{kind}_growth_after_1_min_max'])} ({r['agents_sampled']} processes)",
+            )
+            for kind, name in KINDS
+        ),
+    ]
     return "\n".join(["| | |", "|---|---|", *(f"| {k} | {v} |" for k, v in rows)])

@@ -22,9 +22,9 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from support.progress import progress as show_progress
-from support.typed_toml import ConfigError
-from tools.bench.system import square_for
+from swarmsplit.runtime.progress import progress as show_progress
+from swarmsplit.runtime.typed_toml import ConfigError
+from swarmsplit.tools.bench.system import square_for
 
 
 def repository() -> Path:
@@ -41,16 +41,20 @@ def checked_out(commit: str) -> Iterator[Path]:
     """A temporary worktree of `commit`, removed afterwards."""
     repo = repository()
     tmp = Path(tempfile.mkdtemp(prefix="swarmsplit-baseline-"))
-    r = subprocess.run(["git", "-C", str(repo), "worktree", "add", "--detach", str(tmp / "code"), commit],
-                       capture_output=True, text=True)  # fmt: skip
+    r = subprocess.run(
+        ["git", "-C", str(repo), "worktree", "add", "--detach", str(tmp / "code"), commit],
+        capture_output=True,
+        text=True,
+    )
     if r.returncode != 0:
         shutil.rmtree(tmp, ignore_errors=True)
         raise ConfigError(f"--baseline {commit!r}: not a commit of {repo} ({r.stderr.strip()[-200:]})")
     try:
         yield tmp / "code"
     finally:
-        subprocess.run(["git", "-C", str(repo), "worktree", "remove", "--force", str(tmp / "code")],
-                       capture_output=True)  # fmt: skip
+        subprocess.run(
+            ["git", "-C", str(repo), "worktree", "remove", "--force", str(tmp / "code")], capture_output=True
+        )
         shutil.rmtree(tmp, ignore_errors=True)
 
 
@@ -58,9 +62,25 @@ def time_sweep(code: Path | None, n: int, runs: int, jobs: int, preset: str) -> 
     """Wall time (s) of one sweep of `runs` seeds at N robots (the paper's density), by the code in `code` (None:
     this code)."""
     with tempfile.TemporaryDirectory(prefix="swarmsplit-study-") as tmp:
-        cmd = [sys.executable, "-m", "tools.cli", "sweep", "--out", str(Path(tmp) / "sweep"), "--seeds", str(runs),
-               "--jobs", str(jobs), "--preset", preset, "--quiet", "--fix", f"run.robots={n}",
-               "--fix", f"init.square_m={square_for(n):.6g}"]  # fmt: skip
+        cmd = [
+            sys.executable,
+            "-m",
+            "swarmsplit.tools.cli",
+            "sweep",
+            "--out",
+            str(Path(tmp) / "sweep"),
+            "--seeds",
+            str(runs),
+            "--jobs",
+            str(jobs),
+            "--preset",
+            preset,
+            "--quiet",
+            "--fix",
+            f"run.robots={n}",
+            "--fix",
+            f"init.square_m={square_for(n):.6g}",
+        ]
         t0 = time.perf_counter()
         r = subprocess.run(cmd, cwd=code or tmp, capture_output=True, text=True)
         wall = time.perf_counter() - t0
@@ -70,13 +90,22 @@ def time_sweep(code: Path | None, n: int, runs: int, jobs: int, preset: str) -> 
     return wall
 
 
-def study_bench(*, robots: list[int], runs: dict[int, int], jobs: int, repeats: int, preset: str,
-                baseline: str | None, progress: bool = True) -> dict[str, Any]:  # fmt: skip
+def study_bench(
+    *,
+    robots: list[int],
+    runs: dict[int, int],
+    jobs: int,
+    repeats: int,
+    preset: str,
+    baseline: str | None,
+    progress: bool = True,
+) -> dict[str, Any]:
     """Runs a minute for this code (and the baseline), at each N, medians over `repeats` alternations."""
 
     codes = ["current", "baseline"] if baseline else ["current"]
-    bar = show_progress(total=len(robots) * repeats * len(codes) * 2, unit="sweep", desc="study bench",
-                        enabled=progress)  # fmt: skip
+    bar = show_progress(
+        total=len(robots) * repeats * len(codes) * 2, unit="sweep", desc="study bench", enabled=progress
+    )
     rows = []
     with checked_out(baseline) if baseline else _nothing() as base_dir:
         dirs = {"current": None, "baseline": base_dir}
@@ -92,11 +121,12 @@ def study_bench(*, robots: list[int], runs: dict[int, int], jobs: int, repeats: 
             for code in codes:
                 tk, t2k = statistics.median(got[code]["k"]), statistics.median(got[code]["2k"])
                 row[code] = {
-                    "sweep_k_s": tk, "sweep_2k_s": t2k,
+                    "sweep_k_s": tk,
+                    "sweep_2k_s": t2k,
                     "marginal_runs_per_min": 60.0 * k / max(t2k - tk, 1e-9),
                     "runs_per_min": 60.0 * 2 * k / t2k,
                     "all_s": got[code],
-                }  # fmt: skip
+                }
             if baseline:
                 cur, bas = row["current"], row["baseline"]
                 row["ratio_marginal"] = cur["marginal_runs_per_min"] / bas["marginal_runs_per_min"]
@@ -123,7 +153,9 @@ def format_study(res: dict[str, Any]) -> str:
         line += f"{c['runs_per_min']:.1f} |"
         if base:
             b = r["baseline"]
-            line += (f" {b['marginal_runs_per_min']:.1f} | {b['runs_per_min']:.1f} | {r['ratio_marginal']:.2f} | "
-                     f"{r['ratio']:.2f} |")  # fmt: skip
+            line += (
+                f" {b['marginal_runs_per_min']:.1f} | {b['runs_per_min']:.1f} | {r['ratio_marginal']:.2f} | "
+                f"{r['ratio']:.2f} |"
+            )
         lines.append(line)
     return "\n".join(lines)

@@ -23,20 +23,20 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from agents.interface import controller_factory
-from agents.process import Agent, agent_id, spawn_agent
-from bus_schema.keys import Keys
-from bus_schema.messages import Payload, Tx
-from support.processes import stop
-from support.progress import progress as show_progress
-from support.typed_toml import output_dir
-from tools.experiment.placement import AGENT_EXIT_GRACE_S
-from world.links import InprocLink, LinkStats
-from world.loop import Lockstep, PhaseTimes
-from world.loop import run as run_world
-from world.process import open_world_bus, wait_for_robots
-from world.scenario import load_scenario, paper_square
-from world.sim import World
+from swarmsplit.agents.interface import controller_factory
+from swarmsplit.agents.process import Agent, agent_id, spawn_agent
+from swarmsplit.bus_schema.keys import Keys
+from swarmsplit.bus_schema.messages import Payload, Tx
+from swarmsplit.runtime.processes import stop
+from swarmsplit.runtime.progress import progress as show_progress
+from swarmsplit.runtime.typed_toml import output_dir
+from swarmsplit.tools.experiment.placement import AGENT_EXIT_GRACE_S
+from swarmsplit.world.bus import open_world_bus, wait_for_robots
+from swarmsplit.world.links import InprocLink, LinkStats
+from swarmsplit.world.loop import Lockstep, PhaseTimes
+from swarmsplit.world.loop import run as run_world
+from swarmsplit.world.scenario import load_scenario, paper_square
+from swarmsplit.world.sim import World
 
 CLK = os.sysconf("SC_CLK_TCK")
 
@@ -51,9 +51,16 @@ def scenario_for(n: int, ticks: int, seed: int = 0) -> Any:
     dt = load_scenario().run.dt
     return load_scenario(
         None,
-        {"run.robots": n, "run.seed": seed, "init.square_m": square_for(n), "run.duration_s": ticks * dt,
-         "stimulus.t_on": 1e6, "stimulus.t_off": 1e6, "lockstep.join_timeout_s": 120.0},
-    )  # fmt: skip
+        {
+            "run.robots": n,
+            "run.seed": seed,
+            "init.square_m": square_for(n),
+            "run.duration_s": ticks * dt,
+            "stimulus.t_on": 1e6,
+            "stimulus.t_off": 1e6,
+            "lockstep.join_timeout_s": 120.0,
+        },
+    )
 
 
 def _cpu_s(pid: int) -> float:
@@ -82,8 +89,10 @@ def message_sizes(n: int, preset: str, ticks: int = 40) -> tuple[float, float]:
 
     run_world(world, link, Lockstep(1.0), observers=[mark])
     count = n * (ticks - last)
-    return ((link.stats.rx_bytes - marks["start"].rx_bytes) / count,
-            (link.stats.tx_bytes - marks["start"].tx_bytes) / count)  # fmt: skip
+    return (
+        (link.stats.rx_bytes - marks["start"].rx_bytes) / count,
+        (link.stats.tx_bytes - marks["start"].tx_bytes) / count,
+    )
 
 
 class FloorWorld:
@@ -137,20 +146,38 @@ def bench_one(n: int, *, ticks: int, warmup: int, preset: str, floor_sizes: tupl
         with open(os.environ.get("SWARMSPLIT_BENCH_LOG", os.devnull), "ab") as log:
             extra: dict[str, Any] = {}
             if floor_sizes:
-                extra = {"module": "tools.bench.echo_robot", "extra": ["--reply-bytes", str(floor_sizes[1])]}
-            procs = [spawn_agent(i, run_id=run_id, preset=preset, endpoint=wb.endpoint, log=log,
-                                 credentials=wb.robot_credentials(i), **extra) for i in range(n)]  # fmt: skip
+                extra = {"module": "swarmsplit.tools.bench.echo_robot", "extra": ["--reply-bytes", str(floor_sizes[1])]}
+            procs = [
+                spawn_agent(
+                    i,
+                    run_id=run_id,
+                    preset=preset,
+                    endpoint=wb.endpoint,
+                    log=log,
+                    credentials=wb.robot_credentials(i),
+                    **extra,
+                )
+                for i in range(n)
+            ]
             wait_for_robots(wb.link, 120.0)
             dt = load_scenario().run.dt
             world: Any = FloorWorld(n, warmup + ticks, dt) if floor_sizes else World(scenario_for(n, warmup + ticks))
 
             def mark(w: Any) -> None:
                 if w.tick == warmup:
-                    marks["start"] = (time.perf_counter(), time.process_time(), sum(_cpu_s(p.pid) for p in procs),
-                                      _missed(w))  # fmt: skip
+                    marks["start"] = (
+                        time.perf_counter(),
+                        time.process_time(),
+                        sum(_cpu_s(p.pid) for p in procs),
+                        _missed(w),
+                    )
 
-            run_world(world, wb.link, Lockstep(1.0 if floor_sizes else world.scenario.lockstep.reply_timeout_s),
-                      observers=[mark])  # fmt: skip
+            run_world(
+                world,
+                wb.link,
+                Lockstep(1.0 if floor_sizes else world.scenario.lockstep.reply_timeout_s),
+                observers=[mark],
+            )
             marks["end"] = (time.perf_counter(), time.process_time(), sum(_cpu_s(p.pid) for p in procs), _missed(world))
             agent_rss = [_hwm_mb(p.pid) for p in procs]
             world_rss = _hwm_mb()
@@ -185,9 +212,16 @@ _BEARINGS12 = tuple((k, 0.5 * k - 3.0) for k in range(12))
 
 def moving_replies(n: int, tick: int) -> dict[int, Tx]:
     """Every robot's reply for `tick` in the world-alone measurements: a slow left curve, a payload of its own."""
-    return {r: Tx(robot_id=r, tick=tick, wheel_left_rpm=20.0, wheel_right_rpm=24.0,
-                  payload=Payload(c=0.1, w=0.2, a=(0.9, 0.1), bearings=_BEARINGS12, partner=-1))
-            for r in range(n)}  # fmt: skip
+    return {
+        r: Tx(
+            robot_id=r,
+            tick=tick,
+            wheel_left_rpm=20.0,
+            wheel_right_rpm=24.0,
+            payload=Payload(c=0.1, w=0.2, a=(0.9, 0.1), bearings=_BEARINGS12, partner=-1),
+        )
+        for r in range(n)
+    }
 
 
 def world_scaling(n: int, *, ticks: int = 30, warmup: int = 5) -> dict[str, Any]:
@@ -239,16 +273,18 @@ def timed_world_ticks(n: int, *, ticks: int, warmup: int) -> WorldTicks:
     """`World.sense_batch`, `World.step` and `RxBatch.encode` over `ticks` ticks of a moving flock of N robots
     after `warmup` ticks, through the world loop."""
     dt = load_scenario().run.dt
-    world = World(load_scenario(None, {"run.robots": n, "init.square_m": square_for(n),
-                                       "run.duration_s": (ticks + warmup) * dt}))  # fmt: skip
+    world = World(
+        load_scenario(None, {"run.robots": n, "init.square_m": square_for(n), "run.duration_s": (ticks + warmup) * dt})
+    )
     link, phases = ReplayLink(n, ticks + warmup), PhaseTimes()
     run_world(world, link, Lockstep(1.0), phases=phases)
     cut = slice(warmup, None)
     return WorldTicks(phases.sense[cut], phases.step[cut], link.encode[cut], link.packets[cut])
 
 
-def run_bench(*, robots: list[int], ticks: int, warmup: int, repeats: int, scaling: list[int], preset: str,
-              progress: bool = True) -> dict[str, Any]:  # fmt: skip
+def run_bench(
+    *, robots: list[int], ticks: int, warmup: int, repeats: int, scaling: list[int], preset: str, progress: bool = True
+) -> dict[str, Any]:
 
     total = len(robots) * repeats * 2 + len(scaling)
     bar = show_progress(total=total, unit="step", desc="bench", enabled=progress)
@@ -259,13 +295,16 @@ def run_bench(*, robots: list[int], ticks: int, warmup: int, repeats: int, scali
         for _ in range(repeats):
             sys_runs.append(bench_one(n, ticks=ticks, warmup=warmup, preset=preset, floor_sizes=None))
             bar.update(1)
-            floor_runs.append(bench_one(n, ticks=ticks, warmup=warmup, preset=preset,
-                                        floor_sizes=(int(rx_b), int(tx_b))))  # fmt: skip
+            floor_runs.append(
+                bench_one(n, ticks=ticks, warmup=warmup, preset=preset, floor_sizes=(int(rx_b), int(tx_b)))
+            )
             w = world_scaling(n)  # the world's own work at this N, measured beside the runs it bounds
             alone_ms.append(w["emulation_ms_per_tick"] + w["encode_ms_per_tick"])
             bar.update(1)
-        system_rows.append(_median_row(sys_runs) | {"rx_bytes": rx_b, "tx_bytes": tx_b, "repeats": repeats,
-                                                    "world_alone_ms": statistics.median(alone_ms)})  # fmt: skip
+        system_rows.append(
+            _median_row(sys_runs)
+            | {"rx_bytes": rx_b, "tx_bytes": tx_b, "repeats": repeats, "world_alone_ms": statistics.median(alone_ms)}
+        )
         floor_rows.append(_median_row(floor_runs) | {"rx_bytes": rx_b, "tx_bytes": tx_b, "repeats": repeats})
     scale_rows = []
     for n in scaling:

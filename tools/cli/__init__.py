@@ -6,7 +6,7 @@
     swarmsplit bench                       tools/cli/bench.py     speed, scaling, memory, the recording's cost
     swarmsplit view                        tools/cli/view.py      the rerun viewer
     swarmsplit agent                       tools/cli/robots.py    robot processes that join a world
-    swarmsplit certs | netproxy            tools/cli/misc.py      TLS for the bus, a WAN on loopback
+    swarmsplit certs | netproxy            tools/cli/network.py      TLS for the bus, a WAN on loopback
 
 Each command module adds its parsers (`add(sub)`) and their functions; `main` parses, calls, and turns a
 ConfigError into one line and exit status 2, Ctrl-C into one line and 130.
@@ -18,12 +18,12 @@ import argparse
 import importlib
 import sys
 
-from support.processes import Exit
-from support.typed_toml import ConfigError
-from tools.cli.common import Parser, one_line
+from swarmsplit.runtime.processes import Exit
+from swarmsplit.runtime.typed_toml import ConfigError
+from swarmsplit.tools.cli.common import Parser, one_line
 
 # command modules, in the order `swarmsplit --help` lists their commands
-COMMANDS = ("run", "studies", "bench", "view", "robots", "misc")
+COMMANDS = ("run", "studies", "bench", "view", "robots", "network")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -32,11 +32,12 @@ def build_parser() -> argparse.ArgumentParser:
         description="Flock splitting of E-puck robots by self-organized pairing: every robot its own process "
         "on a zenoh bus, one world process, every run recorded with rerun.",
     )
-    parser.add_argument("--check", action="store_true",
-                        help="check every option and file of the command; start nothing")  # fmt: skip
+    parser.add_argument(
+        "--check", action="store_true", help="check every option and file of the command; start nothing"
+    )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMANDS:
-        importlib.import_module(f"tools.cli.{name}").add(sub)
+        importlib.import_module(f"swarmsplit.tools.cli.{name}").add(sub)
     return parser
 
 

@@ -1,7 +1,7 @@
-"""`python -m tools.cli`: the `swarmsplit` command without its installed script."""
+"""`python -m swarmsplit.tools.cli`: the `swarmsplit` command without its installed script."""
 
 import sys
 
-from tools.cli import main
+from swarmsplit.tools.cli import main
 
 sys.exit(main())

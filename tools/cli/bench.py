@@ -8,8 +8,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from support.typed_toml import ConfigError
-from tools.cli.common import add_jobs, add_preset, add_quiet, positive_ints
+from swarmsplit.runtime.typed_toml import ConfigError
+from swarmsplit.tools.cli.common import add_jobs, add_preset, add_quiet, positive_ints
 
 
 def add(sub: Any) -> None:
@@ -51,53 +51,89 @@ def add(sub: Any) -> None:
     g.add_argument("--recording", action="store_true", help="in-process runs with and without the recording")
     g.add_argument("--recording-robots", default="100", metavar="N,N", help="robot counts (default: 100)")
     g.add_argument("--recording-seconds", type=float, default=30.0, help="simulated seconds per run (default: 30)")
-    g.add_argument("--robot-view", choices=("auto", "on", "off"), default="auto",
-                   help="the robots' view in the recordings (default: auto, as `swarmsplit run`)")  # fmt: skip
+    g.add_argument(
+        "--robot-view",
+        choices=("auto", "on", "off"),
+        default="auto",
+        help="the robots' view in the recordings (default: auto, as `swarmsplit run`)",
+    )
     g.add_argument("--viewer", action="store_true", help="then time the web viewer opening the last recording")
     g.add_argument("--keep", type=Path, metavar="DIR", help="keep the runs (and recordings) in DIR")
-    g.add_argument("--viewer-load", nargs="+", metavar="RRD",
-                   help="instead: time the web viewer opening these recordings (load, then a click)")  # fmt: skip
+    g.add_argument(
+        "--viewer-load",
+        nargs="+",
+        metavar="RRD",
+        help="instead: time the web viewer opening these recordings (load, then a click)",
+    )
     p.add_argument("--out", type=Path, default=Path("bench.json"), help="JSON results (default: bench.json)")
     add_quiet(p)
     p.set_defaults(func=cmd_bench)
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from tools import api  # the API loads the world; `swarmsplit agent` must not
-    from tools.bench import recording, soak, study, system
+    from swarmsplit.tools import api  # the API loads the world; `swarmsplit agent` must not
+    from swarmsplit.tools.bench import recording, soak, study, system
 
     if args.study:
         runs = _study_runs(args.study_runs)
-        kw = dict(robots=positive_ints(args.study_robots, "--study-robots"), runs=runs, jobs=args.jobs,
-                  repeats=args.repeats, preset=args.preset, baseline=args.baseline)  # fmt: skip
-        what = (f"sweeps of K and 2K runs at N in {kw['robots']}, {args.repeats} repeats, {args.jobs} jobs"
-                + (f", beside {args.baseline}" if args.baseline else ""))  # fmt: skip
+        kw = dict(
+            robots=positive_ints(args.study_robots, "--study-robots"),
+            runs=runs,
+            jobs=args.jobs,
+            repeats=args.repeats,
+            preset=args.preset,
+            baseline=args.baseline,
+        )
+        what = f"sweeps of K and 2K runs at N in {kw['robots']}, {args.repeats} repeats, {args.jobs} jobs" + (
+            f", beside {args.baseline}" if args.baseline else ""
+        )
         return _measure(args, "--study", what, api.bench_study, kw, study.format_study)
     if args.recording:
-        kw = dict(robots=positive_ints(args.recording_robots, "--recording-robots"), seconds=args.recording_seconds,
-                  repeats=args.repeats, preset=args.preset, robot_view=args.robot_view, viewer=args.viewer,
-                  keep=args.keep)  # fmt: skip
-        what = (f"N in {kw['robots']}, {args.recording_seconds:g} s runs, {args.repeats} pairs, robot view "
-                f"{args.robot_view}" + (", then the web viewer" if args.viewer else ""))  # fmt: skip
+        kw = dict(
+            robots=positive_ints(args.recording_robots, "--recording-robots"),
+            seconds=args.recording_seconds,
+            repeats=args.repeats,
+            preset=args.preset,
+            robot_view=args.robot_view,
+            viewer=args.viewer,
+            keep=args.keep,
+        )
+        what = (
+            f"N in {kw['robots']}, {args.recording_seconds:g} s runs, {args.repeats} pairs, robot view "
+            f"{args.robot_view}" + (", then the web viewer" if args.viewer else "")
+        )
         return _measure(args, "--recording", what, api.bench_recording, kw, recording.format_recording)
     if args.soak:
         kw = dict(robots=args.soak_robots, minutes=args.soak_minutes, preset=args.preset)
         what = f"{args.soak_robots} robot processes, {args.soak_minutes:g} min of realtime"
         return _measure(args, "--soak", what, api.bench_soak, kw, soak.format_soak)
     if args.viewer_load:
-        return _measure(args, "--viewer-load", "the web viewer on each recording",
-                        lambda **kw: api.bench_viewer(args.viewer_load, **kw), {}, recording.format_viewer)  # fmt: skip
-    kw = dict(robots=positive_ints(args.robots, "--robots"), ticks=args.ticks, warmup=args.warmup,
-              repeats=args.repeats, scaling=positive_ints(args.world_scaling, "--world-scaling"),
-              preset=args.preset)  # fmt: skip
-    what = (f"N in {kw['robots']} x {args.repeats} repeats of {args.ticks} ticks (system and floor), world scaling "
-            f"at N in {kw['scaling']}")  # fmt: skip
+        return _measure(
+            args,
+            "--viewer-load",
+            "the web viewer on each recording",
+            lambda **kw: api.bench_viewer(args.viewer_load, **kw),
+            {},
+            recording.format_viewer,
+        )
+    kw = dict(
+        robots=positive_ints(args.robots, "--robots"),
+        ticks=args.ticks,
+        warmup=args.warmup,
+        repeats=args.repeats,
+        scaling=positive_ints(args.world_scaling, "--world-scaling"),
+        preset=args.preset,
+    )
+    what = (
+        f"N in {kw['robots']} x {args.repeats} repeats of {args.ticks} ticks (system and floor), world scaling "
+        f"at N in {kw['scaling']}"
+    )
     return _measure(args, "", what, api.bench, kw, system.format_report)
 
 
 def _measure(args: argparse.Namespace, kind: str, what: str, fn: Any, kw: dict[str, Any], fmt: Any) -> int:
     """Check, say what is measured, measure, save to --out, print the report."""
-    from tools.bench.system import save
+    from swarmsplit.tools.bench.system import save
 
     name = f"swarmsplit bench{' ' + kind if kind else ''}"
     if args.check:

@@ -6,23 +6,29 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from agents.process import add_controller_args, add_robot_timeouts, start_robot
-from support.processes import Exit, stop
-from support.typed_toml import ConfigError, parse_sets
-from support.zenoh_session import add_zenoh_args
+from swarmsplit.agents.process import add_controller_args, add_robot_timeouts, start_robot
+from swarmsplit.runtime.processes import Exit, stop
+from swarmsplit.runtime.typed_toml import ConfigError, parse_sets
+from swarmsplit.runtime.zenoh_session import add_zenoh_args
 
 
 def add(sub: Any) -> None:
-    p = sub.add_parser("agent", help="run robot process(es) that join a world",
-                       description="Run one robot (--id) or several (--ids 0-4, one process each) that connect to a "
-                       "world's endpoint.")  # fmt: skip
+    p = sub.add_parser(
+        "agent",
+        help="run robot process(es) that join a world",
+        description="Run one robot (--id) or several (--ids 0-4, one process each) that connect to a world's endpoint.",
+    )
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument("--id", type=int, help="robot id")
     g.add_argument("--ids", help="several robot ids, e.g. 0-4 or 0,2,5")
     p.add_argument("--run", required=True, help="run id the world printed")
     add_controller_args(p)
-    p.add_argument("--credentials-dir", type=Path, metavar="DIR",
-                   help="directory with robot-<i>.json credentials files, as `swarmsplit world` printed")  # fmt: skip
+    p.add_argument(
+        "--credentials-dir",
+        type=Path,
+        metavar="DIR",
+        help="directory with robot-<i>.json credentials files, as `swarmsplit world` printed",
+    )
     add_robot_timeouts(p)
     add_zenoh_args(p, default_mode="client")
     p.set_defaults(func=cmd_agent)
@@ -48,13 +54,14 @@ def cmd_agent(args: argparse.Namespace) -> int:
     if args.world_timeout_s <= 0 or args.idle_timeout_s <= 0:
         raise ConfigError("--world-timeout-s and --idle-timeout-s take a time > 0")
     if args.check:
-        from agents.interface import controller_factory
-        from support.security import load_credentials
-        from support.zenoh_session import make_config
+        from swarmsplit.agents.interface import controller_factory
+        from swarmsplit.runtime.security import load_credentials
+        from swarmsplit.runtime.zenoh_session import make_config
 
         controller_factory(args.controller, args.preset, parse_sets(args.set))(ids[0])
-        make_config(mode=args.mode, connect=args.connect, listen=args.listen, config_file=args.zenoh_config,
-                    tls_dir=args.tls)  # fmt: skip
+        make_config(
+            mode=args.mode, connect=args.connect, listen=args.listen, config_file=args.zenoh_config, tls_dir=args.tls
+        )
         for i in ids if args.credentials_dir else []:
             try:
                 load_credentials(credentials_of(args, i))
@@ -66,16 +73,34 @@ def cmd_agent(args: argparse.Namespace) -> int:
         args.credentials = credentials_of(args, ids[0])
         return start_robot(ids[0], args)
     # several: one process each, as `swarmsplit run` starts them (tools/experiment/launch.py)
-    from agents.process import spawn_agent
+    from swarmsplit.agents.process import spawn_agent
 
-    extra = ["--mode", args.mode, "--world-timeout-s", str(args.world_timeout_s),
-             "--idle-timeout-s", str(args.idle_timeout_s)]  # fmt: skip
+    extra = [
+        "--mode",
+        args.mode,
+        "--world-timeout-s",
+        str(args.world_timeout_s),
+        "--idle-timeout-s",
+        str(args.idle_timeout_s),
+    ]
     extra += [x for e in args.connect[1:] for x in ("--connect", e)] + [x for e in args.listen for x in ("--listen", e)]
     extra += ["--zenoh-config", args.zenoh_config] if args.zenoh_config else []
     extra += ["--tls", str(args.tls)] if args.tls else []
-    procs = [spawn_agent(i, run_id=args.run, endpoint=args.connect[0] if args.connect else None, log=None,
-                         preset=args.preset, controller=args.controller, overrides=parse_sets(args.set),
-                         credentials=credentials_of(args, i), extra=extra, own_session=False) for i in ids]  # fmt: skip
+    procs = [
+        spawn_agent(
+            i,
+            run_id=args.run,
+            endpoint=args.connect[0] if args.connect else None,
+            log=None,
+            preset=args.preset,
+            controller=args.controller,
+            overrides=parse_sets(args.set),
+            credentials=credentials_of(args, i),
+            extra=extra,
+            own_session=False,
+        )
+        for i in ids
+    ]
     try:
         codes = [p.wait() for p in procs]
     except KeyboardInterrupt:

@@ -7,9 +7,9 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from support.processes import Exit
-from support.zenoh_session import add_tls_arg
-from tools.cli.common import add_jobs, add_quiet, add_run_args, add_transport, run_keywords
+from swarmsplit.runtime.processes import Exit
+from swarmsplit.runtime.zenoh_session import add_tls_arg
+from swarmsplit.tools.cli.common import add_jobs, add_quiet, add_run_args, add_transport, run_keywords
 
 EPILOG_RUN = """\
 examples:
@@ -24,27 +24,40 @@ exit status: 0 completed, 1 failed (message on stderr), 2 bad input, 130 interru
 """
 
 if TYPE_CHECKING:
-    from world.summary import RunSummary
+    from swarmsplit.world.summary import RunSummary
 
 
 def add(sub: Any) -> None:
-    p = sub.add_parser("run", help="stage one run (world + N robot processes)", epilog=EPILOG_RUN,
-                       formatter_class=argparse.RawDescriptionHelpFormatter,
-                       description="Start the world and N robot processes on a local zenoh bus, run the scenario in "
-                       "lockstep, record it, and print a short summary.")  # fmt: skip
+    p = sub.add_parser(
+        "run",
+        help="stage one run (world + N robot processes)",
+        epilog=EPILOG_RUN,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Start the world and N robot processes on a local zenoh bus, run the scenario in "
+        "lockstep, record it, and print a short summary.",
+    )
     add_run_args(p)
     add_transport(p, "zenoh")
     add_quiet(p)
-    p.add_argument("--insecure", action="store_true",
-                   help="no per-robot credentials or access control on the bus (default: both on)")  # fmt: skip
+    p.add_argument(
+        "--insecure",
+        action="store_true",
+        help="no per-robot credentials or access control on the bus (default: both on)",
+    )
     add_tls_arg(p)
-    p.add_argument("--listen", metavar="ENDPOINT",
-                   help="the world's zenoh endpoint (default: a free port on 127.0.0.1); with --dask on other hosts, "
-                   "an address of this host they reach, e.g. tcp/192.0.2.10:7447")  # fmt: skip
-    p.add_argument("--dask", metavar="ADDRESS",
-                   help="start the robot processes on the workers of the Dask cluster at ADDRESS (tcp://HOST:8786), "
-                   "each worker given only its robots' credentials; the world's --listen endpoint must be reachable "
-                   "from the workers (pip install -e \".[dask]\")")  # fmt: skip
+    p.add_argument(
+        "--listen",
+        metavar="ENDPOINT",
+        help="the world's zenoh endpoint (default: a free port on 127.0.0.1); with --dask on other hosts, "
+        "an address of this host they reach, e.g. tcp/192.0.2.10:7447",
+    )
+    p.add_argument(
+        "--dask",
+        metavar="ADDRESS",
+        help="start the robot processes on the workers of the Dask cluster at ADDRESS (tcp://HOST:8786), "
+        "each worker given only its robots' credentials; the world's --listen endpoint must be reachable "
+        'from the workers (pip install -e ".[dask]")',
+    )
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser(
@@ -59,16 +72,27 @@ def add(sub: Any) -> None:
         "  host B: swarmsplit agent --ids 0-9 --run demo --connect tcp/192.0.2.10:7447 --credentials-dir creds",
     )
     add_run_args(p)
-    p.add_argument("--listen", default="tcp/127.0.0.1:7447", metavar="ENDPOINT",
-                   help="endpoint the robots connect to (default: tcp/127.0.0.1:7447)")  # fmt: skip
-    p.add_argument("--connect", metavar="ENDPOINT",
-                   help="join an existing zenoh router (e.g. zenohd) instead of being the router; the robots connect "
-                   "to it too, and its configuration does authentication and access control")  # fmt: skip
+    p.add_argument(
+        "--listen",
+        default="tcp/127.0.0.1:7447",
+        metavar="ENDPOINT",
+        help="endpoint the robots connect to (default: tcp/127.0.0.1:7447)",
+    )
+    p.add_argument(
+        "--connect",
+        metavar="ENDPOINT",
+        help="join an existing zenoh router (e.g. zenohd) instead of being the router; the robots connect "
+        "to it too, and its configuration does authentication and access control",
+    )
     p.add_argument("--run-id", metavar="RUN", help="run id the robots must be given (default: random, printed)")
     p.add_argument("--zenoh-config", metavar="FILE.json5", help="a full zenoh configuration for the world's session")
-    p.add_argument("--credentials-dir", type=Path, metavar="DIR",
-                   help="the run's credentials (world.json, robot-<i>.json; generated if missing, mode 0600); copy "
-                   "robot-<i>.json to the host of robot i (default: a private temporary directory)")  # fmt: skip
+    p.add_argument(
+        "--credentials-dir",
+        type=Path,
+        metavar="DIR",
+        help="the run's credentials (world.json, robot-<i>.json; generated if missing, mode 0600); copy "
+        "robot-<i>.json to the host of robot i (default: a private temporary directory)",
+    )
     p.add_argument("--insecure", action="store_true", help="no credentials or access control (trusted networks)")
     add_tls_arg(p)
     add_quiet(p)
@@ -95,7 +119,7 @@ def add(sub: Any) -> None:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from tools import api  # the API loads the world; `swarmsplit agent` must not
+    from swarmsplit.tools import api  # the API loads the world; `swarmsplit agent` must not
 
     kw = run_keywords(args) | {"spawn_agents": args.command != "world", "from_summary": args.from_summary}
     plan = api.plan_run(**kw)
@@ -104,12 +128,16 @@ def cmd_run(args: argparse.Namespace) -> int:
     sc, out = plan.scenario, plan.out
     if args.check:
         api.check_run(**plan.keywords)
-        print(f"swarmsplit {args.command}: check passed: {sc.run.robots} robots, preset {plan.keywords['preset']}, "
-              f"{sc.ticks} ticks; nothing started")  # fmt: skip
+        print(
+            f"swarmsplit {args.command}: check passed: {sc.run.robots} robots, preset {plan.keywords['preset']}, "
+            f"{sc.ticks} ticks; nothing started"
+        )
         return Exit.OK
-    print(f"swarmsplit {args.command}: {sc.run.robots} robots, preset {plan.keywords['preset']}, seed {sc.run.seed}, "
-          f"{sc.run.duration_s:g} s ({sc.ticks} ticks), transport {args.transport} -> {out}",
-          file=sys.stderr)  # fmt: skip
+    print(
+        f"swarmsplit {args.command}: {sc.run.robots} robots, preset {plan.keywords['preset']}, seed {sc.run.seed}, "
+        f"{sc.run.duration_s:g} s ({sc.ticks} ticks), transport {args.transport} -> {out}",
+        file=sys.stderr,
+    )
     result = api.run(**plan.keywords)
     print_summary(result.summary, out)
     if result.exit_code != Exit.OK:
@@ -140,7 +168,7 @@ def _fmt(v: Any, spec: str = ".2f") -> str:
 def verdict_line(s: RunSummary) -> str:
     """The outcome in one line; where the run did not split, the reason and how often its preset splits there
     (so that a newcomer can tell a method that failed this seed from software that is broken)."""
-    from tools import api  # the API loads the world; `swarmsplit agent` must not
+    from swarmsplit.tools import api  # the API loads the world; `swarmsplit agent` must not
 
     if s.split:
         return f"SPLIT at {_fmt(s.split_time_s, '.1f')} s into {_groups(s.final_groups)}"
@@ -150,10 +178,12 @@ def verdict_line(s: RunSummary) -> str:
     rate = api.measured_rate(s.preset, scenario) if scenario and s.controller.endswith("PairingController") else None
     if rate:
         lo, hi = rate["wilson95"]
-        line += (f"\n  {s.preset} splits {rate['splits']}/{rate['runs']} = {rate['splits'] / rate['runs']:.0%} "
-                 f"[{lo:.0%}, {hi:.0%}] of held-out runs of this scenario "
-                 f"(seeds {rate['seeds'][0]}-{rate['seeds'][1]}; docs/results.md): "
-                 "a run that does not split is not a failure of the software")  # fmt: skip
+        line += (
+            f"\n  {s.preset} splits {rate['splits']}/{rate['runs']} = {rate['splits'] / rate['runs']:.0%} "
+            f"[{lo:.0%}, {hi:.0%}] of held-out runs of this scenario "
+            f"(seeds {rate['seeds'][0]}-{rate['seeds'][1]}; docs/results.md): "
+            "a run that does not split is not a failure of the software"
+        )
     return line
 
 
@@ -175,14 +205,17 @@ def print_summary(s: RunSummary, out: Path) -> None:
         + (f", {out}/run.rrd  (swarmsplit view {out})" if s.outputs.get("recording") else ""),
     ]
     if s.mode == "realtime" and s.tick_period_error_p99_ms is not None:
-        lines.insert(1, f"realtime: tick-period error p50 {s.tick_period_error_p50_ms:.2f} ms, "
-                        f"p99 {s.tick_period_error_p99_ms:.2f} ms; late replies {s.late_replies}")  # fmt: skip
+        lines.insert(
+            1,
+            f"realtime: tick-period error p50 {s.tick_period_error_p50_ms:.2f} ms, "
+            f"p99 {s.tick_period_error_p99_ms:.2f} ms; late replies {s.late_replies}",
+        )
     lines += [f"warning: {w}" for w in s.warnings]
     print("\n".join(lines))
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    from tools import api  # the API loads the world; `swarmsplit agent` must not
+    from swarmsplit.tools import api  # the API loads the world; `swarmsplit agent` must not
 
     kw = run_keywords(args)
     if args.check:
@@ -190,18 +223,40 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         print(f"swarmsplit reproduce: check passed: {args.seeds} seeds; nothing started")
         return Exit.OK
     first = args.seed if args.seed is not None else 0
-    print(f"swarmsplit reproduce: {args.seeds} runs of the paper's scenario in process (seeds {first}-"
-          f"{first + args.seeds - 1}), preset {args.preset}, then the first that splits with {args.transport} -> "
-          f"{args.out}", file=sys.stderr)  # fmt: skip
-    r = api.reproduce(out=args.out, seeds=args.seeds, seed_start=first, scenario=args.scenario, preset=args.preset,
-                      controller=args.controller, robots=args.robots, duration=args.duration, loss=args.loss,
-                      latency_ms=args.latency_ms, jitter_ms=args.jitter_ms, set=kw["set"], transport=args.transport,
-                      robot_view=args.robot_view, jobs=args.jobs, progress=not args.quiet)  # fmt: skip
+    print(
+        f"swarmsplit reproduce: {args.seeds} runs of the paper's scenario in process (seeds {first}-"
+        f"{first + args.seeds - 1}), preset {args.preset}, then the first that splits with {args.transport} -> "
+        f"{args.out}",
+        file=sys.stderr,
+    )
+    r = api.reproduce(
+        out=args.out,
+        seeds=args.seeds,
+        seed_start=first,
+        scenario=args.scenario,
+        preset=args.preset,
+        controller=args.controller,
+        robots=args.robots,
+        duration=args.duration,
+        loss=args.loss,
+        latency_ms=args.latency_ms,
+        jitter_ms=args.jitter_ms,
+        set=kw["set"],
+        transport=args.transport,
+        robot_view=args.robot_view,
+        jobs=args.jobs,
+        progress=not args.quiet,
+    )
     lo, hi = r.interval
-    print(f"split in {r.splits} of {r.runs} runs = {r.rate:.0%} [{lo:.0%}, {hi:.0%}] (95 % Wilson interval; seeds "
-          f"{r.seeds[0]}-{r.seeds[1]}, in {r.out / 'batch'})")  # fmt: skip
-    which = (f"seed {r.shown_seed}, the first of the {r.runs} that split" if r.splits else
-             f"seed {r.shown_seed}: none of the {r.runs} split, so the first seed is shown")  # fmt: skip
+    print(
+        f"split in {r.splits} of {r.runs} runs = {r.rate:.0%} [{lo:.0%}, {hi:.0%}] (95 % Wilson interval; seeds "
+        f"{r.seeds[0]}-{r.seeds[1]}, in {r.out / 'batch'})"
+    )
+    which = (
+        f"seed {r.shown_seed}, the first of the {r.runs} that split"
+        if r.splits
+        else f"seed {r.shown_seed}: none of the {r.runs} split, so the first seed is shown"
+    )
     print(f"shown: {which}, run again with {args.transport} in {r.run.out}")
     print_summary(r.run.summary, r.run.out)
     if r.run.exit_code != Exit.OK:

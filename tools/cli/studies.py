@@ -7,10 +7,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from agents.process import add_controller_arg
-from support.processes import Exit
-from support.typed_toml import parse_sets
-from tools.cli.common import (
+from swarmsplit.agents.process import add_controller_arg
+from swarmsplit.runtime.processes import Exit
+from swarmsplit.runtime.typed_toml import parse_sets
+from swarmsplit.tools.cli.common import (
     add_fix,
     add_jobs,
     add_preset,
@@ -42,9 +42,14 @@ def add(sub: Any) -> None:
         "split rate, split time, final polarization and final mean abs(w)",
     )
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="sweep directory (resumable)")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=V1,V2,...",
-                   help="a field and its values: a scenario field, or a preset field with the prefix controller.; "
-                   "preset and scenario may be varied too (repeatable: the grid is their product)")  # fmt: skip
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=V1,V2,...",
+        help="a field and its values: a scenario field, or a preset field with the prefix controller.; "
+        "preset and scenario may be varied too (repeatable: the grid is their product)",
+    )
     add_fix(p)
     add_seeds(p, 10)
     add_jobs(p)
@@ -109,9 +114,14 @@ def add(sub: Any) -> None:
     add_preset(p, help="the preset the trials change (default: calibrated)")
     add_scenario(p)
     add_fix(p)
-    p.add_argument("--condition", action="append", default=[], metavar="NAME:[scenario=S,]KEY=VALUE,...",
-                   help="run every trial under this condition too (repeatable): the score pools the splits of all, "
-                   "the report gives each")  # fmt: skip
+    p.add_argument(
+        "--condition",
+        action="append",
+        default=[],
+        metavar="NAME:[scenario=S,]KEY=VALUE,...",
+        help="run every trial under this condition too (repeatable): the score pools the splits of all, "
+        "the report gives each",
+    )
     p.add_argument("--seeds", type=int, default=20, help="seeds a trial runs (default: 20)")
     p.add_argument("--seed-start", type=int, default=0, help="first search seed (default: 0)")
     p.add_argument("--holdout", type=int, default=50, help="held-out seeds for the final report (default: 50)")
@@ -119,9 +129,13 @@ def add(sub: Any) -> None:
     p.add_argument("--trials", type=int, default=40, help="trials in all, counting those already done (default: 40)")
     add_jobs(p)
     p.add_argument("--sampler", choices=("tpe", "cmaes"), default="tpe", help="Optuna's sampler (default: tpe)")
-    p.add_argument("--stages", metavar="N,N,...", help="seeds after which a trial that cannot beat the best is "
-                   "pruned, e.g. 10,30 (default: none, every trial runs every seed); a study may "
-                   "resume with other stages, recorded in its study.json")  # fmt: skip
+    p.add_argument(
+        "--stages",
+        metavar="N,N,...",
+        help="seeds after which a trial that cannot beat the best is "
+        "pruned, e.g. 10,30 (default: none, every trial runs every seed); a study may "
+        "resume with other stages, recorded in its study.json",
+    )
     add_controller_arg(p)
     add_quiet(p)
     p.set_defaults(func=cmd_optimize)
@@ -150,10 +164,20 @@ def add(sub: Any) -> None:
         "  swarmsplit results --run --only pairing-t40         one study of the plan\n"
         "  swarmsplit results --write --docs docs/results.md   the page's generated tables from the studies",
     )
-    p.add_argument("--plan", type=Path, default=Path("studies/results/plan.toml"), metavar="FILE.toml",
-                   help="the studies to run and tabulate (default: studies/results/plan.toml)")  # fmt: skip
-    p.add_argument("--out", type=Path, default=Path("studies/results"), metavar="DIR",
-                   help="where the studies are (default: studies/results)")  # fmt: skip
+    p.add_argument(
+        "--plan",
+        type=Path,
+        default=Path("studies/results/plan.toml"),
+        metavar="FILE.toml",
+        help="the studies to run and tabulate (default: studies/results/plan.toml)",
+    )
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=Path("studies/results"),
+        metavar="DIR",
+        help="where the studies are (default: studies/results)",
+    )
     p.add_argument("--run", action="store_true", help="run every study of the plan that has not finished")
     p.add_argument("--only", action="append", default=[], metavar="NAME", help="only this study (repeatable)")
     p.add_argument(
@@ -184,22 +208,36 @@ def add(sub: Any) -> None:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from tools import api  # the API loads the world; `swarmsplit agent` must not
-    from tools.studies.sweep import SweepRequest, cells_of, parse_grid
+    from swarmsplit.tools import api  # the API loads the world; `swarmsplit agent` must not
+    from swarmsplit.tools.studies.sweep import SweepRequest, cells_of, parse_grid
 
     grid = parse_grid(args.set)  # no --set: one combination (the --fix values), many seeds
-    kw = {"out": args.out, "grid": grid, "seeds": args.seeds, "seed_start": args.seed_start, "jobs": args.jobs,
-          "preset": args.preset, "scenario": args.scenario, "fix": parse_sets(args.fix), "transport": args.transport,
-          "record": args.record, "controller": args.controller, "dask": args.dask,
-          "progress": not args.quiet}  # fmt: skip
+    kw = {
+        "out": args.out,
+        "grid": grid,
+        "seeds": args.seeds,
+        "seed_start": args.seed_start,
+        "jobs": args.jobs,
+        "preset": args.preset,
+        "scenario": args.scenario,
+        "fix": parse_sets(args.fix),
+        "transport": args.transport,
+        "record": args.record,
+        "controller": args.controller,
+        "dask": args.dask,
+        "progress": not args.quiet,
+    }
     n = len(cells_of(SweepRequest(out=args.out, grid=grid, seeds=args.seeds)))
     if args.check:
         api.sweep(**kw, check=True)
         print(f"swarmsplit sweep: check passed: {n} runs; nothing started")
         return Exit.OK
     where = f"the Dask cluster at {args.dask}" if args.dask else f"{args.jobs} jobs"
-    print(f"swarmsplit sweep: {n} runs ({n // max(1, args.seeds)} combinations x {args.seeds} seeds), {where}, "
-          f"transport {args.transport} -> {args.out}", file=sys.stderr)  # fmt: skip
+    print(
+        f"swarmsplit sweep: {n} runs ({n // max(1, args.seeds)} combinations x {args.seeds} seeds), {where}, "
+        f"transport {args.transport} -> {args.out}",
+        file=sys.stderr,
+    )
     try:
         result = api.sweep(**kw)
     except KeyboardInterrupt:
@@ -207,8 +245,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         return Exit.INTERRUPTED
     assert result is not None
     print((args.out / "aggregate.md").read_text().rstrip("\n") if len(result.rates) else "no finished runs")
-    print(f"results: {args.out}/results.csv, {args.out}/aggregate.csv, {args.out}/aggregate.md"
-          + (f", {args.out}/*.png" if 1 <= len(grid) <= 2 else ""))  # fmt: skip
+    print(
+        f"results: {args.out}/results.csv, {args.out}/aggregate.csv, {args.out}/aggregate.md"
+        + (f", {args.out}/*.png" if 1 <= len(grid) <= 2 else "")
+    )
     if result.failed:
         print(f"swarmsplit sweep: {result.failed} runs failed; rerun the same command to retry them", file=sys.stderr)
         return Exit.FAILED
@@ -216,11 +256,20 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def cmd_ablate(args: argparse.Namespace) -> int:
-    from tools import api  # the API loads the world; `swarmsplit agent` must not
+    from swarmsplit.tools import api  # the API loads the world; `swarmsplit agent` must not
 
-    kw = {"out": args.out, "preset": args.preset, "against": args.against, "scenario": args.scenario,
-          "fix": parse_sets(args.fix), "seeds": args.seeds, "seed_start": args.seed_start, "jobs": args.jobs,
-          "dask": args.dask, "progress": not args.quiet}  # fmt: skip
+    kw = {
+        "out": args.out,
+        "preset": args.preset,
+        "against": args.against,
+        "scenario": args.scenario,
+        "fix": parse_sets(args.fix),
+        "seeds": args.seeds,
+        "seed_start": args.seed_start,
+        "jobs": args.jobs,
+        "dask": args.dask,
+        "progress": not args.quiet,
+    }
     if args.check:
         api.ablate(**kw, check=True)
         print(f"swarmsplit ablate: check passed: {args.preset} against {args.against}, {args.seeds} seeds; nothing run")
@@ -232,28 +281,48 @@ def cmd_ablate(args: argparse.Namespace) -> int:
         return Exit.INTERRUPTED
     assert result is not None
     print((args.out / "ablation.md").read_text())
-    print(f"results: {args.out}/ablation.md, {args.out}/ablation.csv, {args.out}/variants/ "
-          f"({len(result.table)} variants)")  # fmt: skip
+    print(
+        f"results: {args.out}/ablation.md, {args.out}/ablation.csv, {args.out}/variants/ ({len(result.table)} variants)"
+    )
     return Exit.OK
 
 
 def cmd_optimize(args: argparse.Namespace) -> int:
-    from tools import api  # the API loads the world; `swarmsplit agent` must not
+    from swarmsplit.tools import api  # the API loads the world; `swarmsplit agent` must not
 
-    kw = {"out": args.out, "params": args.param, "params_file": args.params, "preset": args.preset,
-          "scenario": args.scenario, "fix": parse_sets(args.fix), "conditions": args.condition, "seeds": args.seeds,
-          "seed_start": args.seed_start, "holdout": args.holdout, "holdout_start": args.holdout_start,
-          "trials": args.trials, "jobs": args.jobs, "sampler": args.sampler, "controller": args.controller,
-          "stages": positive_ints(args.stages, "--stages") if args.stages else [],
-          "progress": not args.quiet}  # fmt: skip
+    kw = {
+        "out": args.out,
+        "params": args.param,
+        "params_file": args.params,
+        "preset": args.preset,
+        "scenario": args.scenario,
+        "fix": parse_sets(args.fix),
+        "conditions": args.condition,
+        "seeds": args.seeds,
+        "seed_start": args.seed_start,
+        "holdout": args.holdout,
+        "holdout_start": args.holdout_start,
+        "trials": args.trials,
+        "jobs": args.jobs,
+        "sampler": args.sampler,
+        "controller": args.controller,
+        "stages": positive_ints(args.stages, "--stages") if args.stages else [],
+        "progress": not args.quiet,
+    }
     if args.check:
         api.optimize(**kw, check=True)
-        print(f"swarmsplit optimize: check passed: {len(args.param)} fields on the command line"
-              + (f" and {args.params}" if args.params else "") + "; nothing run")  # fmt: skip
+        print(
+            f"swarmsplit optimize: check passed: {len(args.param)} fields on the command line"
+            + (f" and {args.params}" if args.params else "")
+            + "; nothing run"
+        )
         return Exit.OK
     conds = f" under {len(args.condition)} conditions" if args.condition else ""
-    print(f"swarmsplit optimize: {args.trials} trials x {args.seeds} seeds{conds}, then the best on {args.holdout} "
-          f"held-out seeds; {args.jobs} jobs -> {args.out}", file=sys.stderr)  # fmt: skip
+    print(
+        f"swarmsplit optimize: {args.trials} trials x {args.seeds} seeds{conds}, then the best on {args.holdout} "
+        f"held-out seeds; {args.jobs} jobs -> {args.out}",
+        file=sys.stderr,
+    )
     try:
         study = api.optimize(**kw)
     except KeyboardInterrupt:
@@ -267,17 +336,23 @@ def cmd_optimize(args: argparse.Namespace) -> int:
 
 
 def cmd_table(args: argparse.Namespace) -> int:
-    from tools import api  # the API loads the world; `swarmsplit agent` must not
+    from swarmsplit.tools import api  # the API loads the world; `swarmsplit agent` must not
 
     print(api.table(args.dirs))
     return Exit.OK
 
 
 def cmd_results(args: argparse.Namespace) -> int:
-    from tools import api  # the API loads the world; `swarmsplit agent` must not
+    from swarmsplit.tools import api  # the API loads the world; `swarmsplit agent` must not
 
-    kw = {"plan": args.plan, "out": args.out, "only": args.only, "presets": args.presets, "jobs": args.jobs,
-          "docs": args.docs}  # fmt: skip
+    kw = {
+        "plan": args.plan,
+        "out": args.out,
+        "only": args.only,
+        "presets": args.presets,
+        "jobs": args.jobs,
+        "docs": args.docs,
+    }
     if args.check:
         api.results(**kw, check=True)
         print(f"swarmsplit results: check passed: {args.plan}" + "".join(f", {d}" for d in args.docs) + "; nothing run")

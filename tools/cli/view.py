@@ -29,7 +29,7 @@ def add(sub: Any) -> None:
 
 
 def cmd_view(args: argparse.Namespace) -> int:
-    from tools import api  # the API loads the world; `swarmsplit agent` must not
+    from swarmsplit.tools import api  # the API loads the world; `swarmsplit agent` must not
 
     if args.screenshot:
         if args.check:

@@ -4,7 +4,7 @@ A second form of agents/controller.py (and of agents/perception.py, agents/pairi
 which stay the one definition of what a robot does): every robot's step of a tick in one compiled loop over
 the tick's packet arrays (bus_schema/rx_batch.py), instead of a Python object per packet and per robot. It
 computes the same thing operation by operation, in the same order, with the same elementary functions
-(support/detmath.py's, and CPython's correctly rounded hypot written out), so that it answers bit for bit
+(runtime/detmath.py's, and CPython's correctly rounded hypot written out), so that it answers bit for bit
 what the robots' own controllers answer: tests/unit/test_batched.py steps both on recorded Rx streams of
 every preset on every channel and compares every Tx, and the fingerprints run both ways.
 
@@ -23,10 +23,10 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from agents.config import ControllerConfig
-from bus_schema.messages import Payload, Tx
-from world.kernels import _atan2, _cos, _exp, _log, _sin
-from world.links import LinkStats
+from swarmsplit.agents.config import ControllerConfig
+from swarmsplit.bus_schema.messages import Payload, Tx
+from swarmsplit.world.kernels import _atan2, _cos, _exp, _log, _sin
+from swarmsplit.world.links import LinkStats
 
 PI = math.pi
 TWO_PI = 2.0 * math.pi
@@ -189,14 +189,46 @@ O_WL, O_WR, O_C, O_W, O_AX, O_AY, O_FIELDS = range(7)
 
 
 @njit(cache=True)
-def step_all(tick, t, dt, offsets, senders, pk_ticks, ages, partners, pf, odometry, stimulus, has_stim, flags, nums,
-             fs, si, rf, ri, order, log_t, log_v, hist_t, hist_p, hd_tick, hd_val, out, out_partner):  # fmt: skip
+def step_all(
+    tick,
+    t,
+    dt,
+    offsets,
+    senders,
+    pk_ticks,
+    ages,
+    partners,
+    pf,
+    odometry,
+    stimulus,
+    has_stim,
+    flags,
+    nums,
+    fs,
+    si,
+    rf,
+    ri,
+    order,
+    log_t,
+    log_v,
+    hist_t,
+    hist_p,
+    hd_tick,
+    hd_val,
+    out,
+    out_partner,
+):
     """Every robot's step of tick `tick` (agents/controller.py: PairingController.step), from its packets
     (rows offsets[i]:offsets[i + 1]), odometry and stimulus; its wheel command and broadcast into out."""
     relative, track, rwin, wticks, memory = flags[0] != 0, flags[1] != 0, flags[2], flags[3], flags[4]
     avoid_mutual, by_range, stim_leads, announce = flags[5] != 0, flags[6] != 0, flags[7] != 0, flags[8] != 0
-    recruit_on, follow, bearing_dir, pairs, cm = flags[9] != 0, flags[10] != 0, flags[11] != 0, flags[12] != 0, \
-        flags[13] != 0  # fmt: skip
+    recruit_on, follow, bearing_dir, pairs, cm = (
+        flags[9] != 0,
+        flags[10] != 0,
+        flags[11] != 0,
+        flags[12] != 0,
+        flags[13] != 0,
+    )
     k_w, w_max, c_star, sticky_s, recruit_factor, alpha = nums[0], nums[1], nums[2], nums[3], nums[4], nums[5]
     beta, gamma, eta, control_filter, v_max, wheel_base = nums[6], nums[7], nums[8], nums[9], nums[10], nums[11]
     wheel_radius, contact, min_gap, k_f, two_s4, s_far = nums[12], nums[13], nums[14], nums[15], nums[16], nums[17]
@@ -298,8 +330,16 @@ def step_all(tick, t, dt, offsets, senders, pk_ticks, ages, partners, pf, odomet
             elif math.isnan(phi):
                 seen_c[j] = 0.0
             else:  # tracked: a sample every tick, kept for the window; else one per packet, the last window + 1
-                seen_c[j] = _keep_and_intensity(hist_t[me, s], hist_p[me, s], si[me, s], tick if track else
-                                                si[me, s, I_TICK], phi, wticks, track, dt)  # fmt: skip
+                seen_c[j] = _keep_and_intensity(
+                    hist_t[me, s],
+                    hist_p[me, s],
+                    si[me, s],
+                    tick if track else si[me, s, I_TICK],
+                    phi,
+                    wticks,
+                    track,
+                    dt,
+                )
             if announce and fs[me, s, F_C] >= ANNOUNCEMENT:  # pairing.py: Announcement.heard
                 seen_c[j] = fs[me, s, F_C]
         # my neighbours: those whose range estimate is within R (perception.py: update), in the table's order
@@ -396,8 +436,9 @@ def step_all(tick, t, dt, offsets, senders, pk_ticks, ages, partners, pf, odomet
             ax, ay = 1.0, 0.0
         if ri[me, RI_HASPREV] and not control_filter >= 1.0:
             qx, qy = _rotate(rf[me, R_APX], rf[me, R_APY], -dtheta)
-            mx, my = _normalize(control_filter * ax + (1.0 - control_filter) * qx,
-                                control_filter * ay + (1.0 - control_filter) * qy)  # fmt: skip
+            mx, my = _normalize(
+                control_filter * ax + (1.0 - control_filter) * qx, control_filter * ay + (1.0 - control_filter) * qy
+            )
             ax, ay = (1.0, 0.0) if mx == 0.0 and my == 0.0 else (mx, my)
         rf[me, R_APX], rf[me, R_APY], ri[me, RI_HASPREV] = ax, ay, 1
         dot = ax * 1.0 + ay * 0.0
@@ -465,12 +506,25 @@ class BatchedControllers:
         self.stats = LinkStats()
         self.events: list[dict[str, Any]] = []
         self.views: deque[Any] = deque()
-        self.flags = np.array([
-            pc.intensity_source == "relative", pe.track_headings, pe.range_window_ticks, pc.relative_window_ticks,
-            pe.neighbor_memory_ticks, pc.avoid_mutual, pc.score == "intensity_over_range", pc.stimulated_leads,
-            pc.announce_stimulus, pc.announce_recruit > 1.0, pc.term == "follow", f.direction == "bearing", pairing,
-            f.units == "cm",
-        ], dtype=np.int64)  # fmt: skip
+        self.flags = np.array(
+            [
+                pc.intensity_source == "relative",
+                pe.track_headings,
+                pe.range_window_ticks,
+                pc.relative_window_ticks,
+                pe.neighbor_memory_ticks,
+                pc.avoid_mutual,
+                pc.score == "intensity_over_range",
+                pc.stimulated_leads,
+                pc.announce_stimulus,
+                pc.announce_recruit > 1.0,
+                pc.term == "follow",
+                f.direction == "bearing",
+                pairing,
+                f.units == "cm",
+            ],
+            dtype=np.int64,
+        )
         if f.law not in ("paper", "glj") or pc.term not in ("difference", "follow"):
             raise ValueError(f"force.law {f.law!r} or pairing.term {pc.term!r}: not a reading the controller has")
         self._nums = np.zeros(19)
@@ -499,7 +553,7 @@ class BatchedControllers:
     @classmethod
     def supports(cls, controller: str, config: Any, n: int, view_robots: frozenset[int]) -> str | None:
         """Why this run cannot take the batched path, or None when it can."""
-        from agents.interface import BUILTIN
+        from swarmsplit.agents.interface import BUILTIN
 
         if controller not in (BUILTIN["pairing"], BUILTIN["flocking"]):
             return f"the controller {controller} is neither the paper's nor the flocking baseline"
@@ -517,10 +571,30 @@ class BatchedControllers:
         s = 100.0 * f.sigma_m if f.units == "cm" else f.sigma_m
         s2 = s * s
         two_s4, s_far = 2.0 * s2 * s2, s2 * s2 if f.law == "paper" else s2
-        self._nums = np.array([mo.k_w, mo.w_max, pc.c_star, pc.sticky_s, pc.announce_recruit, w8.alpha, w8.beta,
-                               w8.gamma, w8.eta, mo.control_filter, mo.v_max, platform.wheel_base_m,
-                               platform.wheel_radius_m, 2.0 * platform.body_radius_m, f.min_gap_m, f.k_f, two_s4,
-                               s_far, self.config.perception.neighborhood_m], dtype=np.float64)  # fmt: skip
+        self._nums = np.array(
+            [
+                mo.k_w,
+                mo.w_max,
+                pc.c_star,
+                pc.sticky_s,
+                pc.announce_recruit,
+                w8.alpha,
+                w8.beta,
+                w8.gamma,
+                w8.eta,
+                mo.control_filter,
+                mo.v_max,
+                platform.wheel_base_m,
+                platform.wheel_radius_m,
+                2.0 * platform.body_radius_m,
+                f.min_gap_m,
+                f.k_f,
+                two_s4,
+                s_far,
+                self.config.perception.neighborhood_m,
+            ],
+            dtype=np.float64,
+        )
         self._platform = platform
 
     def _payload_fields(self, tick: int, payloads: list[Payload]) -> tuple[np.ndarray, ...]:
@@ -535,8 +609,13 @@ class BatchedControllers:
             flat = [e for pl in payloads for e in pl.bearings]
             ids = np.array([e[0] for e in flat], dtype=np.int64)
             values = np.array([e[1] for e in flat], dtype=np.float64)
-            got = self._payload_cache[tick] = (c, a[:, 0].copy(), a[:, 1].copy(), partner,
-                                               _bearings_of(self.n, counts, ids, values))  # fmt: skip
+            got = self._payload_cache[tick] = (
+                c,
+                a[:, 0].copy(),
+                a[:, 1].copy(),
+                partner,
+                _bearings_of(self.n, counts, ids, values),
+            )
         return got
 
     def exchange(self, tick: int, rx: Any, timeout_s: float) -> dict[int, Tx]:
@@ -551,15 +630,23 @@ class BatchedControllers:
         fields = [self._payload_fields(k, rx.payloads[k]) for k in ticks]
         for k in [k for k in self._payload_cache if k not in rx.payloads]:  # only ticks still in flight are kept
             del self._payload_cache[k]
-        which = np.searchsorted(np.asarray(ticks, dtype=np.int64), pk_ticks) if len(ticks) > 1 else \
-            np.zeros(n_pk, dtype=np.int64)  # fmt: skip
+        which = (
+            np.searchsorted(np.asarray(ticks, dtype=np.int64), pk_ticks)
+            if len(ticks) > 1
+            else np.zeros(n_pk, dtype=np.int64)
+        )
         if len(fields) == 1:
             stacked = [f[None] for f in fields[0]]
         elif fields:
             stacked = [np.stack([f[q] for f in fields]) for q in range(5)]
         else:
-            stacked = [np.zeros((1, n)), np.zeros((1, n)), np.zeros((1, n)), np.zeros((1, n), np.int64),
-                       np.zeros((1, n, n))]  # fmt: skip
+            stacked = [
+                np.zeros((1, n)),
+                np.zeros((1, n)),
+                np.zeros((1, n)),
+                np.zeros((1, n), np.int64),
+                np.zeros((1, n, n)),
+            ]
         pf = np.empty((n_pk, P_FIELDS))
         pf[:, P_RANGE], pf[:, P_BEARING] = pk["range"], pk["bearing"]
         partners = np.empty(n_pk, dtype=np.int64)
@@ -569,9 +656,35 @@ class BatchedControllers:
         for rid, v in rx.stimulus.items():
             stim[rid], has_stim[rid] = v, True
         ages = tick - np.ascontiguousarray(pk["measured"])
-        step_all(tick, rx.t, rx.dt, offsets, senders, pk_ticks, ages, partners, pf, odo, stim, has_stim, self.flags,
-                 self._nums, self.fs, self.si, self.rf, self.ri, self.order, self.log_t, self.log_v, self.hist_t,
-                 self.hist_p, self.hd_tick, self.hd_val, self.out, self.out_partner)  # fmt: skip
+        step_all(
+            tick,
+            rx.t,
+            rx.dt,
+            offsets,
+            senders,
+            pk_ticks,
+            ages,
+            partners,
+            pf,
+            odo,
+            stim,
+            has_stim,
+            self.flags,
+            self._nums,
+            self.fs,
+            self.si,
+            self.rf,
+            self.ri,
+            self.order,
+            self.log_t,
+            self.log_v,
+            self.hist_t,
+            self.hist_p,
+            self.hd_tick,
+            self.hd_val,
+            self.out,
+            self.out_partner,
+        )
         wl, wr, c, w, ax, ay = (self.out[:, q].tolist() for q in range(O_FIELDS))
         partner = self.out_partner.tolist()
         s_list, b_list, o = senders.tolist(), pf[:, P_BEARING].tolist(), rx.offsets

@@ -16,20 +16,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from agents.interface import DEFAULT_CONTROLLER, controller_factory, neighbourhood_m
-from bus_schema.keys import Keys
-from support.processes import Exit
-from support.progress import progress
-from support.typed_toml import output_dir, to_dict
-from tools.experiment.placement import DaskRobots, LocalRobots
-from tools.experiment.provenance import provenance
-from world.links import InprocLink, LinkStats, WorldLink
-from world.loop import Outcome, clock_for
-from world.loop import run as run_world
-from world.process import WorldError, open_world_bus, wait_for_robots
-from world.scenario import Scenario
-from world.sim import World
-from world.summary import RunInfo, RunSummary, build_summary, write_outputs
+from swarmsplit.agents.interface import DEFAULT_CONTROLLER, controller_factory, neighbourhood_m
+from swarmsplit.bus_schema.keys import Keys
+from swarmsplit.runtime.processes import Exit
+from swarmsplit.runtime.progress import progress
+from swarmsplit.runtime.typed_toml import output_dir, to_dict
+from swarmsplit.tools.experiment.placement import DaskRobots, LocalRobots
+from swarmsplit.tools.experiment.provenance import provenance
+from swarmsplit.world.bus import WorldError, open_world_bus, wait_for_robots
+from swarmsplit.world.links import InprocLink, LinkStats, WorldLink
+from swarmsplit.world.loop import Outcome, clock_for
+from swarmsplit.world.loop import run as run_world
+from swarmsplit.world.scenario import Scenario
+from swarmsplit.world.sim import World
+from swarmsplit.world.summary import RunInfo, RunSummary, build_summary, write_outputs
 
 
 @dataclass(slots=True)
@@ -45,10 +45,10 @@ class RunRequest:
     listen: str | None = None  # zenoh endpoint of the world; default: a free loopback port
     connect: str | None = None  # an existing zenoh router (zenohd) to join instead of being the router
     spawn_agents: bool = True  # False: `swarmsplit world`, the robots come from elsewhere
-    secure: bool = True  # zenoh: per-robot credentials and access control (support/security.py)
+    secure: bool = True  # zenoh: per-robot credentials and access control (runtime/security.py)
     credentials_dir: Path | None = None  # where the credentials are (generated if missing); default: a temp dir
     zenoh_config: str | None = None  # a full zenoh configuration file for the world's session
-    tls_dir: Path | None = None  # TLS on the bus (support/tls.py): the world's certificate, the robots' CA
+    tls_dir: Path | None = None  # TLS on the bus (runtime/tls.py): the world's certificate, the robots' CA
     inproc_wire: bool = False  # inproc: pass messages as bytes (True) or as objects (False, same results)
     batched: bool = True  # inproc: every robot's step in one compiled loop where it can (tools/experiment/batched.py)
     progress: bool = True
@@ -92,11 +92,19 @@ def run(req: RunRequest) -> RunResult:
     make = controller_factory(req.controller, req.preset, req.controller_overrides)  # fail before anything starts
     output_dir(req.out)
     run_id = req.run_id or uuid.uuid4().hex[:12]
-    info = RunInfo(run_id=run_id, preset=req.preset_label or req.preset, controller=req.controller,
-                   controller_config=to_dict(make.config), scenario_config=to_dict(req.scenario),
-                   provenance=provenance(),
-                   controller_overrides=req.controller_overrides, transport=req.transport, mode=req.mode,
-                   record=req.record, sweep_cell=req.sweep_cell)  # fmt: skip
+    info = RunInfo(
+        run_id=run_id,
+        preset=req.preset_label or req.preset,
+        controller=req.controller,
+        controller_config=to_dict(make.config),
+        scenario_config=to_dict(req.scenario),
+        provenance=provenance(),
+        controller_overrides=req.controller_overrides,
+        transport=req.transport,
+        mode=req.mode,
+        record=req.record,
+        sweep_cell=req.sweep_cell,
+    )
     world = World(req.scenario, group_radius_m=neighbourhood_m(make.config))
     stop = StopFlag()
     # a run on a worker's thread (a Dask worker) leaves the signals to its process
@@ -117,7 +125,7 @@ def run(req: RunRequest) -> RunResult:
             else:
                 raise WorldError(f"--transport: {req.transport!r} is not one of zenoh, inproc")
             if req.record:
-                from world.recording import Recorder
+                from swarmsplit.world.recording import Recorder
 
                 view = _robot_view(req, world.n)
                 world.view_robots = frozenset(range(world.n)) if view else frozenset()
@@ -152,7 +160,7 @@ def run(req: RunRequest) -> RunResult:
 
 def _robot_view(req: RunRequest, n: int) -> bool:
     """Whether the recording holds the robots' own view (docs/recording.md)."""
-    from world.recording import ROBOT_VIEW_AUTO_MAX
+    from swarmsplit.world.recording import ROBOT_VIEW_AUTO_MAX
 
     return req.record and (req.robot_view == "on" or (req.robot_view == "auto" and n <= ROBOT_VIEW_AUTO_MAX))
 
@@ -160,12 +168,12 @@ def _robot_view(req: RunRequest, n: int) -> bool:
 def _inproc_robots(req: RunRequest, make: Any, world: World, *, view: bool) -> WorldLink:
     """Every controller in this process: all of them stepped together in one compiled loop where the run allows
     it (tools/experiment/batched.py, the same bits), else each robot's own controller."""
-    from agents.interface import BUILTIN
-    from agents.process import Agent
+    from swarmsplit.agents.interface import BUILTIN, controller_spec
+    from swarmsplit.agents.process import Agent
 
-    spec = BUILTIN.get(req.controller, req.controller)
+    spec = controller_spec(req.controller)
     if req.batched and not req.inproc_wire:
-        from tools.experiment.batched import BatchedControllers
+        from swarmsplit.tools.experiment.batched import BatchedControllers
 
         views = frozenset(range(world.n)) if view else frozenset()
         if BatchedControllers.supports(spec, make.config, world.n, views) is None:
@@ -179,28 +187,49 @@ def _zenoh_robots(
     """The world's bus, and the robot processes on it: spawned here, on a Dask cluster's workers, or started
     elsewhere by the user (`swarmsplit world`)."""
     robots: LocalRobots | DaskRobots = DaskRobots(req.dask) if req.dask else LocalRobots()
-    wb = open_world_bus(Keys(run_id), n, listen=req.listen, connect=req.connect, secure=req.secure,
-                        credentials_dir=req.credentials_dir, zenoh_config=req.zenoh_config,
-                        tls_dir=req.tls_dir)  # fmt: skip
+    wb = open_world_bus(
+        Keys(run_id),
+        n,
+        listen=req.listen,
+        connect=req.connect,
+        secure=req.secure,
+        credentials_dir=req.credentials_dir,
+        zenoh_config=req.zenoh_config,
+        tls_dir=req.tls_dir,
+    )
     stack.callback(wb.close)
     log = stack.enter_context(open(req.out / "agents.log", "ab"))  # noqa: SIM115 (closed by the stack)
     # on the way out, last in first out: tell the robots the run is over, wait for them, then close the bus
     stack.callback(robots.stop)
     stack.callback(wb.link.announce_end, "world finished")
     if req.spawn_agents:
-        robots.start(list(range(n)), log=log, credentials={i: wb.robot_credentials(i) for i in range(n)},
-                     run_id=run_id, endpoint=wb.endpoint, preset=req.preset, controller=req.controller,
-                     overrides=req.controller_overrides,
-                     extra=["--tls", str(req.tls_dir)] if req.tls_dir else None)  # fmt: skip
+        robots.start(
+            list(range(n)),
+            log=log,
+            credentials={i: wb.robot_credentials(i) for i in range(n)},
+            run_id=run_id,
+            endpoint=wb.endpoint,
+            preset=req.preset,
+            controller=req.controller,
+            overrides=req.controller_overrides,
+            extra=["--tls", str(req.tls_dir)] if req.tls_dir else None,
+        )
     else:
         creds = f" --credentials-dir {wb.credentials_dir}" if wb.credentials_dir else ""
         creds += f" --tls DIR (with {req.tls_dir}/ca.pem)" if req.tls_dir else ""
-        print(f"world: run {run_id} listening on {wb.endpoint}; start the robots with\n"
-              f"  swarmsplit agent --ids 0-{n - 1} --run {run_id} --connect {wb.endpoint}{creds}",
-              file=sys.stderr, flush=True)  # fmt: skip
+        print(
+            f"world: run {run_id} listening on {wb.endpoint}; start the robots with\n"
+            f"  swarmsplit agent --ids 0-{n - 1} --run {run_id} --connect {wb.endpoint}{creds}",
+            file=sys.stderr,
+            flush=True,
+        )
     log_path = req.out / "agents.log"
-    wait_for_robots(wb.link, req.scenario.lockstep.join_timeout_s, should_stop=stop,
-                    why_missing=lambda missing: robots.why_missing(missing, log_path))  # fmt: skip
+    wait_for_robots(
+        wb.link,
+        req.scenario.lockstep.join_timeout_s,
+        should_stop=stop,
+        why_missing=lambda missing: robots.why_missing(missing, log_path),
+    )
     return wb.link, robots
 
 

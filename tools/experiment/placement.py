@@ -20,9 +20,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from agents.process import agent_id, spawn_agent
-from support.processes import stop
-from support.typed_toml import ConfigError
+from swarmsplit.agents.process import agent_id, spawn_agent
+from swarmsplit.runtime.processes import stop
+from swarmsplit.runtime.typed_toml import ConfigError
 
 AGENT_EXIT_GRACE_S = 3.0  # a robot exits by itself on the world's `end`; after this it is stopped
 CLUSTER_GRACE_S = 10.0  # ... and, on a cluster, this much longer: its worker reports back over the network
@@ -74,8 +74,12 @@ def run_robots_here(ids: list[int], robot: dict[str, Any], secrets: dict[int, st
                 procs.append(spawn_agent(i, log=log, credentials=cred, extra=extra, **robot))
             codes = {agent_id(p): p.wait() for p in procs}  # each exits on the world's end, or when it goes
         tail = (home / "robots.log").read_bytes()[-LOG_TAIL_BYTES:].decode(errors="replace")
-        return {"host": socket.gethostname(), "exit_codes": codes, "pids": {agent_id(p): p.pid for p in procs},
-                "log_tail": tail}  # fmt: skip
+        return {
+            "host": socket.gethostname(),
+            "exit_codes": codes,
+            "pids": {agent_id(p): p.pid for p in procs},
+            "log_tail": tail,
+        }
     finally:
         stop(procs)  # nothing is left behind on a worker, even when the task is cancelled
         shutil.rmtree(home, ignore_errors=True)
@@ -111,8 +115,10 @@ class DaskRobots:
         """Submit one task a worker for its block of ids; each carries only its robots' credentials."""
         self.log = log
         if any(credentials.values()) and not self.encrypted():
-            self.warnings.append(f"the robots' credentials went to the workers over {self.address}, which is not "
-                                 "encrypted (a tls:// scheduler keeps them private)")  # fmt: skip
+            self.warnings.append(
+                f"the robots' credentials went to the workers over {self.address}, which is not "
+                "encrypted (a tls:// scheduler keeps them private)"
+            )
         ca_pem = None
         extra = list(robot.pop("extra", None) or [])
         if "--tls" in extra:  # the bus's CA goes with the task; the worker writes its own copy
@@ -125,9 +131,16 @@ class DaskRobots:
             secrets = {i: credentials[i].read_text() for i in block if credentials.get(i)}
             self.placed.update(dict.fromkeys(block, worker))
             self.futures[worker] = self.client.submit(
-                run_robots_here, block, {**robot, "extra": extra, "own_session": True}, secrets, ca_pem,
-                workers=[worker], allow_other_workers=False, pure=False, key=f"robots-{robot['run_id']}-{worker}",
-            )  # fmt: skip
+                run_robots_here,
+                block,
+                {**robot, "extra": extra, "own_session": True},
+                secrets,
+                ca_pem,
+                workers=[worker],
+                allow_other_workers=False,
+                pure=False,
+                key=f"robots-{robot['run_id']}-{worker}",
+            )
 
     def stop(self) -> None:
         """Wait for every worker's robots to exit (after the world's `end`), then cancel what is left."""
@@ -152,8 +165,15 @@ class DaskRobots:
         out = []
         for rid, worker in sorted(self.placed.items()):
             res = self.results.get(worker, {})
-            out.append({"id": rid, "worker": worker, "host": res.get("host"), "pid": res.get("pids", {}).get(rid),
-                        "exit_code": res.get("exit_codes", {}).get(rid)})  # fmt: skip
+            out.append(
+                {
+                    "id": rid,
+                    "worker": worker,
+                    "host": res.get("host"),
+                    "pid": res.get("pids", {}).get(rid),
+                    "exit_code": res.get("exit_codes", {}).get(rid),
+                }
+            )
         return out
 
     def why_missing(self, missing: list[int], _log_path: Path) -> str:

@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from support.typed_toml import ConfigError, to_toml
+from swarmsplit.runtime.typed_toml import ConfigError, to_toml
 
 PACKAGES = ("swarmsplit", "eclipse-zenoh", "rerun-sdk", "numpy", "numba", "msgpack")
 
@@ -24,9 +24,16 @@ def provenance(argv: list[str] | None = None) -> dict[str, Any]:
             versions[name] = importlib.metadata.version(name)
         except importlib.metadata.PackageNotFoundError:
             versions[name] = None
-    return {"versions": versions, **commit(), "machine": platform.machine(), "system": platform.system(),
-            "numerics": numerics(), "cpu": cpu(), "environment": environment(),
-            "command_line": shlex.join(argv if argv is not None else sys.argv)}  # fmt: skip
+    return {
+        "versions": versions,
+        **commit(),
+        "machine": platform.machine(),
+        "system": platform.system(),
+        "numerics": numerics(),
+        "cpu": cpu(),
+        "environment": environment(),
+        "command_line": shlex.join(argv if argv is not None else sys.argv),
+    }
 
 
 @functools.cache
@@ -35,7 +42,7 @@ def numerics() -> str:
 
     Nothing on a run's path computes a float whose last bit the CPU's vector width, the C library's build or
     the numpy and numba versions can change (docs/architecture.md, "Determinism"; held by
-    tests/unit/test_architecture.py): the elementary functions are support/detmath.py's, the random draws
+    tests/unit/test_architecture.py): the elementary functions are runtime/detmath.py's, the random draws
     world/draws.py's. Every x86-64 machine gives the same trajectories; another architecture is its own class
     until its fingerprints are shown to be the same."""
     return platform.machine()
@@ -80,8 +87,12 @@ def environment() -> dict[str, Any]:
     lock = Path(__file__).resolve().parents[2] / "requirements" / "lock.txt"
     locked = read_lock(lock) if lock.exists() else {}
     differ = sorted(f"{k} {installed.get(k)} (lock: {v})" for k, v in locked.items() if installed.get(k, v) != v)
-    return {"packages": dict(sorted(installed.items())), "lock": "requirements/lock.txt" if locked else None,
-            "matches_lock": (not differ) if locked else None, "differs_from_lock": differ}  # fmt: skip
+    return {
+        "packages": dict(sorted(installed.items())),
+        "lock": "requirements/lock.txt" if locked else None,
+        "matches_lock": (not differ) if locked else None,
+        "differs_from_lock": differ,
+    }
 
 
 def read_lock(path: Path) -> dict[str, str]:
@@ -100,8 +111,13 @@ def read_lock(path: Path) -> dict[str, str]:
 
 
 # changes that leave a run's code and inputs clean: the reports, figures and tables that studies write
-NOT_INPUTS = (":(exclude,glob)**/*.md", ":(exclude,glob)**/*.png", ":(exclude,glob)**/*.csv",
-              ":(exclude,glob)studies/**/*.json", ":(exclude)tools/experiment/rates.json")  # fmt: skip
+NOT_INPUTS = (
+    ":(exclude,glob)**/*.md",
+    ":(exclude,glob)**/*.png",
+    ":(exclude,glob)**/*.csv",
+    ":(exclude,glob)studies/**/*.json",
+    ":(exclude)tools/experiment/rates.json",
+)
 
 
 def commit() -> dict[str, Any]:

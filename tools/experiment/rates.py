@@ -1,6 +1,6 @@
 """The split rates measured for the named presets, so that a run that did not split can say how often its
 preset splits (`swarmsplit run`): a failed method, not broken software. The table is rates.json beside this
-file, written by `python -m tools.studies.results --write` from the committed headline studies
+file, written by `swarmsplit results --write` from the committed headline studies
 (docs/results.md shows the same table)."""
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from typing import Any
 @functools.cache
 def table() -> dict[str, Any]:
     try:
-        return json.loads(resources.files("tools.experiment").joinpath("rates.json").read_text())
+        return json.loads(resources.files("swarmsplit.tools.experiment").joinpath("rates.json").read_text())
     except (OSError, ValueError):
         return {}
 

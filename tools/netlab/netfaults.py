@@ -7,7 +7,7 @@ for good. Each case runs the same seed as a clean run and reports ticks complete
 missed commands, watchdog stops, robots lost, how each robot process ended, and, for lockstep, whether the
 trajectory is bit-identical to the clean run's.
 
-    sudo python -m tools.netlab.netfaults --out studies/netfaults        # the table of docs/operations.md
+    sudo python -m swarmsplit.tools.netlab.netfaults --out studies/netfaults        # the table of docs/operations.md
 
 Needs root and iproute2 (`ip netns`). The namespaces, veth and processes are the ones made here, removed
 and stopped (by pid) afterwards. tests/system/test_network_faults.py runs a few of these cases.
@@ -30,8 +30,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from support.processes import stop as stop_processes
-from world.summary import read_summary
+from swarmsplit.runtime.processes import stop as stop_processes
+from swarmsplit.world.summary import read_summary
 
 PORT = 7447
 
@@ -74,14 +74,18 @@ def two_hosts() -> Iterator[Hosts]:
     octet = int(tag[:2], 16) % 250 + 1
     h = Hosts(f"ssw{tag}", f"ssa{tag}", f"vw{tag}", f"va{tag}", f"10.213.{octet}.1", f"10.213.{octet}.2")
     steps = [
-        ("netns", "add", h.world_ns), ("netns", "add", h.agent_ns),
+        ("netns", "add", h.world_ns),
+        ("netns", "add", h.agent_ns),
         ("link", "add", h.world_dev, "type", "veth", "peer", "name", h.agent_dev),
-        ("link", "set", h.world_dev, "netns", h.world_ns), ("link", "set", h.agent_dev, "netns", h.agent_ns),
+        ("link", "set", h.world_dev, "netns", h.world_ns),
+        ("link", "set", h.agent_dev, "netns", h.agent_ns),
         ("-n", h.world_ns, "addr", "add", f"{h.world_ip}/30", "dev", h.world_dev),
         ("-n", h.agent_ns, "addr", "add", f"{h.agent_ip}/30", "dev", h.agent_dev),
-        ("-n", h.world_ns, "link", "set", h.world_dev, "up"), ("-n", h.agent_ns, "link", "set", h.agent_dev, "up"),
-        ("-n", h.world_ns, "link", "set", "lo", "up"), ("-n", h.agent_ns, "link", "set", "lo", "up"),
-    ]  # fmt: skip
+        ("-n", h.world_ns, "link", "set", h.world_dev, "up"),
+        ("-n", h.agent_ns, "link", "set", h.agent_dev, "up"),
+        ("-n", h.world_ns, "link", "set", "lo", "up"),
+        ("-n", h.agent_ns, "link", "set", "lo", "up"),
+    ]
     try:
         for step in steps:
             r = ip(*step)
@@ -93,13 +97,16 @@ def two_hosts() -> Iterator[Hosts]:
         ip("netns", "del", h.agent_ns)
 
 
-def in_ns(ns: str, *args: str, module: str = "tools.cli", log: Any = subprocess.PIPE) -> subprocess.Popen:
+def in_ns(ns: str, *args: str, module: str = "swarmsplit.tools.cli", log: Any = subprocess.PIPE) -> subprocess.Popen:
     """`python -m module args` inside namespace `ns`, in its own process group."""
     return subprocess.Popen(
         ["ip", "netns", "exec", ns, sys.executable, "-m", module, *args],
-        stdin=subprocess.DEVNULL, stdout=log, stderr=log, start_new_session=True,
+        stdin=subprocess.DEVNULL,
+        stdout=log,
+        stderr=log,
+        start_new_session=True,
         cwd=str(Path(__file__).resolve().parents[2]),
-    )  # fmt: skip
+    )
 
 
 def stop(*procs: subprocess.Popen) -> None:
@@ -152,8 +159,9 @@ class Case:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
-def run_case(h: Hosts, case: Case, out: Path, *, partition_after_s: float = 1.5,
-             join_timeout_s: float = 60.0) -> dict[str, Any]:  # fmt: skip
+def run_case(
+    h: Hosts, case: Case, out: Path, *, partition_after_s: float = 1.5, join_timeout_s: float = 60.0
+) -> dict[str, Any]:
     """One run of `case` on the two hosts; its summary's numbers, how the robots ended, the agents' log.
     `case.extra["agent_tls"]`: the robots' TLS directory when it is not the world's (a stranger's authority)."""
     out.mkdir(parents=True, exist_ok=True)
@@ -166,11 +174,33 @@ def run_case(h: Hosts, case: Case, out: Path, *, partition_after_s: float = 1.5,
     agent_tls = case.extra.get("agent_tls", case.tls)
     robot_tls = ["--tls", str(agent_tls)] if agent_tls else []
     world_log, agent_log = open(out / "world.log", "wb"), open(out / "agents.log", "wb")  # noqa: SIM115
-    world = in_ns(h.world_ns, "world", "--listen", listen, "--robots", str(case.robots), "--duration",
-                  str(case.duration_s), "--seed", str(case.seed), "--run-id", run_id, "--out", str(out / "run"),
-                  "--quiet", "--credentials-dir", str(creds), "--mode", case.mode,
-                  "--set", f"lockstep.reply_timeout_s={case.reply_timeout_s}",
-                  "--set", f"lockstep.join_timeout_s={join_timeout_s}", *tls, log=world_log)  # fmt: skip
+    world = in_ns(
+        h.world_ns,
+        "world",
+        "--listen",
+        listen,
+        "--robots",
+        str(case.robots),
+        "--duration",
+        str(case.duration_s),
+        "--seed",
+        str(case.seed),
+        "--run-id",
+        run_id,
+        "--out",
+        str(out / "run"),
+        "--quiet",
+        "--credentials-dir",
+        str(creds),
+        "--mode",
+        case.mode,
+        "--set",
+        f"lockstep.reply_timeout_s={case.reply_timeout_s}",
+        "--set",
+        f"lockstep.join_timeout_s={join_timeout_s}",
+        *tls,
+        log=world_log,
+    )
     procs = [world]
     report: dict[str, Any] = {"fault": case.fault.name, "mode": case.mode}
     try:
@@ -181,13 +211,42 @@ def run_case(h: Hosts, case: Case, out: Path, *, partition_after_s: float = 1.5,
             time.sleep(0.05)
         if case.fault.uses_proxy:
             f = case.fault
-            procs.append(in_ns(h.agent_ns, "--listen", f"{h.agent_ip}:{PORT}", "--to", f"{h.world_ip}:{PORT}",
-                               "--delay-ms", str(f.delay_ms), "--jitter-ms", str(f.jitter_ms), "--loss", str(f.loss),
-                               "--seed", str(case.seed), module="tools.netlab.netproxy", log=agent_log))  # fmt: skip
+            procs.append(
+                in_ns(
+                    h.agent_ns,
+                    "--listen",
+                    f"{h.agent_ip}:{PORT}",
+                    "--to",
+                    f"{h.world_ip}:{PORT}",
+                    "--delay-ms",
+                    str(f.delay_ms),
+                    "--jitter-ms",
+                    str(f.jitter_ms),
+                    "--loss",
+                    str(f.loss),
+                    "--seed",
+                    str(case.seed),
+                    module="swarmsplit.tools.netlab.netproxy",
+                    log=agent_log,
+                )
+            )
             _wait_listening(h.agent_ns, h.agent_ip, PORT)
-        agents = in_ns(h.agent_ns, "agent", "--ids", f"0-{case.robots - 1}", "--run", run_id, "--connect", target,
-                       "--credentials-dir", str(creds), "--world-timeout-s", str(case.world_timeout_s), *robot_tls,
-                       log=agent_log)  # fmt: skip
+        agents = in_ns(
+            h.agent_ns,
+            "agent",
+            "--ids",
+            f"0-{case.robots - 1}",
+            "--run",
+            run_id,
+            "--connect",
+            target,
+            "--credentials-dir",
+            str(creds),
+            "--world-timeout-s",
+            str(case.world_timeout_s),
+            *robot_tls,
+            log=agent_log,
+        )
         procs.append(agents)
         if case.fault.partition_s is not None:
             rrd = out / "run" / "run.rrd"
@@ -210,18 +269,27 @@ def run_case(h: Hosts, case: Case, out: Path, *, partition_after_s: float = 1.5,
         agent_log.close()
         if case.fault.partition_s is not None:
             set_link(h, up=True)  # a robot host that never came back does come back for the next case
-    report |= {"world_exit": world.returncode, "agents_exit": agents.returncode,
-               "agent_reasons": agent_reasons((out / "agents.log").read_text(errors="replace"))}  # fmt: skip
+    report |= {
+        "world_exit": world.returncode,
+        "agents_exit": agents.returncode,
+        "agent_reasons": agent_reasons((out / "agents.log").read_text(errors="replace")),
+    }
     try:
         s = read_summary(out / "run")
     except (OSError, ValueError):  # the world gave up before the run began (robots that never joined)
         return report | {"completed": False, "ticks": 0}
     longest = s.tick_wall_max_ms if s.tick_wall_max_ms is not None else s.tick_period_error_max_ms
     report |= {
-        "completed": s.completed, "ticks": s.ticks, "ticks_planned": int(round(case.duration_s / s.dt)),
-        "wall_s": s.wall_s, "missed_commands": s.missed_commands, "watchdog_stops": s.watchdog_stops,
-        "late_replies": s.late_replies, "robots_lost": s.robots_lost, "longest_tick_ms": longest,
-    }  # fmt: skip
+        "completed": s.completed,
+        "ticks": s.ticks,
+        "ticks_planned": int(round(case.duration_s / s.dt)),
+        "wall_s": s.wall_s,
+        "missed_commands": s.missed_commands,
+        "watchdog_stops": s.watchdog_stops,
+        "late_replies": s.late_replies,
+        "robots_lost": s.robots_lost,
+        "longest_tick_ms": longest,
+    }
     return report
 
 
@@ -280,7 +348,9 @@ def capture(dev: str, seconds: float, out: Path) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m tools.netlab.netfaults", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(
+        prog="python -m swarmsplit.tools.netlab.netfaults", description=__doc__.split("\n\n")[0]
+    )
     sub = p.add_subparsers(dest="command")
     c = sub.add_parser("capture", help="(inside a namespace) capture a device's frames to a file")
     c.add_argument("--dev", required=True)
@@ -295,7 +365,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     reason = netns_unavailable()
     if reason:
-        print(f"python -m tools.netlab.netfaults: {reason}", file=sys.stderr)
+        print(f"python -m swarmsplit.tools.netlab.netfaults: {reason}", file=sys.stderr)
         return 2
     rows = []
     with two_hosts() as h:
@@ -306,8 +376,13 @@ def main(argv: list[str] | None = None) -> int:
                 for fault in FAULTS:
                     # a lockstep run over a clean veth is fast: a partition needs a long one to fall inside it
                     duration = args.duration * (8 if mode == "lockstep" and fault.partition_s else 1)
-                    base = dict(mode=mode, robots=args.robots, duration_s=duration,
-                                reply_timeout_s=10.0 if wan else 0.5, world_timeout_s=15.0 if wan else 2.5)  # fmt: skip
+                    base = dict(
+                        mode=mode,
+                        robots=args.robots,
+                        duration_s=duration,
+                        reply_timeout_s=10.0 if wan else 0.5,
+                        world_timeout_s=15.0 if wan else 2.5,
+                    )
                     where = args.out / mode / timeouts
                     if duration not in cleans:
                         cleans[duration] = where / f"clean-{duration:g}s"
@@ -327,15 +402,19 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def format_rows(rows: list[dict[str, Any]]) -> str:
-    head = ("| mode | timeouts | fault | ticks | longest stall (s) | wall (s) | missed commands | watchdog stops | "
-            "robots lost | robots ended | trajectory = clean |")  # fmt: skip
+    head = (
+        "| mode | timeouts | fault | ticks | longest stall (s) | wall (s) | missed commands | watchdog stops | "
+        "robots lost | robots ended | trajectory = clean |"
+    )
     lines = [head, "|" + "---|" * 11]
     for r in rows:
         ended = "; ".join(r["agent_reasons"]) or f"exit {r['agents_exit']}"
         stall = (r["longest_tick_ms"] or 0) / 1000
-        lines.append(f"| {r['mode']} | {r['timeouts']} | {r['fault']} | {r['ticks']}/{r['ticks_planned']} | "
-                     f"{stall:.2f} | {r['wall_s']:.1f} | {r['missed_commands']} | {r['watchdog_stops']} | "
-                     f"{len(r['robots_lost'] or [])} | {ended} | {r['identical']} |")  # fmt: skip
+        lines.append(
+            f"| {r['mode']} | {r['timeouts']} | {r['fault']} | {r['ticks']}/{r['ticks_planned']} | "
+            f"{stall:.2f} | {r['wall_s']:.1f} | {r['missed_commands']} | {r['watchdog_stops']} | "
+            f"{len(r['robots_lost'] or [])} | {ended} | {r['identical']} |"
+        )
     return "\n".join(lines)
 
 

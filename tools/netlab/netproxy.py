@@ -11,7 +11,7 @@ connection, both ways, holding each chunk of bytes back before passing it on:
 It stands in for `tc netem` where the kernel has no netem qdisc; a partition is a link taken down
 (`ip link set DEV down`), which the proxy's connections ride out as TCP does. Seeded (`--seed`), so a fault
 is the same from one run to the next. Used by the network tests (tests/system/test_network_faults.py) and
-`python -m tools.netlab.netfaults`; useful on its own to try a WAN's delay on one machine.
+`python -m swarmsplit.tools.netlab.netfaults`; useful on its own to try a WAN's delay on one machine.
 """
 
 from __future__ import annotations
@@ -50,8 +50,9 @@ class Impairment:
         return max(0.0, ms) / 1000.0
 
 
-async def _pump(reader: asyncio.StreamReader, writer: asyncio.StreamWriter, imp: Impairment,
-                rng: random.Random) -> None:  # fmt: skip
+async def _pump(
+    reader: asyncio.StreamReader, writer: asyncio.StreamWriter, imp: Impairment, rng: random.Random
+) -> None:
     """Copy one direction, each chunk released at its time and in order."""
     queue: asyncio.Queue[tuple[float, bytes] | None] = asyncio.Queue()
     loop = asyncio.get_running_loop()
@@ -82,8 +83,9 @@ async def _pump(reader: asyncio.StreamReader, writer: asyncio.StreamWriter, imp:
             pass
 
 
-async def serve(listen: tuple[str, int], to: tuple[str, int], imp: Impairment, seed: int = 0,
-                ready: asyncio.Event | None = None) -> None:  # fmt: skip
+async def serve(
+    listen: tuple[str, int], to: tuple[str, int], imp: Impairment, seed: int = 0, ready: asyncio.Event | None = None
+) -> None:
     """Proxy every connection to `listen` on to `to` until cancelled."""
     counter = [0]
 
@@ -118,7 +120,7 @@ DESCRIPTION = __doc__.split("\n\n")[0]
 
 
 def add_args(p: argparse.ArgumentParser) -> None:
-    """The proxy's options (`swarmsplit netproxy` and `python -m tools.netlab.netproxy`)."""
+    """The proxy's options (`swarmsplit netproxy` and `python -m swarmsplit.tools.netlab.netproxy`)."""
     p.add_argument("--listen", type=_address, required=True, metavar="HOST:PORT", help="where clients connect")
     p.add_argument("--to", type=_address, required=True, metavar="HOST:PORT", help="where to forward")
     p.add_argument("--delay-ms", type=float, default=0.0, help="one-way delay added to each chunk (default: 0)")
@@ -148,8 +150,9 @@ def run(args: argparse.Namespace) -> int:
         print("swarmsplit netproxy: check passed; nothing started")
         return 0
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
-    print(f"netproxy: {args.listen[0]}:{args.listen[1]} -> {args.to[0]}:{args.to[1]}, {imp}", file=sys.stderr,
-          flush=True)  # fmt: skip
+    print(
+        f"netproxy: {args.listen[0]}:{args.listen[1]} -> {args.to[0]}:{args.to[1]}, {imp}", file=sys.stderr, flush=True
+    )
     t0 = time.monotonic()
     try:
         asyncio.run(serve(args.listen, args.to, imp, args.seed))

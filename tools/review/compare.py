@@ -15,10 +15,10 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from support.typed_toml import ConfigError
-from world.metrics import polarization
-from world.recording import APP_ID, Recorder, trajectories_view
-from world.summary import RunSummary, read_summary
+from swarmsplit.runtime.typed_toml import ConfigError
+from swarmsplit.world.metrics import polarization
+from swarmsplit.world.recording import APP_ID, Recorder, trajectories_view
+from swarmsplit.world.summary import RunSummary, read_summary
 
 
 class ReplayedWorld:
@@ -112,7 +112,7 @@ def _names(run_dirs: list[Path]) -> list[str]:
 
 def run_platform(summary: RunSummary) -> Any:
     """The platform a finished run was made with (its scenario's), for drawing its robots."""
-    from support.typed_toml import from_dict
-    from world.scenario import PlatformSection
+    from swarmsplit.runtime.typed_toml import from_dict
+    from swarmsplit.world.scenario import PlatformSection
 
     return from_dict(PlatformSection, (summary.scenario_config or {}).get("platform") or {}, "platform")

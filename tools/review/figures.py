@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from world.summary import RunSummary, read_summary
+from swarmsplit.world.summary import RunSummary, read_summary
 
 COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f"]
 

@@ -19,13 +19,20 @@ from typing import Any
 
 import numpy as np
 
-from support.processes import stop
-from support.zenoh_session import free_tcp_port
+from swarmsplit.runtime.processes import stop
+from swarmsplit.runtime.zenoh_session import free_tcp_port
 
 CHROMIUM_ARGS = [
-    "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
-    "--disable-component-update", "--disable-sync", "--enable-unsafe-swiftshader", "--use-angle=swiftshader",
-]  # fmt: skip
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--enable-unsafe-swiftshader",
+    "--use-angle=swiftshader",
+]
 
 
 def rerun_command() -> list[str]:
@@ -66,10 +73,22 @@ def serve_web(*files: Path, grpc_port: int | None = None, http_port: int | None 
     grpc = grpc_port or free_tcp_port()
     http = http_port or free_tcp_port()
     proc = subprocess.Popen(
-        [*rerun_command(), "--serve-web", "--bind", "127.0.0.1", "--port", str(grpc), "--web-viewer-port", str(http),
-         *map(str, files)],
-        stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
-    )  # fmt: skip
+        [
+            *rerun_command(),
+            "--serve-web",
+            "--bind",
+            "127.0.0.1",
+            "--port",
+            str(grpc),
+            "--web-viewer-port",
+            str(http),
+            *map(str, files),
+        ],
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     try:
         _wait_http(f"http://127.0.0.1:{http}/", timeout=30)
         yield WebViewer(
@@ -82,8 +101,11 @@ def serve_web(*files: Path, grpc_port: int | None = None, http_port: int | None 
 def without_robot_view(rrd: Path, robots: int, out: Path) -> Path:
     """A copy of a recording without the robots' view entities (a screenshot shows only the paper's panels; the
     viewer need not load the rest)."""
-    drop = [f"/view/{e}" for i in range(robots) for e in (f"world/{i}/heard", f"world/{i}/leader",
-                                                          f"world/{i}/terms", f"c/{i}", f"leader/{i}")]  # fmt: skip
+    drop = [
+        f"/view/{e}"
+        for i in range(robots)
+        for e in (f"world/{i}/heard", f"world/{i}/leader", f"world/{i}/terms", f"c/{i}", f"leader/{i}")
+    ]
     cmd = [
         *rerun_command(),
         "rrd",
@@ -104,8 +126,9 @@ def read_png(path: Path) -> np.ndarray:
 
 
 @contextmanager
-def open_page(url: str, *, size: tuple[int, int] = (1400, 900), chromium: str | None = None,
-              timeout_s: float = 60.0) -> Iterator[Any]:  # fmt: skip
+def open_page(
+    url: str, *, size: tuple[int, int] = (1400, 900), chromium: str | None = None, timeout_s: float = 60.0
+) -> Iterator[Any]:
     """A headless Chromium page on `url`, once the viewer's canvas is there (a Playwright Page)."""
     from playwright.sync_api import sync_playwright
 
@@ -134,8 +157,14 @@ def shoot(page: Any, path: Path, timeout_s: float = 120.0) -> np.ndarray | None:
     return read_png(path)
 
 
-def wait_settled(page: Any, path: Path, *, ready: Callable[[np.ndarray], bool] | None = None,
-                 timeout_s: float = 60.0, settle: bool = True) -> tuple[bool, np.ndarray]:  # fmt: skip
+def wait_settled(
+    page: Any,
+    path: Path,
+    *,
+    ready: Callable[[np.ndarray], bool] | None = None,
+    timeout_s: float = 60.0,
+    settle: bool = True,
+) -> tuple[bool, np.ndarray]:
     """Screenshot `page` once a second until `ready(image)` holds and (with `settle`) the image is the same as a
     second before: the recording has streamed in and been drawn. Returns (reached, last image)."""
     deadline = time.monotonic() + timeout_s
@@ -212,7 +241,7 @@ def has_colour(region: np.ndarray, rgb: np.ndarray, tol: int = 30, min_pixels: i
 
 def paper_panels_drawn(image: np.ndarray, robots: int) -> bool:
     """Fig. 4 on the left (robot discs), Fig. 5 top right and Fig. 6 bottom right (one line colour per robot)."""
-    from world.recording import PALETTE
+    from swarmsplit.world.recording import PALETTE
 
     h, w = image.shape[:2]
     body = image[int(0.05 * h) : int(0.95 * h)]
@@ -244,8 +273,8 @@ class Viewing:
 def viewing(dirs: list[Path], tmp: Path) -> Viewing:
     """The recording of one run (a directory or an .rrd file), or of several runs side by side replayed from
     their trajectories; ConfigError for a run without a recording."""
-    from support.typed_toml import ConfigError
-    from world.summary import read_summary
+    from swarmsplit.runtime.typed_toml import ConfigError
+    from swarmsplit.world.summary import read_summary
 
     def summary(d: Path) -> Any:
         try:
@@ -257,7 +286,7 @@ def viewing(dirs: list[Path], tmp: Path) -> Viewing:
     found = [s for s in map(summary, runs) if s is not None]
     robots = found[0].robots if found else 1
     if len(dirs) > 1:
-        from tools.review.compare import compare_recording
+        from swarmsplit.tools.review.compare import compare_recording
 
         end = max((s.duration_s for s in found), default=None)
         return Viewing(compare_recording(list(dirs), tmp / "compare.rrd"), (), end, robots)
@@ -282,8 +311,8 @@ def screenshot_runs(v: Viewing, png: Path, tmp: Path) -> bool:
     when the browser or playwright is missing."""
     import importlib.util
 
-    from support.typed_toml import ConfigError
-    from world.recording import save_paper_blueprint
+    from swarmsplit.runtime.typed_toml import ConfigError
+    from swarmsplit.world.recording import save_paper_blueprint
 
     if importlib.util.find_spec("playwright") is None:
         raise ConfigError('--screenshot drives a browser with playwright: pip install -e ".[view]"')

@@ -19,9 +19,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from agents.config import DEFAULT_PRESET, load_preset
-from support.typed_toml import ConfigError, output_dir, to_dict, to_toml
-from tools.studies.sweep import SweepRequest, failure_counts, sweep, wilson
+from swarmsplit.agents.config import DEFAULT_PRESET, load_preset
+from swarmsplit.runtime.typed_toml import ConfigError, output_dir, to_dict, to_toml
+from swarmsplit.tools.studies.sweep import SweepRequest, failure_counts, sweep, wilson
 
 IGNORED = ("name", "description")  # what a preset says of itself, not what it does
 
@@ -107,8 +107,9 @@ def variants(req: AblationRequest) -> list[Variant]:
     for label, base, now in ((f"{req.preset}", "A", fa), (f"{req.against}", "B", fb)):
         made_list.append(made(label, base, now))
     for key in fields:
-        made_list.append(made(f"{req.preset} with {key} as in {req.against}", "A", fa | {key: fb.get(key)}, key,
-                              fb.get(key)))  # fmt: skip
+        made_list.append(
+            made(f"{req.preset} with {key} as in {req.against}", "A", fa | {key: fb.get(key)}, key, fb.get(key))
+        )
         made_list.append(made(f"{req.against} with {key} as in {req.preset}", "B", fb | {key: fa[key]}, key, fa[key]))
     return made_list
 
@@ -119,8 +120,17 @@ def ablate(req: AblationRequest) -> list[dict[str, Any]]:
     all_variants = variants(req)
     runnable = [v for v in all_variants if v.path is not None]
     grid = {"preset": [str(v.path) for v in runnable]}
-    sw = SweepRequest(out=req.out, grid=grid, seeds=req.seeds, seed_start=req.seed_start, jobs=req.jobs,
-                      scenario=req.scenario, fixed=req.fixed, progress=req.progress, dask=req.dask)  # fmt: skip
+    sw = SweepRequest(
+        out=req.out,
+        grid=grid,
+        seeds=req.seeds,
+        seed_start=req.seed_start,
+        jobs=req.jobs,
+        scenario=req.scenario,
+        fixed=req.fixed,
+        progress=req.progress,
+        dask=req.dask,
+    )
     rows, _agg, failed = sweep(sw)
     if failed:
         raise ConfigError(f"{failed} runs of the ablation failed; run the same command again to retry them")
@@ -136,14 +146,26 @@ def ablate(req: AblationRequest) -> list[dict[str, Any]]:
         if not v.field and rate is not None:
             base_rate[v.base] = rate
         lo, hi = wilson(k, n) if n else (None, None)
-        table.append({"variant": v.label, "baseline": req.preset if v.base == "A" else req.against,
-                      "field": v.field, "value": v.value, "splits": k, "runs": n, "split_rate": rate,
-                      "ci95_low": lo, "ci95_high": hi, "invalid": v.invalid,
-                      "failures": failure_counts(r.get("outcome") for r in runs) if runs else ""})  # fmt: skip
+        table.append(
+            {
+                "variant": v.label,
+                "baseline": req.preset if v.base == "A" else req.against,
+                "field": v.field,
+                "value": v.value,
+                "splits": k,
+                "runs": n,
+                "split_rate": rate,
+                "ci95_low": lo,
+                "ci95_high": hi,
+                "invalid": v.invalid,
+                "failures": failure_counts(r.get("outcome") for r in runs) if runs else "",
+            }
+        )
     for row, v in zip(table, all_variants, strict=True):
         ref = base_rate.get(v.base)
-        row["change_points"] = (None if not v.field or row["split_rate"] is None or ref is None
-                                else round(100 * (row["split_rate"] - ref)))  # fmt: skip
+        row["change_points"] = (
+            None if not v.field or row["split_rate"] is None or ref is None else round(100 * (row["split_rate"] - ref))
+        )
     write_table(req, table)
     return table
 
@@ -166,8 +188,10 @@ def write_table(req: AblationRequest, table: list[dict[str, Any]]) -> None:
         change = "" if r["change_points"] is None else f"{r['change_points']:+d}"
         value = json.dumps(r["value"]) if r["field"] else ""
         rate = f"{r['splits']}/{r['runs']} = {r['split_rate']:.0%}"
-        lines.append(f"| {r['variant']} | {value} | {rate} | [{r['ci95_low']:.2f}, {r['ci95_high']:.2f}] | {change} | "
-                     f"{r['failures']} |")  # fmt: skip
+        lines.append(
+            f"| {r['variant']} | {value} | {rate} | [{r['ci95_low']:.2f}, {r['ci95_high']:.2f}] | {change} | "
+            f"{r['failures']} |"
+        )
     (req.out / "ablation.md").write_text("\n".join(lines) + "\n")
     with (req.out / "ablation.csv").open("w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(table[0]))

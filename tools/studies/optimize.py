@@ -28,11 +28,12 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from agents.config import CONTROLLER_PREFIX, DEFAULT_PRESET
-from support.progress import progress
-from support.typed_toml import ConfigError, output_dir, parse_value, read_toml, to_toml
-from tools.studies.sweep import Cell, CellRunner, SweepRequest, _done, cells_of, validate, wilson
-from world.summary import RunSummary
+from swarmsplit.agents.config import CONTROLLER_PREFIX, DEFAULT_PRESET
+from swarmsplit.agents.interface import DEFAULT_CONTROLLER, controller_spec
+from swarmsplit.runtime.progress import progress
+from swarmsplit.runtime.typed_toml import ConfigError, output_dir, parse_value, read_toml, to_toml
+from swarmsplit.tools.studies.sweep import Cell, CellRunner, SweepRequest, _done, cells_of, validate, wilson
+from swarmsplit.world.summary import RunSummary
 
 KINDS = ("float", "int", "choice", "bool")
 INSTALL = 'pip install -e ".[optimize]"'
@@ -122,8 +123,14 @@ def params_from_toml(path: str) -> list[Param]:
         if unknown:
             raise ConfigError(f"{path}: params.{key}: unknown field(s) {sorted(unknown)}")
         try:
-            p = Param(key, spec["kind"], spec.get("low"), spec.get("high"), bool(spec.get("log", False)),
-                      tuple(spec.get("choices", ())))  # fmt: skip
+            p = Param(
+                key,
+                spec["kind"],
+                spec.get("low"),
+                spec.get("high"),
+                bool(spec.get("log", False)),
+                tuple(spec.get("choices", ())),
+            )
         except TypeError:
             raise ConfigError(f"{path}: params.{key}: choices must be a list") from None
         out.append(_checked(p, f"{path}: params.{key}"))
@@ -176,7 +183,7 @@ class StudyRequest:
     params: list[Param]
     preset: str = DEFAULT_PRESET
     scenario: str | None = None
-    controller: str = "agents.controller:PairingController"
+    controller: str = DEFAULT_CONTROLLER
     fixed: dict[str, Any] = field(default_factory=dict)
     seeds: int = 20
     seed_start: int = 0
@@ -189,11 +196,20 @@ class StudyRequest:
     conditions: list[Condition] = field(default_factory=list)  # none: the one of --scenario and --fix
     stages: list[int] = field(default_factory=list)  # seeds after which a trial may be pruned (empty: none)
 
+    def __post_init__(self) -> None:
+        self.controller = controller_spec(self.controller)  # one name each: a short or an older one is the same
+
     def setup(self) -> dict[str, Any]:
         """What makes two studies the same study (resuming another is refused)."""
-        setup = {"params": [asdict(p) for p in self.params], "preset": self.preset, "scenario": self.scenario,
-                 "controller": self.controller, "fixed": self.fixed, "seeds": self.seeds,
-                 "seed_start": self.seed_start}  # fmt: skip
+        setup = {
+            "params": [asdict(p) for p in self.params],
+            "preset": self.preset,
+            "scenario": self.scenario,
+            "controller": self.controller,
+            "fixed": self.fixed,
+            "seeds": self.seeds,
+            "seed_start": self.seed_start,
+        }
         if self.conditions:  # (a study of one condition keeps the setup it had before conditions existed)
             setup["conditions"] = [asdict(c) for c in self.conditions]
         if self.stages:
@@ -211,13 +227,24 @@ class StudyRequest:
         return [Condition(c.name, c.scenario or self.scenario, self.fixed | c.fixed) for c in self.conditions]
 
 
-def _sweep_of(req: StudyRequest, values: dict[str, Any], seeds: int, seed_start: int,
-              cond: Condition | None = None) -> SweepRequest:  # fmt: skip
+def _sweep_of(
+    req: StudyRequest, values: dict[str, Any], seeds: int, seed_start: int, cond: Condition | None = None
+) -> SweepRequest:
     """The cells of one set of values under one condition, as a sweep of one combination."""
     cond = cond or req.each_condition()[0]
-    return SweepRequest(out=req.out, grid={k: [v] for k, v in values.items()}, seeds=seeds, seed_start=seed_start,
-                        jobs=req.jobs, preset=req.preset, scenario=cond.scenario, fixed=cond.fixed,
-                        transport="inproc", progress=False, controller=req.controller)  # fmt: skip
+    return SweepRequest(
+        out=req.out,
+        grid={k: [v] for k, v in values.items()},
+        seeds=seeds,
+        seed_start=seed_start,
+        jobs=req.jobs,
+        preset=req.preset,
+        scenario=cond.scenario,
+        fixed=cond.fixed,
+        transport="inproc",
+        progress=False,
+        controller=req.controller,
+    )
 
 
 def evaluate(runner: CellRunner, sweep_req: SweepRequest) -> list[RunSummary]:
@@ -227,8 +254,9 @@ def evaluate(runner: CellRunner, sweep_req: SweepRequest) -> list[RunSummary]:
     return [s for c in cells if (s := _done(sweep_req, c)) is not None]
 
 
-def evaluate_all(runner: CellRunner, req: StudyRequest, values: dict[str, Any], seeds: int,
-                 seed_start: int) -> dict[str, list[RunSummary]]:  # fmt: skip
+def evaluate_all(
+    runner: CellRunner, req: StudyRequest, values: dict[str, Any], seeds: int, seed_start: int
+) -> dict[str, list[RunSummary]]:
     """The summaries of one set of values under every condition, by condition name (its cells run together,
     so that the workers stay busy across conditions)."""
     sweeps = {c.name: _sweep_of(req, values, seeds, seed_start, c) for c in req.each_condition()}
@@ -283,12 +311,18 @@ def optimize(req: StudyRequest) -> dict[str, Any]:
     else:
         sampler = optuna.samplers.TPESampler(seed=0, multivariate=True)
     fresh = not (req.out / "study.db").exists()
-    study = optuna.create_study(storage=f"sqlite:///{req.out / 'study.db'}", study_name="swarmsplit",
-                                direction="maximize", sampler=sampler, load_if_exists=True)  # fmt: skip
+    study = optuna.create_study(
+        storage=f"sqlite:///{req.out / 'study.db'}",
+        study_name="swarmsplit",
+        direction="maximize",
+        sampler=sampler,
+        load_if_exists=True,
+    )
     if fresh and (req.out / "trials.csv").exists():
         restore_trials(study, req)  # a committed study on a machine without its database
-    setup_file.write_text(json.dumps(with_stage_history(setup, before, len(study.get_trials(deepcopy=False))),
-                                     indent=2) + "\n")  # fmt: skip
+    setup_file.write_text(
+        json.dumps(with_stage_history(setup, before, len(study.get_trials(deepcopy=False))), indent=2) + "\n"
+    )
     for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
         study.tell(t.number, state=optuna.trial.TrialState.FAIL)  # cut short: its values run again
         study.enqueue_trial(t.params, skip_if_exists=False)
@@ -334,15 +368,19 @@ def optimize(req: StudyRequest) -> dict[str, Any]:
 
 def _what_is_searched(setup: dict[str, Any]) -> dict[str, Any]:
     """A study's identity: its setup but for its pruning stages, which say how soon a hopeless trial stops, not
-    what a trial scores (a complete trial runs every seed whatever the stages)."""
-    return {k: v for k, v in setup.items() if k not in ("stages", "stage_history")}
+    what a trial scores (a complete trial runs every seed whatever the stages); its controller by the one name."""
+    out = {k: v for k, v in setup.items() if k not in ("stages", "stage_history")}
+    out["controller"] = controller_spec(out.get("controller", DEFAULT_CONTROLLER))
+    return out
 
 
 def with_stage_history(setup: dict[str, Any], before: dict[str, Any] | None, next_trial: int) -> dict[str, Any]:
     """The setup to write to study.json, with `stage_history`: the stages each run of the study pruned by and the
     first trial number each applied to, so that a table whose pruned trials stopped at different seeds says why."""
-    history = list((before or {}).get("stage_history") or
-                   ([{"from_trial": 0, "stages": before.get("stages", [])}] if before else []))  # fmt: skip
+    history = list(
+        (before or {}).get("stage_history")
+        or ([{"from_trial": 0, "stages": before.get("stages", [])}] if before else [])
+    )
     stages = setup.get("stages", [])
     if not history or history[-1]["stages"] != stages:
         history.append({"from_trial": next_trial if history else 0, "stages": stages})
@@ -363,8 +401,10 @@ def _stages_text(req: StudyRequest) -> str:
     history = _history(req)
     if len(history) < 2:
         return f"{seeds(req.stages)} seeds"
-    parts = [f"{seeds(h['stages']) or 'none'} (trials {h['from_trial']}-{nxt['from_trial'] - 1})"
-             for h, nxt in itertools.pairwise(history)]  # fmt: skip
+    parts = [
+        f"{seeds(h['stages']) or 'none'} (trials {h['from_trial']}-{nxt['from_trial'] - 1})"
+        for h, nxt in itertools.pairwise(history)
+    ]
     return (
         "; ".join([*parts, f"{seeds(history[-1]['stages']) or 'none'} (from trial {history[-1]['from_trial']})"])
         + " seeds"
@@ -373,9 +413,9 @@ def _stages_text(req: StudyRequest) -> str:
 
 def base_values(req: StudyRequest) -> dict[str, Any] | None:
     """The searched fields' values in the base preset (and scenario), or None when one lies outside its range."""
-    from agents.config import load_preset
-    from support.typed_toml import to_dict
-    from world.scenario import load_scenario
+    from swarmsplit.agents.config import load_preset
+    from swarmsplit.runtime.typed_toml import to_dict
+    from swarmsplit.world.scenario import load_scenario
 
     tables = {"controller": to_dict(load_preset(req.preset)), **to_dict(load_scenario(req.scenario))}
     out: dict[str, Any] = {}
@@ -383,8 +423,11 @@ def base_values(req: StudyRequest) -> dict[str, Any] | None:
         node: Any = tables
         for part in p.key.split("."):
             node = node.get(part) if isinstance(node, dict) else None
-        inside = (p.kind in ("float", "int") and isinstance(node, int | float) and p.low <= node <= p.high) or (
-            p.kind == "bool" and isinstance(node, bool)) or (p.kind == "choice" and node in p.choices)  # fmt: skip
+        inside = (
+            (p.kind in ("float", "int") and isinstance(node, int | float) and p.low <= node <= p.high)
+            or (p.kind == "bool" and isinstance(node, bool))
+            or (p.kind == "choice" and node in p.choices)
+        )
         if not inside:
             return None
         out[p.key] = node
@@ -412,8 +455,9 @@ def _mean_w(summaries: list[RunSummary]) -> float | None:
     return sum(w) / len(w) if w else None
 
 
-def write_report(req: StudyRequest, study: Any, held_best: dict[str, list[RunSummary]],
-                 held_base: dict[str, list[RunSummary]]) -> dict[str, Any]:  # fmt: skip
+def write_report(
+    req: StudyRequest, study: Any, held_best: dict[str, list[RunSummary]], held_base: dict[str, list[RunSummary]]
+) -> dict[str, Any]:
     """OUT/report.md, OUT/report.json and OUT/best.toml; `held_*` are the held-out summaries by condition."""
     import optuna
 
@@ -430,31 +474,55 @@ def write_report(req: StudyRequest, study: Any, held_best: dict[str, list[RunSum
 
     pooled = {name: held([s for r in h.values() for s in r]) for name, h in (("best", held_best), ("base", held_base))}
     report = {
-        "best_trial": best.number, "best_params": best.params, "search_score": best.value,
-        "search_splits": best.user_attrs.get("splits"), "search_runs": runs,
+        "best_trial": best.number,
+        "best_params": best.params,
+        "search_score": best.value,
+        "search_splits": best.user_attrs.get("splits"),
+        "search_runs": runs,
         "search_seeds": [req.seed_start, req.seed_start + req.seeds - 1],
         "holdout_seeds": [req.holdout_start, req.holdout_start + req.holdout - 1],
-        "holdout_best": pooled["best"], "holdout_base": pooled["base"], "trials": len(trials) + pruned,
-        "complete": len(trials), "pruned": pruned, "stages": req.seed_stages(), "stage_history": _history(req),
-        "conditions": [{"name": c.name, "scenario": c.scenario, "fixed": c.fixed,
-                        "holdout_best": held(held_best[c.name]), "holdout_base": held(held_base[c.name])}
-                       for c in conds] if req.conditions else [],
-    }  # fmt: skip
+        "holdout_best": pooled["best"],
+        "holdout_base": pooled["base"],
+        "trials": len(trials) + pruned,
+        "complete": len(trials),
+        "pruned": pruned,
+        "stages": req.seed_stages(),
+        "stage_history": _history(req),
+        "conditions": [
+            {
+                "name": c.name,
+                "scenario": c.scenario,
+                "fixed": c.fixed,
+                "holdout_best": held(held_best[c.name]),
+                "holdout_base": held(held_base[c.name]),
+            }
+            for c in conds
+        ]
+        if req.conditions
+        else [],
+    }
     (req.out / "best.toml").write_text(best_preset(req.preset, best.params))
 
     def rate(h: dict[str, Any]) -> str:
         lo, hi = h["wilson95"]
         return f"{h['splits']}/{h['runs']} = {h['splits'] / max(1, h['runs']):.0%} [{lo:.2f}, {hi:.2f}]"
 
-    where = (f"under {len(conds)} conditions ({', '.join(c.name for c in conds)}), pooled" if req.conditions
-             else f"scenario {req.scenario or 'paper'}")  # fmt: skip
+    where = (
+        f"under {len(conds)} conditions ({', '.join(c.name for c in conds)}), pooled"
+        if req.conditions
+        else f"scenario {req.scenario or 'paper'}"
+    )
     lines = [
         f"# Study: preset {req.preset}, {where}",
         "",
-        (f"{len(trials) + pruned} trials ({pruned} pruned after a stage of {_stages_text(req)}), " if pruned
-         else f"{len(trials)} trials, ")
+        (
+            f"{len(trials) + pruned} trials ({pruned} pruned after a stage of {_stages_text(req)}), "
+            if pruned
+            else f"{len(trials)} trials, "
+        )
         + "each scored by the 95 % Wilson lower bound of its split rate over seeds "
-        f"{req.seed_start}-{req.seed_start + req.seeds - 1}" + (" under every condition" if req.conditions else "")
+        f"{req.seed_start}-{req.seed_start + req.seeds - 1}"
+        + (" under every condition" if req.conditions else "")
         + f"; the best and the base preset then on held-out seeds "
         f"{req.holdout_start}-{req.holdout_start + req.holdout - 1}.",
         "",
@@ -464,7 +532,7 @@ def write_report(req: StudyRequest, study: Any, held_best: dict[str, list[RunSum
         f"(score {best.value:.2f}) | {rate(report['holdout_best'])} |",
         f"| base preset | as in {req.preset} | | {rate(report['holdout_base'])} |",
         "",
-    ]  # fmt: skip
+    ]
     if req.conditions:
         lines += [
             "Held out, by condition:",
@@ -472,19 +540,24 @@ def write_report(req: StudyRequest, study: Any, held_best: dict[str, list[RunSum
             "| condition | scenario | fields | best | base |",
             "|---|---|---|---|---|",
         ]
-        lines += [f"| {c['name']} | {c['scenario'] or 'paper'} | {_fmt(c['fixed'])} | {rate(c['holdout_best'])} | "
-                  f"{rate(c['holdout_base'])} |" for c in report["conditions"]]  # fmt: skip
+        lines += [
+            f"| {c['name']} | {c['scenario'] or 'paper'} | {_fmt(c['fixed'])} | {rate(c['holdout_best'])} | "
+            f"{rate(c['holdout_base'])} |"
+            for c in report["conditions"]
+        ]
         lines.append("")
     lines += [
         "Top trials:",
         "",
         "| trial | values | splits | score |",
         "|---|---|---|---|",
-        *[f"| {t.number} | {_fmt(t.params)} | {t.user_attrs.get('splits')}/{runs} | {t.value:.2f} |"
-          for t in trials[:10]],
+        *[
+            f"| {t.number} | {_fmt(t.params)} | {t.user_attrs.get('splits')}/{runs} | {t.value:.2f} |"
+            for t in trials[:10]
+        ],
         "",
         f"`--preset {req.out / 'best.toml'}` runs the best values.",
-    ]  # fmt: skip
+    ]
     (req.out / "report.md").write_text("\n".join(lines) + "\n")
     (req.out / "report.json").write_text(json.dumps(report, indent=2) + "\n")
     return report
@@ -509,8 +582,16 @@ def write_trials(req: StudyRequest, study: Any) -> None:
             per = t.user_attrs.get("splits_by_condition", {})
             values = [json.dumps(t.params.get(k)) for k in keys]
             splits = [t.user_attrs.get("splits"), t.user_attrs.get("runs"), *(per.get(c.name) for c in req.conditions)]
-            w.writerow([t.number, t.state.name.lower(), *values, *splits, "" if t.value is None else repr(t.value),
-                        t.user_attrs.get("mean_abs_omega_final")])  # fmt: skip
+            w.writerow(
+                [
+                    t.number,
+                    t.state.name.lower(),
+                    *values,
+                    *splits,
+                    "" if t.value is None else repr(t.value),
+                    t.user_attrs.get("mean_abs_omega_final"),
+                ]
+            )
     tmp.replace(req.out / "trials.csv")
 
 
@@ -524,13 +605,18 @@ def read_trials(path: Path) -> list[dict[str, Any]]:
         w = r["mean_abs_omega_final"]
         per = {k.removeprefix("splits:"): v for k, v in r.items() if k.startswith("splits:")}
         fields = [k for k in r if k not in TRIAL_COLUMNS and not k.startswith("splits:")]
-        out.append({
-            "trial": int(r["trial"]), "state": r["state"], "values": {k: json.loads(r[k]) for k in fields},
-            "splits": int(r["splits"]), "runs": int(r["runs"]),
-            "by_condition": {c: int(v) for c, v in per.items() if v},
-            "score": float(r["score"]) if r["state"] == "complete" and r["score"] else None,
-            "mean_abs_omega_final": float(w) if w else None,
-        })  # fmt: skip
+        out.append(
+            {
+                "trial": int(r["trial"]),
+                "state": r["state"],
+                "values": {k: json.loads(r[k]) for k in fields},
+                "splits": int(r["splits"]),
+                "runs": int(r["runs"]),
+                "by_condition": {c: int(v) for c, v in per.items() if v},
+                "score": float(r["score"]) if r["state"] == "complete" and r["score"] else None,
+                "mean_abs_omega_final": float(w) if w else None,
+            }
+        )
     return out
 
 
@@ -545,15 +631,23 @@ def restore_trials(study: Any, req: StudyRequest) -> None:
         while len(study.trials) < t["trial"]:
             study.add_trial(optuna.trial.create_trial(state=optuna.trial.TrialState.FAIL))
         per = {c.name: t["by_condition"][c.name] for c in req.conditions if c.name in t["by_condition"]}
-        attrs = {"splits": t["splits"], "runs": t["runs"], "splits_by_condition": per,
-                 "mean_abs_omega_final": t["mean_abs_omega_final"]}  # fmt: skip
+        attrs = {
+            "splits": t["splits"],
+            "runs": t["runs"],
+            "splits_by_condition": per,
+            "mean_abs_omega_final": t["mean_abs_omega_final"],
+        }
         complete = t["state"] == "complete"
-        study.add_trial(optuna.trial.create_trial(
-            params={k: t["values"][k] for k in dists}, distributions=dists, user_attrs=attrs,
-            state=optuna.trial.TrialState.COMPLETE if complete else optuna.trial.TrialState.PRUNED,
-            value=t["score"] if complete else None,
-            intermediate_values={} if complete else {t["runs"]: t["splits"] / t["runs"]},
-        ))  # fmt: skip
+        study.add_trial(
+            optuna.trial.create_trial(
+                params={k: t["values"][k] for k in dists},
+                distributions=dists,
+                user_attrs=attrs,
+                state=optuna.trial.TrialState.COMPLETE if complete else optuna.trial.TrialState.PRUNED,
+                value=t["score"] if complete else None,
+                intermediate_values={} if complete else {t["runs"]: t["splits"] / t["runs"]},
+            )
+        )
 
 
 def _fmt(params: dict[str, Any]) -> str:
@@ -567,7 +661,7 @@ def _round(v: Any) -> Any:
 def best_preset(base: str, params: dict[str, Any]) -> str:
     """A preset file of the best trial: a named base preset and the controller fields it changes, or, from a
     preset file, every field (scenario fields searched are said in a comment)."""
-    from agents.config import PRESETS, load_preset, split_sets
+    from swarmsplit.agents.config import PRESETS, load_preset, split_sets
 
     scen, ctl = split_sets(params)
     head = ["# The best trial of a `swarmsplit optimize` study (its report.md says on which seeds)."]

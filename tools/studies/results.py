@@ -20,9 +20,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from agents.config import DEFAULT_PRESET
-from support.typed_toml import ConfigError
-from tools.studies.sweep import SweepRequest, collect, read_rows, sweep, write_request
+from swarmsplit.agents.config import DEFAULT_PRESET
+from swarmsplit.runtime.typed_toml import ConfigError
+from swarmsplit.tools.studies.sweep import SweepRequest, collect, read_rows, sweep, write_request
 
 PLAN = Path("studies/results/plan.toml")
 RATES = Path(__file__).resolve().parent.parent / "experiment" / "rates.json"
@@ -86,9 +86,17 @@ def load_plan(path: Path = PLAN) -> Plan:
             raise ConfigError(f"{where}.controller: {s['controller']!r} is not one of {sorted(CONTROLLERS)}")
         if set(s["grid"]) - {"preset", "scenario"} or not all(isinstance(v, list) for v in s["grid"].values()):
             raise ConfigError(f"{where}.grid: lists of preset and scenario only")
-        studies.append(Study(name=s["name"], controller=s["controller"], grid=s["grid"], fix=s.get("fix", {}),
-                             column=s["column"], seeds=s.get("seeds", seeds),
-                             seed_start=s.get("seed_start", start)))  # fmt: skip
+        studies.append(
+            Study(
+                name=s["name"],
+                controller=s["controller"],
+                grid=s["grid"],
+                fix=s.get("fix", {}),
+                column=s["column"],
+                seeds=s.get("seeds", seeds),
+                seed_start=s.get("seed_start", start),
+            )
+        )
     if not studies:
         raise ConfigError(f"{path}: no [[study]]")
     names = [s.name for s in studies]
@@ -96,8 +104,16 @@ def load_plan(path: Path = PLAN) -> Plan:
         raise ConfigError(f"{path}: study names repeat")
     searches = tuple(_search(d, f"{path}: search[{i}]") for i, d in enumerate(data.get("search", [])))
     ablations = tuple(_ablation(d, f"{path}: ablation[{i}]") for i, d in enumerate(data.get("ablation", [])))
-    return Plan(studies, seeds, start, data.get("rates_column", ""), bool(data.get("transpose", False)),
-                data.get("claims_study", ""), searches, ablations)  # fmt: skip
+    return Plan(
+        studies,
+        seeds,
+        start,
+        data.get("rates_column", ""),
+        bool(data.get("transpose", False)),
+        data.get("claims_study", ""),
+        searches,
+        ablations,
+    )
 
 
 def _ablation(data: Any, where: str) -> Path:
@@ -121,8 +137,16 @@ def _search(data: Any, where: str) -> Search:
     return Search(Path(data["dir"]), data["trials"], data.get("preset"), data.get("trial"))
 
 
-def run_plan(plan: Plan, out: Path, *, jobs: int, only: list[str] | None = None, presets: list[str] | None = None,
-             progress: bool = False, on_study: Callable[[Study], None] | None = None) -> None:  # fmt: skip
+def run_plan(
+    plan: Plan,
+    out: Path,
+    *,
+    jobs: int,
+    only: list[str] | None = None,
+    presets: list[str] | None = None,
+    progress: bool = False,
+    on_study: Callable[[Study], None] | None = None,
+) -> None:
     """Run every study of the plan that is not finished (each a resumable sweep in out/<name>); `presets`: only
     these of each study's presets (a cell's id does not depend on the rest of the grid, so the full study later
     keeps them), then the study's tables again over every finished cell."""
@@ -134,12 +158,27 @@ def run_plan(plan: Plan, out: Path, *, jobs: int, only: list[str] | None = None,
             continue
         if on_study:
             on_study(s)
-        req = SweepRequest(out=out / s.name, grid=grid, seeds=s.seeds, seed_start=s.seed_start, jobs=jobs,
-                           fixed=s.fix, controller=CONTROLLERS[s.controller], progress=progress)  # fmt: skip
+        req = SweepRequest(
+            out=out / s.name,
+            grid=grid,
+            seeds=s.seeds,
+            seed_start=s.seed_start,
+            jobs=jobs,
+            fixed=s.fix,
+            controller=CONTROLLERS[s.controller],
+            progress=progress,
+        )
         sweep(req)
         if grid != s.grid:  # the study's own tables and sweep.json, over every preset that has finished
-            full = SweepRequest(out=req.out, grid=s.grid, seeds=s.seeds, seed_start=s.seed_start, fixed=s.fix,
-                                controller=CONTROLLERS[s.controller], progress=False)  # fmt: skip
+            full = SweepRequest(
+                out=req.out,
+                grid=s.grid,
+                seeds=s.seeds,
+                seed_start=s.seed_start,
+                fixed=s.fix,
+                controller=CONTROLLERS[s.controller],
+                progress=False,
+            )
             write_request(full)
             collect(full)
 
@@ -156,10 +195,13 @@ def cells(plan: Plan, out: Path) -> dict[tuple[str, str, str, str], dict[str, An
             preset = row.get("preset") or s.grid.get("preset", ["?"])[0]
             scenario = row.get("scenario") or s.grid.get("scenario", ["paper"])[0]
             got[(s.controller, preset, scenario, s.column)] = {
-                "splits": int(row["splits"]), "runs": int(row["runs"]),
-                "wilson95": [float(row["ci95_low"]), float(row["ci95_high"])], "failures": row.get("failures", ""),
-                "seeds": [s.seed_start, s.seed_start + s.seeds - 1], "commits": row.get("commits", ""),
-            }  # fmt: skip
+                "splits": int(row["splits"]),
+                "runs": int(row["runs"]),
+                "wilson95": [float(row["ci95_low"]), float(row["ci95_high"])],
+                "failures": row.get("failures", ""),
+                "seeds": [s.seed_start, s.seed_start + s.seeds - 1],
+                "commits": row.get("commits", ""),
+            }
     return got
 
 
@@ -172,8 +214,12 @@ def _cell_text(c: dict[str, Any] | None) -> str:
 
 def planned(plan: Plan) -> list[tuple[str, str, str, str]]:
     """Every (controller, preset, scenario, column) the plan runs, in its order."""
-    return [(s.controller, p, sc, s.column) for s in plan.studies
-            for p in s.grid.get("preset", [DEFAULT_PRESET]) for sc in s.grid.get("scenario", ["paper"])]  # fmt: skip
+    return [
+        (s.controller, p, sc, s.column)
+        for s in plan.studies
+        for p in s.grid.get("preset", [DEFAULT_PRESET])
+        for sc in s.grid.get("scenario", ["paper"])
+    ]
 
 
 def table(plan: Plan, out: Path) -> str:
@@ -256,9 +302,11 @@ def claims_table(plan: Plan, out: Path, study: str, scenario: str = "paper") -> 
         ("median split time (split runs)", lambda rs: median([float(r["split_time_s"]) for r in split_rows(rs)])),
         ("least group polarization over the last 20 s (split runs)", least_window_polarization),
         ("every robot settled, mean abs(w) < 0.1 rad/s (runs)", lambda rs: share(rs, "check_omega_settled")),
-        ("the least settled robot's mean abs(w), median over runs",
-         lambda rs: f"{statistics.median(float(r['max_robot_abs_omega_final']) for r in rs):.3f} rad/s"),
-    ]  # fmt: skip
+        (
+            "the least settled robot's mean abs(w), median over runs",
+            lambda rs: f"{statistics.median(float(r['max_robot_abs_omega_final']) for r in rs):.3f} rad/s",
+        ),
+    ]
     lines = ["| claim | " + " | ".join(f"`{p}`" for p in presets) + " |", "|---|" + "---|" * len(presets)]
     for label, f in measures:
         lines.append(f"| {label} | " + " | ".join(f(by[p]) for p in presets) + " |")
@@ -274,8 +322,13 @@ CRITERION_CHANGES = (
     ("every robot settled, not the swarm's mean", "check_omega_settled"),
     ("split before the stimulus ended", "check_split_during_stimulus"),
 )
-INSTANT = ("check_aligned_single_group_at_t_on", "check_groups_of_at_least_two", "check_one_group_per_direction",
-           "check_one_stimulated_robot_per_group", "check_membership_stable")  # fmt: skip
+INSTANT = (
+    "check_aligned_single_group_at_t_on",
+    "check_groups_of_at_least_two",
+    "check_one_group_per_direction",
+    "check_one_stimulated_robot_per_group",
+    "check_membership_stable",
+)
 
 
 def _true(v: str) -> bool:
@@ -286,9 +339,12 @@ def instant_split(row: dict[str, str]) -> bool:
     """The verdict of the criterion that looked at the last instant: the checks that did not change, each final
     group polarized and the groups' headings 30 degrees apart at the end, the swarm's mean |w| settled."""
     try:
-        return (all(_true(row[k]) for k in INSTANT) and float(row["min_group_polarization"]) >= 0.9
-                and float(row["final_heading_separation_deg"] or "nan") >= 30.0 - 1e-9
-                and float(row["mean_abs_omega_final"]) < 0.1)  # fmt: skip
+        return (
+            all(_true(row[k]) for k in INSTANT)
+            and float(row["min_group_polarization"]) >= 0.9
+            and float(row["final_heading_separation_deg"] or "nan") >= 30.0 - 1e-9
+            and float(row["mean_abs_omega_final"]) < 0.1
+        )
     except (KeyError, ValueError):
         return False
 
@@ -315,16 +371,18 @@ def criterion_changes(plan: Plan, out: Path) -> str:
     lines.append("| runs | " + " | ".join(str(counts[p]["runs"]) for p in presets) + " |")
     lines.append("| split by the last instant | " + " | ".join(str(counts[p]["instant"]) for p in presets) + " |")
     for label, check in CRITERION_CHANGES:
-        lines.append(f"| of those, failing: {label} | " + " | ".join(str(counts[p].get(check, 0)) for p in presets)
-                     + " |")  # fmt: skip
-    lines.append("| of those, not split over the window | " + " | ".join(str(counts[p]["turned"]) for p in presets)
-                 + " |")  # fmt: skip
+        lines.append(
+            f"| of those, failing: {label} | " + " | ".join(str(counts[p].get(check, 0)) for p in presets) + " |"
+        )
+    lines.append(
+        "| of those, not split over the window | " + " | ".join(str(counts[p]["turned"]) for p in presets) + " |"
+    )
     return "\n".join(lines)
 
 
 def read_trials(search: Search, root: Path = Path()) -> list[dict[str, Any]]:
     """The search's trials.csv, read as `swarmsplit optimize` reads it to resume (tools/studies/optimize.py)."""
-    from tools.studies.optimize import read_trials as read
+    from swarmsplit.tools.studies.optimize import read_trials as read
 
     path = root / search.dir / "trials.csv"
     try:
@@ -357,12 +415,18 @@ def search_table(search: Search, root: Path = Path()) -> str:
         return f"| {label} | {t['trial']} | {t['splits']} / {t['runs']} ({per}) | {t['score']:.3f} |"
 
     by = " / ".join(conds)
-    lines = [f"| search `{search.dir}` | trials run | complete | pruned | planned |", "|---|---|---|---|---|",
-             f"| | {len(trials)} | {len(complete)} | {len(trials) - len(complete)} | {search.trials} |", "",
-             "| trials run | " + " | ".join(str(k) for k in _quarters(len(trials))) + " |",
-             "|---|" + "---|" * len(_quarters(len(trials))),
-             "| best score so far | " + " | ".join(f"{curve[k - 1]:.3f}" for k in _quarters(len(trials))) + " |",
-             "", f"| | trial | splits on the search seeds ({by}) | score |", "|---|---|---|---|"]  # fmt: skip
+    lines = [
+        f"| search `{search.dir}` | trials run | complete | pruned | planned |",
+        "|---|---|---|---|---|",
+        f"| | {len(trials)} | {len(complete)} | {len(trials) - len(complete)} | {search.trials} |",
+        "",
+        "| trials run | " + " | ".join(str(k) for k in _quarters(len(trials))) + " |",
+        "|---|" + "---|" * len(_quarters(len(trials))),
+        "| best score so far | " + " | ".join(f"{curve[k - 1]:.3f}" for k in _quarters(len(trials))) + " |",
+        "",
+        f"| | trial | splits on the search seeds ({by}) | score |",
+        "|---|---|---|---|",
+    ]
     lines += [row(f"best {k + 1}", t) for k, t in enumerate(ranked[:3])]
     if search.preset is not None:
         lines.append(row(f"`{search.preset}`", chosen_trial(search, trials)))
@@ -391,20 +455,44 @@ def plot_search(search: Search, png: Path, root: Path = Path()) -> Path:
 
     trials = read_trials(search, root)
     fig, ax = plt.subplots(figsize=(8, 4), dpi=110)
-    for state, style in (("complete", {"marker": "o", "color": "C0"}),
-                         ("pruned", {"marker": "o", "facecolors": "none", "edgecolors": "C7"})):  # fmt: skip
+    for state, style in (
+        ("complete", {"marker": "o", "color": "C0"}),
+        ("pruned", {"marker": "o", "facecolors": "none", "edgecolors": "C7"}),
+    ):
         ts = [t for t in trials if t["state"] == state]
-        ax.scatter([t["trial"] for t in ts], [t["splits"] / t["runs"] for t in ts], s=18, label=(
-            "complete: split rate on the search seeds" if state == "complete" else
-            "pruned: split rate when stopped"), **style)  # fmt: skip
-    ax.step([t["trial"] for t in trials], best_so_far(trials), where="post", color="C3",
-            label="best score so far (95 % Wilson lower bound)")  # fmt: skip
+        ax.scatter(
+            [t["trial"] for t in ts],
+            [t["splits"] / t["runs"] for t in ts],
+            s=18,
+            label=(
+                "complete: split rate on the search seeds" if state == "complete" else "pruned: split rate when stopped"
+            ),
+            **style,
+        )
+    ax.step(
+        [t["trial"] for t in trials],
+        best_so_far(trials),
+        where="post",
+        color="C3",
+        label="best score so far (95 % Wilson lower bound)",
+    )
     if search.preset is not None:
         chosen = chosen_trial(search, trials)
-        ax.scatter([chosen["trial"]], [chosen["splits"] / chosen["runs"]], s=90, marker="*", color="C1", zorder=3,
-                   label=f"trial {search.trial}: `{search.preset}`")  # fmt: skip
-    ax.set(xlabel="trial", ylabel="split rate", ylim=(0, 1), title=(
-        f"{search.dir}: {len(trials)} of {search.trials} trials"))  # fmt: skip
+        ax.scatter(
+            [chosen["trial"]],
+            [chosen["splits"] / chosen["runs"]],
+            s=90,
+            marker="*",
+            color="C1",
+            zorder=3,
+            label=f"trial {search.trial}: `{search.preset}`",
+        )
+    ax.set(
+        xlabel="trial",
+        ylabel="split rate",
+        ylim=(0, 1),
+        title=(f"{search.dir}: {len(trials)} of {search.trials} trials"),
+    )
     ax.grid(alpha=0.3)
     ax.legend(loc="upper left", fontsize=8)
     fig.tight_layout()
@@ -452,8 +540,9 @@ def ablation_table(out: Path) -> str:
 
 
 # a generated block of a page: its opening marker names the part, the closing one ends it (invisible in markdown)
-BLOCK = re.compile(r"^<!-- swarmsplit results: (?P<name>[^>]*?) -->\n(?P<body>.*?)^<!-- /swarmsplit results -->$",
-                   re.M | re.S)  # fmt: skip
+BLOCK = re.compile(
+    r"^<!-- swarmsplit results: (?P<name>[^>]*?) -->\n(?P<body>.*?)^<!-- /swarmsplit results -->$", re.M | re.S
+)
 
 
 def refresh_page(page: Path, parts_: dict[str, str], *, write: bool = True) -> list[str]:

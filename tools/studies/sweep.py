@@ -27,12 +27,12 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from agents.config import DEFAULT_PRESET, split_sets
-from agents.interface import BUILTIN, DEFAULT_CONTROLLER
-from support.progress import progress
-from support.typed_toml import ConfigError, output_dir, parse_value
-from world.metrics import min_separation_deg
-from world.summary import RunSummary, read_summary
+from swarmsplit.agents.config import DEFAULT_PRESET, split_sets
+from swarmsplit.agents.interface import DEFAULT_CONTROLLER, controller_name, controller_spec
+from swarmsplit.runtime.progress import progress
+from swarmsplit.runtime.typed_toml import ConfigError, output_dir, parse_value
+from swarmsplit.world.metrics import min_separation_deg
+from swarmsplit.world.summary import RunSummary, read_summary
 
 
 def split_values(text: str) -> list[str]:
@@ -118,6 +118,9 @@ class SweepRequest:
     controller: str = DEFAULT_CONTROLLER
     dask: str | None = None  # the address of a Dask scheduler to run the cells on, instead of local workers
 
+    def __post_init__(self) -> None:
+        self.controller = controller_spec(self.controller)  # one name each: a short or an older one is the same
+
 
 def cells_of(req: SweepRequest) -> list[Cell]:
     keys = list(req.grid)
@@ -148,8 +151,8 @@ def _overrides(req: SweepRequest, cell: Cell) -> tuple[dict[str, Any], dict[str,
 
 def validate(req: SweepRequest) -> None:
     """Load every combination's scenario and preset once, so a bad value fails before any run starts."""
-    from agents.interface import controller_factory
-    from world.scenario import load_scenario
+    from swarmsplit.agents.interface import controller_factory
+    from swarmsplit.world.scenario import load_scenario
 
     output_dir(req.out, create=False)
     seen = set()
@@ -169,8 +172,8 @@ def run_cell(
     """One run in this (worker) process, its outputs in `out` (default: the cell's directory); its summary.
     `named`: the cell and its preset as the user named them, when `req` and `cell` point at local copies of
     their files (a Dask worker's)."""
-    from tools.experiment.launch import RunRequest, run
-    from world.scenario import load_scenario
+    from swarmsplit.tools.experiment.launch import RunRequest, run
+    from swarmsplit.world.scenario import load_scenario
 
     scen, ctl = _overrides(req, cell)
     preset, scenario = _run_choice(req, cell)
@@ -222,8 +225,16 @@ def _configs_now(req: SweepRequest, cell: Cell) -> tuple[dict[str, Any], dict[st
     scen, ctl = _overrides(req, cell)
     scen.pop("run.seed")
     preset, scenario = _run_choice(req, cell)
-    return _resolved(req.controller, preset, scenario, json.dumps(ctl, sort_keys=True),
-                     json.dumps(scen, sort_keys=True), _stamp(preset), _stamp(scenario), _packaged())  # fmt: skip
+    return _resolved(
+        req.controller,
+        preset,
+        scenario,
+        json.dumps(ctl, sort_keys=True),
+        json.dumps(scen, sort_keys=True),
+        _stamp(preset),
+        _stamp(scenario),
+        _packaged(),
+    )
 
 
 def _stamp(name: str | None) -> tuple[str, int, int] | None:
@@ -242,17 +253,22 @@ def _packaged() -> tuple[tuple[str, int, int], ...]:
     edited while a long-lived process (a notebook's) sweeps, is then seen as a file given by its path is."""
     from importlib import resources
 
-    files = [f for pkg, folder in (("agents", "presets"), ("world", "scenarios"))
-             for f in resources.files(pkg).joinpath(folder).iterdir() if f.name.endswith(".toml")]  # fmt: skip
+    files = [
+        f
+        for pkg, folder in (("swarmsplit.agents", "presets"), ("swarmsplit.world", "scenarios"))
+        for f in resources.files(pkg).joinpath(folder).iterdir()
+        if f.name.endswith(".toml")
+    ]
     return tuple(sorted((str(f), (st := Path(str(f)).stat()).st_size, st.st_mtime_ns) for f in files))
 
 
 @functools.lru_cache(maxsize=256)
-def _resolved(controller: str, preset: str, scenario: str | None, ctl: str, scen: str,
-              *_stamps: Any) -> tuple[dict[str, Any], dict[str, Any]]:  # fmt: skip
-    from agents.interface import controller_factory
-    from support.typed_toml import to_dict
-    from world.scenario import load_scenario
+def _resolved(
+    controller: str, preset: str, scenario: str | None, ctl: str, scen: str, *_stamps: Any
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    from swarmsplit.agents.interface import controller_factory
+    from swarmsplit.runtime.typed_toml import to_dict
+    from swarmsplit.world.scenario import load_scenario
 
     config = to_dict(controller_factory(controller, preset, json.loads(ctl)).config)
     scenario_config = to_dict(load_scenario(scenario, json.loads(scen)))
@@ -261,12 +277,29 @@ def _resolved(controller: str, preset: str, scenario: str | None, ctl: str, scen
 
 
 SCALARS = (
-    "split", "split_strict", "heading_separation_at_t_off_deg", "group_radius_m", "split_time_s",
-    "polarization_at_stimulus", "final_polarization", "mean_abs_omega_final",
-    "max_robot_abs_omega_final", "min_group_polarization_window", "min_heading_separation_window_deg",
-    "stable_last_s", "collisions", "missed_commands", "rejected_messages", "ticks", "duration_s", "wall_s",
-    "ticks_per_s", "flock_heading_at_t_on_deg", "stimulated_separation_m", "paired_before_t_on",
-)  # fmt: skip
+    "split",
+    "split_strict",
+    "heading_separation_at_t_off_deg",
+    "group_radius_m",
+    "split_time_s",
+    "polarization_at_stimulus",
+    "final_polarization",
+    "mean_abs_omega_final",
+    "max_robot_abs_omega_final",
+    "min_group_polarization_window",
+    "min_heading_separation_window_deg",
+    "stable_last_s",
+    "collisions",
+    "missed_commands",
+    "rejected_messages",
+    "ticks",
+    "duration_s",
+    "wall_s",
+    "ticks_per_s",
+    "flock_heading_at_t_on_deg",
+    "stimulated_separation_m",
+    "paired_before_t_on",
+)
 
 
 def row_of(summary: RunSummary, keys: list[str]) -> dict[str, Any]:
@@ -315,7 +348,11 @@ def aggregate(rows: list[dict[str, Any]], keys: list[str]) -> list[dict[str, Any
         times = [r["split_time_s"] for r in rs if r["split"] and r["split_time_s"] is not None]
         agg = {key: rs[0][key] for key in keys}
         agg.update(
-            runs=n, splits=k, split_rate=k / n, ci95_low=lo, ci95_high=hi,
+            runs=n,
+            splits=k,
+            split_rate=k / n,
+            ci95_low=lo,
+            ci95_high=hi,
             splits_strict=sum(_true(r.get("split_strict")) for r in rs),
             median_split_time_s=statistics.median(times) if times else None,
             mean_final_polarization=statistics.fmean(r["final_polarization"] for r in rs),
@@ -324,7 +361,7 @@ def aggregate(rows: list[dict[str, Any]], keys: list[str]) -> list[dict[str, Any
             common_sizes=statistics.mode(r["final_group_sizes"] for r in rs),
             failures=failure_counts(r.get("outcome") for r in rs),
             commits=" ".join(sorted({r.get("commit") or "?" for r in rs})),  # the code the runs were made at
-        )  # fmt: skip
+        )
         out.append(agg)
     return out
 
@@ -364,16 +401,29 @@ def format_table(agg: list[dict[str, Any]], keys: list[str]) -> str:
     def f(v: Any, spec: str) -> str:
         return "-" if v is None else format(v, spec)
 
-    head = [*keys, "runs", "split rate", "95 % CI", "median split time (s)", "final polarization",
-            "final mean abs(w) (rad/s)", "typical sizes", "failures"]  # fmt: skip
+    head = [
+        *keys,
+        "runs",
+        "split rate",
+        "95 % CI",
+        "median split time (s)",
+        "final polarization",
+        "final mean abs(w) (rad/s)",
+        "typical sizes",
+        "failures",
+    ]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for a in agg:
         cells = [str(a[k]) for k in keys] + [
-            str(a["runs"]), f"{a['splits']}/{a['runs']} = {a['split_rate']:.0%}",
-            f"[{a['ci95_low']:.2f}, {a['ci95_high']:.2f}]", f(a["median_split_time_s"], ".1f"),
-            f(a["mean_final_polarization"], ".2f"), f(a["mean_abs_omega_final"], ".3f"), a["common_sizes"],
+            str(a["runs"]),
+            f"{a['splits']}/{a['runs']} = {a['split_rate']:.0%}",
+            f"[{a['ci95_low']:.2f}, {a['ci95_high']:.2f}]",
+            f(a["median_split_time_s"], ".1f"),
+            f(a["mean_final_polarization"], ".2f"),
+            f(a["mean_abs_omega_final"], ".3f"),
+            a["common_sizes"],
             a.get("failures", "-"),
-        ]  # fmt: skip
+        ]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -400,10 +450,18 @@ def request_of(out: Path) -> SweepRequest:
         meta = json.loads((out / "sweep.json").read_text())
     except (OSError, ValueError):
         raise ConfigError(f"{out}: not a sweep directory (no readable sweep.json)") from None
-    return SweepRequest(out=out, grid=meta["grid"], seeds=meta["seeds"], seed_start=meta["seed_start"],
-                        preset=meta["preset"], scenario=meta["scenario"], fixed=meta["fixed"],
-                        transport=meta["transport"], controller=meta.get("controller", DEFAULT_CONTROLLER),
-                        progress=False)  # fmt: skip
+    return SweepRequest(
+        out=out,
+        grid=meta["grid"],
+        seeds=meta["seeds"],
+        seed_start=meta["seed_start"],
+        preset=meta["preset"],
+        scenario=meta["scenario"],
+        fixed=meta["fixed"],
+        transport=meta["transport"],
+        controller=meta.get("controller", DEFAULT_CONTROLLER),
+        progress=False,
+    )
 
 
 def combined_table(dirs: list[Path]) -> str:
@@ -421,8 +479,8 @@ def combined_table(dirs: list[Path]) -> str:
             raise ConfigError(f"{req.out}: no finished runs yet")
         parts = [f"scenario {req.scenario}"] if req.scenario and "scenario" not in req.grid else []
         parts += [f"{k}={v}" for k, v in req.fixed.items()]
-        if BUILTIN.get(req.controller, req.controller) != DEFAULT_CONTROLLER:
-            parts.append(f"controller {req.controller}")
+        if req.controller != DEFAULT_CONTROLLER:
+            parts.append(f"controller {controller_name(req.controller)}")
         if len(spans) > 1:
             parts.append(f"seeds {req.seed_start}-{req.seed_start + req.seeds - 1}")
         label = ", ".join(parts) or req.out.name
@@ -432,8 +490,15 @@ def combined_table(dirs: list[Path]) -> str:
 
 
 _AGG_INTS = ("runs", "splits")
-_AGG_FLOATS = ("split_rate", "ci95_low", "ci95_high", "median_split_time_s", "mean_final_polarization",
-               "mean_abs_omega_final", "mean_polarization_at_stimulus")  # fmt: skip
+_AGG_FLOATS = (
+    "split_rate",
+    "ci95_low",
+    "ci95_high",
+    "median_split_time_s",
+    "mean_final_polarization",
+    "mean_abs_omega_final",
+    "mean_polarization_at_stimulus",
+)
 
 
 def read_rows(path: Path) -> list[dict[str, str]]:
@@ -455,8 +520,9 @@ def committed_aggregate(out: Path) -> list[dict[str, Any]]:
     return rows
 
 
-def settle(fut: Any, cell: Cell, results: dict[str, RunSummary], on_done: Any, *, keep: Any = None,
-           where: str = "") -> int:  # fmt: skip
+def settle(
+    fut: Any, cell: Cell, results: dict[str, RunSummary], on_done: Any, *, keep: Any = None, where: str = ""
+) -> int:
     """One finished cell of either runner: its summary kept in `results` (and `keep(summary)` first), or its
     failure said and the rest going on; `on_done(summary or None)`. Returns 1 if it failed, else 0."""
     try:
@@ -490,8 +556,7 @@ class CellRunner:
         `on_done(summary or None)` is called as each finishes."""
         return self.run_many([(req, c) for c in cells], on_done)
 
-    def run_many(self, work: list[tuple[SweepRequest, Cell]], on_done: Any = None
-                 ) -> tuple[dict[str, RunSummary], int]:  # fmt: skip
+    def run_many(self, work: list[tuple[SweepRequest, Cell]], on_done: Any = None) -> tuple[dict[str, RunSummary], int]:
         """`run` for cells of several sweeps at once (a study's conditions), the workers kept busy across them."""
         results: dict[str, RunSummary] = {}
         failed = 0
@@ -540,8 +605,11 @@ def run_cell_elsewhere(req: SweepRequest, cell: Cell, files: dict[str, str]) -> 
         local = dict(zip(files, (Path(tmp) / f"f{k}.toml" for k in range(len(files))), strict=True))
         for path, text in files.items():
             local[path].write_text(text)
-        here = replace(req, scenario=str(local[req.scenario]) if req.scenario in local else req.scenario,
-                       preset=str(local[req.preset]) if req.preset in local else req.preset)  # fmt: skip
+        here = replace(
+            req,
+            scenario=str(local[req.scenario]) if req.scenario in local else req.scenario,
+            preset=str(local[req.preset]) if req.preset in local else req.preset,
+        )
         combo = tuple((k, str(local[v]) if k in RUN_KEYS and v in local else v) for k, v in cell.combo)
         # named as the user named them, not by the worker's copies
         return run_cell(
@@ -577,8 +645,9 @@ class DaskRunner:
         failed = 0
         for fut in as_completed(futures):
             cell = futures[fut]  # the summary came back from elsewhere: written here
-            failed += settle(fut, cell, results, on_done, keep=lambda s, c=cell: _write_summary(req, c, s),
-                             where=" on the cluster")  # fmt: skip
+            failed += settle(
+                fut, cell, results, on_done, keep=lambda s, c=cell: _write_summary(req, c, s), where=" on the cluster"
+            )
         return results, failed
 
     def __enter__(self) -> DaskRunner:
@@ -597,10 +666,21 @@ def _write_summary(req: SweepRequest, cell: Cell, summary: RunSummary) -> None:
 def write_request(req: SweepRequest) -> None:
     """sweep.json: what `request_of` reads back to tabulate the sweep's cells again."""
     (req.out / "sweep.json").write_text(
-        json.dumps({"grid": req.grid, "seeds": req.seeds, "seed_start": req.seed_start, "preset": req.preset,
-                    "controller": req.controller, "scenario": req.scenario, "fixed": req.fixed,
-                    "transport": req.transport}, indent=2) + "\n"
-    )  # fmt: skip
+        json.dumps(
+            {
+                "grid": req.grid,
+                "seeds": req.seeds,
+                "seed_start": req.seed_start,
+                "preset": req.preset,
+                "controller": req.controller,
+                "scenario": req.scenario,
+                "fixed": req.fixed,
+                "transport": req.transport,
+            },
+            indent=2,
+        )
+        + "\n"
+    )
 
 
 def sweep(req: SweepRequest) -> tuple[list[dict[str, Any]], list[dict[str, Any]], int]:
@@ -610,8 +690,11 @@ def sweep(req: SweepRequest) -> tuple[list[dict[str, Any]], list[dict[str, Any]]
     write_request(req)
     todo = [c for c in cells_of(req) if _done(req, c) is None]
     if stale := sum(_finished(req, c) is not None for c in todo):
-        print(f"sweep: {stale} finished runs were made from another preset or scenario than it is now (edited "
-              "since?): they run again", file=sys.stderr)  # fmt: skip
+        print(
+            f"sweep: {stale} finished runs were made from another preset or scenario than it is now (edited "
+            "since?): they run again",
+            file=sys.stderr,
+        )
     total = len(cells_of(req))
     bar = progress(total=total, initial=total - len(todo), unit="run", desc="sweep", enabled=req.progress)
     splits = [0, 0]

@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from support.typed_toml import ConfigError
+from swarmsplit.runtime.typed_toml import ConfigError
 
 
 def make_config(
@@ -27,10 +27,10 @@ def make_config(
     tls_dir: str | Path | None = None,
 ) -> Any:
     """A zenoh.Config with explicit endpoints and multicast scouting off; with `tls_dir`, TLS on every link
-    (support/tls.py: every endpoint must then be tls/HOST:PORT)."""
+    (runtime/tls.py: every endpoint must then be tls/HOST:PORT)."""
     import zenoh  # imported here: the controller's modules never need zenoh
 
-    from support.tls import apply_tls, check_endpoints
+    from swarmsplit.runtime.tls import apply_tls, check_endpoints
 
     if mode not in ("peer", "client", "router"):
         raise ConfigError(f"--mode: {mode!r} is not one of peer, client, router")
@@ -89,7 +89,7 @@ def add_zenoh_args(parser: argparse.ArgumentParser, *, default_mode: str) -> Non
 
 
 def add_tls_arg(parser: Any) -> None:
-    """`--tls DIR`, as every process on the bus takes it (support/tls.py)."""
+    """`--tls DIR`, as every process on the bus takes it (runtime/tls.py)."""
     parser.add_argument(
         "--tls",
         metavar="DIR",
@@ -99,8 +99,13 @@ def add_tls_arg(parser: Any) -> None:
 
 
 def config_from_args(args: argparse.Namespace) -> Any:
-    return make_config(mode=args.mode, connect=args.connect, listen=args.listen, config_file=args.zenoh_config,
-                       tls_dir=getattr(args, "tls", None))  # fmt: skip
+    return make_config(
+        mode=args.mode,
+        connect=args.connect,
+        listen=args.listen,
+        config_file=args.zenoh_config,
+        tls_dir=getattr(args, "tls", None),
+    )
 
 
 def free_tcp_port(host: str = "127.0.0.1") -> int:

@@ -4,7 +4,7 @@
 world's certificate against DIR/ca.pem, and the world (the listener) presents DIR/world.pem with its key. A
 robot's host needs only ca.pem. `swarmsplit certs DIR --host ADDRESS` makes the four files with openssl: the
 authority and a world certificate for the addresses the robots will connect to (TLS checks the name).
-Authentication and access control (support/security.py) stay as they are, now inside the encrypted link.
+Authentication and access control (runtime/security.py) stay as they are, now inside the encrypted link.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from support.typed_toml import ConfigError
+from swarmsplit.runtime.typed_toml import ConfigError
 
 CA, CA_KEY, CERT, KEY = "ca.pem", "ca-key.pem", "world.pem", "world-key.pem"
 DAYS = 365
@@ -50,15 +50,47 @@ def make_certificates(directory: str | Path, hosts: Sequence[str], *, days: int 
     ec = ["-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:prime256v1", "-nodes"]
     with tempfile.TemporaryDirectory(prefix="swarmsplit-certs-") as tmp:
         csr, ext = Path(tmp) / "world.csr", Path(tmp) / "ext.cnf"
-        ext.write_text(f"subjectAltName={','.join(sans)}\nbasicConstraints=CA:FALSE\n"
-                       "keyUsage=digitalSignature,keyEncipherment\nextendedKeyUsage=serverAuth\n")  # fmt: skip
+        ext.write_text(
+            f"subjectAltName={','.join(sans)}\nbasicConstraints=CA:FALSE\n"
+            "keyUsage=digitalSignature,keyEncipherment\nextendedKeyUsage=serverAuth\n"
+        )
         steps = [
-            [exe, "req", "-x509", *ec, "-keyout", str(d / CA_KEY), "-out", str(d / CA), "-days", str(days),
-             "-subj", "/CN=swarmsplit run authority"],
+            [
+                exe,
+                "req",
+                "-x509",
+                *ec,
+                "-keyout",
+                str(d / CA_KEY),
+                "-out",
+                str(d / CA),
+                "-days",
+                str(days),
+                "-subj",
+                "/CN=swarmsplit run authority",
+            ],
             [exe, "req", *ec, "-keyout", str(d / KEY), "-out", str(csr), "-subj", "/CN=swarmsplit world"],
-            [exe, "x509", "-req", "-in", str(csr), "-CA", str(d / CA), "-CAkey", str(d / CA_KEY), "-CAcreateserial",
-             "-CAserial", str(Path(tmp) / "ca.srl"), "-out", str(d / CERT), "-days", str(days), "-extfile", str(ext)],
-        ]  # fmt: skip
+            [
+                exe,
+                "x509",
+                "-req",
+                "-in",
+                str(csr),
+                "-CA",
+                str(d / CA),
+                "-CAkey",
+                str(d / CA_KEY),
+                "-CAcreateserial",
+                "-CAserial",
+                str(Path(tmp) / "ca.srl"),
+                "-out",
+                str(d / CERT),
+                "-days",
+                str(days),
+                "-extfile",
+                str(ext),
+            ],
+        ]
         for cmd in steps:
             r = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
             if r.returncode != 0:

@@ -222,8 +222,9 @@ def named_or_file(
     base = data.pop("base")
     if not isinstance(base, str) or base not in names or base in (*seen, name_or_path):
         raise ConfigError(f"{where}: base: expected a {kind} name, one of {list(names)} and not itself, got {base!r}")
-    _, under = named_or_file(base, kind=kind, package=package, folder=folder, names=names, complete=complete,
-                             seen=(*seen, name_or_path))  # fmt: skip
+    _, under = named_or_file(
+        base, kind=kind, package=package, folder=folder, names=names, complete=complete, seen=(*seen, name_or_path)
+    )
     own = {f"{k}.{f}": v for k, table in data.items() if isinstance(table, dict) for f, v in table.items()}
     own |= {k: v for k, v in data.items() if not isinstance(v, dict)}
     return where, apply_overrides(under, own)

@@ -6,15 +6,18 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from support.processes import Exit
-from support.typed_toml import ConfigError
+from swarmsplit.runtime.processes import Exit
+from swarmsplit.runtime.typed_toml import ConfigError
 
 
 def add(sub: Any) -> None:
-    from tools.netlab import netproxy
+    from swarmsplit.tools.netlab import netproxy
 
-    p = sub.add_parser("netproxy", help="a TCP proxy that adds delay, jitter and loss (a WAN on one machine)",
-                       description=netproxy.DESCRIPTION)  # fmt: skip
+    p = sub.add_parser(
+        "netproxy",
+        help="a TCP proxy that adds delay, jitter and loss (a WAN on one machine)",
+        description=netproxy.DESCRIPTION,
+    )
     netproxy.add_args(p)
     p.set_defaults(func=netproxy.run)
 
@@ -28,14 +31,19 @@ def add(sub: Any) -> None:
         "--tls tls ...",
     )
     p.add_argument("dir", type=Path, metavar="DIR", help="where to write the four files")
-    p.add_argument("--host", action="append", default=[], metavar="ADDRESS",
-                   help="an IP address or host name the robots connect to (repeatable)")  # fmt: skip
+    p.add_argument(
+        "--host",
+        action="append",
+        default=[],
+        metavar="ADDRESS",
+        help="an IP address or host name the robots connect to (repeatable)",
+    )
     p.add_argument("--days", type=int, default=365, help="validity (default: 365)")
     p.set_defaults(func=cmd_certs)
 
 
 def cmd_certs(args: argparse.Namespace) -> int:
-    from support.tls import make_certificates
+    from swarmsplit.runtime.tls import make_certificates
 
     if args.days < 1:
         raise ConfigError(f"--days: expected a positive number of days, got {args.days}")
@@ -49,6 +57,8 @@ def cmd_certs(args: argparse.Namespace) -> int:
         print(f"swarmsplit certs: check passed: would write {args.dir}/ca.pem, world.pem and their keys")
         return Exit.OK
     files = make_certificates(args.dir, args.host, days=args.days)
-    print("wrote " + ", ".join(map(str, files)) + f"\nworld: --listen tls/{args.host[0]}:7447 --tls {args.dir}; "
-          f"robots: --connect tls/{args.host[0]}:7447 --tls DIR holding a copy of {files[0]}")  # fmt: skip
+    print(
+        "wrote " + ", ".join(map(str, files)) + f"\nworld: --listen tls/{args.host[0]}:7447 --tls {args.dir}; "
+        f"robots: --connect tls/{args.host[0]}:7447 --tls DIR holding a copy of {files[0]}"
+    )
     return Exit.OK

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from bus_schema.keys import Keys
+from swarmsplit.bus_schema.keys import Keys
 
 WORLD_USER = "world"
 
@@ -83,25 +83,54 @@ def acl(keys: Keys, robots: int) -> dict[str, Any]:
     for i in range(robots):
         user = robot_user(i)
         mine = [
-            {"id": f"{user}-tx", "permission": "allow", "flows": ["ingress"], "messages": ["put"],
-             "key_exprs": [keys.tx(i), keys.view(i)]},
+            {
+                "id": f"{user}-tx",
+                "permission": "allow",
+                "flows": ["ingress"],
+                "messages": ["put"],
+                "key_exprs": [keys.tx(i), keys.view(i)],
+            },
             # the world's subscriber on my tx key must reach my publisher, or zenoh never sends my puts
-            {"id": f"{user}-tx-sub", "permission": "allow", "flows": ["egress"], "messages": ["declare_subscriber"],
-             "key_exprs": [keys.tx(i), keys.view(i)]},
-            {"id": f"{user}-sub", "permission": "allow", "flows": ["ingress"], "messages": ["declare_subscriber"],
-             "key_exprs": [keys.rx(i), keys.control]},
-            {"id": f"{user}-rx", "permission": "allow", "flows": ["egress"], "messages": ["put"],
-             "key_exprs": [keys.rx(i), keys.control]},
-            {"id": f"{user}-token", "permission": "allow", "flows": ["ingress", "egress"],
-             "messages": ["liveliness_token"], "key_exprs": [keys.alive_robot(i), keys.alive_world]},
-            {"id": f"{user}-watch", "permission": "allow", "flows": ["ingress", "egress"],
-             "messages": ["declare_liveliness_subscriber"], "key_exprs": [keys.alive_world]},
-        ]  # fmt: skip
+            {
+                "id": f"{user}-tx-sub",
+                "permission": "allow",
+                "flows": ["egress"],
+                "messages": ["declare_subscriber"],
+                "key_exprs": [keys.tx(i), keys.view(i)],
+            },
+            {
+                "id": f"{user}-sub",
+                "permission": "allow",
+                "flows": ["ingress"],
+                "messages": ["declare_subscriber"],
+                "key_exprs": [keys.rx(i), keys.control],
+            },
+            {
+                "id": f"{user}-rx",
+                "permission": "allow",
+                "flows": ["egress"],
+                "messages": ["put"],
+                "key_exprs": [keys.rx(i), keys.control],
+            },
+            {
+                "id": f"{user}-token",
+                "permission": "allow",
+                "flows": ["ingress", "egress"],
+                "messages": ["liveliness_token"],
+                "key_exprs": [keys.alive_robot(i), keys.alive_world],
+            },
+            {
+                "id": f"{user}-watch",
+                "permission": "allow",
+                "flows": ["ingress", "egress"],
+                "messages": ["declare_liveliness_subscriber"],
+                "key_exprs": [keys.alive_world],
+            },
+        ]
         rules.extend(mine)
         subjects.append({"id": user, "usernames": [user]})
         policies.append({"rules": [r["id"] for r in mine], "subjects": [user]})
-    return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,
-            "policies": policies}  # fmt: skip
+    return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects, "policies": policies}
 
 
 def secure_world(conf: Any, *, keys: Keys, robots: int, directory: str | Path) -> Path:

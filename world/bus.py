@@ -1,7 +1,7 @@
 """The world's side of a distributed run: its zenoh session, the robots joining, its event loop.
 
 The world opens the session the robots connect to (router mode, listening on loopback by default: no separate
-router is needed), with per-robot credentials and a default-deny access-control list (support/security.py);
+router is needed), with per-robot credentials and a default-deny access-control list (runtime/security.py);
 or it joins an existing router (`connect`), whose own configuration then does both.
 `swarmsplit run`, `swarmsplit world` and `swarmsplit bench` all stand their world up through here, then run
 the world loop (world/loop.py) until the end of the run.
@@ -15,10 +15,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from bus_schema.keys import Keys
-from support.security import credentials_path, robot_user, secure_world
-from support.zenoh_session import BusError, Declared, free_tcp_port, make_config, open_session
-from world.links import Codec, ZenohWorldLink
+from swarmsplit.bus_schema.keys import Keys
+from swarmsplit.runtime.security import credentials_path, robot_user, secure_world
+from swarmsplit.runtime.zenoh_session import BusError, Declared, free_tcp_port, make_config, open_session
+from swarmsplit.world.links import Codec, ZenohWorldLink
 
 
 class WorldError(RuntimeError):
@@ -59,12 +59,12 @@ def open_world_bus(
 ) -> WorldBus:
     """The world's session: a router on `listen` (default: a free loopback port) with credentials and access
     control unless `secure` is off, or a client of the router at `connect`."""
-    from world.sim import warm_up
+    from swarmsplit.world.sim import warm_up
 
     warm_up()  # compile the world's kernels now, not in the first tick, while robots would time out waiting
     if connect:
         # an existing router carries the bus; its own configuration does authentication and access control
-        # (support.security.acl gives the list to put there)
+        # (runtime.security.acl gives the list to put there)
         endpoint = connect
         conf = make_config(mode="client", connect=[endpoint], config_file=zenoh_config, tls_dir=tls_dir)
     else:
@@ -88,8 +88,13 @@ def open_world_bus(
     return WorldBus(bus, link, endpoint, credentials_dir, own)
 
 
-def wait_for_robots(link: ZenohWorldLink, timeout_s: float, *, should_stop: Callable[[], bool] | None = None,
-                    why_missing: Callable[[list[int]], str] = lambda _: "") -> None:  # fmt: skip
+def wait_for_robots(
+    link: ZenohWorldLink,
+    timeout_s: float,
+    *,
+    should_stop: Callable[[], bool] | None = None,
+    why_missing: Callable[[list[int]], str] = lambda _: "",
+) -> None:
     """Wait for every robot's liveliness token; `WorldError` naming the missing ids when they do not come."""
     missing = link.wait_for_robots(timeout_s, should_stop=should_stop)
     if missing and not (should_stop is not None and should_stop()):

@@ -8,7 +8,7 @@
  * floating-point contraction off (setup.py), so that the same input gives the same bits on any CPU.
  *
  * One library for both sides of the bus: the robots call it through the Python functions of this module
- * (support/detmath.py), the world's compiled kernels call the exported C symbols (world/kernels.py).
+ * (runtime/detmath.py), the world's compiled kernels call the exported C symbols (world/kernels.py).
  *
  * ====================================================
  * Copyright (C) 1993 by Sun Microsystems, Inc. All rights reserved.

@@ -8,19 +8,24 @@ world/kernels.py). sqrt, fmod, hypot, floor and the four operations are exact or
 and stay as they are; `**` on floats calls the C library's pow, so the run's path writes products instead.
 
 Each function is within one unit in the last place of the correctly rounded result (FDLIBM's algorithms,
-support/_detmath.c); log raises ValueError for x <= 0, as math.log does.
+runtime/_detmath.c); log raises ValueError for x <= 0, as math.log does.
 """
 
 from __future__ import annotations
 
-from support import _detmath
-from support._detmath import atan2, cos, exp, log, sin
+from swarmsplit.runtime import _detmath
+from swarmsplit.runtime._detmath import atan2, cos, exp, log, sin
 
 __all__ = ["SYMBOLS", "atan2", "cos", "exp", "library_path", "log", "sin"]
 
 # the C symbol of each function, for compiled callers (numba's external functions)
-SYMBOLS = {"sin": "swarmsplit_sin", "cos": "swarmsplit_cos", "atan2": "swarmsplit_atan2", "exp": "swarmsplit_exp",
-           "log": "swarmsplit_log"}  # fmt: skip
+SYMBOLS = {
+    "sin": "swarmsplit_sin",
+    "cos": "swarmsplit_cos",
+    "atan2": "swarmsplit_atan2",
+    "exp": "swarmsplit_exp",
+    "log": "swarmsplit_log",
+}
 
 
 def library_path() -> str:

@@ -72,8 +72,17 @@ class Nothing:
         pass
 
 
-def progress(*, total: int, desc: str, unit: str, enabled: bool = True, initial: int = 0, stream: TextIO | None = None,
-             every_s: float = LINE_EVERY_S, bar_format: str | None = None) -> Any:  # fmt: skip
+def progress(
+    *,
+    total: int,
+    desc: str,
+    unit: str,
+    enabled: bool = True,
+    initial: int = 0,
+    stream: TextIO | None = None,
+    every_s: float = LINE_EVERY_S,
+    bar_format: str | None = None,
+) -> Any:
     """A progress display for `total` units of work on stderr: a tqdm bar on a terminal, lines elsewhere."""
     stream = stream or sys.stderr
     if not enabled:
@@ -83,5 +92,6 @@ def progress(*, total: int, desc: str, unit: str, enabled: bool = True, initial:
     from tqdm import tqdm
 
     kw = {"bar_format": bar_format} if bar_format else {}
-    return tqdm(total=total, initial=initial, unit=unit, desc=desc, file=stream, dynamic_ncols=True, mininterval=0.5,
-                **kw)  # fmt: skip
+    return tqdm(
+        total=total, initial=initial, unit=unit, desc=desc, file=stream, dynamic_ncols=True, mininterval=0.5, **kw
+    )
