@@ -72,6 +72,19 @@ def test_the_score_is_the_wilson_lower_bound_and_a_missing_run_counts_as_no_spli
     assert score(ten[:9], 10)[0] < score(ten, 10)[0]
 
 
+def test_trials_with_as_many_splits_are_ranked_by_how_near_their_runs_come_and_never_above_one_more_split():
+    from swarmsplit.world.metrics import HEADLINE
+    from swarmsplit.world.summary import RunSummary
+
+    def run(passed: int, split: bool = False) -> RunSummary:
+        return RunSummary(split=split, split_checks={key: i < passed for i, key in enumerate(HEADLINE)})
+
+    never, aligned, near = [run(0)] * 180, [run(1)] * 180, [run(len(HEADLINE) - 1)] * 180
+    assert score(never, 180)[0] == 0.0 < score(aligned, 180)[0] < score(near, 180)[0]
+    one_split = [run(len(HEADLINE), split=True)] + [run(0)] * 179
+    assert score(near, 180)[0] < score(one_split, 180)[0]  # partial credit never outweighs a split
+
+
 def test_the_best_preset_file_loads_as_the_base_with_the_best_values(tmp_path):
     text = best_preset(
         "announced",

@@ -2,7 +2,8 @@
 
 Each trial is one set of values for the searched fields, run on the seeds of the search set under every
 condition (in parallel, as a sweep runs its cells, and kept on disk in OUT/cells like a sweep's). Its score is
-the 95 % Wilson lower bound of its split rate over all those runs: a rate measured on few runs counts for less.
+the 95 % Wilson lower bound of its split rate over all those runs (a rate measured on few runs counts for less),
+trials with as many splits told apart by how near their runs come to splitting (`score`).
 With --stages the seeds come in stages (e.g. 10, 30, then all): after each, a trial whose 99 % Wilson upper
 bound is below the best score so far cannot beat the best and is pruned; only promising trials pay for every
 seed. The study lives in OUT/study.db (Optuna's SQLite storage) and OUT/trials.csv (every finished or pruned
@@ -33,6 +34,7 @@ from swarmsplit.agents.interface import DEFAULT_CONTROLLER, controller_spec
 from swarmsplit.runtime.progress import progress
 from swarmsplit.runtime.typed_toml import ConfigError, output_dir, parse_value, read_toml, to_toml
 from swarmsplit.tools.studies.sweep import Cell, CellRunner, SweepRequest, _done, cells_of, validate, wilson
+from swarmsplit.world.metrics import HEADLINE
 from swarmsplit.world.summary import RunSummary
 
 KINDS = ("float", "int", "choice", "bool")
@@ -264,10 +266,22 @@ def evaluate_all(
     return {name: [s for c in cells_of(sw) if (s := _done(sw, c)) is not None] for name, sw in sweeps.items()}
 
 
-def score(summaries: list[RunSummary], seeds: int) -> tuple[float, int]:
-    """The 95 % Wilson lower bound of the split rate over the seeds (a run that failed counts as no split)."""
+def partial_credit(summaries: list[RunSummary]) -> float:
+    """The mean share of the headline's checks (world/metrics.py: HEADLINE) that the runs pass: how near they come to
+    splitting (an aligned flock that leaves a robot alone is nearer than one that never aligned)."""
+    if not summaries:
+        return 0.0
+    passed = [sum(bool(s.split_checks.get(key)) for key in HEADLINE) / len(HEADLINE) for s in summaries]
+    return math.fsum(passed) / len(passed)
+
+
+def score(summaries: list[RunSummary], runs: int) -> tuple[float, int]:
+    """The 95 % Wilson lower bound of the split rate over the runs (a run that failed counts as no split), and the
+    number of splits. Trials with as many splits are told apart by their partial credit, weighted to stay below
+    the step of one more split (half the bound of 1 split in `runs`): with no split yet, early in a search of the
+    paper's own mechanisms, the sampler still learns which trials come nearer."""
     k = sum(bool(s.split) for s in summaries)
-    return wilson(k, seeds)[0], k
+    return wilson(k, runs)[0] + 0.5 * wilson(1, runs)[0] * partial_credit(summaries), k
 
 
 def check_study(req: StudyRequest) -> None:
