@@ -22,9 +22,18 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from swarmsplit.agents.config import DEFAULT_PRESET, split_sets
-from swarmsplit.agents.interface import BUILTIN, DEFAULT_CONTROLLER
+from swarmsplit.agents.interface import DEFAULT_CONTROLLER
+from swarmsplit.runtime.options import check_value, defaults_of, make, signature_of
 from swarmsplit.runtime.processes import default_jobs
 from swarmsplit.runtime.typed_toml import ConfigError, output_dir
+from swarmsplit.tools.options import (
+    AblateOptions,
+    OptimizeOptions,
+    ReproduceOptions,
+    RunOptions,
+    StudyOptions,
+    SweepOptions,
+)
 from swarmsplit.world.summary import RunSummary, read_summary
 
 if TYPE_CHECKING:
@@ -87,18 +96,27 @@ def scenario_of(
     from swarmsplit.world.scenario import load_scenario
 
     overrides = split_sets(set or {})[0]
-    flags = {
-        "run.robots": robots,
-        "run.seed": seed,
-        "run.duration_s": duration,
-        "channel.loss": loss,
-        "channel.latency_ms": latency_ms,
-        "channel.jitter_ms": jitter_ms,
-    }
-    for key, value in flags.items():
-        if value is not None:
-            overrides[key] = value
+    for key, value in scenario_fields(
+        robots=robots, seed=seed, duration=duration, loss=loss, latency_ms=latency_ms, jitter_ms=jitter_ms
+    ).items():
+        overrides[key] = value
     return load_scenario(scenario, overrides)
+
+
+# the run options that are a scenario's field, and which field
+SCENARIO_FIELDS = {
+    "robots": "run.robots",
+    "seed": "run.seed",
+    "duration": "run.duration_s",
+    "loss": "channel.loss",
+    "latency_ms": "channel.latency_ms",
+    "jitter_ms": "channel.jitter_ms",
+}
+
+
+def scenario_fields(**values: Any) -> dict[str, Any]:
+    """{"run.robots": 20, ...}: the scenario fields the run options set (those given)."""
+    return {SCENARIO_FIELDS[k]: v for k, v in values.items() if v is not None}
 
 
 def controller_overrides(set: Mapping[str, Any] | None) -> dict[str, Any]:
@@ -133,203 +151,161 @@ def default_out(seed: int) -> Path:
     return DEFAULT_RUNS / f"{time.strftime('%Y%m%d-%H%M%S')}-seed{seed}"
 
 
-RUN_DEFAULTS: dict[str, Any] = dict(
-    scenario=None,
-    preset=DEFAULT_PRESET,
-    controller=DEFAULT_CONTROLLER,
-    robots=None,
-    seed=None,
-    duration=None,
-    loss=None,
-    latency_ms=None,
-    jitter_ms=None,
-    set=None,
-    out=None,
-    record=True,
-    robot_view="auto",
-    transport="zenoh",
-    mode="lockstep",
-    tls=None,
-    insecure=False,
-    progress=False,
-    spawn_agents=True,
-    listen=None,
-    connect=None,
-    run_id=None,
-    zenoh_config=None,
-    credentials_dir=None,
-    from_summary=None,
-    dask=None,
-)
+RUN_DEFAULTS = defaults_of(RunOptions)
 
 
 @dataclasses.dataclass(frozen=True)
 class RunPlan:
-    """What `run(**keywords)` will do, found before anything starts: the scenario, where it writes, what a
-    replay (`from_summary`) warns of, and the keywords with the replay's files in (`run(**plan.keywords)`)."""
+    """What a run will do, found before anything starts (`plan_run`): its checked options (a replay's files in,
+    `out` resolved), its scenario, and what it warns of. `plan.run()` runs it."""
 
+    options: RunOptions
     scenario: Scenario
-    out: Path
-    keywords: dict[str, Any]
     warnings: tuple[str, ...] = ()
 
+    @property
+    def out(self) -> Path:
+        assert self.options.out is not None
+        return self.options.out
 
-def plan_run(**keywords: Any) -> RunPlan:
-    """The plan of a run with `run`'s keywords; ConfigError for an unknown keyword or bad input."""
-    unknown = set(keywords) - set(RUN_DEFAULTS)
-    if unknown:
-        raise ConfigError(f"run: unknown keywords {sorted(unknown)}")
-    kw = RUN_DEFAULTS | keywords
-    warnings: list[str] = []
-    if kw["from_summary"] is not None:
-        fields = ("robots", "seed", "duration", "loss", "latency_ms", "jitter_ms")
-        if kw["scenario"] or kw["preset"] != DEFAULT_PRESET or kw["set"] or any(kw[f] is not None for f in fields):
-            raise ConfigError(
-                "--from runs a run again as it was: it takes no --scenario, --preset, --set or field flags"
+    @property
+    def keywords(self) -> dict[str, Any]:
+        """The options as `run`'s keywords: `swarmsplit.run(**plan.keywords)` is the same run."""
+        return {f.name: getattr(self.options, f.name) for f in dataclasses.fields(self.options)}
+
+    def run(self) -> Run:
+        """Stage the run as planned (the scenario already loaded: one plan per run)."""
+        from swarmsplit.tools.experiment.launch import RunRequest
+        from swarmsplit.tools.experiment.launch import run as launch
+
+        o = self.options
+        result = launch(
+            RunRequest(
+                scenario=self.scenario,
+                preset=str(o.preset),
+                out=self.out,
+                record=o.record,
+                transport=o.transport,
+                progress=o.progress,
+                controller=o.controller,
+                controller_overrides=controller_overrides(o.set),
+                spawn_agents=o.spawn_agents,
+                secure=not o.insecure,
+                mode=o.mode,
+                credentials_dir=o.credentials_dir,
+                listen=o.listen,
+                connect=o.connect,
+                run_id=o.run_id,
+                zenoh_config=o.zenoh_config,
+                tls_dir=o.tls,
+                robot_view=o.robot_view,
+                dask=o.dask,
             )
-        out, kw["scenario"], kw["preset"], kw["controller"], warnings = replay_of(
-            kw["from_summary"], Path(kw["out"]) if kw["out"] else None
         )
-        kw["out"], kw["from_summary"] = out, None
+        return Run(self.out, result.summary, int(result.exit_code), result.message, self.warnings)
+
+
+def plan_run(**options: Any) -> RunPlan:
+    """The plan of a run with `run`'s keywords (RunOptions); ConfigError for an unknown keyword or bad input."""
+    o = make(RunOptions, options, where="run")
+    warnings: list[str] = []
+    if o.from_summary is not None:
+        as_run = ("scenario", "preset", "controller", "robots", "seed", "duration", "loss", "latency_ms", "jitter_ms")
+        given = [k for k in as_run if getattr(o, k) != RUN_DEFAULTS[k]] + (["set"] if o.set else [])
+        if given:
+            raise ConfigError(f"--from (from_summary) runs a run again as it was: it takes no {', '.join(given)}")
+        out, scenario, preset, controller, warnings = replay_of(o.from_summary, o.out)
+        o = dataclasses.replace(o, out=out, scenario=scenario, preset=preset, controller=controller, from_summary=None)
     sc = scenario_of(
-        kw["scenario"],
-        robots=kw["robots"],
-        seed=kw["seed"],
-        duration=kw["duration"],
-        loss=kw["loss"],
-        latency_ms=kw["latency_ms"],
-        jitter_ms=kw["jitter_ms"],
-        set=kw["set"],
+        o.scenario,
+        robots=o.robots,
+        seed=o.seed,
+        duration=o.duration,
+        loss=o.loss,
+        latency_ms=o.latency_ms,
+        jitter_ms=o.jitter_ms,
+        set=o.set,
     )
-    kw["out"] = Path(kw["out"]) if kw["out"] is not None else default_out(sc.run.seed)
-    return RunPlan(sc, kw["out"], kw, tuple(warnings))
+    o = dataclasses.replace(o, out=o.out if o.out is not None else default_out(sc.run.seed))
+    return RunPlan(o, sc, tuple(warnings) + tuple(run_warnings(o, sc)))
 
 
-def run(
-    *,
-    scenario: str | Path | None = None,
-    preset: str = DEFAULT_PRESET,
-    controller: str = DEFAULT_CONTROLLER,
-    robots: int | None = None,
-    seed: int | None = None,
-    duration: float | None = None,
-    loss: float | None = None,
-    latency_ms: float | None = None,
-    jitter_ms: float | None = None,
-    set: Mapping[str, Any] | None = None,
-    out: str | Path | None = None,
-    record: bool = True,
-    robot_view: str = "auto",
-    transport: str = "zenoh",
-    mode: str = "lockstep",
-    tls: str | Path | None = None,
-    insecure: bool = False,
-    progress: bool = False,
-    spawn_agents: bool = True,
-    listen: str | None = None,
-    connect: str | None = None,
-    run_id: str | None = None,
-    zenoh_config: str | None = None,
-    credentials_dir: str | Path | None = None,
-    from_summary: str | Path | None = None,
-    dask: str | None = None,
-) -> Run:
+def run(**options: Any) -> Run:
     """Stage one run (`swarmsplit run`; with spawn_agents=False, `swarmsplit world`): the world here, the robots
     as OS processes on a zenoh bus (transport="zenoh") or in this process ("inproc"). Returns the finished run,
     whose summary.json, trajectory.npz and run.rrd are in `out`. A run that fails or is interrupted returns too,
     with its exit code and the reason; bad input raises ConfigError. `from_summary`: run a summary.json's run
     again as it was (its scenario and preset), in `out` or beside it. `dask`: the robot processes on the
-    workers of the Dask cluster at that address (tools/experiment/placement.py)."""
-    from swarmsplit.tools.experiment.launch import RunRequest
-    from swarmsplit.tools.experiment.launch import run as launch
-
-    plan = plan_run(**{k: v for k, v in locals().items() if k in RUN_DEFAULTS})
-    kw = plan.keywords
-    result = launch(
-        RunRequest(
-            scenario=plan.scenario,
-            preset=kw["preset"],
-            out=plan.out,
-            record=kw["record"],
-            transport=kw["transport"],
-            progress=kw["progress"],
-            controller=kw["controller"],
-            controller_overrides=controller_overrides(kw["set"]),
-            spawn_agents=kw["spawn_agents"],
-            secure=not kw["insecure"],
-            mode=kw["mode"],
-            credentials_dir=Path(kw["credentials_dir"]) if kw["credentials_dir"] else None,
-            listen=kw["listen"],
-            connect=kw["connect"],
-            run_id=kw["run_id"],
-            zenoh_config=kw["zenoh_config"],
-            tls_dir=Path(kw["tls"]) if kw["tls"] else None,
-            robot_view=kw["robot_view"],
-            dask=kw["dask"],
-        )
-    )
-    return Run(plan.out, result.summary, int(result.exit_code), result.message, plan.warnings)
+    workers of the Dask cluster at that address (tools/experiment/placement.py). The keywords are RunOptions'
+    (tools/options.py), each as its flag takes it."""
+    return plan_run(**options).run()
 
 
-def check_run(
-    *,
-    scenario: str | Path | None = None,
-    preset: str = DEFAULT_PRESET,
-    controller: str = DEFAULT_CONTROLLER,
-    robots: int | None = None,
-    seed: int | None = None,
-    duration: float | None = None,
-    loss: float | None = None,
-    latency_ms: float | None = None,
-    jitter_ms: float | None = None,
-    set: Mapping[str, Any] | None = None,
-    out: str | Path | None = None,
-    transport: str = "zenoh",
-    tls: str | Path | None = None,
-    listen: str | None = None,
-    connect: str | None = None,
-    zenoh_config: str | None = None,
-    dask: str | None = None,
-    **_ignored: Any,
-) -> Scenario:
-    """What `run(...)` would check before it starts anything (`swarmsplit --check run`): the preset builds a
-    controller, the robots can be placed, the output directory can be made, the bus configuration loads.
+def check_run(**options: Any) -> Scenario:
+    """What `run(...)` would check before it starts anything (`swarmsplit --check run`): the options, the preset
+    builds a controller, the robots can be placed, the output directory can be made, the bus configuration loads.
     Returns the scenario; ConfigError naming what is wrong."""
+    plan = plan_run(**options)
+    check_plan(plan)
+    return plan.scenario
+
+
+def check_plan(plan: RunPlan) -> None:
+    """`check_run` of a plan already made."""
     from swarmsplit.agents.interface import controller_factory
     from swarmsplit.world.sim import World
 
-    sc = scenario_of(
-        scenario,
-        robots=robots,
-        seed=seed,
-        duration=duration,
-        loss=loss,
-        latency_ms=latency_ms,
-        jitter_ms=jitter_ms,
-        set=set,
-    )
-    controller_factory(controller, preset, controller_overrides(set))(0)
+    o, sc = plan.options, plan.scenario
+    controller_factory(o.controller, str(o.preset), controller_overrides(o.set))(0)
     World(sc)  # the initial placement (init.square_m) and every model's tables
-    output_dir(out or DEFAULT_RUNS, create=False)
-    if transport == "zenoh":
+    output_dir(plan.out, create=False)
+    if o.transport == "zenoh":
         from swarmsplit.runtime.zenoh_session import make_config
 
         make_config(
-            mode="client" if connect else "router",
-            connect=[connect] if connect else [],
-            listen=[listen] if listen and not connect else [],
-            config_file=zenoh_config,
-            tls_dir=tls,
+            mode="client" if o.connect else "router",
+            connect=[o.connect] if o.connect else [],
+            listen=[o.listen] if o.listen and not o.connect else [],
+            config_file=o.zenoh_config,
+            tls_dir=o.tls,
         )
-    elif transport != "inproc":
-        raise ConfigError(f"--transport: {transport!r} is not one of zenoh, inproc")
-    if dask is not None:
-        if transport != "zenoh":
-            raise ConfigError("--dask places the robot processes on a cluster: it needs --transport zenoh")
+    if o.dask is not None:
         from swarmsplit.tools.experiment.placement import DaskRobots
 
-        DaskRobots(dask).client.close()  # the scheduler answers and has workers
-    return sc
+        DaskRobots(o.dask).client.close()  # the scheduler answers and has workers
+
+
+def run_warnings(o: RunOptions, sc: Scenario) -> list[str]:
+    """What a run can do but cannot answer, said before it starts (stderr; the run is the same): a run that ends
+    before its stimulus ends has no split to test, and one of many robot processes on few cores runs slowly."""
+    import os
+
+    from swarmsplit.world.metrics import STABLE_WINDOW_S
+
+    out = []
+    stim = sc.stimulus
+    if sc.run.duration_s < stim.t_on:
+        out.append(
+            f"the run ends at {sc.run.duration_s:g} s, before the stimulus starts (stimulus.t_on {stim.t_on:g} "
+            "s): it cannot split"
+        )
+    elif sc.run.duration_s < stim.t_off + STABLE_WINDOW_S:
+        out.append(
+            f"the run ends at {sc.run.duration_s:g} s, before the split can be judged: the criterion needs "
+            f"the stimulus over (stimulus.t_off {stim.t_off:g} s) and {STABLE_WINDOW_S:g} s more, "
+            f"--duration {stim.t_off + STABLE_WINDOW_S:g} or longer"
+        )
+    cores = os.cpu_count() or 1
+    if o.transport == "zenoh" and o.spawn_agents and o.dask is None and sc.run.robots > ROBOTS_PER_CORE * cores:
+        out.append(
+            f"{sc.run.robots} robot processes on {cores} cores: each tick waits for every one, about "
+            f"{sc.run.robots / (ROBOTS_PER_CORE * cores):.0f}x slower than real time and more "
+            "(docs/performance.md); --transport inproc runs the same run in this process"
+        )
+    return out
+
+
+ROBOTS_PER_CORE = 50  # robot processes a core keeps up with in lockstep at real time (docs/performance.md)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -352,83 +328,56 @@ class Reproduction:
         return self.splits / self.runs if self.runs else 0.0
 
 
-def reproduce(
-    *,
-    out: str | Path = "runs/reproduce",
-    seeds: int = 20,
-    seed_start: int = 0,
-    scenario: str | Path | None = None,
-    preset: str = DEFAULT_PRESET,
-    controller: str = DEFAULT_CONTROLLER,
-    robots: int | None = None,
-    duration: float | None = None,
-    loss: float | None = None,
-    latency_ms: float | None = None,
-    jitter_ms: float | None = None,
-    set: Mapping[str, Any] | None = None,
-    transport: str = "zenoh",
-    robot_view: str = "auto",
-    jobs: int | None = None,
-    progress: bool = False,
-) -> Reproduction:
+def reproduce(**options: Any) -> Reproduction:
     """`swarmsplit reproduce`: `seeds` runs of the scenario in process (a sweep in OUT/batch), their split rate,
     then the first that split run again with `transport` (robot processes by default) and recorded in
-    OUT/run, with Fig. 4-6 and a rerun blueprint of the paper's panels."""
+    OUT/run, with Fig. 4-6 and a rerun blueprint of the paper's panels. The keywords are ReproduceOptions'."""
     from swarmsplit.tools.review.figures import make_figures
     from swarmsplit.tools.studies.sweep import wilson
     from swarmsplit.world.recording import save_paper_blueprint
 
-    out = Path(out)
-    fields = {
-        k: v
-        for k, v in {
-            "run.robots": robots,
-            "run.duration_s": duration,
-            "channel.loss": loss,
-            "channel.latency_ms": latency_ms,
-            "channel.jitter_ms": jitter_ms,
-        }.items()
-        if v is not None
-    }
-    fix = {**fields, **dict(set or {})}
+    o = make(ReproduceOptions, options, where="reproduce")
+    fields = scenario_fields(
+        robots=o.robots, duration=o.duration, loss=o.loss, latency_ms=o.latency_ms, jitter_ms=o.jitter_ms
+    )
     batch = sweep(
-        out=out / "batch",
-        seeds=seeds,
-        seed_start=seed_start,
-        preset=preset,
-        scenario=scenario,
-        fix=fix,
-        controller=controller,
-        jobs=jobs,
-        progress=progress,
+        out=o.out / "batch",
+        seeds=o.seeds,
+        seed_start=o.seed_start,
+        preset=o.preset,
+        scenario=o.scenario,
+        fix={**fields, **(o.set or {})},
+        controller=o.controller,
+        jobs=o.jobs,
+        progress=o.progress,
     )
     assert batch is not None
     runs = batch.runs.sort_values("seed")
     k, n = int(runs["split"].sum()), len(runs)
     split_seeds = runs.loc[runs["split"].astype(bool), "seed"].tolist()
-    shown = int(split_seeds[0]) if split_seeds else seed_start
+    shown = int(split_seeds[0]) if split_seeds else o.seed_start
     again = run(
-        scenario=scenario,
-        preset=preset,
-        controller=controller,
+        scenario=o.scenario,
+        preset=o.preset,
+        controller=o.controller,
         seed=shown,
-        robots=robots,
-        duration=duration,
-        loss=loss,
-        latency_ms=latency_ms,
-        jitter_ms=jitter_ms,
-        set=set,
-        out=out / "run",
+        robots=o.robots,
+        duration=o.duration,
+        loss=o.loss,
+        latency_ms=o.latency_ms,
+        jitter_ms=o.jitter_ms,
+        set=o.set,
+        out=o.out / "run",
         record=True,
-        robot_view=robot_view,
-        transport=transport,
-        progress=progress,
+        robot_view=o.robot_view,
+        transport=o.transport,
+        progress=o.progress,
     )
     figures: tuple[Path, ...] = ()
     if again.exit_code == 0:
         figures = tuple(make_figures(again.out))
         save_paper_blueprint(again.out / "reproduce.rbl")
-    return Reproduction(out, k, n, wilson(k, n), (seed_start, seed_start + seeds - 1), shown, again, figures)
+    return Reproduction(o.out, k, n, wilson(k, n), (o.seed_start, o.seed_start + o.seeds - 1), shown, again, figures)
 
 
 def measured_rate(preset: str, scenario: str | None) -> dict[str, Any] | None:
@@ -459,58 +408,35 @@ def _frame(rows: Sequence[Mapping[str, Any]]) -> pd.DataFrame:
     return pd.DataFrame(list(rows))
 
 
-def sweep(
-    *,
-    out: str | Path,
-    grid: Mapping[str, Sequence[Any]] | None = None,
-    seeds: int = 10,
-    seed_start: int = 0,
-    jobs: int | None = None,
-    preset: str = DEFAULT_PRESET,
-    scenario: str | Path | None = None,
-    fix: Mapping[str, Any] | None = None,
-    transport: str = "inproc",
-    record: bool = False,
-    controller: str = DEFAULT_CONTROLLER,
-    dask: str | None = None,
-    progress: bool = False,
-    check: bool = False,
-) -> Sweep | None:
+def sweep(*, check: bool = False, **options: Any) -> Sweep | None:
     """Every combination of the `grid`'s values (field -> values; `preset` and `scenario` may be keys) times
     `seeds` seeds (`swarmsplit sweep`), in parallel, resumable: finished runs in OUT/cells are never run again.
-    With check=True only validates (returns None)."""
+    The keywords are SweepOptions'. With check=True only validates (returns None)."""
     from swarmsplit.tools.studies.sweep import SweepRequest, validate
     from swarmsplit.tools.studies.sweep import sweep as run_sweep
 
+    o = make(SweepOptions, options, where="sweep")
     req = SweepRequest(
-        out=Path(out),
-        grid={k: list(v) for k, v in (grid or {}).items()},
-        seeds=seeds,
-        seed_start=seed_start,
-        jobs=jobs or default_jobs(),
-        preset=preset,
-        scenario=str(scenario) if scenario else None,
-        fixed=dict(fix or {}),
-        transport=transport,
-        record=record,
-        progress=progress,
-        controller=controller,
-        dask=dask,
+        out=o.out,
+        grid=dict(o.grid or {}),
+        seeds=o.seeds,
+        seed_start=o.seed_start,
+        jobs=o.jobs or default_jobs(),
+        preset=str(o.preset),
+        scenario=str(o.scenario) if o.scenario else None,
+        fixed=dict(o.fix or {}),
+        transport=o.transport,
+        record=o.record,
+        progress=o.progress,
+        controller=o.controller,
+        dask=o.dask,
     )
-    _check_counts(seeds=seeds, jobs=req.jobs, seed_start=seed_start)
     if check:
+        output_dir(req.out, create=False)
         validate(req)
         return None
     rows, agg, failed = run_sweep(req)
     return Sweep(req.out, _frame(rows), _frame(agg), failed)
-
-
-MAX_SEEDS = 100_000  # seeds (or trials) of one sweep or study: its cells are listed up front
-
-
-def _check_counts(*, seeds: int, jobs: int, seed_start: int) -> None:
-    if not (1 <= seeds <= MAX_SEEDS and 1 <= jobs <= 4096 and 0 <= seed_start <= 0xFFFFFFFF):
-        raise ConfigError(f"--seeds takes 1 to {MAX_SEEDS}, --jobs 1 to 4096, --seed-start 0 to 2^32 - 1")
 
 
 def table(dirs: Sequence[str | Path]) -> str:
@@ -561,7 +487,7 @@ def results(
         raise ConfigError(f"--preset: {', '.join(sorted(set(presets) - named))} is in no study of {plan}")
     if unknown:
         raise ConfigError(f"--only: {', '.join(unknown)} not in {plan} (it has {[s.name for s in the_plan.studies]})")
-    _check_counts(seeds=the_plan.seeds, jobs=jobs or default_jobs(), seed_start=the_plan.seed_start)
+    jobs = check_value(StudyOptions, "jobs", jobs)
     if check or run:
         for s in the_plan.studies:
             if not only or s.name in only:
@@ -604,41 +530,29 @@ class Ablation:
     table: pd.DataFrame
 
 
-def ablate(
-    *,
-    out: str | Path,
-    preset: str = DEFAULT_PRESET,
-    against: str = "paper",
-    scenario: str | Path | None = None,
-    fix: Mapping[str, Any] | None = None,
-    seeds: int = 50,
-    seed_start: int = 0,
-    jobs: int | None = None,
-    dask: str | None = None,
-    progress: bool = False,
-    check: bool = False,
-) -> Ablation | None:
+def ablate(*, check: bool = False, **options: Any) -> Ablation | None:
     """What each field in which `preset` and `against` differ is worth (`swarmsplit ablate`): each alone,
-    reverted in one and added to the other, beside both, on the same seeds, as one resumable sweep."""
+    reverted in one and added to the other, beside both, on the same seeds, as one resumable sweep. The
+    keywords are AblateOptions'."""
     import tempfile
 
     from swarmsplit.tools.studies.ablate import AblationRequest, variants
     from swarmsplit.tools.studies.ablate import ablate as run_ablation
     from swarmsplit.tools.studies.sweep import SweepRequest, validate
 
+    o = make(AblateOptions, options, where="ablate")
     req = AblationRequest(
-        out=Path(out),
-        preset=preset,
-        against=against,
-        scenario=str(scenario) if scenario else None,
-        fixed=dict(fix or {}),
-        seeds=seeds,
-        seed_start=seed_start,
-        jobs=jobs or default_jobs(),
-        progress=progress,
-        dask=dask,
+        out=o.out,
+        preset=str(o.preset),
+        against=str(o.against),
+        scenario=str(o.scenario) if o.scenario else None,
+        fixed=dict(o.fix or {}),
+        seeds=o.seeds,
+        seed_start=o.seed_start,
+        jobs=o.jobs or default_jobs(),
+        progress=o.progress,
+        dask=o.dask,
     )
-    _check_counts(seeds=seeds, jobs=req.jobs, seed_start=seed_start)
     if check:
         output_dir(req.out, create=False)
         with tempfile.TemporaryDirectory() as tmp:
@@ -670,29 +584,10 @@ class Study:
         return self.out / "best.toml"
 
 
-def optimize(
-    *,
-    out: str | Path,
-    params: Sequence[str] = (),
-    params_file: str | Path | None = None,
-    preset: str = DEFAULT_PRESET,
-    scenario: str | Path | None = None,
-    fix: Mapping[str, Any] | None = None,
-    conditions: Sequence[str] = (),
-    seeds: int = 20,
-    seed_start: int = 0,
-    holdout: int = 50,
-    holdout_start: int = 1000,
-    trials: int = 40,
-    jobs: int | None = None,
-    sampler: str = "tpe",
-    stages: Sequence[int] = (),
-    controller: str = DEFAULT_CONTROLLER,
-    progress: bool = False,
-    check: bool = False,
-) -> Study | None:
+def optimize(*, check: bool = False, **options: Any) -> Study | None:
     """Search preset (or scenario) fields for the highest split rate (`swarmsplit optimize`), resumable; `params`
-    as --param takes them (KEY=float:LO:HI ...), `conditions` as --condition (NAME:KEY=VALUE,...)."""
+    as --param takes them (KEY=float:LO:HI ...), `conditions` as --condition (NAME:KEY=VALUE,...). The keywords
+    are OptimizeOptions'."""
     from swarmsplit.tools.studies.optimize import (
         StudyRequest,
         check_study,
@@ -702,32 +597,26 @@ def optimize(
     )
     from swarmsplit.tools.studies.optimize import optimize as run_study
 
-    for name, value in (("seeds", seeds), ("trials", trials), ("holdout", holdout)):
-        if not 1 <= value <= MAX_SEEDS:
-            raise ConfigError(f"--{name}: expected an integer from 1 to {MAX_SEEDS}, got {value}")
-    if seed_start < 0 or holdout_start < 0:
-        raise ConfigError("--seed-start and --holdout-start take integers >= 0")
-    fields = [parse_param(t) for t in params] + (params_from_toml(str(params_file)) if params_file else [])
+    o = make(OptimizeOptions, options, where="optimize")
+    fields = [parse_param(t) for t in o.params] + (params_from_toml(str(o.params_file)) if o.params_file else [])
     req = StudyRequest(
-        out=Path(out),
+        out=o.out,
         params=fields,
-        preset=preset,
-        scenario=str(scenario) if scenario else None,
-        controller=controller,
-        fixed=dict(fix or {}),
-        seeds=seeds,
-        seed_start=seed_start,
-        holdout=holdout,
-        holdout_start=holdout_start,
-        trials=trials,
-        jobs=jobs or default_jobs(),
-        sampler=sampler,
-        progress=progress,
-        conditions=[parse_condition(t) for t in conditions],
-        stages=list(stages),
+        preset=str(o.preset),
+        scenario=str(o.scenario) if o.scenario else None,
+        controller=o.controller,
+        fixed=dict(o.fix or {}),
+        seeds=o.seeds,
+        seed_start=o.seed_start,
+        holdout=o.holdout,
+        holdout_start=o.holdout_start,
+        trials=o.trials,
+        jobs=o.jobs or default_jobs(),
+        sampler=o.sampler,
+        progress=o.progress,
+        conditions=[parse_condition(t) for t in o.conditions],
+        stages=list(o.stages),
     )
-    if not 1 <= req.jobs <= MAX_SEEDS:
-        raise ConfigError(f"--jobs: expected an integer from 1 to {MAX_SEEDS}, got {req.jobs}")
     if check:
         check_study(req)
         return None
@@ -771,9 +660,6 @@ def load(path: str | Path) -> Run | Sweep | Study | Ablation:
         rows, agg = collect(request_of(p))
         return Sweep(p, _frame(rows), _frame(agg))
     raise ConfigError(f"{p}: neither a run (summary.json), a sweep (sweep.json), a study nor an ablation")
-
-
-CONTROLLERS = dict(BUILTIN)  # the short names --controller takes
 
 
 # --------------------------------------------------------------------------- measuring and reviewing
@@ -946,3 +832,13 @@ def figures(run_dir: str | Path) -> list[Path]:
     from swarmsplit.tools.review.figures import make_figures
 
     return make_figures(Path(run_dir))
+
+
+# help() and an editor see every keyword of the functions that take an options class as **keywords
+run.__signature__ = signature_of(RunOptions)  # type: ignore[attr-defined]
+plan_run.__signature__ = signature_of(RunOptions)  # type: ignore[attr-defined]
+check_run.__signature__ = signature_of(RunOptions)  # type: ignore[attr-defined]
+reproduce.__signature__ = signature_of(ReproduceOptions)  # type: ignore[attr-defined]
+sweep.__signature__ = signature_of(SweepOptions, check=False)  # type: ignore[attr-defined]
+ablate.__signature__ = signature_of(AblateOptions, check=False)  # type: ignore[attr-defined]
+optimize.__signature__ = signature_of(OptimizeOptions, check=False)  # type: ignore[attr-defined]

@@ -25,7 +25,7 @@ def test_a_run_returns_its_typed_summary_and_trajectory_and_reads_back_the_same(
 
 
 def test_bad_input_is_a_config_error_naming_it_and_an_unknown_keyword_a_type_error(tmp_path):
-    with pytest.raises(ConfigError, match=r"run\.robots"):
+    with pytest.raises(ConfigError, match=r"robots: expected an integer >= 1, got 0"):
         swarmsplit.check_run(robots=0, transport="inproc")
     with pytest.raises(ConfigError, match="no such directory"):
         swarmsplit.load(tmp_path / "nowhere")

@@ -220,8 +220,8 @@ def test_when_the_world_is_killed_every_robot_process_exits_within_3_s(cli, tmp_
 @pytest.mark.parametrize(
     "args, code, message",
     [
-        (("run", "--robots", "0"), 2, "run.robots"),
-        (("run", "--loss", "2"), 2, "channel.loss"),
+        (("run", "--robots", "0"), 2, "--robots: expected an integer >= 1, got 0"),
+        (("run", "--loss", "2"), 2, "--loss: expected a number from 0 to 1, got 2"),
         (("run", "--preset", "nope"), 2, "preset 'nope'"),
         (("run", "--set", "nofield=1"), 2, "nofield"),
         (("run", "--scenario", "/nonexistent.toml"), 2, "no such file"),
@@ -328,7 +328,7 @@ def test_a_run_is_made_again_from_its_summary_bit_for_bit(cli, tmp_path):
     assert r.returncode == 0, r.stderr[-2000:]
     assert f"made on aarch64, this machine is {platform.machine()}" in r.stderr
     bad = cli.run("run", "--from", str(first / "summary.json"), "--seed", "5", "--out", str(tmp_path / "x"))
-    assert bad.returncode == 2 and "--from runs a run again as it was" in bad.stderr
+    assert bad.returncode == 2 and "--from (from_summary) runs a run again as it was" in bad.stderr
     missing = cli.run("run", "--from", str(tmp_path / "nope.json"), "--out", str(tmp_path / "y"))
     assert missing.returncode == 2 and "no such file" in missing.stderr and "Traceback" not in missing.stderr
     at_root = cli.run("run", "--from", "/nope-swarmsplit-summary.json")  # no directory to name the rerun for

@@ -12,7 +12,8 @@ from pathlib import Path
 import pytest
 
 from swarmsplit.runtime.typed_toml import ConfigError
-from swarmsplit.tools.studies.sweep import SweepRequest, cells_of, parse_grid, split_values, sweep, wilson
+from swarmsplit.tools.options import parse_grid, split_values
+from swarmsplit.tools.studies.sweep import SweepRequest, cells_of, sweep, wilson
 from tests.conftest import pid_alive, wait_until
 from tests.integration.test_multiprocess import children_of
 

@@ -77,15 +77,16 @@ def test_no_module_imports_across_its_layer(package):
 
 
 # tools/ as rooms (docs/architecture.md): which room may not import which, by module path
-ROOMS = ("experiment", "studies", "bench", "netlab", "review", "api", "cli")
+ROOMS = ("options", "experiment", "studies", "bench", "netlab", "review", "api", "cli")
 ROOM_FORBIDDEN = {
+    "options": {"experiment", "studies", "bench", "netlab", "review", "api", "cli"},  # light: every parser's
     "experiment": {"studies", "bench", "netlab", "review", "api", "cli"},
     "studies": {"bench", "netlab", "review", "api", "cli"},
     "bench": {"api", "cli"},
     "netlab": {"experiment", "studies", "bench", "review", "api", "cli"},
     "review": {"studies", "bench", "netlab", "api", "cli"},
     "api": {"cli"},
-    "cli": {"experiment", "studies", "bench", "netlab", "review"},  # through the API
+    "cli": {"experiment", "studies", "bench", "netlab", "review"},  # through the API (and options)
 }
 # what the command line takes from a room directly, and why
 CLI_DIRECT = {

@@ -44,6 +44,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.check = args.check or getattr(args, "check_here", False)  # `swarmsplit --check run` or `run --check`
     try:
         return int(args.func(args))
     except ConfigError as exc:

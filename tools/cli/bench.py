@@ -8,12 +8,16 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from swarmsplit.runtime.options import add_flags
+from swarmsplit.runtime.processes import default_jobs
 from swarmsplit.runtime.typed_toml import ConfigError
-from swarmsplit.tools.cli.common import add_jobs, add_preset, add_quiet, positive_ints
+from swarmsplit.tools.cli.common import subcommand
+from swarmsplit.tools.options import CLI_DEFAULTS, RunOptions, StudyOptions, positive_ints
 
 
 def add(sub: Any) -> None:
-    p = sub.add_parser(
+    p = subcommand(
+        sub,
         "bench",
         help="measure the distributed run against the bare bus, and the world's scaling",
         description="Lockstep ticks per second, CPU per tick and peak RSS of the world and N agent processes, the "
@@ -30,7 +34,7 @@ def add(sub: Any) -> None:
         metavar="N,N,...",
         help="robot counts for the world-alone measurement (default: 10,100,1000,3000)",
     )
-    add_preset(p)
+    add_flags(p, RunOptions, only=("preset",))
     g = p.add_argument_group("study throughput (--study: instead of the rest)")
     g.add_argument("--study", action="store_true", help="runs of the paper's scenario a sweep gets through a minute")
     g.add_argument("--study-robots", default="10,50", metavar="N,N", help="robot counts (default: 10,50)")
@@ -38,7 +42,7 @@ def add(sub: Any) -> None:
         "--study-runs", default="", metavar="N=K,...", help="runs K of the shorter sweep (default: 10=16,50=4)"
     )
     g.add_argument("--baseline", metavar="COMMIT", help="measure that commit's code beside this code's, alternating")
-    add_jobs(g)
+    add_flags(g, StudyOptions, only=("jobs",))
     g = p.add_argument_group("a long run's memory (--soak: instead of the rest)")
     g.add_argument(
         "--soak",
@@ -66,7 +70,7 @@ def add(sub: Any) -> None:
         help="instead: time the web viewer opening these recordings (load, then a click)",
     )
     p.add_argument("--out", type=Path, default=Path("bench.json"), help="JSON results (default: bench.json)")
-    add_quiet(p)
+    add_flags(p, RunOptions, only=("progress",), defaults=CLI_DEFAULTS)
     p.set_defaults(func=cmd_bench)
 
 
@@ -79,12 +83,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
         kw = dict(
             robots=positive_ints(args.study_robots, "--study-robots"),
             runs=runs,
-            jobs=args.jobs,
+            jobs=args.jobs or default_jobs(),
             repeats=args.repeats,
             preset=args.preset,
             baseline=args.baseline,
         )
-        what = f"sweeps of K and 2K runs at N in {kw['robots']}, {args.repeats} repeats, {args.jobs} jobs" + (
+        what = f"sweeps of K and 2K runs at N in {kw['robots']}, {args.repeats} repeats, {kw['jobs']} jobs" + (
             f", beside {args.baseline}" if args.baseline else ""
         )
         return _measure(args, "--study", what, api.bench_study, kw, study.format_study)
@@ -141,7 +145,7 @@ def _measure(args: argparse.Namespace, kind: str, what: str, fn: Any, kw: dict[s
         print(f"{name}: check passed; nothing measured")
         return 0
     print(f"{name}: {what}", file=sys.stderr)
-    res = fn(**kw, progress=not args.quiet) if kind != "--viewer-load" else fn()
+    res = fn(**kw, progress=args.progress) if kind != "--viewer-load" else fn()
     save(res, args.out)
     print(fmt(res))
     print(f"saved: {args.out}")

@@ -8,12 +8,14 @@ from typing import Any
 
 from swarmsplit.runtime.processes import Exit
 from swarmsplit.runtime.typed_toml import ConfigError
+from swarmsplit.tools.cli.common import subcommand
 
 
 def add(sub: Any) -> None:
     from swarmsplit.tools.netlab import netproxy
 
-    p = sub.add_parser(
+    p = subcommand(
+        sub,
         "netproxy",
         help="a TCP proxy that adds delay, jitter and loss (a WAN on one machine)",
         description=netproxy.DESCRIPTION,
@@ -21,7 +23,8 @@ def add(sub: Any) -> None:
     netproxy.add_args(p)
     p.set_defaults(func=netproxy.run)
 
-    p = sub.add_parser(
+    p = subcommand(
+        sub,
         "certs",
         help="make a certificate authority and the world's certificate for --tls",
         description="Write DIR/ca.pem and DIR/ca-key.pem (a new authority) and DIR/world.pem and DIR/world-key.pem "

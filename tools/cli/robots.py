@@ -10,10 +10,12 @@ from swarmsplit.agents.process import add_controller_args, add_robot_timeouts, s
 from swarmsplit.runtime.processes import Exit, stop
 from swarmsplit.runtime.typed_toml import ConfigError, parse_sets
 from swarmsplit.runtime.zenoh_session import add_zenoh_args
+from swarmsplit.tools.cli.common import subcommand
 
 
 def add(sub: Any) -> None:
-    p = sub.add_parser(
+    p = subcommand(
+        sub,
         "agent",
         help="run robot process(es) that join a world",
         description="Run one robot (--id) or several (--ids 0-4, one process each) that connect to a world's endpoint.",

@@ -7,9 +7,10 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from swarmsplit.runtime.options import add_flags, from_args
 from swarmsplit.runtime.processes import Exit
-from swarmsplit.runtime.zenoh_session import add_tls_arg
-from swarmsplit.tools.cli.common import add_jobs, add_quiet, add_run_args, add_transport, run_keywords
+from swarmsplit.tools.cli.common import subcommand
+from swarmsplit.tools.options import CLI_DEFAULTS, RUN_FLAGS, WORLD_DEFAULTS, WORLD_FLAGS, ReproduceOptions, RunOptions
 
 EPILOG_RUN = """\
 examples:
@@ -28,7 +29,8 @@ if TYPE_CHECKING:
 
 
 def add(sub: Any) -> None:
-    p = sub.add_parser(
+    p = subcommand(
+        sub,
         "run",
         help="stage one run (world + N robot processes)",
         epilog=EPILOG_RUN,
@@ -36,31 +38,16 @@ def add(sub: Any) -> None:
         description="Start the world and N robot processes on a local zenoh bus, run the scenario in "
         "lockstep, record it, and print a short summary.",
     )
-    add_run_args(p)
-    add_transport(p, "zenoh")
-    add_quiet(p)
-    p.add_argument(
-        "--insecure",
-        action="store_true",
-        help="no per-robot credentials or access control on the bus (default: both on)",
-    )
-    add_tls_arg(p)
-    p.add_argument(
-        "--listen",
-        metavar="ENDPOINT",
-        help="the world's zenoh endpoint (default: a free port on 127.0.0.1); with --dask on other hosts, "
-        "an address of this host they reach, e.g. tcp/192.0.2.10:7447",
-    )
-    p.add_argument(
-        "--dask",
-        metavar="ADDRESS",
-        help="start the robot processes on the workers of the Dask cluster at ADDRESS (tcp://HOST:8786), "
-        "each worker given only its robots' credentials; the world's --listen endpoint must be reachable "
-        'from the workers (pip install -e ".[dask]")',
+    add_flags(
+        p,
+        RunOptions,
+        only=(*RUN_FLAGS, "transport", "progress", "insecure", "tls", "listen", "dask"),
+        defaults=CLI_DEFAULTS,
     )
     p.set_defaults(func=cmd_run)
 
-    p = sub.add_parser(
+    p = subcommand(
+        sub,
         "world",
         help="run the world alone; robots join from this or other hosts with `swarmsplit agent`",
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -71,34 +58,17 @@ def add(sub: Any) -> None:
         "          (copy creds/robot-<i>.json of the robots of host B to host B's creds/)\n"
         "  host B: swarmsplit agent --ids 0-9 --run demo --connect tcp/192.0.2.10:7447 --credentials-dir creds",
     )
-    add_run_args(p)
-    p.add_argument(
-        "--listen",
-        default="tcp/127.0.0.1:7447",
-        metavar="ENDPOINT",
-        help="endpoint the robots connect to (default: tcp/127.0.0.1:7447)",
+    add_flags(
+        p,
+        RunOptions,
+        only=(*RUN_FLAGS, *WORLD_FLAGS),
+        defaults=CLI_DEFAULTS | WORLD_DEFAULTS,
+        helps={"listen": "endpoint the robots connect to"},
     )
-    p.add_argument(
-        "--connect",
-        metavar="ENDPOINT",
-        help="join an existing zenoh router (e.g. zenohd) instead of being the router; the robots connect "
-        "to it too, and its configuration does authentication and access control",
-    )
-    p.add_argument("--run-id", metavar="RUN", help="run id the robots must be given (default: random, printed)")
-    p.add_argument("--zenoh-config", metavar="FILE.json5", help="a full zenoh configuration for the world's session")
-    p.add_argument(
-        "--credentials-dir",
-        type=Path,
-        metavar="DIR",
-        help="the run's credentials (world.json, robot-<i>.json; generated if missing, mode 0600); copy "
-        "robot-<i>.json to the host of robot i (default: a private temporary directory)",
-    )
-    p.add_argument("--insecure", action="store_true", help="no credentials or access control (trusted networks)")
-    add_tls_arg(p)
-    add_quiet(p)
-    p.set_defaults(func=cmd_run, transport="zenoh")
+    p.set_defaults(func=cmd_run, transport="zenoh", spawn_agents=False)
 
-    p = sub.add_parser(
+    p = subcommand(
+        sub,
         "reproduce",
         help="reproduce the paper's experiment: a batch of seeds, its split rate, Fig. 4-6 of a run that split",
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -109,36 +79,30 @@ def add(sub: Any) -> None:
         epilog="outputs in --out: batch/ (the batch, a sweep), run/ (the run shown: everything `swarmsplit run` "
         "writes, fig4_trajectories.png, fig5_headings.png, fig6_omega.png, reproduce.rbl)",
     )
-    add_run_args(p, out_default="runs/reproduce")
-    p.set_defaults(out=Path("runs/reproduce"))
-    p.add_argument("--seeds", type=int, default=20, metavar="N", help="seeds of the batch (default: 20)")
-    add_transport(p, "zenoh")
-    add_jobs(p)
-    add_quiet(p)
+    add_flags(p, ReproduceOptions, defaults=CLI_DEFAULTS)
     p.set_defaults(func=cmd_reproduce)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
     from swarmsplit.tools import api  # the API loads the world; `swarmsplit agent` must not
 
-    kw = run_keywords(args) | {"spawn_agents": args.command != "world", "from_summary": args.from_summary}
-    plan = api.plan_run(**kw)
+    plan = api.plan_run(**from_args(RunOptions, args))  # planned once: the scenario loaded once
     for w in plan.warnings:
-        print(f"swarmsplit run --from: {w}", file=sys.stderr)
-    sc, out = plan.scenario, plan.out
+        print(f"swarmsplit {args.command}: warning: {w}", file=sys.stderr)
+    sc, out, o = plan.scenario, plan.out, plan.options
     if args.check:
-        api.check_run(**plan.keywords)
+        api.check_plan(plan)
         print(
-            f"swarmsplit {args.command}: check passed: {sc.run.robots} robots, preset {plan.keywords['preset']}, "
-            f"{sc.ticks} ticks; nothing started"
+            f"swarmsplit {args.command}: check passed: {sc.run.robots} robots, preset {o.preset}, {sc.ticks} ticks; "
+            "nothing started"
         )
         return Exit.OK
     print(
-        f"swarmsplit {args.command}: {sc.run.robots} robots, preset {plan.keywords['preset']}, seed {sc.run.seed}, "
-        f"{sc.run.duration_s:g} s ({sc.ticks} ticks), transport {args.transport} -> {out}",
+        f"swarmsplit {args.command}: {sc.run.robots} robots, preset {o.preset}, seed {sc.run.seed}, "
+        f"{sc.run.duration_s:g} s ({sc.ticks} ticks), transport {o.transport} -> {out}",
         file=sys.stderr,
     )
-    result = api.run(**plan.keywords)
+    result = plan.run()
     print_summary(result.summary, out)
     if result.exit_code != Exit.OK:
         print(f"swarmsplit {args.command}: {result.message}", file=sys.stderr)
@@ -217,36 +181,31 @@ def print_summary(s: RunSummary, out: Path) -> None:
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from swarmsplit.tools import api  # the API loads the world; `swarmsplit agent` must not
 
-    kw = run_keywords(args)
+    kw = from_args(ReproduceOptions, args)
+    o = ReproduceOptions(**kw)
     if args.check:
-        api.check_run(**kw)
-        print(f"swarmsplit reproduce: check passed: {args.seeds} seeds; nothing started")
+        api.check_run(
+            scenario=o.scenario,
+            preset=o.preset,
+            controller=o.controller,
+            robots=o.robots,
+            duration=o.duration,
+            loss=o.loss,
+            latency_ms=o.latency_ms,
+            jitter_ms=o.jitter_ms,
+            set=o.set,
+            out=o.out / "run",
+            transport=o.transport,
+        )
+        print(f"swarmsplit reproduce: check passed: {o.seeds} seeds; nothing started")
         return Exit.OK
-    first = args.seed if args.seed is not None else 0
     print(
-        f"swarmsplit reproduce: {args.seeds} runs of the paper's scenario in process (seeds {first}-"
-        f"{first + args.seeds - 1}), preset {args.preset}, then the first that splits with {args.transport} -> "
-        f"{args.out}",
+        f"swarmsplit reproduce: {o.seeds} runs of the paper's scenario in process (seeds {o.seed_start}-"
+        f"{o.seed_start + o.seeds - 1}), preset {o.preset}, then the first that splits with {o.transport} -> "
+        f"{o.out}",
         file=sys.stderr,
     )
-    r = api.reproduce(
-        out=args.out,
-        seeds=args.seeds,
-        seed_start=first,
-        scenario=args.scenario,
-        preset=args.preset,
-        controller=args.controller,
-        robots=args.robots,
-        duration=args.duration,
-        loss=args.loss,
-        latency_ms=args.latency_ms,
-        jitter_ms=args.jitter_ms,
-        set=kw["set"],
-        transport=args.transport,
-        robot_view=args.robot_view,
-        jobs=args.jobs,
-        progress=not args.quiet,
-    )
+    r = api.reproduce(**kw)
     lo, hi = r.interval
     print(
         f"split in {r.splits} of {r.runs} runs = {r.rate:.0%} [{lo:.0%}, {hi:.0%}] (95 % Wilson interval; seeds "
@@ -257,7 +216,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         if r.splits
         else f"seed {r.shown_seed}: none of the {r.runs} split, so the first seed is shown"
     )
-    print(f"shown: {which}, run again with {args.transport} in {r.run.out}")
+    print(f"shown: {which}, run again with {o.transport} in {r.run.out}")
     print_summary(r.run.summary, r.run.out)
     if r.run.exit_code != Exit.OK:
         print(f"swarmsplit reproduce: {r.run.message}", file=sys.stderr)

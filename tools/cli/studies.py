@@ -7,26 +7,15 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from swarmsplit.agents.process import add_controller_arg
-from swarmsplit.runtime.processes import Exit
-from swarmsplit.runtime.typed_toml import parse_sets
-from swarmsplit.tools.cli.common import (
-    add_fix,
-    add_jobs,
-    add_preset,
-    add_quiet,
-    add_scenario,
-    add_seeds,
-    add_transport,
-    positive_ints,
-)
-
-DASK = "run the cells on an existing Dask distributed cluster, e.g. tcp://scheduler:8786 (workers need this package "
-DASK += 'installed; pip install -e ".[dask]" here); default: local worker processes'
+from swarmsplit.runtime.options import add_flags, from_args
+from swarmsplit.runtime.processes import Exit, default_jobs
+from swarmsplit.tools.cli.common import subcommand
+from swarmsplit.tools.options import CLI_DEFAULTS, AblateOptions, OptimizeOptions, StudyOptions, SweepOptions
 
 
 def add(sub: Any) -> None:
-    p = sub.add_parser(
+    p = subcommand(
+        sub,
         "sweep",
         help="grid of runs over any field x seeds, in parallel, resumable",
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -41,28 +30,11 @@ def add(sub: Any) -> None:
         "interval per combination), cells/<id>/summary.json; for 1-2 varied fields (besides preset) PNG plots of the "
         "split rate, split time, final polarization and final mean abs(w)",
     )
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="sweep directory (resumable)")
-    p.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=V1,V2,...",
-        help="a field and its values: a scenario field, or a preset field with the prefix controller.; "
-        "preset and scenario may be varied too (repeatable: the grid is their product)",
-    )
-    add_fix(p)
-    add_seeds(p, 10)
-    add_jobs(p)
-    add_preset(p)
-    add_scenario(p)
-    add_transport(p, "inproc")
-    p.add_argument("--record", action="store_true", help="keep a rerun recording and trajectory of every run")
-    p.add_argument("--dask", metavar="ADDRESS", help=DASK)
-    add_controller_arg(p)
-    add_quiet(p)
+    add_flags(p, SweepOptions, defaults=CLI_DEFAULTS, helps={"out": "sweep directory (resumable)"})
     p.set_defaults(func=cmd_sweep)
 
-    p = sub.add_parser(
+    p = subcommand(
+        sub,
         "ablate",
         help="what each field in which two presets differ is worth: each alone, both ways, one sweep",
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -76,18 +48,11 @@ def add(sub: Any) -> None:
         "      --scenario real_board --seeds 50\n"
         "outputs: ablation.md, ablation.csv, variants/*.toml (each variant a preset), the sweep's files and cells/",
     )
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="ablation directory (resumable)")
-    add_preset(p, help="the preset whose fields are reverted (default: calibrated)")
-    p.add_argument("--against", default="paper", help="the preset they are reverted to (default: paper)")
-    add_scenario(p)
-    add_fix(p)
-    add_seeds(p, 50)
-    add_jobs(p)
-    p.add_argument("--dask", metavar="ADDRESS", help=DASK)
-    add_quiet(p)
+    add_flags(p, AblateOptions, defaults=CLI_DEFAULTS, helps={"out": "ablation directory (resumable)"})
     p.set_defaults(func=cmd_ablate)
 
-    p = sub.add_parser(
+    p = subcommand(
+        sub,
         "optimize",
         help="search preset fields for the highest split rate (Optuna), resumable",
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -108,39 +73,11 @@ def add(sub: Any) -> None:
         "outputs: report.md, report.json, best.toml (a preset), trials.csv, study.db, cells/ (every run's summary)\n"
         'needs Optuna: pip install -e ".[optimize]"',
     )
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="study directory (resumable)")
-    p.add_argument("--param", action="append", default=[], metavar="KEY=SPEC", help="a field to search (repeatable)")
-    p.add_argument("--params", metavar="FILE.toml", help="fields to search, as a [params] table")
-    add_preset(p, help="the preset the trials change (default: calibrated)")
-    add_scenario(p)
-    add_fix(p)
-    p.add_argument(
-        "--condition",
-        action="append",
-        default=[],
-        metavar="NAME:[scenario=S,]KEY=VALUE,...",
-        help="run every trial under this condition too (repeatable): the score pools the splits of all, "
-        "the report gives each",
-    )
-    p.add_argument("--seeds", type=int, default=20, help="seeds a trial runs (default: 20)")
-    p.add_argument("--seed-start", type=int, default=0, help="first search seed (default: 0)")
-    p.add_argument("--holdout", type=int, default=50, help="held-out seeds for the final report (default: 50)")
-    p.add_argument("--holdout-start", type=int, default=1000, help="first held-out seed (default: 1000)")
-    p.add_argument("--trials", type=int, default=40, help="trials in all, counting those already done (default: 40)")
-    add_jobs(p)
-    p.add_argument("--sampler", choices=("tpe", "cmaes"), default="tpe", help="Optuna's sampler (default: tpe)")
-    p.add_argument(
-        "--stages",
-        metavar="N,N,...",
-        help="seeds after which a trial that cannot beat the best is "
-        "pruned, e.g. 10,30 (default: none, every trial runs every seed); a study may "
-        "resume with other stages, recorded in its study.json",
-    )
-    add_controller_arg(p)
-    add_quiet(p)
+    add_flags(p, OptimizeOptions, defaults=CLI_DEFAULTS, helps={"out": "study directory (resumable)"})
     p.set_defaults(func=cmd_optimize)
 
-    p = sub.add_parser(
+    p = subcommand(
+        sub,
         "table",
         help="one markdown table of several sweeps",
         description="Read the finished runs of several sweep directories and print one markdown table: a row per "
@@ -150,7 +87,8 @@ def add(sub: Any) -> None:
     p.add_argument("dirs", nargs="+", metavar="DIR", help="sweep directories (made by swarmsplit sweep)")
     p.set_defaults(func=cmd_table)
 
-    p = sub.add_parser(
+    p = subcommand(
+        sub,
         "results",
         help="the headline studies (every preset, its flocking control, both scenarios, three stimulus times)",
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -202,40 +140,25 @@ def add(sub: Any) -> None:
         "'<!-- /swarmsplit results -->'; NAME: table, failures, criterion, claims, 'search DIRNAME' or "
         "'ablation DIRNAME', the plan's) by the table it names, from the committed studies (repeatable)",
     )
-    add_jobs(p)
-    add_quiet(p)
+    add_flags(p, StudyOptions, only=("jobs", "progress"), defaults=CLI_DEFAULTS)
     p.set_defaults(func=cmd_results)
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     from swarmsplit.tools import api  # the API loads the world; `swarmsplit agent` must not
-    from swarmsplit.tools.studies.sweep import SweepRequest, cells_of, parse_grid
+    from swarmsplit.tools.studies.sweep import SweepRequest, cells_of
 
-    grid = parse_grid(args.set)  # no --set: one combination (the --fix values), many seeds
-    kw = {
-        "out": args.out,
-        "grid": grid,
-        "seeds": args.seeds,
-        "seed_start": args.seed_start,
-        "jobs": args.jobs,
-        "preset": args.preset,
-        "scenario": args.scenario,
-        "fix": parse_sets(args.fix),
-        "transport": args.transport,
-        "record": args.record,
-        "controller": args.controller,
-        "dask": args.dask,
-        "progress": not args.quiet,
-    }
-    n = len(cells_of(SweepRequest(out=args.out, grid=grid, seeds=args.seeds)))
+    kw = from_args(SweepOptions, args)
+    o = SweepOptions(**kw)
+    n = len(cells_of(SweepRequest(out=o.out, grid=dict(o.grid or {}), seeds=o.seeds)))
     if args.check:
         api.sweep(**kw, check=True)
         print(f"swarmsplit sweep: check passed: {n} runs; nothing started")
         return Exit.OK
-    where = f"the Dask cluster at {args.dask}" if args.dask else f"{args.jobs} jobs"
+    where = f"the Dask cluster at {o.dask}" if o.dask else f"{o.jobs or default_jobs()} jobs"
     print(
-        f"swarmsplit sweep: {n} runs ({n // max(1, args.seeds)} combinations x {args.seeds} seeds), {where}, "
-        f"transport {args.transport} -> {args.out}",
+        f"swarmsplit sweep: {n} runs ({n // max(1, o.seeds)} combinations x {o.seeds} seeds), {where}, "
+        f"transport {o.transport} -> {o.out}",
         file=sys.stderr,
     )
     try:
@@ -244,10 +167,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         print("swarmsplit sweep: interrupted; finished runs are kept, rerun the command to resume", file=sys.stderr)
         return Exit.INTERRUPTED
     assert result is not None
-    print((args.out / "aggregate.md").read_text().rstrip("\n") if len(result.rates) else "no finished runs")
+    print((o.out / "aggregate.md").read_text().rstrip("\n") if len(result.rates) else "no finished runs")
     print(
-        f"results: {args.out}/results.csv, {args.out}/aggregate.csv, {args.out}/aggregate.md"
-        + (f", {args.out}/*.png" if 1 <= len(grid) <= 2 else "")
+        f"results: {o.out}/results.csv, {o.out}/aggregate.csv, {o.out}/aggregate.md"
+        + (f", {o.out}/*.png" if 1 <= len(o.grid or {}) <= 2 else "")
     )
     if result.failed:
         print(f"swarmsplit sweep: {result.failed} runs failed; rerun the same command to retry them", file=sys.stderr)
@@ -258,21 +181,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 def cmd_ablate(args: argparse.Namespace) -> int:
     from swarmsplit.tools import api  # the API loads the world; `swarmsplit agent` must not
 
-    kw = {
-        "out": args.out,
-        "preset": args.preset,
-        "against": args.against,
-        "scenario": args.scenario,
-        "fix": parse_sets(args.fix),
-        "seeds": args.seeds,
-        "seed_start": args.seed_start,
-        "jobs": args.jobs,
-        "dask": args.dask,
-        "progress": not args.quiet,
-    }
+    kw = from_args(AblateOptions, args)
     if args.check:
         api.ablate(**kw, check=True)
-        print(f"swarmsplit ablate: check passed: {args.preset} against {args.against}, {args.seeds} seeds; nothing run")
+        print(
+            f"swarmsplit ablate: check passed: {kw['preset']} against {kw['against']}, {kw['seeds']} seeds; nothing run"
+        )
         return Exit.OK
     try:
         result = api.ablate(**kw)
@@ -280,47 +194,29 @@ def cmd_ablate(args: argparse.Namespace) -> int:
         print("swarmsplit ablate: interrupted; finished runs are kept, rerun the command to resume", file=sys.stderr)
         return Exit.INTERRUPTED
     assert result is not None
-    print((args.out / "ablation.md").read_text())
-    print(
-        f"results: {args.out}/ablation.md, {args.out}/ablation.csv, {args.out}/variants/ ({len(result.table)} variants)"
-    )
+    out = kw["out"]
+    print((out / "ablation.md").read_text())
+    print(f"results: {out}/ablation.md, {out}/ablation.csv, {out}/variants/ ({len(result.table)} variants)")
     return Exit.OK
 
 
 def cmd_optimize(args: argparse.Namespace) -> int:
     from swarmsplit.tools import api  # the API loads the world; `swarmsplit agent` must not
 
-    kw = {
-        "out": args.out,
-        "params": args.param,
-        "params_file": args.params,
-        "preset": args.preset,
-        "scenario": args.scenario,
-        "fix": parse_sets(args.fix),
-        "conditions": args.condition,
-        "seeds": args.seeds,
-        "seed_start": args.seed_start,
-        "holdout": args.holdout,
-        "holdout_start": args.holdout_start,
-        "trials": args.trials,
-        "jobs": args.jobs,
-        "sampler": args.sampler,
-        "controller": args.controller,
-        "stages": positive_ints(args.stages, "--stages") if args.stages else [],
-        "progress": not args.quiet,
-    }
+    kw = from_args(OptimizeOptions, args)
+    o = OptimizeOptions(**kw)
     if args.check:
         api.optimize(**kw, check=True)
         print(
-            f"swarmsplit optimize: check passed: {len(args.param)} fields on the command line"
-            + (f" and {args.params}" if args.params else "")
+            f"swarmsplit optimize: check passed: {len(o.params)} fields on the command line"
+            + (f" and {o.params_file}" if o.params_file else "")
             + "; nothing run"
         )
         return Exit.OK
-    conds = f" under {len(args.condition)} conditions" if args.condition else ""
+    conds = f" under {len(o.conditions)} conditions" if o.conditions else ""
     print(
-        f"swarmsplit optimize: {args.trials} trials x {args.seeds} seeds{conds}, then the best on {args.holdout} "
-        f"held-out seeds; {args.jobs} jobs -> {args.out}",
+        f"swarmsplit optimize: {o.trials} trials x {o.seeds} seeds{conds}, then the best on {o.holdout} "
+        f"held-out seeds; {o.jobs or default_jobs()} jobs -> {o.out}",
         file=sys.stderr,
     )
     try:
@@ -329,7 +225,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         print("swarmsplit optimize: interrupted; rerun the same command to resume the study", file=sys.stderr)
         return Exit.INTERRUPTED
     assert study is not None
-    print((args.out / "report.md").read_text())
+    print((o.out / "report.md").read_text())
     hb = study.report["holdout_best"]
     print(f"best on held-out seeds: {hb['splits']}/{hb['runs']}; preset: {study.best_preset}")
     return Exit.OK
@@ -358,7 +254,7 @@ def cmd_results(args: argparse.Namespace) -> int:
         print(f"swarmsplit results: check passed: {args.plan}" + "".join(f", {d}" for d in args.docs) + "; nothing run")
         return Exit.OK
     try:
-        res = api.results(**kw, run=args.run, write=args.write, progress=not args.quiet)
+        res = api.results(**kw, run=args.run, write=args.write, progress=args.progress)
     except KeyboardInterrupt:
         print("swarmsplit results: interrupted; finished runs are kept, rerun the command to resume", file=sys.stderr)
         return Exit.INTERRUPTED

@@ -7,9 +7,12 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from swarmsplit.tools.cli.common import subcommand
+
 
 def add(sub: Any) -> None:
-    p = sub.add_parser(
+    p = subcommand(
+        sub,
         "view",
         help="open the rerun viewer on a run, or on several side by side",
         description="Open a run's recording in the rerun viewer; with several run directories, one recording of all "

@@ -16,13 +16,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from swarmsplit.agents.interface import DEFAULT_CONTROLLER, controller_factory, neighbourhood_m
+from swarmsplit.agents.interface import controller_factory, neighbourhood_m
 from swarmsplit.bus_schema.keys import Keys
+from swarmsplit.runtime.options import defaults_of
 from swarmsplit.runtime.processes import Exit
 from swarmsplit.runtime.progress import progress
 from swarmsplit.runtime.typed_toml import output_dir, to_dict
 from swarmsplit.tools.experiment.placement import DaskRobots, LocalRobots
 from swarmsplit.tools.experiment.provenance import provenance
+from swarmsplit.tools.options import RunOptions
 from swarmsplit.world.bus import WorldError, open_world_bus, wait_for_robots
 from swarmsplit.world.links import InprocLink, LinkStats, WorldLink
 from swarmsplit.world.loop import Outcome, clock_for
@@ -31,33 +33,38 @@ from swarmsplit.world.scenario import Scenario
 from swarmsplit.world.sim import World
 from swarmsplit.world.summary import RunInfo, RunSummary, build_summary, write_outputs
 
+RUN = defaults_of(RunOptions)
+
 
 @dataclass(slots=True)
 class RunRequest:
+    """What the launcher runs: a loaded scenario and the run's options (their defaults RunOptions', tools/options.py,
+    the one owner of each), and what studies add (a sweep's cell, a trajectory not kept, messages as bytes)."""
+
     scenario: Scenario
     preset: str
     out: Path
-    controller: str = DEFAULT_CONTROLLER  # module:Class (agents/interface.py)
+    controller: str = RUN["controller"]  # module:Class (agents/interface.py)
     controller_overrides: dict[str, Any] = field(default_factory=dict)  # dotted keys of the preset
-    record: bool = True
-    transport: str = "zenoh"  # or "inproc"
-    mode: str = "lockstep"  # or "realtime": tick on the wall clock
-    listen: str | None = None  # zenoh endpoint of the world; default: a free loopback port
-    connect: str | None = None  # an existing zenoh router (zenohd) to join instead of being the router
-    spawn_agents: bool = True  # False: `swarmsplit world`, the robots come from elsewhere
-    secure: bool = True  # zenoh: per-robot credentials and access control (runtime/security.py)
-    credentials_dir: Path | None = None  # where the credentials are (generated if missing); default: a temp dir
-    zenoh_config: str | None = None  # a full zenoh configuration file for the world's session
-    tls_dir: Path | None = None  # TLS on the bus (runtime/tls.py): the world's certificate, the robots' CA
+    record: bool = RUN["record"]
+    transport: str = RUN["transport"]  # zenoh or inproc
+    mode: str = RUN["mode"]  # lockstep, or realtime: tick on the wall clock
+    listen: str | None = RUN["listen"]  # zenoh endpoint of the world; default: a free loopback port
+    connect: str | None = RUN["connect"]  # an existing zenoh router (zenohd) to join instead of being the router
+    spawn_agents: bool = RUN["spawn_agents"]  # False: `swarmsplit world`, the robots come from elsewhere
+    secure: bool = not RUN["insecure"]  # zenoh: per-robot credentials and access control (runtime/security.py)
+    credentials_dir: Path | None = RUN["credentials_dir"]  # where the credentials are (generated if missing)
+    zenoh_config: str | None = RUN["zenoh_config"]  # a full zenoh configuration file for the world's session
+    tls_dir: Path | None = RUN["tls"]  # TLS on the bus (runtime/tls.py): the world's certificate, the robots' CA
     inproc_wire: bool = False  # inproc: pass messages as bytes (True) or as objects (False, same results)
     batched: bool = True  # inproc: every robot's step in one compiled loop where it can (tools/experiment/batched.py)
-    progress: bool = True
-    run_id: str | None = None
+    progress: bool = RUN["progress"]
+    run_id: str | None = RUN["run_id"]
     keep_trajectory: bool = True  # False: a sweep keeps only the summary of each run
     sweep_cell: dict[str, Any] | None = None  # the sweep's cell this run is, said in its summary
     preset_label: str | None = None  # how the summary names the preset (default: `preset` as given)
-    robot_view: str = "auto"  # the robots' View in the recording: on, off, auto (on up to ROBOT_VIEW_AUTO_MAX)
-    dask: str | None = None  # zenoh: the robot processes on this Dask cluster's workers (tools/experiment/placement.py)
+    robot_view: str = RUN["robot_view"]  # the robots' View in the recording: on, off, auto (up to ROBOT_VIEW_AUTO_MAX)
+    dask: str | None = RUN["dask"]  # zenoh: the robot processes on this Dask cluster's workers (placement.py)
 
 
 @dataclass(slots=True)

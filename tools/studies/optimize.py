@@ -29,10 +29,12 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from swarmsplit.agents.config import CONTROLLER_PREFIX, DEFAULT_PRESET
+from swarmsplit.agents.config import CONTROLLER_PREFIX
 from swarmsplit.agents.interface import DEFAULT_CONTROLLER, controller_spec
+from swarmsplit.runtime.options import defaults_of
 from swarmsplit.runtime.progress import progress
 from swarmsplit.runtime.typed_toml import ConfigError, output_dir, parse_value, read_toml, to_toml
+from swarmsplit.tools.options import OptimizeOptions
 from swarmsplit.tools.studies.sweep import Cell, CellRunner, SweepRequest, _done, cells_of, validate, wilson
 from swarmsplit.world.metrics import HEADLINE
 from swarmsplit.world.summary import RunSummary
@@ -179,22 +181,25 @@ def parse_condition(text: str) -> Condition:
     return Condition(name.strip(), scenario, fixed)
 
 
+OPT = defaults_of(OptimizeOptions)  # the defaults, OptimizeOptions' (tools/options.py)
+
+
 @dataclass(slots=True)
 class StudyRequest:
     out: Path
     params: list[Param]
-    preset: str = DEFAULT_PRESET
-    scenario: str | None = None
-    controller: str = DEFAULT_CONTROLLER
+    preset: str = OPT["preset"]
+    scenario: str | None = OPT["scenario"]
+    controller: str = OPT["controller"]
     fixed: dict[str, Any] = field(default_factory=dict)
-    seeds: int = 20
-    seed_start: int = 0
-    holdout: int = 50
-    holdout_start: int = 1000
-    trials: int = 40
+    seeds: int = OPT["seeds"]
+    seed_start: int = OPT["seed_start"]
+    holdout: int = OPT["holdout"]
+    holdout_start: int = OPT["holdout_start"]
+    trials: int = OPT["trials"]
     jobs: int = 2
-    sampler: str = "tpe"
-    progress: bool = True
+    sampler: str = OPT["sampler"]
+    progress: bool = OPT["progress"]
     conditions: list[Condition] = field(default_factory=list)  # none: the one of --scenario and --fix
     stages: list[int] = field(default_factory=list)  # seeds after which a trial may be pruned (empty: none)
 

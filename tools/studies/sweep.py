@@ -27,46 +27,14 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from swarmsplit.agents.config import DEFAULT_PRESET, split_sets
+from swarmsplit.agents.config import split_sets
 from swarmsplit.agents.interface import DEFAULT_CONTROLLER, controller_name, controller_spec
+from swarmsplit.runtime.options import defaults_of
 from swarmsplit.runtime.progress import progress
-from swarmsplit.runtime.typed_toml import ConfigError, output_dir, parse_value
+from swarmsplit.runtime.typed_toml import ConfigError, output_dir
+from swarmsplit.tools.options import SweepOptions
 from swarmsplit.world.metrics import min_separation_deg
 from swarmsplit.world.summary import RunSummary, read_summary
-
-
-def split_values(text: str) -> list[str]:
-    """`a,b,[1,2]` -> `["a", "b", "[1,2]"]`: commas inside brackets do not split."""
-    out, depth, cur = [], 0, []
-    for ch in text:
-        if ch in "[{":
-            depth += 1
-        elif ch in "]}":
-            depth -= 1
-        if ch == "," and depth == 0:
-            out.append("".join(cur).strip())
-            cur = []
-        else:
-            cur.append(ch)
-    out.append("".join(cur).strip())
-    return [v for v in out if v]
-
-
-def parse_grid(items: Iterable[str]) -> dict[str, list[Any]]:
-    """`["channel.loss=0,0.1", "controller.pairing.c_star=2,3"]` -> ordered dict of value lists."""
-    grid: dict[str, list[Any]] = {}
-    for item in items:
-        key, sep, values = item.partition("=")
-        key = key.strip()
-        if not sep or not key:
-            raise ConfigError(f"--set {item!r}: expected key=v1,v2,... e.g. channel.loss=0,0.1,0.3")
-        vals = [parse_value(v) for v in split_values(values)]
-        if not vals:
-            raise ConfigError(f"--set {item!r}: no values")
-        if key in grid:
-            raise ConfigError(f"--set {key}: given twice")
-        grid[key] = vals
-    return grid
 
 
 def wilson(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
@@ -102,20 +70,23 @@ class Cell:
         return {"combo": dict(self.combo), "seed": self.seed, "combo_id": self.combo_id}
 
 
+SWEEP = defaults_of(SweepOptions)  # the defaults, SweepOptions' (tools/options.py)
+
+
 @dataclass(slots=True)
 class SweepRequest:
     out: Path
     grid: dict[str, list[Any]]
-    seeds: int = 10
-    seed_start: int = 0
+    seeds: int = SWEEP["seeds"]
+    seed_start: int = SWEEP["seed_start"]
     jobs: int = 2
-    preset: str = DEFAULT_PRESET
+    preset: str = SWEEP["preset"]
     scenario: str | None = None
     fixed: dict[str, Any] = field(default_factory=dict)  # --fix key=value applied to every cell
-    transport: str = "inproc"
-    record: bool = False
-    progress: bool = True
-    controller: str = DEFAULT_CONTROLLER
+    transport: str = SWEEP["transport"]
+    record: bool = SWEEP["record"]
+    progress: bool = SWEEP["progress"]
+    controller: str = SWEEP["controller"]
     dask: str | None = None  # the address of a Dask scheduler to run the cells on, instead of local workers
 
     def __post_init__(self) -> None:

@@ -1,0 +1,84 @@
+"""Every command's options are written once (tools/options.py): the command line's flags and the API's keywords come
+from them, and a bad value is refused with the same words either way."""
+
+from __future__ import annotations
+
+import inspect
+import subprocess
+import sys
+
+import pytest
+
+import swarmsplit
+from swarmsplit.runtime.options import defaults_of, make
+from swarmsplit.runtime.typed_toml import ConfigError
+from swarmsplit.tools.cli import build_parser
+from swarmsplit.tools.options import RunOptions, SweepOptions
+
+CLI = [sys.executable, "-m", "swarmsplit.tools.cli"]
+
+
+@pytest.mark.parametrize(
+    ("keywords", "argv", "message"),
+    [
+        ({"robots": 0}, ["--robots", "0"], "expected an integer >= 1, got 0"),
+        ({"loss": 1.5}, ["--loss", "1.5"], "expected a number from 0 to 1, got 1.5"),
+        ({"jitter_ms": -1.0}, ["--jitter-ms", "-1"], "expected a number >= 0, got -1"),
+        ({"set": "channel.loss"}, ["--set", "channel.loss"], "expected key=value"),
+    ],
+)
+def test_a_bad_run_option_is_refused_with_the_same_words_by_the_api_and_the_command_line(keywords, argv, message):
+    with pytest.raises(ConfigError, match=message):
+        swarmsplit.check_run(transport="inproc", **keywords)
+    r = subprocess.run([*CLI, "run", "--check", "--transport", "inproc", *argv], capture_output=True, text=True,
+                       timeout=60)  # fmt: skip
+    assert r.returncode == 2 and message.replace("-1", "-1") in r.stderr and "Traceback" not in r.stderr
+
+
+@pytest.mark.parametrize(
+    ("keywords", "message"),
+    [
+        ({"transport": "bogus"}, "transport: 'bogus' is not one of zenoh, inproc"),
+        ({"robot_view": "maybe"}, "robot_view: 'maybe' is not one of auto, on, off"),
+        ({"record": "no"}, "record: expected True or False, got 'no'"),
+        ({"robotz": 3}, "run: unknown keyword robotz"),
+        ({"set": 7}, "set: expected a mapping"),
+    ],
+)
+def test_the_api_refuses_what_its_options_cannot_hold(keywords, message):
+    with pytest.raises(ConfigError, match=message):
+        swarmsplit.check_run(**keywords)
+
+
+def test_an_unknown_keyword_is_a_config_error_and_pythons_type_error():
+    with pytest.raises(TypeError, match="unknown keyword robot"):
+        swarmsplit.run(robot=3)
+
+
+def test_set_takes_a_mapping_a_list_of_pairs_or_the_command_lines_strings():
+    forms = ({"channel.loss": 0.1}, [("channel.loss", 0.1)], "channel.loss=0.1", ["channel.loss=0.1"])
+    assert {make(RunOptions, {"set": f}, where="run").set["channel.loss"] for f in forms} == {0.1}
+
+
+def test_a_grid_refuses_an_empty_or_repeated_value_and_takes_a_scalar_as_one_value():
+    def grid(g):
+        return make(SweepOptions, {"out": "x", "grid": g}, where="sweep").grid
+
+    assert grid({"channel.loss": 0.3}) == {"channel.loss": [0.3]}
+    with pytest.raises(ConfigError, match="no values"):
+        grid({"channel.loss": []})
+    with pytest.raises(ConfigError, match="0 is given twice"):
+        grid({"channel.loss": [0, 0]})
+    with pytest.raises(ConfigError, match=r"--fix channel\.loss: also varied"):
+        make(SweepOptions, {"out": "x", "grid": {"channel.loss": [0, 1]}, "fix": {"channel.loss": 0}}, where="sweep")
+
+
+def test_the_flags_and_the_keywords_are_the_options_with_one_default_each():
+    parser = build_parser()
+    run = next(a for a in parser._subparsers._group_actions[0].choices.items() if a[0] == "run")[1]
+    dests = {a.dest: run.get_default(a.dest) for a in run._actions if a.dest not in ("help", "check_here")}
+    defaults = defaults_of(RunOptions)
+    assert set(dests) <= set(defaults)
+    differ = {k: (dests[k], defaults[k]) for k in dests if dests[k] != defaults[k]}
+    assert differ == {"progress": (True, False), "set": ([], None)}  # a command shows progress unless --quiet
+    assert list(inspect.signature(swarmsplit.run).parameters) == list(defaults)

@@ -1,0 +1,427 @@
+"""Every command's options, written once (runtime/options.py): the API's keywords (tools/api.py), the command line's
+flags (tools/cli/), their checks and the launcher's defaults all come from these classes.
+
+A light module: it loads no world, so that the command line can build every parser before it knows which
+command runs (`swarmsplit agent` must stay small).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+from swarmsplit.agents.config import DEFAULT_PRESET, PRESETS
+from swarmsplit.agents.interface import BUILTIN, DEFAULT_CONTROLLER
+from swarmsplit.runtime.options import NO_FLAG, REQUIRED, like, option
+from swarmsplit.runtime.typed_toml import ConfigError, parse_sets, parse_value
+
+MAX_SEEDS = 100_000  # seeds (or trials) of one sweep or study: its cells are listed up front
+MAX_JOBS = 4096  # worker processes of one study
+SCENARIOS = ("paper", "real_board")  # the packaged scenarios (world/scenarios/*.toml)
+
+
+# --------------------------------------------------------------------------- values as a user writes them
+
+
+def name_or_file(value: Any, label: str) -> Any:
+    """A preset's or scenario's name or its file: not empty (which would be the current directory)."""
+    if isinstance(value, str) and not value.strip():
+        raise ConfigError(f"{label}: empty: expected a name or a TOML file")
+    return value
+
+
+def key_values(value: Any, label: str) -> dict[str, Any]:
+    """Fields set to values (`set`, `fix`) as Python writes them: a mapping, a list of (key, value) pairs, or the
+    command line's KEY=VALUE strings (one, or a list of them); a dict of dotted keys."""
+    if isinstance(value, Mapping):
+        items = list(value.items())
+    elif isinstance(value, str):
+        return _key_value_strings([value], label)
+    elif isinstance(value, list | tuple) and all(isinstance(v, str) for v in value):
+        return _key_value_strings(list(value), label)
+    elif isinstance(value, list | tuple) and all(isinstance(v, list | tuple) and len(v) == 2 for v in value):
+        items = [tuple(v) for v in value]
+    else:
+        raise ConfigError(
+            f"{label}: expected a mapping {{'channel.loss': 0.3}}, a list of (key, value) pairs or 'KEY=VALUE' "
+            f"strings, got {value!r}"
+        )
+    bad = [k for k, _ in items if not isinstance(k, str) or not k.strip()]
+    if bad:
+        raise ConfigError(f"{label}: {bad[0]!r} is not a field name, e.g. 'channel.loss'")
+    return {k.strip(): v for k, v in items}
+
+
+def _key_value_strings(items: list[str], label: str) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for item in items:
+        key = item.partition("=")[0].strip()
+        if key in out:
+            raise ConfigError(f"{label} {key}: given twice")
+        try:
+            out |= parse_sets([item])
+        except ConfigError as exc:
+            raise ConfigError(f"{label} {str(exc).removeprefix('--set ')}") from None
+    return out
+
+
+def split_values(text: str) -> list[str]:
+    """`a,b,[1,2]` -> `["a", "b", "[1,2]"]`: commas inside brackets do not split."""
+    out, depth, cur = [], 0, []
+    for ch in text:
+        if ch in "[{":
+            depth += 1
+        elif ch in "]}":
+            depth -= 1
+        if ch == "," and depth == 0:
+            out.append("".join(cur).strip())
+            cur = []
+        else:
+            cur.append(ch)
+    out.append("".join(cur).strip())
+    return [v for v in out if v]
+
+
+def parse_grid(items: Iterable[str], flag: str = "--set") -> dict[str, list[Any]]:
+    """`["channel.loss=0,0.1", "controller.pairing.c_star=2,3"]` -> ordered dict of value lists."""
+    grid: dict[str, list[Any]] = {}
+    for item in items:
+        key, sep, values = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ConfigError(f"{flag} {item!r}: expected key=v1,v2,... e.g. channel.loss=0,0.1,0.3")
+        vals = [parse_value(v) for v in split_values(values)]
+        if not vals:
+            raise ConfigError(f"{flag} {item!r}: no values")
+        if key in grid:
+            raise ConfigError(f"{flag} {key}: given twice")
+        grid[key] = distinct(vals, f"{flag} {key}")
+    return grid
+
+
+def grid_values(value: Any, label: str) -> dict[str, list[Any]]:
+    """A sweep's grid as Python writes it: {field: values}, a scalar a one-value axis; or the command line's
+    `KEY=V1,V2` strings. Empty or repeated values are refused (a repeated value would run one cell twice and
+    count it as two runs)."""
+    if isinstance(value, str) or (isinstance(value, list | tuple) and all(isinstance(v, str) for v in value)):
+        return parse_grid([value] if isinstance(value, str) else list(value), flag=label)
+    if not isinstance(value, Mapping):
+        raise ConfigError(
+            f"{label}: expected a mapping of a field to its values, e.g. {{'channel.loss': [0, 0.3]}}, got {value!r}"
+        )
+    out: dict[str, list[Any]] = {}
+    for key, values in value.items():
+        if not isinstance(key, str) or not key.strip():
+            raise ConfigError(f"{label}: {key!r} is not a field name, e.g. 'channel.loss'")
+        vals = list(values) if isinstance(values, list | tuple) else [values]
+        if not vals:
+            raise ConfigError(f"{label} {key}: no values")
+        out[key.strip()] = distinct(vals, f"{label} {key}")
+    return out
+
+
+def distinct(values: list[Any], label: str) -> list[Any]:
+    """The values, each once, or ConfigError naming the one given twice."""
+    seen: list[Any] = []
+    for v in values:
+        if any(v == s and type(v) is type(s) for s in seen):
+            raise ConfigError(f"{label}: {v!r} is given twice (its runs would be counted twice)")
+        seen.append(v)
+    return seen
+
+
+def strings(value: Any, label: str) -> list[str]:
+    """A list of strings as Python writes it: a list, or one string (one value, not its letters)."""
+    items = [value] if isinstance(value, str) else value
+    if not isinstance(items, list | tuple) or not all(isinstance(v, str) for v in items):
+        raise ConfigError(f"{label}: expected a string or a list of strings, got {value!r}")
+    return list(items)
+
+
+def positive_ints(value: Any, label: str) -> list[int]:
+    """`10,50,100` (the command line) or [10, 50, 100] (Python): positive integers."""
+    if isinstance(value, str):
+        try:
+            value = [int(x) for x in value.split(",") if x.strip()]
+        except ValueError:
+            raise ConfigError(
+                f"{label} {value!r}: expected positive integers separated by commas, e.g. 10,50"
+            ) from None
+    items = [value] if isinstance(value, int) else value
+    if (
+        not isinstance(items, list | tuple)
+        or not items
+        or any(isinstance(v, bool) or not isinstance(v, int) or v < 1 for v in items)
+    ):
+        raise ConfigError(f"{label} {value!r}: expected positive integers, e.g. 10,50")
+    return list(items)
+
+
+# --------------------------------------------------------------------------- one run
+
+PRESET_HELP = (
+    "controller preset: " + ", ".join(PRESETS) + " (docs/method.md, 'Readings of the paper's ambiguities', says what "
+    "each is), or a preset TOML file"
+)
+SCENARIO_HELP = "scenario: " + ", ".join(SCENARIOS) + " (the default: paper), or a scenario TOML file"
+CONTROLLER_HELP = (
+    "the robots' controller: pairing (the paper's, default), flocking (the same without pairing: a baseline), or "
+    "any module:Class that meets agents/interface.py"
+)
+QUIET_HELP = "no progress bar (or lines, when not on a terminal)"
+
+
+def _controller(value: Any, label: str) -> Any:
+    if isinstance(value, str) and value not in BUILTIN and ":" not in value:
+        raise ConfigError(f"{label}: {value!r}: expected module:Class or one of {sorted(BUILTIN)}")
+    return value
+
+
+@dataclass(frozen=True, kw_only=True)
+class RunOptions:
+    """One run (`swarmsplit run` and `world`; `swarmsplit.run`)."""
+
+    scenario: str | Path | None = option(None, SCENARIO_HELP, metavar="NAME|FILE.toml", convert=name_or_file)
+    preset: str | Path = option(DEFAULT_PRESET, PRESET_HELP, metavar="NAME", convert=name_or_file)
+    controller: str = option(
+        DEFAULT_CONTROLLER, CONTROLLER_HELP, metavar="MODULE:CLASS", convert=_controller, show_default=False
+    )
+    robots: int | None = option(None, "number of robots (default: the scenario's, 10)", metavar="N", low=1)
+    seed: int | None = option(
+        None, "run seed: initial poses, sensor noise, channel (default: the scenario's, 0)", metavar="S", low=0
+    )
+    duration: float | None = option(
+        None, "simulated duration, s (default: the scenario's, 120)", metavar="SECONDS", low=0.0
+    )
+    loss: float | None = option(None, "per-packet loss probability in [0, 1]", metavar="P", low=0.0, high=1.0)
+    latency_ms: float | None = option(
+        None, "channel latency, rounded to whole ticks of the control period", metavar="MS", low=0.0
+    )
+    jitter_ms: float | None = option(None, "std of Gaussian latency jitter", metavar="MS", low=0.0)
+    set: Mapping[str, Any] | None = option(
+        None,
+        "override a scenario field (--set rab.bearing_noise_deg=5) or, with the prefix controller., a preset "
+        "field (--set controller.pairing.c_star=2); repeatable",
+        metavar="KEY=VALUE",
+        repeat=True,
+        convert=key_values,
+    )
+    out: Path | None = option(None, "output directory (default: runs/<time>-seed<S>)", metavar="DIR")
+    mode: Literal["lockstep", "realtime"] = option(
+        "lockstep",
+        "lockstep: wait for every robot each tick, deterministic; realtime: tick on the wall clock every "
+        "dt with the commands that have arrived",
+    )
+    record: bool = option(True, "do not write the rerun recording", off_flag="--no-record")
+    robot_view: Literal["auto", "on", "off"] = option(
+        "auto",
+        "record what each robot perceived and decided (its neighbours, leader, terms, c): auto is on up to 20 robots",
+    )
+    from_summary: Path | None = option(
+        None,
+        "run again the run this summary.json reports: its scenario, preset and controller as resolved (the "
+        "same trajectory, for a lockstep run of the same code); outputs in --out (default: next to it, -again)",
+        flag="--from",
+        metavar="SUMMARY.json",
+    )
+    transport: Literal["zenoh", "inproc"] = option(
+        "zenoh",
+        "zenoh: one OS process per robot; inproc: every controller in this process (the same runs, bit for "
+        "bit; for studies)",
+    )
+    progress: bool = option(False, QUIET_HELP, off_flag="--quiet")
+    insecure: bool = option(False, "no per-robot credentials or access control on the bus (default: both on)")
+    tls: Path | None = option(
+        None,
+        "encrypt the bus with TLS: DIR/ca.pem checks the world's certificate (the world also needs DIR/world.pem "
+        "and DIR/world-key.pem; `swarmsplit certs DIR --host ADDRESS` makes them); endpoints are tls/HOST:PORT",
+        metavar="DIR",
+    )
+    listen: str | None = option(
+        None,
+        "the world's zenoh endpoint (default: a free port on 127.0.0.1); with --dask on other hosts, an address "
+        "of this host they reach, e.g. tcp/192.0.2.10:7447",
+        metavar="ENDPOINT",
+    )
+    connect: str | None = option(
+        None,
+        "join an existing zenoh router (e.g. zenohd) instead of being the router; the robots connect to it too, "
+        "and its configuration does authentication and access control",
+        metavar="ENDPOINT",
+    )
+    run_id: str | None = option(None, "run id the robots must be given (default: random, printed)", metavar="RUN")
+    zenoh_config: str | None = option(None, "a full zenoh configuration for the world's session", metavar="FILE.json5")
+    credentials_dir: Path | None = option(
+        None,
+        "the run's credentials (world.json, robot-<i>.json; generated if missing, mode 0600); copy "
+        "robot-<i>.json to the host of robot i (default: a private temporary directory)",
+        metavar="DIR",
+    )
+    dask: str | None = option(
+        None,
+        "start the robot processes on the workers of the Dask cluster at ADDRESS (tcp://HOST:8786), each worker "
+        "given only its robots' credentials; the world's --listen endpoint must be reachable from the workers "
+        '(pip install -e ".[dask]")',
+        metavar="ADDRESS",
+    )
+    spawn_agents: bool = option(
+        True, "start the robot processes here (False: `swarmsplit world`: they join)", flag=NO_FLAG
+    )
+
+    def __post_init__(self) -> None:
+        if self.dask is not None and self.transport != "zenoh":
+            raise ConfigError("dask: the robot processes on a cluster need transport zenoh (--transport zenoh)")
+
+
+# the flags of `swarmsplit run` and `world`, in the order --help lists them
+RUN_FLAGS = (
+    "robots",
+    "seed",
+    "preset",
+    "scenario",
+    "duration",
+    "loss",
+    "latency_ms",
+    "jitter_ms",
+    "set",
+    "out",
+    "mode",
+    "record",
+    "robot_view",
+    "controller",
+    "from_summary",
+)
+WORLD_FLAGS = ("listen", "connect", "run_id", "zenoh_config", "credentials_dir", "insecure", "tls", "progress")
+WORLD_DEFAULTS = {"listen": "tcp/127.0.0.1:7447"}  # `swarmsplit world` listens where robots can be told to connect
+CLI_DEFAULTS = {"progress": True}  # a command shows its progress unless --quiet; a Python call does not unless asked
+
+
+# --------------------------------------------------------------------------- many runs
+
+
+@dataclass(frozen=True, kw_only=True)
+class StudyOptions:
+    """What every study of many runs takes (sweep, ablate, optimize)."""
+
+    out: Path = option(REQUIRED, "the study's directory (resumable)", metavar="DIR")
+    seeds: int = option(10, "seeds per combination", metavar="N", low=1, high=MAX_SEEDS)
+    seed_start: int = option(0, "first seed", metavar="S", low=0)
+    jobs: int | None = option(
+        None, f"runs in parallel, 1 to {MAX_JOBS} (default: the cores)", metavar="J", low=1, high=MAX_JOBS
+    )
+    preset: str | Path = like(RunOptions, "preset")
+    scenario: str | Path | None = like(RunOptions, "scenario")
+    fix: Mapping[str, Any] | None = option(
+        None,
+        "a field held at one value in every run, e.g. run.robots=20 (repeatable)",
+        metavar="KEY=VALUE",
+        repeat=True,
+        convert=key_values,
+    )
+    progress: bool = like(RunOptions, "progress")
+
+
+@dataclass(frozen=True, kw_only=True)
+class SweepOptions(StudyOptions):
+    """A grid of runs (`swarmsplit sweep`; `swarmsplit.sweep`)."""
+
+    dask: str | None = option(
+        None,
+        "run the cells on an existing Dask distributed cluster, e.g. tcp://scheduler:8786 (workers need this "
+        'package installed; pip install -e ".[dask]" here); default: local worker processes',
+        metavar="ADDRESS",
+    )
+
+    grid: Mapping[str, Any] | None = option(
+        None,
+        "a field and its values: a scenario field, or a preset field with the prefix controller.; preset and "
+        "scenario may be varied too (repeatable: the grid is their product)",
+        flag="--set",
+        metavar="KEY=V1,V2,...",
+        repeat=True,
+        convert=grid_values,
+    )
+    transport: Literal["zenoh", "inproc"] = like(RunOptions, "transport", default="inproc")
+    record: bool = option(False, "keep a rerun recording and trajectory of every run")
+    controller: str = like(RunOptions, "controller")
+
+    def __post_init__(self) -> None:
+        both = sorted(set(self.grid or {}) & set(self.fix or {}))
+        if both:
+            raise ConfigError(f"--fix {both[0]}: also varied by --set (grid); give each field one of them")
+        if self.dask is not None and self.transport != "inproc":
+            raise ConfigError("dask: the cells run in process on the cluster's workers: transport inproc")
+
+
+@dataclass(frozen=True, kw_only=True)
+class AblateOptions(StudyOptions):
+    """Each field in which two presets differ, alone (`swarmsplit ablate`; `swarmsplit.ablate`)."""
+
+    seeds: int = like(StudyOptions, "seeds", default=50)
+    preset: str | Path = like(RunOptions, "preset", help="the preset whose fields are reverted")
+    against: str | Path = option("paper", "the preset they are reverted to", metavar="NAME", convert=name_or_file)
+    dask: str | None = like(SweepOptions, "dask")
+
+
+@dataclass(frozen=True, kw_only=True)
+class OptimizeOptions(StudyOptions):
+    """A search of preset (or scenario) fields (`swarmsplit optimize`; `swarmsplit.optimize`)."""
+
+    params: list[str] = option(
+        [], "a field to search (repeatable)", flag="--param", metavar="KEY=SPEC", repeat=True, convert=strings
+    )
+    params_file: Path | None = option(
+        None, "fields to search, as a [params] table", flag="--params", metavar="FILE.toml"
+    )
+    preset: str | Path = like(RunOptions, "preset", help="the preset the trials change")
+    conditions: list[str] = option(
+        [],
+        "run every trial under this condition too (repeatable): the score pools the splits of all, the report "
+        "gives each",
+        flag="--condition",
+        metavar="NAME:[scenario=S,]KEY=VALUE,...",
+        repeat=True,
+        convert=strings,
+    )
+    seeds: int = like(StudyOptions, "seeds", default=20, help="seeds a trial runs")
+    seed_start: int = like(StudyOptions, "seed_start", help="first search seed")
+    holdout: int = option(50, "held-out seeds for the final report", low=1, high=MAX_SEEDS, metavar="N")
+    holdout_start: int = option(1000, "first held-out seed", low=0, metavar="S")
+    trials: int = option(40, "trials in all, counting those already done", low=1, high=MAX_SEEDS, metavar="T")
+    sampler: Literal["tpe", "cmaes"] = option("tpe", "Optuna's sampler")
+    stages: list[int] = option(
+        [],
+        "seeds after which a trial that cannot beat the best is pruned, e.g. 10,30 (default: none, every trial "
+        "runs every seed); a study may resume with other stages, recorded in its study.json",
+        metavar="N,N,...",
+        convert=lambda v, label: positive_ints(v, label) if v not in ([], ()) else [],
+    )
+    controller: str = like(RunOptions, "controller")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ReproduceOptions:
+    """The paper's experiment reproduced (`swarmsplit reproduce`; `swarmsplit.reproduce`)."""
+
+    out: Path = like(RunOptions, "out", default=Path("runs/reproduce"), help="output directory")
+    seeds: int = like(StudyOptions, "seeds", default=20, help="seeds of the batch")
+    seed_start: int = like(StudyOptions, "seed_start", flag="--seed", help="the batch's first seed")
+    scenario: str | Path | None = like(RunOptions, "scenario")
+    preset: str | Path = like(RunOptions, "preset")
+    controller: str = like(RunOptions, "controller")
+    robots: int | None = like(RunOptions, "robots")
+    duration: float | None = like(RunOptions, "duration")
+    loss: float | None = like(RunOptions, "loss")
+    latency_ms: float | None = like(RunOptions, "latency_ms")
+    jitter_ms: float | None = like(RunOptions, "jitter_ms")
+    set: Mapping[str, Any] | None = like(RunOptions, "set")
+    transport: Literal["zenoh", "inproc"] = like(
+        RunOptions,
+        "transport",
+        help="how the run shown is run: zenoh, one OS process per robot; inproc, in this process",
+    )
+    robot_view: Literal["auto", "on", "off"] = like(RunOptions, "robot_view")
+    jobs: int | None = like(StudyOptions, "jobs")
+    progress: bool = like(RunOptions, "progress")
