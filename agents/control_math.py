@@ -25,11 +25,6 @@ def wrap(angle: float) -> float:
     return a - math.pi
 
 
-def unit(angle: float) -> Vec:
-    """e^{i angle} as a vector."""
-    return (cos(angle), sin(angle))
-
-
 def rotate(v: Vec, angle: float) -> Vec:
     c, s = cos(angle), sin(angle)
     return (c * v[0] - s * v[1], s * v[0] + c * v[1])
@@ -73,20 +68,11 @@ def alignment(relative_headings: Sequence[float]) -> Vec:
     return normalize((sx, sy))
 
 
-def force(
-    distance: float, *, law: str, units: str, sigma_m: float, k_f: float, body_radius_m: float, min_gap_m: float
-) -> float:
-    """f(d) of eq. 12 (positive attracts, negative repels); `force_law` binds the parameters once."""
-    return force_law(law=law, units=units, sigma_m=sigma_m, k_f=k_f, body_radius_m=body_radius_m, min_gap_m=min_gap_m)(
-        distance
-    )
-
-
 def force_law(
     *, law: str, units: str, sigma_m: float, k_f: float, body_radius_m: float, min_gap_m: float
 ) -> Callable[[float], float]:
-    """f(d) of eq. 12 as a function of the distance alone, its constant powers computed once (the position
-    term calls it for every neighbour every tick)."""
+    """f(d) of eq. 12 (positive attracts, negative repels) as a function of the distance alone, its constant powers
+    computed once (the position term calls it for every neighbour every tick)."""
     if law not in ("paper", "glj"):
         raise ValueError(f"force law {law!r}: expected 'paper' or 'glj'")
     s = 100.0 * sigma_m if units == "cm" else sigma_m
@@ -103,14 +89,6 @@ def force_law(
         return -k_f * (two_s4 / (x3 * x * x) - s_far / x3)
 
     return f
-
-
-def force_zero_gap(*, law: str, units: str, sigma_m: float) -> float:
-    """Gap x = d - 2r (metres) at which eq. 12 balances."""
-    if law == "glj":
-        return math.sqrt(2.0) * sigma_m
-    # paper: 2 s^4 / x^5 = s^4 / x^3  ->  x^2 = 2 in the law's units
-    return math.sqrt(2.0) * (0.01 if units == "cm" else 1.0)
 
 
 def position_term(neighbours: Iterable[tuple[float, float]], force_of: Callable[[float], float]) -> Vec:

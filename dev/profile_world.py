@@ -355,21 +355,21 @@ def perf_profile(n: int, seconds: float, warmup_s: float | None = None) -> str:
 def study_breakdown(n: int, preset: str = "calibrated", repeats: int = 3, *, batched: bool = True) -> str:
     """A study's run (the paper's scenario, 120 s, in process, no recording), its wall time a tick split into the
     robots' controller steps, the world's sensing and step, the rest of the in-process exchange, and the loop.
-    `batched`: every robot stepped in one compiled loop, as a study runs (tools/experiment/batched.py); else each
+    `batched`: every robot stepped in one compiled loop, as a study runs (agents/batched.py); else each
     robot's own controller. Best of `repeats`."""
     import tempfile
     import time
     from pathlib import Path
 
+    import swarmsplit.agents.batched as tb
     import swarmsplit.agents.controller as ac
-    import swarmsplit.tools.experiment.batched as tb
     import swarmsplit.world.links as wl
     import swarmsplit.world.sim as ws
     from swarmsplit.tools.experiment.launch import RunRequest, run
     from swarmsplit.world.scenario import load_scenario
 
     steps = (tb, "step_all") if batched else (ac.PairingController, "step")
-    exchange = (tb.BatchedControllers, "exchange") if batched else (wl.InprocLink, "exchange")
+    exchange = (tb.BatchedControllers, "step") if batched else (wl.InprocLink, "exchange")
     parts = {
         "controller steps": steps,
         "world: sensing": (ws.World, "sense_batch"),

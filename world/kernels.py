@@ -15,22 +15,17 @@ from __future__ import annotations
 
 import math
 
-import llvmlite.binding as llvm
 import numpy as np
-from numba import njit, types
+from numba import njit
 
-from swarmsplit.runtime import detmath
+from swarmsplit.runtime.detmath_numba import atan2 as _atan2
+from swarmsplit.runtime.detmath_numba import cos as _cos
+from swarmsplit.runtime.detmath_numba import exp as _exp
+from swarmsplit.runtime.detmath_numba import log as _log
+from swarmsplit.runtime.detmath_numba import sin as _sin
 
 TWO_PI = 2.0 * math.pi
 MIN_RANGING_GAIN = 0.25  # a receiver at the edge of its response gives no usable range (eq. 4)
-
-llvm.load_library_permanently(detmath.library_path())  # the symbols resolve by name, also from numba's cache
-_unary, _binary = types.float64(types.float64), types.float64(types.float64, types.float64)
-_sin = types.ExternalFunction(detmath.SYMBOLS["sin"], _unary)
-_cos = types.ExternalFunction(detmath.SYMBOLS["cos"], _unary)
-_exp = types.ExternalFunction(detmath.SYMBOLS["exp"], _unary)
-_log = types.ExternalFunction(detmath.SYMBOLS["log"], _unary)
-_atan2 = types.ExternalFunction(detmath.SYMBOLS["atan2"], _binary)
 
 
 @njit(cache=True, inline="always")

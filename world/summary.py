@@ -43,6 +43,7 @@ class RunSummary:
     ticks: int = 0
     mode: str = "lockstep"
     transport: str = "zenoh"
+    inproc_path: str | None = None  # inproc: "batched" (agents/batched.py), or each robot's own controller and why
     agents: list[dict[str, Any]] = field(default_factory=list)  # id, pid, exit_code of each robot process
     stimulated: list[int] | None = None
     stimulus_window: dict[str, Any] = field(default_factory=dict)
@@ -153,6 +154,7 @@ class RunInfo:
     provenance: dict[str, Any] = field(default_factory=dict)  # versions, commit, command line
     controller_overrides: dict[str, Any] = field(default_factory=dict)
     transport: str = "zenoh"
+    inproc_path: str | None = None  # inproc: "batched" (agents/batched.py), or each robot's own controller and why
     mode: str = "lockstep"
     record: bool = True
     sweep_cell: dict[str, Any] | None = None  # the sweep's cell the run is (tools/studies/sweep.py)

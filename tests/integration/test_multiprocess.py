@@ -98,6 +98,7 @@ def test_a_distributed_run_across_the_stimulus_splits_equals_the_in_process_run_
         "realtime_factor",
         "agents",
         "transport",
+        "inproc_path",  # which of the in-process paths ran
         "run_id",
         "bus_bytes",
         "robot_events",

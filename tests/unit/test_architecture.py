@@ -32,6 +32,9 @@ FORBIDDEN = {
 }
 ZENOH_ALLOWED = {"agents/process.py"}  # the controller's modules never import zenoh; the robot process does
 NUMPY_ALLOWED_IN_BUS_SCHEMA = {"bus_schema/rx_batch.py"}  # the world's array form (numpy, numba); robots never load it
+# the compiled forms, which robot processes never load (test_a_robot_process_loads_neither_...): the controller's
+# batched step for in-process studies, and detmath's functions for compiled kernels
+COMPILED_ALLOWED = {"agents/batched.py": {"numpy", "numba"}, "runtime/detmath_numba.py": {"numba", "llvmlite"}}
 
 
 def place_of(module: str) -> str:
@@ -72,6 +75,9 @@ def test_no_module_imports_across_its_layer(package):
             forbidden.add("zenoh")
         if package == "bus_schema" and rel not in NUMPY_ALLOWED_IN_BUS_SCHEMA:
             forbidden |= {"numpy", "numba"}
+        if package == "runtime":
+            forbidden |= {"numba", "llvmlite"}
+        forbidden -= COMPILED_ALLOWED.get(rel, set())
         bad += [f"{rel} imports {name}" for name in sorted(names & forbidden)]
     assert bad == []
 

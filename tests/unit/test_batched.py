@@ -1,4 +1,4 @@
-"""The study's fast path (tools/experiment/batched.py) is the robots' own controller, bit for bit: stepped beside
+"""The study's fast path (agents/batched.py) is the robots' own controller, bit for bit: stepped beside
 one `agents.process.Agent` per robot on the same worlds, of every preset on every channel, of the flocking
 baseline and of configurations drawn from the search space, every Tx it answers is the same to the last bit,
 and so is every tick of the world that follows."""
@@ -12,14 +12,15 @@ from pathlib import Path
 
 import pytest
 
+from swarmsplit.agents.batched import RECORD, BatchedControllers, _hypot, config_record
 from swarmsplit.agents.config import load_preset
 from swarmsplit.agents.interface import BUILTIN, controller_factory
 from swarmsplit.agents.process import Agent
-from swarmsplit.tools.experiment.batched import BatchedControllers, _hypot
 from swarmsplit.world.scenario import load_scenario
 from swarmsplit.world.sim import World
 
 ROOT = Path(__file__).resolve().parents[2]
+PRESETS = ("paper", "calibrated", "hand_tuned", "announced", "robust", "robust_epuck")  # agents/config.py: PRESETS
 LOSSY = {"channel.loss": 0.2, "channel.latency_ms": 64.0, "channel.jitter_ms": 40.0, "channel.reorder": False}
 BURSTY = {"channel.model": "gilbert_elliott", "channel.ge_p_gb": 0.05, "channel.ge_p_bg": 0.3, "channel.rx_cap": 4}
 CHANNELS = {"clean": (None, {}), "lossy": (None, LOSSY), "bursty": (None, BURSTY), "real_board": ("real_board", {})}
@@ -36,7 +37,7 @@ def _same_run(controller: str, preset: str, overrides: dict, scenario: str | Non
     for k in range(sc.ticks):
         rx_own, rx_together = own.sense_batch(), together.sense_batch()
         ref = {i: agents[i].handle_rx(m) for i, m in rx_own.messages().items()}
-        got = batched.exchange(k, rx_together, 1.0)
+        got = batched.step(k, rx_together)
         assert got == ref, f"tick {k}: robots {[i for i in ref if ref[i] != got[i]]} answer otherwise"
         own.step(ref)
         together.step(got)
@@ -44,14 +45,26 @@ def _same_run(controller: str, preset: str, overrides: dict, scenario: str | Non
 
 
 @pytest.mark.parametrize("channel", sorted(CHANNELS))
-@pytest.mark.parametrize("preset", ["paper", "calibrated", "announced", "robust"])
+@pytest.mark.parametrize("preset", PRESETS)
 def test_every_preset_on_every_channel_answers_the_same_bits(preset, channel):
     scenario, fields = CHANNELS[channel]
     _same_run("pairing", preset, {}, scenario, fields)
 
 
-def test_the_flocking_baseline_answers_the_same_bits():
-    _same_run("flocking", "calibrated", {}, None, LOSSY)
+@pytest.mark.parametrize("channel", sorted(CHANNELS))
+def test_the_flocking_baseline_answers_the_same_bits(channel):
+    scenario, fields = CHANNELS[channel]
+    _same_run("flocking", "calibrated", {}, scenario, fields)
+
+
+def test_the_kernel_reads_every_preset_field_by_its_name():
+    cfg = load_preset("robust")
+    rec = config_record(cfg)[0]
+    fields = {f"{sec}_{f}" for sec in ("weights", "force", "pairing", "motion", "perception")
+              for f in getattr(cfg, sec).__dataclass_fields__}  # fmt: skip
+    assert set(RECORD.names) == fields
+    assert rec["motion_k_w"] == cfg.motion.k_w and bool(rec["pairing_announce_stimulus"]) is True
+    assert rec["perception_neighborhood_m"] == cfg.perception.neighborhood_m
 
 
 @pytest.mark.parametrize("draw", range(6))

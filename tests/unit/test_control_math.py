@@ -18,6 +18,15 @@ EPUCK = load_scenario(None).platform  # the paper's robot (Table 1), as the defa
 R = EPUCK.body_radius_m
 
 
+def unit(angle):
+    return (math.cos(angle), math.sin(angle))
+
+
+def force(d, **kw):
+    """f(d) of eq. 12 with its parameters, once bound."""
+    return cm.force_law(**kw)(d)
+
+
 def test_wrap_maps_every_angle_into_minus_pi_exclusive_to_pi_inclusive():
     for a in np.linspace(-20, 20, 2001):
         w = cm.wrap(a)
@@ -47,21 +56,20 @@ def test_turn_rate_is_the_absolute_wrapped_heading_change_per_second():
 
 def test_glj_force_repels_below_and_attracts_above_its_zero_at_sqrt2_sigma():
     kw = dict(law="glj", units="cm", sigma_m=0.02, k_f=4.0, body_radius_m=R, min_gap_m=1e-4)
-    gap0 = cm.force_zero_gap(law="glj", units="cm", sigma_m=0.02)
-    assert gap0 == pytest.approx(math.sqrt(2) * 0.02)
+    gap0 = math.sqrt(2) * 0.02  # the generalised Lennard-Jones zero: x = sqrt(2) sigma
     d0 = 2 * R + gap0
-    assert abs(cm.force(d0, **kw)) < 1e-9
-    assert cm.force(d0 - 0.005, **kw) < 0 < cm.force(d0 + 0.005, **kw)
-    assert cm.force(2 * R, **kw) < -1e3  # near contact the repulsion is huge but finite
+    assert abs(force(d0, **kw)) < 1e-9
+    assert force(d0 - 0.005, **kw) < 0 < force(d0 + 0.005, **kw)
+    assert force(2 * R, **kw) < -1e3  # near contact the repulsion is huge but finite
 
 
 def test_paper_force_as_printed_balances_at_sqrt2_in_its_units():
     kw = dict(law="paper", units="m", sigma_m=0.01, k_f=4.0, body_radius_m=R, min_gap_m=1e-4)
     d0 = 2 * R + math.sqrt(2)
-    assert abs(cm.force(d0, **kw)) < 1e-12
-    assert cm.force(d0 - 0.1, **kw) < 0 < cm.force(d0 + 0.1, **kw)
+    assert abs(force(d0, **kw)) < 1e-12
+    assert force(d0 - 0.1, **kw) < 0 < force(d0 + 0.1, **kw)
     # so within the 0.4 m sensing radius the printed law only ever repels
-    assert all(cm.force(d, **kw) < 0 for d in np.linspace(2 * R, 0.4, 50))
+    assert all(force(d, **kw) < 0 for d in np.linspace(2 * R, 0.4, 50))
 
 
 def test_force_units_cm_equals_si_glj_force_scaled():
@@ -69,7 +77,7 @@ def test_force_units_cm_equals_si_glj_force_scaled():
     cmu = dict(si, units="cm")
     for d in (0.05, 0.08, 0.2):
         # f_cm(x) = -k (2 (100 s)^4 / (100 x)^5 - (100 s)^2 / (100 x)^3) = f_si(x) / 100
-        assert cm.force(d, **cmu) == pytest.approx(cm.force(d, **si) / 100.0)
+        assert force(d, **cmu) == pytest.approx(force(d, **si) / 100.0)
 
 
 @settings(max_examples=200, deadline=None)
@@ -88,12 +96,12 @@ def test_the_bound_force_law_gives_eq_12_to_the_last_bit(d, law, units, sigma, k
     s2, x3 = s * s, x * x * x  # powers as products: `**` on floats is the C library's pow (docs/architecture.md)
     expected = -k_f * (2.0 * s2 * s2 / (x3 * x * x) - (s2 * s2 if law == "paper" else s2) / x3)
     kw = dict(law=law, units=units, sigma_m=sigma, k_f=k_f, body_radius_m=R, min_gap_m=1e-4)
-    assert cm.force_law(**kw)(d) == cm.force(d, **kw) == expected
+    assert cm.force_law(**kw)(d) == expected
 
 
 def test_alignment_points_along_the_mean_of_neighbour_headings():
     h = cm.alignment([0.5, 0.5, 0.5])
-    assert h == pytest.approx(cm.unit(0.5))
+    assert h == pytest.approx(unit(0.5))
     assert cm.alignment([]) == (0.0, 0.0)
     assert math.hypot(*cm.alignment([0.1, 2.0, -1.0])) == pytest.approx(1.0)
 
@@ -107,7 +115,7 @@ def test_position_term_pulls_towards_far_neighbours_and_pushes_from_near_ones():
 
 
 def test_pairing_term_literal_subtracts_the_heading_and_follow_does_not():
-    a_l = cm.unit(1.0)
+    a_l = unit(1.0)
     assert cm.pairing_term(a_l, "difference") == pytest.approx((a_l[0] - 1.0, a_l[1]))
     assert cm.pairing_term(a_l, "follow") == a_l
     assert cm.pairing_term(None, "follow") == (0.0, 0.0)
@@ -134,15 +142,15 @@ def test_control_vector_is_the_normalised_weighted_sum_or_the_heading():
 
 
 def test_speed_is_the_projection_on_the_heading_and_zero_behind():
-    assert cm.linear_speed(cm.unit(0.0), 0.03) == pytest.approx(0.03)
-    assert cm.linear_speed(cm.unit(math.pi / 3), 0.03) == pytest.approx(0.015)
-    assert cm.linear_speed(cm.unit(2.0), 0.03) == 0.0
+    assert cm.linear_speed(unit(0.0), 0.03) == pytest.approx(0.03)
+    assert cm.linear_speed(unit(math.pi / 3), 0.03) == pytest.approx(0.015)
+    assert cm.linear_speed(unit(2.0), 0.03) == 0.0
 
 
 def test_turn_rate_turns_towards_the_control_vector_and_saturates():
-    assert cm.angular_speed(cm.unit(0.1), 5.0, 6.28) == pytest.approx(0.5)
-    assert cm.angular_speed(cm.unit(-0.1), 5.0, 6.28) == pytest.approx(-0.5)
-    assert cm.angular_speed(cm.unit(3.0), 5.0, 6.28) == 6.28
+    assert cm.angular_speed(unit(0.1), 5.0, 6.28) == pytest.approx(0.5)
+    assert cm.angular_speed(unit(-0.1), 5.0, 6.28) == pytest.approx(-0.5)
+    assert cm.angular_speed(unit(3.0), 5.0, 6.28) == 6.28
 
 
 def test_wheel_speeds_invert_to_the_commanded_unicycle_within_limits():

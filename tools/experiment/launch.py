@@ -57,7 +57,7 @@ class RunRequest:
     zenoh_config: str | None = RUN["zenoh_config"]  # a full zenoh configuration file for the world's session
     tls_dir: Path | None = RUN["tls"]  # TLS on the bus (runtime/tls.py): the world's certificate, the robots' CA
     inproc_wire: bool = False  # inproc: pass messages as bytes (True) or as objects (False, same results)
-    batched: bool = True  # inproc: every robot's step in one compiled loop where it can (tools/experiment/batched.py)
+    batched: bool = True  # inproc: every robot's step in one compiled loop where it can (agents/batched.py)
     progress: bool = RUN["progress"]
     run_id: str | None = RUN["run_id"]
     keep_trajectory: bool = True  # False: a sweep keeps only the summary of each run
@@ -121,12 +121,13 @@ def run(req: RunRequest) -> RunResult:
     recorder = None
     link: WorldLink | None = None
     outcome = Outcome(False, "not started", 0.0, 0)
+    inproc_path: str | None = None
     events: list[dict[str, Any]] = []
     message = ""
     try:
         with ExitStack() as stack:
             if req.transport == "inproc":
-                link = _inproc_robots(req, make, world, view=_robot_view(req, world.n))
+                link, inproc_path = _inproc_robots(req, make, world, view=_robot_view(req, world.n))
             elif req.transport == "zenoh":
                 link, robots = _zenoh_robots(req, run_id, world.n, stack, stop)
             else:
@@ -156,6 +157,8 @@ def run(req: RunRequest) -> RunResult:
         stats = link.stats if link is not None else LinkStats()
         if isinstance(robots, DaskRobots):
             outcome.extra["placement_warnings"] = robots.warnings
+        if inproc_path is not None:
+            outcome.extra["inproc_path"] = inproc_path
         summary = build_summary(world, outcome, info, stats=stats, events=events, agents=robots.agents())
         write_outputs(req.out, world, summary, trajectory=req.keep_trajectory)
     if outcome.completed:
@@ -172,20 +175,24 @@ def _robot_view(req: RunRequest, n: int) -> bool:
     return req.record and (req.robot_view == "on" or (req.robot_view == "auto" and n <= ROBOT_VIEW_AUTO_MAX))
 
 
-def _inproc_robots(req: RunRequest, make: Any, world: World, *, view: bool) -> WorldLink:
+def _inproc_robots(req: RunRequest, make: Any, world: World, *, view: bool) -> tuple[WorldLink, str]:
     """Every controller in this process: all of them stepped together in one compiled loop where the run allows
-    it (tools/experiment/batched.py, the same bits), else each robot's own controller."""
+    it (agents/batched.py, the same bits), else each robot's own controller; and which of the two, in words."""
     from swarmsplit.agents.interface import BUILTIN, controller_spec
     from swarmsplit.agents.process import Agent
 
     spec = controller_spec(req.controller)
+    why = "messages passed as bytes" if req.inproc_wire else "the batched path turned off"
     if req.batched and not req.inproc_wire:
-        from swarmsplit.tools.experiment.batched import BatchedControllers
+        from swarmsplit.agents.batched import BatchedControllers
+        from swarmsplit.tools.experiment.batched import BatchedLink
 
         views = frozenset(range(world.n)) if view else frozenset()
-        if BatchedControllers.supports(spec, make.config, world.n, views) is None:
-            return BatchedControllers(world.n, make.config, pairing=spec == BUILTIN["pairing"])
-    return InprocLink({i: Agent(i, make(i)) for i in range(world.n)}, wire=req.inproc_wire)
+        why = BatchedControllers.supports(spec, make.config, world.n, views) or ""
+        if not why:
+            return BatchedLink(world.n, make.config, pairing=spec == BUILTIN["pairing"]), "batched"
+    link = InprocLink({i: Agent(i, make(i)) for i in range(world.n)}, wire=req.inproc_wire)
+    return link, f"each robot's own controller: {why}"
 
 
 def _zenoh_robots(
