@@ -315,3 +315,8 @@ def test_the_numerics_checker_sees_each_kind_of_cpu_dependent_float(tmp_path):
         ".standard_normal",
         "from math import exp",
     }
+
+
+def test_the_options_every_parser_builds_from_load_no_world():
+    # every command's parser is built before the command is known: `swarmsplit agent` must stay small
+    assert imports_of(ROOT / "tools" / "options.py") & {"world", "numpy", "numba", "rerun", "pandas"} == set()
