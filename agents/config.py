@@ -15,6 +15,10 @@ from swarmsplit.runtime.typed_toml import ConfigError, bounded, build, named_or_
 
 PRESETS = ("paper", "calibrated", "hand_tuned", "announced", "robust", "robust_epuck")
 CONTROLLER_PREFIX = "controller."  # a --set key with it names a preset field, without it a scenario field
+PRESET_HELP = (
+    "controller preset: " + ", ".join(PRESETS) + " (docs/method.md, 'Readings of the paper's ambiguities', says what "
+    "each is), or a preset TOML file"
+)
 DEFAULT_PRESET = "calibrated"  # the preset every command and the API run unless told: the paper's method as searched
 
 # Options that existed once and were removed because no preset used them and no study in docs/ needs them;
@@ -191,6 +195,12 @@ def preset_tables(name_or_path: str, *, paper_under: bool = True) -> tuple[str, 
         names=PRESETS,
         complete="paper" if paper_under else None,
     )
+
+
+def preset_sets(values: Mapping[str, Any]) -> dict[str, Any]:
+    """Preset fields set by a robot's own --set: the controller. prefix that `swarmsplit run --set` needs is
+    optional here, where every key is a preset field."""
+    return {k.removeprefix(CONTROLLER_PREFIX): v for k, v in values.items()}
 
 
 def split_sets(values: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:

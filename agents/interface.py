@@ -28,6 +28,12 @@ LEGACY = {
 }
 
 
+CONTROLLER_HELP = (
+    "the robots' controller: pairing (the paper's, default), flocking (the same without pairing: a baseline), or "
+    "any module:Class that meets agents/interface.py"
+)
+
+
 def controller_name(spec: str) -> str:
     """How a controller is said to a reader: a built-in one by its short name (pairing, flocking)."""
     full = controller_spec(spec)

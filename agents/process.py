@@ -20,10 +20,19 @@ import time
 from pathlib import Path
 from typing import Any
 
-from swarmsplit.agents.config import DEFAULT_PRESET
-from swarmsplit.agents.interface import DEFAULT_CONTROLLER, SwarmController, controller_factory
+from swarmsplit.agents.config import DEFAULT_PRESET, PRESET_HELP, preset_sets
+from swarmsplit.agents.interface import CONTROLLER_HELP, DEFAULT_CONTROLLER, SwarmController, controller_factory
 from swarmsplit.bus_schema.keys import Keys
-from swarmsplit.bus_schema.messages import Rx, SchemaError, Tx, View, decode_control, decode_rx, encode
+from swarmsplit.bus_schema.messages import (
+    MAX_ROBOT_ID,
+    Rx,
+    SchemaError,
+    Tx,
+    View,
+    decode_control,
+    decode_rx,
+    encode,
+)
 from swarmsplit.runtime.processes import Exit
 from swarmsplit.runtime.security import authenticate, load_credentials
 from swarmsplit.runtime.typed_toml import ConfigError, name_or_file, parse_sets
@@ -75,33 +84,32 @@ def agent_id(p: subprocess.Popen) -> int:
     return int(p.args[p.args.index("--id") + 1])
 
 
-def add_controller_arg(p: argparse.ArgumentParser) -> None:
-    """`--controller`, as every command that starts robots takes it."""
-    p.add_argument(
-        "--controller",
-        default=DEFAULT_CONTROLLER,
-        metavar="MODULE:CLASS",
-        help="the robots' controller: pairing (the paper's, default), flocking (the same without pairing: a "
-        "baseline), or any module:Class that meets agents/interface.py",
-    )
-
-
 def add_controller_args(p: argparse.ArgumentParser) -> None:
     """Which controller a robot runs, and with which preset (shared with `swarmsplit agent`)."""
     p.add_argument(
-        "--preset",
-        default=DEFAULT_PRESET,
-        type=name_or_file,
-        help=f"controller preset name or TOML file (default: {DEFAULT_PRESET})",
-    )
-    add_controller_arg(p)
+        "--preset", default=DEFAULT_PRESET, type=name_or_file, metavar="NAME", help=f"{PRESET_HELP} (default: "
+        f"{DEFAULT_PRESET})"
+    )  # fmt: skip
+    p.add_argument("--controller", default=DEFAULT_CONTROLLER, metavar="MODULE:CLASS", help=CONTROLLER_HELP)
     p.add_argument(
         "--set",
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="override a preset field, e.g. --set pairing.c_star=2 (repeatable)",
+        help="override a preset field, e.g. --set controller.pairing.c_star=2 as `swarmsplit run` takes it (the "
+        "prefix may be left out here: every key is a preset field); repeatable",
     )
+
+
+def robot_id(text: str) -> int:
+    """A robot's id, as --id takes it: 0 to MAX_ROBOT_ID (bus_schema)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a robot id (an integer from 0), got {text!r}") from None
+    if not 0 <= value <= MAX_ROBOT_ID:
+        raise argparse.ArgumentTypeError(f"expected a robot id from 0 to {MAX_ROBOT_ID}, got {value}")
+    return value
 
 
 def add_robot_timeouts(p: Any) -> None:
@@ -126,7 +134,7 @@ def add_robot_timeouts(p: Any) -> None:
 def robot_parser(prog: str, description: str) -> argparse.ArgumentParser:
     """The flags of every process that plays a robot on the bus: who it is, which run, when to give up."""
     p = argparse.ArgumentParser(prog=prog, description=description)
-    p.add_argument("--id", type=int, required=True, help="robot id (0-based)")
+    p.add_argument("--id", type=robot_id, required=True, help="robot id (0-based)")
     p.add_argument("--run", required=True, help="run id: the key-expression prefix shared with the world")
     add_robot_timeouts(p)
     p.add_argument(
@@ -264,7 +272,8 @@ def watch(agent: Any, args: argparse.Namespace, stop: Stop) -> None:
         elif agent.received and time.monotonic() - agent.last_message > args.world_timeout_s:
             stop(Exit.WORLD_GONE, f"no tick for {args.world_timeout_s:g} s: the world is gone")
         elif time.monotonic() - agent.last_message > args.idle_timeout_s:
-            stop(Exit.IDLE, f"nothing received for {args.idle_timeout_s:g} s")
+            stop(Exit.IDLE, f"nothing received for {args.idle_timeout_s:g} s: no world of run {args.run} has begun "
+                 f"with a robot {agent.robot_id} (--run and --id as the world printed them?)")  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -279,7 +288,8 @@ def start_robot(robot_id: int, args: argparse.Namespace) -> int:
         print(f"agent {robot_id}: --world-timeout-s and --idle-timeout-s take a time > 0", file=sys.stderr)
         return Exit.USAGE
     try:
-        agent = Agent(robot_id, controller_factory(args.controller, args.preset, parse_sets(args.set))(robot_id))
+        make = controller_factory(args.controller, args.preset, preset_sets(parse_sets(args.set)))
+        agent = Agent(robot_id, make(robot_id))
     except (ConfigError, ValueError) as exc:
         print(f"agent {robot_id}: {exc}", file=sys.stderr)
         return Exit.USAGE

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import socket
 import threading
 from collections.abc import Sequence
@@ -191,4 +192,13 @@ def open_session(conf: Any) -> Declared:
     try:
         return Declared(zenoh.open(conf))
     except Exception as exc:  # zenoh.ZError, for every way a session can fail to open
-        raise BusError(f"{type(exc).__name__}: {exc}") from None
+        raise BusError(zenoh_reason(exc)) from None
+
+
+def zenoh_reason(exc: BaseException) -> str:
+    """zenoh's error as a user reads it: its reason, without the Rust source file it was raised in."""
+    text = re.sub(r"\s+at /\S+\.rs:\d+\.?", "", str(exc)).strip().rstrip("!").strip()
+    endpoints = re.findall(r"(?:Single\()?([a-z]+/[^\s,\])]+)\)?", text) if "any of [" in text else []
+    if text.startswith("Unable to connect to any of") and endpoints:
+        return f"nothing answers at {', '.join(endpoints)}"
+    return text

@@ -12,8 +12,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-from swarmsplit.agents.config import DEFAULT_PRESET, PRESETS
-from swarmsplit.agents.interface import BUILTIN, DEFAULT_CONTROLLER
+from swarmsplit.agents.config import DEFAULT_PRESET, PRESET_HELP
+from swarmsplit.agents.interface import BUILTIN, CONTROLLER_HELP, DEFAULT_CONTROLLER
 from swarmsplit.runtime.options import NO_FLAG, REQUIRED, like, option
 from swarmsplit.runtime.typed_toml import ConfigError, parse_sets, parse_value
 
@@ -161,15 +161,7 @@ def positive_ints(value: Any, label: str) -> list[int]:
 
 # --------------------------------------------------------------------------- one run
 
-PRESET_HELP = (
-    "controller preset: " + ", ".join(PRESETS) + " (docs/method.md, 'Readings of the paper's ambiguities', says what "
-    "each is), or a preset TOML file"
-)
 SCENARIO_HELP = "scenario: " + ", ".join(SCENARIOS) + " (the default: paper), or a scenario TOML file"
-CONTROLLER_HELP = (
-    "the robots' controller: pairing (the paper's, default), flocking (the same without pairing: a baseline), or "
-    "any module:Class that meets agents/interface.py"
-)
 QUIET_HELP = "no progress bar (or lines, when not on a terminal)"
 
 

@@ -6,7 +6,9 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from swarmsplit.agents.process import add_controller_args, add_robot_timeouts, start_robot
+from swarmsplit.agents.config import preset_sets
+from swarmsplit.agents.process import add_controller_args, add_robot_timeouts, robot_id, start_robot
+from swarmsplit.bus_schema.messages import MAX_ROBOT_ID
 from swarmsplit.runtime.processes import Exit, stop
 from swarmsplit.runtime.typed_toml import ConfigError, parse_sets
 from swarmsplit.runtime.zenoh_session import add_zenoh_args
@@ -21,7 +23,7 @@ def add(sub: Any) -> None:
         description="Run one robot (--id) or several (--ids 0-4, one process each) that connect to a world's endpoint.",
     )
     g = p.add_mutually_exclusive_group(required=True)
-    g.add_argument("--id", type=int, help="robot id")
+    g.add_argument("--id", type=robot_id, help="robot id")
     g.add_argument("--ids", help="several robot ids, e.g. 0-4 or 0,2,5")
     p.add_argument("--run", required=True, help="run id the world printed")
     add_controller_args(p)
@@ -37,13 +39,25 @@ def add(sub: Any) -> None:
 
 
 def parse_ids(text: str) -> list[int]:
+    """`0-4` or `0,2,5`: robot ids, each once, from 0 to MAX_ROBOT_ID; ConfigError naming what is wrong."""
     ids: list[int] = []
     for part in text.split(","):
-        lo, sep, hi = part.partition("-")
+        lo, sep, hi = part.strip().partition("-")
         try:
-            ids.extend(range(int(lo), int(hi) + 1) if sep else [int(lo)])
+            first, last = int(lo), int(hi) if sep else int(lo)
         except ValueError:
             raise ConfigError(f"--ids {text!r}: expected ids like 0-4 or 0,2,5") from None
+        if last < first:
+            raise ConfigError(
+                f"--ids {text!r}: the range {part.strip()} runs backwards (its first id is above its last)"
+            )
+        ids.extend(range(first, last + 1))
+    bad = [i for i in ids if not 0 <= i <= MAX_ROBOT_ID]
+    if bad:
+        raise ConfigError(f"--ids {text!r}: robot id {bad[0]} is outside 0 to {MAX_ROBOT_ID}")
+    twice = sorted({i for i in ids if ids.count(i) > 1})
+    if twice:
+        raise ConfigError(f"--ids {text!r}: robot {twice[0]} is given twice")
     return ids
 
 
@@ -60,7 +74,7 @@ def cmd_agent(args: argparse.Namespace) -> int:
         from swarmsplit.runtime.security import load_credentials
         from swarmsplit.runtime.zenoh_session import make_config
 
-        controller_factory(args.controller, args.preset, parse_sets(args.set))(ids[0])
+        controller_factory(args.controller, args.preset, preset_sets(parse_sets(args.set)))(ids[0])
         make_config(
             mode=args.mode, connect=args.connect, listen=args.listen, config_file=args.zenoh_config, tls_dir=args.tls
         )
@@ -96,7 +110,7 @@ def cmd_agent(args: argparse.Namespace) -> int:
             log=None,
             preset=args.preset,
             controller=args.controller,
-            overrides=parse_sets(args.set),
+            overrides=preset_sets(parse_sets(args.set)),
             credentials=credentials_of(args, i),
             extra=extra,
             own_session=False,
