@@ -229,6 +229,12 @@ def _help(default: Any, o: Opt) -> str:
     return f"{o.help} (default: {default})"
 
 
+def _path(text: str) -> Path:
+    if not text.strip():
+        raise ValueError("empty")
+    return Path(text)
+
+
 def _parser_of(cls: type, name: str, flag: str) -> Callable[[str], Any]:
     """The flag's text into a value, or argparse's one-line error naming the flag."""
     f = fields_of(cls)[name]
@@ -240,7 +246,7 @@ def _parser_of(cls: type, name: str, flag: str) -> Callable[[str], Any]:
     elif base is float:
         parse = float
     elif base is Path:
-        parse = Path
+        parse = _path
     else:
         parse = str
 
@@ -250,7 +256,7 @@ def _parser_of(cls: type, name: str, flag: str) -> Callable[[str], Any]:
         except ConfigError as exc:
             raise argparse.ArgumentTypeError(str(exc)) from None
         except (TypeError, ValueError):
-            kind = {int: "an integer", float: "a number"}.get(base, "a value")
+            kind = {int: "an integer", float: "a number", Path: "a path"}.get(base, "a value")
             raise argparse.ArgumentTypeError(f"expected {kind}, got {text!r}") from None
 
     typed.__name__ = flag
@@ -302,14 +308,19 @@ def add_flags(
             parser.add_argument(flag, default=default, **kw)
 
 
-def from_args(cls: type, args: argparse.Namespace, *, only: Sequence[str] | None = None) -> dict[str, Any]:
+def from_args(cls: type, args: argparse.Namespace, *, only: Sequence[str] | None = None,
+              given: Any = None, always: Sequence[str] = ()) -> dict[str, Any]:  # fmt: skip
     """The keywords of `cls`'s fields that the parsed flags give (`only` those), each checked as the API checks
-    it, with the flag's name in an error."""
+    it, with the flag's name in an error. With `given` (the parser), only those typed on the command line (their
+    value is not the parser's default) and those in `always`: what an experiment file's values yield to."""
     out = {}
     for name, f in fields_of(cls).items():
         if (only is not None and name not in only) or not hasattr(args, name):
             continue
-        out[name] = check_value(cls, name, getattr(args, name), label=flag_of(f) or name)
+        value = getattr(args, name)
+        if given is not None and name not in always and value == given.get_default(name):
+            continue
+        out[name] = check_value(cls, name, value, label=flag_of(f) or name)
     return out
 
 

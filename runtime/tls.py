@@ -19,7 +19,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from swarmsplit.runtime.typed_toml import ConfigError
+from swarmsplit.runtime.typed_toml import ConfigError, output_dir
 
 CA, CA_KEY, CERT, KEY = "ca.pem", "ca-key.pem", "world.pem", "world-key.pem"
 DAYS = 365
@@ -44,8 +44,7 @@ def make_certificates(directory: str | Path, hosts: Sequence[str], *, days: int 
             if not h or any(c in h for c in ",= /\\"):
                 raise ConfigError(f"--host {h!r}: not an IP address or a host name") from None
             sans.append(f"DNS:{h}")
-    d = Path(directory)
-    d.mkdir(parents=True, exist_ok=True)
+    d = output_dir(directory, flag="DIR")
     exe = _openssl()
     ec = ["-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:prime256v1", "-nodes"]
     with tempfile.TemporaryDirectory(prefix="swarmsplit-certs-") as tmp:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import json
+import shutil
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -33,6 +34,7 @@ from swarmsplit.tools.options import (
     RunOptions,
     StudyOptions,
     SweepOptions,
+    with_experiment,
 )
 from swarmsplit.world.summary import RunSummary, read_summary
 
@@ -68,6 +70,17 @@ class Run:
             raise ConfigError(f"{path}: no trajectory (a sweep keeps only the summary of each run)")
         with np.load(path) as data:
             return {k: data[k] for k in data.files}
+
+    @functools.cached_property
+    def timeseries(self) -> pd.DataFrame:
+        """The run over time as a tidy long-form table, a row per tick and quantity (and group): columns `t` (s),
+        `tick`, `quantity`, `group` (-1 for the whole swarm; else the group's label, its smallest member id) and
+        `value`. Quantities: `polarization`, `groups`, `mean_abs_omega` (rad/s) of the swarm; `size`,
+        `polarization` and `heading_deg` (its mean heading, degrees, world frame) of each group. From
+        trajectory.npz (`swarmsplit.tools.review.series`)."""
+        from swarmsplit.tools.review.series import timeseries
+
+        return timeseries(self.trajectory)  # the trajectory's own error when there is none
 
     @property
     def recording(self) -> Path | None:
@@ -179,6 +192,8 @@ class RunPlan:
         from swarmsplit.tools.experiment.launch import run as launch
 
         o = self.options
+        if o.experiment is not None:  # the experiment that made the run, beside its outputs
+            shutil.copyfile(o.experiment, output_dir(self.out) / "experiment.toml")
         result = launch(
             RunRequest(
                 scenario=self.scenario,
@@ -207,7 +222,7 @@ class RunPlan:
 
 def plan_run(**options: Any) -> RunPlan:
     """The plan of a run with `run`'s keywords (RunOptions); ConfigError for an unknown keyword or bad input."""
-    o = make(RunOptions, options, where="run")
+    o = make(RunOptions, with_experiment(RunOptions, options, "run"), where="run")
     warnings: list[str] = []
     if o.from_summary is not None:
         as_run = ("scenario", "preset", "controller", "robots", "seed", "duration", "loss", "latency_ms", "jitter_ms")
@@ -380,12 +395,29 @@ def reproduce(**options: Any) -> Reproduction:
     return Reproduction(o.out, k, n, wilson(k, n), (o.seed_start, o.seed_start + o.seeds - 1), shown, again, figures)
 
 
-def measured_rate(preset: str, scenario: str | None) -> dict[str, Any] | None:
-    """The split rate measured for a named preset on a named scenario, with its interval and the seeds it was
-    measured on (docs/results.md, from tools/experiment/rates.json), or None when there is none."""
+def measured_rate(summary: RunSummary) -> dict[str, Any] | None:
+    """The split rate measured for a run's cell (docs/results.md, from tools/experiment/rates.json): its named
+    preset with the paper's controller, on its named scenario, both as packaged and as measured (no field set, the
+    scenario's robots and stimulus); None for a run that differs from every measured cell in anything but its
+    seed."""
+    from swarmsplit.agents.config import PRESETS, load_preset
+    from swarmsplit.runtime.typed_toml import to_dict
     from swarmsplit.tools.experiment.rates import rate_of
+    from swarmsplit.tools.options import SCENARIOS
+    from swarmsplit.world.scenario import load_scenario
 
-    return rate_of(preset, scenario or "paper")
+    s = summary
+    if s.preset not in PRESETS or s.scenario not in SCENARIOS or s.controller != DEFAULT_CONTROLLER:
+        return None
+    if s.controller_overrides or s.mode != "lockstep":
+        return None
+    as_measured = json.loads(json.dumps(to_dict(load_scenario(s.scenario))))
+    mine = json.loads(json.dumps(s.scenario_config))
+    as_measured["run"].pop("seed", None)
+    mine.get("run", {}).pop("seed", None)
+    if mine != as_measured or s.controller_config != json.loads(json.dumps(to_dict(load_preset(s.preset)))):
+        return None
+    return rate_of(s.preset, s.scenario)
 
 
 # --------------------------------------------------------------------------- many runs
@@ -401,11 +433,52 @@ class Sweep:
     rates: pd.DataFrame
     failed: int = 0
 
+    @functools.cached_property
+    def timeseries(self) -> pd.DataFrame:
+        """Every run's time series (`Run.timeseries`) that kept its trajectory (a sweep with record=True), with the
+        run's varied fields, seed and `run_dir` as columns; empty when no run kept one (a sweep keeps only the
+        summary of each run unless told)."""
+        import numpy as np
+        import pandas as pd
+
+        from swarmsplit.tools.review.series import timeseries
+
+        parts = []
+        keys = [c for c in self.runs.columns if c in self._varied()] + ["seed", "run_dir"]
+        for _, row in self.runs.iterrows():
+            path = Path(row["run_dir"]) / "trajectory.npz"
+            if path.is_file():
+                with np.load(path) as data:
+                    part = timeseries({k: data[k] for k in data.files})
+                parts.append(part.assign(**{k: [row[k]] * len(part) for k in keys}))
+        return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame()
+
+    def _varied(self) -> list[str]:
+        from swarmsplit.tools.studies.sweep import request_of
+
+        return list(request_of(self.out).grid)
+
 
 def _frame(rows: Sequence[Mapping[str, Any]]) -> pd.DataFrame:
     import pandas as pd
 
     return pd.DataFrame(list(rows))
+
+
+def _runs_frame(rows: Sequence[Mapping[str, Any]], out: Path) -> pd.DataFrame:
+    """A sweep's runs as a table: every CSV column, the final groups' sizes as integers (largest first: `group_sizes`
+    a tuple, `largest_group`, `smallest_group`) and each run's directory (`run_dir`, where its summary is)."""
+    frame = _frame(rows)
+    if frame.empty:
+        return frame
+    sizes = [tuple(int(x) for x in str(v).split("-") if x) for v in frame["final_group_sizes"]]
+    frame["group_sizes"] = sizes
+    frame["largest_group"] = [max(t, default=0) for t in sizes]
+    frame["smallest_group"] = [min(t, default=0) for t in sizes]
+    frame["run_dir"] = [
+        out / "cells" / f"{c}-s{seed}" for c, seed in zip(frame["combo_id"], frame["seed"], strict=True)
+    ]
+    return frame
 
 
 def sweep(*, check: bool = False, **options: Any) -> Sweep | None:
@@ -415,7 +488,7 @@ def sweep(*, check: bool = False, **options: Any) -> Sweep | None:
     from swarmsplit.tools.studies.sweep import SweepRequest, validate
     from swarmsplit.tools.studies.sweep import sweep as run_sweep
 
-    o = make(SweepOptions, options, where="sweep")
+    o = make(SweepOptions, with_experiment(SweepOptions, options, "sweep"), where="sweep")
     req = SweepRequest(
         out=o.out,
         grid=dict(o.grid or {}),
@@ -430,13 +503,17 @@ def sweep(*, check: bool = False, **options: Any) -> Sweep | None:
         progress=o.progress,
         controller=o.controller,
         dask=o.dask,
+        conditions=dict(o.conditions or {}),
     )
     if check:
         output_dir(req.out, create=False)
         validate(req)
         return None
+    if o.experiment is not None:  # the experiment that made the sweep, beside its tables
+        validate(req)
+        shutil.copyfile(o.experiment, output_dir(req.out) / "experiment.toml")
     rows, agg, failed = run_sweep(req)
-    return Sweep(req.out, _frame(rows), _frame(agg), failed)
+    return Sweep(req.out, _runs_frame(rows, req.out), _frame(agg), failed)
 
 
 def table(dirs: Sequence[str | Path]) -> str:
@@ -639,7 +716,10 @@ def load_study(out: Path, report: dict[str, Any] | None = None) -> Study:
 def load(path: str | Path) -> Run | Sweep | Study | Ablation:
     """A finished run, sweep, study or ablation, read back from its directory (or a run's summary.json)."""
     p = Path(path)
-    if p.is_file() and p.name == "summary.json":
+    if p.is_file():
+        if p.name != "summary.json":
+            raise ConfigError(f"{p}: a file; load takes a run's, sweep's, study's or ablation's directory, or a "
+                              "run's summary.json")  # fmt: skip
         p = p.parent
     if not p.is_dir():
         raise ConfigError(f"{p}: no such directory")
@@ -658,7 +738,7 @@ def load(path: str | Path) -> Run | Sweep | Study | Ablation:
         from swarmsplit.tools.studies.sweep import collect, request_of
 
         rows, agg = collect(request_of(p))
-        return Sweep(p, _frame(rows), _frame(agg))
+        return Sweep(p, _runs_frame(rows, p), _frame(agg))
     raise ConfigError(f"{p}: neither a run (summary.json), a sweep (sweep.json), a study nor an ablation")
 
 
@@ -800,19 +880,47 @@ def bench_viewer(recordings: Sequence[str | Path], *, check: bool = False) -> di
     return viewer_bench([Path(p) for p in recordings])
 
 
-def view(dirs: Sequence[str | Path], *, web: bool = False, port: int = 9090, check: bool = False) -> int:
+def view(dirs: Sequence[str | Path], *, web: bool = False, port: int = 9090, blueprint: str | Path | None = None,
+         check: bool = False) -> int:  # fmt: skip
     """`swarmsplit view`: open the rerun viewer (a native window, or `web` on 127.0.0.1:port) on a run, or on
-    several side by side, and wait for it to close; its exit status."""
+    several side by side, with the default layout or a saved `blueprint` (.rbl), and wait for it to close; its
+    exit status. What the recording lacks (a run cut short, a file cut short) is said on stderr first."""
+    import os
+    import signal
     import subprocess
+    import sys
     import tempfile
 
+    from swarmsplit.runtime.processes import stop
     from swarmsplit.tools.review.viewer import viewer_command, viewing
 
+    if isinstance(port, bool) or not isinstance(port, int) or not 1 <= port <= 65535:
+        raise ConfigError(f"--port: expected a TCP port from 1 to 65535, got {port!r}")
+    if blueprint is not None and not Path(blueprint).is_file():
+        raise ConfigError(f"--blueprint {blueprint}: no such file (a .rbl saved from the viewer: docs/recording.md)")
     with tempfile.TemporaryDirectory(prefix="swarmsplit-view-") as tmp:
-        v = viewing([Path(d) for d in dirs], Path(tmp))
+        v = viewing([Path(d) for d in dirs], Path(tmp), blueprint=Path(blueprint) if blueprint else None)
+        if not web and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+            raise ConfigError("no display for the viewer's window (DISPLAY is not set): --web serves the web viewer "
+                              "on 127.0.0.1 for a browser instead")  # fmt: skip
+        for w in v.warnings:
+            print(f"swarmsplit view: warning: {w}", file=sys.stderr)
         if check:
             return 0
-        return subprocess.call(viewer_command(v, web=web, port=port))
+        if web:
+            print(f"open http://127.0.0.1:{port}/ (Ctrl-C to stop)", file=sys.stderr)
+        proc = subprocess.Popen(viewer_command(v, web=web, port=port), start_new_session=True)
+        # the viewer (and the web viewer's server) is this command's: Ctrl-C or SIGTERM here stops it too
+        old = signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
+        try:
+            return proc.wait()
+        except KeyboardInterrupt:
+            stop([proc], term_s=5.0, kill_s=2.0)
+            raise
+        finally:
+            signal.signal(signal.SIGTERM, old)
+            if proc.poll() is None:
+                stop([proc], term_s=5.0, kill_s=2.0)
 
 
 def screenshot(dirs: Sequence[str | Path], png: str | Path, *, check: bool = False) -> bool:
@@ -822,16 +930,24 @@ def screenshot(dirs: Sequence[str | Path], png: str | Path, *, check: bool = Fal
 
     from swarmsplit.tools.review.viewer import screenshot_runs, viewing
 
+    png = Path(png)
+    if png.suffix.lower() != ".png":
+        raise ConfigError(f"--screenshot {png}: expected a .png file")
+    output_dir(png.parent if str(png.parent) else Path("."), flag="--screenshot", create=False)
     with tempfile.TemporaryDirectory(prefix="swarmsplit-view-") as tmp:
         v = viewing([Path(d) for d in dirs], Path(tmp))
-        return True if check else screenshot_runs(v, Path(png), Path(tmp))
+        return True if check else screenshot_runs(v, png, Path(tmp))
 
 
 def figures(run_dir: str | Path) -> list[Path]:
-    """The paper's Fig. 4-6 of a finished run, as PNG files in its directory."""
+    """The paper's Fig. 4-6 of a finished run, and its polarization, as PNG files in its directory."""
     from swarmsplit.tools.review.figures import make_figures
 
-    return make_figures(Path(run_dir))
+    d = Path(run_dir)
+    if not (d / "trajectory.npz").is_file():
+        raise ConfigError(f"{d}: no trajectory.npz: figures need a run's directory as `swarmsplit run` writes it "
+                          "(a sweep keeps trajectories only with record=True)")  # fmt: skip
+    return make_figures(d)
 
 
 # help() and an editor see every keyword of the functions that take an options class as **keywords

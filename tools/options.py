@@ -159,6 +159,74 @@ def positive_ints(value: Any, label: str) -> list[int]:
     return list(items)
 
 
+# --------------------------------------------------------------------------- an experiment file
+
+EXPERIMENT_HELP = (
+    "an experiment file (TOML): scenario, preset, controller, the fields it holds ([set]) and, for a sweep, seeds, "
+    "grid and conditions (docs/api.md, 'One experiment file'); the flags lay over it, and it is copied into the "
+    "output"
+)
+RUN_FILE_KEYS = ("description", "scenario", "preset", "controller", "set")
+SWEEP_FILE_KEYS = (*RUN_FILE_KEYS, "seeds", "seed_start", "grid", "conditions")
+
+
+def conditions_of(value: Any, label: str) -> dict[str, dict[str, Any]]:
+    """{name: {field: value}}: a sweep's conditions, each a set of fields."""
+    if not isinstance(value, Mapping) or not value:
+        raise ConfigError(f'{label}: expected named tables of fields, e.g. [conditions.lossy] "channel.loss" = 0.3')
+    out = {}
+    for name, fields in value.items():
+        if not isinstance(name, str) or not name.strip():
+            raise ConfigError(f"{label}: {name!r} is not a condition's name")
+        out[name] = key_values(fields, f"{label}.{name}")
+    return out
+
+
+def experiment_keywords(path: Any, command: str) -> dict[str, Any]:
+    """The keywords an experiment file gives `command` (run or sweep): its [set] as a run's `set` or a sweep's
+    `fix`; a scenario or preset named by a relative path is found beside the file. ConfigError naming the file
+    and the key."""
+    from swarmsplit.runtime.typed_toml import read_toml
+
+    where = Path(path)
+    data = read_toml(where)
+    allowed = RUN_FILE_KEYS if command == "run" else SWEEP_FILE_KEYS
+    bad = [k for k in data if k not in allowed]
+    if bad:
+        extra = " (a sweep's: swarmsplit sweep --experiment)" if command == "run" and bad[0] in SWEEP_FILE_KEYS else ""
+        raise ConfigError(f"{where}: {bad[0]}: not a key of a {command}'s experiment{extra}; it takes "
+                          f"{', '.join(allowed)}")  # fmt: skip
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        if key == "description":
+            continue
+        if key in ("scenario", "preset") and isinstance(value, str) and value.endswith(".toml"):
+            beside = where.parent / value
+            value = str(beside) if beside.exists() else value
+        out[{"set": "set" if command == "run" else "fix"}.get(key, key)] = value
+    return out
+
+
+def with_experiment(cls: type, keywords: Mapping[str, Any], command: str) -> dict[str, Any]:
+    """The keywords with an experiment file's under them: a keyword given wins, a `set`, `fix` or `grid` given
+    is laid over the file's field by field."""
+    from swarmsplit.runtime.options import check_value
+
+    path = keywords.get("experiment")
+    if path is None:
+        return dict(keywords)
+    given = dict(keywords)
+    merged: dict[str, Any] = {}
+    for key, value in experiment_keywords(check_value(cls, "experiment", path), command).items():
+        merged[key] = check_value(cls, key, value, label=f"{path}: {key}")
+    for key, value in given.items():
+        if key in ("set", "fix", "grid", "conditions") and key in merged and value is not None:
+            merged[key] = {**merged[key], **check_value(cls, key, value)}
+        else:
+            merged[key] = value
+    return merged
+
+
 # --------------------------------------------------------------------------- one run
 
 SCENARIO_HELP = "scenario: " + ", ".join(SCENARIOS) + " (the default: paper), or a scenario TOML file"
@@ -175,6 +243,7 @@ def _controller(value: Any, label: str) -> Any:
 class RunOptions:
     """One run (`swarmsplit run` and `world`; `swarmsplit.run`)."""
 
+    experiment: Path | None = option(None, EXPERIMENT_HELP, metavar="FILE.toml")
     scenario: str | Path | None = option(None, SCENARIO_HELP, metavar="NAME|FILE.toml", convert=name_or_file)
     preset: str | Path = option(DEFAULT_PRESET, PRESET_HELP, metavar="NAME", convert=name_or_file)
     controller: str = option(
@@ -269,6 +338,7 @@ class RunOptions:
 
 # the flags of `swarmsplit run` and `world`, in the order --help lists them
 RUN_FLAGS = (
+    "experiment",
     "robots",
     "seed",
     "preset",
@@ -319,6 +389,13 @@ class StudyOptions:
 class SweepOptions(StudyOptions):
     """A grid of runs (`swarmsplit sweep`; `swarmsplit.sweep`)."""
 
+    experiment: Path | None = like(RunOptions, "experiment")
+    conditions: Mapping[str, Any] | None = option(
+        None,
+        "named sets of fields, each a value of the grid's axis `condition` (an experiment file's [conditions])",
+        flag=NO_FLAG,
+        convert=lambda v, label: conditions_of(v, label),
+    )
     dask: str | None = option(
         None,
         "run the cells on an existing Dask distributed cluster, e.g. tcp://scheduler:8786 (workers need this "

@@ -56,3 +56,37 @@ def test_the_example_study_runs_and_draws_its_figure(tmp_path):
     for controller in ("pairing", "flocking"):
         s = swarmsplit.load(out / controller)
         assert isinstance(s, swarmsplit.Sweep) and len(s.runs) == 6 and sorted(s.rates["channel.loss"]) == [0, 0.2, 0.4]
+
+
+def python_examples() -> list[tuple[str, str]]:
+    """Every ```python block of the docs, by page and line."""
+    import re
+
+    out = []
+    for page in sorted((ROOT / "docs").glob("*.md")):
+        text = page.read_text()
+        for m in re.finditer(r"```python\n(.*?)```", text, re.S):
+            out.append((f"{page.name}:{text[: m.start()].count(chr(10)) + 1}", m.group(1)))
+    return out
+
+
+@pytest.mark.parametrize(("where", "code"), python_examples(), ids=[w for w, _ in python_examples()])
+def test_every_python_example_of_the_docs_runs_as_written_as_a_script(where, code, tmp_path):
+    script = tmp_path / "example.py"
+    script.write_text(code)
+    r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=240, cwd=tmp_path)
+    assert r.returncode == 0, f"{where}\n{r.stderr[-3000:]}"
+    assert "Traceback" not in r.stderr
+
+
+def test_an_experiment_file_sets_a_sweep_and_is_kept_beside_it_and_the_flags_lay_over_it(tmp_path):
+    exp = tmp_path / "exp.toml"
+    exp.write_text('preset = "robust"\nseeds = 2\n[set]\n"run.duration_s" = 3.0\n[grid]\n"channel.loss" = [0.0, 0.2]\n'
+                   '[conditions.one]\n"run.robots" = 4\n[conditions.two]\n"run.robots" = 6\n')  # fmt: skip
+    s = swarmsplit.sweep(experiment=exp, out=tmp_path / "sw", fix={"run.duration_s": 2.0})
+    assert (tmp_path / "sw" / "experiment.toml").read_text() == exp.read_text()
+    assert len(s.runs) == 2 * 2 * 2 and set(s.runs["condition"]) == {"one", "two"}
+    assert set(s.runs["duration_s"].round(1)) == {2.0}  # the keyword's fix lies over the file's
+    assert set(s.runs.groupby("condition")["group_sizes"].first().map(sum)) == {4, 6}
+    with pytest.raises(ConfigError, match=r"exp\.toml: seeds: not a key of a run's experiment"):
+        swarmsplit.run(experiment=exp, transport="inproc")

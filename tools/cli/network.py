@@ -57,6 +57,9 @@ def cmd_certs(args: argparse.Namespace) -> int:
             raise ConfigError("--host: give at least one address or name the robots will connect to")
         if shutil.which("openssl") is None:
             raise ConfigError("swarmsplit certs needs the openssl command: apt-get install openssl")
+        from swarmsplit.runtime.typed_toml import output_dir
+
+        output_dir(args.dir, flag="DIR", create=False)
         print(f"swarmsplit certs: check passed: would write {args.dir}/ca.pem, world.pem and their keys")
         return Exit.OK
     files = make_certificates(args.dir, args.host, days=args.days)

@@ -44,7 +44,7 @@ def add(sub: Any) -> None:
         only=(*RUN_FLAGS, "transport", "progress", "insecure", "tls", "listen", "dask"),
         defaults=CLI_DEFAULTS,
     )
-    p.set_defaults(func=cmd_run)
+    p.set_defaults(func=cmd_run, parser=p)
 
     p = subcommand(
         sub,
@@ -65,7 +65,7 @@ def add(sub: Any) -> None:
         defaults=CLI_DEFAULTS | WORLD_DEFAULTS,
         helps={"listen": "endpoint the robots connect to"},
     )
-    p.set_defaults(func=cmd_run, transport="zenoh", spawn_agents=False)
+    p.set_defaults(func=cmd_run, transport="zenoh", spawn_agents=False, parser=p)
 
     p = subcommand(
         sub,
@@ -86,7 +86,9 @@ def add(sub: Any) -> None:
 def cmd_run(args: argparse.Namespace) -> int:
     from swarmsplit.tools import api  # the API loads the world; `swarmsplit agent` must not
 
-    plan = api.plan_run(**from_args(RunOptions, args))  # planned once: the scenario loaded once
+    # the flags typed (an experiment file's values yield to them), planned once: the scenario loaded once
+    kw = from_args(RunOptions, args, given=args.parser, always=("progress", "transport", "spawn_agents"))
+    plan = api.plan_run(**kw)
     for w in plan.warnings:
         print(f"swarmsplit {args.command}: warning: {w}", file=sys.stderr)
     sc, out, o = plan.scenario, plan.out, plan.options
@@ -133,13 +135,15 @@ def verdict_line(s: RunSummary) -> str:
     """The outcome in one line; where the run did not split, the reason and how often its preset splits there
     (so that a newcomer can tell a method that failed this seed from software that is broken)."""
     from swarmsplit.tools import api  # the API loads the world; `swarmsplit agent` must not
+    from swarmsplit.world.metrics import HEADLINE, STRICT
 
     if s.split:
-        return f"SPLIT at {_fmt(s.split_time_s, '.1f')} s into {_groups(s.final_groups)}"
-    failed = [k for k, ok in s.split_checks.items() if not ok]
+        strict = [k for k in STRICT if not s.split_checks.get(k, True)]
+        also = f" (the project's stricter checks fail: {', '.join(strict)})" if strict else ""
+        return f"SPLIT at {_fmt(s.split_time_s, '.1f')} s into {_groups(s.final_groups)}{also}"
+    failed = [k for k in HEADLINE if not s.split_checks.get(k, True)]
     line = f"no split ({s.outcome}): {', '.join(failed)}"
-    scenario = s.scenario if s.scenario in ("paper", "real_board") else None
-    rate = api.measured_rate(s.preset, scenario) if scenario and s.controller.endswith("PairingController") else None
+    rate = api.measured_rate(s)
     if rate:
         lo, hi = rate["wilson95"]
         line += (

@@ -7,10 +7,17 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from swarmsplit.runtime.options import add_flags, from_args
+from swarmsplit.runtime.options import add_flags, from_args, make
 from swarmsplit.runtime.processes import Exit, default_jobs
 from swarmsplit.tools.cli.common import subcommand
-from swarmsplit.tools.options import CLI_DEFAULTS, AblateOptions, OptimizeOptions, StudyOptions, SweepOptions
+from swarmsplit.tools.options import (
+    CLI_DEFAULTS,
+    AblateOptions,
+    OptimizeOptions,
+    StudyOptions,
+    SweepOptions,
+    with_experiment,
+)
 
 
 def add(sub: Any) -> None:
@@ -31,7 +38,7 @@ def add(sub: Any) -> None:
         "split rate, split time, final polarization and final mean abs(w)",
     )
     add_flags(p, SweepOptions, defaults=CLI_DEFAULTS, helps={"out": "sweep directory (resumable)"})
-    p.set_defaults(func=cmd_sweep)
+    p.set_defaults(func=cmd_sweep, parser=p)
 
     p = subcommand(
         sub,
@@ -148,9 +155,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from swarmsplit.tools import api  # the API loads the world; `swarmsplit agent` must not
     from swarmsplit.tools.studies.sweep import SweepRequest, cells_of
 
-    kw = from_args(SweepOptions, args)
-    o = SweepOptions(**kw)
-    n = len(cells_of(SweepRequest(out=o.out, grid=dict(o.grid or {}), seeds=o.seeds)))
+    kw = from_args(SweepOptions, args, given=args.parser, always=("progress",))
+    o = make(SweepOptions, with_experiment(SweepOptions, kw, "sweep"), where="sweep")
+    grid, conds = dict(o.grid or {}), dict(o.conditions or {})
+    n = len(cells_of(SweepRequest(out=o.out, grid=grid, seeds=o.seeds, conditions=conds)))
     if args.check:
         api.sweep(**kw, check=True)
         print(f"swarmsplit sweep: check passed: {n} runs; nothing started")

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -21,6 +20,13 @@ def add(sub: Any) -> None:
     p.add_argument("dirs", nargs="+", metavar="DIR", help="a run directory (or an .rrd file); several: side by side")
     p.add_argument("--web", action="store_true", help="serve the web viewer on 127.0.0.1 instead of a native window")
     p.add_argument("--port", type=int, default=9090, help="web viewer port (default: 9090)")
+    p.add_argument(
+        "--blueprint",
+        type=Path,
+        metavar="FILE.rbl",
+        help="open with this layout instead of the default: one saved from the viewer (its menu, 'Save blueprint'; "
+        "docs/recording.md)",
+    )
     p.add_argument(
         "--screenshot",
         type=Path,
@@ -43,12 +49,10 @@ def cmd_view(args: argparse.Namespace) -> int:
         print(f"screenshot: {args.screenshot}" + ("" if ok else " (the panels did not all appear before the timeout)"))
         return 0 if ok else 1
     if args.check:
-        api.view(args.dirs, check=True)
+        api.view(args.dirs, web=args.web, port=args.port, blueprint=args.blueprint, check=True)
         print("swarmsplit view: check passed; nothing opened")
         return 0
-    if args.web:
-        print(f"open http://127.0.0.1:{args.port}/ (Ctrl-C to stop)", file=sys.stderr)
     try:
-        return api.view(args.dirs, web=args.web, port=args.port)
+        return api.view(args.dirs, web=args.web, port=args.port, blueprint=args.blueprint)
     except KeyboardInterrupt:
         return 130

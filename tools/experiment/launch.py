@@ -160,6 +160,8 @@ def run(req: RunRequest) -> RunResult:
         if inproc_path is not None:
             outcome.extra["inproc_path"] = inproc_path
         summary = build_summary(world, outcome, info, stats=stats, events=events, agents=robots.agents())
+        if recorder is not None and (req.out / "run.rrd").exists():  # what the viewer checks the file against
+            summary.outputs["recording_bytes"] = (req.out / "run.rrd").stat().st_size
         write_outputs(req.out, world, summary, trajectory=req.keep_trajectory)
     if outcome.completed:
         return RunResult(summary, Exit.OK, "completed")

@@ -268,11 +268,30 @@ class Viewing:
     extra: tuple[Path, ...]
     end_s: float | None
     robots: int
+    warnings: tuple[str, ...] = ()  # what the recording lacks (a run or a file cut short)
 
 
-def viewing(dirs: list[Path], tmp: Path) -> Viewing:
+def recording_warnings(rrd: Path, s: Any) -> list[str]:
+    """What a run's recording lacks, from its summary: the run was interrupted, or the file is shorter than the
+    run wrote it (copied or cut short since)."""
+    out = []
+    if s is None:
+        return ["no summary.json beside the recording: whether it holds the whole run is not known"]
+    if not s.completed:
+        out.append(f"the run stopped at {s.duration_s:.1f} s of {s.duration_requested_s:g} s ({s.reason}): the "
+                   "recording ends there")  # fmt: skip
+    written = (s.outputs or {}).get("recording_bytes")
+    size = rrd.stat().st_size if rrd.exists() else 0
+    if written and size < written:
+        out.append(f"{rrd} is {size / 1e6:.1f} MB of the {written / 1e6:.1f} MB the run wrote: the file is cut "
+                   "short, and the viewer shows only its first part")  # fmt: skip
+    return out
+
+
+def viewing(dirs: list[Path], tmp: Path, *, blueprint: Path | None = None) -> Viewing:
     """The recording of one run (a directory or an .rrd file), or of several runs side by side replayed from
-    their trajectories; ConfigError for a run without a recording."""
+    their trajectories, with `blueprint` (an .rbl) or the default layout; ConfigError for a run without a
+    recording."""
     from swarmsplit.runtime.typed_toml import ConfigError
     from swarmsplit.world.summary import read_summary
 
@@ -289,12 +308,15 @@ def viewing(dirs: list[Path], tmp: Path) -> Viewing:
         from swarmsplit.tools.review.compare import compare_recording
 
         end = max((s.duration_s for s in found), default=None)
-        return Viewing(compare_recording(list(dirs), tmp / "compare.rrd"), (), end, robots)
+        extra = (blueprint,) if blueprint else ()
+        return Viewing(compare_recording(list(dirs), tmp / "compare.rrd"), extra, end, robots)
     rrd = dirs[0] / "run.rrd" if dirs[0].is_dir() else dirs[0]
     if not rrd.exists():
         raise ConfigError(f"{rrd}: no recording (was the run made with --no-record?)")
-    blueprint = rrd.parent / "reproduce.rbl"
-    return Viewing(rrd, (blueprint,) if blueprint.exists() else (), found[0].duration_s if found else None, robots)
+    own = rrd.parent / "reproduce.rbl"
+    extra = (blueprint,) if blueprint else (own,) if own.exists() else ()
+    s = summary(rrd.parent)
+    return Viewing(rrd, extra, s.duration_s if s else None, robots, tuple(recording_warnings(rrd, s)))
 
 
 def viewer_command(v: Viewing, *, web: bool = False, port: int = 9090) -> list[str]:

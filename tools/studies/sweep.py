@@ -21,6 +21,7 @@ import os
 import signal
 import statistics
 import sys
+import types
 from collections.abc import Iterable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field, replace
@@ -88,9 +89,15 @@ class SweepRequest:
     progress: bool = SWEEP["progress"]
     controller: str = SWEEP["controller"]
     dask: str | None = None  # the address of a Dask scheduler to run the cells on, instead of local workers
+    conditions: dict[str, dict[str, Any]] = field(default_factory=dict)  # `condition` values: named sets of fields
 
     def __post_init__(self) -> None:
         self.controller = controller_spec(self.controller)  # one name each: a short or an older one is the same
+        if self.conditions and CONDITION not in self.grid:
+            self.grid = {CONDITION: list(self.conditions), **self.grid}  # the conditions are an axis of the grid
+        unknown = [c for c in self.grid.get(CONDITION, []) if c not in self.conditions]
+        if unknown:
+            raise ConfigError(f"grid condition: {unknown[0]!r} is not one of the conditions {sorted(self.conditions)}")
 
 
 def cells_of(req: SweepRequest) -> list[Cell]:
@@ -100,21 +107,32 @@ def cells_of(req: SweepRequest) -> list[Cell]:
     ctx = {"preset": req.preset, "scenario": req.scenario, "fixed": req.fixed, "transport": req.transport}
     if req.controller != DEFAULT_CONTROLLER:
         ctx["controller"] = req.controller
+    if req.conditions:  # (what each condition sets is the cell's identity, as the fields it holds)
+        ctx["conditions"] = req.conditions
     context = json.dumps(ctx, sort_keys=True)
     return [Cell(c, s, context) for c in combos for s in range(req.seed_start, req.seed_start + req.seeds)]
 
 
-RUN_KEYS = ("preset", "scenario")  # grid keys that choose the run's preset or scenario rather than set a field
+CONDITION = "condition"  # the grid key whose values name one of the sweep's conditions (a set of fields each)
+RUN_KEYS = ("preset", "scenario", CONDITION)  # grid keys that choose the run rather than set one field
+
+
+def _values(req: SweepRequest, cell: Cell) -> dict[str, Any]:
+    """Every field a cell sets, by its key: the fixed ones, its condition's, its own combination's."""
+    combo = dict(cell.combo)
+    held = req.conditions.get(combo.get(CONDITION), {}) if CONDITION in combo else {}
+    return {**req.fixed, **held, **combo}
 
 
 def _run_choice(req: SweepRequest, cell: Cell) -> tuple[str, str | None]:
-    """The preset and scenario of a cell: the sweep's, or the cell's own where the grid varies them."""
-    values = {**req.fixed, **dict(cell.combo)}
+    """The preset and scenario of a cell: the sweep's, or the cell's own where the grid or its condition varies
+    them."""
+    values = _values(req, cell)
     return str(values.get("preset", req.preset)), values.get("scenario", req.scenario)
 
 
 def _overrides(req: SweepRequest, cell: Cell) -> tuple[dict[str, Any], dict[str, Any]]:
-    values = {k: v for k, v in {**req.fixed, **dict(cell.combo)}.items() if k not in RUN_KEYS}
+    values = {k: v for k, v in _values(req, cell).items() if k not in RUN_KEYS}
     scen, ctl = split_sets(values)
     scen["run.seed"] = cell.seed
     return scen, ctl
@@ -423,6 +441,7 @@ def request_of(out: Path) -> SweepRequest:
         raise ConfigError(f"{out}: not a sweep directory (no readable sweep.json)") from None
     return SweepRequest(
         out=out,
+        conditions=meta.get("conditions", {}),
         grid=meta["grid"],
         seeds=meta["seeds"],
         seed_start=meta["seed_start"],
@@ -532,15 +551,27 @@ class CellRunner:
         results: dict[str, RunSummary] = {}
         failed = 0
         it = iter(work)
-        pending = {self.pool.submit(run_cell, r, c): c for r, c in itertools.islice(it, self.jobs * 2)}
+        pending = {self._submit(r, c): c for r, c in itertools.islice(it, self.jobs * 2)}
         while pending:
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
             for fut in done:
                 failed += settle(fut, pending.pop(fut), results, on_done)
                 nxt = next(it, None)
                 if nxt is not None:
-                    pending[self.pool.submit(run_cell, *nxt)] = nxt[1]
+                    pending[self._submit(*nxt)] = nxt[1]
         return results, failed
+
+    def _submit(self, req: SweepRequest, cell: Cell) -> Any:
+        """A cell handed to the pool, which may start a worker for it: started without the caller's main module,
+        so that a script calling `swarmsplit.sweep` needs no `if __name__ == "__main__":` guard (a spawned worker
+        runs the main module again to find what it is sent; it is sent only this package's functions)."""
+        main = sys.modules.get("__main__")
+        sys.modules["__main__"] = types.ModuleType("__main__")
+        try:
+            return self.pool.submit(run_cell, req, cell)
+        finally:
+            if main is not None:
+                sys.modules["__main__"] = main
 
     def kill(self) -> None:
         workers = list(getattr(self.pool, "_processes", {}) or {})
@@ -647,6 +678,7 @@ def write_request(req: SweepRequest) -> None:
                 "scenario": req.scenario,
                 "fixed": req.fixed,
                 "transport": req.transport,
+                **({"conditions": req.conditions} if req.conditions else {}),
             },
             indent=2,
         )
