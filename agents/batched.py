@@ -68,8 +68,9 @@ def _section_fields() -> list[tuple[str, str, Any]]:
 FIELDS = _section_fields()
 RECORD = np.dtype([(f"{sec}_{name}", _kind(hint)) for sec, name, hint in FIELDS], align=True)
 # each reading's choices (a Literal's names), so that the kernel compares a field with a reading by its name
-CHOICES = {f"{sec}_{name}": typing.get_args(hint) for sec, name, hint in FIELDS
-           if typing.get_origin(hint) is typing.Literal}  # fmt: skip
+CHOICES = {
+    f"{sec}_{name}": typing.get_args(hint) for sec, name, hint in FIELDS if typing.get_origin(hint) is typing.Literal
+}
 
 
 def reading(field: str, name: str) -> int:

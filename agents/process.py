@@ -87,9 +87,12 @@ def agent_id(p: subprocess.Popen) -> int:
 def add_controller_args(p: argparse.ArgumentParser) -> None:
     """Which controller a robot runs, and with which preset (shared with `swarmsplit agent`)."""
     p.add_argument(
-        "--preset", default=DEFAULT_PRESET, type=name_or_file, metavar="NAME", help=f"{PRESET_HELP} (default: "
-        f"{DEFAULT_PRESET})"
-    )  # fmt: skip
+        "--preset",
+        default=DEFAULT_PRESET,
+        type=name_or_file,
+        metavar="NAME",
+        help=f"{PRESET_HELP} (default: {DEFAULT_PRESET})",
+    )
     p.add_argument("--controller", default=DEFAULT_CONTROLLER, metavar="MODULE:CLASS", help=CONTROLLER_HELP)
     p.add_argument(
         "--set",
@@ -272,8 +275,11 @@ def watch(agent: Any, args: argparse.Namespace, stop: Stop) -> None:
         elif agent.received and time.monotonic() - agent.last_message > args.world_timeout_s:
             stop(Exit.WORLD_GONE, f"no tick for {args.world_timeout_s:g} s: the world is gone")
         elif time.monotonic() - agent.last_message > args.idle_timeout_s:
-            stop(Exit.IDLE, f"nothing received for {args.idle_timeout_s:g} s: no world of run {args.run} has begun "
-                 f"with a robot {agent.robot_id} (--run and --id as the world printed them?)")  # fmt: skip
+            stop(
+                Exit.IDLE,
+                f"nothing received for {args.idle_timeout_s:g} s: no world of run {args.run} has begun "
+                f"with a robot {agent.robot_id} (--run and --id as the world printed them?)",
+            )
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -308,8 +308,14 @@ def add_flags(
             parser.add_argument(flag, default=default, **kw)
 
 
-def from_args(cls: type, args: argparse.Namespace, *, only: Sequence[str] | None = None,
-              given: Any = None, always: Sequence[str] = ()) -> dict[str, Any]:  # fmt: skip
+def from_args(
+    cls: type,
+    args: argparse.Namespace,
+    *,
+    only: Sequence[str] | None = None,
+    given: Any = None,
+    always: Sequence[str] = (),
+) -> dict[str, Any]:
     """The keywords of `cls`'s fields that the parsed flags give (`only` those), each checked as the API checks
     it, with the flag's name in an error. With `given` (the parser), only those typed on the command line (their
     value is not the parser's default) and those in `always`: what an experiment file's values yield to."""

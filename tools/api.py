@@ -459,6 +459,23 @@ class Sweep:
         return list(request_of(self.out).grid)
 
 
+def _path_arg(value: Any, name: str) -> Path:
+    """A path argument as a Python caller gives it: a str or a PathLike, not empty; ConfigError naming `name`."""
+    import os
+
+    if not isinstance(value, str | os.PathLike) or not str(value).strip():
+        raise ConfigError(f"{name}: expected a path, got {value!r}")
+    return Path(value)
+
+
+def _paths_arg(values: Any, name: str) -> list[Path]:
+    """One path or a list of them (a string is one path, not its letters)."""
+    items = [values] if isinstance(values, str | Path) else values
+    if not isinstance(items, list | tuple) or not items:
+        raise ConfigError(f"{name}: expected a path or a list of paths, got {values!r}")
+    return [_path_arg(v, name) for v in items]
+
+
 def _frame(rows: Sequence[Mapping[str, Any]]) -> pd.DataFrame:
     import pandas as pd
 
@@ -520,7 +537,7 @@ def table(dirs: Sequence[str | Path]) -> str:
     """One markdown table of several sweeps (`swarmsplit table`): a row per combination of each."""
     from swarmsplit.tools.studies.sweep import combined_table
 
-    return combined_table([Path(d) for d in dirs])
+    return combined_table(_paths_arg(dirs, "dirs"))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -715,11 +732,12 @@ def load_study(out: Path, report: dict[str, Any] | None = None) -> Study:
 
 def load(path: str | Path) -> Run | Sweep | Study | Ablation:
     """A finished run, sweep, study or ablation, read back from its directory (or a run's summary.json)."""
-    p = Path(path)
+    p = _path_arg(path, "path")
     if p.is_file():
         if p.name != "summary.json":
-            raise ConfigError(f"{p}: a file; load takes a run's, sweep's, study's or ablation's directory, or a "
-                              "run's summary.json")  # fmt: skip
+            raise ConfigError(
+                f"{p}: a file; load takes a run's, sweep's, study's or ablation's directory, or a run's summary.json"
+            )
         p = p.parent
     if not p.is_dir():
         raise ConfigError(f"{p}: no such directory")
@@ -880,8 +898,14 @@ def bench_viewer(recordings: Sequence[str | Path], *, check: bool = False) -> di
     return viewer_bench([Path(p) for p in recordings])
 
 
-def view(dirs: Sequence[str | Path], *, web: bool = False, port: int = 9090, blueprint: str | Path | None = None,
-         check: bool = False) -> int:  # fmt: skip
+def view(
+    dirs: Sequence[str | Path],
+    *,
+    web: bool = False,
+    port: int = 9090,
+    blueprint: str | Path | None = None,
+    check: bool = False,
+) -> int:
     """`swarmsplit view`: open the rerun viewer (a native window, or `web` on 127.0.0.1:port) on a run, or on
     several side by side, with the default layout or a saved `blueprint` (.rbl), and wait for it to close; its
     exit status. What the recording lacks (a run cut short, a file cut short) is said on stderr first."""
@@ -896,13 +920,15 @@ def view(dirs: Sequence[str | Path], *, web: bool = False, port: int = 9090, blu
 
     if isinstance(port, bool) or not isinstance(port, int) or not 1 <= port <= 65535:
         raise ConfigError(f"--port: expected a TCP port from 1 to 65535, got {port!r}")
-    if blueprint is not None and not Path(blueprint).is_file():
+    if blueprint is not None and not _path_arg(blueprint, "blueprint").is_file():
         raise ConfigError(f"--blueprint {blueprint}: no such file (a .rbl saved from the viewer: docs/recording.md)")
     with tempfile.TemporaryDirectory(prefix="swarmsplit-view-") as tmp:
-        v = viewing([Path(d) for d in dirs], Path(tmp), blueprint=Path(blueprint) if blueprint else None)
+        v = viewing(_paths_arg(dirs, "dirs"), Path(tmp), blueprint=Path(blueprint) if blueprint else None)
         if not web and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-            raise ConfigError("no display for the viewer's window (DISPLAY is not set): --web serves the web viewer "
-                              "on 127.0.0.1 for a browser instead")  # fmt: skip
+            raise ConfigError(
+                "no display for the viewer's window (DISPLAY is not set): --web serves the web viewer "
+                "on 127.0.0.1 for a browser instead"
+            )
         for w in v.warnings:
             print(f"swarmsplit view: warning: {w}", file=sys.stderr)
         if check:
@@ -930,12 +956,12 @@ def screenshot(dirs: Sequence[str | Path], png: str | Path, *, check: bool = Fal
 
     from swarmsplit.tools.review.viewer import screenshot_runs, viewing
 
-    png = Path(png)
+    png = _path_arg(png, "png")
     if png.suffix.lower() != ".png":
         raise ConfigError(f"--screenshot {png}: expected a .png file")
     output_dir(png.parent if str(png.parent) else Path("."), flag="--screenshot", create=False)
     with tempfile.TemporaryDirectory(prefix="swarmsplit-view-") as tmp:
-        v = viewing([Path(d) for d in dirs], Path(tmp))
+        v = viewing(_paths_arg(dirs, "dirs"), Path(tmp))
         return True if check else screenshot_runs(v, png, Path(tmp))
 
 
@@ -943,10 +969,12 @@ def figures(run_dir: str | Path) -> list[Path]:
     """The paper's Fig. 4-6 of a finished run, and its polarization, as PNG files in its directory."""
     from swarmsplit.tools.review.figures import make_figures
 
-    d = Path(run_dir)
+    d = _path_arg(run_dir, "run_dir")
     if not (d / "trajectory.npz").is_file():
-        raise ConfigError(f"{d}: no trajectory.npz: figures need a run's directory as `swarmsplit run` writes it "
-                          "(a sweep keeps trajectories only with record=True)")  # fmt: skip
+        raise ConfigError(
+            f"{d}: no trajectory.npz: figures need a run's directory as `swarmsplit run` writes it "
+            "(a sweep keeps trajectories only with record=True)"
+        )
     return make_figures(d)
 
 

@@ -194,8 +194,9 @@ def experiment_keywords(path: Any, command: str) -> dict[str, Any]:
     bad = [k for k in data if k not in allowed]
     if bad:
         extra = " (a sweep's: swarmsplit sweep --experiment)" if command == "run" and bad[0] in SWEEP_FILE_KEYS else ""
-        raise ConfigError(f"{where}: {bad[0]}: not a key of a {command}'s experiment{extra}; it takes "
-                          f"{', '.join(allowed)}")  # fmt: skip
+        raise ConfigError(
+            f"{where}: {bad[0]}: not a key of a {command}'s experiment{extra}; it takes {', '.join(allowed)}"
+        )
     out: dict[str, Any] = {}
     for key, value in data.items():
         if key == "description":

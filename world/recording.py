@@ -11,9 +11,12 @@ swarm size. On the `sim_time` timeline:
     world/stimulus          stimulus vectors on the stimulated robots, during the stimulus
     world/trails            every robot's position every TRAIL_EVERY ticks; the blueprint shows all of it up to
                             the time cursor: the paths so far (paper Fig. 4)
-    series/heading          headings (Fig. 5), a line per robot
+    world/axes              the arena's frame, its ticks in metres and a scale bar (the world's extent at the end)
+    series/heading          headings in degrees (Fig. 5), a line per robot
     series/omega            angular velocities (Fig. 6), a line per robot
+    series/*/stimulus       a band along the top of each panel while the stimulus is on
     series/flock/*          polarization and group count
+    (at the end of the run, the lines and trails are coloured by the robot's final subgroup, as the figures are)
     series/comms/*          channel counters and missed commands
     events                  robots leaving and joining
 
@@ -51,6 +54,10 @@ SERIES_ROBOTS_MAX = 50  # a line per robot in Fig. 5-6 for at most this many rob
 # the rerun 2D view draws y down (an image's convention); the world and the figures have it up: every spatial
 # entity lives under a frame that flips y, so a robot turning counter-clockwise is drawn turning so
 Y_UP = rr.Transform3D(mat3x3=[[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0]])
+TRAIL_RADIUS_M = 0.003  # the paths of Fig. 4, drawn so that they read at the arena's scale
+AXES_MARGIN_M = 0.1  # the arena's frame this far around the swarm's extent
+STIMULUS_COLOR = [244, 197, 66]  # the stimulus window's band (the figures' shading)
+STIMULUS_BANDS = {"heading": 190.0, "flock/polarization": 1.03}  # the panels that draw it, at their top (deg; 1)
 TERM_COLORS = np.array([[31, 119, 180], [44, 160, 44], [214, 39, 40], [220, 20, 60], [0, 0, 0]], dtype=np.uint8)
 
 PALETTE = np.array(
@@ -80,9 +87,17 @@ _WHOLE_RUN = rrb.archetypes.TimeAxis(
 )
 
 
-def series_view(name: str, origin: str) -> rrb.TimeSeriesView:
-    """A time-series panel over the whole run."""
-    return rrb.TimeSeriesView(name=name, origin=origin, axis_x=_WHOLE_RUN)
+def series_view(
+    name: str, origin: str, *, legend: bool = False, y: tuple[float, float] | None = None
+) -> rrb.TimeSeriesView:
+    """A time-series panel over the whole run (a legend only where its lines are few: it would cover a robot's)."""
+    return rrb.TimeSeriesView(
+        name=name,
+        origin=origin,
+        axis_x=_WHOLE_RUN,
+        axis_y=rrb.ScalarAxis(range=y) if y else None,
+        plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.RightBottom, visible=legend),
+    )
 
 
 def trajectories_view(name: str, origin: str = "world") -> rrb.Spatial2DView:
@@ -115,10 +130,15 @@ def layout(*, robot_view: bool = False, prefix: str = "", name: str = "") -> rrb
     p = f"{prefix}/" if prefix else ""
     title = f"{name}: " if name else ""
     series = rrb.Vertical(
-        series_view(f"{title}Headings (Fig. 5)", f"{p}series/heading"),
-        series_view(f"{title}Angular velocity (Fig. 6)", f"{p}series/omega"),
-        series_view(f"{title}Flock", f"{p}series/flock"),
-        series_view(f"{title}Comms", f"{p}series/comms"),
+        series_view(
+            f"{title}Headings, degrees (Fig. 5): colour = final subgroup", f"{p}series/heading", y=(-185.0, 195.0)
+        ),
+        series_view(f"{title}Angular velocity, rad/s (Fig. 6)", f"{p}series/omega"),
+        series_view(f"{title}Polarization", f"{p}series/flock/polarization", legend=True, y=(0.0, 1.05)),
+        rrb.Horizontal(
+            series_view(f"{title}Groups", f"{p}series/flock/groups"),
+            series_view(f"{title}Comms", f"{p}series/comms", legend=True),
+        ),
         rrb.TextLogView(name=f"{title}Events", origin=f"{p}events"),
         row_shares=[3, 3, 2, 2, 1],
     )
@@ -140,14 +160,17 @@ def layout(*, robot_view: bool = False, prefix: str = "", name: str = "") -> rrb
 
 
 def paper_blueprint(prefix: str = "") -> rrb.Blueprint:
-    """Just the paper's three panels: trajectories (Fig. 4), headings (Fig. 5), angular velocities (Fig. 6)."""
+    """The paper's three panels, trajectories (Fig. 4), headings (Fig. 5), angular velocities (Fig. 6), and the
+    polarization."""
     p = f"{prefix}/" if prefix else ""
     return rrb.Blueprint(
         rrb.Horizontal(
             trajectories_view("Fig. 4: trajectories", f"{p}world"),
             rrb.Vertical(
-                series_view("Fig. 5: headings", f"{p}series/heading"),
-                series_view("Fig. 6: angular velocity", f"{p}series/omega"),
+                series_view("Fig. 5: headings, degrees", f"{p}series/heading", y=(-185.0, 195.0)),
+                series_view("Fig. 6: angular velocity, rad/s", f"{p}series/omega"),
+                series_view("Polarization", f"{p}series/flock/polarization", legend=True, y=(0.0, 1.05)),
+                row_shares=[3, 3, 2],
             ),
             column_shares=[1, 1],
         ),
@@ -160,10 +183,22 @@ def save_paper_blueprint(path: str | Path) -> None:
     paper_blueprint().save(APP_ID, str(path))
 
 
+def group_index(labels: np.ndarray) -> np.ndarray:
+    """Each robot's group as 0, 1, ... in the order of the groups' smallest member ids (as the figures number them)."""
+    uniq = {lab: n for n, lab in enumerate(sorted(set(labels.tolist())))}
+    return np.array([uniq[lab] for lab in labels.tolist()], dtype=np.int64)
+
+
 def group_colors(labels: np.ndarray) -> np.ndarray:
     """One palette colour per group, stable by the group's smallest member id."""
-    uniq = {lab: n for n, lab in enumerate(sorted(set(labels.tolist())))}
-    return PALETTE[[uniq[lab] % len(PALETTE) for lab in labels.tolist()]]
+    return PALETTE[group_index(labels) % len(PALETTE)]
+
+
+def nice_step(extent_m: float) -> float:
+    """A tick spacing of 1, 2 or 5 times a power of ten that gives the arena about 4-8 ticks."""
+    raw = max(extent_m, 1e-3) / 5.0
+    power = 10.0 ** np.floor(np.log10(raw))
+    return float(min((m * power for m in (1.0, 2.0, 5.0, 10.0)), key=lambda s: abs(s - raw)))
 
 
 class _Prefixed:
@@ -219,11 +254,19 @@ class Recorder:
         if robot_view:
             rec.log("view/world", Y_UP, static=True)
         rec.log("world/robots", rr.Points2D.from_fields(radii=world.platform.body_radius_m, labels=ids), static=True)
-        rec.log("world/trails", rr.Points2D.from_fields(radii=0.0015, colors=robot_colors), static=True)
+        rec.log("world/trails", rr.Points2D.from_fields(radii=TRAIL_RADIUS_M, colors=robot_colors), static=True)
         rec.log("world/pairing", rr.Arrows2D.from_fields(colors=[[255, 215, 0]], radii=0.002), static=True)
         rec.log("world/stimulus", rr.Arrows2D.from_fields(colors=[[220, 20, 60]]), static=True)
         for kind in ("heading", "omega"):
             rec.log(f"series/{kind}", rr.SeriesLines(colors=robot_colors[self.lines], names=names), static=True)
+        for kind in STIMULUS_BANDS:
+            rec.log(
+                f"series/{kind}/stimulus",
+                rr.SeriesLines(colors=[STIMULUS_COLOR], widths=[6.0], names=["stimulus"]),
+                static=True,
+            )
+        rec.log("series/flock/polarization", rr.SeriesLines(colors=[[34, 34, 34]], names=["the swarm"]), static=True)
+        self._log_axes(world.pose[:, :2], world.pose[:, :2])
         self._reset_buffers()
         self._last_heading = world.pose[self.lines, 2].copy()
         self._views: list[View] = []
@@ -242,6 +285,7 @@ class Recorder:
         self._trail: list[np.ndarray] = []
         self._heading: list[np.ndarray] = []
         self._omega: list[np.ndarray] = []
+        self._stim_on: list[bool] = []
         self._scalars: dict[str, list[float]] = {}
 
     def log(self, world: World) -> None:
@@ -267,10 +311,13 @@ class Recorder:
         if (self._frames - 1) % TRAIL_EVERY == 0:
             self._trail_t.append(world.t)
             self._trail.append(xy)
-        # a wrapped heading that jumps across +-pi is logged as NaN: a gap in the line, not a vertical stroke
+        # in degrees, as Fig. 5; a wrapped heading that jumps across +-180 is logged as NaN: a gap in the line,
+        # not a vertical stroke
         th_lines = th[self.lines]
-        self._heading.append(np.where(np.abs(th_lines - self._last_heading) > np.pi, np.nan, th_lines))
+        jump = np.abs(th_lines - self._last_heading) > np.pi
+        self._heading.append(np.where(jump, np.nan, np.degrees(th_lines)))
         self._last_heading = th_lines
+        self._stim_on.append(bool(world.stimulus_active()))
         omega = world.history_omega[world.tick - 1] if world.tick else np.zeros(self.n)
         self._omega.append(omega[self.lines])
         c = world.channel.counters
@@ -320,6 +367,9 @@ class Recorder:
         for kind, rows in (("heading", self._heading), ("omega", self._omega)):
             scalars = rr.Scalars.columns(scalars=np.concatenate(rows))
             send(f"series/{kind}", indexes=[times], columns=scalars.partition([len(self.lines)] * k))
+        for kind, top in STIMULUS_BANDS.items():  # a bar along the panel's top while the stimulus is on
+            band = np.where(self._stim_on, top, np.nan)
+            send(f"series/{kind}/stimulus", indexes=[times], columns=rr.Scalars.columns(scalars=band))
         for key, values in self._scalars.items():
             send(f"series/{key}", indexes=[times], columns=rr.Scalars.columns(scalars=np.asarray(values)))
         self._reset_buffers()
@@ -370,8 +420,45 @@ class Recorder:
                 for series in ("c", "leader"):
                     rec.log(f"view/{series}/{rid}", rr.SeriesLines(colors=[color], names=[f"robot {rid}"]), static=True)
 
+    def _log_axes(self, lo: np.ndarray, hi: np.ndarray) -> None:
+        """The arena's frame around the swarm's extent, with ticks in metres and a scale bar below it (static: logged
+        again at the end, around all the run's paths)."""
+        x0, y0 = lo.min(axis=0) - AXES_MARGIN_M
+        x1, y1 = hi.max(axis=0) + AXES_MARGIN_M
+        step = nice_step(max(x1 - x0, y1 - y0))
+        xs = np.arange(np.ceil(x0 / step), np.floor(x1 / step) + 1) * step
+        ys = np.arange(np.ceil(y0 / step), np.floor(y1 / step) + 1) * step
+        tick = 0.015 * max(x1 - x0, y1 - y0)
+        frame = [[[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]]]
+        frame += [[[x, y0], [x, y0 + tick]] for x in xs] + [[[x0, y], [x0 + tick, y]] for y in ys]
+        grey = [[150, 150, 150]]
+        self.rec.log("world/axes/frame", rr.LineStrips2D(frame, colors=grey, radii=0.0015), static=True)
+        bar_y = y0 - 6 * tick  # below the frame: the bar covers no robot
+        bar = rr.LineStrips2D([[[x1 - step, bar_y], [x1, bar_y]]], colors=[[40, 40, 40]], radii=0.003)
+        self.rec.log("world/axes/scale", bar, static=True)
+        labels = [f"{x + 0.0:g}" for x in xs] + [f"{y + 0.0:g}" for y in ys] + [f"{step:g} m"]  # (+ 0.0: no "-0")
+        at = [[x, y0 - 2 * tick] for x in xs] + [[x0 - 3 * tick, y] for y in ys] + [[x1 - step / 2, bar_y - 2 * tick]]
+        marks = rr.Points2D(at, radii=0.0, labels=labels, show_labels=True, colors=[[90, 90, 90]])
+        self.rec.log("world/axes/labels", marks, static=True)
+
+    def _colour_by_final_groups(self, world: World) -> None:
+        """The lines of Fig. 5-6 and the trails, coloured by each robot's final subgroup (static, so the colours
+        hold at every time), as the figures are."""
+        colors = group_colors(world.labels())
+        names = [
+            f"robot {i} (group {int(g) + 1})"
+            for i, g in zip(self.lines.tolist(), group_index(world.labels())[self.lines].tolist(), strict=True)
+        ]
+        for kind in ("heading", "omega"):
+            self.rec.log(f"series/{kind}", rr.SeriesLines(colors=colors[self.lines], names=names), static=True)
+        self.rec.log("world/trails", rr.Points2D.from_fields(radii=TRAIL_RADIUS_M, colors=colors), static=True)
+        xy = world.history_pose[: world.tick + 1, :, :2].reshape(-1, 2)
+        self._log_axes(xy, xy)
+
     def close(self, world: World | None = None) -> None:
         self.flush()
+        if world is not None:
+            self._colour_by_final_groups(world)
         if world is not None and self._views:
             self._flush_views(world)
         self.rec.flush()

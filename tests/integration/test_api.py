@@ -81,8 +81,10 @@ def test_every_python_example_of_the_docs_runs_as_written_as_a_script(where, cod
 
 def test_an_experiment_file_sets_a_sweep_and_is_kept_beside_it_and_the_flags_lay_over_it(tmp_path):
     exp = tmp_path / "exp.toml"
-    exp.write_text('preset = "robust"\nseeds = 2\n[set]\n"run.duration_s" = 3.0\n[grid]\n"channel.loss" = [0.0, 0.2]\n'
-                   '[conditions.one]\n"run.robots" = 4\n[conditions.two]\n"run.robots" = 6\n')  # fmt: skip
+    exp.write_text(
+        'preset = "robust"\nseeds = 2\n[set]\n"run.duration_s" = 3.0\n[grid]\n"channel.loss" = [0.0, 0.2]\n'
+        '[conditions.one]\n"run.robots" = 4\n[conditions.two]\n"run.robots" = 6\n'
+    )
     s = swarmsplit.sweep(experiment=exp, out=tmp_path / "sw", fix={"run.duration_s": 2.0})
     assert (tmp_path / "sw" / "experiment.toml").read_text() == exp.read_text()
     assert len(s.runs) == 2 * 2 * 2 and set(s.runs["condition"]) == {"one", "two"}

@@ -172,7 +172,7 @@ def test_a_runs_own_credentials_stay_in_a_private_directory_that_goes_with_the_r
     secrets = [load_credentials(f).password for f in where.glob("*.json")]
     assert len(secrets) == 4  # the world's and each robot's
     texts = process_texts([run.pid, *robots])
-    assert wait_until(lambda: (out / "run.rrd").exists() and (out / "run.rrd").stat().st_size > 50_000, timeout=60)
+    assert wait_until(lambda: (out / "run.rrd").exists() and (out / "run.rrd").stat().st_size > 200_000, timeout=60)
     os.kill(run.pid, signal.SIGINT)  # the run ends early; what it leaves is checked all the same
     assert run.wait(timeout=60) == 130
     assert not where.exists()  # the credentials went with the run

@@ -34,10 +34,6 @@ def recorded_run(tmp_path: Path) -> Path:
             "run",
             "--transport",
             "inproc",
-            "--robots",
-            "5",
-            "--duration",
-            "4",
             "--out",
             str(out),
             "--quiet",
@@ -51,7 +47,9 @@ def recorded_run(tmp_path: Path) -> Path:
     return out
 
 
-def test_view_screenshot_shows_the_three_paper_panels_of_a_recorded_run(cli, recorded_run: Path, tmp_path: Path):
+def test_view_screenshot_of_a_default_run_shows_the_papers_panels_coloured_by_subgroup_with_the_stimulus_window(
+    cli, recorded_run: Path, tmp_path: Path
+):
     require(find_chromium() is not None, "Debian's chromium is not installed (apt-get install chromium)")
     require(importlib.util.find_spec("playwright") is not None, "the playwright package is not installed")
     shot = tmp_path / "viewer.png"
@@ -60,7 +58,7 @@ def test_view_screenshot_shows_the_three_paper_panels_of_a_recorded_run(cli, rec
     assert f"screenshot: {shot}" in r.stdout and "Traceback" not in r.stderr
     image = read_png(shot)
     assert image.std() > 10, "the screenshot is blank"
-    assert paper_panels_drawn(image, 5), f"the three panels did not appear; see {shot}"
+    assert paper_panels_drawn(image, 10), f"the panels did not appear; see {shot}"
     leftovers = [p for p in _processes_naming(recorded_run / "run.rrd") if p != os.getpid()]
     assert leftovers == [], "the web viewer it served was left running"
 

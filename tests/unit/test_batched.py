@@ -60,8 +60,11 @@ def test_the_flocking_baseline_answers_the_same_bits(channel):
 def test_the_kernel_reads_every_preset_field_by_its_name():
     cfg = load_preset("robust")
     rec = config_record(cfg)[0]
-    fields = {f"{sec}_{f}" for sec in ("weights", "force", "pairing", "motion", "perception")
-              for f in getattr(cfg, sec).__dataclass_fields__}  # fmt: skip
+    fields = {
+        f"{sec}_{f}"
+        for sec in ("weights", "force", "pairing", "motion", "perception")
+        for f in getattr(cfg, sec).__dataclass_fields__
+    }
     assert set(RECORD.names) == fields
     assert rec["motion_k_w"] == cfg.motion.k_w and bool(rec["pairing_announce_stimulus"]) is True
     assert rec["perception_neighborhood_m"] == cfg.perception.neighborhood_m

@@ -30,8 +30,9 @@ CLI = [sys.executable, "-m", "swarmsplit.tools.cli"]
 def test_a_bad_run_option_is_refused_with_the_same_words_by_the_api_and_the_command_line(keywords, argv, message):
     with pytest.raises(ConfigError, match=message):
         swarmsplit.check_run(transport="inproc", **keywords)
-    r = subprocess.run([*CLI, "run", "--check", "--transport", "inproc", *argv], capture_output=True, text=True,
-                       timeout=60)  # fmt: skip
+    r = subprocess.run(
+        [*CLI, "run", "--check", "--transport", "inproc", *argv], capture_output=True, text=True, timeout=60
+    )
     assert r.returncode == 2 and message.replace("-1", "-1") in r.stderr and "Traceback" not in r.stderr
 
 

@@ -97,3 +97,63 @@ def test_a_missing_run_is_a_clear_error():
 
     with pytest.raises(ConfigError, match="not a run directory"):
         ReplayedWorld(Path("/nonexistent"))
+
+
+def test_the_recording_reads_as_the_figures_degrees_a_stimulus_band_subgroup_colours_and_an_arena_with_axes():
+    import numpy as np
+    import rerun as rr
+
+    from swarmsplit.world.recording import PALETTE, STIMULUS_BANDS, Recorder
+    from swarmsplit.world.sim import World
+
+    sent: dict[str, list] = {}
+    logged: dict[str, object] = {}
+
+    class Stream:  # what the recorder sends, kept
+        def send_columns(self, path, indexes, columns):
+            sent.setdefault(path, []).append(columns)
+
+        def log(self, path, value, static=False):
+            logged[path] = value
+
+        def set_time(self, *a, **kw):
+            pass
+
+        def flush(self):
+            pass
+
+        def disconnect(self):
+            pass
+
+    sc = load_scenario(None, {"run.duration_s": 3.0, "stimulus.t_on": 1.0, "stimulus.t_off": 2.0})
+    world = World(sc)
+    rec = Recorder(None, run_id="t", world=world, stream=Stream())
+    world.pose[:, 2] = np.linspace(-3.0, 3.0, world.n)  # headings across the circle
+    for _ in range(sc.ticks):
+        world.sense_batch()
+        world.step({})
+        rec.log(world)
+    rec.close(world)
+
+    def values(path):
+        return np.concatenate(
+            [
+                np.asarray(c.as_arrow_array().flatten(), dtype=float)
+                for cols in sent[path]
+                for c in cols
+                if "scalars" in str(c.component_descriptor())
+            ]
+        )
+
+    heading = values("series/heading")
+    assert np.nanmax(np.abs(heading)) > 150.0 and np.nanmax(np.abs(heading)) <= 180.0  # degrees, not radians
+    band = values("series/heading/stimulus")
+    assert np.nanmax(band) == STIMULUS_BANDS["heading"] and np.isnan(band).any()  # on during the stimulus only
+    assert {"world/axes/frame", "world/axes/scale", "world/axes/labels"} <= set(logged)
+    lines = logged["series/heading"]
+    assert isinstance(lines, rr.SeriesLines)
+    colours = np.asarray(lines.colors.as_arrow_array().to_pylist())  # by the final subgroup: a group's one colour
+    assert (
+        len(set(colours.tolist())) <= len(set(world.labels().tolist()))
+        and colours[0] == rr.components.Color(PALETTE[0]).rgba
+    )

@@ -164,13 +164,16 @@ def bench_one(n: int, *, ticks: int, warmup: int, preset: str, floor_sizes: tupl
             world: Any = FloorWorld(n, warmup + ticks, dt) if floor_sizes else World(scenario_for(n, warmup + ticks))
 
             def mark(w: Any) -> None:
-                if w.tick == warmup:
+                if w.tick == warmup:  # after the warm-up's ticks (an observer sees each tick once it is done)
                     marks["start"] = (
                         time.perf_counter(),
                         time.process_time(),
                         sum(_cpu_s(p.pid) for p in procs),
                         _missed(w),
                     )
+
+            if warmup == 0:  # no warm-up: measured from the first tick
+                mark(world)
 
             run_world(
                 world,

@@ -1,4 +1,6 @@
-"""Figures in the style of the paper's Fig. 4 (trajectories), Fig. 5 (headings) and Fig. 6 (angular velocities).
+"""Figures in the style of the paper's Fig. 4 (trajectories), Fig. 5 (headings) and Fig. 6 (angular velocities),
+and the flock's polarization over time: every robot coloured by its final subgroup, the legend (beside the axes,
+never over the data) saying which colour is which group, the stimulus window shaded.
 
 Everything is drawn from a run directory's `trajectory.npz` and `summary.json`: true state only.
 """
@@ -46,6 +48,34 @@ def _window(ax: Any, summary: RunSummary) -> None:
         ax.axvspan(t_on, min(t_off, summary.duration_s), color="#f4c542", alpha=0.25, lw=0, label="stimulus")
 
 
+def group_handles(summary: RunSummary) -> list[Any]:
+    """One legend entry per final subgroup, in its colour: its size and its stimulated robot."""
+    from matplotlib.lines import Line2D
+
+    stim = set(summary.stimulated or [])
+    out = []
+    for g, members in enumerate(summary.final_groups):
+        led = sorted(stim.intersection(members))
+        who = f", stimulated {', '.join(map(str, led))}" if led else ""
+        out.append(
+            Line2D(
+                [],
+                [],
+                color=COLORS[g % len(COLORS)],
+                lw=2,
+                label=f"group {g + 1}: {len(members)} robot{'s' if len(members) != 1 else ''}{who}",
+            )
+        )
+    return out
+
+
+def _legend(ax: Any, extra: list[Any] | None = None) -> None:
+    """The legend beside the axes, on the right: the groups' colours, and what else the panel draws."""
+    handles = [*ax.get_legend_handles_labels()[0], *(extra or [])]
+    if handles:
+        ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
+
+
 def _break_wraps(values: np.ndarray, jump: float) -> np.ndarray:
     """Insert NaN where a wrapped series jumps, so lines are not drawn across the wrap."""
     out = values.astype(float).copy()
@@ -76,10 +106,17 @@ def fig4_trajectories(traj: dict[str, np.ndarray], summary: RunSummary, path: Pa
     sizes = "+".join(str(len(g)) for g in summary.final_groups)
     ax.set_title(
         f"Trajectories (Fig. 4): {summary.robots} robots, preset {summary.preset}, seed {summary.seed}\n"
-        f"open circle: start, dot: end, thick: stimulus window; final groups {sizes}, "
-        f"split {'yes' if summary.split else 'no'}",
+        f"final groups {sizes}, split {'yes' if summary.split else 'no'}",
         fontsize=9,
     )
+    from matplotlib.lines import Line2D
+
+    marks = [
+        Line2D([], [], marker="o", ls="", color="#555555", mfc="white", label="start"),
+        Line2D([], [], marker="o", ls="", color="#555555", label="end"),
+        Line2D([], [], color="#555555", lw=2.2, label="during the stimulus"),
+    ]
+    _legend(ax, group_handles(summary) + marks)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
@@ -98,7 +135,7 @@ def fig5_headings(traj: dict[str, np.ndarray], summary: RunSummary, path: Path) 
     ax.set_ylim(-180, 180)
     ax.set_yticks(range(-180, 181, 90))
     ax.set_title("Headings (Fig. 5), coloured by final subgroup", fontsize=9)
-    ax.legend(loc="upper right", fontsize=8)
+    _legend(ax, group_handles(summary))
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
@@ -118,17 +155,47 @@ def fig6_omega(traj: dict[str, np.ndarray], summary: RunSummary, path: Path) -> 
         f"Angular velocities (Fig. 6); mean abs(w) over the last 10 s: {summary.mean_abs_omega_final:.3f} rad/s",
         fontsize=9,
     )
-    ax.legend(loc="upper right", fontsize=8)
+    _legend(ax, group_handles(summary))
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def fig_polarization(traj: dict[str, np.ndarray], summary: RunSummary, path: Path) -> None:
+    """The swarm's polarization, and each final subgroup's (its members as at the end), over time."""
+    from swarmsplit.world.metrics import POLARIZATION_MIN
+
+    plt = _plt()
+    pose, t = traj["pose"], traj["t"]
+    c, s = np.cos(pose[:, :, 2]), np.sin(pose[:, :, 2])
+    fig, ax = plt.subplots(figsize=(8, 3.2), dpi=120)
+    _window(ax, summary)
+    ax.plot(t, np.hypot(c.mean(axis=1), s.mean(axis=1)), color="#222222", lw=1.4, label="the whole swarm")
+    for g, members in enumerate(summary.final_groups):
+        m = list(members)
+        ax.plot(t, np.hypot(c[:, m].mean(axis=1), s[:, m].mean(axis=1)), color=COLORS[g % len(COLORS)], lw=1.0)
+    ax.axhline(POLARIZATION_MIN, color="#999999", lw=0.8, ls="--", label=f"the criterion's {POLARIZATION_MIN:g}")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("polarization")
+    ax.set_ylim(0, 1.02)
+    ax.set_title("Polarization: the swarm's, and each final subgroup's", fontsize=9)
+    _legend(ax, group_handles(summary))
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
 
 
 def make_figures(run_dir: Path) -> list[Path]:
-    """The three figures of one run, as PNG files in the run directory."""
+    """The paper's three figures of one run and its polarization, as PNG files in the run directory."""
     traj, summary = load_run(run_dir)
-    out = [run_dir / "fig4_trajectories.png", run_dir / "fig5_headings.png", run_dir / "fig6_omega.png"]
+    out = [
+        run_dir / "fig4_trajectories.png",
+        run_dir / "fig5_headings.png",
+        run_dir / "fig6_omega.png",
+        run_dir / "polarization.png",
+    ]
     fig4_trajectories(traj, summary, out[0])
     fig5_headings(traj, summary, out[1])
     fig6_omega(traj, summary, out[2])
+    fig_polarization(traj, summary, out[3])
     return out

@@ -39,13 +39,17 @@ def timeseries(trajectory: dict[str, Any]) -> pd.DataFrame:
     swarm("polarization", np.hypot(c.mean(axis=1), s.mean(axis=1)))
     swarm("groups", np.array([len(np.unique(row)) for row in labels], dtype=float))
     swarm("mean_abs_omega", np.abs(omega).mean(axis=1) if omega.size else np.zeros(0))
-    members = pd.DataFrame({"tick": np.repeat(np.arange(ticks), n), "group": labels.ravel(), "c": c.ravel(),
-                            "s": s.ravel()})  # fmt: skip
+    members = pd.DataFrame(
+        {"tick": np.repeat(np.arange(ticks), n), "group": labels.ravel(), "c": c.ravel(), "s": s.ravel()}
+    )
     g = members.groupby(["tick", "group"], sort=True).agg(size=("c", "size"), c=("c", "mean"), s=("s", "mean"))
     g = g.reset_index()
     g["t"] = t[g["tick"].to_numpy()]
-    per_group = {"size": g["size"].astype(float), "polarization": np.hypot(g["c"], g["s"]),
-                 "heading_deg": np.degrees(np.arctan2(g["s"], g["c"]))}  # fmt: skip
+    per_group = {
+        "size": g["size"].astype(float),
+        "polarization": np.hypot(g["c"], g["s"]),
+        "heading_deg": np.degrees(np.arctan2(g["s"], g["c"])),
+    }
     for quantity, values in per_group.items():
         parts.append(g[["t", "tick", "group"]].assign(quantity=quantity, value=np.asarray(values, dtype=float)))
     out = pd.concat(parts, ignore_index=True)[list(COLUMNS)]

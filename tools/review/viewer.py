@@ -240,19 +240,24 @@ def has_colour(region: np.ndarray, rgb: np.ndarray, tol: int = 30, min_pixels: i
 
 
 def paper_panels_drawn(image: np.ndarray, robots: int) -> bool:
-    """Fig. 4 on the left (robot discs), Fig. 5 top right and Fig. 6 bottom right (one line colour per robot)."""
-    from swarmsplit.world.recording import PALETTE
+    """The paper's panels as the default layout draws them (world/recording.py: paper_blueprint): Fig. 4 on the
+    left (the first subgroup's colour), and down the right Fig. 5's headings (the first subgroup's lines and the
+    stimulus window's band), Fig. 6's angular velocities (the first subgroup's lines) and the polarization (the
+    swarm's dark line and the band)."""
+    from swarmsplit.world.recording import PALETTE, STIMULUS_COLOR
 
     h, w = image.shape[:2]
     body = image[int(0.05 * h) : int(0.95 * h)]
     bh = body.shape[0]
-    left, top_right, bottom_right = body[:, : w // 2], body[: bh // 2, w // 2 :], body[bh // 2 :, w // 2 :]
-    colours = PALETTE[: min(robots, len(PALETTE))]
-    need = max(1, len(colours) - 1)
+    left, right = body[:, : w // 2], body[:, w // 2 :]
+    headings, omega, polarization = right[: 3 * bh // 8], right[3 * bh // 8 : 6 * bh // 8], right[6 * bh // 8 :]
     return (
         has_colour(left, PALETTE[0])
-        and sum(has_colour(top_right, c) for c in colours) >= need
-        and sum(has_colour(bottom_right, c) for c in colours) >= need
+        and has_colour(headings, PALETTE[0])
+        and has_colour(headings, STIMULUS_COLOR)
+        and has_colour(omega, PALETTE[0])
+        and has_colour(polarization, [34, 34, 34])
+        and has_colour(polarization, STIMULUS_COLOR)
     )
 
 
@@ -278,13 +283,17 @@ def recording_warnings(rrd: Path, s: Any) -> list[str]:
     if s is None:
         return ["no summary.json beside the recording: whether it holds the whole run is not known"]
     if not s.completed:
-        out.append(f"the run stopped at {s.duration_s:.1f} s of {s.duration_requested_s:g} s ({s.reason}): the "
-                   "recording ends there")  # fmt: skip
+        out.append(
+            f"the run stopped at {s.duration_s:.1f} s of {s.duration_requested_s:g} s ({s.reason}): the "
+            "recording ends there"
+        )
     written = (s.outputs or {}).get("recording_bytes")
     size = rrd.stat().st_size if rrd.exists() else 0
     if written and size < written:
-        out.append(f"{rrd} is {size / 1e6:.1f} MB of the {written / 1e6:.1f} MB the run wrote: the file is cut "
-                   "short, and the viewer shows only its first part")  # fmt: skip
+        out.append(
+            f"{rrd} is {size / 1e6:.1f} MB of the {written / 1e6:.1f} MB the run wrote: the file is cut "
+            "short, and the viewer shows only its first part"
+        )
     return out
 
 
