@@ -78,7 +78,7 @@ def commands(tmp: Path, n: int) -> dict[str, tuple[list[str], list[str]]]:
                 "--experiment",
                 "--from",
             ],
-        ),  # fmt: skip
+        ),
         "sweep": (
             study,
             [
@@ -92,23 +92,23 @@ def commands(tmp: Path, n: int) -> dict[str, tuple[list[str], list[str]]]:
                 "--controller",
                 "--experiment",
             ],
-        ),  # fmt: skip
+        ),
         "ablate": ([*study, "--against", "calibrated"], ["--preset", "--against", "--seeds", "--fix"]),
         "optimize": (
             [*study, "--trials", "1", "--holdout", "1", "--param", "controller.motion.k_w=float:1:2"],
             ["--param", "--condition", "--trials", "--holdout", "--stages", "--sampler"],
-        ),  # fmt: skip
+        ),
         "reproduce": (
             ["--transport", "inproc", "--quiet", "--seeds", "1", "--duration", SHORT, "--out", out],
             ["--seeds", "--seed", "--robots", "--loss", "--set", "--preset"],
-        ),  # fmt: skip
+        ),
         "table": ([str(tmp)], []),
         "view": ([out], ["--port", "--blueprint", "--screenshot"]),
         "certs": ([out, "--host", "127.0.0.1"], ["--host", "--days"]),
         "agent": (
             ["--run", "fuzz", "--connect", "tcp/127.0.0.1:9", "--idle-timeout-s", "0.5"],
             ["--id", "--ids", "--preset", "--set", "--world-timeout-s"],
-        ),  # fmt: skip
+        ),
         "results": (["--plan", str(tmp / "junk.toml"), "--out", out], ["--only", "--preset", "--jobs", "--docs"]),
         "bench": (
             [
@@ -127,14 +127,23 @@ def commands(tmp: Path, n: int) -> dict[str, tuple[list[str], list[str]]]:
                 f"{out}.json",
             ],
             ["--robots", "--ticks", "--world-scaling", "--repeats"],
-        ),  # fmt: skip
+        ),
     }
 
 
 numbers = st.sampled_from(["0", "-1", "1", "2", "0.5", "1e308", "-1e-9", "nan", "inf", "99999", "3.7"])
 words = st.sampled_from(["", " ", "x", "a,b", "=", "x=", "[1,", "5-2", "0,0", "tcp/1.2.3.4:99999", "\x00", "../"])
-fields = st.sampled_from(["channel.loss", "run.robots", "stimulus.t_on", "controller.pairing.c_star", "nosuch.x",
-                          "rab.range_model", "run.duration_s"])  # fmt: skip
+fields = st.sampled_from(
+    [
+        "channel.loss",
+        "run.robots",
+        "stimulus.t_on",
+        "controller.pairing.c_star",
+        "nosuch.x",
+        "rab.range_model",
+        "run.duration_s",
+    ]
+)
 pairs = st.builds(lambda k, v: f"{k}={v}", fields, st.one_of(numbers, words))
 
 
@@ -178,8 +187,26 @@ def test_every_command_run_for_real_with_bad_values_ends_in_success_a_refusal_or
 
 # --------------------------------------------------------------------------- the API
 
-bad_values = st.sampled_from([None, "", "x", -1, 0, 1.5, math.nan, math.inf, [], {}, {"a": 1}, [1, 2], True,
-                              ("channel.loss", 0.1), "channel.loss=", object()])  # fmt: skip
+bad_values = st.sampled_from(
+    [
+        None,
+        "",
+        "x",
+        -1,
+        0,
+        1.5,
+        math.nan,
+        math.inf,
+        [],
+        {},
+        {"a": 1},
+        [1, 2],
+        True,
+        ("channel.loss", 0.1),
+        "channel.loss=",
+        object(),
+    ]
+)
 
 
 def api_calls(tmp: Path, n: int) -> dict[str, tuple[Any, dict[str, Any]]]:
@@ -194,7 +221,7 @@ def api_calls(tmp: Path, n: int) -> dict[str, tuple[Any, dict[str, Any]]]:
         "reproduce": (
             swarmsplit.reproduce,
             {"out": out, "seeds": 1, "duration": float(SHORT), "transport": "inproc", "jobs": 1},
-        ),  # fmt: skip
+        ),
         "view": (swarmsplit.view, {"dirs": [out], "check": True}),
         "figures": (swarmsplit.figures, {"run_dir": out}),
         "load": (swarmsplit.load, {"path": out}),
