@@ -72,6 +72,9 @@ def test_a_study_resumes_after_an_interruption_and_reports_on_held_out_seeds(cli
     cfg = load_preset(str(out / "best.toml"))
     assert cfg.weights.alpha == pytest.approx(report["best_params"]["controller.weights.alpha"])
     assert "held-out seeds" in (out / "report.md").read_text() and "best on held-out seeds" in r.stdout
+    md = (out / "report.md").read_text()
+    assert "![The search's history](history.png)" in md and "optuna-dashboard sqlite:///" in md
+    assert (out / "history.png").stat().st_size > 0 and (out / "importance.png").exists() == bool(report["importance"])
     again = cli.run("optimize", "--out", str(out), "--trials", "4", *STUDY[:-1], "--preset", "calibrated", timeout=60)
     assert again.returncode == 2 and "holds another study" in again.stderr
 

@@ -77,7 +77,9 @@ def add(sub: Any) -> None:
         "      --condition lossy:channel.loss=0.3 --condition late:channel.latency_ms=256 --condition clean:\n"
         "a field: KEY=float:LO:HI[:log], int:LO:HI[:log], choice:A,B,... or bool; controller.x.y for a preset field.\n"
         'space.toml: [params] "controller.weights.alpha" = {kind = "float", low = 1, high = 12}\n'
-        "outputs: report.md, report.json, best.toml (a preset), trials.csv, study.db, cells/ (every run's summary)\n"
+        "outputs: report.md, report.json, best.toml (a preset), history.png, importance.png, trials.csv, study.db "
+        "(browse it: optuna-dashboard sqlite:///OUT/study.db, pip install -e \".[dashboard]\"), cells/ (every run's "
+        "summary)\n"
         'needs Optuna: pip install -e ".[optimize]"',
     )
     add_flags(p, OptimizeOptions, defaults=CLI_DEFAULTS, helps={"out": "study directory (resumable)"})

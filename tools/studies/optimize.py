@@ -576,10 +576,81 @@ def write_report(
         ],
         "",
         f"`--preset {req.out / 'best.toml'}` runs the best values.",
+        "",
+        "![The search's history](history.png)",
+        "",
+        "![What each field is worth](importance.png)",
+        "",
+        f'`optuna-dashboard sqlite:///{req.out / "study.db"}` browses the study (pip install -e ".[dashboard]").',
     ]
+    plot_history(study, req.out / "history.png")
+    importance = plot_importance(study, req.out / "importance.png")
+    report["importance"] = importance
     (req.out / "report.md").write_text("\n".join(lines) + "\n")
     (req.out / "report.json").write_text(json.dumps(report, indent=2) + "\n")
     return report
+
+
+def plot_history(study: Any, path: Path) -> None:
+    """The search's history: each trial's score (a pruned trial at its split rate when it stopped) and the best so
+    far."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import optuna
+
+    states = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
+    trials = study.get_trials(deepcopy=False, states=states)
+    fig, ax = plt.subplots(figsize=(7, 3.5), dpi=120)
+    done = [t for t in trials if t.state == optuna.trial.TrialState.COMPLETE]
+    cut = [t for t in trials if t.state == optuna.trial.TrialState.PRUNED]
+    ax.plot([t.number for t in done], [t.value for t in done], "o", ms=3, color="#1f77b4", label="complete: its score")
+    ax.plot(
+        [t.number for t in cut],
+        [max(t.intermediate_values.values(), default=0.0) for t in cut],
+        "x",
+        ms=3,
+        color="#999999",
+        label="pruned: its split rate when stopped",
+    )
+    best, line = -math.inf, []
+    for t in sorted(done, key=lambda t: t.number):
+        best = max(best, t.value)
+        line.append((t.number, best))
+    if line:
+        ax.step(*zip(*line, strict=True), where="post", color="#d62728", label="the best so far")
+    ax.set_xlabel("trial")
+    ax.set_ylabel("score (95 % Wilson lower bound)")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def plot_importance(study: Any, path: Path) -> dict[str, float]:
+    """What each searched field is worth to the score, by Optuna's PED-ANOVA over the complete trials (how much
+    the field's distribution in the best trials differs from all of them; no random forest, so the same study gives
+    the same bars); the importances, or {} when too few trials are complete."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import optuna
+
+    complete = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
+    if len(complete) < 2 or len({t.value for t in complete}) < 2:
+        return {}
+    evaluator = optuna.importance.PedAnovaImportanceEvaluator()
+    imp = optuna.importance.get_param_importances(study, evaluator=evaluator)
+    names = [k.removeprefix(CONTROLLER_PREFIX) for k in imp][::-1]
+    fig, ax = plt.subplots(figsize=(7, 0.3 * len(imp) + 1.2), dpi=120)
+    ax.barh(names, list(imp.values())[::-1], color="#1f77b4")
+    ax.set_xlabel("importance to the score (PED-ANOVA)")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return {k: float(v) for k, v in imp.items()}
 
 
 TRIAL_COLUMNS = ("trial", "state", "splits", "runs", "score", "mean_abs_omega_final")  # beside the values and splits:*
