@@ -78,7 +78,7 @@ def add(sub: Any) -> None:
         "a field: KEY=float:LO:HI[:log], int:LO:HI[:log], choice:A,B,... or bool; controller.x.y for a preset field.\n"
         'space.toml: [params] "controller.weights.alpha" = {kind = "float", low = 1, high = 12}\n'
         "outputs: report.md, report.json, best.toml (a preset), history.png, importance.png, trials.csv, study.db "
-        "(browse it: optuna-dashboard sqlite:///OUT/study.db, pip install -e \".[dashboard]\"), cells/ (every run's "
+        '(browse it: optuna-dashboard sqlite:///OUT/study.db, pip install -e ".[dashboard]"), cells/ (every run\'s '
         "summary)\n"
         'needs Optuna: pip install -e ".[optimize]"',
     )
