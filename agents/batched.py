@@ -31,7 +31,7 @@ from numba import njit
 from swarmsplit.agents.config import ControllerConfig
 from swarmsplit.agents.pairing import ANNOUNCED_C, ANNOUNCEMENT, MAX_RECRUIT
 from swarmsplit.agents.perception import HEADING_HISTORY_TICKS
-from swarmsplit.bus_schema.messages import Payload, Tx
+from swarmsplit.bus_schema.rx_batch import PayloadTable, TxBatch
 from swarmsplit.runtime.detmath_numba import atan2 as _atan2
 from swarmsplit.runtime.detmath_numba import cos as _cos
 from swarmsplit.runtime.detmath_numba import exp as _exp
@@ -538,29 +538,21 @@ MAX_STATE_BYTES = 1 << 30  # the per-pair state grows with N^2: above this the r
 
 
 @njit(cache=True)
-def _bearings_of(n, counts, ids, values):
-    """Each sender's list of (id, bearing) as a matrix: out[s, r] = the first bearing s lists for r (NaN: none),
-    as Payload.bearing_of reads it."""
-    out = np.full((counts.shape[0], n), np.nan)
-    at = 0
-    for s in range(counts.shape[0]):
-        for q in range(at, at + counts[s]):
-            r = ids[q]
-            if 0 <= r < n and math.isnan(out[s, r]):
-                out[s, r] = values[q]
-        at += counts[s]
-    return out
-
-
-@njit(cache=True)
-def _gather(offsets, senders, which, c, ax, ay, partner, bji, pf, out_partner):
-    """Each packet's payload fields, from its sender's broadcast of its tick (`which`: that tick's index);
-    whether any robot received its own packet."""
+def _gather(offsets, senders, which, c, ax, ay, partner, b_off, b_id, b_val, pf, out_partner):
+    """Each packet's payload fields, from its sender's broadcast of its tick (`which`: that tick's row of the
+    columns), the bearing at which the sender heard the receiver the first it lists for it (Payload.bearing_of;
+    NaN: none); whether any robot received its own packet."""
     own = False
     for r in range(offsets.shape[0] - 1):
         for p in range(offsets[r], offsets[r + 1]):
             k, s = which[p], senders[p]
-            pf[p, P_C], pf[p, P_AX], pf[p, P_AY], pf[p, P_BJI] = c[k, s], ax[k, s], ay[k, s], bji[k, s, r]
+            pf[p, P_C], pf[p, P_AX], pf[p, P_AY] = c[k, s], ax[k, s], ay[k, s]
+            bji = math.nan
+            for q in range(b_off[k, s], b_off[k, s + 1]):
+                if b_id[q] == r:
+                    bji = b_val[q]
+                    break
+            pf[p, P_BJI] = bji
             out_partner[p] = partner[k, s]
             own |= s == r
     return own
@@ -590,7 +582,6 @@ class BatchedControllers:
         self.hd_tick = np.full((n, HEADING_HISTORY_TICKS), -1, dtype=np.int64)
         self.hd_val = np.zeros((n, HEADING_HISTORY_TICKS))
         self.out, self.out_partner = np.zeros((n, O_FIELDS)), np.zeros(n, dtype=np.int64)
-        self._payload_cache: dict[int, tuple[np.ndarray, ...]] = {}
 
     @staticmethod
     def state_bytes(n: int, config: ControllerConfig) -> int:
@@ -617,29 +608,8 @@ class BatchedControllers:
         self._plat = np.array([platform.wheel_base_m, platform.wheel_radius_m, platform.body_radius_m])
         self._platform = platform
 
-    def _payload_fields(self, tick: int, payloads: list[Payload]) -> tuple[np.ndarray, ...]:
-        """Every sender's broadcast of `tick` as arrays: c, a, partner, and the bearing at which it heard each
-        robot (`_bearings_of`)."""
-        got = self._payload_cache.get(tick)
-        if got is None:
-            c = np.array([pl.c for pl in payloads])
-            a = np.array([pl.a for pl in payloads]).reshape(-1, 2)
-            partner = np.array([pl.partner for pl in payloads], dtype=np.int64)
-            counts = np.array([len(pl.bearings) for pl in payloads], dtype=np.int64)
-            flat = [e for pl in payloads for e in pl.bearings]
-            ids = np.array([e[0] for e in flat], dtype=np.int64)
-            values = np.array([e[1] for e in flat], dtype=np.float64)
-            got = self._payload_cache[tick] = (
-                c,
-                a[:, 0].copy(),
-                a[:, 1].copy(),
-                partner,
-                _bearings_of(self.n, counts, ids, values),
-            )
-        return got
-
-    def step(self, tick: int, rx: Any) -> dict[int, Tx]:
-        """Every robot's Tx of this tick, from the tick's RxBatch."""
+    def step(self, tick: int, rx: Any) -> TxBatch:
+        """Every robot's Tx of this tick, as columns, from the tick's RxBatch."""
         if rx.platform != self._platform:
             self._bind(rx.platform)
         pk = rx.packets
@@ -647,30 +617,16 @@ class BatchedControllers:
         senders, pk_ticks = np.ascontiguousarray(pk["sender"]), np.ascontiguousarray(pk["tick"])
         offsets = np.asarray(rx.offsets, dtype=np.int64)
         ticks = sorted(rx.payloads)
-        fields = [self._payload_fields(k, rx.payloads[k]) for k in ticks]
-        for k in [k for k in self._payload_cache if k not in rx.payloads]:  # only ticks still in flight are kept
-            del self._payload_cache[k]
         which = (
             np.searchsorted(np.asarray(ticks, dtype=np.int64), pk_ticks)
             if len(ticks) > 1
             else np.zeros(n_pk, dtype=np.int64)
         )
-        if len(fields) == 1:
-            stacked = [f[None] for f in fields[0]]
-        elif fields:
-            stacked = [np.stack([f[q] for f in fields]) for q in range(5)]
-        else:
-            stacked = [
-                np.zeros((1, n)),
-                np.zeros((1, n)),
-                np.zeros((1, n)),
-                np.zeros((1, n), np.int64),
-                np.zeros((1, n, n)),
-            ]
+        c, ax, ay, partner, b_off, b_id, b_val = _in_flight([rx.payloads[k] for k in ticks], n)
         pf = np.empty((n_pk, P_FIELDS))
         pf[:, P_RANGE], pf[:, P_BEARING] = pk["range"], pk["bearing"]
         partners = np.empty(n_pk, dtype=np.int64)
-        own = _gather(offsets, senders, which, *stacked, pf, partners)
+        own = _gather(offsets, senders, which, c, ax, ay, partner, b_off, b_id, b_val, pf, partners)
         odo = np.asarray(rx.odometry, dtype=np.float64).reshape(n, 2)
         stim, has_stim = np.zeros((n, 2)), np.zeros(n, dtype=np.bool_)
         for rid, v in rx.stimulus.items():
@@ -706,13 +662,45 @@ class BatchedControllers:
             self.out,
             self.out_partner,
         )
-        wl, wr, c, w, ax, ay = (self.out[:, q].tolist() for q in range(O_FIELDS))
-        partner = self.out_partner.tolist()
-        s_list, b_list, o = senders.tolist(), pf[:, P_BEARING].tolist(), rx.offsets
-        replies = {}
-        for i in range(n):
-            heard = zip(s_list[o[i] : o[i + 1]], b_list[o[i] : o[i + 1]], strict=True)
-            bearings = tuple(e for e in heard if e[0] != i) if own else tuple(heard)
-            payload = Payload(c=c[i], w=w[i], a=(ax[i], ay[i]), bearings=bearings, partner=partner[i])
-            replies[i] = Tx(robot_id=i, tick=tick, wheel_left_rpm=wl[i], wheel_right_rpm=wr[i], payload=payload)
-        return replies
+        # each robot broadcasts the bearings it heard this tick (controller.py: heard_bearings), its own left out
+        heard_id, heard_b, heard_off = senders, pf[:, P_BEARING], offsets
+        if own:
+            receiver = np.repeat(np.arange(n), np.diff(offsets))
+            keep = senders != receiver
+            heard_id, heard_b = senders[keep], heard_b[keep]
+            heard_off = np.zeros(n + 1, dtype=np.int64)
+            np.cumsum(np.bincount(receiver[keep], minlength=n), out=heard_off[1:])
+        out = self.out
+        payloads = PayloadTable.from_columns(
+            out[:, O_C].copy(),
+            out[:, O_W].copy(),
+            out[:, O_AX].copy(),
+            out[:, O_AY].copy(),
+            self.out_partner.copy(),
+            heard_off.copy(),
+            heard_id.copy(),
+            heard_b.copy(),
+        )
+        return TxBatch(tick, out[:, O_WL].copy(), out[:, O_WR].copy(), payloads)
+
+
+def _in_flight(tables: list[PayloadTable], n: int) -> tuple[np.ndarray, ...]:
+    """The broadcasts of the ticks whose packets are in a tick's Rx, as the kernel reads them: c, ax, ay and partner
+    a row per tick, the bearings of all in one column with each tick's offsets into it (a row per tick)."""
+    if not tables:
+        z = np.zeros((1, n))
+        return z, z, z, np.zeros((1, n), np.int64), np.zeros((1, n + 1), np.int64), np.zeros(0, np.int64), np.zeros(0)
+    cols = [t.columns() for t in tables]
+    if len(cols) == 1:
+        c, _w, ax, ay, partner, b_off, b_id, b_val = cols[0]
+        return c[None], ax[None], ay[None], partner[None], b_off[None], b_id, b_val
+    base = np.cumsum([0] + [len(col[6]) for col in cols[:-1]])
+    return (
+        np.stack([col[0] for col in cols]),
+        np.stack([col[2] for col in cols]),
+        np.stack([col[3] for col in cols]),
+        np.stack([col[4] for col in cols]),
+        np.stack([col[5] + b for col, b in zip(cols, base, strict=True)]),
+        np.concatenate([col[6] for col in cols]),
+        np.concatenate([col[7] for col in cols]),
+    )

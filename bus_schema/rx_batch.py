@@ -9,7 +9,9 @@ numpy and numba, which robot processes never load.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -20,6 +22,7 @@ from swarmsplit.bus_schema.messages import (
     Packet,
     Payload,
     Rx,
+    Tx,
     encode_all,
     encode_payload,
 )
@@ -30,6 +33,96 @@ from swarmsplit.bus_schema.platform import Platform
 PACKET_DTYPE = np.dtype(
     [("sender", np.int64), ("range", np.float64), ("bearing", np.float64), ("tick", np.int64), ("measured", np.int64)]
 )
+
+
+@dataclass(eq=False, slots=True)
+class PayloadTable:
+    """Every robot's broadcast of one tick, as the objects (`Payload`) or as columns, each made from the other when
+    first asked for: the robots' own controllers read the objects, the batched controllers the columns, and
+    neither pays for the other's form. Robot s's bearings are rows b_off[s]:b_off[s + 1] of b_id and b_val."""
+
+    _objects: list[Payload] | None = None
+    _columns: tuple[np.ndarray, ...] | None = None  # c, w, ax, ay, partner, b_off, b_id, b_val
+
+    @classmethod
+    def of(cls, payloads: Sequence[Payload]) -> PayloadTable:
+        return cls(_objects=list(payloads))
+
+    @classmethod
+    def from_columns(cls, c: np.ndarray, w: np.ndarray, ax: np.ndarray, ay: np.ndarray, partner: np.ndarray,
+                     b_off: np.ndarray, b_id: np.ndarray, b_val: np.ndarray) -> PayloadTable:  # fmt: skip
+        return cls(_columns=(c, w, ax, ay, partner, b_off, b_id, b_val))
+
+    def __len__(self) -> int:
+        return len(self._objects) if self._objects is not None else len(self.columns()[0])
+
+    def __getitem__(self, sender: int) -> Payload:
+        return self.objects()[sender]
+
+    def objects(self) -> list[Payload]:
+        """Every robot's Payload (built once from the columns: the same floats, the bearings in their order)."""
+        if self._objects is None:
+            c, w, ax, ay, partner, b_off, b_id, b_val = self.columns()
+            off, ids, vals = b_off.tolist(), b_id.tolist(), b_val.tolist()
+            self._objects = [
+                Payload(c=ci, w=wi, a=(xi, yi), bearings=tuple(zip(ids[off[s] : off[s + 1]], vals[off[s] : off[s + 1]],
+                                                                  strict=True)), partner=pi)
+                for s, (ci, wi, xi, yi, pi) in enumerate(zip(c.tolist(), w.tolist(), ax.tolist(), ay.tolist(),
+                                                             partner.tolist(), strict=True))
+            ]  # fmt: skip
+        return self._objects
+
+    def columns(self) -> tuple[np.ndarray, ...]:
+        """c, w, ax, ay, partner (n each), b_off (n + 1), b_id, b_val: the columns (built once from the objects)."""
+        if self._columns is None:
+            objs = self._objects or []
+            counts = np.fromiter((len(p.bearings) for p in objs), dtype=np.int64, count=len(objs))
+            b_off = np.zeros(len(objs) + 1, dtype=np.int64)
+            np.cumsum(counts, out=b_off[1:])
+            flat = [e for p in objs for e in p.bearings]
+            self._columns = (
+                np.array([p.c for p in objs], dtype=np.float64),
+                np.array([p.w for p in objs], dtype=np.float64),
+                np.array([p.a[0] for p in objs], dtype=np.float64),
+                np.array([p.a[1] for p in objs], dtype=np.float64),
+                np.array([p.partner for p in objs], dtype=np.int64),
+                b_off,
+                np.array([e[0] for e in flat], dtype=np.int64),
+                np.array([e[1] for e in flat], dtype=np.float64),
+            )
+        return self._columns
+
+    def partners(self) -> list[int]:
+        if self._objects is not None:
+            return [p.partner for p in self._objects]
+        return self.columns()[4].tolist()
+
+
+@dataclass(eq=False, slots=True)
+class TxBatch:
+    """Every robot's Tx of one tick as columns (the batched controllers' answer): wheel commands and what each
+    broadcasts. `messages()` gives the Tx one by one, as the robots' own controllers answer."""
+
+    tick: int
+    wheel_left_rpm: np.ndarray
+    wheel_right_rpm: np.ndarray
+    payloads: PayloadTable
+    _messages: dict[int, Tx] | None = field(default=None)
+
+    def messages(self) -> dict[int, Tx]:
+        if self._messages is None:
+            wl, wr = self.wheel_left_rpm.tolist(), self.wheel_right_rpm.tolist()
+            self._messages = {
+                i: Tx(robot_id=i, tick=self.tick, wheel_left_rpm=wl[i], wheel_right_rpm=wr[i], payload=p)
+                for i, p in enumerate(self.payloads.objects())
+            }
+        return self._messages
+
+    def items(self) -> Any:
+        return self.messages().items()
+
+    def __len__(self) -> int:
+        return len(self.wheel_left_rpm)
 
 
 @dataclass(frozen=True, slots=True)
@@ -45,7 +138,7 @@ class RxBatch:
     stimulus: dict[int, tuple[float, float]]
     offsets: list[int]
     packets: np.ndarray
-    payloads: dict[int, list[Payload]]  # measuring tick -> every sender's payload
+    payloads: dict[int, PayloadTable]  # measuring tick -> every sender's payload
     view: frozenset[int] = frozenset()  # the robots asked for this tick's View
 
     @property
@@ -60,10 +153,11 @@ class RxBatch:
             pk["sender"].tolist(), pk["range"].tolist(), pk["bearing"].tolist(), pk["tick"].tolist(), ages, strict=True
         )
         if len(self.payloads) == 1:
-            ((k0, log),) = self.payloads.items()
+            ((k0, table),) = self.payloads.items()
+            log = table.objects()
             packets = [Packet(s, r, b, k0, log[s], g) for s, r, b, _, g in cols]
         else:
-            logs = self.payloads
+            logs = {k: table.objects() for k, table in self.payloads.items()}
             packets = [Packet(s, r, b, k, logs[k][s], g) for s, r, b, k, g in cols]
         o, odo, stim, tick, t, dt, view, pf = (
             self.offsets,

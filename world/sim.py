@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from swarmsplit.bus_schema.messages import Payload, Tx
-from swarmsplit.bus_schema.rx_batch import PACKET_DTYPE, RxBatch
+from swarmsplit.bus_schema.rx_batch import PACKET_DTYPE, PayloadTable, RxBatch, TxBatch
 from swarmsplit.runtime.typed_toml import ConfigError
 from swarmsplit.world.channel import Channel
 from swarmsplit.world.draws import Draws
@@ -104,8 +104,8 @@ class World:
         self.counters = Counters(missed_by_robot={i: 0 for i in range(self.n)})
         self._cmd = np.zeros((self.n, 2))  # last wheel command (rpm), per robot
         self._streak = np.zeros(self.n, dtype=np.int64)  # consecutive missed ticks
-        self._payloads: list[Payload] = [Payload() for _ in range(self.n)]
-        self._payload_log: dict[int, list[Payload]] = {}  # tick -> every robot's broadcast at that tick
+        self._payloads = PayloadTable.of([Payload()] * self.n)  # every robot's last broadcast
+        self._payload_log: dict[int, PayloadTable] = {}  # tick -> every robot's broadcast at that tick
         self._odometry = np.zeros((self.n, 2))
         self._touching: set[tuple[int, int]] = set()
         self._pairs_cache: tuple[float, np.ndarray, tuple[np.ndarray, np.ndarray]] | None = None
@@ -141,7 +141,7 @@ class World:
         return s.t_on <= self.t + 1e-9 < s.t_off
 
     def partners(self) -> list[int]:
-        return [p.partner for p in self._payloads]
+        return self._payloads.partners()
 
     def labels(self) -> np.ndarray:
         return self.history_labels[self.tick]
@@ -270,16 +270,26 @@ class World:
         """The stimulus vectors in the world frame as applied (turned into the flock's frame once placed)."""
         return self._stim_vectors
 
-    def step(self, replies: dict[int, Tx]) -> None:
-        """Apply this tick's replies (missing ones: keep the last command, then stop) and integrate."""
+    def step(self, replies: dict[int, Tx] | TxBatch) -> None:
+        """Apply this tick's replies (missing ones: keep the last command, then stop) and integrate: the robots'
+        Tx one by one, or every robot's at once as columns (a TxBatch, the batched controllers')."""
         watchdog = self.scenario.lockstep.watchdog_ticks
-        self._payloads = list(self._payloads)  # the logged list stays as it was sent
-        missing = np.ones(self.n, dtype=bool)
-        for rid, tx in replies.items():
-            if 0 <= rid < self.n and tx.tick == self.tick and tx.robot_id == rid:
-                self._cmd[rid] = (tx.wheel_left_rpm, tx.wheel_right_rpm)
-                self._payloads[rid] = self.budget.pack(rid, tx.payload)  # what the board can carry of it
-                missing[rid] = False
+        if isinstance(replies, TxBatch) and not self.budget.bytes and len(replies) == self.n:
+            # every robot answered this tick: its command and broadcast as they are, column by column
+            self._cmd[:, 0], self._cmd[:, 1] = replies.wheel_left_rpm, replies.wheel_right_rpm
+            self._payloads = replies.payloads
+            missing = np.zeros(self.n, dtype=bool)
+        else:
+            if isinstance(replies, TxBatch):  # what the board can carry of it is packed message by message
+                replies = replies.messages()
+            payloads = list(self._payloads.objects())  # the logged table stays as it was sent
+            missing = np.ones(self.n, dtype=bool)
+            for rid, tx in replies.items():
+                if 0 <= rid < self.n and tx.tick == self.tick and tx.robot_id == rid:
+                    self._cmd[rid] = (tx.wheel_left_rpm, tx.wheel_right_rpm)
+                    payloads[rid] = self.budget.pack(rid, tx.payload)  # what the board can carry of it
+                    missing[rid] = False
+            self._payloads = PayloadTable.of(payloads)
         self._streak[~missing] = 0
         silent = np.flatnonzero(missing)
         if len(silent):
@@ -288,9 +298,13 @@ class World:
                 self.counters.missed_by_robot[rid] += 1
             self._streak[silent] += 1
             self.counters.watchdog_stops += int(np.count_nonzero(self._streak[silent] == watchdog + 1))
-            for rid in silent[self._streak[silent] > watchdog].tolist():
-                self._cmd[rid] = 0.0  # motor watchdog
-                self._payloads[rid] = Payload()
+            stopped = silent[self._streak[silent] > watchdog].tolist()
+            if stopped:
+                payloads = list(self._payloads.objects())
+                for rid in stopped:
+                    self._cmd[rid] = 0.0  # motor watchdog
+                    payloads[rid] = Payload()
+                self._payloads = PayloadTable.of(payloads)
         v, w = wheel_speeds_to_unicycle(self._cmd[:, 0], self._cmd[:, 1], self.platform)
         moved = integrate_unicycle(self.pose, v, w, self.dt)
         moved[:, :2] = resolve_contacts(moved[:, :2], self.platform.body_radius_m)

@@ -37,10 +37,11 @@ def _same_run(controller: str, preset: str, overrides: dict, scenario: str | Non
     for k in range(sc.ticks):
         rx_own, rx_together = own.sense_batch(), together.sense_batch()
         ref = {i: agents[i].handle_rx(m) for i, m in rx_own.messages().items()}
-        got = batched.step(k, rx_together)
+        batch = batched.step(k, rx_together)
+        got = batch.messages()
         assert got == ref, f"tick {k}: robots {[i for i in ref if ref[i] != got[i]]} answer otherwise"
         own.step(ref)
-        together.step(got)
+        together.step(batch)  # the world takes the columns as they are (or packs them, with a payload budget)
     assert (own.history_pose == together.history_pose).all()
 
 

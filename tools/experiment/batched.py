@@ -9,7 +9,7 @@ from typing import Any
 
 from swarmsplit.agents.batched import BatchedControllers
 from swarmsplit.agents.config import ControllerConfig
-from swarmsplit.bus_schema.messages import Tx
+from swarmsplit.bus_schema.rx_batch import TxBatch
 from swarmsplit.world.links import LinkStats
 
 
@@ -22,8 +22,8 @@ class BatchedLink:
         self.events: list[dict[str, Any]] = []
         self.views: deque[Any] = deque()
 
-    def exchange(self, tick: int, rx: Any, timeout_s: float) -> dict[int, Tx]:
-        """Every robot's Tx of this tick, from the tick's RxBatch."""
+    def exchange(self, tick: int, rx: Any, timeout_s: float) -> TxBatch:
+        """Every robot's Tx of this tick, as columns, from the tick's RxBatch."""
         return self.swarm.step(tick, rx)
 
     def close(self, reason: str = "") -> None:
