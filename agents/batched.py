@@ -237,9 +237,10 @@ def _median(values, n, buf):
 
 
 # each robot's state, packed so that a call passes a few arrays (numba unpacks every argument on every call):
-# per pair (robot, neighbour): floats fs[i, j, F_*] and ints si[i, j, I_*] (agents/perception.py's table entry)
+# per robot i and slot j of its neighbour table (agents/perception.py's entries, in the order they were first heard;
+# order[i, j] the neighbour's id): floats fs[i, j, F_*] and ints si[i, j, I_*]; the slots grow as the table needs
 F_BEARING, F_C, F_AX, F_AY, F_BJI, F_RANGE, F_PHI, F_TURN, F_FIELDS = range(9)
-I_PRESENT, I_TICK, I_PARTNER, I_ARRIVED, I_MEASURED, I_LOGN, I_HISTN, I_PHITICK, I_FIELDS = range(9)
+I_TICK, I_PARTNER, I_ARRIVED, I_MEASURED, I_LOGN, I_HISTN, I_PHITICK, I_FIELDS = range(8)
 # per robot: floats rf[i, R_*] and ints ri[i, RI_*] (the pairing choice, the announcement, the control filter)
 R_HEADING, R_SINCE, R_RECRUIT, R_APX, R_APY, R_FIELDS = range(6)
 RI_LEADER, RI_CNT, RI_HASPREV, RI_FIELDS = range(4)
@@ -307,6 +308,7 @@ def step_all(
     cap = order.shape[1]
     buf = np.empty(max(1, log_v.shape[2]))
     seen_id = np.empty(cap, np.int64)
+    seen_slot = np.empty(cap, np.int64)  # where each neighbour's state is, in my table
     seen_range = np.empty(cap)
     seen_bearing = np.empty(cap)
     seen_phi = np.empty(cap)
@@ -317,107 +319,120 @@ def step_all(
         # ---------------------------------------------------------- perceive (agents/perception.py: update)
         if track:
             rf[me, R_HEADING] += dtheta
-            slot = tick % HEADING_HISTORY_TICKS
-            hd_tick[me, slot], hd_val[me, slot] = tick, rf[me, R_HEADING]
+            hs = tick % HEADING_HISTORY_TICKS
+            hd_tick[me, hs], hd_val[me, hs] = tick, rf[me, R_HEADING]
         for j in range(ri[me, RI_CNT]):
-            fresh[order[me, j]] = False
+            fresh[j] = False
+        # my table: a slot per neighbour, in the order they were first heard (order[me, slot] its id)
         for p in range(offsets[me], offsets[me + 1]):
             s = senders[p]
             if s == me:
                 continue
-            if not si[me, s, I_PRESENT]:
-                si[me, s, I_PRESENT] = 1
-                order[me, ri[me, RI_CNT]] = s
+            sl = -1
+            for j in range(ri[me, RI_CNT]):
+                if order[me, j] == s:
+                    sl = j
+                    break
+            if sl < 0:
+                sl = ri[me, RI_CNT]
+                order[me, sl] = s
                 ri[me, RI_CNT] += 1
-                si[me, s, I_LOGN], si[me, s, I_HISTN] = 0, 0
-                fs[me, s, F_PHI], si[me, s, I_PHITICK], fs[me, s, F_RANGE], fs[me, s, F_TURN] = math.nan, -1, 0.0, 0.0
-            elif not pk_ticks[p] > si[me, s, I_TICK]:
+                si[me, sl, I_LOGN], si[me, sl, I_HISTN] = 0, 0
+                fs[me, sl, F_PHI], si[me, sl, I_PHITICK], fs[me, sl, F_RANGE], fs[me, sl, F_TURN] = (
+                    math.nan,
+                    -1,
+                    0.0,
+                    0.0,
+                )
+            elif not pk_ticks[p] > si[me, sl, I_TICK]:
                 continue  # a late packet older than the one kept is ignored
-            si[me, s, I_TICK], fs[me, s, F_BEARING] = pk_ticks[p], pf[p, P_BEARING]
-            fs[me, s, F_C], fs[me, s, F_AX], fs[me, s, F_AY] = pf[p, P_C], pf[p, P_AX], pf[p, P_AY]
-            si[me, s, I_PARTNER], fs[me, s, F_BJI] = partners[p], pf[p, P_BJI]
-            si[me, s, I_ARRIVED], si[me, s, I_MEASURED] = tick, tick - ages[p]
-            fresh[s] = True
+            si[me, sl, I_TICK], fs[me, sl, F_BEARING] = pk_ticks[p], pf[p, P_BEARING]
+            fs[me, sl, F_C], fs[me, sl, F_AX], fs[me, sl, F_AY] = pf[p, P_C], pf[p, P_AX], pf[p, P_AY]
+            si[me, sl, I_PARTNER], fs[me, sl, F_BJI] = partners[p], pf[p, P_BJI]
+            si[me, sl, I_ARRIVED], si[me, sl, I_MEASURED] = tick, tick - ages[p]
+            fresh[sl] = True
             if rwin > 1:
-                k = si[me, s, I_LOGN]
-                log_t[me, s, k], log_v[me, s, k] = pk_ticks[p], _log(_max(pf[p, P_RANGE], 1e-6))
+                k = si[me, sl, I_LOGN]
+                log_t[me, sl, k], log_v[me, sl, k] = pk_ticks[p], _log(_max(pf[p, P_RANGE], 1e-6))
                 k += 1
                 oldest = pk_ticks[p] - rwin
                 drop = 0
-                while log_t[me, s, drop] <= oldest:
+                while log_t[me, sl, drop] <= oldest:
                     drop += 1
                 if drop:
                     for q in range(k - drop):
-                        log_t[me, s, q], log_v[me, s, q] = log_t[me, s, q + drop], log_v[me, s, q + drop]
+                        log_t[me, sl, q], log_v[me, sl, q] = log_t[me, sl, q + drop], log_v[me, sl, q + drop]
                     k -= drop
-                si[me, s, I_LOGN] = k
-                fs[me, s, F_RANGE] = _exp(_median(log_v[me, s], k, buf))
+                si[me, sl, I_LOGN] = k
+                fs[me, sl, F_RANGE] = _exp(_median(log_v[me, sl], k, buf))
             else:
-                fs[me, s, F_RANGE] = pf[p, P_RANGE]
+                fs[me, sl, F_RANGE] = pf[p, P_RANGE]
             if track:
-                fs[me, s, F_TURN] = _angular_speed(pf[p, P_AX], pf[p, P_AY], k_w, w_max)
-        # forget neighbours not heard for `memory` ticks, keeping the others' order
+                fs[me, sl, F_TURN] = _angular_speed(pf[p, P_AX], pf[p, P_AY], k_w, w_max)
+        # forget neighbours not heard for `memory` ticks, keeping the others' order (their slots moved up)
         kept = 0
         for j in range(ri[me, RI_CNT]):
-            s = order[me, j]
-            if tick - si[me, s, I_ARRIVED] > memory:
-                si[me, s, I_PRESENT] = 0
-            else:
-                order[me, kept] = s
-                kept += 1
+            if tick - si[me, j, I_ARRIVED] > memory:
+                continue
+            if kept != j:
+                order[me, kept], fresh[kept] = order[me, j], fresh[j]
+                fs[me, kept], si[me, kept] = fs[me, j], si[me, j]
+                log_t[me, kept], log_v[me, kept] = log_t[me, j], log_v[me, j]
+                hist_t[me, kept], hist_p[me, kept] = hist_t[me, j], hist_p[me, j]
+            kept += 1
         ri[me, RI_CNT] = kept
         m = ri[me, RI_CNT]
         for j in range(m):
             s = order[me, j]
-            seen_id[j] = s
-            seen_range[j] = fs[me, s, F_RANGE]
+            seen_id[j], seen_slot[j] = s, j
+            seen_range[j] = fs[me, j, F_RANGE]
             if track:  # perception.py: _tracked
                 h_now = rf[me, R_HEADING]
-                mt = si[me, s, I_MEASURED]
-                slot = mt % HEADING_HISTORY_TICKS
-                turned = h_now - (hd_val[me, slot] if hd_tick[me, slot] == mt else h_now)
-                seen_bearing[j] = _wrap(fs[me, s, F_BEARING] - turned)
-                w_j = fs[me, s, F_TURN]
-                bji = fs[me, s, F_BJI] if fresh[s] else math.nan
+                mt = si[me, j, I_MEASURED]
+                hs = mt % HEADING_HISTORY_TICKS
+                turned = h_now - (hd_val[me, hs] if hd_tick[me, hs] == mt else h_now)
+                seen_bearing[j] = _wrap(fs[me, j, F_BEARING] - turned)
+                w_j = fs[me, j, F_TURN]
+                bji = fs[me, j, F_BJI] if fresh[j] else math.nan
                 if not math.isnan(bji):
                     age = tick - mt
-                    fs[me, s, F_PHI] = _wrap(_wrap(fs[me, s, F_BEARING] - bji + PI) - turned + w_j * age * dt)
-                    si[me, s, I_PHITICK] = tick
-                elif not math.isnan(fs[me, s, F_PHI]) and si[me, s, I_PHITICK] < tick:
-                    pt = si[me, s, I_PHITICK]
-                    slot = pt % HEADING_HISTORY_TICKS
-                    mine = h_now - (hd_val[me, slot] if hd_tick[me, slot] == pt else h_now)
-                    fs[me, s, F_PHI] = _wrap(fs[me, s, F_PHI] - mine + w_j * (tick - pt) * dt)
-                    si[me, s, I_PHITICK] = tick
-                phi = fs[me, s, F_PHI]
+                    fs[me, j, F_PHI] = _wrap(_wrap(fs[me, j, F_BEARING] - bji + PI) - turned + w_j * age * dt)
+                    si[me, j, I_PHITICK] = tick
+                elif not math.isnan(fs[me, j, F_PHI]) and si[me, j, I_PHITICK] < tick:
+                    pt = si[me, j, I_PHITICK]
+                    hs = pt % HEADING_HISTORY_TICKS
+                    mine = h_now - (hd_val[me, hs] if hd_tick[me, hs] == pt else h_now)
+                    fs[me, j, F_PHI] = _wrap(fs[me, j, F_PHI] - mine + w_j * (tick - pt) * dt)
+                    si[me, j, I_PHITICK] = tick
+                phi = fs[me, j, F_PHI]
             else:  # perception.py: _seen
-                seen_bearing[j] = fs[me, s, F_BEARING]
-                bji = fs[me, s, F_BJI]
-                phi = math.nan if math.isnan(bji) else _wrap(fs[me, s, F_BEARING] - bji + PI)  # eq. 3
+                seen_bearing[j] = fs[me, j, F_BEARING]
+                bji = fs[me, j, F_BJI]
+                phi = math.nan if math.isnan(bji) else _wrap(fs[me, j, F_BEARING] - bji + PI)  # eq. 3
             seen_phi[j] = phi
             if not relative:
-                seen_c[j] = fs[me, s, F_C]
+                seen_c[j] = fs[me, j, F_C]
             elif math.isnan(phi):
                 seen_c[j] = 0.0
             else:  # tracked: a sample every tick, kept for the window; else one per packet, the last window + 1
                 seen_c[j] = _keep_and_intensity(
-                    hist_t[me, s],
-                    hist_p[me, s],
-                    si[me, s],
-                    tick if track else si[me, s, I_TICK],
+                    hist_t[me, j],
+                    hist_p[me, j],
+                    si[me, j],
+                    tick if track else si[me, j, I_TICK],
                     phi,
                     wticks,
                     track,
                     dt,
                 )
-            if announce and fs[me, s, F_C] >= ANNOUNCEMENT:  # pairing.py: Announcement.heard
-                seen_c[j] = fs[me, s, F_C]
+            if announce and fs[me, j, F_C] >= ANNOUNCEMENT:  # pairing.py: Announcement.heard
+                seen_c[j] = fs[me, j, F_C]
         # my neighbours: those whose range estimate is within R (perception.py: update), in the table's order
         kept = 0
         for j in range(m):
             if seen_range[j] <= radius:
-                seen_id[kept], seen_range[kept], seen_bearing[kept] = seen_id[j], seen_range[j], seen_bearing[j]
-                seen_phi[kept], seen_c[kept] = seen_phi[j], seen_c[j]
+                seen_id[kept], seen_slot[kept], seen_range[kept] = seen_id[j], seen_slot[j], seen_range[j]
+                seen_bearing[kept], seen_phi[kept], seen_c[kept] = seen_bearing[j], seen_phi[j], seen_c[j]
                 kept += 1
         m = kept
         sensing = has_stim[me]
@@ -430,7 +445,7 @@ def step_all(
                 best, best_score, c_best = NONE, -math.inf, 0.0
                 for j in range(m):
                     s = seen_id[j]
-                    if math.isnan(seen_phi[j]) or (avoid_mutual and si[me, s, I_PARTNER] == me):
+                    if math.isnan(seen_phi[j]) or (avoid_mutual and si[me, seen_slot[j], I_PARTNER] == me):
                         continue
                     c = seen_c[j]
                     if c < c_star:
@@ -458,7 +473,7 @@ def step_all(
                         yields = True
                     else:
                         for j in range(m):
-                            if si[me, seen_id[j], I_PARTNER] == lead:
+                            if si[me, seen_slot[j], I_PARTNER] == lead:
                                 yields = True
                                 break
                 if holding and not yields:
@@ -491,7 +506,7 @@ def step_all(
             for j in range(m):
                 if seen_id[j] == chosen:
                     if not math.isnan(seen_phi[j]):
-                        lx, ly = _rotate(fs[me, chosen, F_AX], fs[me, chosen, F_AY], seen_phi[j])
+                        lx, ly = _rotate(fs[me, seen_slot[j], F_AX], fs[me, seen_slot[j], F_AY], seen_phi[j])
                         if follow:
                             dx, dy = lx, ly
                         else:
@@ -525,7 +540,7 @@ def step_all(
             if recruit_factor > 1.0:
                 named = False
                 for j in range(m):
-                    if si[me, seen_id[j], I_PARTNER] == me:
+                    if si[me, seen_slot[j], I_PARTNER] == me:
                         named = True
                         break
                 rf[me, R_RECRUIT] = 1.0 if named else _min(rf[me, R_RECRUIT] * recruit_factor, MAX_RECRUIT)
@@ -534,7 +549,8 @@ def step_all(
         out_partner[me] = chosen
 
 
-MAX_STATE_BYTES = 1 << 30  # the per-pair state grows with N^2: above this the robots' own controllers run
+MAX_STATE_BYTES = 1 << 30  # above this (at the start) the robots' own controllers run
+INITIAL_SLOTS = 32  # neighbours a robot's table has room for at first; it grows as a tick needs
 
 
 @njit(cache=True)
@@ -563,30 +579,47 @@ class BatchedControllers:
     robot's Tx. `pairing=False` is the flocking baseline (agents/flocking.py)."""
 
     def __init__(self, n: int, config: ControllerConfig, *, pairing: bool = True) -> None:
-        pc, pe = config.pairing, config.perception
+        pe = config.perception
         self.n, self.config, self.pairs = n, config, pairing
         self.cfg = config_record(config)
         self._platform: Any = None
         self._plat = np.zeros(3)
-        r_hist, w_hist = max(1, pe.range_window_ticks) + 1, pc.relative_window_ticks + 2
-        self.fs = np.zeros((n, n, F_FIELDS))
-        self.fs[:, :, F_PHI] = np.nan
-        self.si = np.zeros((n, n, I_FIELDS), dtype=np.int64)
         self.rf = np.zeros((n, R_FIELDS))
         self.rf[:, R_RECRUIT] = 1.0
         self.ri = np.zeros((n, RI_FIELDS), dtype=np.int64)
         self.ri[:, RI_LEADER] = NONE
-        self.order = np.zeros((n, n), dtype=np.int64)
-        self.log_t, self.log_v = np.zeros((n, n, r_hist), dtype=np.int64), np.zeros((n, n, r_hist))
-        self.hist_t, self.hist_p = np.zeros((n, n, w_hist), dtype=np.int64), np.zeros((n, n, w_hist))
-        self.hd_tick = np.full((n, HEADING_HISTORY_TICKS), -1, dtype=np.int64)
-        self.hd_val = np.zeros((n, HEADING_HISTORY_TICKS))
+        self.hd_tick = np.full((n, HEADING_HISTORY_TICKS) if pe.track_headings else (n, 1), -1, dtype=np.int64)
+        self.hd_val = np.zeros(self.hd_tick.shape)
         self.out, self.out_partner = np.zeros((n, O_FIELDS)), np.zeros(n, dtype=np.int64)
+        self.slots = 0
+        self._grow(min(n, INITIAL_SLOTS))
+
+    def _grow(self, slots: int) -> None:
+        """Room for `slots` neighbours in every robot's table: the slot arrays made anew, what they hold kept."""
+        n, pc, pe = self.n, self.config.pairing, self.config.perception
+        r_hist, w_hist = max(1, pe.range_window_ticks) + 1, pc.relative_window_ticks + 2
+        shapes = {
+            "fs": ((n, slots, F_FIELDS), np.float64),
+            "si": ((n, slots, I_FIELDS), np.int64),
+            "order": ((n, slots), np.int64),
+            "log_t": ((n, slots, r_hist), np.int64),
+            "log_v": ((n, slots, r_hist), np.float64),
+            "hist_t": ((n, slots, w_hist), np.int64),
+            "hist_p": ((n, slots, w_hist), np.float64),
+        }
+        for name, (shape, dtype) in shapes.items():
+            grown = np.zeros(shape, dtype=dtype)
+            if self.slots:
+                grown[:, : self.slots] = getattr(self, name)
+            setattr(self, name, grown)
+        self.slots = slots
 
     @staticmethod
-    def state_bytes(n: int, config: ControllerConfig) -> int:
+    def state_bytes(n: int, config: ControllerConfig, slots: int = 0) -> int:
+        """The controllers' state at `slots` neighbours a robot (default: the start's)."""
         hist = max(1, config.perception.range_window_ticks) + config.pairing.relative_window_ticks + 3
-        return 8 * n * n * (F_FIELDS + I_FIELDS + 1 + 2 * hist)
+        heading = HEADING_HISTORY_TICKS if config.perception.track_headings else 1
+        return 8 * n * ((slots or min(n, INITIAL_SLOTS)) * (F_FIELDS + I_FIELDS + 1 + 2 * hist) + 2 * heading)
 
     @classmethod
     def supports(cls, controller: str, config: Any, n: int, view_robots: frozenset[int]) -> str | None:
@@ -600,7 +633,7 @@ class BatchedControllers:
         if view_robots:
             return "the recording asks the robots for their View"
         if cls.state_bytes(n, config) > MAX_STATE_BYTES:
-            return f"{n} robots' pairwise state would take more than {MAX_STATE_BYTES >> 20} MB"
+            return f"{n} robots' state would take more than {MAX_STATE_BYTES >> 20} MB"
         return None
 
     def _bind(self, platform: Any) -> None:
@@ -632,6 +665,11 @@ class BatchedControllers:
         for rid, v in rx.stimulus.items():
             stim[rid], has_stim[rid] = v, True
         ages = tick - np.ascontiguousarray(pk["measured"])
+        need = (
+            int((self.ri[:, RI_CNT] + np.diff(offsets)).max()) if n else 0
+        )  # each table's size after this tick, at most
+        if need > self.slots:
+            self._grow(max(need, 2 * self.slots))
         step_all(
             tick,
             rx.t,

@@ -20,7 +20,7 @@ from swarmsplit.world.real_board import load_range_table
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class RunSection:
-    robots: int = bounded(min=1, max=5000)
+    robots: int = bounded(min=1, max=100_000)
     seed: int = bounded(min=0, max=0xFFFFFFFF)
     duration_s: float = bounded(min=0.0, max=1e6)
     dt: float = bounded(min=MIN_DT, max=MAX_DT, doc="the control period, s: the one owner of it")

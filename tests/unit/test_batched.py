@@ -108,4 +108,5 @@ def test_the_fast_path_is_refused_where_it_does_not_apply():
     assert "neither" in BatchedControllers.supports(
         "tests.integration.plain_controller:StraightAhead", cfg, 10, frozenset()
     )
-    assert "MB" in BatchedControllers.supports(BUILTIN["pairing"], cfg, 20_000, frozenset())
+    assert "MB" in BatchedControllers.supports(BUILTIN["pairing"], cfg, 400_000, frozenset())
+    assert BatchedControllers.state_bytes(10_000, cfg) < 200 << 20  # a table of slots, not n x n
