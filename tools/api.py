@@ -851,6 +851,26 @@ def bench_soak(
     return soak(robots=robots, minutes=minutes, preset=preset, progress=progress)
 
 
+def bench_scale(
+    *,
+    robots: Sequence[int] = (100, 1000, 10000),
+    seconds: float = 120.0,
+    preset: str = DEFAULT_PRESET,
+    progress: bool = False,
+    check: bool = False,
+) -> dict[str, Any]:
+    """`swarmsplit bench --scale`: one in-process run at each N (each in its own interpreter): ticks/s, x real time,
+    the cost of a robot-tick and the peak RSS."""
+    robots = _positive("--scale-robots", robots)
+    if not 0 < seconds <= 1e5:
+        raise ConfigError(f"--scale-seconds: expected a time > 0 (up to 1e5), got {seconds!r}")
+    if check:
+        return {}
+    from swarmsplit.tools.bench.scale import scale_bench
+
+    return scale_bench(robots=robots, seconds=seconds, preset=preset, progress=progress)
+
+
 def bench_recording(
     *,
     robots: Sequence[int] = (100,),

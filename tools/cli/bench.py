@@ -69,6 +69,12 @@ def add(sub: Any) -> None:
         metavar="RRD",
         help="instead: time the web viewer opening these recordings (load, then a click)",
     )
+    g = p.add_argument_group("in-process scale (--scale: instead of the rest)")
+    g.add_argument("--scale", action="store_true", help="one in-process run at each N: its rate, cost and memory")
+    g.add_argument(
+        "--scale-robots", default="100,1000,10000", metavar="N,N", help="robot counts (default: 100,1000,10000)"
+    )
+    g.add_argument("--scale-seconds", type=float, default=120.0, help="simulated seconds per run (default: 120)")
     p.add_argument("--out", type=Path, default=Path("bench.json"), help="JSON results (default: bench.json)")
     add_flags(p, RunOptions, only=("progress",), defaults=CLI_DEFAULTS)
     p.set_defaults(func=cmd_bench)
@@ -76,7 +82,7 @@ def add(sub: Any) -> None:
 
 def cmd_bench(args: argparse.Namespace) -> int:
     from swarmsplit.tools import api  # the API loads the world; `swarmsplit agent` must not
-    from swarmsplit.tools.bench import recording, soak, study, system
+    from swarmsplit.tools.bench import recording, scale, soak, study, system
 
     if args.study:
         runs = _study_runs(args.study_runs)
@@ -107,6 +113,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
             f"{args.robot_view}" + (", then the web viewer" if args.viewer else "")
         )
         return _measure(args, "--recording", what, api.bench_recording, kw, recording.format_recording)
+    if args.scale:
+        kw = dict(
+            robots=positive_ints(args.scale_robots, "--scale-robots"), seconds=args.scale_seconds, preset=args.preset
+        )
+        what = f"one in-process run of {args.scale_seconds:g} s at each N in {kw['robots']}"
+        return _measure(args, "--scale", what, api.bench_scale, kw, scale.format_scale)
     if args.soak:
         kw = dict(robots=args.soak_robots, minutes=args.soak_minutes, preset=args.preset)
         what = f"{args.soak_robots} robot processes, {args.soak_minutes:g} min of realtime"
