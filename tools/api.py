@@ -575,15 +575,16 @@ def results(
 
     the_plan = res.load_plan(Path(plan))
     out = Path(out)
-    unknown = sorted(set(only) - {s.name for s in the_plan.studies})
-    named = {p for s in the_plan.studies for p in s.grid.get("preset", [])}
+    unknown = sorted(set(only) - {s.name for s in the_plan.every_study})
+    named = {p for s in the_plan.every_study for p in s.grid.get("preset", [])}
     if set(presets) - named:
         raise ConfigError(f"--preset: {', '.join(sorted(set(presets) - named))} is in no study of {plan}")
     if unknown:
-        raise ConfigError(f"--only: {', '.join(unknown)} not in {plan} (it has {[s.name for s in the_plan.studies]})")
+        names = [s.name for s in the_plan.every_study]
+        raise ConfigError(f"--only: {', '.join(unknown)} not in {plan} (it has {names})")
     jobs = check_value(StudyOptions, "jobs", jobs)
     if check or run:
-        for s in the_plan.studies:
+        for s in the_plan.every_study:
             if not only or s.name in only:
                 validate(
                     SweepRequest(
@@ -593,6 +594,7 @@ def results(
                         seed_start=s.seed_start,
                         fixed=s.fix,
                         controller=res.CONTROLLERS[s.controller],
+                        conditions=dict(s.conditions or {}),
                     )
                 )
     if check:

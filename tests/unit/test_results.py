@@ -115,43 +115,39 @@ def test_the_committed_results_are_the_committed_studies() -> None:
             assert got == {k: v for k, v in rate.items() if k != "commit"}, (scenario, preset)
 
 
-def _run_row(preset: str, split: bool, **checks: bool) -> dict:
-    """A results.csv row that passes the instant criterion, with the window's checks as given."""
-    window = {
-        k: checks.get(k, True)
-        for k in (
-            "check_groups_polarized",
-            "check_groups_head_apart",
-            "check_groups_moving_apart",
-            "check_omega_settled",
-            "check_split_during_stimulus",
-        )
-    }
+def _run_row(preset: str, split: bool | None = None, **checks: bool) -> dict:
+    """A results.csv row whose checks pass but those given False; its verdicts as the headline and the strict
+    criterion give them (world/metrics.py: HEADLINE, STRICT)."""
+    from swarmsplit.world.metrics import HEADLINE, STRICT
+
+    every = {f"check_{k}": checks.get(f"check_{k}", True) for k in (*HEADLINE, *STRICT)}
+    headline = all(every[f"check_{k}"] for k in HEADLINE)
     return {
         "preset": preset,
         "scenario": "paper",
-        "split": split,
-        **dict.fromkeys(res.INSTANT, True),
-        **window,
+        "split": headline if split is None else split,
+        "split_strict": headline and all(every[f"check_{k}"] for k in STRICT),
+        **every,
         "min_group_polarization": 0.95,
         "final_heading_separation_deg": 40.0,
         "mean_abs_omega_final": 0.05,
         "polarization_at_stimulus": 0.99,
         "final_group_sizes": "6-4",
-        "split_time_s": 50.0 if split else "",
+        "split_time_s": 50.0 if (headline if split is None else split) else "",
         "min_group_polarization_window": 0.93,
         "max_robot_abs_omega_final": 0.08,
     }
 
 
-def test_the_runs_the_criterion_over_time_turns_are_counted_change_by_change(tmp_path: Path) -> None:
+def test_the_runs_each_change_of_the_criterion_moves_are_counted(tmp_path: Path) -> None:
     (tmp_path / "plan.toml").write_text(PLAN)
     plan = res.load_plan(tmp_path / "plan.toml")
     rows = [
-        _run_row("robust", True),
-        _run_row("robust", False, check_groups_polarized=False),
-        _run_row("robust", False, check_omega_settled=False, check_split_during_stimulus=False),
-        {**_run_row("robust", False), "final_heading_separation_deg": 10.0},
+        _run_row("robust"),  # split by both
+        _run_row("robust", check_split_during_stimulus=False),  # the headline's, not the older criterion's
+        _run_row("robust", check_groups_moving_apart=False, check_split_during_stimulus=False),
+        _run_row("robust", check_subgroups_formed_by_t_off=False),  # the older criterion's, not the headline's
+        _run_row("robust", check_omega_settled=False),  # neither
     ]
     (tmp_path / "p40").mkdir()
     with (tmp_path / "p40" / "results.csv").open("w", newline="") as f:
@@ -162,13 +158,15 @@ def test_the_runs_the_criterion_over_time_turns_are_counted_change_by_change(tmp
         ln.split(" | ")[0].lstrip("| "): ln.split(" | ")[1].rstrip(" |")
         for ln in res.criterion_changes(plan, tmp_path).splitlines()[2:]
     }
-    assert table["runs"] == "4" and table["split by the last instant"] == "3"  # the last failed the instant check too
-    assert table["of those, failing: every group polarized at every second of the last 20 s"] == "1"
-    assert table["of those, failing: every robot settled, not the swarm's mean"] == "1"
-    assert table["of those, failing: split before the stimulus ended"] == "1"
-    assert table["of those, not split over the window"] == "2"
+    got = {k.split(" (")[0].split(":")[0]: v for k, v in table.items()}
+    assert table["runs"] == "5" and table["split by the paper's four claims (the headline)"] == "3"
+    assert got["split by the criterion before it"] == "2" and got["split by both the headline and the stricter checks"] == "1"
+    assert got["moved in by dropping the stricter checks"] == "2"
+    assert table["of the headline splits, failing: the stimulated robots apart for good before t_off"] == "2"
+    assert table["of the headline splits, failing: the groups' centroids moving apart"] == "1"
+    assert got["moved out by the headings apart at t_off"] == "1"
     claims = res.claims_table(plan, tmp_path, "p40")
-    assert "| splits into two subgroups (runs) | 1/4 |" in claims and "6-4 (4)" in claims
+    assert "| splits into two subgroups (runs) | 3/5 |" in claims and "6-4 (5)" in claims
 
 
 def test_the_searched_preset_is_the_trial_the_results_say_it_is() -> None:

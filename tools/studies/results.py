@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from swarmsplit.agents.config import DEFAULT_PRESET
-from swarmsplit.runtime.typed_toml import ConfigError
+from swarmsplit.runtime.typed_toml import ConfigError, parse_value
 from swarmsplit.tools.studies.sweep import SweepRequest, collect, read_rows, sweep, write_request
 
 PLAN = Path("studies/results/plan.toml")
@@ -40,6 +40,10 @@ class Study:
     column: str  # the table's column for this study's runs, e.g. "t_on 40 s" or "20 robots"
     seeds: int
     seed_start: int
+    factor: str = ""  # a curve's: the field varied along its x axis (its grid's third key; "condition": named sets)
+    label: str = ""  # a curve's: the x axis's label
+    conditions: dict[str, dict[str, Any]] | None = None  # a curve whose factor is `condition`: what each sets
+    beside: str = ""  # a curve drawn in another's figure (its control, dashed), by that curve's name
 
 
 @dataclass(frozen=True, slots=True)
@@ -63,6 +67,11 @@ class Plan:
     claims_study: str = ""  # the study whose runs measure the paper's claims (the paper's scenario as it is)
     searches: tuple[Search, ...] = ()  # the searches whose tables and figures join the results
     ablations: tuple[Path, ...] = ()  # the ablations (`swarmsplit ablate` directories) whose tables join them
+    curves: tuple[Study, ...] = ()  # split rate against one field, a line per preset, a panel per scenario
+
+    @property
+    def every_study(self) -> list[Study]:
+        return [*self.studies, *self.curves]
 
 
 def load_plan(path: Path = PLAN) -> Plan:
@@ -97,9 +106,37 @@ def load_plan(path: Path = PLAN) -> Plan:
                 seed_start=s.get("seed_start", start),
             )
         )
-    if not studies:
-        raise ConfigError(f"{path}: no [[study]]")
-    names = [s.name for s in studies]
+    curves = []
+    for i, c in enumerate(data.get("curve", [])):
+        where = f"{path}: curve[{i}]"
+        for key in ("name", "controller", "grid", "factor", "label"):
+            if key not in c:
+                raise ConfigError(f"{where}: missing field '{key}'")
+        if c["controller"] not in CONTROLLERS:
+            raise ConfigError(f"{where}.controller: {c['controller']!r} is not one of {sorted(CONTROLLERS)}")
+        grid = dict(c["grid"])
+        if c["factor"] == "condition" and "condition" not in grid:
+            grid["condition"] = list(c.get("conditions", {}))
+        if set(grid) - {"preset", "scenario", c["factor"]} or not grid.get(c["factor"]):
+            raise ConfigError(f"{where}.grid: lists of preset, scenario and the factor {c['factor']!r}")
+        curves.append(
+            Study(
+                name=c["name"],
+                controller=c["controller"],
+                grid=grid,
+                fix=c.get("fix", {}),
+                column=c["label"],
+                seeds=c.get("seeds", seeds),
+                seed_start=c.get("seed_start", start),
+                factor=c["factor"],
+                label=c["label"],
+                conditions=c.get("conditions"),
+                beside=c.get("beside", ""),
+            )
+        )
+    if not studies and not curves:
+        raise ConfigError(f"{path}: no [[study]] nor [[curve]]")
+    names = [s.name for s in [*studies, *curves]]
     if len(set(names)) != len(names):
         raise ConfigError(f"{path}: study names repeat")
     searches = tuple(_search(d, f"{path}: search[{i}]") for i, d in enumerate(data.get("search", [])))
@@ -113,6 +150,7 @@ def load_plan(path: Path = PLAN) -> Plan:
         data.get("claims_study", ""),
         searches,
         ablations,
+        tuple(curves),
     )
 
 
@@ -150,7 +188,7 @@ def run_plan(
     """Run every study of the plan that is not finished (each a resumable sweep in out/<name>); `presets`: only
     these of each study's presets (a cell's id does not depend on the rest of the grid, so the full study later
     keeps them), then the study's tables again over every finished cell."""
-    for s in plan.studies:
+    for s in plan.every_study:
         grid = dict(s.grid)
         if presets:
             grid["preset"] = [p for p in s.grid.get("preset", [DEFAULT_PRESET]) if p in presets]
@@ -167,6 +205,7 @@ def run_plan(
             fixed=s.fix,
             controller=CONTROLLERS[s.controller],
             progress=progress,
+            conditions=dict(s.conditions or {}),
         )
         sweep(req)
         if grid != s.grid:  # the study's own tables and sweep.json, over every preset that has finished
@@ -178,6 +217,7 @@ def run_plan(
                 fixed=s.fix,
                 controller=CONTROLLERS[s.controller],
                 progress=False,
+                conditions=dict(s.conditions or {}),
             )
             write_request(full)
             collect(full)
@@ -315,69 +355,137 @@ def claims_table(plan: Plan, out: Path, study: str, scenario: str = "paper") -> 
 
 # The criterion over the window (world/metrics.py) against the one that read the last instant alone: each change
 # with the check that makes it, and the instant reading it replaced (columns of results.csv).
-CRITERION_CHANGES = (
-    ("every group polarized at every second of the last 20 s", "check_groups_polarized"),
-    ("the groups' headings apart at every second of the last 20 s", "check_groups_head_apart"),
-    ("the groups' centroids moving apart", "check_groups_moving_apart"),
-    ("every robot settled, not the swarm's mean", "check_omega_settled"),
-    ("split before the stimulus ended", "check_split_during_stimulus"),
-)
-INSTANT = (
-    "check_aligned_single_group_at_t_on",
-    "check_groups_of_at_least_two",
-    "check_one_group_per_direction",
-    "check_one_stimulated_robot_per_group",
-    "check_membership_stable",
-)
-
-
 def _true(v: str) -> bool:
     return v == "True"
 
 
-def instant_split(row: dict[str, str]) -> bool:
-    """The verdict of the criterion that looked at the last instant: the checks that did not change, each final
-    group polarized and the groups' headings 30 degrees apart at the end, the swarm's mean |w| settled."""
-    try:
-        return (
-            all(_true(row[k]) for k in INSTANT)
-            and float(row["min_group_polarization"]) >= 0.9
-            and float(row["final_heading_separation_deg"] or "nan") >= 30.0 - 1e-9
-            and float(row["mean_abs_omega_final"]) < 0.1
-        )
-    except (KeyError, ValueError):
-        return False
-
-
 def criterion_changes(plan: Plan, out: Path) -> str:
-    """How many runs the criterion over the window turns from split to not split, change by change (a run may
-    fail several), per preset over every study of the plan that ran the paper's controller."""
+    """What the headline criterion (the paper's four claims, world/metrics.py: HEADLINE) changes from the project's
+    stricter one that came before it, run by run, per preset over every study of the plan with the paper's
+    controller: how many runs each pass, and how many each change moves (a run may be moved by several)."""
+    from swarmsplit.world.metrics import HEADLINE, STRICT
+
+    formed = "subgroups_formed_by_t_off"
+    before = [k for k in HEADLINE if k != formed] + list(STRICT)  # the checks of the criterion before this one
     counts: dict[str, dict[str, int]] = {}
     for s in plan.studies:
         path = out / s.name / "results.csv"
         if s.controller != "pairing" or not path.exists():
             continue
         for row in read_rows(path):
-            c = counts.setdefault(row.get("preset") or s.grid["preset"][0], {"runs": 0, "instant": 0, "turned": 0})
-            c["runs"] += 1
-            if not instant_split(row):
+            if f"check_{formed}" not in row:  # a run judged before the headline existed
                 continue
-            c["instant"] += 1
-            c["turned"] += not _true(row["split"])
-            for _, check in CRITERION_CHANGES:
-                c[check] = c.get(check, 0) + (not _true(row[check]))
+            c = counts.setdefault(row.get("preset") or s.grid["preset"][0], {})
+            old = all(_true(row[f"check_{k}"]) for k in before)
+            new = _true(row["split"])
+            for key, moved in (
+                ("runs", True),
+                ("new", new),
+                ("old", old),
+                ("strict", _true(row["split_strict"])),
+                ("added", new and not old),
+                ("removed", old and not new),
+            ):
+                c[key] = c.get(key, 0) + moved
+            for k in STRICT:  # passed by the paper's claims, failed by this check of the project's
+                c[k] = c.get(k, 0) + (new and not _true(row[f"check_{k}"]))
+            c[formed] = c.get(formed, 0) + (old and not _true(row[f"check_{formed}"]))
     presets = list(counts)
+    rows = [
+        ("runs", "runs"),
+        ("split by the paper's four claims (the headline)", "new"),
+        ("split by the criterion before it (apart before t_off, moving apart; no heading check at t_off)", "old"),
+        ("split by both the headline and the stricter checks (`split_strict`)", "strict"),
+        ("moved in by dropping the stricter checks: headline splits the older criterion refused", "added"),
+        ("of the headline splits, failing: the stimulated robots apart for good before t_off", "split_during_stimulus"),
+        ("of the headline splits, failing: the groups' centroids moving apart", "groups_moving_apart"),
+        ("moved out by the headings apart at t_off: older splits the headline refuses", formed),
+    ]
     lines = ["| | " + " | ".join(f"`{p}`" for p in presets) + " |", "|---|" + "---|" * len(presets)]
-    lines.append("| runs | " + " | ".join(str(counts[p]["runs"]) for p in presets) + " |")
-    lines.append("| split by the last instant | " + " | ".join(str(counts[p]["instant"]) for p in presets) + " |")
-    for label, check in CRITERION_CHANGES:
-        lines.append(
-            f"| of those, failing: {label} | " + " | ".join(str(counts[p].get(check, 0)) for p in presets) + " |"
-        )
-    lines.append(
-        "| of those, not split over the window | " + " | ".join(str(counts[p]["turned"]) for p in presets) + " |"
-    )
+    lines += [f"| {label} | " + " | ".join(str(counts[p].get(key, 0)) for p in presets) + " |" for label, key in rows]
     return "\n".join(lines)
+
+
+def curve_cells(curve: Study, out: Path) -> dict[tuple[str, str, Any], dict[str, Any]]:
+    """(preset, scenario, factor's value) -> splits, runs, wilson95, failures of a curve's committed aggregate."""
+    got: dict[tuple[str, str, Any], dict[str, Any]] = {}
+    path = out / curve.name / "aggregate.csv"
+    if not path.exists():
+        return got
+    for row in read_rows(path):
+        preset = row.get("preset") or curve.grid.get("preset", [DEFAULT_PRESET])[0]
+        scenario = row.get("scenario") or curve.grid.get("scenario", ["paper"])[0]
+        value = parse_value(row[curve.factor]) if row.get(curve.factor) not in (None, "") else None
+        got[(preset, scenario, value)] = {
+            "splits": int(row["splits"]),
+            "runs": int(row["runs"]),
+            "wilson95": [float(row["ci95_low"]), float(row["ci95_high"])],
+            "failures": row.get("failures", ""),
+        }
+    return got
+
+
+def curve_table(curve: Study, out: Path) -> str:
+    """A curve as a table: a row per value of its factor, a column per preset and scenario."""
+    got = curve_cells(curve, out)
+    presets, scenarios = curve.grid.get("preset", [DEFAULT_PRESET]), curve.grid.get("scenario", ["paper"])
+    cols = [(p, sc) for sc in scenarios for p in presets]
+    lines = [
+        f"| {curve.label} | " + " | ".join(f"`{p}`, `{sc}`" for p, sc in cols) + " |",
+        "|---|" + "---|" * len(cols),
+    ]
+    for v in curve.grid[curve.factor]:
+        lines.append(f"| {v} | " + " | ".join(_cell_text(got.get((p, sc, v))) for p, sc in cols) + " |")
+    return "\n".join(lines)
+
+
+def plot_curve(curve: Study, out: Path, png: Path, beside: tuple[Study, ...] = ()) -> Path:
+    """A curve as a figure: split rate against the factor with its 95 % Wilson interval, a line per preset, a
+    panel per scenario; the curves `beside` it (its control) dashed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    scenarios = curve.grid.get("scenario", ["paper"])
+    values = curve.grid[curve.factor]
+    numeric = all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
+    xs = values if numeric else list(range(len(values)))
+    fig, axes = plt.subplots(
+        1, len(scenarios), figsize=(4.2 * len(scenarios) + 1.6, 3.4), dpi=120, squeeze=False, sharey=True
+    )
+    lines = [(c, c.grid.get("preset", [DEFAULT_PRESET]), curve_cells(c, out)) for c in (curve, *beside)]
+    count = sum(len(presets) for _, presets, _ in lines)
+    span = (max(xs) - min(xs)) if len(xs) > 1 else 1.0
+    dodge = 0.012 * span  # the lines side by side at each x, so that one's interval does not hide another's
+    for ax, sc in zip(axes[0], scenarios, strict=True):
+        k = 0
+        for c, presets, got in lines:
+            for p in presets:
+                pts = [(x, got[(p, sc, v)]) for x, v in zip(xs, values, strict=True) if (p, sc, v) in got]
+                style = {"ls": "-", "marker": "o"} if c is curve else {"ls": "--", "marker": "s"}
+                label = p if c is curve else f"{p} ({c.controller})"
+                k += 1
+                if not pts:
+                    continue
+                x = [q[0] + (k - 1 - (count - 1) / 2) * dodge for q in pts]
+                rate = [q[1]["splits"] / q[1]["runs"] for q in pts]
+                lo = [r - q[1]["wilson95"][0] for r, q in zip(rate, pts, strict=True)]
+                hi = [q[1]["wilson95"][1] - r for r, q in zip(rate, pts, strict=True)]
+                ax.errorbar(x, rate, yerr=[lo, hi], ms=4, capsize=3, lw=1.2, label=label, color=f"C{k - 1}", **style)
+        ax.set_title(f"scenario {sc}", fontsize=9)
+        ax.set_xlabel(curve.label)
+        if not numeric:
+            ax.set_xticks(xs, [str(v) for v in values], fontsize=8)
+        ax.set_ylim(-0.02, 1.02)
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("split rate (95 % Wilson interval)")
+    axes[0][-1].legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8, frameon=False)
+    fig.suptitle(f"{curve.label}: seeds {curve.seed_start}-{curve.seed_start + curve.seeds - 1} of each", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(png)
+    plt.close(fig)
+    return png
 
 
 def read_trials(search: Search, root: Path = Path()) -> list[dict[str, Any]]:
@@ -502,6 +610,15 @@ def plot_search(search: Search, png: Path, root: Path = Path()) -> Path:
     return png
 
 
+def _not_of_a_commit(study: Path) -> str:
+    """The commits a study's committed runs name that are not clean commits ("abc1234+dirty"), or ""."""
+    path = study / "aggregate.csv"
+    if not path.exists():
+        return ""
+    bad = sorted({c for row in read_rows(path) for c in row.get("commits", "").split() if c.endswith("+dirty")})
+    return " ".join(bad)
+
+
 def rates(plan: Plan, out: Path, commit: str) -> dict[str, Any]:
     """rates.json: rates[scenario]["default"][preset] for the paper's controller in the plan's rates column, each
     with the commit its runs were made at (their aggregate's; `commit`, the one written at, where it has none)."""
@@ -518,6 +635,10 @@ def parts(plan: Plan, out: Path, root: Path = Path()) -> dict[str, str]:
     "failures", "criterion", "claims" (a plan with a claims study), "search <dir name>" for each search and
     "ablation <dir name>" for each ablation."""
     got = {"table": table(plan, out), "failures": failures_table(plan, out), "criterion": criterion_changes(plan, out)}
+    if not plan.studies:  # a plan of curves alone
+        got = {}
+    for curve in plan.curves:
+        got[f"curve {curve.name}"] = curve_table(curve, out)
     if plan.claims_study:
         got["claims"] = claims_table(plan, out, plan.claims_study)
     for search in plan.searches:
@@ -585,7 +706,19 @@ def write(plan: Plan, out: Path, commit: str, parts_: dict[str, str]) -> tuple[P
     criterion's changes, the searches' and the ablations'), the searches' figures and, for a plan with a rates
     column (the headline plan), tools/experiment/rates.json."""
     md = out / "results.md"
+    unmade = [c for c in plan.every_study if _not_of_a_commit(out / c.name)]
+    if unmade:
+        where = out / unmade[0].name
+        raise ConfigError(
+            f"{where}: runs made at code that was not a commit ({_not_of_a_commit(where)}): make them again at a "
+            "clean commit (swarmsplit results --run reruns what changed)"
+        )
     figures = tuple(plot_search(s, out / f"search-{s.dir.name}.png") for s in plan.searches)
+    figures += tuple(
+        plot_curve(c, out, out / f"curve-{c.name}.png", tuple(b for b in plan.curves if b.beside == c.name))
+        for c in plan.curves
+        if not c.beside
+    )
     md.write_text("\n\n".join(parts_.values()) + "\n")
     if not plan.rates_column:  # a plan of other studies (docs/robustness.md's): its table only
         return (md, *figures)
