@@ -160,7 +160,8 @@ def test_the_runs_each_change_of_the_criterion_moves_are_counted(tmp_path: Path)
     }
     got = {k.split(" (")[0].split(":")[0]: v for k, v in table.items()}
     assert table["runs"] == "5" and table["split by the paper's four claims (the headline)"] == "3"
-    assert got["split by the criterion before it"] == "2" and got["split by both the headline and the stricter checks"] == "1"
+    assert got["split by the criterion before it"] == "2"
+    assert got["split by both the headline and the stricter checks"] == "1"
     assert got["moved in by dropping the stricter checks"] == "2"
     assert table["of the headline splits, failing: the stimulated robots apart for good before t_off"] == "2"
     assert table["of the headline splits, failing: the groups' centroids moving apart"] == "1"
