@@ -110,3 +110,10 @@ def test_the_soft_edge_of_the_neighbourhood_is_the_table_of_docs_robustness(caps
     assert main(["--radius", "0.4", "--window", "5"]) == 0
     page = (Path(__file__).parents[2] / "docs" / "robustness.md").read_text()
     assert capsys.readouterr().out in page
+
+
+def test_the_criterion_radius_judges_one_run_at_r_and_at_the_boards_reach(tmp_path):
+    from dev.criterion_radius import verdicts
+
+    at_r, at_reach = verdicts("paper", "paper", 0, tmp_path)  # the paper's robot: its reach is R, one verdict
+    assert at_r == at_reach

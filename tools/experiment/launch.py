@@ -65,6 +65,7 @@ class RunRequest:
     preset_label: str | None = None  # how the summary names the preset (default: `preset` as given)
     robot_view: str = RUN["robot_view"]  # the robots' View in the recording: on, off, auto (up to ROBOT_VIEW_AUTO_MAX)
     dask: str | None = RUN["dask"]  # zenoh: the robot processes on this Dask cluster's workers (placement.py)
+    group_radius_m: float | None = None  # the criterion's groups at this radius (default: the controller's R)
 
 
 @dataclass(slots=True)
@@ -112,7 +113,8 @@ def run(req: RunRequest) -> RunResult:
         record=req.record,
         sweep_cell=req.sweep_cell,
     )
-    world = World(req.scenario, group_radius_m=neighbourhood_m(make.config))
+    radius = req.group_radius_m if req.group_radius_m is not None else neighbourhood_m(make.config)
+    world = World(req.scenario, group_radius_m=radius)
     stop = StopFlag()
     # a run on a worker's thread (a Dask worker) leaves the signals to its process
     main = threading.current_thread() is threading.main_thread()
