@@ -92,3 +92,15 @@ def test_an_experiment_file_sets_a_sweep_and_is_kept_beside_it_and_the_flags_lay
     assert set(s.runs.groupby("condition")["group_sizes"].first().map(sum)) == {4, 6}
     with pytest.raises(ConfigError, match=r"exp\.toml: seeds: not a key of a run's experiment"):
         swarmsplit.run(experiment=exp, transport="inproc")
+
+
+@pytest.mark.parametrize(("where", "code"), python_examples(), ids=[w for w, _ in python_examples()])
+def test_every_python_example_of_the_docs_runs_as_written_in_a_notebooks_cell(where, code, tmp_path):
+    import nbformat
+    from nbclient import NotebookClient
+
+    nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(code)])
+    client = NotebookClient(nb, timeout=240, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}})
+    client.execute()  # raises CellExecutionError, with the cell's traceback, when the example fails
+    errors = [o for o in nb.cells[0].outputs if o.get("output_type") == "error"]
+    assert errors == [], f"{where}: {errors}"
