@@ -131,3 +131,28 @@ def _processes_naming(path: Path) -> list[int]:
 
 def test_the_panel_check_fails_on_a_blank_page():
     assert not paper_panels_drawn(np.full((900, 1400, 4), 255, dtype=np.uint8), 5)
+
+
+def test_sigterm_to_view_web_stops_the_web_viewer_it_started(cli, recorded_run: Path):
+    import signal
+    import urllib.request
+
+    from swarmsplit.runtime.zenoh_session import free_tcp_port
+    from tests.conftest import wait_until
+
+    port = free_tcp_port()
+    p = cli.start("view", str(recorded_run), "--web", "--port", str(port))
+
+    def answers() -> bool:
+        try:
+            with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=2) as r:
+                return r.status == 200
+        except OSError:
+            return False
+
+    assert wait_until(answers, timeout=60), "the web viewer did not come up"
+    served = [q for q in _processes_naming(recorded_run / "run.rrd") if q != p.pid]
+    assert served, "no viewer process holds the recording"
+    os.kill(p.pid, signal.SIGTERM)
+    assert p.wait(timeout=30) == 130
+    assert wait_until(lambda: not [q for q in _processes_naming(recorded_run / "run.rrd") if q != p.pid], timeout=15)
