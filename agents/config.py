@@ -7,6 +7,7 @@ give only what it changes. docs/method.md says which field selects which reading
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -200,7 +201,15 @@ def preset_tables(name_or_path: str, *, paper_under: bool = True) -> tuple[str, 
 def preset_sets(values: Mapping[str, Any]) -> dict[str, Any]:
     """Preset fields set by a robot's own --set: the controller. prefix that `swarmsplit run --set` needs is
     optional here, where every key is a preset field."""
-    return {k.removeprefix(CONTROLLER_PREFIX): v for k, v in values.items()}
+    out = {k.removeprefix(CONTROLLER_PREFIX): v for k, v in values.items()}
+    sections = {f.name for f in dataclasses.fields(ControllerConfig)}
+    for key in out:
+        if key.split(".", 1)[0] not in sections:
+            raise ConfigError(
+                f"--set {key}: not a field of the robot's preset (its sections: {', '.join(sorted(sections))}); "
+                "a scenario's field, such as channel.loss, is the world's: swarmsplit world --set"
+            )
+    return out
 
 
 def split_sets(values: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:

@@ -309,6 +309,9 @@ def run_robot(agent: Any, args: argparse.Namespace) -> int:
     `last_message` (the bench's echo robot, tools/bench/echo_robot.py)."""
     try:
         keys = Keys(args.run)
+        if not (args.connect or args.listen or args.zenoh_config):
+            # multicast scouting is off (runtime/zenoh_session.py): with no endpoint a robot can find no world
+            raise ConfigError("give --connect tcp/HOST:PORT, the endpoint the world listens on (its --listen)")
         conf = config_from_args(args)
         if args.credentials:
             authenticate(conf, load_credentials(args.credentials))

@@ -224,6 +224,8 @@ def make(cls: type, keywords: Mapping[str, Any], *, where: str) -> Any:
 
 
 def _help(default: Any, o: Opt) -> str:
+    if isinstance(default, tuple) and default and o.show_default:  # a list of numbers as the flag takes it
+        return f"{o.help} (default: {','.join(map(str, default))})"
     if not o.show_default or o.off_flag or default in (None, False, REQUIRED) or isinstance(default, list | tuple):
         return o.help
     return f"{o.help} (default: {default})"
@@ -271,10 +273,12 @@ def add_flags(
     skip: Sequence[str] = (),
     defaults: Mapping[str, Any] | None = None,
     helps: Mapping[str, str] | None = None,
+    prefix: str = "",
 ) -> None:
     """The flags of `cls`'s fields (`only` those, in their order; else all but `skip`) on an argparse parser or
     group. `defaults` and `helps` replace a field's for this command (`swarmsplit world --listen` has a default
-    that `run --listen` has not)."""
+    that `run --listen` has not). `prefix` goes before each parsed value's name, for two classes on one parser
+    that both have a field of that name (`bench --scale-robots` beside `bench --robots`)."""
     fields = fields_of(cls)
     names = list(only) if only is not None else [n for n in fields if n not in skip]
     hints = _hints(cls)
@@ -289,12 +293,12 @@ def add_flags(
         choices = _choices(hints[name])
         if _base(hints[name]) is bool and choices is None:
             if o.off_flag:  # the flag turns off what is on unless it is given
-                parser.add_argument(flag, dest=name, action="store_false", help=text)
-                parser.set_defaults(**{name: True if default is False else default})
+                parser.add_argument(flag, dest=prefix + name, action="store_false", help=text)
+                parser.set_defaults(**{prefix + name: True if default is False else default})
             else:
-                parser.add_argument(flag, dest=name, action="store_true", default=default, help=text)
+                parser.add_argument(flag, dest=prefix + name, action="store_true", default=default, help=text)
             continue
-        kw: dict[str, Any] = {"dest": name, "help": text, "metavar": o.metavar}
+        kw: dict[str, Any] = {"dest": prefix + name, "help": text, "metavar": o.metavar}
         if choices is not None:
             kw["choices"] = choices
             kw.pop("metavar")
@@ -315,16 +319,19 @@ def from_args(
     only: Sequence[str] | None = None,
     given: Any = None,
     always: Sequence[str] = (),
+    prefix: str = "",
 ) -> dict[str, Any]:
     """The keywords of `cls`'s fields that the parsed flags give (`only` those), each checked as the API checks
     it, with the flag's name in an error. With `given` (the parser), only those typed on the command line (their
-    value is not the parser's default) and those in `always`: what an experiment file's values yield to."""
+    value is not the parser's default) and those in `always`: what an experiment file's values yield to. With
+    `prefix` (as given to `add_flags`), a field's value is the prefixed one where there is one."""
     out = {}
     for name, f in fields_of(cls).items():
-        if (only is not None and name not in only) or not hasattr(args, name):
+        dest = prefix + name if prefix and hasattr(args, prefix + name) else name
+        if (only is not None and name not in only) or not hasattr(args, dest):
             continue
-        value = getattr(args, name)
-        if given is not None and name not in always and value == given.get_default(name):
+        value = getattr(args, dest)
+        if given is not None and name not in always and value == given.get_default(dest):
             continue
         out[name] = check_value(cls, name, value, label=flag_of(f) or name)
     return out

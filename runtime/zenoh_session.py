@@ -45,6 +45,7 @@ def make_config(
     conf.insert_json5("mode", json.dumps(mode))
     for flag, key, endpoints in (("--connect", "connect/endpoints", connect), ("--listen", "listen/endpoints", listen)):
         for e in endpoints:
+            check_port(flag, e)
             try:
                 conf.insert_json5(key, json.dumps([e]))  # one at a time: the error names the bad one
             except Exception:  # zenoh.ZError
@@ -56,6 +57,17 @@ def make_config(
     if tls_dir is not None:
         apply_tls(conf, tls_dir, listening=bool(listen))
     return conf
+
+
+def check_port(flag: str, endpoint: str) -> None:
+    """A tcp/, udp/, tls/ or quic/ endpoint's port is 0-65535 (0 lets the system choose, for --listen); zenoh
+    would accept 99999 here and refuse it only when the session opens."""
+    proto, _, rest = endpoint.partition("/")
+    if proto not in ("tcp", "udp", "tls", "quic") or ":" not in rest:
+        return
+    port = rest.rsplit(":", 1)[1].split("#", 1)[0]
+    if not port.isdigit() or int(port) > 65535:
+        raise ConfigError(f"{flag} {endpoint!r}: the port {port!r} is not 0-65535 (e.g. tcp/127.0.0.1:7447)")
 
 
 def add_zenoh_args(parser: argparse.ArgumentParser, *, default_mode: str) -> None:

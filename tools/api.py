@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import inspect
 import json
 import shutil
 import time
@@ -22,18 +23,25 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from swarmsplit.agents.config import DEFAULT_PRESET, split_sets
+from swarmsplit.agents.config import load_preset, split_sets
 from swarmsplit.agents.interface import DEFAULT_CONTROLLER
 from swarmsplit.runtime.options import check_value, defaults_of, make, signature_of
 from swarmsplit.runtime.processes import default_jobs
 from swarmsplit.runtime.typed_toml import ConfigError, output_dir
 from swarmsplit.tools.options import (
+    STUDY_RUNS,
     AblateOptions,
+    BenchOptions,
+    BenchRecordingOptions,
+    BenchScaleOptions,
+    BenchSoakOptions,
+    BenchStudyOptions,
     OptimizeOptions,
     ReproduceOptions,
     RunOptions,
     StudyOptions,
     SweepOptions,
+    ViewOptions,
     with_experiment,
 )
 from swarmsplit.world.summary import RunSummary, read_summary
@@ -265,14 +273,16 @@ def check_run(**options: Any) -> Scenario:
     return plan.scenario
 
 
-def check_plan(plan: RunPlan) -> None:
-    """`check_run` of a plan already made."""
+def check_plan(plan: RunPlan, *, quick: bool = False) -> None:
+    """`check_run` of a plan already made; `quick` leaves out what the run itself does first (build the world,
+    reach a Dask scheduler), for the command line to refuse bad input before it says what it will run."""
     from swarmsplit.agents.interface import controller_factory
     from swarmsplit.world.sim import World
 
     o, sc = plan.options, plan.scenario
     controller_factory(o.controller, str(o.preset), controller_overrides(o.set))(0)
-    World(sc)  # the initial placement (init.square_m) and every model's tables
+    if not quick:
+        World(sc)  # the initial placement (init.square_m) and every model's tables
     output_dir(plan.out, create=False)
     if o.transport == "zenoh":
         from swarmsplit.runtime.zenoh_session import make_config
@@ -284,7 +294,7 @@ def check_plan(plan: RunPlan) -> None:
             config_file=o.zenoh_config,
             tls_dir=o.tls,
         )
-    if o.dask is not None:
+    if o.dask is not None and not quick:
         from swarmsplit.tools.experiment.placement import DaskRobots
 
         DaskRobots(o.dask).client.close()  # the scheduler answers and has workers
@@ -766,145 +776,90 @@ def load(path: str | Path) -> Run | Sweep | Study | Ablation:
 # What `swarmsplit bench` and `view` do (tools/bench/, tools/review/), with the command's checks.
 
 
-def _positive(name: str, values: Sequence[int]) -> list[int]:
-    if not values or any(not isinstance(v, int) or v < 1 for v in values):
-        raise ConfigError(f"{name} {list(values)!r}: expected positive integers")
-    return list(values)
-
-
-def bench(
-    *,
-    robots: Sequence[int] = (10, 50, 100),
-    ticks: int = 300,
-    warmup: int = 30,
-    repeats: int = 3,
-    scaling: Sequence[int] = (10, 100, 1000, 3000),
-    preset: str = DEFAULT_PRESET,
-    progress: bool = False,
-    check: bool = False,
-) -> dict[str, Any]:
+def bench(*, check: bool = False, **options: Any) -> dict[str, Any]:
     """`swarmsplit bench`: lockstep ticks/s, CPU per tick and RSS of the world and N robot processes against
     the bare bus's floor at each N in `robots`, and the world alone at each N in `scaling` (medians of
     `repeats`). Run it on a quiet machine; `check`: validate only (returns {})."""
-    robots, scaling = _positive("--robots", robots), _positive("--world-scaling", scaling)
-    if ticks < 1 or repeats < 1 or warmup < 0:
-        raise ConfigError("--ticks and --repeats take positive integers, --warmup one >= 0")
+    o = make(BenchOptions, options, where="bench")
+    load_preset(str(o.preset))  # a preset that is no preset refused before anything is measured
     if check:
         return {}
     from swarmsplit.tools.bench.system import run_bench
 
     return run_bench(
-        robots=robots, ticks=ticks, warmup=warmup, repeats=repeats, scaling=scaling, preset=preset, progress=progress
+        robots=list(o.robots),
+        ticks=o.ticks,
+        warmup=o.warmup,
+        repeats=o.repeats,
+        scaling=list(o.scaling),
+        preset=o.preset,
+        progress=o.progress,
     )
 
 
-def bench_study(
-    *,
-    robots: Sequence[int] = (10, 50),
-    runs: Mapping[int, int] | None = None,
-    jobs: int | None = None,
-    repeats: int = 3,
-    preset: str = DEFAULT_PRESET,
-    baseline: str | None = None,
-    progress: bool = False,
-    check: bool = False,
-) -> dict[str, Any]:
+def bench_study(*, check: bool = False, **options: Any) -> dict[str, Any]:
     """`swarmsplit bench --study`: runs of the paper's scenario a sweep gets through a minute at each N, from the
     time of sweeps of K and 2K runs (`runs`: N -> K; default 16 at N=10, 4 at N=50, else 160/N), beside the
     code of commit `baseline` when given."""
-    robots = _positive("--study-robots", robots)
-    given = dict(runs or {})
-    if any(not isinstance(k, int) or not isinstance(v, int) or k < 1 or v < 1 for k, v in given.items()):
-        raise ConfigError(f"--study-runs {given!r}: expected N=K pairs of positive integers")
-    jobs = jobs or default_jobs()
-    if repeats < 1 or jobs < 1:
-        raise ConfigError("--repeats and --jobs take positive integers")
+    o = make(BenchStudyOptions, options, where="bench_study")
+    load_preset(str(o.preset))  # a preset that is no preset refused before anything is measured
     if check:
         return {}
     from swarmsplit.tools.bench.study import study_bench
 
-    counts = {10: 16, 50: 4} | given
+    counts = STUDY_RUNS | dict(o.runs or {})
     return study_bench(
-        robots=robots,
-        runs={n: counts.get(n, max(2, 160 // n)) for n in robots},
-        jobs=jobs,
-        repeats=repeats,
-        preset=preset,
-        baseline=baseline,
-        progress=progress,
+        robots=list(o.robots),
+        runs={n: counts.get(n, max(2, 160 // n)) for n in o.robots},
+        jobs=o.jobs or default_jobs(),
+        repeats=o.repeats,
+        preset=o.preset,
+        baseline=o.baseline,
+        progress=o.progress,
     )
 
 
-def bench_soak(
-    *,
-    robots: int = 50,
-    minutes: float = 10.0,
-    preset: str = DEFAULT_PRESET,
-    progress: bool = False,
-    check: bool = False,
-) -> dict[str, Any]:
+def bench_soak(*, check: bool = False, **options: Any) -> dict[str, Any]:
     """`swarmsplit bench --soak`: a long realtime run of `robots` processes, each process's memory sampled."""
-    if not (1 <= robots <= 5000 and 0 < minutes <= 24 * 60):
-        raise ConfigError("--soak-robots takes 1 to 5000, --soak-minutes a time > 0 (up to a day)")
+    o = make(BenchSoakOptions, options, where="bench_soak")
+    load_preset(str(o.preset))  # a preset that is no preset refused before anything is measured
     if check:
         return {}
     from swarmsplit.tools.bench.soak import soak
 
-    return soak(robots=robots, minutes=minutes, preset=preset, progress=progress)
+    return soak(robots=o.robots, minutes=o.minutes, preset=o.preset, progress=o.progress)
 
 
-def bench_scale(
-    *,
-    robots: Sequence[int] = (100, 1000, 10000),
-    seconds: float = 120.0,
-    preset: str = DEFAULT_PRESET,
-    progress: bool = False,
-    check: bool = False,
-) -> dict[str, Any]:
+def bench_scale(*, check: bool = False, **options: Any) -> dict[str, Any]:
     """`swarmsplit bench --scale`: one in-process run at each N (each in its own interpreter): ticks/s, x real time,
     the cost of a robot-tick and the peak RSS."""
-    robots = _positive("--scale-robots", robots)
-    if not 0 < seconds <= 1e5:
-        raise ConfigError(f"--scale-seconds: expected a time > 0 (up to 1e5), got {seconds!r}")
+    o = make(BenchScaleOptions, options, where="bench_scale")
+    load_preset(str(o.preset))  # a preset that is no preset refused before anything is measured
     if check:
         return {}
     from swarmsplit.tools.bench.scale import scale_bench
 
-    return scale_bench(robots=robots, seconds=seconds, preset=preset, progress=progress)
+    return scale_bench(robots=list(o.robots), seconds=o.seconds, preset=o.preset, progress=o.progress)
 
 
-def bench_recording(
-    *,
-    robots: Sequence[int] = (100,),
-    seconds: float = 30.0,
-    repeats: int = 3,
-    preset: str = DEFAULT_PRESET,
-    robot_view: str = "auto",
-    viewer: bool = False,
-    keep: str | Path | None = None,
-    progress: bool = False,
-    check: bool = False,
-) -> dict[str, Any]:
+def bench_recording(*, check: bool = False, **options: Any) -> dict[str, Any]:
     """`swarmsplit bench --recording`: in-process runs with and without the recording at each N, the
     recording's size, and (`viewer`) the web viewer's load and click times on the last one."""
-    robots = _positive("--recording-robots", robots)
-    if repeats < 1 or not 0 < seconds <= 1e5:
-        raise ConfigError("--repeats takes a positive integer, --recording-seconds a time > 0 (up to 1e5)")
-    if robot_view not in ("auto", "on", "off"):
-        raise ConfigError(f"--robot-view {robot_view!r}: not one of auto, on, off")
+    o = make(BenchRecordingOptions, options, where="bench_recording")
+    load_preset(str(o.preset))  # a preset that is no preset refused before anything is measured
     if check:
         return {}
     from swarmsplit.tools.bench.recording import recording_bench
 
     return recording_bench(
-        robots=robots,
-        seconds=seconds,
-        repeats=repeats,
-        preset=preset,
-        robot_view=robot_view,
-        viewer=viewer,
-        keep=Path(keep) if keep else None,
-        progress=progress,
+        robots=list(o.robots),
+        seconds=o.seconds,
+        repeats=o.repeats,
+        preset=o.preset,
+        robot_view=o.robot_view,
+        viewer=o.viewer,
+        keep=o.keep,
+        progress=o.progress,
     )
 
 
@@ -920,14 +875,7 @@ def bench_viewer(recordings: Sequence[str | Path], *, check: bool = False) -> di
     return viewer_bench([Path(p) for p in recordings])
 
 
-def view(
-    dirs: Sequence[str | Path],
-    *,
-    web: bool = False,
-    port: int = 9090,
-    blueprint: str | Path | None = None,
-    check: bool = False,
-) -> int:
+def view(dirs: Sequence[str | Path], *, check: bool = False, **options: Any) -> int:
     """`swarmsplit view`: open the rerun viewer (a native window, or `web` on 127.0.0.1:port) on a run, or on
     several side by side, with the default layout or a saved `blueprint` (.rbl), and wait for it to close; its
     exit status. What the recording lacks (a run cut short, a file cut short) is said on stderr first."""
@@ -940,12 +888,12 @@ def view(
     from swarmsplit.runtime.processes import stop
     from swarmsplit.tools.review.viewer import viewer_command, viewing
 
-    if isinstance(port, bool) or not isinstance(port, int) or not 1 <= port <= 65535:
-        raise ConfigError(f"--port: expected a TCP port from 1 to 65535, got {port!r}")
-    if blueprint is not None and not _path_arg(blueprint, "blueprint").is_file():
+    o = make(ViewOptions, options, where="view")
+    web, port, blueprint = o.web, o.port, o.blueprint
+    if blueprint is not None and not blueprint.is_file():
         raise ConfigError(f"--blueprint {blueprint}: no such file (a .rbl saved from the viewer: docs/recording.md)")
     with tempfile.TemporaryDirectory(prefix="swarmsplit-view-") as tmp:
-        v = viewing(_paths_arg(dirs, "dirs"), Path(tmp), blueprint=Path(blueprint) if blueprint else None)
+        v = viewing(_paths_arg(dirs, "dirs"), Path(tmp), blueprint=blueprint)
         if not web and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
             raise ConfigError(
                 "no display for the viewer's window (DISPLAY is not set): --web serves the web viewer "
@@ -1008,3 +956,14 @@ reproduce.__signature__ = signature_of(ReproduceOptions)  # type: ignore[attr-de
 sweep.__signature__ = signature_of(SweepOptions, check=False)  # type: ignore[attr-defined]
 ablate.__signature__ = signature_of(AblateOptions, check=False)  # type: ignore[attr-defined]
 optimize.__signature__ = signature_of(OptimizeOptions, check=False)  # type: ignore[attr-defined]
+bench.__signature__ = signature_of(BenchOptions, check=False)  # type: ignore[attr-defined]
+bench_study.__signature__ = signature_of(BenchStudyOptions, check=False)  # type: ignore[attr-defined]
+bench_soak.__signature__ = signature_of(BenchSoakOptions, check=False)  # type: ignore[attr-defined]
+bench_scale.__signature__ = signature_of(BenchScaleOptions, check=False)  # type: ignore[attr-defined]
+bench_recording.__signature__ = signature_of(BenchRecordingOptions, check=False)  # type: ignore[attr-defined]
+view.__signature__ = signature_of(ViewOptions, check=False).replace(  # type: ignore[attr-defined]
+    parameters=[
+        inspect.Parameter("dirs", inspect.Parameter.POSITIONAL_OR_KEYWORD, annotation="Sequence[str | Path]"),
+        *signature_of(ViewOptions, check=False).parameters.values(),
+    ]
+)

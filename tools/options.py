@@ -81,7 +81,7 @@ def split_values(text: str) -> list[str]:
         else:
             cur.append(ch)
     out.append("".join(cur).strip())
-    return [v for v in out if v]
+    return out if any(out) else []
 
 
 def parse_grid(items: Iterable[str], flag: str = "--set") -> dict[str, list[Any]]:
@@ -92,9 +92,12 @@ def parse_grid(items: Iterable[str], flag: str = "--set") -> dict[str, list[Any]
         key = key.strip()
         if not sep or not key:
             raise ConfigError(f"{flag} {item!r}: expected key=v1,v2,... e.g. channel.loss=0,0.1,0.3")
-        vals = [parse_value(v) for v in split_values(values)]
-        if not vals:
+        raw = split_values(values)
+        if not raw:
             raise ConfigError(f"{flag} {item!r}: no values")
+        if "" in raw:  # `0,,0.1` or a trailing comma: a value left out by mistake, not one to drop silently
+            raise ConfigError(f"{flag} {item!r}: an empty value between commas")
+        vals = [parse_value(v) for v in raw]
         if key in grid:
             raise ConfigError(f"{flag} {key}: given twice")
         grid[key] = distinct(vals, f"{flag} {key}")
@@ -495,3 +498,172 @@ class ReproduceOptions:
     robot_view: Literal["auto", "on", "off"] = like(RunOptions, "robot_view")
     jobs: int | None = like(StudyOptions, "jobs")
     progress: bool = like(RunOptions, "progress")
+
+
+# --------------------------------------------------------------------------- measuring and reviewing
+
+
+def _robot_counts(value: Any, label: str) -> tuple[int, ...]:
+    return tuple(positive_ints(value, label))
+
+
+def _time_s(high: float) -> Any:
+    """A convert for a duration that must be > 0 (and at most `high`)."""
+
+    def convert(value: Any, label: str) -> float:
+        ok = isinstance(value, int | float) and not isinstance(value, bool) and 0 < value <= high
+        if not ok:
+            raise ConfigError(f"{label}: expected a time > 0 (up to {high:g}), got {value!r}")
+        return float(value)
+
+    return convert
+
+
+def study_runs(value: Any, label: str) -> dict[int, int]:
+    """`10=16,50=4` (the command line) or {10: 16, 50: 4} (Python): the runs K of the shorter sweep at N."""
+    bad = ConfigError(f"{label} {value!r}: expected N=K pairs of positive integers, e.g. 10=16,50=4")
+    if isinstance(value, str):
+        pairs = [item.partition("=") for item in filter(None, (x.strip() for x in value.split(",")))]
+        if any(not eq for _n, eq, _k in pairs):
+            raise bad
+        try:
+            value = {int(n): int(k) for n, _eq, k in pairs}
+        except ValueError:
+            raise bad from None
+    if not isinstance(value, Mapping) or any(
+        isinstance(x, bool) or not isinstance(x, int) or x < 1 for kv in value.items() for x in kv
+    ):
+        raise bad
+    return dict(value)
+
+
+@dataclass(frozen=True, kw_only=True)
+class BenchOptions:
+    """The distributed run against the bare bus, and the world alone (`swarmsplit bench`; `swarmsplit.bench`)."""
+
+    robots: tuple[int, ...] = option(
+        (10, 50, 100),
+        "robot counts",
+        metavar="N,N,...",
+        parse=lambda text: positive_ints(text, "--robots"),
+        convert=_robot_counts,
+    )
+    ticks: int = option(300, "measured ticks per repetition", low=1)
+    warmup: int = option(30, "ticks before measuring", low=0)
+    repeats: int = option(3, "repetitions; medians are reported", low=1)
+    scaling: tuple[int, ...] = option(
+        (10, 100, 1000, 3000),
+        "robot counts for the world-alone measurement",
+        flag="--world-scaling",
+        metavar="N,N,...",
+        parse=lambda text: positive_ints(text, "--world-scaling"),
+        convert=_robot_counts,
+    )
+    preset: str | Path = like(RunOptions, "preset")
+    progress: bool = like(RunOptions, "progress")
+
+
+STUDY_RUNS = {10: 16, 50: 4}  # `bench --study`: the shorter sweep's runs at N (else 160 / N): about 10 s of work each
+
+
+@dataclass(frozen=True, kw_only=True)
+class BenchStudyOptions:
+    """A study's throughput (`swarmsplit bench --study`; `swarmsplit.bench_study`)."""
+
+    robots: tuple[int, ...] = option(
+        (10, 50),
+        "robot counts",
+        flag="--study-robots",
+        metavar="N,N",
+        parse=lambda text: positive_ints(text, "--study-robots"),
+        convert=_robot_counts,
+    )
+    runs: Mapping[int, int] | None = option(
+        None,
+        "runs K of the shorter sweep at N (default: "
+        + ",".join(f"{n}={k}" for n, k in STUDY_RUNS.items())
+        + ", else 160/N)",
+        flag="--study-runs",
+        metavar="N=K,...",
+        parse=lambda text: study_runs(text, "--study-runs"),
+        convert=study_runs,
+    )
+    baseline: str | None = option(None, "measure that commit's code beside this code's, alternating", metavar="COMMIT")
+    jobs: int | None = like(StudyOptions, "jobs")
+    repeats: int = like(BenchOptions, "repeats")
+    preset: str | Path = like(RunOptions, "preset")
+    progress: bool = like(RunOptions, "progress")
+
+
+@dataclass(frozen=True, kw_only=True)
+class BenchSoakOptions:
+    """A long run's memory (`swarmsplit bench --soak`; `swarmsplit.bench_soak`)."""
+
+    robots: int = option(50, "robot processes", flag="--soak-robots", metavar="N", low=1, high=5000)
+    minutes: float = option(10.0, "wall minutes", flag="--soak-minutes", metavar="M", convert=_time_s(24 * 60))
+    preset: str | Path = like(RunOptions, "preset")
+    progress: bool = like(RunOptions, "progress")
+
+
+@dataclass(frozen=True, kw_only=True)
+class BenchRecordingOptions:
+    """What the recording costs (`swarmsplit bench --recording`; `swarmsplit.bench_recording`)."""
+
+    robots: tuple[int, ...] = option(
+        (100,),
+        "robot counts",
+        flag="--recording-robots",
+        metavar="N,N",
+        parse=lambda text: positive_ints(text, "--recording-robots"),
+        convert=_robot_counts,
+    )
+    seconds: float = option(
+        30.0, "simulated seconds per run", flag="--recording-seconds", metavar="S", convert=_time_s(1e5)
+    )
+    repeats: int = like(BenchOptions, "repeats")
+    robot_view: Literal["auto", "on", "off"] = like(
+        RunOptions, "robot_view", help="the robots' view in the recordings (as `swarmsplit run`)"
+    )
+    viewer: bool = option(False, "then time the web viewer opening the last recording")
+    keep: Path | None = option(None, "keep the runs (and recordings) in DIR", metavar="DIR")
+    preset: str | Path = like(RunOptions, "preset")
+    progress: bool = like(RunOptions, "progress")
+
+
+@dataclass(frozen=True, kw_only=True)
+class BenchScaleOptions:
+    """A run's cost as N grows, in process (`swarmsplit bench --scale`; `swarmsplit.bench_scale`)."""
+
+    robots: tuple[int, ...] = option(
+        (100, 1000, 10000),
+        "robot counts",
+        flag="--scale-robots",
+        metavar="N,N",
+        parse=lambda text: positive_ints(text, "--scale-robots"),
+        convert=_robot_counts,
+    )
+    seconds: float = option(
+        120.0, "simulated seconds per run", flag="--scale-seconds", metavar="S", convert=_time_s(1e5)
+    )
+    preset: str | Path = like(RunOptions, "preset")
+    progress: bool = like(RunOptions, "progress")
+
+
+def _port(value: Any, label: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= 65535:
+        raise ConfigError(f"{label}: expected a TCP port from 1 to 65535, got {value!r}")
+    return value
+
+
+@dataclass(frozen=True, kw_only=True)
+class ViewOptions:
+    """A run's recording in the rerun viewer (`swarmsplit view`; `swarmsplit.view`)."""
+
+    web: bool = option(False, "serve the web viewer on 127.0.0.1 instead of a native window")
+    port: int = option(9090, "web viewer port", convert=_port)
+    blueprint: Path | None = option(
+        None,
+        "open with this layout instead of the default: one saved from the viewer (its menu, 'Save blueprint'; "
+        "docs/recording.md)",
+        metavar="FILE.rbl",
+    )

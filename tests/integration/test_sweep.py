@@ -29,6 +29,9 @@ def test_values_split_on_commas_outside_brackets():
     }
     with pytest.raises(ConfigError, match="key=v1"):
         parse_grid(["channel.loss"])
+    for left_out in ("channel.loss=0,,0.1", "channel.loss=0,0.1,"):  # a value left out is not dropped
+        with pytest.raises(ConfigError, match="an empty value"):
+            parse_grid([left_out])
 
 
 def test_wilson_interval_matches_known_values():

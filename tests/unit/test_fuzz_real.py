@@ -226,6 +226,11 @@ def api_calls(tmp: Path, n: int) -> dict[str, tuple[Any, dict[str, Any]]]:
         "figures": (swarmsplit.figures, {"run_dir": out}),
         "load": (swarmsplit.load, {"path": out}),
         "table": (swarmsplit.table, {"dirs": [out]}),
+        "bench": (swarmsplit.bench, {"check": True}),
+        "bench_study": (swarmsplit.bench_study, {"check": True}),
+        "bench_soak": (swarmsplit.bench_soak, {"check": True}),
+        "bench_scale": (swarmsplit.bench_scale, {"check": True}),
+        "bench_recording": (swarmsplit.bench_recording, {"check": True}),
     }
 
 

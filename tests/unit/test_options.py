@@ -83,3 +83,63 @@ def test_the_flags_and_the_keywords_are_the_options_with_one_default_each():
     differ = {k: (dests[k], defaults[k]) for k in dests if dests[k] != defaults[k]}
     assert differ == {"progress": (True, False), "set": ([], None)}  # a command shows progress unless --quiet
     assert list(inspect.signature(swarmsplit.run).parameters) == list(defaults)
+
+
+def test_the_bench_and_view_flags_are_their_options_classes():
+    from swarmsplit.tools.options import BenchOptions, BenchScaleOptions, BenchStudyOptions, ViewOptions
+
+    sub = build_parser()._subparsers._group_actions[0].choices
+    bench, view = sub["bench"], sub["view"]
+    assert bench.get_default("robots") == defaults_of(BenchOptions)["robots"] == (10, 50, 100)
+    assert bench.get_default("scale_robots") == defaults_of(BenchScaleOptions)["robots"]
+    assert view.get_default("port") == defaults_of(ViewOptions)["port"] == 9090
+    assert list(inspect.signature(swarmsplit.bench_study).parameters) == [*defaults_of(BenchStudyOptions), "check"]
+    assert bench.parse_args(["--study", "--study-runs", "10=4"]).study_runs == {10: 4}
+
+
+@pytest.mark.parametrize(
+    ("call", "message"),
+    [
+        (lambda: swarmsplit.bench_scale(robots="10,abc", check=True), r"--scale-robots|robots.*positive integers"),
+        (lambda: swarmsplit.bench_scale(seconds=0, check=True), "seconds: expected a time > 0"),
+        (lambda: swarmsplit.bench_study(runs={10: 0}, check=True), "N=K pairs of positive integers"),
+        (lambda: swarmsplit.bench(ticks=0, check=True), "ticks: expected an integer >= 1"),
+        (lambda: swarmsplit.bench_soak(robots=0, check=True), "robots: expected an integer from 1 to 5000"),
+        (lambda: swarmsplit.view(["x"], port=99999, check=True), "port: expected a TCP port"),
+        (lambda: swarmsplit.view(["x"], porr=1, check=True), "view: unknown keyword porr"),
+    ],
+)
+def test_the_bench_and_view_keywords_are_checked_as_their_flags(call, message):
+    with pytest.raises(ConfigError, match=message):
+        call()
+
+
+def test_bench_scale_takes_the_command_lines_string_of_counts():
+    from swarmsplit.tools.options import BenchScaleOptions
+
+    assert make(BenchScaleOptions, {"robots": "10,50"}, where="bench_scale").robots == (10, 50)
+
+
+def test_an_endpoints_port_beyond_65535_is_refused_before_a_session_opens():
+    from swarmsplit.runtime.zenoh_session import make_config
+
+    with pytest.raises(ConfigError, match="the port '99999' is not 0-65535"):
+        make_config(mode="router", listen=["tcp/127.0.0.1:99999"])
+    make_config(mode="router", listen=["tcp/127.0.0.1:0"])  # 0: the system chooses
+
+
+def test_a_robots_set_of_a_scenario_field_says_whose_field_it_is():
+    from swarmsplit.agents.config import preset_sets
+
+    assert preset_sets({"controller.weights.alpha": 2.0, "pairing.c_star": 1.0}) == {
+        "weights.alpha": 2.0,
+        "pairing.c_star": 1.0,
+    }
+    with pytest.raises(ConfigError, match=r"a scenario's field.*swarmsplit world --set"):
+        preset_sets({"channel.loss": 0.1})
+
+
+def test_view_refuses_a_file_that_is_not_a_recording(tmp_path):
+    (tmp_path / "notes.txt").write_text("not a recording")
+    with pytest.raises(ConfigError, match="not a rerun recording"):
+        swarmsplit.view([tmp_path / "notes.txt"], web=True, check=True)

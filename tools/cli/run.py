@@ -89,6 +89,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     # the flags typed (an experiment file's values yield to them), planned once: the scenario loaded once
     kw = from_args(RunOptions, args, given=args.parser, always=("progress", "transport", "spawn_agents"))
     plan = api.plan_run(**kw)
+    api.check_plan(plan, quick=True)  # a bad preset or output refused before anything is said of the run
     for w in plan.warnings:
         print(f"swarmsplit {args.command}: warning: {w}", file=sys.stderr)
     sc, out, o = plan.scenario, plan.out, plan.options
@@ -187,20 +188,20 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
     kw = from_args(ReproduceOptions, args)
     o = ReproduceOptions(**kw)
+    api.check_run(  # every option refused before the line that says what will run
+        scenario=o.scenario,
+        preset=o.preset,
+        controller=o.controller,
+        robots=o.robots,
+        duration=o.duration,
+        loss=o.loss,
+        latency_ms=o.latency_ms,
+        jitter_ms=o.jitter_ms,
+        set=o.set,
+        out=o.out / "run",
+        transport=o.transport,
+    )
     if args.check:
-        api.check_run(
-            scenario=o.scenario,
-            preset=o.preset,
-            controller=o.controller,
-            robots=o.robots,
-            duration=o.duration,
-            loss=o.loss,
-            latency_ms=o.latency_ms,
-            jitter_ms=o.jitter_ms,
-            set=o.set,
-            out=o.out / "run",
-            transport=o.transport,
-        )
         print(f"swarmsplit reproduce: check passed: {o.seeds} seeds; nothing started")
         return Exit.OK
     print(

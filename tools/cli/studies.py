@@ -161,8 +161,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     o = make(SweepOptions, with_experiment(SweepOptions, kw, "sweep"), where="sweep")
     grid, conds = dict(o.grid or {}), dict(o.conditions or {})
     n = len(cells_of(SweepRequest(out=o.out, grid=grid, seeds=o.seeds, conditions=conds)))
+    api.sweep(**kw, check=True)  # every cell's fields refused before the line that says what will run
     if args.check:
-        api.sweep(**kw, check=True)
         print(f"swarmsplit sweep: check passed: {n} runs; nothing started")
         return Exit.OK
     where = f"the Dask cluster at {o.dask}" if o.dask else f"{o.jobs or default_jobs()} jobs"
@@ -215,8 +215,8 @@ def cmd_optimize(args: argparse.Namespace) -> int:
 
     kw = from_args(OptimizeOptions, args)
     o = OptimizeOptions(**kw)
+    api.optimize(**kw, check=True)  # every field refused before the line that says what will run
     if args.check:
-        api.optimize(**kw, check=True)
         print(
             f"swarmsplit optimize: check passed: {len(o.params)} fields on the command line"
             + (f" and {o.params_file}" if o.params_file else "")

@@ -6,7 +6,9 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from swarmsplit.runtime.options import add_flags, from_args
 from swarmsplit.tools.cli.common import subcommand
+from swarmsplit.tools.options import ViewOptions
 
 
 def add(sub: Any) -> None:
@@ -18,15 +20,7 @@ def add(sub: Any) -> None:
         "of them replayed from their trajectories side by side on one timeline (the paper's three panels each).",
     )
     p.add_argument("dirs", nargs="+", metavar="DIR", help="a run directory (or an .rrd file); several: side by side")
-    p.add_argument("--web", action="store_true", help="serve the web viewer on 127.0.0.1 instead of a native window")
-    p.add_argument("--port", type=int, default=9090, help="web viewer port (default: 9090)")
-    p.add_argument(
-        "--blueprint",
-        type=Path,
-        metavar="FILE.rbl",
-        help="open with this layout instead of the default: one saved from the viewer (its menu, 'Save blueprint'; "
-        "docs/recording.md)",
-    )
+    add_flags(p, ViewOptions)
     p.add_argument(
         "--screenshot",
         type=Path,
@@ -48,11 +42,12 @@ def cmd_view(args: argparse.Namespace) -> int:
         ok = api.screenshot(args.dirs, args.screenshot)
         print(f"screenshot: {args.screenshot}" + ("" if ok else " (the panels did not all appear before the timeout)"))
         return 0 if ok else 1
+    kw = from_args(ViewOptions, args)
     if args.check:
-        api.view(args.dirs, web=args.web, port=args.port, blueprint=args.blueprint, check=True)
+        api.view(args.dirs, **kw, check=True)
         print("swarmsplit view: check passed; nothing opened")
         return 0
     try:
-        return api.view(args.dirs, web=args.web, port=args.port, blueprint=args.blueprint)
+        return api.view(args.dirs, **kw)
     except KeyboardInterrupt:
         return 130

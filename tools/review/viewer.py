@@ -297,6 +297,15 @@ def recording_warnings(rrd: Path, s: Any) -> list[str]:
     return out
 
 
+def is_recording(rrd: Path) -> bool:
+    """Whether the file begins as rerun's .rrd files do (b"RRF" and the format's version)."""
+    try:
+        with rrd.open("rb") as f:
+            return rrd.is_file() and f.read(3) == b"RRF"
+    except OSError:
+        return False
+
+
 def viewing(dirs: list[Path], tmp: Path, *, blueprint: Path | None = None) -> Viewing:
     """The recording of one run (a directory or an .rrd file), or of several runs side by side replayed from
     their trajectories, with `blueprint` (an .rbl) or the default layout; ConfigError for a run without a
@@ -322,13 +331,15 @@ def viewing(dirs: list[Path], tmp: Path, *, blueprint: Path | None = None) -> Vi
     rrd = dirs[0] / "run.rrd" if dirs[0].is_dir() else dirs[0]
     if not rrd.exists():
         raise ConfigError(f"{rrd}: no recording (was the run made with --no-record?)")
+    if not is_recording(rrd):
+        raise ConfigError(f"{rrd}: not a rerun recording (a run's directory or its run.rrd)")
     own = rrd.parent / "reproduce.rbl"
     extra = (blueprint,) if blueprint else (own,) if own.exists() else ()
     s = summary(rrd.parent)
     return Viewing(rrd, extra, s.duration_s if s else None, robots, tuple(recording_warnings(rrd, s)))
 
 
-def viewer_command(v: Viewing, *, web: bool = False, port: int = 9090) -> list[str]:
+def viewer_command(v: Viewing, *, web: bool, port: int) -> list[str]:
     """The rerun viewer's command line for a Viewing: a native window, or the web viewer on 127.0.0.1:port."""
     cmd = rerun_command()
     if web:
