@@ -26,7 +26,7 @@ import struct
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from itertools import chain
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, cast
 
 import msgpack  # type: ignore[import-untyped, import-not-found]  # without stubs; absent from an isolated build
 
@@ -60,7 +60,8 @@ class Payload(NamedTuple):
     c: float = 0.0  # own turn rate |dtheta| / dt from odometry (eq. 7)
     w: float = 0.0  # own commanded angular velocity for the coming tick, rad/s (signed)
     a: tuple[float, float] = (1.0, 0.0)  # own control vector a_i (eq. 9), body frame
-    bearings: tuple[tuple[int, float], ...] = ()  # (neighbour id, bearing at which it was received)
+    # (neighbour id, bearing at which it was received); in a decoded Rx, the receiver's own alone (decode_rx)
+    bearings: tuple[tuple[int, float], ...] = ()
     partner: int = -1  # paired neighbour l_i, -1 for none
 
     def bearing_of(self, robot_id: int) -> float | None:
@@ -140,7 +141,7 @@ def _bearings_struct(n: int) -> struct.Struct:
     s = _BEARING_STRUCTS.get(n)
     if s is None:
         s = struct.Struct("<" + "Id" * n)
-        if n <= 64:
+        if n <= 512:  # an Rx's records together (decode_rx) are a few hundred at N = 50; a few MB at most
             _BEARING_STRUCTS[n] = s
     return s
 
@@ -405,13 +406,13 @@ class _Invalid(Exception):
     """Raised by the fast path; the checked path then says exactly what is wrong."""
 
 
-_PAYLOAD_KEYS = frozenset(("c", "w", "a", "b", "l"))
 _NUM = (float, int)
 
 
-def bearings_of_bin(b: bytes) -> tuple[tuple[int, float], ...] | str:
+def bearings_of_bin(b: bytes, own: int = -1) -> tuple[tuple[int, float], ...] | str:
     """The (id, bearing) records of a payload's "b", or what is wrong with them. Checked with C-level
-    builtins over the whole block (min, max, sum), not item by item."""
+    builtins over the whole block (min, max, sum), not item by item. With `own` (a robot id), only that
+    robot's record (the first, as `Payload.bearing_of` reads it), or none: all of the block is checked."""
     n, rest = divmod(len(b), _BEARING.size)
     if rest:
         return f"{len(b)} bytes, not a whole number of {_BEARING.size}-byte (id, bearing) records"
@@ -429,21 +430,63 @@ def bearings_of_bin(b: bytes) -> tuple[tuple[int, float], ...] | str:
     if not (lo >= -_ANGLE and hi <= _ANGLE) or math.isnan(math.fsum(values)):
         bad = next(k for k, x in enumerate(values) if not -_ANGLE <= x <= _ANGLE)
         return f"record {bad}: bearing {values[bad]} not a finite angle in [-4 pi, 4 pi]"
+    if own >= 0:
+        try:
+            return ((own, values[ids.index(own)]),)
+        except ValueError:
+            return ()
     return tuple(zip(ids, values, strict=True))
 
 
-def _payload_fast(v: Any) -> Payload:
-    if type(v) is not dict or v.keys() != _PAYLOAD_KEYS:
+_OWN_ID = struct.Struct("<I")  # a record's id, as _BEARING packs it
+_RECORD_BEARING = struct.Struct("<d")  # and its bearing, 4 bytes further
+
+
+def own_bearings(items: list[Any], own: int) -> list[tuple[tuple[int, float], ...]] | None:
+    """Of each packet's bearing block (an Rx's "pk"), robot `own`'s record (the first, as `Payload.bearing_of`
+    reads it) or none: all a receiver reads of the bearings its neighbours heard (eq. 3's beta_ji). Each
+    block's shape is checked and the record read is (a finite angle); the others are not read, so not checked
+    here (the world checked every record when it decoded each robot's Tx). Found with bytes.find, not by
+    unpacking every record. None when a packet is not well formed: the per-packet path then says which."""
+    pattern, size = _OWN_ID.pack(own), _BEARING.size
+    out: list[tuple[tuple[int, float], ...]] = []
+    for item in items:
+        if type(item) is not list or len(item) != 6 or type(item[5]) is not dict:
+            return None
+        b = item[5].get("b")
+        if type(b) is not bytes or len(b) % size or len(b) > size * MAX_BEARINGS:
+            return None
+        k = b.find(pattern)
+        while k > 0 and k % size:  # the id's bytes inside another record, not at one's start: look further
+            k = b.find(pattern, k + 1)
+        if k < 0:
+            out.append(())
+            continue
+        x = _RECORD_BEARING.unpack_from(b, k + 4)[0]
+        if not -_ANGLE <= x <= _ANGLE:  # NaN fails too
+            return None
+        out.append(((own, x),))
+    return out
+
+
+def _payload_fast(v: Any, own: int = -1, mine: tuple[tuple[int, float], ...] | None = None) -> Payload:
+    """A payload from its wire map, or _Invalid; `mine`: its bearings as `own_bearings` found them."""
+    # five entries, each of the five keys present (a missing one reads None and fails its type check)
+    if type(v) is not dict or len(v) != 5:
         raise _Invalid
-    a, b, lid = v["a"], v["b"], v["l"]
+    a: Any = v.get("a")
+    b: Any = v.get("b")
+    lid: Any = v.get("l")
     if type(a) is not list or len(a) != 2 or type(b) is not bytes:
         raise _Invalid
     if type(lid) is not int or not -1 <= lid <= MAX_ROBOT_ID:
         raise _Invalid
-    bearings = bearings_of_bin(b)
+    bearings = bearings_of_bin(b, own) if mine is None else mine
     if type(bearings) is str:
         raise _Invalid
-    c, w, (a0, a1) = v["c"], v["w"], a
+    c: Any = v.get("c")
+    w: Any = v.get("w")
+    a0, a1 = a
     m = MAX_ABS_VALUE  # the checks of _num, inlined: this runs for every packet of every Rx
     if (
         type(c) not in _NUM
@@ -456,22 +499,23 @@ def _payload_fast(v: Any) -> Payload:
         or not -m <= a1 <= m
     ):
         raise _Invalid
-    return Payload(float(c), float(w), (float(a0), float(a1)), bearings, lid)  # type: ignore[arg-type]
+    # tuple.__new__: a named tuple built without its Python-level __new__ (a third of the time; the same tuple)
+    return cast(Payload, tuple.__new__(Payload, (float(c), float(w), (float(a0), float(a1)), bearings, lid)))
 
 
-def _payload(v: Any, name: str) -> Payload:
+def _payload(v: Any, name: str, own: int = -1) -> Payload:
     try:
-        return _payload_fast(v)
+        return _payload_fast(v, own)
     except _Invalid:
-        return _payload_checked(v, name)
+        return _payload_checked(v, name, own)
 
 
-def _payload_checked(v: Any, name: str) -> Payload:
+def _payload_checked(v: Any, name: str, own: int = -1) -> Payload:
     """The validating decoder that names the offending field (the slow path)."""
     m = _map(v, name, ("c", "w", "a", "b", "l"))
     if not isinstance(m["b"], bytes):
         raise SchemaError(f"{name}.b: expected bytes (12-byte id, bearing records), got {type(m['b']).__name__}")
-    bearings = bearings_of_bin(m["b"])
+    bearings = bearings_of_bin(m["b"], own)
     if isinstance(bearings, str):
         raise SchemaError(f"{name}.b: {bearings}")
     return Payload(
@@ -511,7 +555,7 @@ def _unpack(data: Any, kind: str, required: tuple[str, ...]) -> dict[str, Any]:
     return _map(obj, kind, ("v", "k", *required))
 
 
-def _packet_fast(item: Any) -> Packet:
+def _packet_fast(item: Any, own: int, mine: tuple[tuple[int, float], ...] | None) -> Packet:
     if type(item) is not list or len(item) != 6:
         raise _Invalid
     sender, rng, brg, tick, age, payload = item
@@ -528,10 +572,11 @@ def _packet_fast(item: Any) -> Packet:
         or not 0 <= age <= MAX_AGE
     ):
         raise _Invalid
-    return Packet(sender, float(rng), float(brg), tick, _payload_fast(payload), age)
+    payload = _payload_fast(payload, own, mine)
+    return cast(Packet, tuple.__new__(Packet, (sender, float(rng), float(brg), tick, payload, age)))
 
 
-def _packet_checked(item: Any, n: int) -> Packet:
+def _packet_checked(item: Any, n: int, own: int) -> Packet:
     pk = _list(item, f"rx.pk[{n}]", 6, exact=6)
     return Packet(
         sender=_int(pk[0], f"rx.pk[{n}].sender", 0, MAX_ROBOT_ID),
@@ -539,22 +584,28 @@ def _packet_checked(item: Any, n: int) -> Packet:
         bearing=_float(pk[2], f"rx.pk[{n}].bearing", -_ANGLE, _ANGLE),
         tick=_int(pk[3], f"rx.pk[{n}].tick"),
         age=_int(pk[4], f"rx.pk[{n}].age", 0, MAX_AGE),
-        payload=_payload(pk[5], f"rx.pk[{n}].payload"),
+        payload=_payload(pk[5], f"rx.pk[{n}].payload", own),
     )
 
 
 def decode_rx(data: bytes) -> Rx:
-    """Bytes -> Rx, or SchemaError naming the field."""
+    """Bytes -> Rx, or SchemaError naming the field. Each packet's payload keeps, of the bearings its sender
+    heard, only the receiver's own (the one its controller reads: eq. 3's beta_ji; `own_bearings`)."""
     m = _unpack(data, "rx", ("id", "tick", "t", "dt", "pf", "odo", "pk", "stim", "vw"))
+    own = _int(m["id"], "rx.id", 0, MAX_ROBOT_ID)
+    items = _list(m["pk"], "rx.pk", MAX_PACKETS)
+    mine = own_bearings(items, own)
     packets = []
-    for n, item in enumerate(_list(m["pk"], "rx.pk", MAX_PACKETS)):
+    for n, item in enumerate(items):
         try:
-            packets.append(_packet_fast(item))
+            if mine is None:
+                raise _Invalid
+            packets.append(_packet_fast(item, own, mine[n]))
         except _Invalid:
-            packets.append(_packet_checked(item, n))
+            packets.append(_packet_checked(item, n, own))
     stim = None if m["stim"] is None else _vec2(m["stim"], "rx.stim")
     return Rx(
-        robot_id=_int(m["id"], "rx.id", 0, MAX_ROBOT_ID),
+        robot_id=own,
         tick=_int(m["tick"], "rx.tick"),
         t=_float(m["t"], "rx.t", 0.0),
         dt=_float(m["dt"], "rx.dt", MIN_DT, MAX_DT),

@@ -163,12 +163,12 @@ def agent_breakdown(n: int, ticks: int, repeats: int = 5) -> str:
 
     import msgpack
 
-    from swarmsplit.bus_schema.messages import bearings_of_bin, decode_rx, encode
+    from swarmsplit.bus_schema.messages import decode_rx, encode, own_bearings
 
     frames = _agent_frames(n, ticks)
     data = [(rid, b) for frame in frames for rid, b in frame.items()]
     rxs = [(rid, decode_rx(b)) for rid, b in data]
-    blocks = [pk[-1]["b"] for _rid, b in data for pk in msgpack.unpackb(b)["pk"]]  # every payload's bearings
+    packets = [(rid, msgpack.unpackb(b)["pk"]) for rid, b in data]  # every Rx's packets, its bearings in them
 
     def best_us(run: Any, setup: Any = lambda: None) -> float:
         times = []
@@ -199,8 +199,8 @@ def agent_breakdown(n: int, ticks: int, repeats: int = 5) -> str:
             msgpack.unpackb(b)
 
     def bearings(_: Any) -> None:
-        for blk in blocks:
-            bearings_of_bin(blk)
+        for rid, items in packets:
+            own_bearings(items, rid)  # as decode_rx reads them: all checked, the receiver's kept
 
     parts = {
         "decode_rx": best_us(decode),

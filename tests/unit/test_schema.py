@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import struct
 
@@ -50,7 +51,14 @@ def pack(obj) -> bytes:
 
 
 def test_rx_tx_and_control_survive_a_round_trip_exactly():
-    assert decode_rx(encode(RX)) == RX
+    # an Rx's payloads keep only the receiver's bearing (the one its controller reads), and that one exactly
+    assert decode_rx(encode(RX)).packets[0].payload.bearings == ()
+    heard = PAYLOAD._replace(bearings=((3, 0.3), (7, -2.9), (3, 1.0)))
+    mine = dataclasses.replace(RX, packets=(RX.packets[0]._replace(payload=heard),))
+    back = decode_rx(encode(mine))
+    assert back.packets[0].payload == heard._replace(bearings=((3, 0.3),))  # the first, as bearing_of reads
+    assert back.packets[0].payload.bearing_of(3) == heard.bearing_of(3) == 0.3
+    assert dataclasses.replace(back, packets=mine.packets) == mine
     assert decode_tx(encode(TX)) == TX
     assert decode_control(encode(Control("end", "done"))) == Control("end", "done")
     assert (
@@ -87,10 +95,10 @@ def test_every_message_carries_the_schema_version():
         (lambda m: m["pk"][0][5].update(a=[0.0, math.inf]), "rx.pk[0].payload.a[1]"),
         (lambda m: m["pk"][0][5].update(b=m["pk"][0][5]["b"] + b"\x00"), "rx.pk[0].payload.b: 25 bytes"),
         (lambda m: m["pk"][0][5].update(b=[[2, 0.3]]), "rx.pk[0].payload.b: expected bytes"),
-        (lambda m: m["pk"][0][5].update(b=struct.pack("<IdId", 2, 0.3, 7, math.nan)), "payload.b: record 1"),
-        (lambda m: m["pk"][0][5].update(b=struct.pack("<Id", 2, -math.inf)), "payload.b: record 0"),
-        (lambda m: m["pk"][0][5].update(b=struct.pack("<Id", 2, 13.0)), "payload.b: record 0"),
-        (lambda m: m["pk"][0][5].update(b=struct.pack("<Id", 2**31, 0.0)), "payload.b: record 0: id"),
+        # the receiver (robot 3) reads its own record: that one is checked (decode_rx, own_bearings)
+        (lambda m: m["pk"][0][5].update(b=struct.pack("<IdId", 2, 0.3, 3, math.nan)), "payload.b: record 1"),
+        (lambda m: m["pk"][0][5].update(b=struct.pack("<Id", 3, -math.inf)), "payload.b: record 0"),
+        (lambda m: m["pk"][0][5].update(b=struct.pack("<Id", 3, 13.0)), "payload.b: record 0"),
         (lambda m: m.update(pk=[m["pk"][0]] * (MAX_PACKETS + 1)), "rx.pk"),
     ],
 )
@@ -99,6 +107,19 @@ def test_rx_decoder_rejects_bad_fields_naming_them(mutate, field):
     mutate(m)
     with pytest.raises(SchemaError, match=field.replace("[", r"\[").replace("]", r"\]")):
         decode_rx(pack(m))
+
+
+def test_an_rx_keeps_and_checks_the_bearing_its_robot_reads_and_no_other():
+    m = wire(RX)  # robot 3's Rx; its neighbour heard robots 2**31 (no robot), 7 (NaN) and 3 at 0.5 rad
+    m["pk"][0][5]["b"] = struct.pack("<IdIdIdId", 2**31, 0.0, 7, math.nan, 3, 0.5, 3, 0.9)
+    assert decode_rx(pack(m)).packets[0].payload.bearings == ((3, 0.5),)  # the first of its own, as bearing_of
+    m["pk"][0][5]["b"] = struct.pack("<Id", 0x03000000, 0.0)  # 3's bytes inside another record: not a record of 3
+    assert decode_rx(pack(m)).packets[0].payload.bearings == ()
+    # every record of a Tx is checked: the world forwards them all, so none that it would forward is bad
+    t = wire(TX)
+    t["p"]["b"] = struct.pack("<IdId", 2, 0.3, 7, math.nan)
+    with pytest.raises(SchemaError, match=r"tx\.p\.b: record 1"):
+        decode_tx(pack(t))
 
 
 @pytest.mark.parametrize(
