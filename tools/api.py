@@ -658,6 +658,7 @@ def ablate(*, check: bool = False, **options: Any) -> Ablation | None:
         jobs=o.jobs or default_jobs(),
         progress=o.progress,
         dask=o.dask,
+        conditions=sweep_conditions(o.conditions),
     )
     if check:
         output_dir(req.out, create=False)
@@ -670,10 +671,24 @@ def ablate(*, check: bool = False, **options: Any) -> Ablation | None:
                     seeds=1,
                     scenario=req.scenario,
                     fixed=req.fixed,
+                    conditions=req.conditions,
                 )
             )
         return None
     return Ablation(req.out, _frame(run_ablation(req)))
+
+
+def sweep_conditions(texts: Sequence[str]) -> dict[str, dict[str, Any]]:
+    """`--condition NAME:[scenario=S,]KEY=VALUE,...` strings as a sweep's conditions: {name: {field: value}}."""
+    from swarmsplit.tools.studies.optimize import parse_condition
+
+    out: dict[str, dict[str, Any]] = {}
+    for text in texts:
+        c = parse_condition(text)
+        if c.name in out:
+            raise ConfigError(f"--condition {c.name}: given twice")
+        out[c.name] = {**({"scenario": c.scenario} if c.scenario else {}), **c.fixed}
+    return out
 
 
 @dataclasses.dataclass(frozen=True)

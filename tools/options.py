@@ -428,6 +428,10 @@ class SweepOptions(StudyOptions):
             raise ConfigError("dask: the cells run in process on the cluster's workers: transport inproc")
 
 
+CONDITIONS_FLAG = "--condition"
+CONDITIONS_METAVAR = "NAME:[scenario=S,]KEY=VALUE,..."
+
+
 @dataclass(frozen=True, kw_only=True)
 class AblateOptions(StudyOptions):
     """Each field in which two presets differ, alone (`swarmsplit ablate`; `swarmsplit.ablate`)."""
@@ -435,6 +439,15 @@ class AblateOptions(StudyOptions):
     seeds: int = like(StudyOptions, "seeds", default=50)
     preset: str | Path = like(RunOptions, "preset", help="the preset whose fields are reverted")
     against: str | Path = option("paper", "the preset they are reverted to", metavar="NAME", convert=name_or_file)
+    conditions: list[str] = option(
+        [],
+        "run every variant under this condition too (repeatable): a variant's rate pools its splits under all, "
+        "ablation.csv gives each",
+        flag=CONDITIONS_FLAG,
+        metavar=CONDITIONS_METAVAR,
+        repeat=True,
+        convert=strings,
+    )
     dask: str | None = like(SweepOptions, "dask")
 
 
@@ -453,8 +466,8 @@ class OptimizeOptions(StudyOptions):
         [],
         "run every trial under this condition too (repeatable): the score pools the splits of all, the report "
         "gives each",
-        flag="--condition",
-        metavar="NAME:[scenario=S,]KEY=VALUE,...",
+        flag=CONDITIONS_FLAG,
+        metavar=CONDITIONS_METAVAR,
         repeat=True,
         convert=strings,
     )

@@ -307,3 +307,38 @@ def test_an_ablation_tries_each_differing_field_alone_both_ways_in_one_sweep(cli
     }
     assert cells == {6.0, 2.0} and len(list((out / "cells").glob("*/summary.json"))) == 12
     assert "| variant | value | split rate | 95 % CI | change | failures |" in (out / "ablation.md").read_text()
+
+
+def test_an_ablation_under_conditions_pools_them_and_counts_each(cli, tmp_path):
+    a, b = tmp_path / "a.toml", tmp_path / "b.toml"
+    a.write_text('base = "hand_tuned"\nname = "a"\n[motion]\nk_w = 3.0\n')
+    b.write_text('base = "hand_tuned"\nname = "b"\n')
+    out = tmp_path / "ablate"
+    short = ["--fix", "run.duration_s=6", "--fix", "stimulus.t_on=2", "--fix", "stimulus.t_off=4"]
+    conditions = ["--condition", "clean:channel.loss=0", "--condition", "board:scenario=real_board,channel.loss=0.1"]
+    r = cli.run(
+        "ablate",
+        "--out",
+        str(out),
+        "--preset",
+        str(a),
+        "--against",
+        str(b),
+        "--seeds",
+        "1",
+        "--jobs",
+        "2",
+        *short,
+        *conditions,
+        "--quiet",
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr[-3000:]
+    table = list(csv.DictReader((out / "ablation.csv").open()))
+    assert len(table) == 4 and all(row["runs"] == "2" for row in table)  # 1 seed x 2 conditions a variant
+    assert all(int(row["splits:clean"]) + int(row["splits:board"]) == int(row["splits"]) for row in table)
+    scenarios = {json.loads(p.read_text())["scenario"] for p in (out / "cells").glob("*/summary.json")}
+    assert scenarios == {"paper", "real_board"}
+    assert "under 2 conditions pooled (clean, board)" in (out / "ablation.md").read_text()
+    bad = cli.run("ablate", "--out", str(out), "--preset", str(a), "--against", str(b), "--condition", "nocolon")
+    assert bad.returncode == 2 and "--condition 'nocolon'" in bad.stderr

@@ -21,7 +21,7 @@ from typing import Any
 
 from swarmsplit.agents.config import DEFAULT_PRESET, load_preset
 from swarmsplit.runtime.typed_toml import ConfigError, output_dir, to_dict, to_toml
-from swarmsplit.tools.studies.sweep import SweepRequest, failure_counts, sweep, wilson
+from swarmsplit.tools.studies.sweep import CONDITION, SweepRequest, failure_counts, sweep, wilson
 
 IGNORED = ("name", "description")  # what a preset says of itself, not what it does
 
@@ -50,6 +50,7 @@ class AblationRequest:
     jobs: int = 2
     progress: bool = True
     dask: str | None = None
+    conditions: dict[str, dict[str, Any]] = field(default_factory=dict)  # each a set of fields (sweep's conditions)
 
 
 def flat(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -130,6 +131,7 @@ def ablate(req: AblationRequest) -> list[dict[str, Any]]:
         fixed=req.fixed,
         progress=req.progress,
         dask=req.dask,
+        conditions=dict(req.conditions),
     )
     rows, _agg, failed = sweep(sw)
     if failed:
@@ -146,6 +148,9 @@ def ablate(req: AblationRequest) -> list[dict[str, Any]]:
         if not v.field and rate is not None:
             base_rate[v.base] = rate
         lo, hi = wilson(k, n) if n else (None, None)
+        each = {  # the splits under each condition, for ablation.csv (the rate pools them)
+            f"splits:{c}": sum(bool(r["split"]) for r in runs if r.get(CONDITION) == c) for c in req.conditions
+        }
         table.append(
             {
                 "variant": v.label,
@@ -159,6 +164,7 @@ def ablate(req: AblationRequest) -> list[dict[str, Any]]:
                 "ci95_high": hi,
                 "invalid": v.invalid,
                 "failures": failure_counts(r.get("outcome") for r in runs) if runs else "",
+                **each,
             }
         )
     for row, v in zip(table, all_variants, strict=True):
@@ -172,6 +178,8 @@ def ablate(req: AblationRequest) -> list[dict[str, Any]]:
 
 def write_table(req: AblationRequest, table: list[dict[str, Any]]) -> None:
     where = f"scenario {req.scenario or 'paper'}" + "".join(f", {k} = {v}" for k, v in req.fixed.items())
+    if req.conditions:
+        where += f", under {len(req.conditions)} conditions pooled ({', '.join(req.conditions)})"
     lines = [
         f"# Ablation: {req.preset} against {req.against}",
         "",
