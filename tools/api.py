@@ -797,6 +797,10 @@ def bench(*, check: bool = False, **options: Any) -> dict[str, Any]:
     `repeats`). Run it on a quiet machine; `check`: validate only (returns {})."""
     o = make(BenchOptions, options, where="bench")
     load_preset(str(o.preset))  # a preset that is no preset refused before anything is measured
+    if o.zenoh_config is not None:
+        from swarmsplit.runtime.zenoh_session import make_config
+
+        make_config(mode="router", config_file=o.zenoh_config)  # a file zenoh cannot read refused now
     if check:
         return {}
     from swarmsplit.tools.bench.system import run_bench
@@ -808,6 +812,7 @@ def bench(*, check: bool = False, **options: Any) -> dict[str, Any]:
         repeats=o.repeats,
         scaling=list(o.scaling),
         preset=o.preset,
+        zenoh_config=o.zenoh_config,
         progress=o.progress,
     )
 

@@ -573,6 +573,12 @@ class BenchOptions:
         convert=_robot_counts,
     )
     preset: str | Path = like(RunOptions, "preset")
+    zenoh_config: str | None = like(
+        RunOptions,
+        "zenoh_config",
+        help="a zenoh configuration for the world's session and every robot's (its settings measured; it should "
+        "turn multicast scouting off, as the bench's own configuration does)",
+    )
     progress: bool = like(RunOptions, "progress")
 
 

@@ -105,6 +105,7 @@ def test_the_bench_and_view_flags_are_their_options_classes():
         (lambda: swarmsplit.bench_study(runs={10: 0}, check=True), "N=K pairs of positive integers"),
         (lambda: swarmsplit.bench(ticks=0, check=True), "ticks: expected an integer >= 1"),
         (lambda: swarmsplit.bench_soak(robots=0, check=True), "robots: expected an integer from 1 to 5000"),
+        (lambda: swarmsplit.bench(zenoh_config="/nonexistent.json5", check=True), "no such file"),
         (lambda: swarmsplit.view(["x"], port=99999, check=True), "port: expected a TCP port"),
         (lambda: swarmsplit.view(["x"], porr=1, check=True), "view: unknown keyword porr"),
     ],

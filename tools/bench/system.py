@@ -134,19 +134,32 @@ class FloorCodec:
         return True
 
 
-def bench_one(n: int, *, ticks: int, warmup: int, preset: str, floor_sizes: tuple[int, int] | None) -> dict[str, Any]:
+def bench_one(
+    n: int,
+    *,
+    ticks: int,
+    warmup: int,
+    preset: str,
+    floor_sizes: tuple[int, int] | None,
+    zenoh_config: str | None = None,
+) -> dict[str, Any]:
     """One measurement: the system (floor_sizes None) or the bare-bus floor with those message sizes, on a
-    world bus as `swarmsplit run` opens it (router, credentials and access control)."""
+    world bus as `swarmsplit run` opens it (router, credentials and access control), every session with
+    `zenoh_config` when given."""
     run_id = uuid.uuid4().hex[:12]
     codec = FloorCodec(n, floor_sizes[0]) if floor_sizes else None
-    wb = open_world_bus(Keys(run_id), n, codec=codec)
+    wb = open_world_bus(Keys(run_id), n, codec=codec, zenoh_config=zenoh_config)
+    conf = ["--zenoh-config", zenoh_config] if zenoh_config else []
     procs: list[Any] = []
     marks: dict[str, Any] = {}
     try:
         with open(os.environ.get("SWARMSPLIT_BENCH_LOG", os.devnull), "ab") as log:
-            extra: dict[str, Any] = {}
+            extra: dict[str, Any] = {"extra": conf}
             if floor_sizes:
-                extra = {"module": "swarmsplit.tools.bench.echo_robot", "extra": ["--reply-bytes", str(floor_sizes[1])]}
+                extra = {
+                    "module": "swarmsplit.tools.bench.echo_robot",
+                    "extra": ["--reply-bytes", str(floor_sizes[1]), *conf],
+                }
             procs = [
                 spawn_agent(
                     i,
@@ -286,7 +299,15 @@ def timed_world_ticks(n: int, *, ticks: int, warmup: int) -> WorldTicks:
 
 
 def run_bench(
-    *, robots: list[int], ticks: int, warmup: int, repeats: int, scaling: list[int], preset: str, progress: bool = True
+    *,
+    robots: list[int],
+    ticks: int,
+    warmup: int,
+    repeats: int,
+    scaling: list[int],
+    preset: str,
+    zenoh_config: str | None = None,
+    progress: bool = True,
 ) -> dict[str, Any]:
 
     total = len(robots) * repeats * 2 + len(scaling)
@@ -296,10 +317,19 @@ def run_bench(
         rx_b, tx_b = message_sizes(n, preset)
         sys_runs, floor_runs, alone_ms = [], [], []
         for _ in range(repeats):
-            sys_runs.append(bench_one(n, ticks=ticks, warmup=warmup, preset=preset, floor_sizes=None))
+            sys_runs.append(
+                bench_one(n, ticks=ticks, warmup=warmup, preset=preset, floor_sizes=None, zenoh_config=zenoh_config)
+            )
             bar.update(1)
             floor_runs.append(
-                bench_one(n, ticks=ticks, warmup=warmup, preset=preset, floor_sizes=(int(rx_b), int(tx_b)))
+                bench_one(
+                    n,
+                    ticks=ticks,
+                    warmup=warmup,
+                    preset=preset,
+                    floor_sizes=(int(rx_b), int(tx_b)),
+                    zenoh_config=zenoh_config,
+                )
             )
             w = world_scaling(n)  # the world's own work at this N, measured beside the runs it bounds
             alone_ms.append(w["emulation_ms_per_tick"] + w["encode_ms_per_tick"])
@@ -326,6 +356,7 @@ def run_bench(
         "preset": preset,
         "ticks": ticks,
         "warmup": warmup,
+        "zenoh_config": {"path": zenoh_config, "text": Path(zenoh_config).read_text()} if zenoh_config else None,
         "system": system_rows,
         "floor": floor_rows,
         "world_scaling": scale_rows,
@@ -349,6 +380,8 @@ def format_report(res: dict[str, Any]) -> str:
         "| missed |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
+    if (res.get("zenoh_config") or {}).get("path"):
+        lines.insert(0, f"zenoh configuration: {res['zenoh_config']['path']}\n")
     for s in res["system"]:
         lines.append(
             f"| {s['robots']} | {s['ticks_per_s']:.0f} | {s['realtime_factor']:.1f} | {s['tick_ms']:.2f} | "
