@@ -258,10 +258,17 @@ def serve(agent: Any, bus: Any, keys: Keys, stop: Stop) -> None:
     def on_world(sample: zenoh.Sample) -> None:
         if sample.kind == zenoh.SampleKind.DELETE:
             stop(Exit.WORLD_GONE, "world disappeared")
+            return
+        robots = keys.world_robots_of(str(sample.key_expr))
+        if robots is not None and not 0 <= agent.robot_id < robots:  # it would wait, unanswered, to its timeout
+            stop(
+                Exit.USAGE,
+                f"robot {agent.robot_id} is not in this run: its world runs {robots} robots (ids 0-{robots - 1})",
+            )
 
     bus.subscriber(keys.rx(agent.robot_id), on_rx)
     bus.subscriber(keys.control, on_control)
-    bus.watch_liveliness(keys.alive_world, on_world)
+    bus.watch_liveliness(keys.alive_world, on_world, history=True)  # history: a world already up says its N
     # declared last: when the world sees this token, the subscriber above is already routed
     bus.token(keys.alive_robot(agent.robot_id))
 

@@ -4,7 +4,7 @@ swarmsplit/<run>/robot/<id>/rx      world -> robot id   (Rx)
 swarmsplit/<run>/robot/<id>/tx      robot id -> world   (Tx)
 swarmsplit/<run>/robot/<id>/view    robot id -> world   (View, when asked: for the recording)
 swarmsplit/<run>/control            world -> everyone   (Control: end of run)
-swarmsplit/<run>/alive/world        liveliness token of the world
+swarmsplit/<run>/alive/world/<n>    liveliness token of the world, which runs robots 0..n-1
 swarmsplit/<run>/alive/robot/<id>   liveliness token of robot id
 """
 
@@ -46,7 +46,17 @@ class Keys:
 
     @property
     def alive_world(self) -> str:
-        return f"{self.base}/alive/world"
+        """The world's token, whatever its robot count (to watch it, or to grant it)."""
+        return f"{self.base}/alive/world/*"
+
+    def world_token(self, robots: int) -> str:
+        """The world's token: it says how many robots the run has, so that a robot outside them learns it."""
+        return f"{self.base}/alive/world/{int(robots)}"
+
+    def world_robots_of(self, key: str) -> int | None:
+        """The robot count in the world's token `.../alive/world/<n>`, or None for any other key."""
+        head, _, n = str(key).rpartition("/")
+        return int(n) if head == f"{self.base}/alive/world" and n.isdigit() else None
 
     def alive_robot(self, robot_id: int) -> str:
         return f"{self.base}/alive/robot/{int(robot_id)}"

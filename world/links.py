@@ -195,7 +195,7 @@ class ZenohWorldLink:
             bus.subscriber(keys.tx(i), self._tx_handler(i))
             bus.subscriber(keys.view(i), self._view_handler(i))
         bus.watch_liveliness(keys.alive_robots, self._on_alive, history=True)
-        bus.token(keys.alive_world)
+        bus.token(keys.world_token(robots))
 
     # callbacks run on zenoh's threads
     def _tx_handler(self, key_id: int) -> Any:

@@ -143,3 +143,27 @@ def test_world_and_agents_survive_thousands_of_malformed_messages(cli, tmp_path)
     assert agents.returncode == 0
     line = next(ln for ln in err.decode().splitlines() if ln.startswith("agent 2:"))
     assert int(line.split(",")[-1].split()[0]) >= 0.9 * sent / 2  # agent 2 rejected what came on its rx key
+
+
+def test_a_robot_outside_the_worlds_robots_is_told_so_and_exits(cli, tmp_path):
+    port = free_tcp_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    world = cli.start(
+        "world",
+        "--listen",
+        endpoint,
+        "--robots",
+        "3",
+        "--run-id",
+        "ids",
+        "--out",
+        str(tmp_path / "run"),
+        "--quiet",
+        "--no-record",
+        "--insecure",
+    )
+    assert wait_until(lambda: _listening(port), 60), "the world never listened on its endpoint"
+    r = cli.run("agent", "--id", "3", "--run", "ids", "--connect", endpoint, "--idle-timeout-s", "50", timeout=60)
+    assert r.returncode == 2, r.stderr
+    assert "robot 3 is not in this run: its world runs 3 robots (ids 0-2)" in r.stderr
+    assert world.poll() is None  # the world still waits for its own robots
