@@ -284,6 +284,8 @@ def check_plan(plan: RunPlan, *, quick: bool = False) -> None:
     if not quick:
         World(sc)  # the initial placement (init.square_m) and every model's tables
     output_dir(plan.out, create=False)
+    if o.credentials_dir is not None:
+        output_dir(o.credentials_dir, flag="--credentials-dir", create=False)
     if o.transport == "zenoh":
         from swarmsplit.runtime.zenoh_session import make_config
 
@@ -823,6 +825,14 @@ def bench_study(*, check: bool = False, **options: Any) -> dict[str, Any]:
     code of commit `baseline` when given."""
     o = make(BenchStudyOptions, options, where="bench_study")
     load_preset(str(o.preset))  # a preset that is no preset refused before anything is measured
+    if o.baseline is not None:
+        import subprocess
+
+        known = subprocess.run(
+            ["git", "rev-parse", "--verify", "--quiet", f"{o.baseline}^{{commit}}"], capture_output=True, text=True
+        )
+        if known.returncode != 0:
+            raise ConfigError(f"--baseline {o.baseline}: not a commit of this repository (git rev-parse)")
     if check:
         return {}
     from swarmsplit.tools.bench.study import study_bench
@@ -867,6 +877,8 @@ def bench_recording(*, check: bool = False, **options: Any) -> dict[str, Any]:
     recording's size, and (`viewer`) the web viewer's load and click times on the last one."""
     o = make(BenchRecordingOptions, options, where="bench_recording")
     load_preset(str(o.preset))  # a preset that is no preset refused before anything is measured
+    if o.keep is not None:
+        output_dir(o.keep, flag="--keep", create=False)
     if check:
         return {}
     from swarmsplit.tools.bench.recording import recording_bench
@@ -885,9 +897,11 @@ def bench_recording(*, check: bool = False, **options: Any) -> dict[str, Any]:
 
 def bench_viewer(recordings: Sequence[str | Path], *, check: bool = False) -> dict[str, Any]:
     """`swarmsplit bench --viewer-load`: the web viewer's load and click times on recordings already made."""
+    if not recordings:
+        raise ConfigError("--viewer-load: give at least one recording (a run's run.rrd)")
     missing = [p for p in recordings if not Path(p).is_file()]
-    if not recordings or missing:
-        raise ConfigError(f"--viewer-load {missing[0] if missing else ''}: no such recording")
+    if missing:
+        raise ConfigError(f"--viewer-load {missing[0]}: no such recording")
     if check:
         return {}
     from swarmsplit.tools.bench.recording import viewer_bench

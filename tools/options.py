@@ -237,6 +237,17 @@ SCENARIO_HELP = "scenario: " + ", ".join(SCENARIOS) + " (the default: paper), or
 QUIET_HELP = "no progress bar (or lines, when not on a terminal)"
 
 
+def _run_id(value: Any, label: str) -> Any:
+    """A run id the bus's keys can carry (bus_schema/keys.py), refused before a session opens."""
+    from swarmsplit.bus_schema.keys import Keys
+
+    try:
+        Keys(value)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{label}: {exc}") from None
+    return value
+
+
 def _controller(value: Any, label: str) -> Any:
     if isinstance(value, str) and value not in BUILTIN and ":" not in value:
         raise ConfigError(f"{label}: {value!r}: expected module:Class or one of {sorted(BUILTIN)}")
@@ -316,7 +327,9 @@ class RunOptions:
         "and its configuration does authentication and access control",
         metavar="ENDPOINT",
     )
-    run_id: str | None = option(None, "run id the robots must be given (default: random, printed)", metavar="RUN")
+    run_id: str | None = option(
+        None, "run id the robots must be given (default: random, printed)", metavar="RUN", convert=_run_id
+    )
     zenoh_config: str | None = option(None, "a full zenoh configuration for the world's session", metavar="FILE.json5")
     credentials_dir: Path | None = option(
         None,
