@@ -35,6 +35,8 @@ def test_bench_smoke_measures_system_floor_and_world_scaling(cli, tmp_path):
     assert s["missed"] == 0 and f["missed"] == 0
     assert s["ticks_per_s"] > 0 and s["ratio_to_floor"] > 0 and s["floor_tick_ms"] == f["tick_ms"]
     assert s["agent_peak_rss_mb_max"] > 0 and s["world_peak_rss_mb"] > 0
+    # each robot's own path, from the line it writes as it exits; the floor's echo robots have none
+    assert s["agent_own_path_us_per_tick"] > 0 and f["agent_own_path_us_per_tick"] is None
     assert s["rx_bytes"] > 0 and s["tx_bytes"] > 0
     assert s["world_alone_ms"] > 0 and s["floor_plus_world_ms"] == s["floor_tick_ms"] + s["world_alone_ms"]
     assert s["floor_plus_world_realtime_factor"] == pytest.approx(1000 * 0.064 / s["floor_plus_world_ms"])

@@ -15,8 +15,10 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import statistics
 import sys
+import tempfile
 import time
 import uuid
 from dataclasses import dataclass
@@ -153,7 +155,7 @@ def bench_one(
     procs: list[Any] = []
     marks: dict[str, Any] = {}
     try:
-        with open(os.environ.get("SWARMSPLIT_BENCH_LOG", os.devnull), "ab") as log:
+        with tempfile.TemporaryFile() as log:
             extra: dict[str, Any] = {"extra": conf}
             if floor_sizes:
                 extra = {
@@ -198,6 +200,13 @@ def bench_one(
             agent_rss = [_hwm_mb(p.pid) for p in procs]
             world_rss = _hwm_mb()
             wb.link.announce_end("bench done")
+            stop(procs, grace_s=AGENT_EXIT_GRACE_S)  # each robot says, as it exits, where its CPU went
+            log.seek(0)
+            own_us = own_path_us(log.read().decode(errors="replace"))
+            if os.environ.get("SWARMSPLIT_BENCH_LOG"):
+                log.seek(0)
+                with open(os.environ["SWARMSPLIT_BENCH_LOG"], "ab") as keep:
+                    keep.write(log.read())
     finally:
         stop(procs, grace_s=AGENT_EXIT_GRACE_S)
         wb.close()
@@ -216,7 +225,18 @@ def bench_one(
         "agent_peak_rss_mb_max": max(agent_rss),
         "missed": m1 - m0,
         "agent_ids": sorted(agent_id(p) for p in procs),
+        # the robot's own path (decode, check, step, encode), the median over its robots (None for the floor)
+        "agent_own_path_us_per_tick": statistics.median(own_us) if own_us and not floor_sizes else None,
     }
+
+
+_OWN_PATH = re.compile(r"^agent \d+: CPU .* over \d+ ticks: (\d+) us a tick decoding, stepping and encoding", re.M)
+
+
+def own_path_us(log: str) -> list[float]:
+    """Each robot's CPU a tick in its own path, from the line it writes as it exits (agents/process.py:
+    Agent.cpu_report): what is left of its CPU is zenoh's threads and the publishing."""
+    return [float(m) for m in _OWN_PATH.findall(log)]
 
 
 def _missed(world: Any) -> int:
@@ -373,12 +393,16 @@ def _median_row(rows: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
+def _us(v: float | None) -> str:
+    return "" if v is None else f"{v:.0f}"
+
+
 def format_report(res: dict[str, Any]) -> str:
     lines = [
         "| N | ticks/s | x real time | tick (ms) | floor tick (ms) | ratio to floor | floor + world alone (ms) "
-        "| x real time at that | world CPU (ms/tick) | agents CPU (ms/tick) | world RSS (MB) | agent RSS (MB) "
-        "| missed |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| x real time at that | world CPU (ms/tick) | agents CPU (ms/tick) | a robot's own path (us/tick) "
+        "| world RSS (MB) | agent RSS (MB) | missed |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     if (res.get("zenoh_config") or {}).get("path"):
         lines.insert(0, f"zenoh configuration: {res['zenoh_config']['path']}\n")
@@ -387,7 +411,8 @@ def format_report(res: dict[str, Any]) -> str:
             f"| {s['robots']} | {s['ticks_per_s']:.0f} | {s['realtime_factor']:.1f} | {s['tick_ms']:.2f} | "
             f"{s['floor_tick_ms']:.2f} | {s['ratio_to_floor']:.2f} | {s['floor_plus_world_ms']:.2f} | "
             f"{s['floor_plus_world_realtime_factor']:.1f} | {s['world_cpu_ms_per_tick']:.2f} | "
-            f"{s['agents_cpu_ms_per_tick']:.2f} | {s['world_peak_rss_mb']:.0f} | {s['agent_peak_rss_mb_max']:.0f} | "
+            f"{s['agents_cpu_ms_per_tick']:.2f} | {_us(s.get('agent_own_path_us_per_tick'))} | "
+            f"{s['world_peak_rss_mb']:.0f} | {s['agent_peak_rss_mb_max']:.0f} | "
             f"{s['missed']} |"
         )
     lines += ["", "| N (world alone) | packets/tick | emulation (ms/tick) | encoding (ms/tick) |", "|---|---|---|---|"]
