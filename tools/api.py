@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, Any
 
 from swarmsplit.agents.config import load_preset, split_sets
 from swarmsplit.agents.interface import DEFAULT_CONTROLLER
-from swarmsplit.runtime.options import check_value, defaults_of, make, signature_of
+from swarmsplit.runtime.options import defaults_of, make, signature_of
 from swarmsplit.runtime.processes import default_jobs
 from swarmsplit.runtime.typed_toml import ConfigError, output_dir
 from swarmsplit.tools.options import (
@@ -38,8 +38,8 @@ from swarmsplit.tools.options import (
     BenchStudyOptions,
     OptimizeOptions,
     ReproduceOptions,
+    ResultsOptions,
     RunOptions,
-    StudyOptions,
     SweepOptions,
     ViewOptions,
     with_experiment,
@@ -561,32 +561,22 @@ class Results:
     written: tuple[Path, ...] = ()
 
 
-def results(
-    *,
-    plan: str | Path = "studies/results/plan.toml",
-    out: str | Path = "studies/results",
-    only: Sequence[str] = (),
-    presets: Sequence[str] = (),
-    jobs: int | None = None,
-    run: bool = False,
-    write: bool = False,
-    docs: Sequence[str | Path] = (),
-    progress: bool = False,
-    check: bool = False,
-) -> Results | None:
+def results(*, check: bool = False, **options: Any) -> Results | None:
     """The headline studies (`swarmsplit results`): with run=True every study of the plan not finished runs
     (resumable sweeps in OUT/<name>); the table is read from their aggregate.csv; write=True writes
     OUT/results.md and the rates `swarmsplit run` quotes; each page of `docs` has its generated blocks
     (`<!-- swarmsplit results: NAME -->`) replaced by the tables they name, and is listed in `written` when one
-    changed. With check=True only validates (returns None)."""
+    changed. With check=True only validates (returns None). The keywords are ResultsOptions'."""
     import pandas as pd
 
     from swarmsplit.tools.experiment.provenance import commit
     from swarmsplit.tools.studies import results as res
     from swarmsplit.tools.studies.sweep import SweepRequest, validate
 
-    the_plan = res.load_plan(Path(plan))
-    out = Path(out)
+    o = make(ResultsOptions, options, where="results")
+    plan, out, only, presets, jobs, docs = o.plan, o.out, o.only, o.presets, o.jobs, o.docs
+    run, write, progress = o.run, o.write, o.progress
+    the_plan = res.load_plan(plan)
     unknown = sorted(set(only) - {s.name for s in the_plan.every_study})
     named = {p for s in the_plan.every_study for p in s.grid.get("preset", [])}
     if set(presets) - named:
@@ -594,7 +584,6 @@ def results(
     if unknown:
         names = [s.name for s in the_plan.every_study]
         raise ConfigError(f"--only: {', '.join(unknown)} not in {plan} (it has {names})")
-    jobs = check_value(StudyOptions, "jobs", jobs)
     if check or run:
         for s in the_plan.every_study:
             if not only or s.name in only:
@@ -990,6 +979,7 @@ reproduce.__signature__ = signature_of(ReproduceOptions)  # type: ignore[attr-de
 sweep.__signature__ = signature_of(SweepOptions, check=False)  # type: ignore[attr-defined]
 ablate.__signature__ = signature_of(AblateOptions, check=False)  # type: ignore[attr-defined]
 optimize.__signature__ = signature_of(OptimizeOptions, check=False)  # type: ignore[attr-defined]
+results.__signature__ = signature_of(ResultsOptions, check=False)  # type: ignore[attr-defined]
 bench.__signature__ = signature_of(BenchOptions, check=False)  # type: ignore[attr-defined]
 bench_study.__signature__ = signature_of(BenchStudyOptions, check=False)  # type: ignore[attr-defined]
 bench_soak.__signature__ = signature_of(BenchSoakOptions, check=False)  # type: ignore[attr-defined]

@@ -7,6 +7,7 @@ command runs (`swarmsplit agent` must stay small).
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -141,6 +142,14 @@ def strings(value: Any, label: str) -> list[str]:
     if not isinstance(items, list | tuple) or not all(isinstance(v, str) for v in items):
         raise ConfigError(f"{label}: expected a string or a list of strings, got {value!r}")
     return list(items)
+
+
+def paths(value: Any, label: str) -> list[Path]:
+    """A list of paths as Python writes it: a list, or one path."""
+    items = [value] if isinstance(value, str | os.PathLike) else value
+    if not isinstance(items, list | tuple) or not all(isinstance(v, str | os.PathLike) and str(v) for v in items):
+        raise ConfigError(f"{label}: expected a path or a list of paths, got {value!r}")
+    return [Path(v) for v in items]
 
 
 def positive_ints(value: Any, label: str) -> list[int]:
@@ -498,6 +507,39 @@ class OptimizeOptions(StudyOptions):
         convert=lambda v, label: positive_ints(v, label) if v not in ([], ()) else [],
     )
     controller: str = like(RunOptions, "controller")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ResultsOptions:
+    """The headline studies of a results plan (`swarmsplit results`; `swarmsplit.results`)."""
+
+    plan: Path = option(Path("studies/results/plan.toml"), "the studies to run and tabulate", metavar="FILE.toml")
+    out: Path = option(Path("studies/results"), "where the studies are", metavar="DIR")
+    run: bool = option(False, "run every study of the plan that has not finished")
+    only: list[str] = option([], "only this study (repeatable)", metavar="NAME", repeat=True, convert=strings)
+    presets: list[str] = option(
+        [],
+        "with --run: only this preset of each study (repeatable); the rest keep their finished runs",
+        flag="--preset",
+        metavar="NAME",
+        repeat=True,
+        convert=strings,
+    )
+    write: bool = option(
+        False, "write OUT/results.md and tools/experiment/rates.json (the rates `swarmsplit run` quotes)"
+    )
+    docs: list[Path] = option(
+        [],
+        "replace each generated block of this page (between '<!-- swarmsplit results: NAME -->' and "
+        "'<!-- /swarmsplit results -->'; NAME: table, failures, criterion, claims, 'search DIRNAME' or "
+        "'ablation DIRNAME', the plan's) by the table it names, from the committed studies (repeatable)",
+        metavar="PAGE.md",
+        repeat=True,
+        parse=Path,
+        convert=lambda v, label: paths(v, label),
+    )
+    jobs: int | None = like(StudyOptions, "jobs")
+    progress: bool = like(RunOptions, "progress")
 
 
 @dataclass(frozen=True, kw_only=True)

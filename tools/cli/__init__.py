@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from swarmsplit.runtime.processes import Exit
@@ -53,6 +54,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:  # Ctrl-C in a command that has nothing of its own to save (run and sweep do)
         print(f"swarmsplit {args.command}: interrupted", file=sys.stderr)
         return Exit.INTERRUPTED
+    except BrokenPipeError:  # `swarmsplit results | head`: the reader left; what was to be written is not needed
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error as Python flushes at exit
+        return Exit.OK
 
 
 __all__ = ["build_parser", "main"]

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 from typing import Any
 
 from swarmsplit.runtime.options import add_flags, from_args, make
@@ -14,7 +13,7 @@ from swarmsplit.tools.options import (
     CLI_DEFAULTS,
     AblateOptions,
     OptimizeOptions,
-    StudyOptions,
+    ResultsOptions,
     SweepOptions,
     with_experiment,
 )
@@ -111,45 +110,7 @@ def add(sub: Any) -> None:
         "  swarmsplit results --run --only pairing-t40         one study of the plan\n"
         "  swarmsplit results --write --docs docs/results.md   the page's generated tables from the studies",
     )
-    p.add_argument(
-        "--plan",
-        type=Path,
-        default=Path("studies/results/plan.toml"),
-        metavar="FILE.toml",
-        help="the studies to run and tabulate (default: studies/results/plan.toml)",
-    )
-    p.add_argument(
-        "--out",
-        type=Path,
-        default=Path("studies/results"),
-        metavar="DIR",
-        help="where the studies are (default: studies/results)",
-    )
-    p.add_argument("--run", action="store_true", help="run every study of the plan that has not finished")
-    p.add_argument("--only", action="append", default=[], metavar="NAME", help="only this study (repeatable)")
-    p.add_argument(
-        "--preset",
-        action="append",
-        default=[],
-        dest="presets",
-        metavar="NAME",
-        help="with --run: only this preset of each study (repeatable); the rest keep their finished runs",
-    )
-    p.add_argument(
-        "--write",
-        action="store_true",
-        help="write OUT/results.md and tools/experiment/rates.json (the rates `swarmsplit run` quotes)",
-    )
-    p.add_argument(
-        "--docs",
-        action="append",
-        default=[],
-        metavar="PAGE.md",
-        help="replace each generated block of this page (between '<!-- swarmsplit results: NAME -->' and "
-        "'<!-- /swarmsplit results -->'; NAME: table, failures, criterion, claims, 'search DIRNAME' or "
-        "'ablation DIRNAME', the plan's) by the table it names, from the committed studies (repeatable)",
-    )
-    add_flags(p, StudyOptions, only=("jobs", "progress"), defaults=CLI_DEFAULTS)
+    add_flags(p, ResultsOptions, defaults=CLI_DEFAULTS)
     p.set_defaults(func=cmd_results)
 
 
@@ -251,20 +212,13 @@ def cmd_table(args: argparse.Namespace) -> int:
 def cmd_results(args: argparse.Namespace) -> int:
     from swarmsplit.tools import api  # the API loads the world; `swarmsplit agent` must not
 
-    kw = {
-        "plan": args.plan,
-        "out": args.out,
-        "only": args.only,
-        "presets": args.presets,
-        "jobs": args.jobs,
-        "docs": args.docs,
-    }
+    kw = from_args(ResultsOptions, args)
     if args.check:
         api.results(**kw, check=True)
         print(f"swarmsplit results: check passed: {args.plan}" + "".join(f", {d}" for d in args.docs) + "; nothing run")
         return Exit.OK
     try:
-        res = api.results(**kw, run=args.run, write=args.write, progress=args.progress)
+        res = api.results(**kw)
     except KeyboardInterrupt:
         print("swarmsplit results: interrupted; finished runs are kept, rerun the command to resume", file=sys.stderr)
         return Exit.INTERRUPTED

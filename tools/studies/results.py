@@ -24,7 +24,6 @@ from swarmsplit.agents.config import DEFAULT_PRESET
 from swarmsplit.runtime.typed_toml import ConfigError, parse_value
 from swarmsplit.tools.studies.sweep import SweepRequest, collect, read_rows, sweep, write_request
 
-PLAN = Path("studies/results/plan.toml")
 RATES = Path(__file__).resolve().parent.parent / "experiment" / "rates.json"
 CONTROLLERS = {"pairing": "pairing", "flocking": "flocking"}
 
@@ -74,7 +73,7 @@ class Plan:
         return [*self.studies, *self.curves]
 
 
-def load_plan(path: Path = PLAN) -> Plan:
+def load_plan(path: Path) -> Plan:
     """The plan, validated: every study names a known controller, a grid of presets and scenarios, a column."""
     try:
         data = tomllib.loads(path.read_text())
