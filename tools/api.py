@@ -728,6 +728,7 @@ def optimize(*, check: bool = False, **options: Any) -> Study | None:
         progress=o.progress,
         conditions=[parse_condition(t) for t in o.conditions],
         stages=list(o.stages),
+        starts=[str(p) for p in o.starts],
     )
     if check:
         check_study(req)

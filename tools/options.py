@@ -507,6 +507,15 @@ class OptimizeOptions(StudyOptions):
         convert=lambda v, label: positive_ints(v, label) if v not in ([], ()) else [],
     )
     controller: str = like(RunOptions, "controller")
+    starts: list[Path] = option(
+        [],
+        "a preset whose values of the searched fields are a trial to run first, after the base (repeatable): a "
+        "point someone measured, for the sampler to start from",
+        flag="--start",
+        metavar="PRESET.toml",
+        repeat=True,
+        convert=paths,
+    )
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -14,6 +14,7 @@ from swarmsplit.tools.studies.optimize import (
     parse_condition,
     parse_param,
     score,
+    start_values,
 )
 
 
@@ -99,6 +100,24 @@ def test_the_best_preset_file_loads_as_the_base_with_the_best_values(tmp_path):
     full.write_text(best_preset(str(path), {"controller.motion.k_w": 3.0}))  # from a preset file: every field
     again = load_preset(str(full))
     assert again.motion.k_w == 3.0 and again.weights.alpha == 6.5
+
+
+def test_a_start_point_is_its_preset_s_searched_values_or_a_refusal_naming_the_field(tmp_path):
+    from swarmsplit.tools.studies.optimize import StudyRequest
+
+    fields = [
+        parse_param("controller.motion.v_max=float:0.01:0.05"),
+        parse_param("controller.pairing.term=choice:difference,follow"),
+    ]
+    req = StudyRequest(out=tmp_path, params=fields, preset="paper")
+    assert start_values(req, "calibrated") == {
+        "controller.motion.v_max": load_preset("calibrated").motion.v_max,
+        "controller.pairing.term": load_preset("calibrated").pairing.term,
+    }
+    fast = tmp_path / "fast.toml"
+    fast.write_text('base = "paper"\n[motion]\nv_max = 0.1\n')
+    with pytest.raises(ConfigError, match=r"--start .*fast.toml: controller.motion.v_max = 0.1 lies outside"):
+        start_values(req, str(fast))
 
 
 def test_a_condition_names_its_scenario_and_fields():

@@ -202,6 +202,7 @@ class StudyRequest:
     progress: bool = OPT["progress"]
     conditions: list[Condition] = field(default_factory=list)  # none: the one of --scenario and --fix
     stages: list[int] = field(default_factory=list)  # seeds after which a trial may be pruned (empty: none)
+    starts: list[str] = field(default_factory=list)  # presets whose searched values are trials run first
 
     def __post_init__(self) -> None:
         self.controller = controller_spec(self.controller)  # one name each: a short or an older one is the same
@@ -304,6 +305,8 @@ def check_study(req: StudyRequest) -> None:
     names = [c.name for c in req.conditions]
     if len(set(names)) != len(names):
         raise ConfigError(f"--condition: the names must differ, got {names}")
+    for start in req.starts:
+        start_values(req, start)
     for cond in req.each_condition():
         for end in (0, -1):  # every field loads at both ends of its range under every condition, before any run
             validate(_sweep_of(req, {p.key: p.ends()[end] for p in req.params}, 1, 0, cond))
@@ -348,6 +351,8 @@ def optimize(req: StudyRequest) -> dict[str, Any]:
     base = base_values(req)
     if base is not None:  # the base preset itself is a trial: the best so far from the start, so pruning has a bar
         study.enqueue_trial(base, skip_if_exists=True)
+    for start in req.starts:  # points measured elsewhere, run once each (not again when the study resumes)
+        study.enqueue_trial(start_values(req, start), skip_if_exists=True)
     finished = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
     todo = max(0, req.trials - len(study.get_trials(deepcopy=False, states=finished)))
     bar = progress(total=req.trials, initial=req.trials - todo, unit="trial", desc="optimize", enabled=req.progress)
@@ -432,25 +437,39 @@ def _stages_text(req: StudyRequest) -> str:
 
 def base_values(req: StudyRequest) -> dict[str, Any] | None:
     """The searched fields' values in the base preset (and scenario), or None when one lies outside its range."""
+    values, outside = _values_in(req, req.preset)
+    return None if outside else values
+
+
+def start_values(req: StudyRequest, preset: str) -> dict[str, Any]:
+    """The searched fields' values in a --start preset; ConfigError naming a field outside its range."""
+    values, outside = _values_in(req, preset)
+    if outside:
+        raise ConfigError(f"--start {preset}: {outside} = {values.get(outside)!r} lies outside its searched range")
+    return values
+
+
+def _values_in(req: StudyRequest, preset: str) -> tuple[dict[str, Any], str]:
+    """Each searched field's value in the preset (and the scenario), and the first that lies outside its range."""
     from swarmsplit.agents.config import load_preset
     from swarmsplit.runtime.typed_toml import to_dict
     from swarmsplit.world.scenario import load_scenario
 
-    tables = {"controller": to_dict(load_preset(req.preset)), **to_dict(load_scenario(req.scenario))}
+    tables = {"controller": to_dict(load_preset(preset)), **to_dict(load_scenario(req.scenario))}
     out: dict[str, Any] = {}
     for p in req.params:
         node: Any = tables
         for part in p.key.split("."):
             node = node.get(part) if isinstance(node, dict) else None
+        out[p.key] = node
         inside = (
             (p.kind in ("float", "int") and isinstance(node, int | float) and p.low <= node <= p.high)
             or (p.kind == "bool" and isinstance(node, bool))
             or (p.kind == "choice" and node in p.choices)
         )
         if not inside:
-            return None
-        out[p.key] = node
-    return out
+            return out, p.key
+    return out, ""
 
 
 PRUNE_Z = 2.5758  # a trial is pruned when even its 99 % Wilson upper bound is below the best score
