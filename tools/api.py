@@ -23,8 +23,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from swarmsplit.agents.config import load_preset, split_sets
-from swarmsplit.agents.interface import DEFAULT_CONTROLLER
+from swarmsplit.agents.config import CONTROL_PRESETS, load_preset, split_sets
+from swarmsplit.agents.interface import BUILTIN, DEFAULT_CONTROLLER, controller_spec
 from swarmsplit.runtime.options import defaults_of, make, signature_of
 from swarmsplit.runtime.processes import default_jobs
 from swarmsplit.runtime.typed_toml import ConfigError, output_dir
@@ -304,7 +304,8 @@ def check_plan(plan: RunPlan, *, quick: bool = False) -> None:
 
 def run_warnings(o: RunOptions, sc: Scenario) -> list[str]:
     """What a run can do but cannot answer, said before it starts (stderr; the run is the same): a run that ends
-    before its stimulus ends has no split to test, and one of many robot processes on few cores runs slowly."""
+    before its stimulus ends has no split to test, a control's preset under the paper's controller is no method,
+    and one of many robot processes on few cores runs slowly."""
     import os
 
     from swarmsplit.world.metrics import STABLE_WINDOW_S
@@ -321,6 +322,12 @@ def run_warnings(o: RunOptions, sc: Scenario) -> list[str]:
             f"the run ends at {sc.run.duration_s:g} s, before the split can be judged: the criterion needs "
             f"the stimulus over (stimulus.t_off {stim.t_off:g} s) and {STABLE_WINDOW_S:g} s more, "
             f"--duration {stim.t_off + STABLE_WINDOW_S:g} or longer"
+        )
+    meant = CONTROL_PRESETS.get(str(o.preset))
+    if meant and controller_spec(o.controller) != BUILTIN[meant]:
+        out.append(
+            f"preset {o.preset} was searched for --controller {meant} (a control: the pairing term off); with "
+            f"{o.controller} it is a preset no search made"
         )
     cores = os.cpu_count() or 1
     if o.transport == "zenoh" and o.spawn_agents and o.dask is None and sc.run.robots > ROBOTS_PER_CORE * cores:
@@ -601,7 +608,7 @@ def results(*, check: bool = False, **options: Any) -> Results | None:
     if check:
         parts = res.parts(the_plan, out) if docs else {}
         for page in docs:
-            res.refresh_page(Path(page), parts, write=False)
+            res.refresh_page(Path(page), parts, write=False, leave=res.other_plans_blocks(the_plan))
         return None
     if run:
         res.run_plan(
@@ -609,7 +616,8 @@ def results(*, check: bool = False, **options: Any) -> Results | None:
         )
     parts = res.parts(the_plan, out) if write or docs else {}  # once, for results.md and the pages alike
     written = res.write(the_plan, out, (commit()["commit"] or "unknown")[:7], parts) if write else ()
-    written += tuple(Path(page) for page in docs if res.refresh_page(Path(page), parts))
+    leave = res.other_plans_blocks(the_plan)
+    written += tuple(Path(page) for page in docs if res.refresh_page(Path(page), parts, leave=leave))
     cells = pd.DataFrame(
         [
             {"controller": k[0], "preset": k[1], "scenario": k[2], "column": k[3], **v}

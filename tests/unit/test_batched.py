@@ -13,14 +13,13 @@ from pathlib import Path
 import pytest
 
 from swarmsplit.agents.batched import RECORD, BatchedControllers, _hypot, config_record
-from swarmsplit.agents.config import load_preset
+from swarmsplit.agents.config import PRESETS, load_preset
 from swarmsplit.agents.interface import BUILTIN, controller_factory
 from swarmsplit.agents.process import Agent
 from swarmsplit.world.scenario import load_scenario
 from swarmsplit.world.sim import World
 
 ROOT = Path(__file__).resolve().parents[2]
-PRESETS = ("paper", "calibrated", "hand_tuned", "announced", "robust", "robust_epuck")  # agents/config.py: PRESETS
 LOSSY = {"channel.loss": 0.2, "channel.latency_ms": 64.0, "channel.jitter_ms": 40.0, "channel.reorder": False}
 BURSTY = {"channel.model": "gilbert_elliott", "channel.ge_p_gb": 0.05, "channel.ge_p_bg": 0.3, "channel.rx_cap": 4}
 CHANNELS = {"clean": (None, {}), "lossy": (None, LOSSY), "bursty": (None, BURSTY), "real_board": ("real_board", {})}
@@ -73,7 +72,7 @@ def test_the_kernel_reads_every_preset_field_by_its_name():
 
 @pytest.mark.parametrize("draw", range(6))
 def test_configurations_drawn_from_the_search_space_answer_the_same_bits(draw):
-    space = tomllib.loads((ROOT / "studies/search/calibrated/space.toml").read_text())["params"]
+    space = tomllib.loads((ROOT / "studies/search/departures/space.toml").read_text())["params"]
     rng = random.Random(draw)
     overrides = {}
     for key, p in space.items():

@@ -144,3 +144,17 @@ def test_view_refuses_a_file_that_is_not_a_recording(tmp_path):
     (tmp_path / "notes.txt").write_text("not a recording")
     with pytest.raises(ConfigError, match="not a rerun recording"):
         swarmsplit.view([tmp_path / "notes.txt"], web=True, check=True)
+
+
+def test_a_run_that_cannot_answer_its_question_is_warned_of_before_it_starts():
+    from swarmsplit.tools.api import run_warnings
+    from swarmsplit.tools.options import RunOptions
+    from swarmsplit.world.scenario import load_scenario
+
+    sc = load_scenario(None)
+    assert run_warnings(RunOptions(transport="inproc"), sc) == []
+    short = load_scenario(None, {"run.duration_s": 50.0})
+    assert "before the split can be judged" in run_warnings(RunOptions(transport="inproc"), short)[0]
+    control = run_warnings(RunOptions(preset="flocking_control", transport="inproc"), sc)
+    assert len(control) == 1 and "searched for --controller flocking" in control[0]
+    assert run_warnings(RunOptions(preset="flocking_control", controller="flocking", transport="inproc"), sc) == []

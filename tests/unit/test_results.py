@@ -189,7 +189,11 @@ def test_the_searched_preset_is_the_trial_the_results_say_it_is() -> None:
 
 @pytest.mark.parametrize(
     "plan, page",
-    [("studies/results/plan.toml", "docs/results.md"), ("studies/robustness/plan.toml", "docs/robustness.md")],
+    [
+        ("studies/results/plan.toml", "docs/results.md"),
+        ("studies/robustness/plan.toml", "docs/robustness.md"),
+        ("studies/curves/plan.toml", "docs/robustness.md"),
+    ],
 )
 def test_the_pages_generated_tables_are_the_committed_studies(plan: str, page: str) -> None:
     """Every generated block of the page is the table the committed studies and searches give today (a study
@@ -197,9 +201,9 @@ def test_the_pages_generated_tables_are_the_committed_studies(plan: str, page: s
     block for every table of its plan."""
     the_plan = res.load_plan(ROOT / plan)
     parts = res.parts(the_plan, (ROOT / plan).parent, ROOT)
-    assert res.refresh_page(ROOT / page, parts, write=False) == []
+    assert res.refresh_page(ROOT / page, parts, write=False, leave=res.other_plans_blocks(the_plan)) == []
     names = [b["name"] for b in res.BLOCK.finditer((ROOT / page).read_text())]
-    assert "table" in names
+    assert "table" in names and all(f"curve {c.name}" in names for c in the_plan.curves)
     if page == "docs/results.md":
         assert sorted(names) == sorted(parts)
 
@@ -230,6 +234,11 @@ def test_a_page_s_blocks_take_the_tables_they_name(tmp_path: Path) -> None:
         res.refresh_page(page, parts)
     with pytest.raises(ConfigError, match=r"cannot read it"):
         res.refresh_page(tmp_path / "none.md", parts)
+    page.write_text(text + "<!-- swarmsplit results: curve loss -->\n| theirs |\n<!-- /swarmsplit results -->\n")
+    assert res.refresh_page(page, parts, leave=lambda name: name.startswith("curve ")) == ["table", "search s"]
+    assert "| theirs |" in page.read_text()  # another plan's block, left as it was
+    with pytest.raises(ConfigError, match=r"no part 'curve loss'"):
+        res.refresh_page(page, parts)
 
 
 def test_an_ablation_joins_the_results_by_its_table(tmp_path: Path) -> None:

@@ -665,11 +665,24 @@ BLOCK = re.compile(
 )
 
 
-def refresh_page(page: Path, parts_: dict[str, str], *, write: bool = True) -> list[str]:
+def other_plans_blocks(plan: Plan) -> Callable[[str], bool]:
+    """The blocks a page may hold for another plan, which this plan's refresh leaves as they are: a plan of
+    studies leaves the curves' blocks ("curve NAME"), a plan of curves alone the studies' (docs/robustness.md has
+    both)."""
+    if not plan.curves:
+        return lambda name: name.startswith("curve ")
+    if not plan.studies:
+        return lambda name: not name.startswith("curve ")
+    return lambda name: False
+
+
+def refresh_page(
+    page: Path, parts_: dict[str, str], *, write: bool = True, leave: Callable[[str], bool] = lambda name: False
+) -> list[str]:
     """Put each part into every block of `page` that names it, so that a page's generated tables are the committed
     studies' without copying by hand; returns the names of the blocks whose text changed (write=False: would
-    change, and the page is left as it is). A block naming no part, or an opening marker without its closing one,
-    is an error naming the page and the line."""
+    change, and the page is left as it is). A block naming no part, unless `leave` says it is another plan's,
+    or an opening marker without its closing one, is an error naming the page and the line."""
     try:
         text = page.read_text()
     except OSError as e:
@@ -687,6 +700,8 @@ def refresh_page(page: Path, parts_: dict[str, str], *, write: bool = True) -> l
     changed, pieces, at = [], [], 0
     for b in blocks:
         name = b["name"]
+        if name not in parts_ and leave(name):
+            continue
         if name not in parts_:
             line = text.count("\n", 0, b.start()) + 1
             raise ConfigError(f"{page}:{line}: no part '{name}' in the plan's results (it has {', '.join(parts_)})")
