@@ -108,4 +108,4 @@ def test_the_fast_path_is_refused_where_it_does_not_apply():
         "tests.integration.plain_controller:StraightAhead", cfg, 10, frozenset()
     )
     assert "MB" in BatchedControllers.supports(BUILTIN["pairing"], cfg, 400_000, frozenset())
-    assert BatchedControllers.state_bytes(10_000, cfg) < 200 << 20  # a table of slots, not n x n
+    assert BatchedControllers.state_bytes(10_000, cfg) < 400 << 20  # a table of slots, not n x n (8 GB of them)

@@ -181,10 +181,12 @@ def test_the_searched_preset_is_the_trial_the_results_say_it_is() -> None:
     for search in plan.searches:
         if search.preset is not None:
             trial = res.chosen_trial(search, res.read_trials(search, ROOT))
-            preset = to_dict(load_preset(search.preset))
+            preset, paper = to_dict(load_preset(search.preset)), to_dict(load_preset("paper"))
+            assert set(search.reverted) <= set(trial["values"]), search.reverted
             for key, value in trial["values"].items():
                 table, field = key.removeprefix("controller.").split(".")
-                assert preset[table][field] == value, (search.preset, key)
+                want = paper[table][field] if key in search.reverted else value
+                assert preset[table][field] == want, (search.preset, key)
 
 
 @pytest.mark.parametrize(

@@ -54,6 +54,7 @@ class Search:
     trials: int  # the trials it was planned to run
     preset: str | None = None  # the preset its chosen trial became (None: no preset)
     trial: int | None = None  # that trial's number
+    reverted: tuple[str, ...] = ()  # fields of that trial the preset puts back to the paper's value (its ablation)
 
 
 @dataclass(frozen=True, slots=True)
@@ -162,16 +163,23 @@ def _ablation(data: Any, where: str) -> Path:
 def _search(data: Any, where: str) -> Search:
     if not isinstance(data, dict):
         raise ConfigError(f"{where}: a table with dir and trials, and preset with trial where one became a preset")
-    unknown = sorted(set(data) - {"dir", "trials", "preset", "trial"})
+    unknown = sorted(set(data) - {"dir", "trials", "preset", "trial", "reverted"})
     if unknown:
-        raise ConfigError(f"{where}: unknown field '{unknown[0]}' (dir, trials, preset, trial)")
+        raise ConfigError(f"{where}: unknown field '{unknown[0]}' (dir, trials, preset, trial, reverted)")
+    reverted = data.get("reverted", [])
+    if (
+        not isinstance(reverted, list)
+        or not all(isinstance(k, str) for k in reverted)
+        or (reverted and "preset" not in data)
+    ):
+        raise ConfigError(f"{where}.reverted: a list of the chosen trial's fields the preset puts back (with preset)")
     kinds = {"dir": str, "trials": int} | ({"preset": str, "trial": int} if {"preset", "trial"} & set(data) else {})
     for key, kind in kinds.items():
         if not isinstance(data.get(key), kind) or isinstance(data.get(key), bool):
             raise ConfigError(f"{where}.{key}: missing or not {'an integer' if kind is int else 'a string'}")
     if data["trials"] < 1 or data.get("trial", 0) < 0:
         raise ConfigError(f"{where}: trials >= 1 and trial >= 0")
-    return Search(Path(data["dir"]), data["trials"], data.get("preset"), data.get("trial"))
+    return Search(Path(data["dir"]), data["trials"], data.get("preset"), data.get("trial"), tuple(reverted))
 
 
 def run_plan(
@@ -536,7 +544,10 @@ def search_table(search: Search, root: Path = Path()) -> str:
     ]
     lines += [row(f"best {k + 1}", t) for k, t in enumerate(ranked[:3])]
     if search.preset is not None:
-        lines.append(row(f"`{search.preset}`", chosen_trial(search, trials)))
+        back = (
+            f" ({', '.join(k.rsplit('.', 1)[-1] for k in search.reverted)} as in the paper)" if search.reverted else ""
+        )
+        lines.append(row(f"`{search.preset}`{back}", chosen_trial(search, trials)))
     return "\n".join(lines)
 
 
