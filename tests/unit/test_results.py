@@ -300,3 +300,19 @@ def test_a_search_that_made_no_preset_reports_its_best_trials_and_names_none(tmp
     assert "| best 1 | 0 | 10 / 20 (4 / 6) | 0.300 |" in text
     assert not any(line.startswith("| `") for line in text.splitlines())  # no row names a preset
     assert res.plot_search(search, tmp_path / "f.png", tmp_path).stat().st_size > 0
+
+
+def test_a_curve_of_named_conditions_finds_each_by_its_label_even_one_that_reads_as_a_number(tmp_path: Path) -> None:
+    (tmp_path / "plan.toml").write_text(
+        'seeds = 2\nseed_start = 0\n[[curve]]\nname = "b"\ncontroller = "pairing"\nfactor = "condition"\n'
+        'label = "bursts"\ngrid = {preset = ["robust"], scenario = ["paper"]}\n'
+        '[curve.conditions."1 (independent)"]\n"channel.loss" = 0.2\n[curve.conditions."2"]\n"channel.loss" = 0.3\n'
+    )
+    plan = res.load_plan(tmp_path / "plan.toml")
+    (tmp_path / "b").mkdir()
+    (tmp_path / "b" / "aggregate.csv").write_text(
+        "preset,scenario,condition,runs,splits,ci95_low,ci95_high,failures\n"
+        "robust,paper,1 (independent),2,2,0.34,1.0,\nrobust,paper,2,2,1,0.09,0.91,1 one flock\n"
+    )
+    table = res.curve_table(plan.curves[0], tmp_path)
+    assert "| 1 (independent) | 100%" in table and "| 2 | 50%" in table and "not run" not in table

@@ -422,7 +422,9 @@ def curve_cells(curve: Study, out: Path) -> dict[tuple[str, str, Any], dict[str,
     for row in read_rows(path):
         preset = row.get("preset") or curve.grid.get("preset", [DEFAULT_PRESET])[0]
         scenario = row.get("scenario") or curve.grid.get("scenario", ["paper"])[0]
-        value = parse_value(row[curve.factor]) if row.get(curve.factor) not in (None, "") else None
+        raw = row.get(curve.factor)
+        # a condition is named by its label, which may read as a number ("2"): kept as the text it is
+        value = None if raw in (None, "") else raw if curve.factor == "condition" else parse_value(raw)
         got[(preset, scenario, value)] = {
             "splits": int(row["splits"]),
             "runs": int(row["runs"]),
