@@ -139,10 +139,24 @@ def test_a_sweep_without_a_grid_is_one_combination_of_the_fixed_values(tmp_path)
 
 def test_terminating_a_sweep_stops_its_workers_and_the_same_sweep_resumes_rerunning_only_the_unfinished(cli, tmp_path):
     out = tmp_path / "sw"
-    # two short runs finish at once; the two long ones are under way when the sweep is stopped
-    args = ("sweep", "--out", str(out), "--set", "run.duration_s=2,60", "--seeds", "2", "--jobs", "2", "--quiet")
+    # two short runs finish at once; the two long ones (100 robots for 600 s: many seconds even in process, however
+    # fast the machine) are under way when the sweep is stopped
+    args = (
+        "sweep",
+        "--out",
+        str(out),
+        "--set",
+        "run.duration_s=2,600",
+        "--fix",
+        "run.robots=100",
+        "--seeds",
+        "2",
+        "--jobs",
+        "2",
+        "--quiet",
+    )
     p = cli.start(*args)
-    req = SweepRequest(out=out, grid={"run.duration_s": [2, 60]}, seeds=2, jobs=2)
+    req = SweepRequest(out=out, grid={"run.duration_s": [2, 600]}, seeds=2, jobs=2, fixed={"run.robots": 100})
     cells = cells_of(req)
     short, long = cells[:2], cells[2:]
 
@@ -170,7 +184,7 @@ def test_terminating_a_sweep_stops_its_workers_and_the_same_sweep_resumes_rerunn
     assert {c.name: (out / "cells" / c.name / "summary.json").stat().st_mtime_ns for c in short} == stamps
     with (out / "results.csv").open() as f:
         got = sorted(float(row["duration_s"]) for row in csv.DictReader(f))
-    assert got == pytest.approx([round(2 / 0.064) * 0.064] * 2 + [round(60 / 0.064) * 0.064] * 2)
+    assert got == pytest.approx([round(2 / 0.064) * 0.064] * 2 + [round(600 / 0.064) * 0.064] * 2)
 
 
 def test_the_heading_plot_shows_every_run_that_reached_t_on(tmp_path):
