@@ -362,15 +362,37 @@ class Reproduction:
         return self.splits / self.runs if self.runs else 0.0
 
 
-def reproduce(**options: Any) -> Reproduction:
+def reproduce(*, check: bool = False, **options: Any) -> Reproduction | None:
     """`swarmsplit reproduce`: `seeds` runs of the scenario in process (a sweep in OUT/batch), their split rate,
     then the first that split run again with `transport` (robot processes by default) and recorded in
-    OUT/run, with Fig. 4-6 and a rerun blueprint of the paper's panels. The keywords are ReproduceOptions'."""
+    OUT/run, with Fig. 4-6 and a rerun blueprint of the paper's panels. The keywords are ReproduceOptions';
+    `check`: refuse every bad option (those of the run shown too) and run nothing."""
     from swarmsplit.tools.review.figures import make_figures
     from swarmsplit.tools.studies.sweep import wilson
     from swarmsplit.world.recording import save_paper_blueprint
 
     o = make(ReproduceOptions, options, where="reproduce")
+
+    def shown_run(**more: Any) -> dict[str, Any]:
+        """The options of the run shown, one seed of the batch run again (checked alike before the batch)."""
+        return dict(
+            scenario=o.scenario,
+            preset=o.preset,
+            controller=o.controller,
+            robots=o.robots,
+            duration=o.duration,
+            loss=o.loss,
+            latency_ms=o.latency_ms,
+            jitter_ms=o.jitter_ms,
+            set=o.set,
+            out=o.out / "run",
+            transport=o.transport,
+            **more,
+        )
+
+    if check:
+        check_run(**shown_run())
+        return None
     fields = scenario_fields(
         robots=o.robots, duration=o.duration, loss=o.loss, latency_ms=o.latency_ms, jitter_ms=o.jitter_ms
     )
@@ -390,23 +412,7 @@ def reproduce(**options: Any) -> Reproduction:
     k, n = int(runs["split"].sum()), len(runs)
     split_seeds = runs.loc[runs["split"].astype(bool), "seed"].tolist()
     shown = int(split_seeds[0]) if split_seeds else o.seed_start
-    again = run(
-        scenario=o.scenario,
-        preset=o.preset,
-        controller=o.controller,
-        seed=shown,
-        robots=o.robots,
-        duration=o.duration,
-        loss=o.loss,
-        latency_ms=o.latency_ms,
-        jitter_ms=o.jitter_ms,
-        set=o.set,
-        out=o.out / "run",
-        record=True,
-        robot_view=o.robot_view,
-        transport=o.transport,
-        progress=o.progress,
-    )
+    again = run(**shown_run(seed=shown, record=True, robot_view=o.robot_view, progress=o.progress))
     figures: tuple[Path, ...] = ()
     if again.exit_code == 0:
         figures = tuple(make_figures(again.out))
@@ -984,7 +990,7 @@ def figures(run_dir: str | Path) -> list[Path]:
 run.__signature__ = signature_of(RunOptions)  # type: ignore[attr-defined]
 plan_run.__signature__ = signature_of(RunOptions)  # type: ignore[attr-defined]
 check_run.__signature__ = signature_of(RunOptions)  # type: ignore[attr-defined]
-reproduce.__signature__ = signature_of(ReproduceOptions)  # type: ignore[attr-defined]
+reproduce.__signature__ = signature_of(ReproduceOptions, check=False)  # type: ignore[attr-defined]
 sweep.__signature__ = signature_of(SweepOptions, check=False)  # type: ignore[attr-defined]
 ablate.__signature__ = signature_of(AblateOptions, check=False)  # type: ignore[attr-defined]
 optimize.__signature__ = signature_of(OptimizeOptions, check=False)  # type: ignore[attr-defined]

@@ -188,19 +188,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
     kw = from_args(ReproduceOptions, args)
     o = ReproduceOptions(**kw)
-    api.check_run(  # every option refused before the line that says what will run
-        scenario=o.scenario,
-        preset=o.preset,
-        controller=o.controller,
-        robots=o.robots,
-        duration=o.duration,
-        loss=o.loss,
-        latency_ms=o.latency_ms,
-        jitter_ms=o.jitter_ms,
-        set=o.set,
-        out=o.out / "run",
-        transport=o.transport,
-    )
+    api.reproduce(**kw, check=True)  # every option refused before the line that says what will run
     if args.check:
         print(f"swarmsplit reproduce: check passed: {o.seeds} seeds; nothing started")
         return Exit.OK
@@ -211,6 +199,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         file=sys.stderr,
     )
     r = api.reproduce(**kw)
+    assert r is not None
     lo, hi = r.interval
     print(
         f"split in {r.splits} of {r.runs} runs = {r.rate:.0%} [{lo:.0%}, {hi:.0%}] (95 % Wilson interval; seeds "
