@@ -873,7 +873,7 @@ def bench_scale(*, check: bool = False, **options: Any) -> dict[str, Any]:
         return {}
     from swarmsplit.tools.bench.scale import scale_bench
 
-    return scale_bench(robots=list(o.robots), seconds=o.seconds, preset=o.preset, progress=o.progress)
+    return scale_bench(robots=list(o.robots), seconds=o.seconds, preset=o.preset, python=o.python, progress=o.progress)
 
 
 def bench_recording(*, check: bool = False, **options: Any) -> dict[str, Any]:

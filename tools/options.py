@@ -596,6 +596,16 @@ def _time_s(high: float) -> Any:
     return convert
 
 
+def _interpreter(value: Any, label: str) -> Path | None:
+    """An executable file: the Python of another install (a baseline checkout's virtual environment)."""
+    if value is None:
+        return None
+    path = Path(value)
+    if not path.is_file() or not os.access(path, os.X_OK):
+        raise ConfigError(f"{label}: {str(path)!r} is not an executable file (give a venv's bin/python)")
+    return path
+
+
 def study_runs(value: Any, label: str) -> dict[int, int]:
     """`10=16,50=4` (the command line) or {10: 16, 50: 4} (Python): the runs K of the shorter sweep at N."""
     bad = ConfigError(f"{label} {value!r}: expected N=K pairs of positive integers, e.g. 10=16,50=4")
@@ -727,6 +737,14 @@ class BenchScaleOptions:
     )
     seconds: float = option(
         120.0, "simulated seconds per run", flag="--scale-seconds", metavar="S", convert=_time_s(1e5)
+    )
+    python: Path | None = option(
+        None,
+        "the interpreter of another install whose code runs the same runs, e.g. a baseline checkout's "
+        ".venv/bin/python (default: this one)",
+        flag="--scale-python",
+        metavar="FILE",
+        convert=_interpreter,
     )
     preset: str | Path = like(RunOptions, "preset")
     progress: bool = like(RunOptions, "progress")

@@ -6,6 +6,7 @@ from __future__ import annotations
 import inspect
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -119,6 +120,17 @@ def test_bench_scale_takes_the_command_lines_string_of_counts():
     from swarmsplit.tools.options import BenchScaleOptions
 
     assert make(BenchScaleOptions, {"robots": "10,50"}, where="bench_scale").robots == (10, 50)
+
+
+def test_bench_scale_refuses_an_interpreter_that_is_not_an_executable_file(tmp_path):
+    from swarmsplit.tools.options import BenchScaleOptions
+
+    plain = tmp_path / "python"
+    plain.write_text("")
+    for bad in (tmp_path / "absent", plain):
+        with pytest.raises(ConfigError, match=r"python: .* is not an executable file"):
+            make(BenchScaleOptions, {"python": bad}, where="bench_scale")
+    assert make(BenchScaleOptions, {"python": sys.executable}, where="bench_scale").python == Path(sys.executable)
 
 
 def test_an_endpoints_port_beyond_65535_is_refused_before_a_session_opens():

@@ -33,18 +33,23 @@ wall = time.perf_counter() - t0
 print(json.dumps({"robots": n, "ticks": s.ticks, "completed": s.completed, "wall_s": wall, "loop_s": s.wall_s,
                   "ticks_per_s": s.ticks_per_s, "realtime_factor": s.realtime_factor, "path": s.inproc_path,
                   "us_per_robot_tick": 1e6 * s.wall_s / max(1, s.ticks * n),
-                  "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+                  "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+                  "commit": (s.provenance.get("commit") or "")[:7] + ("+dirty" if s.provenance.get("dirty") else "")}))
 """
 
 
-def scale_bench(*, robots: list[int], seconds: float, preset: str, progress: bool = True) -> dict[str, Any]:
-    """A row per N: one in-process run of `seconds` simulated, in its own interpreter."""
+def scale_bench(
+    *, robots: list[int], seconds: float, preset: str, python: Path | None = None, progress: bool = True
+) -> dict[str, Any]:
+    """A row per N: one in-process run of `seconds` simulated, in its own interpreter (`python`'s install, for a
+    baseline's code beside this one's: the script uses only what the batched in-process path has had throughout)."""
+    exe = str(python) if python else sys.executable
     rows = []
     bar = show_progress(total=len(robots), unit="run", desc="scale", enabled=progress)
     with tempfile.TemporaryDirectory(prefix="swarmsplit-scale-") as tmp:
         for n in robots:
             r = subprocess.run(
-                [sys.executable, "-c", _ONE, str(n), str(seconds), preset, str(Path(tmp) / str(n))],
+                [exe, "-c", _ONE, str(n), str(seconds), preset, str(Path(tmp) / str(n))],
                 capture_output=True,
                 text=True,
             )
@@ -53,12 +58,13 @@ def scale_bench(*, robots: list[int], seconds: float, preset: str, progress: boo
             rows.append(json.loads(r.stdout.strip().splitlines()[-1]))
             bar.update(1)
     bar.close()
-    return {"seconds": seconds, "preset": preset, "rows": rows}
+    return {"seconds": seconds, "preset": preset, "python": exe, "rows": rows}
 
 
 def format_scale(res: dict[str, Any]) -> str:
     lines = [
-        f"in-process runs of {res['seconds']:g} s simulated, preset {res['preset']}, the paper's density",
+        f"in-process runs of {res['seconds']:g} s simulated, preset {res['preset']}, the paper's density, "
+        f"code {', '.join(sorted({r.get('commit') or '?' for r in res['rows']}))}",
         "",
         "| N | ticks | ticks/s | x real time | us per robot-tick | peak RSS (MB) | controllers |",
         "|---|---|---|---|---|---|---|",

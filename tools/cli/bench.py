@@ -53,7 +53,7 @@ def add(sub: Any) -> None:
     )
     g = p.add_argument_group("in-process scale (--scale: instead of the rest)")
     g.add_argument("--scale", action="store_true", help="one in-process run at each N: its rate, cost and memory")
-    add_flags(g, BenchScaleOptions, only=("robots", "seconds"), prefix="scale_")
+    add_flags(g, BenchScaleOptions, only=("robots", "seconds", "python"), prefix="scale_")
     p.add_argument("--out", type=Path, default=Path("bench.json"), help="JSON results (default: bench.json)")
     add_flags(p, RunOptions, only=("progress",), defaults=CLI_DEFAULTS)
     p.set_defaults(func=cmd_bench)
@@ -97,7 +97,8 @@ def describe(mode: str, o: Any) -> str:
             ", then the web viewer" if o.viewer else ""
         )
     if mode == "scale":
-        return f"one in-process run of {o.seconds:g} s at each N in {list(o.robots)}"
+        by = f", by {o.python}" if o.python else ""
+        return f"one in-process run of {o.seconds:g} s at each N in {list(o.robots)}{by}"
     if mode == "soak":
         return f"{o.robots} robot processes, {o.minutes:g} min of realtime"
     return (
