@@ -31,7 +31,7 @@ from numba import njit
 from swarmsplit.agents.config import ControllerConfig
 from swarmsplit.agents.pairing import ANNOUNCED_C, ANNOUNCEMENT, MAX_RECRUIT
 from swarmsplit.agents.perception import HEADING_HISTORY_TICKS
-from swarmsplit.bus_schema.rx_batch import PayloadTable, TxBatch
+from swarmsplit.bus_schema.rx_batch import PayloadTable, TxBatch, ViewColumns
 from swarmsplit.runtime.detmath_numba import atan2 as _atan2
 from swarmsplit.runtime.detmath_numba import cos as _cos
 from swarmsplit.runtime.detmath_numba import exp as _exp
@@ -248,6 +248,7 @@ RI_LEADER, RI_CNT, RI_HASPREV, RI_FIELDS = range(4)
 P_RANGE, P_BEARING, P_C, P_AX, P_AY, P_BJI, P_FIELDS = range(7)
 # the outputs of robot i: floats out[i, O_*]
 O_WL, O_WR, O_C, O_W, O_AX, O_AY, O_FIELDS = range(7)
+V_FIELDS = 12  # a View's numbers: c_own, c_sent and the ten of its terms
 
 
 @njit(cache=True)
@@ -280,11 +281,18 @@ def step_all(
     hd_val,
     out,
     out_partner,
+    views,
+    view_f,
+    view_lead,
+    view_m,
+    view_nb,
 ):
     """Every robot's step of tick `tick` (agents/controller.py: PairingController.step), from its packets
     (rows offsets[i]:offsets[i + 1]), odometry and stimulus; its wheel command and broadcast into out. `config`
     is the preset as an array of one record (config_record); `platform` the robot's wheel base, wheel radius and
-    body radius, as the Rx says them; `pairs`: the paper's pairing (False: the flocking baseline)."""
+    body radius, as the Rx says them; `pairs`: the paper's pairing (False: the flocking baseline). With `views`,
+    what each perceived and decided (controller.py: view) into view_f (c_own, c_sent, then h, p, d, s and a),
+    view_lead, view_m (its neighbours' count) and view_nb (each neighbour's id, range, bearing, c and phi)."""
     cfg = config[0]
     relative = cfg.pairing_intensity_source == SOURCE_RELATIVE
     track, rwin = cfg.perception_track_headings, cfg.perception_range_window_ticks
@@ -547,6 +555,14 @@ def step_all(
             out[me, O_C] = ANNOUNCED_C * rf[me, R_RECRUIT]
         out[me, O_W], out[me, O_AX], out[me, O_AY] = w, ax, ay
         out_partner[me] = chosen
+        if views:
+            terms = (c_own, out[me, O_C], hx, hy, px, py, dx, dy, stx, sty, ax, ay)
+            for q in range(V_FIELDS):
+                view_f[me, q] = terms[q]
+            view_lead[me], view_m[me] = chosen, m
+            for j in range(m):
+                view_nb[me, j, 0], view_nb[me, j, 1], view_nb[me, j, 2] = seen_id[j], seen_range[j], seen_bearing[j]
+                view_nb[me, j, 3], view_nb[me, j, 4] = seen_c[j], seen_phi[j]
 
 
 MAX_STATE_BYTES = 1 << 30  # above this (at the start) the robots' own controllers run
@@ -593,6 +609,7 @@ class BatchedControllers:
         self.out, self.out_partner = np.zeros((n, O_FIELDS)), np.zeros(n, dtype=np.int64)
         self.slots = 0
         self._grow(min(n, INITIAL_SLOTS))
+        self.views: ViewColumns | None = None  # the last step's Views of the robots its Rx asked (RxBatch.view)
 
     def _grow(self, slots: int) -> None:
         """Room for `slots` neighbours in every robot's table: the slot arrays made anew, what they hold kept."""
@@ -622,7 +639,7 @@ class BatchedControllers:
         return 8 * n * ((slots or min(n, INITIAL_SLOTS)) * (F_FIELDS + I_FIELDS + 1 + 2 * hist) + 2 * heading)
 
     @classmethod
-    def supports(cls, controller: str, config: Any, n: int, view_robots: frozenset[int]) -> str | None:
+    def supports(cls, controller: str, config: Any, n: int) -> str | None:
         """Why this run cannot take the batched path, or None when it can."""
         from swarmsplit.agents.interface import BUILTIN
 
@@ -630,8 +647,6 @@ class BatchedControllers:
             return f"the controller {controller} is neither the paper's nor the flocking baseline"
         if not isinstance(config, ControllerConfig):
             return "its preset is not the paper's controller's"
-        if view_robots:
-            return "the recording asks the robots for their View"
         if cls.state_bytes(n, config) > MAX_STATE_BYTES:
             return f"{n} robots' state would take more than {MAX_STATE_BYTES >> 20} MB"
         return None
@@ -640,6 +655,19 @@ class BatchedControllers:
         """The robot's body and wheels, as its Rx says them (eq. 12, 17-18)."""
         self._plat = np.array([platform.wheel_base_m, platform.wheel_radius_m, platform.body_radius_m])
         self._platform = platform
+
+    @staticmethod
+    def _views(
+        tick: int, asked: frozenset[int], f: np.ndarray, lead: np.ndarray, m: np.ndarray, nb: np.ndarray
+    ) -> ViewColumns:
+        """The Views of the robots asked, from the kernel's view columns (controller.py: view)."""
+        keep = np.array(sorted(asked), dtype=np.int64)
+        counts = m[keep]
+        offsets = np.zeros(len(keep) + 1, dtype=np.int64)
+        np.cumsum(counts, out=offsets[1:])
+        heard = nb[keep][np.arange(nb.shape[1])[None, :] < counts[:, None]]  # robot by robot, in table order
+        at = np.full(len(keep), tick, dtype=np.int64)
+        return ViewColumns(keep, at, f[keep, 0], f[keep, 1], lead[keep], f[keep, 2:], offsets, heard)
 
     def step(self, tick: int, rx: Any) -> TxBatch:
         """Every robot's Tx of this tick, as columns, from the tick's RxBatch."""
@@ -670,6 +698,11 @@ class BatchedControllers:
         )  # each table's size after this tick, at most
         if need > self.slots:
             self._grow(max(need, 2 * self.slots))
+        view_out = (
+            (True, np.empty((n, V_FIELDS)), np.empty(n, np.int64), np.zeros(n, np.int64), np.empty((n, self.slots, 5)))
+            if rx.view
+            else (False, *_NO_VIEW)
+        )
         step_all(
             tick,
             rx.t,
@@ -699,7 +732,9 @@ class BatchedControllers:
             self.hd_val,
             self.out,
             self.out_partner,
+            *view_out,
         )
+        self.views = self._views(tick, rx.view, *view_out[1:]) if rx.view else None
         # each robot broadcasts the bearings it heard this tick (controller.py: heard_bearings), its own left out
         heard_id, heard_b, heard_off = senders, pf[:, P_BEARING], offsets
         if own:
@@ -720,6 +755,9 @@ class BatchedControllers:
             heard_b.copy(),
         )
         return TxBatch(tick, out[:, O_WL].copy(), out[:, O_WR].copy(), payloads)
+
+
+_NO_VIEW = (np.empty((0, V_FIELDS)), np.empty(0, np.int64), np.empty(0, np.int64), np.empty((0, 0, 5)))
 
 
 def _in_flight(tables: list[PayloadTable], n: int) -> tuple[np.ndarray, ...]:

@@ -23,6 +23,7 @@ from swarmsplit.bus_schema.messages import (
     Payload,
     Rx,
     Tx,
+    View,
     encode_all,
     encode_payload,
 )
@@ -123,6 +124,90 @@ class TxBatch:
 
     def __len__(self) -> int:
         return len(self.wheel_left_rpm)
+
+
+@dataclass(frozen=True, slots=True)
+class ViewColumns:
+    """Robots' Views (bus_schema View: what each perceived and decided at a tick) as columns, a row per robot and
+    tick: what the recording draws, from the batched controllers as they are or from the robots' View messages.
+    Row k's neighbours are rows offsets[k]:offsets[k + 1] of `neighbours` (id, range, bearing, c_j, phi_ij or
+    NaN, as View.neighbours); `terms` is View.terms (h, p, d, s and a of eq. 9-14, x and y of each)."""
+
+    robot: np.ndarray  # int64 (k,)
+    tick: np.ndarray  # int64 (k,)
+    c_own: np.ndarray  # (k,)
+    c_sent: np.ndarray  # (k,)
+    leader: np.ndarray  # int64 (k,), -1 none
+    terms: np.ndarray  # (k, 10)
+    offsets: np.ndarray  # int64 (k + 1,)
+    neighbours: np.ndarray  # (offsets[-1], 5)
+
+    @staticmethod
+    def of(views: Sequence[View]) -> ViewColumns:
+        """The columns of View messages, in their order."""
+        counts = np.array([len(v.neighbours) for v in views], dtype=np.int64)
+        offsets = np.zeros(len(views) + 1, dtype=np.int64)
+        np.cumsum(counts, out=offsets[1:])
+        rows = [row for v in views for row in v.neighbours]
+        return ViewColumns(
+            np.array([v.robot_id for v in views], dtype=np.int64),
+            np.array([v.tick for v in views], dtype=np.int64),
+            np.array([v.c_own for v in views], dtype=np.float64),
+            np.array([v.c_sent for v in views], dtype=np.float64),
+            np.array([v.leader for v in views], dtype=np.int64),
+            np.array([v.terms for v in views], dtype=np.float64).reshape(len(views), 10),
+            offsets,
+            np.array(rows, dtype=np.float64).reshape(len(rows), 5),
+        )
+
+    @staticmethod
+    def concat(parts: Sequence[ViewColumns]) -> ViewColumns:
+        """One table of several, their rows in order."""
+        counts = np.concatenate([np.diff(p.offsets) for p in parts]) if parts else np.zeros(0, dtype=np.int64)
+        offsets = np.zeros(len(counts) + 1, dtype=np.int64)
+        np.cumsum(counts, out=offsets[1:])
+
+        def cat(name: str, shape: tuple[int, ...], dtype: Any) -> np.ndarray:
+            return np.concatenate([getattr(p, name) for p in parts]) if parts else np.zeros(shape, dtype=dtype)
+
+        return ViewColumns(
+            cat("robot", (0,), np.int64),
+            cat("tick", (0,), np.int64),
+            cat("c_own", (0,), np.float64),
+            cat("c_sent", (0,), np.float64),
+            cat("leader", (0,), np.int64),
+            cat("terms", (0, 10), np.float64),
+            offsets,
+            cat("neighbours", (0, 5), np.float64),
+        )
+
+    def rows(self, keep: np.ndarray) -> ViewColumns:
+        """The rows at the indexes `keep`, in that order, with their neighbours."""
+        counts = np.diff(self.offsets)[keep]
+        offsets = np.zeros(len(keep) + 1, dtype=np.int64)
+        np.cumsum(counts, out=offsets[1:])
+        # each kept row's neighbour rows: its own start, then counting up
+        nb = np.repeat(self.offsets[:-1][keep] - offsets[:-1], counts) + np.arange(offsets[-1])
+        return ViewColumns(
+            self.robot[keep],
+            self.tick[keep],
+            self.c_own[keep],
+            self.c_sent[keep],
+            self.leader[keep],
+            self.terms[keep],
+            offsets,
+            self.neighbours[nb],
+        )
+
+    def same(self, other: ViewColumns) -> bool:
+        """Every column equal to the last bit (NaN where the other has NaN)."""
+        return all(
+            a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+            for a, b in ((getattr(self, f), getattr(other, f)) for f in self.__slots__)
+        )
+
+    def __len__(self) -> int:
+        return len(self.robot)
 
 
 @dataclass(frozen=True, slots=True)

@@ -6,7 +6,7 @@ python dev/profile_world.py --robots 1000 --ticks 20 --breakdown
 python dev/profile_world.py --agent --ticks 300
 python dev/profile_world.py --agent --robots 50 --ticks 200
 python dev/profile_world.py --agent --breakdown --ticks 200
-python dev/profile_world.py --agent-wakeup 3 --ticks 600
+python dev/profile_world.py --agent-wakeup 3 --robots 50 --ticks 600
 python dev/profile_world.py --perf --robots 10 --seconds 8     # needs Linux perf, run as root
 python dev/profile_world.py --study --robots 10                # where a study's in-process run spends its tick
 """
@@ -214,25 +214,39 @@ def agent_breakdown(n: int, ticks: int, repeats: int = 5) -> str:
     return "\n".join(lines)
 
 
-def agent_wakeup(ticks: int, sleep_ms: float) -> str:
-    """CPU per Agent.handle for one robot, called back to back (hot caches) and with a sleep between calls,
-    as an agent process lives: it wakes once per tick while other processes run."""
+def agent_wakeup(n: int, ticks: int, sleep_ms: float, evict_mb: int = 64) -> str:
+    """CPU per Agent.handle for one robot of N, as an agent process lives it: called back to back (hot caches),
+    with a sleep between calls (it wakes once a tick), and with the sleep and a sweep of `evict_mb` MB between
+    calls (the other processes' working sets pass through the shared caches while it sleeps)."""
     import time
 
     from swarmsplit.tools.bench.system import scenario_for
     from swarmsplit.world.sim import World
 
-    frames = [data[3] for data in _recorded_rx(World(scenario_for(10, ticks)))]  # robot 3's Rx bytes
-    out = []
-    for label, pause in (("back to back", 0.0), (f"{sleep_ms:g} ms sleep between calls", sleep_ms / 1000.0)):
+    frames = [data[3] for data in _recorded_rx(World(scenario_for(n, ticks)))]  # robot 3's Rx bytes
+    junk = bytearray(evict_mb << 20)
+    lines = len(range(0, len(junk), 64))
+
+    def evict() -> None:
+        junk[::64] = bytes(lines)  # one write a cache line of the buffer
+
+    variants = (
+        ("back to back", 0.0, False),
+        (f"{sleep_ms:g} ms sleep between calls", sleep_ms / 1000.0, False),
+        (f"{sleep_ms:g} ms sleep and {evict_mb} MB swept between calls", sleep_ms / 1000.0, True),
+    )
+    out = [f"robot 3 of {n}, {len(frames)} ticks:"]
+    for label, pause, sweep in variants:
         agent, cpu = _fresh_agent(3), 0.0
         for b in frames:
             if pause:
                 time.sleep(pause)
+            if sweep:
+                evict()
             c0 = time.thread_time()
             agent.handle(b)
             cpu += time.thread_time() - c0
-        out.append(f"{label}: {1e6 * cpu / len(frames):.0f} us of CPU per tick (decode, control step, encode)")
+        out.append(f"  {label}: {1e6 * cpu / len(frames):.0f} us of CPU per tick (decode, control step, encode)")
     return "\n".join(out)
 
 
@@ -493,7 +507,7 @@ def main() -> None:
     elif args.breakdown:
         print(world_breakdown(args.robots or 1000, args.ticks))
     elif args.agent_wakeup is not None:
-        print(agent_wakeup(args.ticks, args.agent_wakeup))
+        print(agent_wakeup(args.robots or 10, args.ticks, args.agent_wakeup))
     else:
         if args.agent:
             print(profile_agent(args.robots or 10, args.ticks))

@@ -32,7 +32,9 @@ as it sent it, placed at the robot's true pose at that tick:
 
 from __future__ import annotations
 
+import itertools
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -41,6 +43,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from swarmsplit.bus_schema.messages import View
+from swarmsplit.bus_schema.rx_batch import ViewColumns
 from swarmsplit.world.sim import World
 
 APP_ID = "swarmsplit"
@@ -269,7 +272,8 @@ class Recorder:
         self._log_axes(world.pose[:, :2], world.pose[:, :2])
         self._reset_buffers()
         self._last_heading = world.pose[self.lines, 2].copy()
-        self._views: list[View] = []
+        self._views: list[ViewColumns] = []  # buffered, with their count of rows
+        self._view_rows = 0
         self._styled: set[int] = set()  # robots whose view entities have their static style logged
         self.log(world)
 
@@ -332,10 +336,15 @@ class Recorder:
         if len(self._t) >= FLUSH_EVERY or world.done or time.monotonic() - self._flushed_at >= FLUSH_WALL_S:
             self.flush()
 
-    def log_views(self, views: list[View], world: World) -> None:
-        """The robots' Views that came in: each at its own tick, placed at the robot's true pose then."""
-        self._views.extend(views)
-        if len(self._views) >= FLUSH_EVERY * max(1, self.n) or world.done or not self._t:
+    def log_views(self, views: Sequence[View | ViewColumns], world: World) -> None:
+        """The robots' Views that came in (messages, or the batched controllers' columns): each at its own tick,
+        placed at the robot's true pose then."""
+        for is_columns, run in itertools.groupby(views, key=lambda v: isinstance(v, ViewColumns)):
+            items = list(run)
+            parts = items if is_columns else [ViewColumns.of(items)]
+            self._views.extend(parts)
+            self._view_rows += sum(len(p) for p in parts)
+        if self._view_rows >= FLUSH_EVERY * max(1, self.n) or world.done or not self._t:
             self._flush_views(world)  # with the world's columns (just sent when none are buffered)
 
     def log_event(self, t: float, text: str, level: str = "WARN") -> None:
@@ -376,26 +385,26 @@ class Recorder:
 
     def _flush_views(self, world: World) -> None:
         """Each robot's Views, in columns: where it perceives its neighbours, its leader, its terms, c and leader."""
-        by_robot: dict[int, list[View]] = {}
-        for v in self._views:
-            if 0 <= v.robot_id < self.n and v.tick <= world.tick:
-                by_robot.setdefault(v.robot_id, []).append(v)
-        self._views = []
+        cols = ViewColumns.concat(self._views)
+        self._views, self._view_rows = [], 0
+        idx = np.flatnonzero((cols.robot >= 0) & (cols.robot < self.n) & (cols.tick <= world.tick))
+        cols = cols.rows(idx[np.lexsort((cols.tick[idx], cols.robot[idx]))])  # robot by robot, tick by tick
+        robots, starts = np.unique(cols.robot, return_index=True)
+        ends = np.append(starts[1:], len(cols)) if len(cols) else starts
         rec, dt = self.rec, world.dt
-        for rid, views in by_robot.items():
-            views.sort(key=lambda v: v.tick)
-            k = len(views)
-            times = rr.TimeColumn("sim_time", duration=np.array([v.tick * dt for v in views]))
-            pose = world.history_pose[[v.tick for v in views], rid]  # where it truly was when it perceived
-            counts = np.array([len(v.neighbours) for v in views])
-            heard = np.array([row[:3] for v in views for row in v.neighbours], dtype=float).reshape(-1, 3)
+        for rid, a, b in zip(robots.tolist(), starts.tolist(), ends.tolist(), strict=True):
+            k, ticks = b - a, cols.tick[a:b]
+            times = rr.TimeColumn("sim_time", duration=ticks * dt)
+            pose = world.history_pose[ticks, rid]  # where it truly was when it perceived
+            counts = np.diff(cols.offsets[a : b + 1])
+            heard = cols.neighbours[cols.offsets[a] : cols.offsets[b], :3]
             owner = np.repeat(np.arange(k), counts)
             at = pose[owner]
             angle = at[:, 2] + heard[:, 2]
             pts = at[:, :2] + heard[:, 1:2] * np.column_stack([np.cos(angle), np.sin(angle)])
-            lead = heard[:, 0] == np.array([v.leader for v in views])[owner]
+            lead = heard[:, 0] == cols.leader[a:b][owner]
             c, s = np.cos(pose[:, 2:3]), np.sin(pose[:, 2:3])
-            body = np.array([v.terms for v in views], dtype=float).reshape(k, 5, 2)
+            body = cols.terms[a:b].reshape(k, 5, 2)
             terms = 0.05 * np.stack([c * body[..., 0] - s * body[..., 1], s * body[..., 0] + c * body[..., 1]], -1)
             base, send = f"view/world/{rid}", rec.send_columns
             send(f"{base}/heard", indexes=[times], columns=rr.Points2D.columns(positions=pts).partition(counts))
@@ -407,9 +416,9 @@ class Recorder:
             )
             arrows = rr.Arrows2D.columns(origins=np.repeat(pose[:, :2], 5, axis=0), vectors=terms.reshape(-1, 2))
             send(f"{base}/terms", indexes=[times], columns=arrows.partition([5] * k))
-            c_sent = np.log10(np.maximum([v.c_sent for v in views], 1e-3))
+            c_sent = np.log10(np.maximum(cols.c_sent[a:b], 1e-3))
             send(f"view/c/{rid}", indexes=[times], columns=rr.Scalars.columns(scalars=c_sent))
-            leader = np.array([v.leader for v in views], dtype=float)
+            leader = cols.leader[a:b].astype(float)
             send(f"view/leader/{rid}", indexes=[times], columns=rr.Scalars.columns(scalars=leader))
             if rid not in self._styled:
                 self._styled.add(rid)

@@ -1,7 +1,7 @@
 """The study's fast path (agents/batched.py) is the robots' own controller, bit for bit: stepped beside
 one `agents.process.Agent` per robot on the same worlds, of every preset on every channel, of the flocking
 baseline and of configurations drawn from the search space, every Tx it answers is the same to the last bit,
-and so is every tick of the world that follows."""
+and so is every View the recording asks for and every tick of the world that follows."""
 
 from __future__ import annotations
 
@@ -16,6 +16,7 @@ from swarmsplit.agents.batched import RECORD, BatchedControllers, _hypot, config
 from swarmsplit.agents.config import PRESETS, load_preset
 from swarmsplit.agents.interface import BUILTIN, controller_factory
 from swarmsplit.agents.process import Agent
+from swarmsplit.bus_schema.rx_batch import ViewColumns
 from swarmsplit.world.scenario import load_scenario
 from swarmsplit.world.sim import World
 
@@ -31,6 +32,7 @@ def _same_run(controller: str, preset: str, overrides: dict, scenario: str | Non
     sc = load_scenario(scenario, {**SHORT, **channel})
     make = controller_factory(controller, preset, overrides)
     own, together = World(sc), World(sc)
+    own.view_robots = together.view_robots = frozenset(range(0, sc.run.robots, 2))  # the recording's ask, of some
     agents = {i: Agent(i, make(i)) for i in range(sc.run.robots)}
     batched = BatchedControllers(sc.run.robots, make.config, pairing=BUILTIN.get(controller) == BUILTIN["pairing"])
     for k in range(sc.ticks):
@@ -39,6 +41,8 @@ def _same_run(controller: str, preset: str, overrides: dict, scenario: str | Non
         batch = batched.step(k, rx_together)
         got = batch.messages()
         assert got == ref, f"tick {k}: robots {[i for i in ref if ref[i] != got[i]]} answer otherwise"
+        views = ViewColumns.of([v for i in sorted(ref) if (v := agents[i].take_view()) is not None])
+        assert batched.views is not None and batched.views.same(views), f"tick {k}: the Views differ"
         own.step(ref)
         together.step(batch)  # the world takes the columns as they are (or packs them, with a payload budget)
     assert (own.history_pose == together.history_pose).all()
@@ -102,10 +106,7 @@ def test_hypot_is_cpythons_to_the_last_bit():
 
 def test_the_fast_path_is_refused_where_it_does_not_apply():
     cfg = load_preset("calibrated")
-    assert BatchedControllers.supports(BUILTIN["pairing"], cfg, 10, frozenset()) is None
-    assert "View" in BatchedControllers.supports(BUILTIN["pairing"], cfg, 10, frozenset({0}))
-    assert "neither" in BatchedControllers.supports(
-        "tests.integration.plain_controller:StraightAhead", cfg, 10, frozenset()
-    )
-    assert "MB" in BatchedControllers.supports(BUILTIN["pairing"], cfg, 400_000, frozenset())
+    assert BatchedControllers.supports(BUILTIN["pairing"], cfg, 10) is None
+    assert "neither" in BatchedControllers.supports("tests.integration.plain_controller:StraightAhead", cfg, 10)
+    assert "MB" in BatchedControllers.supports(BUILTIN["pairing"], cfg, 400_000)
     assert BatchedControllers.state_bytes(10_000, cfg) < 400 << 20  # a table of slots, not n x n (8 GB of them)

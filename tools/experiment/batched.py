@@ -23,8 +23,11 @@ class BatchedLink:
         self.views: deque[Any] = deque()
 
     def exchange(self, tick: int, rx: Any, timeout_s: float) -> TxBatch:
-        """Every robot's Tx of this tick, as columns, from the tick's RxBatch."""
-        return self.swarm.step(tick, rx)
+        """Every robot's Tx of this tick, as columns, from the tick's RxBatch (and the Views it asked for)."""
+        tx = self.swarm.step(tick, rx)
+        if self.swarm.views is not None:
+            self.views.append(self.swarm.views)
+        return tx
 
     def close(self, reason: str = "") -> None:
         pass

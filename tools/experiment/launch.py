@@ -129,7 +129,7 @@ def run(req: RunRequest) -> RunResult:
     try:
         with ExitStack() as stack:
             if req.transport == "inproc":
-                link, inproc_path = _inproc_robots(req, make, world, view=_robot_view(req, world.n))
+                link, inproc_path = _inproc_robots(req, make, world)
             elif req.transport == "zenoh":
                 link, robots = _zenoh_robots(req, run_id, world.n, stack, stop)
             else:
@@ -179,7 +179,7 @@ def _robot_view(req: RunRequest, n: int) -> bool:
     return req.record and (req.robot_view == "on" or (req.robot_view == "auto" and n <= ROBOT_VIEW_AUTO_MAX))
 
 
-def _inproc_robots(req: RunRequest, make: Any, world: World, *, view: bool) -> tuple[WorldLink, str]:
+def _inproc_robots(req: RunRequest, make: Any, world: World) -> tuple[WorldLink, str]:
     """Every controller in this process: all of them stepped together in one compiled loop where the run allows
     it (agents/batched.py, the same bits), else each robot's own controller; and which of the two, in words."""
     from swarmsplit.agents.interface import BUILTIN, controller_spec
@@ -191,8 +191,7 @@ def _inproc_robots(req: RunRequest, make: Any, world: World, *, view: bool) -> t
         from swarmsplit.agents.batched import BatchedControllers
         from swarmsplit.tools.experiment.batched import BatchedLink
 
-        views = frozenset(range(world.n)) if view else frozenset()
-        why = BatchedControllers.supports(spec, make.config, world.n, views) or ""
+        why = BatchedControllers.supports(spec, make.config, world.n) or ""
         if not why:
             return BatchedLink(world.n, make.config, pairing=spec == BUILTIN["pairing"]), "batched"
     link = InprocLink({i: Agent(i, make(i)) for i in range(world.n)}, wire=req.inproc_wire)
