@@ -162,6 +162,7 @@ def bench_one(
                     "module": "swarmsplit.tools.bench.echo_robot",
                     "extra": ["--reply-bytes", str(floor_sizes[1]), *conf],
                 }
+            t_spawn = time.perf_counter()
             procs = [
                 spawn_agent(
                     i,
@@ -175,6 +176,7 @@ def bench_one(
                 for i in range(n)
             ]
             wait_for_robots(wb.link, 120.0)
+            marks["up"] = time.perf_counter() - t_spawn
             dt = load_scenario().run.dt
             world: Any = FloorWorld(n, warmup + ticks, dt) if floor_sizes else World(scenario_for(n, warmup + ticks))
 
@@ -227,6 +229,8 @@ def bench_one(
         "agent_ids": sorted(agent_id(p) for p in procs),
         # the robot's own path (decode, check, step, encode), the median over its robots (None for the floor)
         "agent_own_path_us_per_tick": statistics.median(own_us) if own_us and not floor_sizes else None,
+        # from the first robot's spawn to the last one's joining the bus: N robots' start-up on these cores
+        "robots_up_s": marks["up"],
     }
 
 
@@ -397,12 +401,16 @@ def _us(v: float | None) -> str:
     return "" if v is None else f"{v:.0f}"
 
 
+def _s(v: float | None) -> str:
+    return "" if v is None else f"{v:.2f}"
+
+
 def format_report(res: dict[str, Any]) -> str:
     lines = [
         "| N | ticks/s | x real time | tick (ms) | floor tick (ms) | ratio to floor | floor + world alone (ms) "
         "| x real time at that | world CPU (ms/tick) | agents CPU (ms/tick) | a robot's own path (us/tick) "
-        "| world RSS (MB) | agent RSS (MB) | missed |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| world RSS (MB) | agent RSS (MB) | all robots up (s) | missed |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     if (res.get("zenoh_config") or {}).get("path"):
         lines.insert(0, f"zenoh configuration: {res['zenoh_config']['path']}\n")
@@ -412,7 +420,7 @@ def format_report(res: dict[str, Any]) -> str:
             f"{s['floor_tick_ms']:.2f} | {s['ratio_to_floor']:.2f} | {s['floor_plus_world_ms']:.2f} | "
             f"{s['floor_plus_world_realtime_factor']:.1f} | {s['world_cpu_ms_per_tick']:.2f} | "
             f"{s['agents_cpu_ms_per_tick']:.2f} | {_us(s.get('agent_own_path_us_per_tick'))} | "
-            f"{s['world_peak_rss_mb']:.0f} | {s['agent_peak_rss_mb_max']:.0f} | "
+            f"{s['world_peak_rss_mb']:.0f} | {s['agent_peak_rss_mb_max']:.0f} | {_s(s.get('robots_up_s'))} | "
             f"{s['missed']} |"
         )
     lines += ["", "| N (world alone) | packets/tick | emulation (ms/tick) | encoding (ms/tick) |", "|---|---|---|---|"]
