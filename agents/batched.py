@@ -296,6 +296,7 @@ def step_all(
     cfg = config[0]
     relative = cfg.pairing_intensity_source == SOURCE_RELATIVE
     track, rwin = cfg.perception_track_headings, cfg.perception_range_window_ticks
+    extrapolate = cfg.perception_extrapolate_turn
     wticks, memory = cfg.pairing_relative_window_ticks, cfg.perception_neighbor_memory_ticks
     avoid_mutual, by_range = cfg.pairing_avoid_mutual, cfg.pairing_score == SCORE_OVER_RANGE
     stim_leads, announce = cfg.pairing_stimulated_leads, cfg.pairing_announce_stimulus
@@ -400,7 +401,7 @@ def step_all(
                 hs = mt % HEADING_HISTORY_TICKS
                 turned = h_now - (hd_val[me, hs] if hd_tick[me, hs] == mt else h_now)
                 seen_bearing[j] = _wrap(fs[me, j, F_BEARING] - turned)
-                w_j = fs[me, j, F_TURN]
+                w_j = fs[me, j, F_TURN] if extrapolate else 0.0  # perception.py: _tracked
                 bji = fs[me, j, F_BJI] if fresh[j] else math.nan
                 if not math.isnan(bji):
                     age = tick - mt

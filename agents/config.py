@@ -150,6 +150,11 @@ class Perception:
     range_window_ticks: int = bounded(
         min=1, max=100, doc="range: the log-domain median of the last this many of the sender's ticks (1: the last)"
     )
+    extrapolate_turn: bool = bounded(
+        doc="with track_headings: carry a neighbour's relative heading forward by its own turn too (read from its "
+        "control vector, over the age of its measurement and between packets); false: by my odometry alone "
+        "(docs/method.md, 'Perception on the real board')",
+    )
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -69,6 +69,7 @@ class NeighbourTable:
         window_ticks: int,
         track_headings: bool = False,
         range_window_ticks: int = 1,
+        extrapolate_turn: bool = True,
         k_w: float = 5.0,
         w_max: float = 6.28,
         radius_m: float = math.inf,
@@ -81,6 +82,7 @@ class NeighbourTable:
         self.window_ticks = window_ticks
         self.track = track_headings
         self.range_window = range_window_ticks
+        self.extrapolate = extrapolate_turn  # j's heading carried by its broadcast turn too (tracking only)
         self.k_w, self.w_max = k_w, w_max  # to read a neighbour's turn from its control vector (eq. 16)
         self.radius = radius_m  # R: a neighbour is one whose range estimate is within it (docs/method.md)
         self.reset()
@@ -164,7 +166,7 @@ class NeighbourTable:
         heading, headings = self._heading, self._headings
         turned = heading - headings.get(entry.measured_tick, heading)  # my rotation since it was measured
         bearing = cm.wrap(pk.bearing - turned)  # the neighbour where it was, seen from the robot as it is now
-        w_j = entry.turn  # its turn, from its control vector (eq. 16)
+        w_j = entry.turn if self.extrapolate else 0.0  # its turn, from its control vector (eq. 16)
         beta_ji = pk.payload.bearing_of(self.robot_id) if fresh else None
         if beta_ji is not None:
             # eq. 3 as of the measurement, then carried to now by both turns since

@@ -61,6 +61,12 @@ def test_the_flocking_baseline_answers_the_same_bits(channel):
     _same_run("flocking", "calibrated", {}, scenario, fields)
 
 
+@pytest.mark.parametrize("channel", ["lossy", "late"])
+def test_tracking_without_the_neighbours_turn_answers_the_same_bits(channel):
+    fields = LOSSY if channel == "lossy" else {"channel.latency_ms": 192.0}
+    _same_run("pairing", "calibrated", {"perception.extrapolate_turn": False}, None, fields)
+
+
 def test_the_kernel_reads_every_preset_field_by_its_name():
     cfg = load_preset("robust")
     rec = config_record(cfg)[0]
