@@ -30,11 +30,12 @@ req = RunRequest(load_scenario(None, {"run.robots": n, "run.duration_s": seconds
 t0 = time.perf_counter()
 s = run(req).summary
 wall = time.perf_counter() - t0
+rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+from swarmsplit.tools.studies.sweep import run_commit  # after the peak is read: the run's memory alone
 print(json.dumps({"robots": n, "ticks": s.ticks, "completed": s.completed, "wall_s": wall, "loop_s": s.wall_s,
                   "ticks_per_s": s.ticks_per_s, "realtime_factor": s.realtime_factor, "path": s.inproc_path,
-                  "us_per_robot_tick": 1e6 * s.wall_s / max(1, s.ticks * n),
-                  "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-                  "commit": (s.provenance.get("commit") or "")[:7] + ("+dirty" if s.provenance.get("dirty") else "")}))
+                  "us_per_robot_tick": 1e6 * s.wall_s / max(1, s.ticks * n), "peak_rss_mb": rss,
+                  "commit": run_commit(s)}))
 """
 
 
