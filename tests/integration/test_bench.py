@@ -92,3 +92,20 @@ def test_bench_soak_smoke_samples_the_world_and_every_robot_process(cli, tmp_pat
     # the anonymous part of each process's memory (what it allocated), beside its resident set: a part of it
     assert all(0 < p <= m for p, m in zip(res["world_anon_mb"], res["world_rss_mb"], strict=True))
     assert 0 < res["agent_anon_mb_max"] <= res["agent_rss_mb_max"] and "robot anonymous memory growth" in r.stdout
+
+
+def test_bench_scale_smoke_runs_each_n_in_an_interpreter_of_its_own(cli, tmp_path):
+    import sys
+
+    out = tmp_path / "scale.json"
+    args = ["bench", "--scale", "--scale-robots", "4,8", "--scale-seconds", "2", "--out", str(out), "--quiet"]
+    r = cli.run(*args, "--scale-python", sys.executable)
+    assert r.returncode == 0, r.stderr[-3000:]
+    res = json.loads(out.read_text())
+    assert res["python"] == sys.executable and [row["robots"] for row in res["rows"]] == [4, 8]
+    for row in res["rows"]:
+        assert row["completed"] and row["ticks"] == round(2 / 0.064) and row["peak_rss_mb"] > 0
+        assert row["path"] == "batched" and row["us_per_robot_tick"] > 0
+        assert row["commit"] is not None  # "" outside a checkout, else the commit (and +dirty)
+    bad = cli.run("bench", "--scale", "--scale-python", str(tmp_path / "absent"))
+    assert bad.returncode == 2 and "--scale-python" in bad.stderr
