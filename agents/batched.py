@@ -376,7 +376,7 @@ def step_all(
                 fs[me, sl, F_RANGE] = _exp(_median(log_v[me, sl], k, buf))
             else:
                 fs[me, sl, F_RANGE] = pf[p, P_RANGE]
-            if track:
+            if track and extrapolate:  # perception.py: read only to carry its heading (else it stays 0)
                 fs[me, sl, F_TURN] = _angular_speed(pf[p, P_AX], pf[p, P_AY], k_w, w_max)
         # forget neighbours not heard for `memory` ticks, keeping the others' order (their slots moved up)
         kept = 0
@@ -401,7 +401,7 @@ def step_all(
                 hs = mt % HEADING_HISTORY_TICKS
                 turned = h_now - (hd_val[me, hs] if hd_tick[me, hs] == mt else h_now)
                 seen_bearing[j] = _wrap(fs[me, j, F_BEARING] - turned)
-                w_j = fs[me, j, F_TURN] if extrapolate else 0.0  # perception.py: _tracked
+                w_j = fs[me, j, F_TURN]
                 bji = fs[me, j, F_BJI] if fresh[j] else math.nan
                 if not math.isnan(bji):
                     age = tick - mt

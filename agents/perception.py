@@ -54,7 +54,7 @@ class _Entry:
     phi: float | None = None  # tracked relative heading (track_headings), as of `phi_tick`
     phi_tick: int = -1
     range_m: float = 0.0  # the range estimate, from the packets so far
-    turn: float = 0.0  # its turn rate read from its control vector (eq. 16), track_headings
+    turn: float = 0.0  # its turn rate read from its control vector (eq. 16), track_headings and extrapolate_turn
 
 
 class NeighbourTable:
@@ -122,7 +122,7 @@ class NeighbourTable:
                 old.range_m = exp(_median([lr for _, lr in logs]))
             else:
                 old.range_m = pk.range_m
-            if track:
+            if track and self.extrapolate:  # its turn is read only to carry its heading (else it stays 0)
                 old.turn = cm.angular_speed(pk.payload.a, self.k_w, self.w_max)
         memory = self.memory_ticks
         for rid in [r for r, e in table.items() if tick - e.arrived_tick > memory]:
@@ -166,7 +166,7 @@ class NeighbourTable:
         heading, headings = self._heading, self._headings
         turned = heading - headings.get(entry.measured_tick, heading)  # my rotation since it was measured
         bearing = cm.wrap(pk.bearing - turned)  # the neighbour where it was, seen from the robot as it is now
-        w_j = entry.turn if self.extrapolate else 0.0  # its turn, from its control vector (eq. 16)
+        w_j = entry.turn  # its turn, from its control vector (eq. 16); 0 without extrapolate_turn
         beta_ji = pk.payload.bearing_of(self.robot_id) if fresh else None
         if beta_ji is not None:
             # eq. 3 as of the measurement, then carried to now by both turns since
