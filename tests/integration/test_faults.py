@@ -185,6 +185,7 @@ def _fault_run(cli, tmp_path, fault: str) -> tuple[dict, dict]:
         stall_s = SILENT_AFTER * load_scenario(None).lockstep.reply_timeout_s
         assert wait_until(lambda: watch.tick >= at["fault"] + SILENT_AFTER + 50, timeout=stall_s + 15), "stalled"
         at["going_on"] = watch.tick
+        at["last_reply"] = max(watch.replies_of_2)  # its last answer before the fault took hold
         if fault == "hang":
             os.kill(robots[2].pid, signal.SIGCONT)
             assert wait_until(lambda: any(t > at["going_on"] for t in watch.replies_of_2), timeout=30)
@@ -217,7 +218,9 @@ def test_a_robot_killed_or_hung_in_a_lockstep_run_is_waited_for_no_longer_and_th
         assert s["tick_wall_max_ms"] >= 0.9 * timeout_ms
         silent = next(e["tick"] for e in s["robot_events"] if e["event"] == "silent")
         back = next(e["tick"] for e in s["robot_events"] if e["event"] == "answering")
-        assert at["fault"] <= silent - SILENT_AFTER + 1 <= at["fault"] + 2
+        # its first miss is the tick after its last answer (the bus's tick when the test acted runs a few behind the
+        # world, so that tick bounds it only from below)
+        assert at["fault"] <= silent - SILENT_AFTER + 1 == at["last_reply"] + 1
         assert at["going_on"] < back <= at["answering"] + 1
         # every tick from its first miss to its return (its reply in the tick of its late one may still count)
         assert back - (silent - SILENT_AFTER + 1) - 1 <= missed <= back - (silent - SILENT_AFTER + 1)
