@@ -182,10 +182,10 @@ def test_the_searched_preset_is_the_trial_the_results_say_it_is() -> None:
         if search.preset is not None:
             trial = res.chosen_trial(search, res.read_trials(search, ROOT))
             preset, paper = to_dict(load_preset(search.preset)), to_dict(load_preset("paper"))
-            assert set(search.reverted) <= set(trial["values"]), search.reverted
+            assert set(search.reverted) | set(dict(search.changed)) <= set(trial["values"]), search
             for key, value in trial["values"].items():
                 table, field = key.removeprefix("controller.").split(".")
-                want = paper[table][field] if key in search.reverted else value
+                want = paper[table][field] if key in search.reverted else dict(search.changed).get(key, value)
                 assert preset[table][field] == want, (search.preset, key)
 
 
@@ -283,6 +283,14 @@ def test_a_search_table_counts_trials_and_names_the_chosen_one(tmp_path: Path) -
         res.load_plan(tmp_path / "plan.toml")
     (tmp_path / "plan.toml").write_text(PLAN + '\n[[search]]\ndir = "s"\ntrials = 10\npreset = "calibrated"\n')
     with pytest.raises(ConfigError, match=r"search\[0\]\.trial: missing or not an integer"):
+        res.load_plan(tmp_path / "plan.toml")
+    changed = 'changed = {"controller.pairing.c_star" = 0.7}\n'
+    (tmp_path / "plan.toml").write_text(PLAN + search_toml.format(0) + changed)
+    assert "| `calibrated` (c_star 0.7 since) | 0 |" in res.search_table(
+        res.load_plan(tmp_path / "plan.toml").searches[0], tmp_path
+    )
+    (tmp_path / "plan.toml").write_text(PLAN + '\n[[search]]\ndir = "s"\ntrials = 10\n' + changed)
+    with pytest.raises(ConfigError, match=r"search\[0\]\.changed: a table of the chosen trial's fields"):
         res.load_plan(tmp_path / "plan.toml")
     (tmp_path / "plan.toml").write_text(PLAN + '\n[[search]]\ndir = "s"\ntrials = 10\ntrail = 2\n')
     with pytest.raises(ConfigError, match=r"search\[0\]: unknown field 'trail'"):

@@ -55,6 +55,7 @@ class Search:
     preset: str | None = None  # the preset its chosen trial became (None: no preset)
     trial: int | None = None  # that trial's number
     reverted: tuple[str, ...] = ()  # fields of that trial the preset puts back to the paper's value (its ablation)
+    changed: tuple[tuple[str, Any], ...] = ()  # fields of that trial the preset set later, each by a rule of its own
 
 
 @dataclass(frozen=True, slots=True)
@@ -163,9 +164,9 @@ def _ablation(data: Any, where: str) -> Path:
 def _search(data: Any, where: str) -> Search:
     if not isinstance(data, dict):
         raise ConfigError(f"{where}: a table with dir and trials, and preset with trial where one became a preset")
-    unknown = sorted(set(data) - {"dir", "trials", "preset", "trial", "reverted"})
+    unknown = sorted(set(data) - {"dir", "trials", "preset", "trial", "reverted", "changed"})
     if unknown:
-        raise ConfigError(f"{where}: unknown field '{unknown[0]}' (dir, trials, preset, trial, reverted)")
+        raise ConfigError(f"{where}: unknown field '{unknown[0]}' (dir, trials, preset, trial, reverted, changed)")
     reverted = data.get("reverted", [])
     if (
         not isinstance(reverted, list)
@@ -173,13 +174,31 @@ def _search(data: Any, where: str) -> Search:
         or (reverted and "preset" not in data)
     ):
         raise ConfigError(f"{where}.reverted: a list of the chosen trial's fields the preset puts back (with preset)")
+    changed = data.get("changed", {})
+    if (
+        not isinstance(changed, dict)
+        or not all(isinstance(v, (int, float, str, bool)) for v in changed.values())
+        or (changed and "preset" not in data)
+        or set(changed) & set(reverted)
+    ):
+        raise ConfigError(
+            f"{where}.changed: a table of the chosen trial's fields the preset set later and their values (with"
+            " preset; none of them reverted)"
+        )
     kinds = {"dir": str, "trials": int} | ({"preset": str, "trial": int} if {"preset", "trial"} & set(data) else {})
     for key, kind in kinds.items():
         if not isinstance(data.get(key), kind) or isinstance(data.get(key), bool):
             raise ConfigError(f"{where}.{key}: missing or not {'an integer' if kind is int else 'a string'}")
     if data["trials"] < 1 or data.get("trial", 0) < 0:
         raise ConfigError(f"{where}: trials >= 1 and trial >= 0")
-    return Search(Path(data["dir"]), data["trials"], data.get("preset"), data.get("trial"), tuple(reverted))
+    return Search(
+        Path(data["dir"]),
+        data["trials"],
+        data.get("preset"),
+        data.get("trial"),
+        tuple(reverted),
+        tuple(sorted(changed.items())),
+    )
 
 
 def run_plan(
@@ -546,9 +565,11 @@ def search_table(search: Search, root: Path = Path()) -> str:
     ]
     lines += [row(f"best {k + 1}", t) for k, t in enumerate(ranked[:3])]
     if search.preset is not None:
-        back = (
-            f" ({', '.join(k.rsplit('.', 1)[-1] for k in search.reverted)} as in the paper)" if search.reverted else ""
+        notes = (
+            [f"{', '.join(k.rsplit('.', 1)[-1] for k in search.reverted)} as in the paper"] if search.reverted else []
         )
+        notes += [f"{k.rsplit('.', 1)[-1]} {v} since" for k, v in search.changed]
+        back = f" ({'; '.join(notes)})" if notes else ""
         lines.append(row(f"`{search.preset}`{back}", chosen_trial(search, trials)))
     return "\n".join(lines)
 
