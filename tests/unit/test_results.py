@@ -286,7 +286,7 @@ def test_a_search_table_counts_trials_and_names_the_chosen_one(tmp_path: Path) -
         res.load_plan(tmp_path / "plan.toml")
     changed = 'changed = {"controller.pairing.c_star" = 0.7}\n'
     (tmp_path / "plan.toml").write_text(PLAN + search_toml.format(0) + changed)
-    assert "| `calibrated` (c_star 0.7 since) | 0 |" in res.search_table(
+    assert "| `calibrated` (c_star 0.7 by a later rule) | 0 |" in res.search_table(
         res.load_plan(tmp_path / "plan.toml").searches[0], tmp_path
     )
     (tmp_path / "plan.toml").write_text(PLAN + '\n[[search]]\ndir = "s"\ntrials = 10\n' + changed)

@@ -568,7 +568,7 @@ def search_table(search: Search, root: Path = Path()) -> str:
         notes = (
             [f"{', '.join(k.rsplit('.', 1)[-1] for k in search.reverted)} as in the paper"] if search.reverted else []
         )
-        notes += [f"{k.rsplit('.', 1)[-1]} {v} since" for k, v in search.changed]
+        notes += [f"{k.rsplit('.', 1)[-1]} {v} by a later rule" for k, v in search.changed]
         back = f" ({'; '.join(notes)})" if notes else ""
         lines.append(row(f"`{search.preset}`{back}", chosen_trial(search, trials)))
     return "\n".join(lines)
