@@ -14,7 +14,7 @@ from typing import Any, Literal
 
 from swarmsplit.runtime.typed_toml import ConfigError, bounded, build, named_or_file, to_dict
 
-PRESETS = ("paper", "calibrated", "hand_tuned", "announced", "robust", "robust_epuck", "flocking_control")
+PRESETS = ("paper", "calibrated", "hand_tuned", "announced", "robust", "flocking_control")
 # presets searched for a controller other than the paper's (agents/interface.py: BUILTIN), said when run with another
 CONTROL_PRESETS = {"flocking_control": "flocking"}
 CONTROLLER_PREFIX = "controller."  # a --set key with it names a preset field, without it a scenario field

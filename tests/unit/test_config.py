@@ -56,7 +56,7 @@ def test_the_announced_preset_is_hand_tuned_plus_exactly_its_four_changes():
     }
 
 
-def test_robust_epuck_is_robust_changed_only_in_fields_of_its_search_space():
+def test_robust_and_robust_epuck_are_the_old_robust_changed_only_in_fields_of_their_searches():
     import tomllib
     from pathlib import Path
 
@@ -67,11 +67,15 @@ def test_robust_epuck_is_robust_changed_only_in_fields_of_its_search_space():
             for k, v in dataclasses.asdict(getattr(cfg, sec)).items()
         }
 
-    space = Path(__file__).resolve().parents[2] / "studies/search/robust_epuck/space.toml"
-    searched = {k.removeprefix("controller.") for k in tomllib.loads(space.read_text())["params"]}
-    robust, epuck = flat(load_preset("robust")), flat(load_preset("robust_epuck"))
-    assert {k for k in epuck if epuck[k] != robust[k]} <= searched
-    assert not any(k.startswith(("pairing.announce", "pairing.stimulated")) for k in searched)  # never beyond robust
+    # the searches ran around `robust` as it was, announced with k_w 3 and a control filter of 0.2
+    root = Path(__file__).resolve().parents[2] / "studies/search"
+    old = flat(load_preset("announced", {"motion.k_w": 3.0, "motion.control_filter": 0.2}))
+    for search, preset in (("robust_both", "robust"), ("robust_epuck", str(root / "robust_epuck/best.toml"))):
+        space = tomllib.loads((root / search / "space.toml").read_text())["params"]
+        searched = {k.removeprefix("controller.") for k in space}
+        new = flat(load_preset(preset))
+        assert {k for k in new if new[k] != old[k]} <= searched, search
+        assert not any(k.startswith(("pairing.announce", "pairing.stimulated")) for k in searched)  # never beyond
 
 
 def test_a_preset_file_can_start_from_a_named_preset_and_a_bad_base_is_named(tmp_path):

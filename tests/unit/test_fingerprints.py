@@ -49,7 +49,10 @@ CHANNELS = {
 }
 PRESETS = ("paper", "calibrated", "announced", "robust")
 CASES = {f"{preset}-{ch}": (preset, None, CHANNELS[ch]) for preset in PRESETS for ch in CHANNELS}
-CASES |= {f"{preset}-real_board": (preset, "real_board", {}) for preset in ("calibrated", "robust", "robust_epuck")}
+CASES |= {f"{preset}-real_board": (preset, "real_board", {}) for preset in ("calibrated", "robust")}
+# the preset robust_epuck was, folded into robust and kept as its search's best (its pins unchanged by the move)
+EPUCK = Path(__file__).resolve().parents[2] / "studies/search/robust_epuck/best.toml"
+CASES["robust_epuck-real_board"] = (str(EPUCK), "real_board", {})
 
 
 def cpu_model() -> str:
