@@ -86,7 +86,7 @@ def min_separation_deg(headings_deg: list[float]) -> float:
 # "The split criterion"): what a reader of a sweep wants to know is which way it failed, not every check at once.
 OUTCOMES = (
     ("aligned_single_group_at_t_on", "not aligned at t_on"),
-    ("groups_of_at_least_two", "a lone robot (9-1)"),
+    ("groups_of_at_least_two", "a lone robot"),
     ("one_group_per_direction", "not two groups"),
     ("one_stimulated_robot_per_group", "stimulated robots together"),
     ("omega_settled", "not settled"),
@@ -95,6 +95,9 @@ OUTCOMES = (
     ("groups_polarized", "groups not polarized"),
     ("membership_stable", "membership not stable"),
 )
+# Outcomes as an older version named them, read as they are named now (a summary.json or results.csv made before):
+# a lone robot was "(9-1)" whatever the number of robots.
+RENAMED_OUTCOMES = {"a lone robot (9-1)": "a lone robot"}
 HEADLINE = tuple(key for key, _ in OUTCOMES)  # the paper's four claims: `split`
 STRICT = ("split_during_stimulus", "groups_moving_apart")  # the project's own, reported beside it: `split_strict`
 

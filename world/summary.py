@@ -127,8 +127,13 @@ class RunSummary:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> RunSummary:
         """A summary from its map; keys this version does not know are dropped (an older or newer file)."""
+        from swarmsplit.world.metrics import RENAMED_OUTCOMES
+
         known = {f.name for f in dataclasses.fields(cls)}
-        return cls(**{k: v for k, v in data.items() if k in known})
+        kept = {k: v for k, v in data.items() if k in known}
+        if kept.get("outcome") in RENAMED_OUTCOMES:
+            kept["outcome"] = RENAMED_OUTCOMES[kept["outcome"]]
+        return cls(**kept)
 
 
 def read_summary(path: str | Path) -> RunSummary:

@@ -80,13 +80,13 @@ def test_the_turn_gap_bins_runs_by_how_much_further_one_stimulated_robot_turns()
         {
             "flock_heading_at_t_on_deg": "62",
             "split": "False",
-            "outcome": "a lone robot (9-1)",
+            "outcome": "a lone robot",
             "recruits_at_t_off": "1-9",
         },  # the robot at +45 turns 17 degrees, less, and is left alone
         {
             "flock_heading_at_t_on_deg": "-100",
             "split": "False",
-            "outcome": "a lone robot (9-1)",
+            "outcome": "a lone robot",
             "recruits_at_t_off": "1-9",
         },  # here the one at +45 turns further (145 against 55) and is the one alone
         {"flock_heading_at_t_on_deg": "40", "split": "False", "outcome": "one flock", "recruits_at_t_off": "5-4"},

@@ -219,6 +219,18 @@ def test_a_run_that_did_not_split_is_named_by_the_first_criterion_it_fails():
     assert outcome(ok | {"aligned_single_group_at_t_on": False, "one_group_per_direction": False}, 1) == (
         "not aligned at t_on"
     )
-    assert outcome(ok | {"groups_of_at_least_two": False, "omega_settled": False}, 2) == "a lone robot (9-1)"
+    assert outcome(ok | {"groups_of_at_least_two": False, "omega_settled": False}, 2) == "a lone robot"
     assert outcome(ok | {"omega_settled": False}, 2) == "not settled"
     assert outcome(ok | {"groups_head_apart": False}, 2) == "groups heading together"
+
+
+def test_an_outcome_under_its_older_name_is_read_as_it_is_named_now():
+    from swarmsplit.tools.studies.sweep import failure_counts
+    from swarmsplit.world.metrics import OUTCOMES, RENAMED_OUTCOMES
+    from swarmsplit.world.summary import RunSummary
+
+    (old,) = RENAMED_OUTCOMES  # "... (9-1)": the sizes held only at 10 robots
+    assert RunSummary.from_dict({"outcome": old}).outcome == "a lone robot"
+    assert RunSummary.from_dict({"outcome": "not settled"}).outcome == "not settled"
+    assert failure_counts([old, "a lone robot", "split", "not settled"]) == "2 a lone robot, 1 not settled"
+    assert old.startswith("a lone robot (") and "a lone robot" in dict(OUTCOMES).values()

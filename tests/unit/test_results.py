@@ -53,7 +53,7 @@ def _row(preset: str, scenario: str, splits: int, runs: int = 10) -> dict:
         "splits": splits,
         "ci95_low": lo,
         "ci95_high": hi,
-        "failures": f"{runs - splits} a lone robot (9-1)" if splits < runs else "-",
+        "failures": f"{runs - splits} a lone robot" if splits < runs else "-",
     }
 
 
@@ -78,7 +78,7 @@ def test_table_and_rates_from_aggregates(tmp_path: Path) -> None:
         "splits": 9,
         "runs": 10,
         "wilson95": pytest.approx([0.596, 0.982], abs=1e-3),
-        "failures": "1 a lone robot (9-1)",
+        "failures": "1 a lone robot",
         "seeds": [500, 509],
         "commit": "abc1234",
     }

@@ -48,7 +48,7 @@ def test_a_table_of_committed_sweeps_labels_each_by_what_sets_it_apart(tmp_path)
         "mean_abs_omega_final": 0.05,
         "mean_polarization_at_stimulus": "",
         "common_sizes": "9-1",
-        "failures": "93 a lone robot (9-1)",
+        "failures": "93 a lone robot",
         "commits": "abc1234",
     }
     dirs = []
@@ -78,4 +78,4 @@ def test_a_table_of_committed_sweeps_labels_each_by_what_sets_it_apart(tmp_path)
         "| scenario real_board, stimulus.t_on=30, controller flocking, seeds 500-599",
         "| scenario real_board, stimulus.t_on=30, seeds 0-29",
     ]
-    assert all("| 7/100 = 7% | [0.03, 0.14] | 41.0 |" in r and r.endswith("| 93 a lone robot (9-1) |") for r in rows)
+    assert all("| 7/100 = 7% | [0.03, 0.14] | 41.0 |" in r and r.endswith("| 93 a lone robot |") for r in rows)
