@@ -15,6 +15,11 @@ from typing import Any, Literal
 from swarmsplit.runtime.typed_toml import ConfigError, bounded, build, named_or_file, to_dict
 
 PRESETS = ("paper", "calibrated", "hand_tuned", "announced", "robust", "flocking_control")
+# presets since folded into another, named so that an older command says where its preset went (docs/changelog.md)
+FOLDED = {
+    "robust_epuck": "folded into robust (one preset for both robots); its values are the preset file "
+    "studies/search/robust_epuck/best.toml of the repository, its runs bit for bit"
+}
 # presets searched for a controller other than the paper's (agents/interface.py: BUILTIN), said when run with another
 CONTROL_PRESETS = {"flocking_control": "flocking"}
 CONTROLLER_PREFIX = "controller."  # a --set key with it names a preset field, without it a scenario field
@@ -195,6 +200,8 @@ def _dotted(data: dict[str, Any]) -> list[str]:
 def preset_tables(name_or_path: str, *, paper_under: bool = True) -> tuple[str, dict[str, Any]]:
     """Where a preset comes from and its tables, those of its `base` preset under its own; without a base, the
     paper's (which sets every field) unless `paper_under` is off (another controller's own preset shape)."""
+    if name_or_path in FOLDED:
+        raise ConfigError(f"preset {name_or_path!r}: {FOLDED[name_or_path]}")
     return named_or_file(
         name_or_path,
         kind="preset",

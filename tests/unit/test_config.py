@@ -157,3 +157,8 @@ def test_more_robots_keep_the_papers_density_unless_the_scenario_sets_a_square()
     World(load_scenario(None, {"run.robots": 100}))  # places 100 robots in the grown square
     with pytest.raises(ConfigError, match=r"init\.square_m: cannot place 100 robots"):
         World(load_scenario(None, {"run.robots": 100, "init.square_m": 0.3}))
+
+
+def test_a_folded_preset_says_where_it_went():
+    with pytest.raises(ConfigError, match=r"preset 'robust_epuck': folded into robust.*robust_epuck/best\.toml"):
+        load_preset("robust_epuck")
