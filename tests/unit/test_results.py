@@ -93,6 +93,8 @@ def test_table_and_rates_from_aggregates(tmp_path: Path) -> None:
         (('grid = {preset = ["robust"], scenario = ["paper"]}', 'grid = {"channel.loss" = [0.1]}'), "study[1].grid"),
         (('column = "t_on 40 s"\ngrid = {preset = ["robust"]', 'grid = {preset = ["robust"]'), "'column'"),
         (('name = "f40"', 'name = "p40"'), "names repeat"),
+        (('rates_column = "t_on 40 s"', 'rates_column = "t_on 40 s"\nclaims_study = ["p40", "p41"]'), "claims_study"),
+        (('rates_column = "t_on 40 s"', 'rates_column = "t_on 40 s"\nclaims_study = 3'), "claims_study"),
     ],
 )
 def test_bad_plan_names_the_field(tmp_path: Path, change: tuple[str, str], names: str) -> None:
@@ -168,6 +170,8 @@ def test_the_runs_each_change_of_the_criterion_moves_are_counted(tmp_path: Path)
     assert got["moved out by the headings apart at t_off"] == "1"
     claims = res.claims_table(plan, tmp_path, "p40")
     assert "| splits into two subgroups (runs) | 3/5 |" in claims and "6-4 (5)" in claims
+    assert res.claims_table(plan, tmp_path, ["p40"]) == claims  # a list of studies, their runs pooled by preset
+    assert res.claims_table(plan, tmp_path, ["p40", "p41"]) == "(p41 not run)"
 
 
 def test_the_searched_preset_is_the_trial_the_results_say_it_is() -> None:

@@ -15,7 +15,7 @@ import json
 import re
 import statistics
 import tomllib
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -65,7 +65,7 @@ class Plan:
     seed_start: int
     rates_column: str  # the column whose rates a run quotes (the scenario as it is)
     transpose: bool = False  # a row per condition and a column per preset, for a plan of many conditions
-    claims_study: str = ""  # the study whose runs measure the paper's claims (the paper's scenario as it is)
+    claims_study: tuple[str, ...] = ()  # the studies whose runs measure the paper's claims (the paper's scenario)
     searches: tuple[Search, ...] = ()  # the searches whose tables and figures join the results
     ablations: tuple[Path, ...] = ()  # the ablations (`swarmsplit ablate` directories) whose tables join them
     curves: tuple[Study, ...] = ()  # split rate against one field, a line per preset, a panel per scenario
@@ -148,11 +148,22 @@ def load_plan(path: Path) -> Plan:
         start,
         data.get("rates_column", ""),
         bool(data.get("transpose", False)),
-        data.get("claims_study", ""),
+        _claims_studies(data.get("claims_study", ()), names, path),
         searches,
         ablations,
         tuple(curves),
     )
+
+
+def _claims_studies(value: Any, names: list[str], path: Path) -> tuple[str, ...]:
+    """claims_study: a study's name or a list of them (a preset read on another block has a study of its own)."""
+    got = (value,) if isinstance(value, str) else value
+    if not isinstance(got, (list, tuple)) or not all(isinstance(n, str) for n in got):
+        raise ConfigError(f"{path}: claims_study: a study's name or a list of them")
+    unknown = [n for n in got if n and n not in names]
+    if unknown:
+        raise ConfigError(f"{path}: claims_study: no study named {unknown[0]!r}")
+    return tuple(n for n in got if n)
 
 
 def _ablation(data: Any, where: str) -> Path:
@@ -325,16 +336,17 @@ def failures_table(plan: Plan, out: Path) -> str:
     return "\n".join(lines)
 
 
-def claims_table(plan: Plan, out: Path, study: str, scenario: str = "paper") -> str:
-    """The paper's claims, measured run by run on one study of the plan (its results.csv), a column per preset:
+def claims_table(plan: Plan, out: Path, studies: str | Sequence[str], scenario: str = "paper") -> str:
+    """The paper's claims, measured run by run on studies of the plan (their results.csv), a column per preset:
     the flock aligned at t_on, the split, the subgroups in formation over the last 20 s, the robots settled."""
-    path = out / study / "results.csv"
-    if not path.exists():
-        return f"({study} not run)"
     by: dict[str, list[dict[str, str]]] = {}
-    for row in read_rows(path):
-        if row.get("scenario", scenario) == scenario:
-            by.setdefault(row["preset"], []).append(row)
+    for study in [studies] if isinstance(studies, str) else studies:
+        path = out / study / "results.csv"
+        if not path.exists():
+            return f"({study} not run)"
+        for row in read_rows(path):
+            if row.get("scenario", scenario) == scenario:
+                by.setdefault(row["preset"], []).append(row)
     presets = list(by)
 
     def share(rows: list[dict[str, str]], key: str) -> str:
