@@ -95,6 +95,8 @@ def test_table_and_rates_from_aggregates(tmp_path: Path) -> None:
         (('name = "f40"', 'name = "p40"'), "names repeat"),
         (('rates_column = "t_on 40 s"', 'rates_column = "t_on 40 s"\nclaims_study = ["p40", "p41"]'), "claims_study"),
         (('rates_column = "t_on 40 s"', 'rates_column = "t_on 40 s"\nclaims_study = 3'), "claims_study"),
+        (('name = "f40"', 'name = "f40"\nseed_start = "late"'), "study[1].seed_start"),
+        (('name = "f40"', 'name = "f40"\nseeds = 0'), "study[1].seeds"),
     ],
 )
 def test_bad_plan_names_the_field(tmp_path: Path, change: tuple[str, str], names: str) -> None:

@@ -96,6 +96,9 @@ def load_plan(path: Path) -> Plan:
             raise ConfigError(f"{where}.controller: {s['controller']!r} is not one of {sorted(CONTROLLERS)}")
         if set(s["grid"]) - {"preset", "scenario"} or not all(isinstance(v, list) for v in s["grid"].values()):
             raise ConfigError(f"{where}.grid: lists of preset and scenario only")
+        for key, low in (("seeds", 1), ("seed_start", 0)):  # a study's own block (a preset read on fresh seeds)
+            if key in s and (not isinstance(s[key], int) or isinstance(s[key], bool) or s[key] < low):
+                raise ConfigError(f"{where}.{key}: expected an integer >= {low}, got {s[key]!r}")
         studies.append(
             Study(
                 name=s["name"],
