@@ -18,7 +18,7 @@ from pathlib import Path
 
 from swarmsplit.runtime.typed_toml import ConfigError
 from swarmsplit.tools.studies.sweep import read_rows
-from swarmsplit.world.metrics import OUTCOMES, min_separation_deg
+from swarmsplit.world.metrics import OUTCOMES, min_separation_deg, outcome_named_now
 from swarmsplit.world.scenario import load_scenario
 
 BINS = (
@@ -46,7 +46,7 @@ def tally(runs: Iterable[dict[str, str]], vectors: list[tuple[float, float]]) ->
         row = counts[next(b for b in BINS if b[0] <= gap < b[1])]
         row[0] += 1
         row[1] += r["split"] == "True"
-        if r["outcome"] == LONE:
+        if outcome_named_now(r["outcome"]) == LONE:  # a results.csv of any version
             row[2] += 1
             lone += 1
             led = [int(x) for x in r["recruits_at_t_off"].split("-")]  # in the order of the vectors

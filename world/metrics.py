@@ -98,6 +98,13 @@ OUTCOMES = (
 # Outcomes as an older version named them, read as they are named now (a summary.json or results.csv made before):
 # a lone robot was "(9-1)" whatever the number of robots.
 RENAMED_OUTCOMES = {"a lone robot (9-1)": "a lone robot"}
+
+
+def outcome_named_now(name: str) -> str:
+    """An outcome as this version names it, whatever version wrote it (RENAMED_OUTCOMES)."""
+    return RENAMED_OUTCOMES.get(name, name)
+
+
 HEADLINE = tuple(key for key, _ in OUTCOMES)  # the paper's four claims: `split`
 STRICT = ("split_during_stimulus", "groups_moving_apart")  # the project's own, reported beside it: `split_strict`
 

@@ -127,12 +127,12 @@ class RunSummary:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> RunSummary:
         """A summary from its map; keys this version does not know are dropped (an older or newer file)."""
-        from swarmsplit.world.metrics import RENAMED_OUTCOMES
+        from swarmsplit.world.metrics import outcome_named_now
 
         known = {f.name for f in dataclasses.fields(cls)}
         kept = {k: v for k, v in data.items() if k in known}
-        if kept.get("outcome") in RENAMED_OUTCOMES:
-            kept["outcome"] = RENAMED_OUTCOMES[kept["outcome"]]
+        if isinstance(kept.get("outcome"), str):
+            kept["outcome"] = outcome_named_now(kept["outcome"])
         return cls(**kept)
 
 

@@ -226,10 +226,11 @@ def test_a_run_that_did_not_split_is_named_by_the_first_criterion_it_fails():
 
 def test_an_outcome_under_its_older_name_is_read_as_it_is_named_now():
     from swarmsplit.tools.studies.sweep import failure_counts
-    from swarmsplit.world.metrics import OUTCOMES, RENAMED_OUTCOMES
+    from swarmsplit.world.metrics import OUTCOMES, RENAMED_OUTCOMES, outcome_named_now
     from swarmsplit.world.summary import RunSummary
 
     (old,) = RENAMED_OUTCOMES  # "... (9-1)": the sizes held only at 10 robots
+    assert outcome_named_now(old) == "a lone robot" and outcome_named_now("not settled") == "not settled"
     assert RunSummary.from_dict({"outcome": old}).outcome == "a lone robot"
     assert RunSummary.from_dict({"outcome": "not settled"}).outcome == "not settled"
     assert failure_counts([old, "a lone robot", "split", "not settled"]) == "2 a lone robot, 1 not settled"

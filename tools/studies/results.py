@@ -96,9 +96,6 @@ def load_plan(path: Path) -> Plan:
             raise ConfigError(f"{where}.controller: {s['controller']!r} is not one of {sorted(CONTROLLERS)}")
         if set(s["grid"]) - {"preset", "scenario"} or not all(isinstance(v, list) for v in s["grid"].values()):
             raise ConfigError(f"{where}.grid: lists of preset and scenario only")
-        for key, low in (("seeds", 1), ("seed_start", 0)):  # a study's own block (a preset read on fresh seeds)
-            if key in s and (not isinstance(s[key], int) or isinstance(s[key], bool) or s[key] < low):
-                raise ConfigError(f"{where}.{key}: expected an integer >= {low}, got {s[key]!r}")
         studies.append(
             Study(
                 name=s["name"],
@@ -106,8 +103,8 @@ def load_plan(path: Path) -> Plan:
                 grid=s["grid"],
                 fix=s.get("fix", {}),
                 column=s["column"],
-                seeds=s.get("seeds", seeds),
-                seed_start=s.get("seed_start", start),
+                seeds=_own_int(s, "seeds", seeds, 1, where),
+                seed_start=_own_int(s, "seed_start", start, 0, where),
             )
         )
     curves = []
@@ -130,8 +127,8 @@ def load_plan(path: Path) -> Plan:
                 grid=grid,
                 fix=c.get("fix", {}),
                 column=c["label"],
-                seeds=c.get("seeds", seeds),
-                seed_start=c.get("seed_start", start),
+                seeds=_own_int(c, "seeds", seeds, 1, where),
+                seed_start=_own_int(c, "seed_start", start, 0, where),
                 factor=c["factor"],
                 label=c["label"],
                 conditions=c.get("conditions"),
@@ -156,6 +153,14 @@ def load_plan(path: Path) -> Plan:
         ablations,
         tuple(curves),
     )
+
+
+def _own_int(entry: dict[str, Any], key: str, default: int, low: int, where: str) -> int:
+    """A study's or curve's own seeds or seed_start (a preset read on a block of its own), else the plan's."""
+    value = entry.get(key, default)
+    if not isinstance(value, int) or isinstance(value, bool) or value < low:
+        raise ConfigError(f"{where}.{key}: expected an integer >= {low}, got {value!r}")
+    return value
 
 
 def _claims_studies(value: Any, names: list[str], path: Path) -> tuple[str, ...]:

@@ -363,10 +363,10 @@ def _true(v: Any) -> bool:
 def failure_counts(outcomes: Iterable[str | None]) -> str:
     """'3 not settled, 1 a lone robot': the runs that did not split, by outcome (world/metrics.py), an older
     name of one read as it is named now."""
-    from swarmsplit.world.metrics import RENAMED_OUTCOMES
+    from swarmsplit.world.metrics import outcome_named_now
 
     counts: dict[str, int] = {}
-    for o in (RENAMED_OUTCOMES.get(o, o) if o else o for o in outcomes):
+    for o in (outcome_named_now(o) if o else o for o in outcomes):
         if o != "split":
             counts[o or "unknown"] = counts.get(o or "unknown", 0) + 1
     return ", ".join(f"{n} {o}" for o, n in sorted(counts.items(), key=lambda kv: (-kv[1], kv[0]))) or "-"
