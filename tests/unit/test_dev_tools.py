@@ -117,3 +117,17 @@ def test_the_criterion_radius_judges_one_run_at_r_and_at_the_boards_reach(tmp_pa
 
     at_r, at_reach = verdicts("paper", "paper", 0, tmp_path)  # the paper's robot: its reach is R, one verdict
     assert at_r == at_reach
+
+
+def test_the_unsettled_robot_is_the_one_that_turns_most_over_the_last_10_s():
+    import numpy as np
+
+    from dev.unsettled import least_settled
+
+    dt = 0.064
+    omega = np.zeros((400, 3))
+    omega[:-157, 0] = 5.0  # robot 0 spun before the window of the last 10 s (156 ticks): not counted
+    omega[-156:, 2] = np.tile([0.3, -0.3], 78)  # robot 2 jitters inside it, its mean |w| 0.3
+    omega[-156:, 1] = 0.1
+    robot, per_robot = least_settled(omega, dt)
+    assert robot == 2 and per_robot.tolist() == pytest.approx([0.0, 0.1, 0.3])
