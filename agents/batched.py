@@ -222,15 +222,21 @@ def _keep_and_intensity(ht, hp, pair_i, t, phi, wticks, by_time, dt):
 
 
 @njit(cache=True, inline="always")
-def _median(values, n, buf):
-    """The median of values[:n] (perception.py: _median), sorted by insertion into `buf`."""
+def _quantile(values, n, buf, quantile):
+    """The quantile of values[:n] (perception.py: _quantile), sorted by insertion into `buf`."""
     for q in range(n):
         v, r = values[q], q
         while r > 0 and buf[r - 1] > v:
             buf[r] = buf[r - 1]
             r -= 1
         buf[r] = v
-    return buf[n // 2] if n % 2 else 0.5 * (buf[n // 2 - 1] + buf[n // 2])
+    if quantile == 0.5:
+        return buf[n // 2] if n % 2 else 0.5 * (buf[n // 2 - 1] + buf[n // 2])
+    pos = quantile * (n - 1)
+    i = int(pos)
+    if i >= n - 1:
+        return buf[n - 1]
+    return buf[i] + (pos - i) * (buf[i + 1] - buf[i])
 
 
 # --------------------------------------------------------------- one tick of every robot
@@ -296,6 +302,7 @@ def step_all(
     cfg = config[0]
     relative = cfg.pairing_intensity_source == SOURCE_RELATIVE
     track, rwin = cfg.perception_track_headings, cfg.perception_range_window_ticks
+    rquantile = cfg.perception_range_quantile
     extrapolate = cfg.perception_extrapolate_turn
     wticks, memory = cfg.pairing_relative_window_ticks, cfg.perception_neighbor_memory_ticks
     avoid_mutual, by_range = cfg.pairing_avoid_mutual, cfg.pairing_score == SCORE_OVER_RANGE
@@ -373,7 +380,7 @@ def step_all(
                         log_t[me, sl, q], log_v[me, sl, q] = log_t[me, sl, q + drop], log_v[me, sl, q + drop]
                     k -= drop
                 si[me, sl, I_LOGN] = k
-                fs[me, sl, F_RANGE] = _exp(_median(log_v[me, sl], k, buf))
+                fs[me, sl, F_RANGE] = _exp(_quantile(log_v[me, sl], k, buf, rquantile))
             else:
                 fs[me, sl, F_RANGE] = pf[p, P_RANGE]
             if track and extrapolate:  # perception.py: read only to carry its heading (else it stays 0)

@@ -155,6 +155,13 @@ class Perception:
     range_window_ticks: int = bounded(
         min=1, max=100, doc="range: the log-domain median of the last this many of the sender's ticks (1: the last)"
     )
+    range_quantile: float = bounded(
+        min=0.05,
+        max=0.95,
+        doc="with range_window_ticks > 1: the range is this quantile of the window's log ranges, not its median "
+        "(0.5); above 0.5 a neighbour whose readings spread widely reads farther, one whose readings agree as it "
+        "is (docs/method.md, 'Perception on the real board')",
+    )
     extrapolate_turn: bool = bounded(
         doc="with track_headings: carry a neighbour's relative heading forward by its own turn too (read from its "
         "control vector, over the age of its measurement and between packets); false: by my odometry alone "

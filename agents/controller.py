@@ -74,6 +74,7 @@ class PairingController:
             window_ticks=pc.relative_window_ticks,
             track_headings=pe.track_headings,
             range_window_ticks=pe.range_window_ticks,
+            range_quantile=pe.range_quantile,
             extrapolate_turn=pe.extrapolate_turn,
             k_w=mo.k_w,
             w_max=mo.w_max,

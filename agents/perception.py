@@ -18,6 +18,8 @@ give every tick:
 
 With `range_window_ticks` > 1 the range is the median, in the log domain, of the measurements of the last
 that many of the sender's ticks: a lognormal range noise is symmetric there, and the median drops outliers.
+With `range_quantile` above 0.5 it is that quantile of them instead: a neighbour whose readings spread widely (the
+real board's, close by) reads farther than their median, one whose readings agree reads as it is.
 """
 
 from __future__ import annotations
@@ -69,6 +71,7 @@ class NeighbourTable:
         window_ticks: int,
         track_headings: bool = False,
         range_window_ticks: int = 1,
+        range_quantile: float = 0.5,
         extrapolate_turn: bool = True,
         k_w: float = 5.0,
         w_max: float = 6.28,
@@ -82,6 +85,7 @@ class NeighbourTable:
         self.window_ticks = window_ticks
         self.track = track_headings
         self.range_window = range_window_ticks
+        self.range_quantile = range_quantile
         self.extrapolate = extrapolate_turn  # j's heading carried by its broadcast turn too (tracking only)
         self.k_w, self.w_max = k_w, w_max  # to read a neighbour's turn from its control vector (eq. 16)
         self.radius = radius_m  # R: a neighbour is one whose range estimate is within it (docs/method.md)
@@ -96,6 +100,7 @@ class NeighbourTable:
         """Take this tick's packets; return every neighbour still known whose range estimate is within R, in the
         table's order (every entry is brought up to date, within R or not, so that leaving R loses no history)."""
         me, tick, table, track, window = self.robot_id, rx.tick, self._table, self.track, self.range_window
+        q = self.range_quantile
         if track:
             self._heading += rx.odometry[1]
             self._headings[tick] = self._heading
@@ -119,7 +124,7 @@ class NeighbourTable:
                 oldest = pk.tick - window
                 while logs[0][0] <= oldest:
                     del logs[0]
-                old.range_m = exp(_median([lr for _, lr in logs]))
+                old.range_m = exp(_quantile([lr for _, lr in logs], q))
             else:
                 old.range_m = pk.range_m
             if track and self.extrapolate:  # its turn is read only to carry its heading (else it stays 0)
@@ -200,7 +205,14 @@ def relative_intensity(hist: list[tuple[int, float]], dt: float) -> float:
     return abs(cm.wrap(p1 - p0)) / ((t1 - t0) * dt)
 
 
-def _median(values: list[float]) -> float:
+def _quantile(values: list[float], q: float) -> float:
+    """The q-quantile of values, linear between order statistics; at q = 0.5 the median, as it always was."""
     s = sorted(values)
     n = len(s)
-    return s[n // 2] if n % 2 else 0.5 * (s[n // 2 - 1] + s[n // 2])
+    if q == 0.5:
+        return s[n // 2] if n % 2 else 0.5 * (s[n // 2 - 1] + s[n // 2])
+    pos = q * (n - 1)
+    i = int(pos)
+    if i >= n - 1:
+        return s[n - 1]
+    return s[i] + (pos - i) * (s[i + 1] - s[i])

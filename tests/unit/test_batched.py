@@ -67,6 +67,11 @@ def test_tracking_without_the_neighbours_turn_answers_the_same_bits(channel):
     _same_run("pairing", "calibrated", {"perception.extrapolate_turn": False}, None, fields)
 
 
+@pytest.mark.parametrize("quantile", [0.3, 0.75])
+def test_a_range_quantile_off_the_median_answers_the_same_bits(quantile):
+    _same_run("pairing", "robust", {"perception.range_quantile": quantile}, "real_board", {})
+
+
 def test_the_kernel_reads_every_preset_field_by_its_name():
     cfg = load_preset("robust")
     rec = config_record(cfg)[0]

@@ -365,6 +365,23 @@ def test_the_range_is_the_log_domain_median_of_the_window_and_an_outlier_does_no
     assert n.range_m == pytest.approx(0.3)
 
 
+def test_a_range_quantile_above_the_median_lifts_a_spread_neighbour_and_leaves_an_agreeing_one():
+    def estimate(ranges: list[float], q: float) -> float:
+        table = NeighbourTable(
+            0, memory_ticks=5, intensity_source="broadcast", window_ticks=3, range_window_ticks=5, range_quantile=q
+        )
+        for k, r in enumerate(ranges):
+            (n,) = table.update(_rx(k, _packet(1, 0.0, 0.3, tick=k, range_m=r)))
+        return n.range_m
+
+    spread, agreeing = [0.02, 0.08, 0.04, 0.16, 0.10], [0.30] * 5
+    assert estimate(spread, 0.5) == pytest.approx(0.08)  # the log-domain median: the middle one
+    # the 0.75-quantile of the five log ranges: the fourth in order, exactly (position 0.75 * 4 = 3)
+    assert estimate(spread, 0.75) == pytest.approx(0.10)
+    assert estimate(spread, 0.6) == pytest.approx(math.exp(math.log(0.08) + 0.4 * (math.log(0.10) - math.log(0.08))))
+    assert estimate(agreeing, 0.75) == pytest.approx(0.30) == estimate(agreeing, 0.5)
+
+
 def test_eq_11_as_printed_pushes_along_the_relative_heading_not_the_bearing():
     rx = _rx(0, Packet(1, 0.05, 0.0, 0, Payload(bearings=((0, 0.0 - math.pi / 2 + math.pi),))))  # phi = pi/2
     by_bearing, by_heading = (
