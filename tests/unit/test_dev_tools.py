@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 
@@ -110,6 +112,20 @@ def test_the_soft_edge_of_the_neighbourhood_is_the_table_of_docs_robustness(caps
     assert main(["--radius", "0.4", "--window", "5"]) == 0
     page = (Path(__file__).parents[2] / "docs" / "robustness.md").read_text()
     assert capsys.readouterr().out in page
+
+
+def test_the_real_board_reads_a_close_neighbour_short_and_an_upper_quantile_lifts_it(capsys):
+    import numpy as np
+
+    from dev.close_reading import main, window_gaps
+
+    median, upper = np.median(window_gaps("paper", 5.0, 24, 0.7), axis=1)
+    assert median == pytest.approx(5.0, abs=0.2) and median < upper < 5.5  # Table 1's board: as it is
+    median, upper = np.median(window_gaps("real_board", 5.0, 24, 0.7), axis=1)
+    assert median < 4.0 < upper  # the real board's median reads short, its 0.7-quantile beyond
+    assert main(["--window", "24", "--quantile", "0.7"]) == 0
+    page = Path(__file__).parents[2] / "studies" / "ablate" / "robust_range_quantile" / "README.md"
+    assert capsys.readouterr().out in page.read_text()
 
 
 def test_the_criterion_radius_judges_one_run_at_r_and_at_the_boards_reach(tmp_path):
