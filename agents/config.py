@@ -28,6 +28,20 @@ PRESET_HELP = (
     "each is), or a preset TOML file"
 )
 DEFAULT_PRESET = "calibrated"  # the preset every command and the API run unless told: the paper's method as searched
+# preset fields added after runs were first recorded, each with the value under which every earlier run ran (the
+# fingerprints held when it was added): a recorded configuration without one is read with that value
+ADDED_FIELDS = {"perception.range_quantile": 0.5}
+
+
+def with_added_fields(recorded: dict[str, Any]) -> dict[str, Any]:
+    """A recorded controller configuration (a summary's) with every field in ADDED_FIELDS it predates filled in, so
+    that a run made before a field existed compares equal to the same preset now."""
+    out = {k: dict(v) if isinstance(v, dict) else v for k, v in recorded.items()}
+    for dotted, value in ADDED_FIELDS.items():
+        section, field = dotted.split(".", 1)
+        if isinstance(out.get(section), dict):
+            out[section].setdefault(field, value)
+    return out
 
 # Options that existed once and were removed because no preset used them and no study in docs/ needs them;
 # docs/changelog.md ("Options removed") says what each did and where its results are recorded. A preset that

@@ -425,7 +425,7 @@ def measured_rate(summary: RunSummary) -> dict[str, Any] | None:
     preset with the paper's controller, on its named scenario, both as packaged and as measured (no field set, the
     scenario's robots and stimulus); None for a run that differs from every measured cell in anything but its
     seed."""
-    from swarmsplit.agents.config import PRESETS, load_preset
+    from swarmsplit.agents.config import PRESETS, load_preset, with_added_fields
     from swarmsplit.runtime.typed_toml import to_dict
     from swarmsplit.tools.experiment.rates import rate_of
     from swarmsplit.tools.options import SCENARIOS
@@ -440,7 +440,8 @@ def measured_rate(summary: RunSummary) -> dict[str, Any] | None:
     mine = json.loads(json.dumps(s.scenario_config))
     as_measured["run"].pop("seed", None)
     mine.get("run", {}).pop("seed", None)
-    if mine != as_measured or s.controller_config != json.loads(json.dumps(to_dict(load_preset(s.preset)))):
+    now = json.loads(json.dumps(to_dict(load_preset(s.preset))))
+    if mine != as_measured or with_added_fields(s.controller_config) != now:
         return None
     return rate_of(s.preset, s.scenario)
 

@@ -104,6 +104,30 @@ def test_a_run_made_from_a_preset_edited_since_runs_again_instead_of_joining_the
     assert "finished runs were made" not in capsys.readouterr().err
 
 
+def test_a_run_recorded_before_a_field_existed_is_kept_unless_the_preset_sets_it_otherwise(tmp_path, capsys):
+    from swarmsplit.agents.config import ADDED_FIELDS
+
+    preset = tmp_path / "mine.toml"
+    preset.write_text('base = "robust"\n')
+    req = SweepRequest(
+        out=tmp_path / "sw", grid={}, seeds=1, jobs=1, preset=str(preset), fixed={"run.duration_s": 2.0}, progress=False
+    )
+    sweep(req)
+    (cell,) = cells_of(req)
+    summary = req.out / "cells" / cell.name / "summary.json"
+    s = json.loads(summary.read_text())
+    for dotted in ADDED_FIELDS:  # the summary as a run made before the fields existed wrote it
+        section, name = dotted.split(".", 1)
+        del s["controller_config"][section][name]
+    summary.write_text(json.dumps(s))
+    capsys.readouterr()
+    sweep(req)
+    assert "finished runs were made" not in capsys.readouterr().err  # the same run: kept
+    preset.write_text('base = "robust"\n[perception]\nrange_quantile = 0.7\n')
+    sweep(req)
+    assert "1 finished runs were made from another preset or scenario" in capsys.readouterr().err
+
+
 def test_the_configuration_check_sees_a_packaged_base_preset_edited_within_one_process():
     import os
     from importlib import resources

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from swarmsplit.agents.config import split_sets
+from swarmsplit.agents.config import split_sets, with_added_fields
 from swarmsplit.agents.interface import DEFAULT_CONTROLLER, controller_name, controller_spec
 from swarmsplit.runtime.options import defaults_of
 from swarmsplit.runtime.progress import progress
@@ -205,7 +205,7 @@ def _done(req: SweepRequest, cell: Cell) -> RunSummary | None:
 def _made_as_now(req: SweepRequest, cell: Cell, s: RunSummary) -> bool:
     ctl_now, scen_now = _configs_now(req, cell)
     scen = {**s.scenario_config, "run": {k: v for k, v in s.scenario_config.get("run", {}).items() if k != "seed"}}
-    return s.controller_config == ctl_now and scen == scen_now
+    return with_added_fields(s.controller_config) == ctl_now and scen == scen_now
 
 
 def _configs_now(req: SweepRequest, cell: Cell) -> tuple[dict[str, Any], dict[str, Any]]:
