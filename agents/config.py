@@ -43,6 +43,7 @@ def with_added_fields(recorded: dict[str, Any]) -> dict[str, Any]:
             out[section].setdefault(field, value)
     return out
 
+
 # Options that existed once and were removed because no preset used them and no study in docs/ needs them;
 # docs/changelog.md ("Options removed") says what each did and where its results are recorded. A preset that
 # still sets one gets this error instead of "unknown field".
