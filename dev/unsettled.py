@@ -18,17 +18,12 @@ import numpy as np
 
 from dev.failure_view import views_of_run
 from swarmsplit.runtime.typed_toml import ConfigError
-from swarmsplit.world.metrics import OMEGA_WINDOW_S, groups_from_labels
-
-
-def window_ticks(dt: float) -> int:
-    """The ticks of the last OMEGA_WINDOW_S, as world/metrics.py counts them for `omega_settled`."""
-    return max(1, int(round(OMEGA_WINDOW_S / dt)))
+from swarmsplit.world.metrics import OMEGA_WINDOW_S, groups_from_labels, omega_window_ticks
 
 
 def least_settled(omega: np.ndarray, dt: float) -> tuple[int, np.ndarray]:
     """The robot whose mean |w| over the last OMEGA_WINDOW_S is largest, and every robot's mean |w| there."""
-    per_robot = np.abs(omega[-window_ticks(dt) :]).mean(axis=0)
+    per_robot = np.abs(omega[-omega_window_ticks(dt) :]).mean(axis=0)
     return int(np.argmax(per_robot)), per_robot
 
 
@@ -38,7 +33,7 @@ def report(preset: str, scenario: str | None, seed: int) -> str:
     dt, omega, pose = world.dt, world.history_omega, world.history_pose
     i, per_robot = least_settled(omega, dt)
     ticks = len(omega)
-    first = ticks - window_ticks(dt)
+    first = ticks - omega_window_ticks(dt)
     k = first + int(np.argmax(np.abs(omega[first:, i])))
     lines = [
         f"robot {i}: mean |w| {per_robot[i]:.3f} rad/s over the last {OMEGA_WINDOW_S:.0f} s; its largest turn "

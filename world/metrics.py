@@ -33,6 +33,11 @@ MIN_GROUP_SIZE = 2
 HEADINGS_APART_DEG = 30.0
 
 
+def omega_window_ticks(dt: float) -> int:
+    """The ticks of the last OMEGA_WINDOW_S, over which every robot's mean |w| is read ("every robot settled")."""
+    return max(1, int(round(OMEGA_WINDOW_S / dt)))
+
+
 def group_labels(xy: np.ndarray, radius: float) -> np.ndarray:
     """Canonical component labels: each robot gets the smallest id of its group."""
     return labels_from_pairs(len(xy), *close_pairs(xy, radius))
@@ -279,7 +284,7 @@ def evaluate_split(
     stable_last_s = (ticks - stable_from) * dt
 
     # settled: every robot's own mean |w| over the last 10 s, and the swarm's
-    w_ticks = max(1, int(round(OMEGA_WINDOW_S / dt)))
+    w_ticks = omega_window_ticks(dt)
     window_w = np.abs(omega[-w_ticks:])
     per_robot = [math.fsum(col.tolist()) / len(col) for col in window_w.T] if omega.size else [0.0]
     mean_w = math.fsum(window_w.ravel().tolist()) / window_w.size if omega.size else 0.0
