@@ -305,6 +305,7 @@ def step_all(
     rquantile = cfg.perception_range_quantile
     extrapolate = cfg.perception_extrapolate_turn
     wticks, memory = cfg.pairing_relative_window_ticks, cfg.perception_neighbor_memory_ticks
+    recent = cfg.perception_flock_memory_ticks  # controller.py: _terms reads only these for eq. 10-12
     avoid_mutual, by_range = cfg.pairing_avoid_mutual, cfg.pairing_score == SCORE_OVER_RANGE
     stim_leads, announce = cfg.pairing_stimulated_leads, cfg.pairing_announce_stimulus
     recruit_factor = cfg.pairing_announce_recruit
@@ -502,12 +503,16 @@ def step_all(
         # ---------------------------------------------------------- the four terms (controller.py: _terms)
         sx = sy = 0.0
         for j in range(m):
+            if tick - si[me, seen_slot[j], I_ARRIVED] > recent:
+                continue
             if not math.isnan(seen_phi[j]):
                 sx += _cos(seen_phi[j])
                 sy += _sin(seen_phi[j])
         hx, hy = _normalize(sx, sy)  # eq. 10
         px = py = 0.0
         for j in range(m):
+            if tick - si[me, seen_slot[j], I_ARRIVED] > recent:
+                continue
             if bearing_dir:
                 ang = seen_bearing[j]
             elif math.isnan(seen_phi[j]):

@@ -30,7 +30,7 @@ PRESET_HELP = (
 DEFAULT_PRESET = "calibrated"  # the preset every command and the API run unless told: the paper's method as searched
 # preset fields added after runs were first recorded, each with the value under which every earlier run ran (the
 # fingerprints held when it was added): a recorded configuration without one is read with that value
-ADDED_FIELDS = {"perception.range_quantile": 0.5}
+ADDED_FIELDS = {"perception.range_quantile": 0.5, "perception.flock_memory_ticks": 1000}
 
 
 def with_added_fields(recorded: dict[str, Any]) -> dict[str, Any]:
@@ -163,6 +163,13 @@ class Perception:
         "0.4 m), whatever the board's reach (docs/method.md, 'Three ranges')",
     )
     neighbor_memory_ticks: int = bounded(min=0, max=1000, doc="keep a neighbour this many ticks after its last packet")
+    flock_memory_ticks: int = bounded(
+        min=0,
+        max=1000,
+        doc="eq. 10-12 (alignment and position) read a neighbour only this many ticks after its last packet; the "
+        "pairing (eq. 8, 13) reads it as long as the table keeps it (neighbor_memory_ticks, if that is less: 1000 "
+        "reads every neighbour kept; docs/method.md, 'Perception on the real board')",
+    )
     track_headings: bool = bounded(
         doc="carry each neighbour's relative heading and bearing between the packets that give them, turned by my "
         "odometry and by its turn read from its control vector (docs/method.md, 'Perception on the real board')",

@@ -129,11 +129,13 @@ class PairingController:
 
     def _terms(self, seen: list[Seen], leader: int | None, rx: Rx) -> tuple[cm.Vec, cm.Vec, cm.Vec, cm.Vec]:
         """h, p, d and s of eq. 9, in my body frame."""
-        h = cm.alignment([n.phi for n in seen if n.phi is not None])  # eq. 10
+        recent = self.config.perception.flock_memory_ticks
+        flock = seen if recent >= self.table.memory_ticks else [n for n in seen if n.silent <= recent]
+        h = cm.alignment([n.phi for n in flock if n.phi is not None])  # eq. 10
         if self.config.force.direction == "bearing":
-            p = cm.position_term([(n.range_m, n.bearing) for n in seen], self._force)  # eq. 11-12
+            p = cm.position_term([(n.range_m, n.bearing) for n in flock], self._force)  # eq. 11-12
         else:  # eq. 11 as printed: along theta_j, the relative heading of eq. 10
-            p = cm.position_term([(n.range_m, n.phi) for n in seen if n.phi is not None], self._force)
+            p = cm.position_term([(n.range_m, n.phi) for n in flock if n.phi is not None], self._force)
         lead = next((n for n in seen if n.id == leader), None) if leader is not None else None
         # a_l from l's frame into mine: turned by the relative heading phi_il
         # (docs/method.md, "Readings of the paper's ambiguities": what a_l is)

@@ -44,6 +44,7 @@ class Seen(NamedTuple):
     phi: float | None  # relative heading phi_ij (eq. 3); None when unknown
     c: float  # stimulus intensity c_j (eq. 7), as the preset's intensity source gives it
     payload: Payload  # what j broadcast
+    silent: int = 0  # ticks since its last packet arrived (0: heard this tick)
 
 
 @dataclass(slots=True)
@@ -137,13 +138,13 @@ class NeighbourTable:
             every = [tracked(rid, e, rx, rid in fresh) for rid, e in table.items()]
         else:
             seen = self._seen
-            every = [seen(rid, e, rx.dt) for rid, e in table.items()]
+            every = [seen(rid, e, rx.dt, tick) for rid, e in table.items()]
         radius = self.radius
         return [n for n in every if n.range_m <= radius]  # N_i = {j : d_ij <= R}, d_ij my estimate
 
     # ------------------------------------------------------------------ as printed (one packet at a time)
 
-    def _seen(self, rid: int, entry: _Entry, dt: float) -> Seen:
+    def _seen(self, rid: int, entry: _Entry, dt: float, tick: int) -> Seen:
         pk = entry.packet
         beta_ji = pk.payload.bearing_of(self.robot_id)
         phi = None if beta_ji is None else cm.relative_heading(pk.bearing, beta_ji)  # eq. 3
@@ -153,7 +154,7 @@ class NeighbourTable:
             c = 0.0  # no relative heading, no rate of change of it
         else:
             c = self._relative_intensity(entry, phi, dt)
-        return Seen(rid, entry.range_m, pk.bearing, phi, c, pk.payload)
+        return Seen(rid, entry.range_m, pk.bearing, phi, c, pk.payload, tick - entry.arrived_tick)
 
     def _relative_intensity(self, entry: _Entry, phi: float, dt: float) -> float:
         """Record phi_ij at j's measuring tick and differentiate over the last `window_ticks` ticks (eq. 7)."""
@@ -194,7 +195,7 @@ class NeighbourTable:
             while hist[0][0] < oldest:
                 del hist[0]
             c = relative_intensity(hist, dt)
-        return Seen(rid, entry.range_m, bearing, phi, c, pk.payload)
+        return Seen(rid, entry.range_m, bearing, phi, c, pk.payload, tick - entry.arrived_tick)
 
 
 def relative_intensity(hist: list[tuple[int, float]], dt: float) -> float:

@@ -72,6 +72,11 @@ def test_a_range_quantile_off_the_median_answers_the_same_bits(quantile):
     _same_run("pairing", "robust", {"perception.range_quantile": quantile}, "real_board", {})
 
 
+@pytest.mark.parametrize("scenario", [None, "real_board"])
+def test_a_flock_memory_shorter_than_the_table_s_answers_the_same_bits(scenario):
+    _same_run("pairing", "robust", {"perception.flock_memory_ticks": 4}, scenario, BURSTY if scenario is None else {})
+
+
 def test_the_kernel_reads_every_preset_field_by_its_name():
     cfg = load_preset("robust")
     rec = config_record(cfg)[0]

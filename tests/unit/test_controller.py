@@ -392,3 +392,21 @@ def test_eq_11_as_printed_pushes_along_the_relative_heading_not_the_bearing():
     by_heading.step(rx)
     assert by_bearing.last.p[1] == pytest.approx(0.0) and by_bearing.last.p[0] != 0.0
     assert by_heading.last.p[0] == pytest.approx(0.0, abs=1e-12) and by_heading.last.p[1] != 0.0
+
+
+def test_a_flock_memory_shorter_than_the_table_s_keeps_a_silent_neighbour_for_the_pairing_only():
+    def run(flock_memory: int) -> PairingController:
+        cfg = {"perception.neighbor_memory_ticks": 10, "perception.flock_memory_ticks": flock_memory}
+        ctl = PairingController(0, load_preset("paper", {**cfg, "pairing.intensity_source": "broadcast"}))
+        ctl.step(_rx(0, _packet(1, 5.0, 0.5), _packet(2, 0.0, 2.0)))
+        for k in range(1, 6):  # 1, the fastest turner, falls silent; 2 is heard every tick
+            ctl.step(_rx(k, _packet(2, 0.0, 2.0, tick=k)))
+        return ctl
+
+    short, every = run(2), run(1000)
+    for ctl in (short, every):  # both still know 1, five ticks silent, and follow it (eq. 8)
+        assert [(n.id, n.silent) for n in ctl.last.seen] == [(1, 5), (2, 0)]
+        assert ctl.last.leader == 1
+    phi_2 = next(n.phi for n in short.last.seen if n.id == 2)
+    assert short.last.h == pytest.approx((math.cos(phi_2), math.sin(phi_2)))  # eq. 10 of 2 alone
+    assert every.last.h != pytest.approx(short.last.h)  # eq. 10 of both
