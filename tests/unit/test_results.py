@@ -97,12 +97,23 @@ def test_table_and_rates_from_aggregates(tmp_path: Path) -> None:
         (('rates_column = "t_on 40 s"', 'rates_column = "t_on 40 s"\nclaims_study = 3'), "claims_study"),
         (('name = "f40"', 'name = "f40"\nseed_start = "late"'), "study[1].seed_start"),
         (('name = "f40"', 'name = "f40"\nseeds = 0'), "study[1].seeds"),
+        (('name = "f40"', 'name = "f40"\nblock = "robust"'), "study[1].block"),
+        (("seeds = 10", "seeds = 10\nblocks = {robust = -1}"), "blocks"),
     ],
 )
 def test_bad_plan_names_the_field(tmp_path: Path, change: tuple[str, str], names: str) -> None:
     assert change[0] in PLAN
     (tmp_path / "plan.toml").write_text(PLAN.replace(*change))
     with pytest.raises(ConfigError, match=names.replace("[", r"\[").replace("]", r"\]")):
+        res.load_plan(tmp_path / "plan.toml")
+
+
+def test_a_study_naming_a_block_reads_that_block_and_not_a_seed_start_as_well(tmp_path: Path) -> None:
+    plan = PLAN.replace("seeds = 10", "seeds = 10\nblocks = {robust = 1300}")
+    (tmp_path / "plan.toml").write_text(plan.replace('name = "f40"', 'name = "f40"\nblock = "robust"'))
+    assert [s.seed_start for s in res.load_plan(tmp_path / "plan.toml").studies] == [500, 1300]
+    (tmp_path / "plan.toml").write_text(plan.replace('name = "f40"', 'name = "f40"\nblock = "robust"\nseed_start = 3'))
+    with pytest.raises(ConfigError, match=r"study\[1\]: block and seed_start both given"):
         res.load_plan(tmp_path / "plan.toml")
 
 

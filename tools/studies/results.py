@@ -6,7 +6,8 @@ runs what is missing (each a resumable sweep in OUT/<name>/); `swarmsplit result
 prints the table, and with `--write` writes OUT/results.md and the rates a run's verdict line quotes
 (tools/experiment/rates.json). The table is built from the committed aggregate.csv files alone, so the docs'
 table can be checked against them without running anything; `--docs PAGE` puts each table into the page's block
-that names it (`refresh_page`).
+that names it (`refresh_page`). A preset changed after the plan's block was read is read on a fresh one: the plan
+names it in `blocks` with its first seed, and each study of that preset says `block = NAME`.
 """
 
 from __future__ import annotations
@@ -86,6 +87,7 @@ def load_plan(path: Path) -> Plan:
     seeds, start = data.get("seeds"), data.get("seed_start")
     if not isinstance(seeds, int) or not isinstance(start, int) or seeds < 1 or start < 0:
         raise ConfigError(f"{path}: seeds (>= 1) and seed_start (>= 0) must be integers")
+    blocks = _blocks(data.get("blocks", {}), path)
     studies = []
     for i, s in enumerate(data.get("study", [])):
         where = f"{path}: study[{i}]"
@@ -104,7 +106,7 @@ def load_plan(path: Path) -> Plan:
                 fix=s.get("fix", {}),
                 column=s["column"],
                 seeds=_own_int(s, "seeds", seeds, 1, where),
-                seed_start=_own_int(s, "seed_start", start, 0, where),
+                seed_start=_own_start(s, start, blocks, where),
             )
         )
     curves = []
@@ -128,7 +130,7 @@ def load_plan(path: Path) -> Plan:
                 fix=c.get("fix", {}),
                 column=c["label"],
                 seeds=_own_int(c, "seeds", seeds, 1, where),
-                seed_start=_own_int(c, "seed_start", start, 0, where),
+                seed_start=_own_start(c, start, blocks, where),
                 factor=c["factor"],
                 label=c["label"],
                 conditions=c.get("conditions"),
@@ -161,6 +163,25 @@ def _own_int(entry: dict[str, Any], key: str, default: int, low: int, where: str
     if not isinstance(value, int) or isinstance(value, bool) or value < low:
         raise ConfigError(f"{where}.{key}: expected an integer >= {low}, got {value!r}")
     return value
+
+
+def _blocks(value: Any, path: Path) -> dict[str, int]:
+    """blocks: a name for each block of held-out seeds a preset is read on apart, with its first seed (a preset
+    changed after the plan's block was read is read on a fresh one, in every study that names it)."""
+    if not isinstance(value, dict):
+        raise ConfigError(f"{path}: blocks: a table of names, each with its first seed")
+    return {name: _own_int(value, name, 0, 0, f"{path}: blocks") for name in value}
+
+
+def _own_start(entry: dict[str, Any], default: int, blocks: dict[str, int], where: str) -> int:
+    """A study's or curve's first seed: its own seed_start, else its named block's, else the plan's."""
+    if "block" not in entry:
+        return _own_int(entry, "seed_start", default, 0, where)
+    if "seed_start" in entry:
+        raise ConfigError(f"{where}: block and seed_start both given: name one")
+    if entry["block"] not in blocks:
+        raise ConfigError(f"{where}.block: {entry['block']!r} is not one of the plan's blocks {sorted(blocks)}")
+    return blocks[entry["block"]]
 
 
 def _claims_studies(value: Any, names: list[str], path: Path) -> tuple[str, ...]:
