@@ -147,3 +147,22 @@ def test_the_unsettled_robot_is_the_one_that_turns_most_over_the_last_10_s():
     omega[-156:, 1] = 0.1
     robot, per_robot = least_settled(omega, dt)
     assert robot == 2 and per_robot.tolist() == pytest.approx([0.0, 0.1, 0.3])
+
+
+def test_the_paired_reading_counts_the_seeds_that_split_with_one_preset_only(tmp_path, capsys):
+    from dev.paired import main, sign_test
+
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    a.write_text("seed,split,scenario\n1,True,paper\n2,True,paper\n3,False,paper\n1,False,real_board\n")
+    b.write_text("seed,split\n1,False\n2,True\n3,False\n")
+    main(["--pair", f"{a}:scenario=paper", str(b)])
+    out = capsys.readouterr().out
+    assert "| 2/3 | 1/3 | 1 | 0 |" in out and "p = 1.000" in out
+    assert sign_test(0, 6) == pytest.approx(2 / 64) and sign_test(0, 0) == 1.0
+    with pytest.raises(SystemExit, match="seed 1 twice"):
+        main(["--pair", str(a), str(b)])  # unfiltered: the rows of two cells
+    b.write_text("seed,split\n1,False\n2,True\n")
+    with pytest.raises(SystemExit, match="other seeds"):
+        main(["--pair", f"{a}:scenario=paper", str(b)])
+    with pytest.raises(SystemExit, match="no column 'condition'"):
+        main(["--pair", f"{a}:condition=t40", str(b)])
