@@ -166,3 +166,15 @@ def test_the_paired_reading_counts_the_seeds_that_split_with_one_preset_only(tmp
         main(["--pair", f"{a}:scenario=paper", str(b)])
     with pytest.raises(SystemExit, match="no column 'condition'"):
         main(["--pair", f"{a}:condition=t40", str(b)])
+
+
+def test_the_cascade_table_counts_the_robots_paired_before_t_on_in_unaligned_runs(tmp_path, capsys):
+    from dev.cascade import main
+
+    f = tmp_path / "r.csv"
+    f.write_text("c,paired_before_t_on,check_aligned_single_group_at_t_on\na,2,True\na,4,True\na,20,False\nb,0,True\n")
+    main([str(f), "--by", "c"])
+    out = capsys.readouterr().out
+    assert "| a | 3 | 1 | 3 | 20 |" in out and "| b | 1 | 0 | 0 | - |" in out
+    with pytest.raises(SystemExit, match="no column 'condition'"):
+        main([str(f), "--by", "condition"])
