@@ -108,7 +108,7 @@ def test_a_run_recorded_before_a_field_existed_is_kept_unless_the_preset_sets_it
     from swarmsplit.agents.config import ADDED_FIELDS
 
     preset = tmp_path / "mine.toml"
-    preset.write_text('base = "robust"\n')
+    preset.write_text('base = "announced"\n')  # a preset that sets no added field otherwise
     req = SweepRequest(
         out=tmp_path / "sw", grid={}, seeds=1, jobs=1, preset=str(preset), fixed={"run.duration_s": 2.0}, progress=False
     )
@@ -123,7 +123,7 @@ def test_a_run_recorded_before_a_field_existed_is_kept_unless_the_preset_sets_it
     capsys.readouterr()
     sweep(req)
     assert "finished runs were made" not in capsys.readouterr().err  # the same run: kept
-    preset.write_text('base = "robust"\n[perception]\nrange_quantile = 0.7\n')
+    preset.write_text('base = "announced"\n[perception]\nrange_quantile = 0.7\n')
     sweep(req)
     assert "1 finished runs were made from another preset or scenario" in capsys.readouterr().err
 
