@@ -9,9 +9,10 @@ the runs whose flock is aligned at t_on and in those whose flock is not, group b
 from __future__ import annotations
 
 import argparse
-import csv
 import statistics
 from pathlib import Path
+
+from swarmsplit.tools.studies.sweep import read_rows
 
 ALIGNED = "check_aligned_single_group_at_t_on"
 
@@ -43,8 +44,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--by", nargs="*", default=[], metavar="COLUMN", help="group the runs by these columns")
     args = ap.parse_args(argv)
     try:
-        with args.results.open(newline="") as f:
-            rows = list(csv.DictReader(f))
+        rows = read_rows(args.results)
     except OSError as e:
         raise SystemExit(f"{args.results}: {e.strerror}") from None
     need = {"paired_before_t_on", ALIGNED, *args.by}

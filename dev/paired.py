@@ -12,9 +12,10 @@ Each cell is a results.csv (as `swarmsplit sweep` writes it) with an optional `C
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 from pathlib import Path
+
+from swarmsplit.tools.studies.sweep import read_rows
 
 
 def cell(spec: str) -> dict[int, bool]:
@@ -24,8 +25,7 @@ def cell(spec: str) -> dict[int, bool]:
     if where and not value:
         raise SystemExit(f"{spec}: a filter is COLUMN=VALUE")
     try:
-        with Path(path).open(newline="") as f:
-            rows = list(csv.DictReader(f))
+        rows = read_rows(Path(path))
     except OSError as e:
         raise SystemExit(f"{path}: {e.strerror}") from None
     if column and rows and column not in rows[0]:
