@@ -46,11 +46,11 @@ def main(argv: list[str] | None = None) -> None:
     try:
         rows = read_rows(args.results)
     except OSError as e:
-        raise SystemExit(f"{args.results}: {e.strerror}") from None
+        ap.error(f"{args.results}: {e.strerror}")
     need = {"paired_before_t_on", ALIGNED, *args.by}
     missing = sorted(need - set(rows[0] if rows else ()))
     if missing:
-        raise SystemExit(f"{args.results}: no column {missing[0]!r}")
+        ap.error(f"{args.results}: no column {missing[0]!r}")
     print(table(rows, args.by))
 
 

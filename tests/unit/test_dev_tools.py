@@ -159,13 +159,18 @@ def test_the_paired_reading_counts_the_seeds_that_split_with_one_preset_only(tmp
     out = capsys.readouterr().out
     assert "| 2/3 | 1/3 | 1 | 0 |" in out and "p = 1.000" in out
     assert sign_test(0, 6) == pytest.approx(2 / 64) and sign_test(0, 0) == 1.0
-    with pytest.raises(SystemExit, match="seed 1 twice"):
-        main(["--pair", str(a), str(b)])  # unfiltered: the rows of two cells
-    b.write_text("seed,split\n1,False\n2,True\n")
-    with pytest.raises(SystemExit, match="other seeds"):
-        main(["--pair", f"{a}:scenario=paper", str(b)])
-    with pytest.raises(SystemExit, match="no column 'condition'"):
-        main(["--pair", f"{a}:condition=t40", str(b)])
+    b2 = tmp_path / "b2.csv"
+    b2.write_text("seed,split\n1,False\n2,True\n")
+    bad = [
+        (["--pair", str(a), str(b)], "seed 1 twice"),  # unfiltered: the rows of two cells
+        (["--pair", f"{a}:scenario=paper", str(b2)], "other seeds"),
+        (["--pair", f"{a}:condition=t40", str(b)], "no column 'condition'"),
+        (["--pair", str(tmp_path / "none.csv"), str(b)], "No such file"),
+    ]
+    for argv, message in bad:  # one line and exit 2, as argparse ends a bad argument
+        with pytest.raises(SystemExit) as e:
+            main(argv)
+        assert e.value.code == 2 and message in capsys.readouterr().err
 
 
 def test_the_cascade_table_counts_the_robots_paired_before_t_on_in_unaligned_runs(tmp_path, capsys):
@@ -176,5 +181,6 @@ def test_the_cascade_table_counts_the_robots_paired_before_t_on_in_unaligned_run
     main([str(f), "--by", "c"])
     out = capsys.readouterr().out
     assert "| a | 3 | 1 | 3 | 20 |" in out and "| b | 1 | 0 | 0 | - |" in out
-    with pytest.raises(SystemExit, match="no column 'condition'"):
+    with pytest.raises(SystemExit) as e:
         main([str(f), "--by", "condition"])
+    assert e.value.code == 2 and "no column 'condition'" in capsys.readouterr().err
