@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import os
 import signal
@@ -52,12 +53,21 @@ def _complete_trials(out) -> dict[int, tuple[dict, float, object]]:
     return {t.number: (t.params, t.value, t.datetime_complete) for t in done}
 
 
+def _complete_in_csv(out) -> int:
+    """How many trials the study's trials.csv lists as complete."""
+    path = out / "trials.csv"
+    return sum(r["state"] == "complete" for r in csv.DictReader(path.open())) if path.exists() else 0
+
+
 def test_a_study_resumes_after_an_interruption_and_reports_on_held_out_seeds(cli, tmp_path):
     out = tmp_path / "study"
     p = cli.start("optimize", "--out", str(out), "--trials", "40", *STUDY)
-    assert wait_until(lambda: len(_complete_trials(out)) >= 2, timeout=180)
+    # trials.csv is rewritten (atomically) after every trial: polled instead of the database, whose writer the
+    # study is, so that the test never holds a lock on it while the study commits a trial
+    assert wait_until(lambda: _complete_in_csv(out) >= 2, timeout=180, step=0.2)
     os.kill(p.pid, signal.SIGTERM)
-    assert p.wait(timeout=60) == 130
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err.decode()[-3000:]
     before = _complete_trials(out)
     total = len(before) + 2  # --trials counts the trials already done: two more
     r = cli.run("optimize", "--out", str(out), "--trials", str(total), *STUDY, timeout=240)

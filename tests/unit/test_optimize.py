@@ -226,3 +226,21 @@ def test_a_study_resumed_with_other_stages_records_from_which_trial_each_applied
     assert _stages_text(later) == "10, 30 (trials 0-56); 10, 30, 60 (from trial 57) seeds"
     more_seeds = StudyRequest(out=tmp_path, params=req.params, seeds=200, stages=[10, 30])
     assert _what_is_searched(more_seeds.setup()) != _what_is_searched(first)  # more seeds: another study
+
+
+def test_an_error_raised_while_an_interrupt_unwinds_is_the_interrupt():
+    """`swarmsplit optimize` exits 130 on SIGTERM even when it lands inside optuna's write of a trial and ends as
+    the database's error (its context the interrupt); an error of its own is not taken for one."""
+    from swarmsplit.tools.cli.studies import _from_interrupt
+
+    def unwound() -> BaseException:
+        try:
+            try:
+                raise KeyboardInterrupt
+            except KeyboardInterrupt:
+                raise RuntimeError("database is locked") from None  # `from None` keeps the context
+        except RuntimeError as exc:
+            return exc
+
+    assert _from_interrupt(KeyboardInterrupt()) and _from_interrupt(unwound())
+    assert not _from_interrupt(RuntimeError("a bug")) and not _from_interrupt(None)

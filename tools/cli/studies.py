@@ -192,7 +192,9 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     )
     try:
         study = api.optimize(**kw)
-    except KeyboardInterrupt:
+    except BaseException as exc:
+        if not _from_interrupt(exc):
+            raise
         print("swarmsplit optimize: interrupted; rerun the same command to resume the study", file=sys.stderr)
         return Exit.INTERRUPTED
     assert study is not None
@@ -200,6 +202,18 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     hb = study.report["holdout_best"]
     print(f"best on held-out seeds: {hb['splits']}/{hb['runs']}; preset: {study.best_preset}")
     return Exit.OK
+
+
+def _from_interrupt(exc: BaseException | None) -> bool:
+    """Whether `exc` is Ctrl-C or SIGTERM, or an error raised while one unwound: an interrupt that lands inside
+    optuna's write of a trial can end as the database's error, the interrupt as its context. A study's database
+    commits each trial whole, so a resumed study starts from the last trial committed."""
+    seen = 0
+    while exc is not None and seen < 20:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        exc, seen = exc.__cause__ or exc.__context__, seen + 1
+    return False
 
 
 def cmd_table(args: argparse.Namespace) -> int:
