@@ -313,6 +313,7 @@ def step_all(
     follow, bearing_dir = cfg.pairing_term == TERM_FOLLOW, cfg.force_direction == DIRECTION_BEARING
     cm = cfg.force_units == UNITS_CM
     k_w, w_max, c_star, sticky_s = cfg.motion_k_w, cfg.motion_w_max, cfg.pairing_c_star, cfg.pairing_sticky_s
+    close_in = cfg.pairing_close_in
     alpha, beta, gamma, eta = cfg.weights_alpha, cfg.weights_beta, cfg.weights_gamma, cfg.weights_eta
     control_filter, v_max = cfg.motion_control_filter, cfg.motion_v_max
     min_gap, k_f, radius = cfg.force_min_gap_m, cfg.force_k_f, cfg.perception_neighborhood_m
@@ -532,6 +533,8 @@ def step_all(
                             dx, dy = lx, ly
                         else:
                             dx, dy = lx - 1.0, ly - 0.0  # eq. 13 as printed: a_l - a_ic
+                    if close_in > 0.0:  # control_math.closing_in
+                        dx, dy = dx + close_in * _cos(seen_bearing[j]), dy + close_in * _sin(seen_bearing[j])
                     break
         stx, sty = (stimulus[me, 0], stimulus[me, 1]) if sensing else (0.0, 0.0)  # eq. 14
         # ---------------------------------------------------------- the control vector and the command

@@ -30,7 +30,7 @@ PRESET_HELP = (
 DEFAULT_PRESET = "calibrated"  # the preset every command and the API run unless told: the paper's method as searched
 # preset fields added after runs were first recorded, each with the value under which every earlier run ran (the
 # fingerprints held when it was added): a recorded configuration without one is read with that value
-ADDED_FIELDS = {"perception.range_quantile": 0.5, "perception.flock_memory_ticks": 1000}
+ADDED_FIELDS = {"perception.range_quantile": 0.5, "perception.flock_memory_ticks": 1000, "pairing.close_in": 0.0}
 
 
 def with_added_fields(recorded: dict[str, Any]) -> dict[str, Any]:
@@ -120,6 +120,12 @@ class Pairing:
     )
     avoid_mutual: bool = bounded(doc="never pair with a neighbour that is paired with me")
     sticky_s: float = bounded(min=0.0, doc="keep the leader up to this long while in range (0: re-pick each tick)")
+    close_in: float = bounded(
+        min=0.0,
+        max=10.0,
+        doc="beyond the paper: d of eq. 13 gains this times the unit vector along the leader's bearing, so that a "
+        "follower closes in on its leader as well as heading with it (0: off; docs/method.md, 'Closing in')",
+    )
     stimulated_leads: bool = bounded(
         doc="a robot that senses the stimulus follows no one while it does (it leads, eq. 14 alone)"
     )

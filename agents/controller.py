@@ -141,6 +141,8 @@ class PairingController:
         # (docs/method.md, "Readings of the paper's ambiguities": what a_l is)
         a_l = cm.rotate(lead.payload.a, lead.phi) if lead is not None and lead.phi is not None else None
         d = cm.pairing_term(a_l, self.config.pairing.term)  # eq. 13
+        if lead is not None and self.config.pairing.close_in > 0.0:
+            d = cm.closing_in(d, lead.bearing, self.config.pairing.close_in)
         return h, p, d, cm.stimulus_term(rx.stimulus)  # eq. 14
 
     def view(self, tick: int) -> View | None:

@@ -410,3 +410,18 @@ def test_a_flock_memory_shorter_than_the_table_s_keeps_a_silent_neighbour_for_th
     phi_2 = next(n.phi for n in short.last.seen if n.id == 2)
     assert short.last.h == pytest.approx((math.cos(phi_2), math.sin(phi_2)))  # eq. 10 of 2 alone
     assert every.last.h != pytest.approx(short.last.h)  # eq. 10 of both
+
+
+def test_closing_in_adds_the_unit_vector_along_the_leader_s_bearing_to_the_follow_term():
+    def step(close_in: float) -> PairingController:
+        cfg = {**BROADCAST, "pairing.term": "follow", "pairing.close_in": close_in}
+        ctl = PairingController(0, load_preset("paper", cfg))
+        ctl.step(_rx(0, _packet(1, 5.0, 0.5), _packet(2, 0.0, 2.0)))  # 1 turns fastest: the leader (eq. 8)
+        return ctl
+
+    off, on = step(0.0), step(2.0)
+    assert off.last.leader == on.last.leader == 1
+    bearing = next(n.bearing for n in on.last.seen if n.id == 1)  # 0.5 rad, as its packet was received
+    toward = (2.0 * math.cos(bearing), 2.0 * math.sin(bearing))
+    assert on.last.d == pytest.approx((off.last.d[0] + toward[0], off.last.d[1] + toward[1]))
+    assert on.last.h == off.last.h and on.last.p == off.last.p  # only eq. 13's term moves
