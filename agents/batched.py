@@ -308,7 +308,7 @@ def step_all(
     recent = cfg.perception_flock_memory_ticks  # controller.py: _terms reads only these for eq. 10-12
     avoid_mutual, by_range = cfg.pairing_avoid_mutual, cfg.pairing_score == SCORE_OVER_RANGE
     stim_leads, announce = cfg.pairing_stimulated_leads, cfg.pairing_announce_stimulus
-    recruit_factor = cfg.pairing_announce_recruit
+    recruit_factor, relay = cfg.pairing_announce_recruit, cfg.pairing_announce_relay
     recruit_on = recruit_factor > 1.0
     follow, bearing_dir = cfg.pairing_term == TERM_FOLLOW, cfg.force_direction == DIRECTION_BEARING
     cm = cfg.force_units == UNITS_CM
@@ -560,6 +560,12 @@ def step_all(
         if not (announce and sensing):
             rf[me, R_RECRUIT] = 1.0
             out[me, O_C] = c_own
+            if relay > 0.0 and chosen != NONE:  # pairing.py: Announcement.broadcast_c, the relay
+                for j in range(m):
+                    if seen_id[j] == chosen:
+                        if seen_c[j] >= ANNOUNCEMENT:
+                            out[me, O_C] = _min(seen_c[j], ANNOUNCED_C) * relay
+                        break
         else:
             if recruit_factor > 1.0:
                 named = False

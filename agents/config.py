@@ -30,7 +30,12 @@ PRESET_HELP = (
 DEFAULT_PRESET = "calibrated"  # the preset every command and the API run unless told: the paper's method as searched
 # preset fields added after runs were first recorded, each with the value under which every earlier run ran (the
 # fingerprints held when it was added): a recorded configuration without one is read with that value
-ADDED_FIELDS = {"perception.range_quantile": 0.5, "perception.flock_memory_ticks": 1000, "pairing.close_in": 0.0}
+ADDED_FIELDS = {
+    "perception.range_quantile": 0.5,
+    "perception.flock_memory_ticks": 1000,
+    "pairing.close_in": 0.0,
+    "pairing.announce_relay": 0.0,
+}
 
 
 def with_added_fields(recorded: dict[str, Any]) -> dict[str, Any]:
@@ -140,10 +145,25 @@ class Pairing:
         "1e5 times) and falls back to 1000 as soon as one does; a sticky hold yields to an announcement so raised "
         "unless that leaves its own announcing leader with no follower (1: off)",
     )
+    announce_relay: float = bounded(
+        min=0.0,
+        max=0.9999,
+        doc="beyond the paper: a robot that follows an announcing neighbour, and senses nothing itself, broadcasts "
+        "its leader's announced c (at most 1000 rad/s) times this factor, a relayed announcement its neighbours "
+        "believe and follow while it is above their c* (0: off; at least 0.1, so that it still reads as one; "
+        "docs/method.md, 'The relayed announcement')",
+    )
 
     def __post_init__(self) -> None:
         if self.announce_recruit > 1.0 and not self.announce_stimulus:
             raise ConfigError("pairing.announce_recruit raises the announcement, so it needs pairing.announce_stimulus")
+        if self.announce_relay > 0.0 and not self.announce_stimulus:
+            raise ConfigError("pairing.announce_relay relays the announcement, so it needs pairing.announce_stimulus")
+        if 0.0 < self.announce_relay < 0.1:
+            raise ConfigError(
+                f"pairing.announce_relay = {self.announce_relay}: 0 (off) or 0.1-0.9999 (below 0.1 a relayed c of "
+                "1000 rad/s falls under the 100 rad/s an announcement is read at)"
+            )
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -121,7 +121,7 @@ class PairingController:
         w = cm.angular_speed(a, mo.k_w, mo.w_max)  # eq. 16
         wl, wr = cm.wheel_rpm(v, w, rx.platform.wheel_base_m, rx.platform.wheel_radius_m)  # eq. 17-18
         c_own = cm.turn_rate(rx.odometry[1], rx.dt)  # eq. 7, own
-        c_sent = self.announcement.broadcast_c(c_own, sensing=sensing, robot_id=self.robot_id, seen=seen)
+        c_sent = self.announcement.broadcast_c(c_own, sensing=sensing, robot_id=self.robot_id, seen=seen, leader=leader)
         self.last = Decision(seen, leader, c_own, c_sent, h, p, d, s, a, v, w)
         partner = -1 if leader is None else leader
         payload = Payload(c=c_sent, w=w, a=a, bearings=heard_bearings(rx, self.robot_id), partner=partner)
