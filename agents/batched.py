@@ -563,8 +563,8 @@ def step_all(
             if relay > 0.0 and chosen != NONE:  # pairing.py: Announcement.broadcast_c, the relay
                 for j in range(m):
                     if seen_id[j] == chosen:
-                        if seen_c[j] >= ANNOUNCEMENT:
-                            out[me, O_C] = _min(seen_c[j], ANNOUNCED_C) * relay
+                        if seen_c[j] >= ANNOUNCED_C:
+                            out[me, O_C] = ANNOUNCED_C * relay
                         break
         else:
             if recruit_factor > 1.0:

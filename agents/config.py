@@ -148,10 +148,10 @@ class Pairing:
     announce_relay: float = bounded(
         min=0.0,
         max=0.9999,
-        doc="beyond the paper: a robot that follows an announcing neighbour, and senses nothing itself, broadcasts "
-        "its leader's announced c (at most 1000 rad/s) times this factor, a relayed announcement its neighbours "
-        "believe and follow while it is above their c* (0: off; at least 0.1, so that it still reads as one; "
-        "docs/method.md, 'The relayed announcement')",
+        doc="beyond the paper: a robot that follows a neighbour announcing the stimulus itself, and senses nothing, "
+        "broadcasts 1000 rad/s times this factor, a relayed announcement its neighbours believe and follow while it "
+        "is at least their c*; a relay's follower does not relay it again (0: off; at least 0.1, so that it still "
+        "reads as an announcement; docs/method.md, 'The relayed announcement')",
     )
 
     def __post_init__(self) -> None:

@@ -47,13 +47,13 @@ class Announcement:
         self, own_c: float, *, sensing: bool, robot_id: int, seen: list[Seen], leader: int | None = None
     ) -> float:
         """The intensity I broadcast: my own turn rate, or while I sense the stimulus the announcement, raised
-        a tick at a time while no neighbour follows me; with the relay, my announcing leader's, lowered."""
+        a tick at a time while no neighbour follows me; with the relay, lowered, while my leader announces."""
         if not (self.on and sensing):
             self._recruit = 1.0
             if self.relay > 0.0 and leader is not None:
                 lead = next((n for n in seen if n.id == leader), None)
-                if lead is not None and lead.c >= ANNOUNCEMENT:  # pairing.announce_relay: each hop lowers it
-                    return min(lead.c, ANNOUNCED_C) * self.relay
+                if lead is not None and lead.c >= ANNOUNCED_C:  # pairing.announce_relay: one hop, from an announcer
+                    return ANNOUNCED_C * self.relay
             return own_c
         if self.recruit_factor > 1.0:
             self._recruit = 1.0 if followed(seen, robot_id) else min(self._recruit * self.recruit_factor, MAX_RECRUIT)

@@ -166,7 +166,7 @@ def test_an_announcer_no_one_follows_calls_louder_until_one_does():
     assert {off.broadcast_c(0.3, sensing=True, robot_id=3, seen=[]) for _ in range(5)} == {ANNOUNCED_C}
 
 
-def test_a_follower_of_an_announcer_relays_its_announcement_lowered_and_a_relay_s_follower_lowers_it_again():
+def test_a_follower_of_an_announcer_relays_its_announcement_lowered_and_a_relay_s_follower_does_not():
     ann = Announcement(load_preset("announced", {"pairing.announce_relay": 0.999}).pairing)
     announcer, relay, turning = _seen(1, ANNOUNCED_C), _seen(2, 0.999 * ANNOUNCED_C), _seen(3, 0.5)
     raised = _seen(4, 8 * ANNOUNCED_C)
@@ -175,8 +175,8 @@ def test_a_follower_of_an_announcer_relays_its_announcement_lowered_and_a_relay_
         return ann.broadcast_c(0.3, sensing=sensing, robot_id=0, seen=list(seen), leader=leader)
 
     assert sent(1, announcer, turning) == 0.999 * ANNOUNCED_C  # one hop
-    assert sent(2, relay) == 0.999 * 0.999 * ANNOUNCED_C  # two: each hop lowers it, c* ends the chain
-    assert sent(4, raised) == 0.999 * ANNOUNCED_C  # a raised announcement relays as 1000 rad/s at most
+    assert sent(4, raised) == 0.999 * ANNOUNCED_C  # a raised announcement relays as 1000 rad/s
+    assert sent(2, relay) == 0.3  # a relay's follower: my own turn, so no loop of relays
     assert sent(3, turning) == 0.3 and sent(None, announcer) == 0.3  # no announcing leader: my own turn
     assert sent(1, turning) == 0.3  # my leader not among my neighbours this tick
     assert sent(1, announcer, sensing=True) == 1.2 * ANNOUNCED_C  # sensing, I announce (raised: none follows me)
