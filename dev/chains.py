@@ -1,0 +1,63 @@
+"""Where each robot's chain of leaders ends at one moment of a run: at a stimulated robot, in a loop that reaches
+none, or at a robot that follows no one (studies/ablate/robust_relay/README.md). Each seed is run in this process
+with the robots' own controllers (`dev/failure_view.py: views_of_run`); prints a markdown table, a line a seed.
+
+    python -m dev.chains --preset studies/ablate/robust_relay/relay.toml --scenario real_board --seeds 460 469
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections import Counter
+from collections.abc import Sequence
+
+ENDS = ("a stimulated robot", "a loop", "no leader")
+
+
+def chain_end(partners: Sequence[int], stimulated: set[int], i: int) -> str:
+    """Where robot i's chain of leaders (`partners[j]`, -1 for none) ends: one of ENDS. A stimulated robot ends its
+    own chain, as `world/metrics.py: recruits` counts it."""
+    j, seen = i, set()
+    while j not in stimulated and partners[j] >= 0 and j not in seen:
+        seen.add(j)
+        j = int(partners[j])
+    return ENDS[0] if j in stimulated else ENDS[1] if j in seen else ENDS[2]
+
+
+def row(partners: Sequence[int], stimulated: set[int]) -> Counter[str]:
+    """How many robots' chains end each way."""
+    return Counter(chain_end(partners, stimulated, i) for i in range(len(partners)))
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(prog="python -m dev.chains", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--preset", default="robust", help="a preset's name or TOML file")
+    ap.add_argument("--scenario", default=None, help="paper (default) or real_board")
+    ap.add_argument("--seeds", nargs=2, type=int, required=True, metavar=("FIRST", "LAST"), help="seeds, inclusive")
+    ap.add_argument("--at", type=float, default=None, help="the moment, s (default: the scenario's t_off)")
+    args = ap.parse_args(argv)
+    first, last = args.seeds
+    if last < first or first < 0:
+        ap.error(f"--seeds {first} {last}: expected 0 <= FIRST <= LAST")
+    from dev.failure_view import views_of_run
+    from swarmsplit.agents.config import ConfigError
+
+    total: Counter[str] = Counter()
+    print(f"| seed | {' | '.join(ENDS)} |\n|---|---|---|---|")
+    for seed in range(first, last + 1):
+        try:
+            world, _, _ = views_of_run(args.preset, args.scenario, seed)
+        except ConfigError as e:
+            ap.error(str(e))
+        at = world.scenario.stimulus.t_off if args.at is None else args.at
+        k = int(round(at / world.dt)) - 1
+        if not 0 <= k < len(world.history_partner):
+            ap.error(f"--at {at}: outside the run's 0-{world.scenario.run.duration_s:g} s")
+        got = row([int(p) for p in world.history_partner[k]], {int(s) for s in world.stimulated})
+        total += got
+        print(f"| {seed} | " + " | ".join(str(got[e]) for e in ENDS) + " |")
+    print("| all | " + " | ".join(str(total[e]) for e in ENDS) + " |")
+
+
+if __name__ == "__main__":
+    main()
