@@ -315,6 +315,7 @@ def step_all(
     k_w, w_max, c_star, sticky_s = cfg.motion_k_w, cfg.motion_w_max, cfg.pairing_c_star, cfg.pairing_sticky_s
     close_in = cfg.pairing_close_in
     alpha, beta, gamma, eta = cfg.weights_alpha, cfg.weights_beta, cfg.weights_gamma, cfg.weights_eta
+    alpha_led = alpha if cfg.weights_follower_alignment >= 1.0 else alpha * cfg.weights_follower_alignment
     control_filter, v_max = cfg.motion_control_filter, cfg.motion_v_max
     min_gap, k_f, radius = cfg.force_min_gap_m, cfg.force_k_f, cfg.perception_neighborhood_m
     wheel_base, wheel_radius, contact = platform[0], platform[1], 2.0 * platform[2]
@@ -538,8 +539,9 @@ def step_all(
                     break
         stx, sty = (stimulus[me, 0], stimulus[me, 1]) if sensing else (0.0, 0.0)  # eq. 14
         # ---------------------------------------------------------- the control vector and the command
-        ax = alpha * hx + beta * px + gamma * dx + eta * stx
-        ay = alpha * hy + beta * py + gamma * dy + eta * sty
+        al = alpha if chosen == NONE else alpha_led  # controller.py: step, weights.follower_alignment
+        ax = al * hx + beta * px + gamma * dx + eta * stx
+        ay = al * hy + beta * py + gamma * dy + eta * sty
         ax, ay = _normalize(ax, ay)  # eq. 9
         if ax == 0.0 and ay == 0.0:
             ax, ay = 1.0, 0.0

@@ -35,6 +35,7 @@ ADDED_FIELDS = {
     "perception.flock_memory_ticks": 1000,
     "pairing.close_in": 0.0,
     "pairing.announce_relay": 0.0,
+    "weights.follower_alignment": 1.0,
 }
 
 
@@ -89,6 +90,13 @@ class Weights:
     beta: float = bounded(min=0.0, doc="position term p_i")
     gamma: float = bounded(min=0.0, doc="pairing term d_i")
     eta: float = bounded(min=0.0, doc="stimulus term s_i")
+    follower_alignment: float = bounded(
+        min=0.0,
+        max=1.0,
+        doc="beyond the paper: a robot that follows a leader weighs eq. 10's alignment by alpha times this, so that "
+        "it heads with its leader more than with the flock it is leaving (1: alpha whatever; docs/method.md, "
+        "'A follower's alignment')",
+    )
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -113,7 +113,8 @@ class PairingController:
         leader = self.pairing.choose(seen, t=rx.t, sensing=sensing)
         h, p, d, s = self._terms(seen, leader, rx)
         w8, mo = self.config.weights, self.config.motion
-        a = cm.control_vector(h, p, d, s, alpha=w8.alpha, beta=w8.beta, gamma=w8.gamma, eta=w8.eta)  # eq. 9
+        alpha = w8.alpha if leader is None or w8.follower_alignment >= 1.0 else w8.alpha * w8.follower_alignment
+        a = cm.control_vector(h, p, d, s, alpha=alpha, beta=w8.beta, gamma=w8.gamma, eta=w8.eta)  # eq. 9
         if self._a_prev is not None:
             a = cm.smooth(a, cm.rotate(self._a_prev, -rx.odometry[1]), mo.control_filter)
         self._a_prev = a

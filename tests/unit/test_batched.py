@@ -87,6 +87,11 @@ def test_a_relayed_announcement_answers_the_same_bits(scenario):
     _same_run("pairing", "robust", {"pairing.announce_relay": 0.9995}, scenario, BURSTY if scenario is None else {})
 
 
+@pytest.mark.parametrize("scenario", [None, "real_board"])
+def test_a_follower_s_weaker_alignment_answers_the_same_bits(scenario):
+    _same_run("pairing", "robust", {"weights.follower_alignment": 0.3}, scenario, BURSTY if scenario is None else {})
+
+
 def test_the_kernel_reads_every_preset_field_by_its_name():
     cfg = load_preset("robust")
     rec = config_record(cfg)[0]

@@ -452,3 +452,25 @@ def test_closing_in_adds_the_unit_vector_along_the_leader_s_bearing_to_the_follo
     toward = (2.0 * math.cos(bearing), 2.0 * math.sin(bearing))
     assert on.last.d == pytest.approx((off.last.d[0] + toward[0], off.last.d[1] + toward[1]))
     assert on.last.h == off.last.h and on.last.p == off.last.p  # only eq. 13's term moves
+
+
+def test_a_follower_weighs_its_alignment_by_follower_alignment_and_a_robot_without_a_leader_does_not():
+    def step(weight: float, *packets) -> PairingController:
+        cfg = {**BROADCAST, "pairing.term": "follow", "weights.follower_alignment": weight}
+        ctl = PairingController(0, load_preset("paper", cfg))
+        ctl.step(_rx(0, *packets))
+        return ctl
+
+    leading = (_packet(1, 5.0, 0.5, a=(0.0, 1.0)), _packet(2, 0.0, 2.0))  # 1 turns fastest: the leader (eq. 8)
+    full, weak = step(1.0, *leading), step(0.25, *leading)
+    assert full.last.leader == weak.last.leader == 1 and full.last.h == weak.last.h
+    w8 = load_preset("paper").weights
+
+    def eq9(ctl: PairingController, alpha: float) -> tuple[float, float]:
+        d = ctl.last
+        return cm.control_vector(d.h, d.p, d.d, d.s, alpha=alpha, beta=w8.beta, gamma=w8.gamma, eta=w8.eta)
+
+    assert weak.last.a == eq9(weak, 0.25 * w8.alpha) and full.last.a == eq9(full, w8.alpha)
+    assert weak.last.a != full.last.a
+    calm = (_packet(1, 0.0, 0.5), _packet(2, 0.0, 2.0))  # no one above c*: no leader, alpha whatever the weight
+    assert step(0.25, *calm).last.leader is None and step(0.25, *calm).last.a == step(1.0, *calm).last.a
