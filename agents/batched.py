@@ -308,12 +308,11 @@ def step_all(
     recent = cfg.perception_flock_memory_ticks  # controller.py: _terms reads only these for eq. 10-12
     avoid_mutual, by_range = cfg.pairing_avoid_mutual, cfg.pairing_score == SCORE_OVER_RANGE
     stim_leads, announce = cfg.pairing_stimulated_leads, cfg.pairing_announce_stimulus
-    recruit_factor, relay = cfg.pairing_announce_recruit, cfg.pairing_announce_relay
+    recruit_factor = cfg.pairing_announce_recruit
     recruit_on = recruit_factor > 1.0
     follow, bearing_dir = cfg.pairing_term == TERM_FOLLOW, cfg.force_direction == DIRECTION_BEARING
     cm = cfg.force_units == UNITS_CM
     k_w, w_max, c_star, sticky_s = cfg.motion_k_w, cfg.motion_w_max, cfg.pairing_c_star, cfg.pairing_sticky_s
-    close_in = cfg.pairing_close_in
     alpha, beta, gamma, eta = cfg.weights_alpha, cfg.weights_beta, cfg.weights_gamma, cfg.weights_eta
     alpha_led = alpha if cfg.weights_follower_alignment >= 1.0 else alpha * cfg.weights_follower_alignment
     control_filter, v_max = cfg.motion_control_filter, cfg.motion_v_max
@@ -534,8 +533,6 @@ def step_all(
                             dx, dy = lx, ly
                         else:
                             dx, dy = lx - 1.0, ly - 0.0  # eq. 13 as printed: a_l - a_ic
-                    if close_in > 0.0:  # control_math.closing_in
-                        dx, dy = dx + close_in * _cos(seen_bearing[j]), dy + close_in * _sin(seen_bearing[j])
                     break
         stx, sty = (stimulus[me, 0], stimulus[me, 1]) if sensing else (0.0, 0.0)  # eq. 14
         # ---------------------------------------------------------- the control vector and the command
@@ -562,12 +559,6 @@ def step_all(
         if not (announce and sensing):
             rf[me, R_RECRUIT] = 1.0
             out[me, O_C] = c_own
-            if relay > 0.0 and chosen != NONE:  # pairing.py: Announcement.broadcast_c, the relay
-                for j in range(m):
-                    if seen_id[j] == chosen:
-                        if seen_c[j] >= ANNOUNCED_C:
-                            out[me, O_C] = ANNOUNCED_C * relay
-                        break
         else:
             if recruit_factor > 1.0:
                 named = False

@@ -33,8 +33,6 @@ DEFAULT_PRESET = "calibrated"  # the preset every command and the API run unless
 ADDED_FIELDS = {
     "perception.range_quantile": 0.5,
     "perception.flock_memory_ticks": 1000,
-    "pairing.close_in": 0.0,
-    "pairing.announce_relay": 0.0,
     "weights.follower_alignment": 1.0,
 }
 
@@ -75,6 +73,8 @@ _REMOVED_PAIRING = (
     "sticky_min_c",
     "radius_m",
     "exclusive",
+    "close_in",
+    "announce_relay",
 )
 for _name in _REMOVED_PAIRING:
     REMOVED[f"pairing.{_name}"] = _GONE
@@ -133,12 +133,6 @@ class Pairing:
     )
     avoid_mutual: bool = bounded(doc="never pair with a neighbour that is paired with me")
     sticky_s: float = bounded(min=0.0, doc="keep the leader up to this long while in range (0: re-pick each tick)")
-    close_in: float = bounded(
-        min=0.0,
-        max=10.0,
-        doc="beyond the paper: d of eq. 13 gains this times the unit vector along the leader's bearing, so that a "
-        "follower closes in on its leader as well as heading with it (0: off; docs/method.md, 'Closing in')",
-    )
     stimulated_leads: bool = bounded(
         doc="a robot that senses the stimulus follows no one while it does (it leads, eq. 14 alone)"
     )
@@ -153,25 +147,10 @@ class Pairing:
         "1e5 times) and falls back to 1000 as soon as one does; a sticky hold yields to an announcement so raised "
         "unless that leaves its own announcing leader with no follower (1: off)",
     )
-    announce_relay: float = bounded(
-        min=0.0,
-        max=0.9999,
-        doc="beyond the paper: a robot that follows a neighbour announcing the stimulus itself, and senses nothing, "
-        "broadcasts 1000 rad/s times this factor, a relayed announcement its neighbours believe and follow while it "
-        "is at least their c*; a relay's follower does not relay it again (0: off; at least 0.1, so that it still "
-        "reads as an announcement; docs/method.md, 'The relayed announcement')",
-    )
 
     def __post_init__(self) -> None:
         if self.announce_recruit > 1.0 and not self.announce_stimulus:
             raise ConfigError("pairing.announce_recruit raises the announcement, so it needs pairing.announce_stimulus")
-        if self.announce_relay > 0.0 and not self.announce_stimulus:
-            raise ConfigError("pairing.announce_relay relays the announcement, so it needs pairing.announce_stimulus")
-        if 0.0 < self.announce_relay < 0.1:
-            raise ConfigError(
-                f"pairing.announce_relay = {self.announce_relay}: 0 (off) or 0.1-0.9999 (below 0.1 a relayed c of "
-                "1000 rad/s falls under the 100 rad/s an announcement is read at)"
-            )
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

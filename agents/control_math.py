@@ -112,11 +112,6 @@ def pairing_term(leader_vector: Vec | None, term: str) -> Vec:
     raise ValueError(f"pairing term {term!r}: expected 'difference' or 'follow'")
 
 
-def closing_in(d: Vec, leader_bearing: float, k: float) -> Vec:
-    # eq. 13 and beyond it: d_i + k e^{i beta_il}, toward the leader as well as along it (docs/method.md, "Closing in")
-    return (d[0] + k * cos(leader_bearing), d[1] + k * sin(leader_bearing))
-
-
 def stimulus_term(stimulus: Vec | None) -> Vec:
     # eq. 14: s_i = g_i a^e_i; g_i = 1 exactly when the board delivered a stimulus vector
     return (0.0, 0.0) if stimulus is None else stimulus

@@ -122,7 +122,7 @@ class PairingController:
         w = cm.angular_speed(a, mo.k_w, mo.w_max)  # eq. 16
         wl, wr = cm.wheel_rpm(v, w, rx.platform.wheel_base_m, rx.platform.wheel_radius_m)  # eq. 17-18
         c_own = cm.turn_rate(rx.odometry[1], rx.dt)  # eq. 7, own
-        c_sent = self.announcement.broadcast_c(c_own, sensing=sensing, robot_id=self.robot_id, seen=seen, leader=leader)
+        c_sent = self.announcement.broadcast_c(c_own, sensing=sensing, robot_id=self.robot_id, seen=seen)
         self.last = Decision(seen, leader, c_own, c_sent, h, p, d, s, a, v, w)
         partner = -1 if leader is None else leader
         payload = Payload(c=c_sent, w=w, a=a, bearings=heard_bearings(rx, self.robot_id), partner=partner)
@@ -142,8 +142,6 @@ class PairingController:
         # (docs/method.md, "Readings of the paper's ambiguities": what a_l is)
         a_l = cm.rotate(lead.payload.a, lead.phi) if lead is not None and lead.phi is not None else None
         d = cm.pairing_term(a_l, self.config.pairing.term)  # eq. 13
-        if lead is not None and self.config.pairing.close_in > 0.0:
-            d = cm.closing_in(d, lead.bearing, self.config.pairing.close_in)
         return h, p, d, cm.stimulus_term(rx.stimulus)  # eq. 14
 
     def view(self, tick: int) -> View | None:

@@ -31,7 +31,6 @@ class Announcement:
     def __init__(self, config: Pairing) -> None:
         self.on = config.announce_stimulus
         self.recruit_factor = config.announce_recruit
-        self.relay = config.announce_relay
         self.reset()
 
     def reset(self) -> None:
@@ -43,17 +42,11 @@ class Announcement:
             return seen
         return [n._replace(c=n.payload.c) if n.payload.c >= ANNOUNCEMENT else n for n in seen]
 
-    def broadcast_c(
-        self, own_c: float, *, sensing: bool, robot_id: int, seen: list[Seen], leader: int | None = None
-    ) -> float:
+    def broadcast_c(self, own_c: float, *, sensing: bool, robot_id: int, seen: list[Seen]) -> float:
         """The intensity I broadcast: my own turn rate, or while I sense the stimulus the announcement, raised
-        a tick at a time while no neighbour follows me; with the relay, lowered, while my leader announces."""
+        a tick at a time while no neighbour follows me."""
         if not (self.on and sensing):
             self._recruit = 1.0
-            if self.relay > 0.0 and leader is not None:
-                lead = next((n for n in seen if n.id == leader), None)
-                if lead is not None and lead.c >= ANNOUNCED_C:  # pairing.announce_relay: one hop, from an announcer
-                    return ANNOUNCED_C * self.relay
             return own_c
         if self.recruit_factor > 1.0:
             self._recruit = 1.0 if followed(seen, robot_id) else min(self._recruit * self.recruit_factor, MAX_RECRUIT)

@@ -78,16 +78,6 @@ def test_a_flock_memory_shorter_than_the_table_s_answers_the_same_bits(scenario)
 
 
 @pytest.mark.parametrize("scenario", [None, "real_board"])
-def test_closing_in_on_the_leader_answers_the_same_bits(scenario):
-    _same_run("pairing", "robust", {"pairing.close_in": 1.5}, scenario, BURSTY if scenario is None else {})
-
-
-@pytest.mark.parametrize("scenario", [None, "real_board"])
-def test_a_relayed_announcement_answers_the_same_bits(scenario):
-    _same_run("pairing", "robust", {"pairing.announce_relay": 0.9995}, scenario, BURSTY if scenario is None else {})
-
-
-@pytest.mark.parametrize("scenario", [None, "real_board"])
 def test_a_follower_s_weaker_alignment_answers_the_same_bits(scenario):
     _same_run("pairing", "robust", {"weights.follower_alignment": 0.3}, scenario, BURSTY if scenario is None else {})
 

@@ -166,33 +166,6 @@ def test_an_announcer_no_one_follows_calls_louder_until_one_does():
     assert {off.broadcast_c(0.3, sensing=True, robot_id=3, seen=[]) for _ in range(5)} == {ANNOUNCED_C}
 
 
-def test_a_follower_of_an_announcer_relays_its_announcement_lowered_and_a_relay_s_follower_does_not():
-    ann = Announcement(load_preset("announced", {"pairing.announce_relay": 0.999}).pairing)
-    announcer, relay, turning = _seen(1, ANNOUNCED_C), _seen(2, 0.999 * ANNOUNCED_C), _seen(3, 0.5)
-    raised = _seen(4, 8 * ANNOUNCED_C)
-
-    def sent(leader, *seen, sensing=False):
-        return ann.broadcast_c(0.3, sensing=sensing, robot_id=0, seen=list(seen), leader=leader)
-
-    assert sent(1, announcer, turning) == 0.999 * ANNOUNCED_C  # one hop
-    assert sent(4, raised) == 0.999 * ANNOUNCED_C  # a raised announcement relays as 1000 rad/s
-    assert sent(2, relay) == 0.3  # a relay's follower: my own turn, so no loop of relays
-    assert sent(3, turning) == 0.3 and sent(None, announcer) == 0.3  # no announcing leader: my own turn
-    assert sent(1, turning) == 0.3  # my leader not among my neighbours this tick
-    assert sent(1, announcer, sensing=True) == 1.2 * ANNOUNCED_C  # sensing, I announce (raised: none follows me)
-    off = Announcement(load_preset("announced").pairing)
-    assert off.broadcast_c(0.3, sensing=False, robot_id=0, seen=[announcer], leader=1) == 0.3
-
-
-def test_a_relay_needs_the_announcement_and_reads_as_one():
-    with pytest.raises(ConfigError, match=r"pairing\.announce_relay"):
-        load_preset("hand_tuned", {"pairing.announce_relay": 0.9})
-    with pytest.raises(ConfigError, match=r"pairing\.announce_relay"):
-        load_preset("announced", {"pairing.announce_relay": 0.05})
-    with pytest.raises(ConfigError, match=r"pairing\.announce_relay"):
-        load_preset("announced", {"pairing.announce_relay": 1.0})
-
-
 # ------------------------------------------------------------------ the whole step
 
 
@@ -437,21 +410,6 @@ def test_a_flock_memory_shorter_than_the_table_s_keeps_a_silent_neighbour_for_th
     phi_2 = next(n.phi for n in short.last.seen if n.id == 2)
     assert short.last.h == pytest.approx((math.cos(phi_2), math.sin(phi_2)))  # eq. 10 of 2 alone
     assert every.last.h != pytest.approx(short.last.h)  # eq. 10 of both
-
-
-def test_closing_in_adds_the_unit_vector_along_the_leader_s_bearing_to_the_follow_term():
-    def step(close_in: float) -> PairingController:
-        cfg = {**BROADCAST, "pairing.term": "follow", "pairing.close_in": close_in}
-        ctl = PairingController(0, load_preset("paper", cfg))
-        ctl.step(_rx(0, _packet(1, 5.0, 0.5), _packet(2, 0.0, 2.0)))  # 1 turns fastest: the leader (eq. 8)
-        return ctl
-
-    off, on = step(0.0), step(2.0)
-    assert off.last.leader == on.last.leader == 1
-    bearing = next(n.bearing for n in on.last.seen if n.id == 1)  # 0.5 rad, as its packet was received
-    toward = (2.0 * math.cos(bearing), 2.0 * math.sin(bearing))
-    assert on.last.d == pytest.approx((off.last.d[0] + toward[0], off.last.d[1] + toward[1]))
-    assert on.last.h == off.last.h and on.last.p == off.last.p  # only eq. 13's term moves
 
 
 def test_a_follower_weighs_its_alignment_by_follower_alignment_and_a_robot_without_a_leader_does_not():
