@@ -2,7 +2,7 @@
 none, or at a robot that follows no one (studies/ablate/robust_relay/README.md). Each seed is run in this process
 with the robots' own controllers (`dev/failure_view.py: views_of_run`); prints a markdown table, a line a seed.
 
-    python -m dev.chains --preset studies/ablate/robust_relay/relay.toml --scenario real_board --seeds 460 469
+    python -m dev.chains --preset robust --scenario real_board --seeds 460 469
 """
 
 from __future__ import annotations
