@@ -314,7 +314,7 @@ def step_all(
     cm = cfg.force_units == UNITS_CM
     k_w, w_max, c_star, sticky_s = cfg.motion_k_w, cfg.motion_w_max, cfg.pairing_c_star, cfg.pairing_sticky_s
     alpha, beta, gamma, eta = cfg.weights_alpha, cfg.weights_beta, cfg.weights_gamma, cfg.weights_eta
-    alpha_led = alpha if cfg.weights_follower_alignment >= 1.0 else alpha * cfg.weights_follower_alignment
+    alpha_led = alpha * cfg.weights_follower_alignment  # controller.py: step (x 1.0 is exact: off)
     control_filter, v_max = cfg.motion_control_filter, cfg.motion_v_max
     min_gap, k_f, radius = cfg.force_min_gap_m, cfg.force_k_f, cfg.perception_neighborhood_m
     wheel_base, wheel_radius, contact = platform[0], platform[1], 2.0 * platform[2]

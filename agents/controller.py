@@ -113,7 +113,7 @@ class PairingController:
         leader = self.pairing.choose(seen, t=rx.t, sensing=sensing)
         h, p, d, s = self._terms(seen, leader, rx)
         w8, mo = self.config.weights, self.config.motion
-        alpha = w8.alpha if leader is None or w8.follower_alignment >= 1.0 else w8.alpha * w8.follower_alignment
+        alpha = w8.alpha if leader is None else w8.alpha * w8.follower_alignment  # x 1.0 is exact: off
         a = cm.control_vector(h, p, d, s, alpha=alpha, beta=w8.beta, gamma=w8.gamma, eta=w8.eta)  # eq. 9
         if self._a_prev is not None:
             a = cm.smooth(a, cm.rotate(self._a_prev, -rx.odometry[1]), mo.control_filter)

@@ -11,17 +11,16 @@ import argparse
 from collections import Counter
 from collections.abc import Sequence
 
+from swarmsplit.world import metrics
+
 ENDS = ("a stimulated robot", "a loop", "no leader")
 
 
 def chain_end(partners: Sequence[int], stimulated: set[int], i: int) -> str:
     """Where robot i's chain of leaders (`partners[j]`, -1 for none) ends: one of ENDS. A stimulated robot ends its
-    own chain, as `world/metrics.py: recruits` counts it."""
-    j, seen = i, set()
-    while j not in stimulated and partners[j] >= 0 and j not in seen:
-        seen.add(j)
-        j = int(partners[j])
-    return ENDS[0] if j in stimulated else ENDS[1] if j in seen else ENDS[2]
+    own chain, as `world/metrics.py: recruits` counts it (the walk is its `chain_end`)."""
+    j, looped = metrics.chain_end(partners, stimulated, i)
+    return ENDS[0] if j in stimulated else ENDS[1] if looped else ENDS[2]
 
 
 def row(partners: Sequence[int], stimulated: set[int]) -> Counter[str]:

@@ -176,16 +176,23 @@ class SplitReport:
 RECRUIT_AFTER_S = 1.0  # recruitment is read this long after t_on (the pairing forest has formed by then)
 
 
+def chain_end(partners: Any, stop: Any, i: int) -> tuple[int, bool]:
+    """Where robot i's chain of leaders (`partners[j]`, -1 for none) ends: at the first robot in `stop`, or at
+    the last one before it leaves the robots or comes back on itself; and whether it came back on itself."""
+    n = len(partners)
+    j, seen = i, set()
+    while j not in stop and 0 <= partners[j] < n and j not in seen:
+        seen.add(j)
+        j = int(partners[j])
+    return j, j in seen
+
+
 def recruits(partners: np.ndarray, stimulated: list[int]) -> list[int]:
     """For each stimulated robot, how many robots it leads (itself included): those whose chain of
     leaders (`partners[i]`, -1 for none) reaches it before any other stimulated robot."""
-    n = len(partners)
     counts = dict.fromkeys(stimulated, 0)
-    for i in range(n):
-        j, seen = i, set()
-        while j not in counts and 0 <= partners[j] < n and j not in seen:
-            seen.add(j)
-            j = int(partners[j])
+    for i in range(len(partners)):
+        j, _ = chain_end(partners, counts, i)
         if j in counts:
             counts[j] += 1
     return [counts[s] for s in stimulated]
