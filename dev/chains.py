@@ -1,6 +1,7 @@
 """Where each robot's chain of leaders ends at one moment of a run: at a stimulated robot, in a loop that reaches
 none, or at a robot that follows no one (studies/ablate/robust_relay/README.md). Each seed is run in this process
-with the robots' own controllers (`dev/failure_view.py: views_of_run`); prints a markdown table, a line a seed.
+with the robots' own controllers, as `swarmsplit explain` runs it (tools/review/explain.py); prints a markdown table,
+a line a seed.
 
     python -m dev.chains --preset robust --scenario real_board --seeds 460 469
 """
@@ -9,23 +10,10 @@ from __future__ import annotations
 
 import argparse
 from collections import Counter
-from collections.abc import Sequence
 
-from swarmsplit.world import metrics
-
-ENDS = ("a stimulated robot", "a loop", "no leader")
-
-
-def chain_end(partners: Sequence[int], stimulated: set[int], i: int) -> str:
-    """Where robot i's chain of leaders (`partners[j]`, -1 for none) ends: one of ENDS. A stimulated robot ends its
-    own chain, as `world/metrics.py: recruits` counts it (the walk is its `chain_end`)."""
-    j, looped = metrics.chain_end(partners, stimulated, i)
-    return ENDS[0] if j in stimulated else ENDS[1] if looped else ENDS[2]
-
-
-def row(partners: Sequence[int], stimulated: set[int]) -> Counter[str]:
-    """How many robots' chains end each way."""
-    return Counter(chain_end(partners, stimulated, i) for i in range(len(partners)))
+from dev.viewed import views_of_run
+from swarmsplit.tools.review.explain import CHAIN_ENDS as ENDS
+from swarmsplit.tools.review.explain import chain_ends
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -38,21 +26,20 @@ def main(argv: list[str] | None = None) -> None:
     first, last = args.seeds
     if last < first or first < 0:
         ap.error(f"--seeds {first} {last}: expected 0 <= FIRST <= LAST")
-    from dev.failure_view import views_of_run
     from swarmsplit.agents.config import ConfigError
 
     total: Counter[str] = Counter()
     print(f"| seed | {' | '.join(ENDS)} |\n|---|---|---|---|")
     for seed in range(first, last + 1):
         try:
-            world, _, _ = views_of_run(args.preset, args.scenario, seed)
+            world = views_of_run(args.preset, args.scenario, seed).world
         except ConfigError as e:
             ap.error(str(e))
         at = world.scenario.stimulus.t_off if args.at is None else args.at
         k = int(round(at / world.dt)) - 1
         if not 0 <= k < len(world.history_partner):
             ap.error(f"--at {at}: outside the run's 0-{world.scenario.run.duration_s:g} s")
-        got = row([int(p) for p in world.history_partner[k]], {int(s) for s in world.stimulated})
+        got = chain_ends([int(p) for p in world.history_partner[k]], {int(s) for s in world.stimulated})
         total += got
         print(f"| {seed} | " + " | ".join(str(got[e]) for e in ENDS) + " |")
     print("| all | " + " | ".join(str(total[e]) for e in ENDS) + " |")

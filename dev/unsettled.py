@@ -4,7 +4,7 @@ against the others, its nearest neighbours' range estimates against their true d
 final groups are at the end.
 
 The run is made in this process with each robot's own controller and every robot's `View` of every tick, as
-`dev/failure_view.py` makes it (the same bits as the robot processes).
+`swarmsplit explain` makes it (tools/review/explain.py; the same bits as the robot processes).
 
     python -m dev.unsettled --preset robust --scenario real_board --seed 438
 """
@@ -16,7 +16,7 @@ import sys
 
 import numpy as np
 
-from dev.failure_view import views_of_run
+from dev.viewed import views_of_run
 from swarmsplit.runtime.typed_toml import ConfigError
 from swarmsplit.world.metrics import OMEGA_WINDOW_S, groups_from_labels, omega_window_ticks
 
@@ -29,7 +29,8 @@ def least_settled(omega: np.ndarray, dt: float) -> tuple[int, np.ndarray]:
 
 def report(preset: str, scenario: str | None, seed: int) -> str:
     """The run's least settled robot, its largest turn and the ticks around it, and the final groups' gap."""
-    world, views, _c_star = views_of_run(preset, scenario, seed)
+    vr = views_of_run(preset, scenario, seed)
+    world, views = vr.world, vr.views
     dt, omega, pose = world.dt, world.history_omega, world.history_pose
     i, per_robot = least_settled(omega, dt)
     ticks = len(omega)
@@ -48,7 +49,7 @@ def report(preset: str, scenario: str | None, seed: int) -> str:
         near = sorted(v.neighbours, key=lambda n: n[1])[:2]
         seen = ", ".join(f"{n[0]} read {n[1]:.3f} m (true {true[n[0]]:.3f})" for n in near)
         lines.append(
-            f"  {kk * dt:6.1f} s  w {omega[kk, i]:+.2f}  leader {v.leader:2d}  |p| {size[1]:.2f} "
+            f"  {kk * dt:7.2f} s  w {omega[kk, i]:+.2f}  leader {v.leader:2d}  |p| {size[1]:.2f} "
             f"(|h| {size[0]:.2f}, |d| {size[2]:.2f})  {seen}"
         )
     groups = groups_from_labels(world.history_labels[-1])

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 __all__ = [
     "Ablation",
     "ConfigError",
+    "Explanation",
     "Reproduction",
     "Results",
     "Run",
@@ -34,6 +35,7 @@ __all__ = [
     "bench_study",
     "bench_viewer",
     "check_run",
+    "explain",
     "figures",
     "load",
     "optimize",
@@ -71,6 +73,7 @@ if TYPE_CHECKING:  # what a type checker and an editor see
     from swarmsplit.runtime.typed_toml import ConfigError
     from swarmsplit.tools.api import (
         Ablation,
+        Explanation,
         Reproduction,
         Results,
         Run,
@@ -85,6 +88,7 @@ if TYPE_CHECKING:  # what a type checker and an editor see
         bench_study,
         bench_viewer,
         check_run,
+        explain,
         figures,
         load,
         optimize,

@@ -36,6 +36,7 @@ from swarmsplit.tools.options import (
     BenchScaleOptions,
     BenchSoakOptions,
     BenchStudyOptions,
+    ExplainOptions,
     OptimizeOptions,
     ReproduceOptions,
     ResultsOptions,
@@ -173,6 +174,8 @@ def default_out(seed: int) -> Path:
 
 
 RUN_DEFAULTS = defaults_of(RunOptions)
+# what a run made again from its summary takes from it, and so from no option (`from_summary`, `explain`)
+AS_MADE = ("scenario", "preset", "controller", "robots", "seed", "duration", "loss", "latency_ms", "jitter_ms")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -194,8 +197,9 @@ class RunPlan:
         """The options as `run`'s keywords: `swarmsplit.run(**plan.keywords)` is the same run."""
         return {f.name: getattr(self.options, f.name) for f in dataclasses.fields(self.options)}
 
-    def run(self) -> Run:
-        """Stage the run as planned (the scenario already loaded: one plan per run)."""
+    def run(self, **request: Any) -> Run:
+        """Stage the run as planned (the scenario already loaded: one plan per run). `request`: more of the
+        launcher's RunRequest fields (`swarmsplit explain` takes every robot's View; the run is the same)."""
         from swarmsplit.tools.experiment.launch import RunRequest
         from swarmsplit.tools.experiment.launch import run as launch
 
@@ -223,6 +227,7 @@ class RunPlan:
                 tls_dir=o.tls,
                 robot_view=o.robot_view,
                 dask=o.dask,
+                **request,
             )
         )
         return Run(self.out, result.summary, int(result.exit_code), result.message, self.warnings)
@@ -233,8 +238,7 @@ def plan_run(**options: Any) -> RunPlan:
     o = make(RunOptions, with_experiment(RunOptions, options, "run"), where="run")
     warnings: list[str] = []
     if o.from_summary is not None:
-        as_run = ("scenario", "preset", "controller", "robots", "seed", "duration", "loss", "latency_ms", "jitter_ms")
-        given = [k for k in as_run if getattr(o, k) != RUN_DEFAULTS[k]] + (["set"] if o.set else [])
+        given = [k for k in AS_MADE if getattr(o, k) != RUN_DEFAULTS[k]] + (["set"] if o.set else [])
         if given:
             raise ConfigError(f"--from (from_summary) runs a run again as it was: it takes no {', '.join(given)}")
         out, scenario, preset, controller, warnings = replay_of(o.from_summary, o.out)
@@ -418,6 +422,84 @@ def reproduce(*, check: bool = False, **options: Any) -> Reproduction | None:
         figures = tuple(make_figures(again.out))
         save_paper_blueprint(again.out / "reproduce.rbl")
     return Reproduction(o.out, k, n, wilson(k, n), (o.seed_start, o.seed_start + o.seeds - 1), shown, again, figures)
+
+
+EXPLAIN_MAX_ROBOTS = 200  # explain keeps every robot's View of every tick in memory
+
+
+@dataclasses.dataclass(frozen=True)
+class Explanation:
+    """Why one run split or did not (`explain`): the run made again with every robot's view, its summary, its
+    story in lines (who followed each stimulated robot and when each left, where the chains of leaders end at t_off,
+    when the groups parted and met again), the figure of it, and what may make it differ from the run it explains."""
+
+    out: Path
+    summary: RunSummary
+    lines: tuple[str, ...]
+    figure: Path | None  # None when the run did not complete
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def text(self) -> str:
+        return "\n".join(self.lines)
+
+
+def explain(*, check: bool = False, **options: Any) -> Explanation | None:
+    """`swarmsplit explain`: a run made again in this process with every robot's View of every tick (a run's
+    directory `run`, as it was made; or the run the other keywords describe, as `run` takes them), and why it split
+    or did not, in lines and in a figure (explain.png and explain.md in `out`, beside the run's summary.json and
+    trajectory.npz). The keywords are ExplainOptions'; `check`: refuse every bad option and run nothing."""
+    from swarmsplit.tools.review import explain as review
+
+    o = make(ExplainOptions, options, where="explain")
+    kw: dict[str, Any] = {k: getattr(o, k) for k in AS_MADE}
+    made: RunSummary | None = None
+    if o.run is not None:
+        given = [k for k in AS_MADE if kw[k] != RUN_DEFAULTS[k]] + (["set"] if o.set else [])
+        if given:
+            raise ConfigError(f"explain {o.run}: a run is made again as it was: it takes no {', '.join(given)}")
+        path = o.run / "summary.json" if o.run.is_dir() else o.run
+        try:
+            made = read_summary(path)
+        except (OSError, ValueError) as exc:
+            raise ConfigError(f"explain {o.run}: expected a run's directory or its summary.json ({exc})") from None
+        plan = plan_run(from_summary=path, out=o.out or path.parent / "explain", transport="inproc", record=False)
+    else:
+        plan = plan_run(**kw, set=o.set, out=o.out, transport="inproc", record=False)
+        if o.out is None:
+            out = plan.out.with_name(plan.out.name + "-explain")
+            plan = dataclasses.replace(plan, options=dataclasses.replace(plan.options, out=out))
+    plan = dataclasses.replace(plan, options=dataclasses.replace(plan.options, progress=o.progress))
+    sc = plan.scenario
+    if sc.run.robots > EXPLAIN_MAX_ROBOTS:
+        raise ConfigError(
+            f"explain: {sc.run.robots} robots: it keeps every robot's view of every tick, up to {EXPLAIN_MAX_ROBOTS}"
+        )
+    if o.window is not None and o.window[0] >= sc.run.duration_s:
+        raise ConfigError(f"explain: window {o.window[0]:g},{o.window[1]:g}: starts after the run's end")
+    check_plan(plan, quick=not check)
+    if check:
+        return None
+    try:
+        vr = review.run_with_views(plan, **({"preset_label": made.preset} if made is not None else {}))
+    except review.Incomplete as exc:  # what it had run is in its summary.json, too little to draw
+        return Explanation(plan.out, exc.summary, (f"{exc}: nothing to explain",), None, plan.warnings)
+    warnings = list(plan.warnings)
+    if made is not None:
+        again = vr.summary
+        if (made.outcome, made.final_groups) != (again.outcome, again.final_groups):
+            warnings.append(
+                f"made again, the run ends {again.outcome} in {again.final_groups}, not {made.outcome} in "
+                f"{made.final_groups} as it did: this explains the run made again"
+            )
+    s = vr.summary
+    lines = tuple(review.report(vr))
+    figure = review.figure(vr, plan.out / "explain.png", o.window)
+    head = f"# {s.preset} on {s.scenario or 'paper'}, seed {s.seed}, {s.robots} robots: {s.outcome}"
+    said = [*(f"- warning: {w}" for w in warnings), *(f"- {line}" for line in lines)]
+    body = [head, "", *said, "", f"![the robots' own view]({figure.name})", ""]
+    (plan.out / "explain.md").write_text("\n".join(body))
+    return Explanation(plan.out, s, lines, figure, tuple(warnings))
 
 
 def measured_rate(summary: RunSummary) -> dict[str, Any] | None:
@@ -992,6 +1074,7 @@ run.__signature__ = signature_of(RunOptions)  # type: ignore[attr-defined]
 plan_run.__signature__ = signature_of(RunOptions)  # type: ignore[attr-defined]
 check_run.__signature__ = signature_of(RunOptions)  # type: ignore[attr-defined]
 reproduce.__signature__ = signature_of(ReproduceOptions, check=False)  # type: ignore[attr-defined]
+explain.__signature__ = signature_of(ExplainOptions, check=False)  # type: ignore[attr-defined]
 sweep.__signature__ = signature_of(SweepOptions, check=False)  # type: ignore[attr-defined]
 ablate.__signature__ = signature_of(AblateOptions, check=False)  # type: ignore[attr-defined]
 optimize.__signature__ = signature_of(OptimizeOptions, check=False)  # type: ignore[attr-defined]

@@ -7,6 +7,7 @@ command runs (`swarmsplit agent` must stay small).
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
@@ -578,6 +579,61 @@ class ReproduceOptions:
 
 
 # --------------------------------------------------------------------------- measuring and reviewing
+
+
+def _window(value: Any, label: str) -> tuple[float, float] | None:
+    """`35,60` (the command line) or (35, 60) (Python): a span of the run, s, its start before its end."""
+    if value is None:
+        return None
+    if isinstance(value, str):
+        try:
+            value = tuple(float(x) for x in value.split(","))
+        except ValueError:
+            raise ConfigError(f"{label} {value!r}: expected two times in s, FROM,TO, e.g. 35,60") from None
+    ok = (
+        isinstance(value, list | tuple)
+        and len(value) == 2
+        and all(isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) for x in value)
+        and 0 <= value[0] < value[1]
+    )
+    if not ok:
+        raise ConfigError(f"{label} {value!r}: expected two times in s, 0 <= FROM < TO, e.g. 35,60")
+    return float(value[0]), float(value[1])
+
+
+@dataclass(frozen=True, kw_only=True)
+class ExplainOptions:
+    """Why one run split or did not (`swarmsplit explain`; `swarmsplit.explain`): a run directory made again, or
+    the run the flags describe."""
+
+    run: Path | None = option(
+        None,
+        "a run's directory (or its summary.json), made again in this process as it was, with every robot's view",
+        flag=NO_FLAG,
+    )
+    scenario: str | Path | None = like(RunOptions, "scenario")
+    preset: str | Path = like(RunOptions, "preset")
+    controller: str = like(RunOptions, "controller")
+    robots: int | None = like(RunOptions, "robots")
+    seed: int | None = like(RunOptions, "seed")
+    duration: float | None = like(RunOptions, "duration")
+    loss: float | None = like(RunOptions, "loss")
+    latency_ms: float | None = like(RunOptions, "latency_ms")
+    jitter_ms: float | None = like(RunOptions, "jitter_ms")
+    set: Mapping[str, Any] | None = like(RunOptions, "set")
+    out: Path | None = like(
+        RunOptions,
+        "out",
+        help="output directory (default: RUN/explain, or runs/<time>-seed<S>-explain)",
+    )
+    window: tuple[float, float] | None = option(
+        None,
+        "the figure's span of the run, s (default: 5 s before t_on to the end)",
+        metavar="FROM,TO",
+        parse=str,
+        convert=_window,
+    )
+    progress: bool = like(RunOptions, "progress")
 
 
 def _robot_counts(value: Any, label: str) -> tuple[int, ...]:

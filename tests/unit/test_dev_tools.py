@@ -186,15 +186,9 @@ def test_the_cascade_table_counts_the_robots_paired_before_t_on_in_unaligned_run
     assert e.value.code == 2 and "no column 'condition'" in capsys.readouterr().err
 
 
-def test_a_chain_of_leaders_ends_at_a_stimulated_robot_in_a_loop_or_at_no_leader(capsys):
-    from dev.chains import chain_end, main, row
+def test_the_chains_tool_refuses_seeds_out_of_order(capsys):
+    from dev.chains import main
 
-    # 0 -> 3 -> 7 -> 0 loops; 5 -> 4, stimulated; 1 follows 0, into the loop; 2 follows no one; 4 ends its own chain
-    partners = [3, 0, -1, 7, -1, 4, -1, 0]
-    assert [chain_end(partners, {4}, i) for i in (0, 1, 2, 4, 5)] == ["a loop", "a loop", "no leader"] + [
-        "a stimulated robot"
-    ] * 2
-    assert row(partners, {4}) == {"a loop": 4, "no leader": 2, "a stimulated robot": 2}
     with pytest.raises(SystemExit) as e:
         main(["--seeds", "9", "3"])
     assert e.value.code == 2 and "--seeds 9 3" in capsys.readouterr().err

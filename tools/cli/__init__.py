@@ -1,6 +1,7 @@
 """The `swarmsplit` command line: a thin layer over the Python API (tools/api.py), one module per command.
 
     swarmsplit run | world | reproduce     tools/cli/run.py       one run, the world alone, the paper reproduced
+    swarmsplit explain                     tools/cli/explain.py   why a run split or did not, as its robots saw it
     swarmsplit sweep | ablate | optimize   tools/cli/studies.py   many runs, and their tables
     swarmsplit table                       tools/cli/studies.py
     swarmsplit bench                       tools/cli/bench.py     speed, scaling, memory, the recording's cost
@@ -24,7 +25,7 @@ from swarmsplit.runtime.typed_toml import ConfigError
 from swarmsplit.tools.cli.common import Parser, one_line
 
 # command modules, in the order `swarmsplit --help` lists their commands
-COMMANDS = ("run", "studies", "bench", "view", "robots", "network")
+COMMANDS = ("run", "explain", "studies", "bench", "view", "robots", "network")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -11,6 +11,7 @@ import signal
 import sys
 import threading
 import uuid
+from collections.abc import Callable
 from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -66,6 +67,8 @@ class RunRequest:
     robot_view: str = RUN["robot_view"]  # the robots' View in the recording: on, off, auto (up to ROBOT_VIEW_AUTO_MAX)
     dask: str | None = RUN["dask"]  # zenoh: the robot processes on this Dask cluster's workers (placement.py)
     group_radius_m: float | None = None  # the criterion's groups at this radius (default: the controller's R)
+    # every robot's View of every tick, handed over after the tick (`swarmsplit explain`); the run is unchanged
+    view_sink: Callable[[World, list[Any]], None] | None = None
 
 
 @dataclass(slots=True)
@@ -134,15 +137,17 @@ def run(req: RunRequest) -> RunResult:
                 link, robots = _zenoh_robots(req, run_id, world.n, stack, stop)
             else:
                 raise WorldError(f"--transport: {req.transport!r} is not one of zenoh, inproc")
+            view = _robot_view(req, world.n)
             if req.record:
                 from swarmsplit.world.recording import Recorder
 
-                view = _robot_view(req, world.n)
-                world.view_robots = frozenset(range(world.n)) if view else frozenset()
                 recorder = Recorder(req.out / "run.rrd", run_id=run_id, world=world, robot_view=view)
+            if view or req.view_sink is not None:
+                world.view_robots = frozenset(range(world.n))
             bar = stack.enter_context(progress_bar(world.ticks, req.progress))
             clock = clock_for(req.mode, dt=world.dt, reply_timeout_s=req.scenario.lockstep.reply_timeout_s)
-            outcome = run_world(world, link, clock, observers=_observers(link, recorder, bar), should_stop=stop)
+            observers = _observers(link, recorder, bar, view, req.view_sink)
+            outcome = run_world(world, link, clock, observers=observers, should_stop=stop)
             events = list(link.events)  # before shutdown: agents leaving at the end are not losses
             if not outcome.completed:
                 outcome.reason = f"interrupted by {stop.signal_name or 'signal'}"
@@ -153,7 +158,7 @@ def run(req: RunRequest) -> RunResult:
         for s, h in old.items():
             signal.signal(s, h)
         if recorder is not None:
-            if link is not None:
+            if link is not None and view:
                 recorder.log_views(_take(link.views), world)
             recorder.close(world)
         stats = link.stats if link is not None else LinkStats()
@@ -258,21 +263,26 @@ def _take(queue: Any) -> list[Any]:
     return out
 
 
-def _observers(link: WorldLink, recorder: Any, bar: Any) -> list[Any]:
-    """The recording (with the robots' joining and leaving as events) and the progress bar, after every tick."""
+def _observers(link: WorldLink, recorder: Any, bar: Any, view: bool, sink: Any) -> list[Any]:
+    """The recording (with the robots' joining and leaving as events, and their Views if `view`), the Views to
+    `sink` too, and the progress bar, after every tick."""
     seen_events = [0]
 
     def record(w: World) -> None:
-        recorder.log(w)
-        if link.views:
-            recorder.log_views(_take(link.views), w)
-        for e in link.events[seen_events[0] :]:
-            recorder.log_event(w.t, f"robot {e['id']} {e['event']} at tick {e['tick']}")
-        seen_events[0] = len(link.events)
+        views = _take(link.views) if link.views else []
+        if recorder is not None:
+            recorder.log(w)
+            if views and view:
+                recorder.log_views(views, w)
+            for e in link.events[seen_events[0] :]:
+                recorder.log_event(w.t, f"robot {e['id']} {e['event']} at tick {e['tick']}")
+            seen_events[0] = len(link.events)
+        if sink is not None:
+            sink(w, views)
 
     def show(w: World) -> None:
         bar.update(1)
         if w.tick % 16 == 0:
             bar.set_postfix_str(f"t={w.t:5.1f}s pol={w.polarization():.2f} groups={len(set(w.labels().tolist()))}")
 
-    return ([record] if recorder is not None else []) + [show]
+    return ([record] if recorder is not None or sink is not None else []) + [show]

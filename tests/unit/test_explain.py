@@ -1,0 +1,52 @@
+"""`swarmsplit explain`'s parts: where a chain of leaders ends, the figure's window, and the API's record."""
+
+from __future__ import annotations
+
+import pytest
+
+from swarmsplit.runtime.typed_toml import ConfigError
+from swarmsplit.tools.options import _window
+from swarmsplit.tools.review.explain import chain_end_of, chain_ends
+
+
+def test_a_chain_of_leaders_ends_at_a_stimulated_robot_in_a_loop_or_at_no_leader():
+    # 0 -> 3 -> 7 -> 0 loops; 5 -> 4, stimulated; 1 follows 0, into the loop; 2 follows no one; 4 ends its own chain
+    partners = [3, 0, -1, 7, -1, 4, -1, 0]
+    assert [chain_end_of(partners, {4}, i) for i in (0, 1, 2, 4, 5)] == ["a loop", "a loop", "no leader"] + [
+        "a stimulated robot"
+    ] * 2
+    assert chain_ends(partners, [4]) == {"a loop": 4, "no leader": 2, "a stimulated robot": 2}
+
+
+@pytest.mark.parametrize(
+    ("value", "expected"), [("35,60", (35.0, 60.0)), ((0, 1.5), (0.0, 1.5)), (None, None), ([2, 3], (2.0, 3.0))]
+)
+def test_the_window_is_two_times_in_order(value, expected):
+    assert _window(value, "--window") == expected
+
+
+@pytest.mark.parametrize("value", ["60,35", "5", "a,b", (1, 2, 3), (-1, 2), (1, float("nan")), (True, 3), "3,3"])
+def test_a_bad_window_is_refused_naming_the_flag(value):
+    with pytest.raises(ConfigError, match="--window"):
+        _window(value, "--window")
+
+
+def test_the_api_explains_a_run_in_this_process(tmp_path):
+    import swarmsplit
+
+    e = swarmsplit.explain(
+        preset="announced",
+        seed=4,
+        duration=30,
+        set={"stimulus.t_on": 3, "stimulus.t_off": 9},
+        out=tmp_path / "e",
+        window=(2, 12),
+    )
+    assert isinstance(e, swarmsplit.Explanation) and e.out == tmp_path / "e" and e.figure.exists()
+    assert e.summary.stimulated and e.lines[0].startswith(f"stimulated robots {e.summary.stimulated}")
+    assert e.text.splitlines() == list(e.lines) and not e.warnings
+    assert (tmp_path / "e" / "explain.md").read_text().startswith("# announced on paper, seed 4, 10 robots: ")
+    assert swarmsplit.explain(preset="announced", out=tmp_path / "c", check=True) is None
+    assert not (tmp_path / "c").exists()
+    with pytest.raises(ConfigError, match="window"):
+        swarmsplit.explain(window=(5, 1))

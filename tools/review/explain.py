@@ -1,0 +1,264 @@
+"""Why one run split or did not, from the robots' own view (`swarmsplit explain`): whom each robot follows, how
+excited each stimulated robot looks to the others against c* (eq. 7-8), how many robots each leads, and how the
+criterion's groups form and merge, from t_on - 5 s to the end of the run.
+
+The run is made again in this process with each robot's own controller (`agents.process.Agent`, the same bits as
+the robot processes) and every robot's `View` of every tick (bus_schema: what it heard, its leader, its c), the
+record the rerun recording's robots' view holds. The summary is the run's own (tools/experiment/launch.py makes
+it, as for every run), so the verdict is the one `swarmsplit run` prints for the same options.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from swarmsplit.bus_schema.messages import View
+from swarmsplit.world.metrics import RECRUIT_AFTER_S, chain_end, groups_from_labels, recruits
+from swarmsplit.world.sim import World
+from swarmsplit.world.summary import RunSummary
+
+CHAIN_ENDS = ("a stimulated robot", "a loop", "no leader")  # where a robot's chain of leaders ends
+
+
+class Incomplete(Exception):
+    """The run did not complete (interrupted, or it failed): its summary says how far it came and why."""
+
+    def __init__(self, summary: RunSummary) -> None:
+        super().__init__(f"the run did not complete ({summary.reason})")
+        self.summary = summary
+
+
+@dataclass
+class ViewedRun:
+    """A run made with every robot's View of every tick: its summary, its world (true state, every tick's
+    partners and groups), `views[k][i]` robot i's View at tick k, and the pairing's threshold c* (None for a
+    controller without one)."""
+
+    summary: RunSummary
+    world: World
+    views: list[dict[int, View]]
+    c_star: float | None
+    out: Path
+
+    @property
+    def stimulated(self) -> list[int]:
+        return [int(s) for s in (self.world.stimulated or [])]
+
+    def tick_of(self, t: float) -> int:
+        """The tick whose partners and Views were decided at time t (clipped to the run)."""
+        return min(max(int(round(t / self.world.dt)), 0), self.world.tick - 1)
+
+
+def run_with_views(plan: Any, **request: Any) -> ViewedRun:
+    """Make the run of `plan` (tools/api.py: RunPlan, transport inproc) with every robot's View of every tick;
+    Incomplete if it does not complete.
+    Each robot runs its own controller (not the batched loop), which gives the same bits. `request`: more of the
+    launcher's RunRequest fields (how the summary names the preset)."""
+    per_tick: list[dict[int, View]] = []
+    seen: list[World] = []
+
+    def sink(world: World, views: list[Any]) -> None:
+        if not seen:
+            seen.append(world)
+        per_tick.append({v.robot_id: v for v in views})
+
+    run = plan.run(view_sink=sink, batched=False, **request)
+    if not run.summary.completed or not seen:
+        raise Incomplete(run.summary)
+    pairing = run.summary.controller_config.get("pairing") or {}
+    c_star = pairing.get("c_star")
+    return ViewedRun(run.summary, seen[0], per_tick, None if c_star is None else float(c_star), run.out)
+
+
+def chain_end_of(partners: Any, stimulated: Any, i: int) -> str:
+    """Where robot i's chain of leaders (`partners[j]`, -1 for none) ends: one of CHAIN_ENDS. A stimulated robot ends
+    its own chain, as `world/metrics.py: recruits` counts it (the walk is its `chain_end`)."""
+    j, looped = chain_end(partners, stimulated, i)
+    return CHAIN_ENDS[0] if j in stimulated else CHAIN_ENDS[1] if looped else CHAIN_ENDS[2]
+
+
+def chain_ends(partners: Any, stimulated: Any) -> Counter[str]:
+    """How many robots' chains of leaders end each way (CHAIN_ENDS)."""
+    stop = set(stimulated)
+    return Counter(chain_end_of(partners, stop, i) for i in range(len(partners)))
+
+
+def _groups_text(groups: list[list[int]], stimulated: list[int]) -> str:
+    # "6 [0, 2, 3*, ...] + 4 [...]": each group's size and members, its stimulated robots starred
+    parts = []
+    for g in sorted(groups, key=len, reverse=True):
+        members = ", ".join(f"{i}*" if i in stimulated else str(i) for i in g) if len(g) <= 20 else "..."
+        parts.append(f"{len(g)} [{members}]")
+    return " + ".join(parts)
+
+
+def report(vr: ViewedRun) -> list[str]:
+    """The run's story in lines: who followed each stimulated robot just after t_on and when each left it, where
+    the chains of leaders end at t_off, and when the stimulated robots' groups parted and met again."""
+    w, s, stim = vr.world, vr.summary, vr.stimulated
+    window = s.stimulus_window or {}
+    t_on, t_off = float(window.get("t_on", w.scenario.stimulus.t_on)), float(window.get("t_off", 0.0))
+    t_off = t_off or float(w.scenario.stimulus.t_off)
+    partners = w.history_partner[: w.tick]  # the ticks run (an interrupted run has fewer)
+    lines = [f"stimulated robots {stim or 'none'}, stimulus {t_on:g}-{t_off:g} s"]
+    if not stim or t_on >= s.duration_s:
+        return [*lines, "no robot sensed the stimulus in this run: there is nothing to follow"]
+    # the ticks the summary reads its recruits at (world/metrics.py): 1 s after t_on, and the stimulus's last
+    k_on = vr.tick_of(t_on + RECRUIT_AFTER_S)
+    k_off = vr.tick_of(t_off - w.dt)
+    after_on = s.recruits_after_t_on or recruits(partners[k_on], stim)
+    for idx, st in enumerate(stim):
+        led = after_on[idx]
+        followers = [j for j in range(w.n) if j != st and partners[k_on, j] == st]
+        left = []
+        for j in followers:
+            gone = np.flatnonzero(partners[k_on:, j] != st)
+            if len(gone):
+                k = k_on + int(gone[0])
+                to = int(partners[k, j])
+                left.append(f"{j} at {k * w.dt:.1f} s ({f'for {to}' if to >= 0 else 'for no one'})")
+        lines.append(
+            f"robot {st}: {RECRUIT_AFTER_S:g} s after t_on it leads {led - 1} robot{'s' if led != 2 else ''} "
+            f"({len(followers)} directly: {followers or 'none'})"
+            + (f"; left by {', '.join(left)}" if left else "; none of them leaves it")
+        )
+    ends = chain_ends(partners[k_off], stim)
+    at_off = s.recruits_at_t_off or recruits(partners[k_off], stim)
+    lines.append(
+        f"at t_off the chains of leaders end at a stimulated robot for {ends[CHAIN_ENDS[0]]} robots, in a loop for "
+        f"{ends[CHAIN_ENDS[1]]}, at no leader for {ends[CHAIN_ENDS[2]]}; "
+        + ", ".join(f"robot {st} leads {n - 1}" for st, n in zip(stim, at_off, strict=True))
+    )
+    labels = w.history_labels[: w.tick + 1]
+    lines.append(f"groups at t_off: {_groups_text(groups_from_labels(labels[k_off]), stim)}")
+    lines.append(f"groups at the end: {_groups_text(groups_from_labels(labels[-1]), stim)}")
+    if len(stim) == 2:
+        together = labels[:, stim[0]] == labels[:, stim[1]]
+        after = np.flatnonzero(~together[vr.tick_of(t_on) :])
+        if not len(after):
+            lines.append("the two stimulated robots are in one group from t_on to the end")
+        else:
+            k_apart = vr.tick_of(t_on) + int(after[0])
+            back = np.flatnonzero(together[k_apart:])
+            text = f"the two stimulated robots' groups part at {k_apart * w.dt:.1f} s"
+            if len(back):
+                k_back = k_apart + int(back[0])
+                last = k_apart + int(back[-1])
+                text += f" and meet again at {k_back * w.dt:.1f} s (last together at {last * w.dt:.1f} s)"
+            else:
+                text += " and do not meet again"
+            lines.append(text)
+    return lines
+
+
+def figure(vr: ViewedRun, out: Path, window: tuple[float, float] | None = None) -> Path:
+    """Four panels over `window` (default: t_on - 5 s to the end): in whose chain of leaders each robot is; how
+    excited each stimulated robot looks to the robots that hear it, against c*; how many robots each leads; and the
+    number of the criterion's groups, with the ticks when the two stimulated robots share one."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import ListedColormap
+
+    w, s, stim = vr.world, vr.summary, vr.stimulated
+    dt, n = w.dt, w.n
+    t_on, t_off = float(w.scenario.stimulus.t_on), float(w.scenario.stimulus.t_off)
+    t0, t1 = window if window is not None else (t_on - 5.0, s.duration_s)
+    k0, k1 = vr.tick_of(t0), vr.tick_of(t1) + 1
+    ticks = np.arange(k0, min(k1, len(vr.views)))
+    t = ticks * dt
+    partners = w.history_partner[ticks]
+    fig, axes = plt.subplots(4, 1, figsize=(10, 10), sharex=True, height_ratios=(3, 2, 1.4, 1.2))
+    # panel 1: the stimulated robot each robot's chain of leaders reaches first (world/metrics.py: recruits)
+    stop = set(stim)
+    colours = np.zeros(partners.shape)
+    for row in range(len(ticks)):
+        for i in range(n):
+            j, _ = chain_end(partners[row], stop, i)
+            if j in stop:
+                colours[row, i] = stim.index(j) + 1
+    axes[0].imshow(
+        colours.T,
+        aspect="auto",
+        interpolation="nearest",
+        cmap=ListedColormap(["0.85", *[f"C{idx}" for idx in range(len(stim))]]),
+        vmin=-0.5,
+        vmax=len(stim) + 0.5,
+        extent=(t[0], t[-1] + dt, n - 0.5, -0.5),
+    )
+    if n <= 40:
+        axes[0].set_yticks(range(n), [f"{i}*" if i in stim else str(i) for i in range(n)], fontsize=7)
+    axes[0].set_ylabel("robot (* stimulated)")
+    names = ("blue", "orange", "green", "red")
+    axes[0].set_title(
+        "in whose chain of leaders each robot is: "
+        + ", ".join(f"{name} robot {st}'s" for name, st in zip(names, stim, strict=False))
+        + "; grey neither",
+        fontsize=9,
+    )
+    # panel 2: how excited the stimulated robots look to the others, against the most excited other neighbour
+    others = np.full((len(ticks), n), np.nan)
+    seen = {st: np.full((len(ticks), n), np.nan) for st in stim}
+    for row, k in enumerate(ticks):
+        for i, v in vr.views[k].items():
+            rest = [nb[3] for nb in v.neighbours if int(nb[0]) not in stop and np.isfinite(nb[3])]
+            if rest:
+                others[row, i] = max(rest)
+            for nb in v.neighbours:
+                if int(nb[0]) in seen and i != int(nb[0]):
+                    seen[int(nb[0])][row, i] = nb[3]
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", "All-NaN slice")  # a tick where no one hears a stimulated robot: a gap
+        for st in stim:
+            axes[1].semilogy(t, np.clip(np.nanmedian(seen[st], axis=1), 1e-3, None), lw=1.4, label=f"c_j of robot {st}")
+            led = [recruits(partners[row], stim)[stim.index(st)] - 1 for row in range(len(ticks))]
+            axes[2].plot(t, led, label=f"led by robot {st}")
+        axes[1].semilogy(
+            t,
+            np.clip(np.nanmedian(others, axis=1), 1e-3, None),
+            lw=1.0,
+            color="grey",
+            label="the most excited unstimulated neighbour's c_j",
+        )
+    axes[1].set_title("perceived intensity, median over the robots that hear it", fontsize=9)
+    if vr.c_star is not None:
+        axes[1].axhline(vr.c_star, ls="--", color="k", lw=1, label=f"c* = {vr.c_star:.3g}")
+    axes[1].legend(fontsize=7, loc="lower left")
+    axes[1].set_ylabel("c_j (rad/s)")
+    axes[2].set_ylabel("robots led")
+    if stim:
+        axes[2].legend(fontsize=8, loc="upper right")
+    # panel 4: the criterion's groups (at its radius, docs/method.md, "Three ranges")
+    labels = w.history_labels[ticks]
+    count = np.array([len(set(row.tolist())) for row in labels])
+    axes[3].step(t, count, where="post", color="k", lw=1.2, label="groups")
+    if len(stim) == 2:
+        together = labels[:, stim[0]] == labels[:, stim[1]]
+        axes[3].fill_between(
+            t, 0, count.max() + 0.5, where=together, step="post", color="C3", alpha=0.15,
+            label=f"robots {stim[0]} and {stim[1]} in one group",
+        )  # fmt: skip
+    axes[3].set_ylim(0, count.max() + 0.5)
+    axes[3].set_ylabel("groups")
+    radius = s.group_radius_m
+    axes[3].set_title(f"the criterion's groups{f' at {radius:.2f} m' if radius else ''}", fontsize=9)
+    axes[3].legend(fontsize=7, loc="upper left")
+    axes[3].set_xlabel("t (s)")
+    for ax in axes:
+        for edge in (t_on, t_off):
+            if t[0] <= edge <= t[-1]:
+                ax.axvline(edge, color="grey", lw=0.8)
+    verdict = "split" if s.split else f"no split: {s.outcome}"
+    fig.suptitle(f"{s.preset} on {s.scenario or 'paper'}, seed {s.seed}, {n} robots: {verdict}")
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
