@@ -248,7 +248,7 @@ def _quantile(values, n, buf, quantile):
 F_BEARING, F_C, F_AX, F_AY, F_BJI, F_RANGE, F_PHI, F_TURN, F_FIELDS = range(9)
 I_TICK, I_PARTNER, I_ARRIVED, I_MEASURED, I_LOGN, I_HISTN, I_PHITICK, I_FIELDS = range(8)
 # per robot: floats rf[i, R_*] and ints ri[i, RI_*] (the pairing choice, the announcement, the control filter)
-R_HEADING, R_SINCE, R_RECRUIT, R_APX, R_APY, R_FIELDS = range(6)
+R_HEADING, R_SINCE, R_RECRUIT, R_APX, R_APY, R_LAST_OK, R_FIELDS = range(7)
 RI_LEADER, RI_CNT, RI_HASPREV, RI_FIELDS = range(4)
 # per packet of the tick: floats pf[p, P_*] (range, bearing and what its payload says)
 P_RANGE, P_BEARING, P_C, P_AX, P_AY, P_BJI, P_FIELDS = range(7)
@@ -313,6 +313,7 @@ def step_all(
     follow, bearing_dir = cfg.pairing_term == TERM_FOLLOW, cfg.force_direction == DIRECTION_BEARING
     cm = cfg.force_units == UNITS_CM
     k_w, w_max, c_star, sticky_s = cfg.motion_k_w, cfg.motion_w_max, cfg.pairing_c_star, cfg.pairing_sticky_s
+    hold_after = cfg.pairing_hold_after_s
     alpha, beta, gamma, eta = cfg.weights_alpha, cfg.weights_beta, cfg.weights_gamma, cfg.weights_eta
     alpha_led = alpha * cfg.weights_follower_alignment  # controller.py: step (x 1.0 is exact: off)
     control_filter, v_max = cfg.motion_control_filter, cfg.motion_v_max
@@ -461,6 +462,8 @@ def step_all(
                 ri[me, RI_LEADER] = NONE
             else:
                 best, best_score, c_best = NONE, -math.inf, 0.0
+                lead = ri[me, RI_LEADER]
+                lead_ok = False  # my leader is a candidate this tick (pairing.py: LeaderChoice.choose)
                 for j in range(m):
                     s = seen_id[j]
                     if math.isnan(seen_phi[j]) or (avoid_mutual and si[me, seen_slot[j], I_PARTNER] == me):
@@ -468,14 +471,19 @@ def step_all(
                     c = seen_c[j]
                     if c < c_star:
                         continue
+                    if s == lead:
+                        lead_ok = True
                     score = c / _max(seen_range[j], 1e-3) if by_range else c
                     if score < -math.inf:
                         continue
                     if score > best_score or (score == best_score and best != NONE and s < best):
                         best, best_score, c_best = s, score, c
+                if lead_ok:
+                    rf[me, R_LAST_OK] = t
                 holding = False
-                lead = ri[me, RI_LEADER]
-                if sticky_s > 0.0 and lead != NONE and not t - rf[me, R_SINCE] >= sticky_s:
+                sticky = sticky_s > 0.0 and not t - rf[me, R_SINCE] >= sticky_s
+                after = hold_after > 0.0 and not lead_ok and t - rf[me, R_LAST_OK] < hold_after
+                if lead != NONE and (sticky or after):
                     for j in range(m):
                         if seen_id[j] == lead and not math.isnan(seen_phi[j]):
                             holding = True
@@ -499,6 +507,7 @@ def step_all(
                 else:
                     if best != lead:
                         rf[me, R_SINCE] = t
+                        rf[me, R_LAST_OK] = t
                     ri[me, RI_LEADER] = best
                     chosen = best
         # ---------------------------------------------------------- the four terms (controller.py: _terms)

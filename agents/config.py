@@ -34,6 +34,7 @@ ADDED_FIELDS = {
     "perception.range_quantile": 0.5,
     "perception.flock_memory_ticks": 1000,
     "weights.follower_alignment": 1.0,
+    "pairing.hold_after_s": 0.0,
 }
 
 
@@ -133,6 +134,13 @@ class Pairing:
     )
     avoid_mutual: bool = bounded(doc="never pair with a neighbour that is paired with me")
     sticky_s: float = bounded(min=0.0, doc="keep the leader up to this long while in range (0: re-pick each tick)")
+    hold_after_s: float = bounded(
+        min=0.0,
+        max=120.0,
+        doc="beyond the paper: keep the leader this long after it last had c_j >= c* (it stopped announcing, or "
+        "turns less), while I still perceive it with a heading, so that a subgroup keeps its course past t_off "
+        "(0: off; docs/method.md, 'A hold past the stimulus')",
+    )
     stimulated_leads: bool = bounded(
         doc="a robot that senses the stimulus follows no one while it does (it leads, eq. 14 alone)"
     )

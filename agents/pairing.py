@@ -63,6 +63,7 @@ class LeaderChoice:
         self.by_range = config.score == "intensity_over_range"
         self.avoid_mutual = config.avoid_mutual
         self.sticky_s = config.sticky_s
+        self.hold_after_s = config.hold_after_s
         self.stimulated_leads = config.stimulated_leads
         self.recruit = config.announce_recruit > 1.0
         self.reset()
@@ -70,22 +71,27 @@ class LeaderChoice:
     def reset(self) -> None:
         self.leader: int | None = None
         self._since = 0.0  # when the current leader was picked
+        self._last_ok = 0.0  # when the current leader last was a candidate (c_j >= c*): pairing.hold_after_s
 
     def choose(self, seen: list[Seen], *, t: float, sensing: bool) -> int | None:
         """The neighbour to follow this tick, or None."""
         if self.stimulated_leads and sensing:
             self.leader = None  # a robot that senses the stimulus leads (the hold's start is kept)
             return None
-        best, c_best = self._best(seen)
-        if self._holding(seen, t) and not self._yields_to(best, c_best, seen):
+        best, c_best, c_of = self._best(seen)
+        leader_ok = self.leader is not None and self.leader in c_of
+        if leader_ok:
+            self._last_ok = t
+        if self._holding(seen, t, leader_ok) and not self._yields_to(best, c_best, seen):
             return self.leader
         if best != self.leader:
             self._since = t
+            self._last_ok = t
         self.leader = best
         return best
 
-    def _best(self, seen: list[Seen]) -> tuple[int | None, float]:
-        """The best candidate (eq. 8) and its c_j."""
+    def _best(self, seen: list[Seen]) -> tuple[int | None, float, dict[int, float]]:
+        """The best candidate (eq. 8), its c_j, and every candidate's c_j."""
         me, candidates, c_of = self.robot_id, [], {}
         for n in seen:
             if n.phi is None or (self.avoid_mutual and n.payload.partner == me):
@@ -95,11 +101,16 @@ class LeaderChoice:
             c_of[n.id] = n.c
             candidates.append((n.id, n.c / max(n.range_m, 1e-3) if self.by_range else n.c))
         best = cm.select_leader(candidates, -math.inf)
-        return best, (c_of[best] if best is not None else 0.0)
+        return best, (c_of[best] if best is not None else 0.0), c_of
 
-    def _holding(self, seen: list[Seen], t: float) -> bool:
-        """A sticky hold in force: a leader picked less than sticky_s ago and still perceived with a heading."""
-        if self.sticky_s <= 0.0 or self.leader is None or t - self._since >= self.sticky_s:
+    def _holding(self, seen: list[Seen], t: float, leader_ok: bool) -> bool:
+        """A hold in force, while the leader is still perceived with a heading: sticky (picked less than sticky_s
+        ago), or past it (no longer a candidate, and one less than hold_after_s ago)."""
+        if self.leader is None:
+            return False
+        sticky = self.sticky_s > 0.0 and t - self._since < self.sticky_s
+        after = self.hold_after_s > 0.0 and not leader_ok and t - self._last_ok < self.hold_after_s
+        if not (sticky or after):
             return False
         return any(n.id == self.leader and n.phi is not None for n in seen)
 

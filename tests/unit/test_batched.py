@@ -82,6 +82,11 @@ def test_a_follower_s_weaker_alignment_answers_the_same_bits(scenario):
     _same_run("pairing", "robust", {"weights.follower_alignment": 0.3}, scenario, BURSTY if scenario is None else {})
 
 
+@pytest.mark.parametrize("scenario", [None, "real_board"])
+def test_a_hold_past_the_stimulus_answers_the_same_bits(scenario):
+    _same_run("pairing", "robust", {"pairing.hold_after_s": 8.0}, scenario, BURSTY if scenario is None else {})
+
+
 def test_the_kernel_reads_every_preset_field_by_its_name():
     cfg = load_preset("robust")
     rec = config_record(cfg)[0]

@@ -130,6 +130,25 @@ def test_a_stimulated_robot_that_leads_follows_no_one_while_it_senses_the_stimul
     assert choice.choose([_seen(1, 5.0)], t=0.1, sensing=False) == 1  # the stimulus is gone: it pairs again
 
 
+def test_a_hold_past_the_stimulus_keeps_a_leader_that_stopped_qualifying_for_hold_after_s_while_in_sight():
+    def choice(hold_after: float) -> LeaderChoice:
+        c = LeaderChoice(0, load_preset("robust", {"pairing.hold_after_s": hold_after}).pairing)  # c* 999, 9.8 s
+        assert c.choose([_seen(1, ANNOUNCED_C), _seen(2, 0.3)], t=40.0, sensing=False) == 1  # 1 announces
+        assert c.choose([_seen(1, ANNOUNCED_C), _seen(2, 0.3)], t=59.9, sensing=False) == 1  # past its 9.8 s hold
+        return c
+
+    calm = [_seen(1, 0.3), _seen(2, 0.3)]  # t_off: 1 stops announcing; no one is above c*
+    assert choice(0.0).choose(calm, t=60.0, sensing=False) is None  # off: left at once
+    held = choice(5.0)
+    assert [held.choose(calm, t=t, sensing=False) for t in (60.0, 64.8)] == [1, 1]  # within 5 s of 59.9
+    assert held.choose(calm, t=64.9, sensing=False) is None  # 5 s after it last announced
+    lost = choice(5.0)
+    assert lost.choose([_seen(1, 0.3, phi=None), _seen(2, 0.3)], t=60.0, sensing=False) is None  # no heading of it
+    switched = choice(5.0)  # while 1 still announces, another announcer nearer wins as without the option
+    near = [_seen(1, ANNOUNCED_C, range_m=0.5), _seen(3, ANNOUNCED_C, range_m=0.05)]
+    assert switched.choose(near, t=60.0, sensing=False) == choice(0.0).choose(near, t=60.0, sensing=False)
+
+
 def test_a_hold_yields_to_a_raised_announcement_unless_that_leaves_its_announcing_leader_alone():
     def leader_after(raised_c, others_follow_1, recruit=1.5):
         choice = LeaderChoice(0, load_preset("announced", {"pairing.announce_recruit": recruit}).pairing)
