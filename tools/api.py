@@ -438,6 +438,7 @@ class Explanation:
     lines: tuple[str, ...]
     figure: Path | None  # None when the run did not complete
     warnings: tuple[str, ...] = ()
+    title: str = ""  # the run in a few words: preset (and the fields set on it), scenario, seed, robots
 
     @property
     def text(self) -> str:
@@ -493,13 +494,14 @@ def explain(*, check: bool = False, **options: Any) -> Explanation | None:
                 f"{made.final_groups} as it did: this explains the run made again"
             )
     s = vr.summary
+    heading = review.title(s, made.controller_overrides if made is not None else None)
     lines = tuple(review.report(vr))
-    figure = review.figure(vr, plan.out / "explain.png", o.window)
-    head = f"# {s.preset} on {s.scenario or 'paper'}, seed {s.seed}, {s.robots} robots: {s.outcome}"
+    figure = review.figure(vr, plan.out / "explain.png", o.window, heading)
+    head = f"# {heading}: {s.outcome}"
     said = [*(f"- warning: {w}" for w in warnings), *(f"- {line}" for line in lines)]
     body = [head, "", *said, "", f"![the robots' own view]({figure.name})", ""]
     (plan.out / "explain.md").write_text("\n".join(body))
-    return Explanation(plan.out, s, lines, figure, tuple(warnings))
+    return Explanation(plan.out, s, lines, figure, tuple(warnings), heading)
 
 
 def measured_rate(summary: RunSummary) -> dict[str, Any] | None:

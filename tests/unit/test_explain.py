@@ -50,3 +50,17 @@ def test_the_api_explains_a_run_in_this_process(tmp_path):
     assert not (tmp_path / "c").exists()
     with pytest.raises(ConfigError, match="window"):
         swarmsplit.explain(window=(5, 1))
+
+
+def test_a_run_made_again_is_named_with_the_fields_set_on_its_preset(tmp_path):
+    import swarmsplit
+
+    short = {"stimulus.t_on": 3, "stimulus.t_off": 9, "controller.pairing.sticky_s": 5}
+    made = swarmsplit.run(preset="announced", seed=2, duration=30, set=short, transport="inproc", record=False,
+                          out=tmp_path / "r")  # fmt: skip
+    e = swarmsplit.explain(run=made.out)
+    assert e is not None and e.out == made.out / "explain" and not e.warnings
+    assert e.title == "announced (pairing.sticky_s=5) on paper, seed 2, 10 robots"
+    assert e.summary.final_groups == made.summary.final_groups and e.summary.outcome == made.summary.outcome
+    with pytest.raises(ConfigError, match="takes no seed"):
+        swarmsplit.explain(run=made.out, seed=3)

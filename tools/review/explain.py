@@ -98,6 +98,14 @@ def _groups_text(groups: list[list[int]], stimulated: list[int]) -> str:
     return " + ".join(parts)
 
 
+def title(s: RunSummary, overrides: dict[str, Any] | None = None) -> str:
+    """The run in a few words: its preset with the fields set on it (`overrides`, default the summary's: a run made
+    again from its resolved preset has none of its own), scenario, seed and robots."""
+    given = s.controller_overrides if overrides is None else overrides
+    set_on = ", ".join(f"{k}={v}" for k, v in sorted(given.items()))
+    return f"{s.preset}{f' ({set_on})' if set_on else ''} on {s.scenario or 'paper'}, seed {s.seed}, {s.robots} robots"
+
+
 def report(vr: ViewedRun) -> list[str]:
     """The run's story in lines: who followed each stimulated robot just after t_on and when each left it, where
     the chains of leaders end at t_off, and when the stimulated robots' groups parted and met again."""
@@ -157,7 +165,7 @@ def report(vr: ViewedRun) -> list[str]:
     return lines
 
 
-def figure(vr: ViewedRun, out: Path, window: tuple[float, float] | None = None) -> Path:
+def figure(vr: ViewedRun, out: Path, window: tuple[float, float] | None = None, heading: str | None = None) -> Path:
     """Four panels over `window` (default: t_on - 5 s to the end): in whose chain of leaders each robot is; how
     excited each stimulated robot looks to the robots that hear it, against c*; how many robots each leads; and the
     number of the criterion's groups, with the ticks when the two stimulated robots share one."""
@@ -256,7 +264,7 @@ def figure(vr: ViewedRun, out: Path, window: tuple[float, float] | None = None) 
             if t[0] <= edge <= t[-1]:
                 ax.axvline(edge, color="grey", lw=0.8)
     verdict = "split" if s.split else f"no split: {s.outcome}"
-    fig.suptitle(f"{s.preset} on {s.scenario or 'paper'}, seed {s.seed}, {n} robots: {verdict}")
+    fig.suptitle(f"{heading or title(s)}: {verdict}")
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)
