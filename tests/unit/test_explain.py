@@ -64,3 +64,14 @@ def test_a_run_made_again_is_named_with_the_fields_set_on_its_preset(tmp_path):
     assert e.summary.final_groups == made.summary.final_groups and e.summary.outcome == made.summary.outcome
     with pytest.raises(ConfigError, match="takes no seed"):
         swarmsplit.explain(run=made.out, seed=3)
+
+
+def test_a_run_that_did_not_split_says_how_to_ask_why(capsys, tmp_path):
+    from swarmsplit.tools.cli.run import print_summary
+    from swarmsplit.world.summary import RunSummary
+
+    for split, completed, hint in ((False, True, True), (True, True, False), (False, False, False)):
+        s = RunSummary(completed=completed, split=split, outcome="split" if split else "one flock", ticks=10)
+        print_summary(s, tmp_path / "r")
+        said = capsys.readouterr().out
+        assert (f"why: swarmsplit explain {tmp_path / 'r'}" in said) is hint, said

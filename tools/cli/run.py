@@ -167,7 +167,7 @@ def print_summary(s: RunSummary, out: Path) -> None:
         f"groups at t_on {_groups(s.groups_at_stimulus)}",
         f"final groups {_groups(s.final_groups)} (polarization {pol_text}); least settled robot's mean |w| over "
         f"the last 10 s {s.max_robot_abs_omega_final:.3f} rad/s",
-        verdict_line(s),
+        verdict_line(s) + ("" if s.split or not s.completed else f"\n  why: swarmsplit explain {out}"),
         f"packets sent {c.get('sent')}, delivered {c.get('delivered')}, dropped {c.get('dropped')}; "
         f"missed commands {s.missed_commands}; collisions {s.collisions}",
         f"outputs: {out}/summary.json"
