@@ -445,11 +445,26 @@ class Explanation:
         return "\n".join(self.lines)
 
 
-def explain(*, check: bool = False, **options: Any) -> Explanation | None:
+@dataclasses.dataclass(frozen=True)
+class StudyExplanation:
+    """`explain` of a study's directory: a row per run made again (`table`: the run's directory under cells/, its
+    combination, seed and outcome, and what its Story says: the robots each stimulated robot leads 1 s after t_on
+    and at t_off, the robots in no chain of leaders or in a loop at t_off, the groups' sizes at t_off and at the
+    end, when the stimulated robots' groups parted and met again), as markdown too (`markdown`, table.md in `out`)."""
+
+    out: Path
+    table: pd.DataFrame
+    markdown: str
+    warnings: tuple[str, ...] = ()
+
+
+def explain(*, check: bool = False, **options: Any) -> Explanation | StudyExplanation | None:
     """`swarmsplit explain`: a run made again in this process with every robot's View of every tick (a run's
     directory `run`, as it was made; or the run the other keywords describe, as `run` takes them), and why it split
     or did not, in lines and in a figure (explain.png and explain.md in `out`, beside the run's summary.json and
-    trajectory.npz). The keywords are ExplainOptions'; `check`: refuse every bad option and run nothing."""
+    trajectory.npz). With a study's directory as `run`, each of its runs that did not split (`all_runs`: every one)
+    made again so, a row each of a StudyExplanation. The keywords are ExplainOptions'; `check`: refuse every bad
+    option and run nothing."""
     from swarmsplit.tools.review import explain as review
 
     o = make(ExplainOptions, options, where="explain")
@@ -459,6 +474,11 @@ def explain(*, check: bool = False, **options: Any) -> Explanation | None:
         given = [k for k in AS_MADE if kw[k] != RUN_DEFAULTS[k]] + (["set"] if o.set else [])
         if given:
             raise ConfigError(f"explain {o.run}: a run is made again as it was: it takes no {', '.join(given)}")
+        if (o.run / "cells").is_dir():
+            return _explain_study(o, check=check)
+    if o.all_runs:
+        raise ConfigError("explain: all_runs (--all-runs) is for a study's directory")
+    if o.run is not None:
         path = o.run / "summary.json" if o.run.is_dir() else o.run
         try:
             made = read_summary(path)
@@ -502,6 +522,66 @@ def explain(*, check: bool = False, **options: Any) -> Explanation | None:
     body = [head, "", *said, "", f"![the robots' own view]({figure.name})", ""]
     (plan.out / "explain.md").write_text("\n".join(body))
     return Explanation(plan.out, s, lines, figure, tuple(warnings), heading)
+
+
+def _explain_study(o: Any, *, check: bool) -> StudyExplanation | None:
+    """`explain` of a study: its runs made again one by one (their outputs in a directory removed after each)."""
+    import tempfile
+
+    import pandas as pd
+
+    from swarmsplit.runtime.progress import progress
+    from swarmsplit.tools.review import explain as review
+
+    assert o.run is not None
+    if o.window is not None:
+        raise ConfigError(f"explain {o.run}: window: a study's table has no figure (explain one of its runs)")
+    paths = sorted((o.run / "cells").glob("*/summary.json"))
+    made = [(p, read_summary(p)) for p in paths]
+    chosen = [(p, s) for p, s in made if o.all_runs or not s.split]
+    if not made:
+        raise ConfigError(f"explain {o.run}: no run in its cells/ yet")
+    big = [s.robots for _, s in chosen if s.robots > EXPLAIN_MAX_ROBOTS]
+    if big:
+        raise ConfigError(
+            f"explain {o.run}: runs of {big[0]} robots: it keeps every robot's view, up to {EXPLAIN_MAX_ROBOTS}"
+        )
+    out = o.out or o.run / "explain"
+    output_dir(out, create=False)
+    if check:
+        return None
+    rows, said = [], []
+    with progress(total=len(chosen), desc="explain", unit="run", enabled=o.progress) as bar:
+        for path, s in chosen:
+            with tempfile.TemporaryDirectory() as tmp:
+                plan = plan_run(from_summary=path, out=Path(tmp) / "run", transport="inproc", record=False)
+                said += [w for w in plan.warnings if w not in said]
+                combo = dict((s.sweep_cell or {}).get("combo") or {})
+                head = {"run": path.parent.name, **combo, "seed": s.seed, "outcome": s.outcome}
+                try:
+                    vr = review.run_with_views(plan, preset_label=s.preset)
+                except review.Incomplete as exc:
+                    rows.append({**head, "made_again": str(exc)})
+                else:
+                    again = vr.summary.outcome == s.outcome and vr.summary.final_groups == s.final_groups
+                    rows.append({**head, **review.row(review.story(vr)), "made_again": "same" if again else "differs"})
+            bar.update(1)
+    table = pd.DataFrame(rows)
+    which = "" if o.all_runs else ", those that did not split"
+    lines = [
+        f"# {o.run}: {len(chosen)} of its {len(made)} runs made again{which}",
+        "",
+        *(f"- warning: {w}" for w in said),
+        "",
+        review.markdown(table),
+        "",
+        f"One of them, drawn: `swarmsplit explain {o.run}/cells/RUN`.",
+        "",
+    ]
+    output_dir(out)
+    table.to_csv(out / "table.csv", index=False)
+    (out / "table.md").write_text("\n".join(lines))
+    return StudyExplanation(out, table, "\n".join(lines), tuple(said))
 
 
 def measured_rate(summary: RunSummary) -> dict[str, Any] | None:

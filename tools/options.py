@@ -608,9 +608,11 @@ class ExplainOptions:
 
     run: Path | None = option(
         None,
-        "a run's directory (or its summary.json), made again in this process as it was, with every robot's view",
+        "a run's directory (or its summary.json), made again in this process as it was, with every robot's view; "
+        "or a study's (a sweep's), whose runs that did not split are each made again, a row of a table each",
         flag=NO_FLAG,
     )
+    all_runs: bool = option(False, "with a study: every run of it, not only those that did not split")
     scenario: str | Path | None = like(RunOptions, "scenario")
     preset: str | Path = like(RunOptions, "preset")
     controller: str = like(RunOptions, "controller")

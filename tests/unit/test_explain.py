@@ -75,3 +75,24 @@ def test_a_run_that_did_not_split_says_how_to_ask_why(capsys, tmp_path):
         print_summary(s, tmp_path / "r")
         said = capsys.readouterr().out
         assert (f"why: swarmsplit explain {tmp_path / 'r'}" in said) is hint, said
+
+
+def test_a_study_is_explained_a_row_per_run_that_did_not_split(tmp_path):
+    import swarmsplit
+
+    short = {"run.duration_s": 30, "stimulus.t_on": 3, "stimulus.t_off": 9}
+    sw = swarmsplit.sweep(out=tmp_path / "s", grid={"preset": ["announced", "paper"]}, fix=short, seeds=2, jobs=1)
+    runs = sw.runs
+    failed = int((~runs["split"].astype(bool)).sum())
+    assert failed >= 2  # the paper's literal preset splits none
+    e = swarmsplit.explain(run=tmp_path / "s")
+    assert isinstance(e, swarmsplit.StudyExplanation) and e.out == tmp_path / "s" / "explain"
+    assert len(e.table) == failed and set(e.table["made_again"]) == {"same"}
+    assert {"run", "preset", "seed", "outcome", "no_leader_at_t_off", "groups_at_end"} <= set(e.table.columns)
+    assert (e.out / "table.csv").exists() and f"{failed} of its 4 runs made again" in (e.out / "table.md").read_text()
+    every = swarmsplit.explain(run=tmp_path / "s", all_runs=True, out=tmp_path / "all")
+    assert len(every.table) == 4
+    with pytest.raises(ConfigError, match="a study's table has no figure"):
+        swarmsplit.explain(run=tmp_path / "s", window=(1, 2))
+    with pytest.raises(ConfigError, match="is for a study's directory"):
+        swarmsplit.explain(all_runs=True)

@@ -18,10 +18,12 @@ examples:
   swarmsplit explain runs/latest                                   the last run, made again as it was
   swarmsplit explain --preset robust --scenario real_board --seed 1403
   swarmsplit explain --preset calibrated --seed 900 --window 35,60 --set channel.loss=0.1
+  swarmsplit explain studies/loss                                  every run of a study that did not split, a row each
 
 outputs in --out: explain.png (four panels over time: in whose chain of leaders each robot is, how excited each
 stimulated robot looks to the others against c*, how many robots each leads, the criterion's groups), explain.md
-(the lines printed, with the figure), and the run made again: summary.json, trajectory.npz.
+(the lines printed, with the figure), and the run made again: summary.json, trajectory.npz. Of a study: table.md
+and table.csv, a row per run (default --out STUDY/explain).
 exit status: 0 explained (whether or not the run split), 1 the run failed, 2 bad input, 130 interrupted.
 """
 
@@ -37,7 +39,8 @@ def add(sub: Any) -> None:
             "view of every tick, and say why it split or did not: who followed each stimulated robot after t_on and "
             "when each left it, where the chains of leaders end at t_off, when the stimulated robots' groups parted "
             "and met again; and draw it. The run is a run's directory, made again as it was, or the one the flags "
-            "describe, as `swarmsplit run` takes them.",
+            "describe, as `swarmsplit run` takes them. A study's directory (a sweep's) gives a table instead: a row "
+            "for each of its runs that did not split, each made again so.",
             width=100,
         ),
         epilog=EPILOG,
@@ -66,6 +69,10 @@ def cmd_explain(args: argparse.Namespace) -> int:
     assert e is not None
     for w in e.warnings:
         print(f"swarmsplit explain: warning: {w}", file=sys.stderr)
+    if isinstance(e, api.StudyExplanation):
+        print(e.markdown.rstrip())
+        print(f"table: {e.out / 'table.md'}, {e.out / 'table.csv'}")
+        return Exit.OK
     s = e.summary
     if e.figure is None:  # the run did not complete: its summary.json in --out says how far it came
         print(f"swarmsplit explain: {e.text} (what it ran: {e.out / 'summary.json'})", file=sys.stderr)

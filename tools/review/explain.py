@@ -10,6 +10,8 @@ it, as for every run), so the verdict is the one `swarmsplit run` prints for the
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import warnings
 from collections import Counter
 from dataclasses import dataclass
@@ -106,63 +108,136 @@ def title(s: RunSummary, overrides: dict[str, Any] | None = None) -> str:
     return f"{s.preset}{f' ({set_on})' if set_on else ''} on {s.scenario or 'paper'}, seed {s.seed}, {s.robots} robots"
 
 
-def report(vr: ViewedRun) -> list[str]:
-    """The run's story in lines: who followed each stimulated robot just after t_on and when each left it, where
-    the chains of leaders end at t_off, and when the stimulated robots' groups parted and met again."""
+@dataclass(frozen=True)
+class Story:
+    """What a run's robots did around the stimulus (`story`): for each stimulated robot, the robots it leads 1 s
+    after t_on (itself not counted), its direct followers then and when each left it (robot, time, the leader it
+    left for or -1); where the chains of leaders end at t_off and whom each stimulated robot leads then; the groups
+    at t_off and at the end; when the two stimulated robots' groups first parted after t_on, met again, and were
+    last together (None where they did not)."""
+
+    stimulated: list[int]
+    t_on: float
+    t_off: float
+    led_after_t_on: list[int]
+    direct: list[list[int]]
+    left: list[list[tuple[int, float, int]]]
+    ends_at_t_off: Counter[str]
+    led_at_t_off: list[int]
+    groups_at_t_off: list[list[int]]
+    groups_at_end: list[list[int]]
+    parted_s: float | None = None
+    met_again_s: float | None = None
+    last_together_s: float | None = None
+
+
+def story(vr: ViewedRun) -> Story | None:
+    """The run's Story; None when no robot sensed the stimulus (none chosen, or the run ended before t_on)."""
     w, s, stim = vr.world, vr.summary, vr.stimulated
     window = s.stimulus_window or {}
-    t_on, t_off = float(window.get("t_on", w.scenario.stimulus.t_on)), float(window.get("t_off", 0.0))
-    t_off = t_off or float(w.scenario.stimulus.t_off)
-    partners = w.history_partner[: w.tick]  # the ticks run (an interrupted run has fewer)
-    lines = [f"stimulated robots {stim or 'none'}, stimulus {t_on:g}-{t_off:g} s"]
+    t_on = float(window.get("t_on", w.scenario.stimulus.t_on))
+    t_off = float(window.get("t_off", 0.0)) or float(w.scenario.stimulus.t_off)
     if not stim or t_on >= s.duration_s:
-        return [*lines, "no robot sensed the stimulus in this run: there is nothing to follow"]
+        return None
+    partners = w.history_partner[: w.tick]  # the ticks run (an interrupted run has fewer)
     # the ticks the summary reads its recruits at (world/metrics.py): 1 s after t_on, and the stimulus's last
     k_on = vr.tick_of(t_on + RECRUIT_AFTER_S)
     k_off = vr.tick_of(t_off - w.dt)
-    after_on = s.recruits_after_t_on or recruits(partners[k_on], stim)
-    for idx, st in enumerate(stim):
-        led = after_on[idx]
+    direct, left = [], []
+    for st in stim:
         followers = [j for j in range(w.n) if j != st and partners[k_on, j] == st]
-        left = []
+        gone = []
         for j in followers:
-            gone = np.flatnonzero(partners[k_on:, j] != st)
-            if len(gone):
-                k = k_on + int(gone[0])
-                to = int(partners[k, j])
-                left.append(f"{j} at {k * w.dt:.1f} s ({f'for {to}' if to >= 0 else 'for no one'})")
+            after = np.flatnonzero(partners[k_on:, j] != st)
+            if len(after):
+                k = k_on + int(after[0])
+                gone.append((j, k * w.dt, int(partners[k, j])))
+        direct.append(followers)
+        left.append(gone)
+    labels = w.history_labels[: w.tick + 1]
+    out = Story(
+        stimulated=stim,
+        t_on=t_on,
+        t_off=t_off,
+        led_after_t_on=[n - 1 for n in (s.recruits_after_t_on or recruits(partners[k_on], stim))],
+        direct=direct,
+        left=left,
+        ends_at_t_off=chain_ends(partners[k_off], stim),
+        led_at_t_off=[n - 1 for n in (s.recruits_at_t_off or recruits(partners[k_off], stim))],
+        groups_at_t_off=groups_from_labels(labels[k_off]),
+        groups_at_end=groups_from_labels(labels[-1]),
+    )
+    if len(stim) != 2:
+        return out
+    together = labels[:, stim[0]] == labels[:, stim[1]]
+    apart = np.flatnonzero(~together[vr.tick_of(t_on) :])
+    if not len(apart):
+        return out
+    k_apart = vr.tick_of(t_on) + int(apart[0])
+    back = np.flatnonzero(together[k_apart:])
+    met = (k_apart + int(back[0])) * w.dt if len(back) else None
+    last = (k_apart + int(back[-1])) * w.dt if len(back) else None
+    return dataclasses.replace(out, parted_s=k_apart * w.dt, met_again_s=met, last_together_s=last)
+
+
+def report(vr: ViewedRun) -> list[str]:
+    """The run's story in lines: who followed each stimulated robot just after t_on and when each left it, where
+    the chains of leaders end at t_off, and when the stimulated robots' groups parted and met again."""
+    st = story(vr)
+    if st is None:
+        stim = vr.stimulated
+        return [
+            f"stimulated robots {stim or 'none'}",
+            "no robot sensed the stimulus in this run: there is nothing to follow",
+        ]
+    lines = [f"stimulated robots {st.stimulated}, stimulus {st.t_on:g}-{st.t_off:g} s"]
+    for r, led, followers, gone in zip(st.stimulated, st.led_after_t_on, st.direct, st.left, strict=True):
+        left = [f"{j} at {t:.1f} s ({f'for {to}' if to >= 0 else 'for no one'})" for j, t, to in gone]
         lines.append(
-            f"robot {st}: {RECRUIT_AFTER_S:g} s after t_on it leads {led - 1} robot{'s' if led != 2 else ''} "
+            f"robot {r}: {RECRUIT_AFTER_S:g} s after t_on it leads {led} robot{'s' if led != 1 else ''} "
             f"({len(followers)} directly: {followers or 'none'})"
             + (f"; left by {', '.join(left)}" if left else "; none of them leaves it")
         )
-    ends = chain_ends(partners[k_off], stim)
-    at_off = s.recruits_at_t_off or recruits(partners[k_off], stim)
+    ends = st.ends_at_t_off
     lines.append(
         f"at t_off the chains of leaders end at a stimulated robot for {ends[CHAIN_ENDS[0]]} robots, in a loop for "
         f"{ends[CHAIN_ENDS[1]]}, at no leader for {ends[CHAIN_ENDS[2]]}; "
-        + ", ".join(f"robot {st} leads {n - 1}" for st, n in zip(stim, at_off, strict=True))
+        + ", ".join(f"robot {r} leads {n}" for r, n in zip(st.stimulated, st.led_at_t_off, strict=True))
     )
-    labels = w.history_labels[: w.tick + 1]
-    lines.append(f"groups at t_off: {_groups_text(groups_from_labels(labels[k_off]), stim)}")
-    lines.append(f"groups at the end: {_groups_text(groups_from_labels(labels[-1]), stim)}")
-    if len(stim) == 2:
-        together = labels[:, stim[0]] == labels[:, stim[1]]
-        after = np.flatnonzero(~together[vr.tick_of(t_on) :])
-        if not len(after):
+    lines.append(f"groups at t_off: {_groups_text(st.groups_at_t_off, st.stimulated)}")
+    lines.append(f"groups at the end: {_groups_text(st.groups_at_end, st.stimulated)}")
+    if len(st.stimulated) == 2:
+        if st.parted_s is None:
             lines.append("the two stimulated robots are in one group from t_on to the end")
+        elif st.met_again_s is None:
+            lines.append(f"the two stimulated robots' groups part at {st.parted_s:.1f} s and do not meet again")
         else:
-            k_apart = vr.tick_of(t_on) + int(after[0])
-            back = np.flatnonzero(together[k_apart:])
-            text = f"the two stimulated robots' groups part at {k_apart * w.dt:.1f} s"
-            if len(back):
-                k_back = k_apart + int(back[0])
-                last = k_apart + int(back[-1])
-                text += f" and meet again at {k_back * w.dt:.1f} s (last together at {last * w.dt:.1f} s)"
-            else:
-                text += " and do not meet again"
-            lines.append(text)
+            lines.append(
+                f"the two stimulated robots' groups part at {st.parted_s:.1f} s and meet again at "
+                f"{st.met_again_s:.1f} s (last together at {st.last_together_s:.1f} s)"
+            )
     return lines
+
+
+def sizes(groups: list[list[int]]) -> str:
+    """Groups as their sizes, largest first: "7 + 3"."""
+    return " + ".join(str(len(g)) for g in sorted(groups, key=len, reverse=True))
+
+
+def row(st: Story | None) -> dict[str, Any]:
+    """A Story as one row of a study's table (`swarmsplit explain STUDY`)."""
+    if st is None:
+        return {}
+    return {
+        "led_after_t_on": " + ".join(map(str, st.led_after_t_on)),
+        "led_at_t_off": " + ".join(map(str, st.led_at_t_off)),
+        "no_leader_at_t_off": st.ends_at_t_off[CHAIN_ENDS[2]],
+        "in_a_loop_at_t_off": st.ends_at_t_off[CHAIN_ENDS[1]],
+        "groups_at_t_off": sizes(st.groups_at_t_off),
+        "groups_at_end": sizes(st.groups_at_end),
+        "parted_s": None if st.parted_s is None else round(st.parted_s, 1),
+        "met_again_s": None if st.met_again_s is None else round(st.met_again_s, 1),
+    }
 
 
 def figure(vr: ViewedRun, out: Path, window: tuple[float, float] | None = None, heading: str | None = None) -> Path:
@@ -270,3 +345,16 @@ def figure(vr: ViewedRun, out: Path, window: tuple[float, float] | None = None, 
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
+
+
+def markdown(table: Any) -> str:
+    """A DataFrame as a markdown table (empty cells for what is missing)."""
+    cols = [str(c) for c in table.columns]
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for values in table.itertuples(index=False):
+        lines.append("| " + " | ".join("" if _missing(v) else str(v) for v in values) + " |")
+    return "\n".join(lines)
+
+
+def _missing(v: Any) -> bool:
+    return v is None or (isinstance(v, float) and math.isnan(v))
