@@ -58,10 +58,9 @@ class ViewedRun:
 
 
 def run_with_views(plan: Any, **request: Any) -> ViewedRun:
-    """Make the run of `plan` (tools/api.py: RunPlan, transport inproc) with every robot's View of every tick;
-    Incomplete if it does not complete.
-    Each robot runs its own controller (not the batched loop), which gives the same bits. `request`: more of the
-    launcher's RunRequest fields (how the summary names the preset)."""
+    """Make the run of `plan` (tools/api.py: RunPlan, transport inproc) with every robot's View of every tick, each
+    robot on its own controller (not the batched loop: the same bits); Incomplete if the run does not complete.
+    `request`: more of the launcher's RunRequest fields (how the summary names the preset)."""
     per_tick: list[dict[int, View]] = []
     seen: list[World] = []
 
@@ -235,6 +234,10 @@ def row(st: Story | None) -> dict[str, Any]:
         "in_a_loop_at_t_off": st.ends_at_t_off[CHAIN_ENDS[1]],
         "groups_at_t_off": sizes(st.groups_at_t_off),
         "groups_at_end": sizes(st.groups_at_end),
+        # the robots left in a group of one at the end (* stimulated): what "a lone robot" names
+        "alone_at_end": " ".join(
+            f"{g[0]}*" if g[0] in st.stimulated else str(g[0]) for g in st.groups_at_end if len(g) == 1
+        ),
         "parted_s": None if st.parted_s is None else round(st.parted_s, 1),
         "met_again_s": None if st.met_again_s is None else round(st.met_again_s, 1),
     }
