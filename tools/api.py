@@ -551,8 +551,11 @@ def _explain_study(o: Any, *, check: bool) -> StudyExplanation | None:
     if check:
         return None
     rows, said = [], []
+    interrupted = False
     with progress(total=len(chosen), desc="explain", unit="run", enabled=o.progress) as bar:
         for path, s in chosen:
+            if interrupted:
+                break
             with tempfile.TemporaryDirectory() as tmp:
                 plan = plan_run(from_summary=path, out=Path(tmp) / "run", transport="inproc", record=False)
                 said += [w for w in plan.warnings if w not in said]
@@ -561,6 +564,7 @@ def _explain_study(o: Any, *, check: bool) -> StudyExplanation | None:
                 try:
                     vr = review.run_with_views(plan, preset_label=s.preset)
                 except review.Incomplete as exc:
+                    interrupted = "interrupted" in exc.summary.reason  # Ctrl-C: the rows so far, then stop
                     rows.append({**head, "made_again": str(exc)})
                 else:
                     again = vr.summary.outcome == s.outcome and vr.summary.final_groups == s.final_groups
@@ -569,7 +573,8 @@ def _explain_study(o: Any, *, check: bool) -> StudyExplanation | None:
     table = pd.DataFrame(rows)
     which = "" if o.all_runs else ", those that did not split"
     lines = [
-        f"# {o.run}: {len(chosen)} of its {len(made)} runs made again{which}",
+        f"# {o.run}: {len(rows)} of its {len(made)} runs made again{which}"
+        + (f" (interrupted: {len(chosen) - len(rows)} not made)" if interrupted else ""),
         "",
         *(f"- warning: {w}" for w in said),
         "",
@@ -581,6 +586,8 @@ def _explain_study(o: Any, *, check: bool) -> StudyExplanation | None:
     output_dir(out)
     table.to_csv(out / "table.csv", index=False)
     (out / "table.md").write_text("\n".join(lines))
+    if interrupted:
+        raise KeyboardInterrupt  # the table of the runs made before it is written
     return StudyExplanation(out, table, "\n".join(lines), tuple(said))
 
 

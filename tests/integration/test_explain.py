@@ -94,3 +94,19 @@ def cpu_seconds(pid: int) -> float:
     except OSError:
         return 0.0
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def test_an_interrupted_study_explanation_keeps_the_rows_it_made_and_exits_130(cli, tmp_path):
+    import swarmsplit
+
+    short = {"run.duration_s": 30, "stimulus.t_on": 3, "stimulus.t_off": 9}
+    swarmsplit.sweep(out=tmp_path / "s", grid={"preset": ["paper"]}, fix=short, seeds=8, jobs=1)  # none splits
+    p = cli.start("explain", str(tmp_path / "s"), "--quiet")
+    assert wait_until(lambda: p.poll() is None and cpu_seconds(p.pid) > 4.0, timeout=60)
+    os.kill(p.pid, signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    assert "interrupted" in err.decode() and "Traceback" not in err.decode()
+    table = tmp_path / "s" / "explain" / "table.md"
+    if table.exists():  # the interrupt came during a run made again: the rows before it are kept
+        assert "(interrupted: " in table.read_text()

@@ -49,8 +49,8 @@ def add(sub: Any) -> None:
         "run",
         nargs="?",
         type=Path,
-        metavar="RUN",
-        help="a run's directory or its summary.json (default: the run the flags describe)",
+        metavar="RUN|STUDY",
+        help="a run's directory or its summary.json, or a study's directory (default: the run the flags describe)",
     )
     add_flags(p, ExplainOptions, defaults=CLI_DEFAULTS)
     p.set_defaults(func=cmd_explain)
