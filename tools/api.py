@@ -574,7 +574,7 @@ def _explain_study(o: Any, *, check: bool) -> StudyExplanation | None:
     which = "" if o.all_runs else ", those that did not split"
     lines = [
         f"# {o.run}: {len(rows)} of its {len(made)} runs made again{which}"
-        + (f" (interrupted: {len(chosen) - len(rows)} not made)" if interrupted else ""),
+        + (f" (interrupted in the last row's run; {len(chosen) - len(rows)} more not made)" if interrupted else ""),
         "",
         *(f"- warning: {w}" for w in said),
         "",

@@ -109,4 +109,4 @@ def test_an_interrupted_study_explanation_keeps_the_rows_it_made_and_exits_130(c
     assert "interrupted" in err.decode() and "Traceback" not in err.decode()
     table = tmp_path / "s" / "explain" / "table.md"
     if table.exists():  # the interrupt came during a run made again: the rows before it are kept
-        assert "(interrupted: " in table.read_text()
+        assert "(interrupted in the last row's run; " in table.read_text()
