@@ -476,8 +476,9 @@ def explain(*, check: bool = False, **options: Any) -> Explanation | StudyExplan
             raise ConfigError(f"explain {o.run}: a run is made again as it was: it takes no {', '.join(given)}")
         if (o.run / "cells").is_dir():
             return _explain_study(o, check=check)
-    if o.all_runs:
-        raise ConfigError("explain: all_runs (--all-runs) is for a study's directory")
+    for name, given in (("all_runs", o.all_runs), ("jobs", o.jobs is not None)):
+        if given:
+            raise ConfigError(f"explain: {name} (--{name.replace('_', '-')}) is for a study's directory")
     if o.run is not None:
         path = o.run / "summary.json" if o.run.is_dir() else o.run
         try:
@@ -525,9 +526,7 @@ def explain(*, check: bool = False, **options: Any) -> Explanation | StudyExplan
 
 
 def _explain_study(o: Any, *, check: bool) -> StudyExplanation | None:
-    """`explain` of a study: its runs made again one by one (their outputs in a directory removed after each)."""
-    import tempfile
-
+    """`explain` of a study: its runs made again on `jobs` worker processes (`_explain_cell`), a row each."""
     import pandas as pd
 
     from swarmsplit.runtime.progress import progress
@@ -550,35 +549,39 @@ def _explain_study(o: Any, *, check: bool) -> StudyExplanation | None:
     output_dir(out, create=False)
     if check:
         return None
-    rows, said = [], []
+    from concurrent.futures import FIRST_COMPLETED, wait
+
+    from swarmsplit.tools.studies.sweep import CellRunner
+
+    done: dict[int, dict[str, Any]] = {}
+    said: list[str] = []
     interrupted = False
     with progress(total=len(chosen), desc="explain", unit="run", enabled=o.progress) as bar:
-        for path, s in chosen:
-            if interrupted:
-                break
-            with tempfile.TemporaryDirectory() as tmp:
-                plan = plan_run(from_summary=path, out=Path(tmp) / "run", transport="inproc", record=False)
-                said += [w for w in plan.warnings if w not in said]
-                combo = dict((s.sweep_cell or {}).get("combo") or {})
-                head = {"run": path.parent.name, **combo, "seed": s.seed, "outcome": s.outcome}
-                try:
-                    vr = review.run_with_views(plan, preset_label=s.preset)
-                except review.Incomplete as exc:
-                    interrupted = "interrupted" in exc.summary.reason  # Ctrl-C: the rows so far, then stop
-                    rows.append({**head, "made_again": str(exc)})
-                else:
-                    again = vr.summary.outcome == s.outcome and vr.summary.final_groups == s.final_groups
-                    rows.append({**head, **review.row(review.story(vr)), "made_again": "same" if again else "differs"})
-            bar.update(1)
+        try:
+            with CellRunner(min(o.jobs or default_jobs(), len(chosen) or 1)) as runner:
+                pending = {runner.submit(_explain_cell, path): i for i, (path, _) in enumerate(chosen)}
+                while pending:
+                    finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+                    for fut in finished:
+                        row, warned = fut.result()
+                        done[pending.pop(fut)] = row
+                        said += [w for w in warned if w not in said]
+                        interrupted = interrupted or "interrupted" in row.get("made_again", "")
+                        bar.update(1)
+                    if interrupted:  # a run caught Ctrl-C: the rows so far, the workers stopped
+                        raise KeyboardInterrupt
+        except KeyboardInterrupt:
+            interrupted = True
+    rows = [done[i] for i in sorted(done)]
     table = pd.DataFrame(rows)
     which = "" if o.all_runs else ", those that did not split"
     lines = [
         f"# {o.run}: {len(rows)} of its {len(made)} runs made again{which}"
-        + (f" (interrupted in the last row's run; {len(chosen) - len(rows)} more not made)" if interrupted else ""),
+        + (f" (interrupted: {len(chosen) - len(rows)} not made)" if interrupted else ""),
         "",
         *(f"- warning: {w}" for w in said),
         "",
-        review.markdown(table),
+        review.markdown(table) if len(table) else "(no run was made again)",
         "",
         f"One of them, drawn: `swarmsplit explain {o.run}/cells/RUN`.",
         "",
@@ -589,6 +592,27 @@ def _explain_study(o: Any, *, check: bool) -> StudyExplanation | None:
     if interrupted:
         raise KeyboardInterrupt  # the table of the runs made before it is written
     return StudyExplanation(out, table, "\n".join(lines), tuple(said))
+
+
+def _explain_cell(path: Path) -> tuple[dict[str, Any], list[str]]:
+    """One run of a study made again with its robots' view (on a worker of `explain`): its row of the table, and
+    what its replay warns of."""
+    import tempfile
+
+    from swarmsplit.tools.review import explain as review
+
+    s = read_summary(path)
+    combo = dict((s.sweep_cell or {}).get("combo") or {})
+    head = {"run": path.parent.name, **combo, "seed": s.seed, "outcome": s.outcome}
+    with tempfile.TemporaryDirectory() as tmp:
+        plan = plan_run(from_summary=path, out=Path(tmp) / "run", transport="inproc", record=False)
+        try:
+            vr = review.run_with_views(plan, preset_label=s.preset)
+        except review.Incomplete as exc:
+            return {**head, "made_again": str(exc)}, list(plan.warnings)
+    again = vr.summary.outcome == s.outcome and vr.summary.final_groups == s.final_groups
+    row = {**head, **review.row(review.story(vr)), "made_again": "same" if again else "differs"}
+    return row, list(plan.warnings)
 
 
 def measured_rate(summary: RunSummary) -> dict[str, Any] | None:

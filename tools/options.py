@@ -613,6 +613,7 @@ class ExplainOptions:
         flag=NO_FLAG,
     )
     all_runs: bool = option(False, "with a study: every run of it, not only those that did not split")
+    jobs: int | None = like(StudyOptions, "jobs", help="with a study: runs made again in parallel (default: the cores)")
     scenario: str | Path | None = like(RunOptions, "scenario")
     preset: str | Path = like(RunOptions, "preset")
     controller: str = like(RunOptions, "controller")

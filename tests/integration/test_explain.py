@@ -87,6 +87,17 @@ def test_an_interrupted_explanation_says_so_and_exits_130(cli, tmp_path):
     assert not (out / "explain.png").exists()
 
 
+def children(pid: int) -> list[int]:
+    """The processes `pid` started and that still run (Linux: /proc/PID/task/*/children)."""
+    out = []
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        try:
+            out += [int(c) for c in (task / "children").read_text().split()]
+        except OSError:
+            pass
+    return out
+
+
 def cpu_seconds(pid: int) -> float:
     """The CPU time a process has used (Linux: /proc/PID/stat), 0 once it is gone."""
     try:
@@ -101,12 +112,15 @@ def test_an_interrupted_study_explanation_keeps_the_rows_it_made_and_exits_130(c
 
     short = {"run.duration_s": 30, "stimulus.t_on": 3, "stimulus.t_off": 9}
     swarmsplit.sweep(out=tmp_path / "s", grid={"preset": ["paper"]}, fix=short, seeds=8, jobs=1)  # none splits
-    p = cli.start("explain", str(tmp_path / "s"), "--quiet")
-    assert wait_until(lambda: p.poll() is None and cpu_seconds(p.pid) > 4.0, timeout=60)
+    p = cli.start("explain", str(tmp_path / "s"), "--quiet", "--jobs", "2")
+    # its two workers at work: their CPU time, not its own (it waits on them)
+    assert wait_until(lambda: p.poll() is None and sum(map(cpu_seconds, children(p.pid))) > 4.0, timeout=60)
+    workers = children(p.pid)
     os.kill(p.pid, signal.SIGINT)
     _, err = p.communicate(timeout=60)
+    assert wait_until(lambda: not any(Path(f"/proc/{w}").exists() for w in workers), timeout=10)
     assert p.returncode == 130, err
     assert "interrupted" in err.decode() and "Traceback" not in err.decode()
     table = tmp_path / "s" / "explain" / "table.md"
     if table.exists():  # the interrupt came during a run made again: the rows before it are kept
-        assert "(interrupted in the last row's run; " in table.read_text()
+        assert "(interrupted: " in table.read_text()

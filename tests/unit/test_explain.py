@@ -90,9 +90,17 @@ def test_a_study_is_explained_a_row_per_run_that_did_not_split(tmp_path):
     assert len(e.table) == failed and set(e.table["made_again"]) == {"same"}
     assert {"run", "preset", "seed", "outcome", "no_leader_at_t_off", "groups_at_end"} <= set(e.table.columns)
     assert (e.out / "table.csv").exists() and f"{failed} of its 4 runs made again" in (e.out / "table.md").read_text()
-    every = swarmsplit.explain(run=tmp_path / "s", all_runs=True, out=tmp_path / "all")
-    assert len(every.table) == 4
+    every = swarmsplit.explain(run=tmp_path / "s", all_runs=True, out=tmp_path / "all", jobs=2)
+    assert len(every.table) == 4 and every.table["run"].tolist() == sorted(every.table["run"])  # the cells' order
+    assert (
+        every.table.set_index("run")
+        .loc[e.table["run"]]
+        .drop(columns="made_again")
+        .equals(e.table.set_index("run").drop(columns="made_again"))
+    )  # one job or two: the same rows
     with pytest.raises(ConfigError, match="a study's table has no figure"):
         swarmsplit.explain(run=tmp_path / "s", window=(1, 2))
     with pytest.raises(ConfigError, match="is for a study's directory"):
         swarmsplit.explain(all_runs=True)
+    with pytest.raises(ConfigError, match=r"jobs \(--jobs\) is for a study's directory"):
+        swarmsplit.explain(jobs=2)

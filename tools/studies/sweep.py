@@ -565,13 +565,16 @@ class CellRunner:
         return results, failed
 
     def _submit(self, req: SweepRequest, cell: Cell) -> Any:
-        """A cell handed to the pool, which may start a worker for it: started without the caller's main module,
-        so that a script calling `swarmsplit.sweep` needs no `if __name__ == "__main__":` guard (a spawned worker
-        runs the main module again to find what it is sent; it is sent only this package's functions)."""
+        return self.submit(run_cell, req, cell)
+
+    def submit(self, fn: Any, *args: Any) -> Any:
+        """`fn(*args)` (a function of this package) handed to the pool, which may start a worker for it: started
+        without the caller's main module, so that a script calling `swarmsplit.sweep` needs no `if __name__ ==
+        "__main__":` guard (a spawned worker runs the main module again to find what it is sent)."""
         main = sys.modules.get("__main__")
         sys.modules["__main__"] = types.ModuleType("__main__")
         try:
-            return self.pool.submit(run_cell, req, cell)
+            return self.pool.submit(fn, *args)
         finally:
             if main is not None:
                 sys.modules["__main__"] = main
