@@ -67,7 +67,8 @@ class RunRequest:
     robot_view: str = RUN["robot_view"]  # the robots' View in the recording: on, off, auto (up to ROBOT_VIEW_AUTO_MAX)
     dask: str | None = RUN["dask"]  # zenoh: the robot processes on this Dask cluster's workers (placement.py)
     group_radius_m: float | None = None  # the criterion's groups at this radius (default: the controller's R)
-    # every robot's View of every tick, handed over after the tick (`swarmsplit explain`); the run is unchanged
+    # every robot's View, handed over after each tick (`swarmsplit explain`; inproc: the tick's own, over zenoh those
+    # that have come in); the run is unchanged
     view_sink: Callable[[World, list[Any]], None] | None = None
 
 
