@@ -20,10 +20,10 @@ examples:
   swarmsplit explain --preset calibrated --seed 900 --window 35,60 --set channel.loss=0.1
   swarmsplit explain studies/loss                                  every run of a study that did not split, a row each
 
-outputs in --out: explain.png (four panels over time: in whose chain of leaders each robot is, how excited each
-stimulated robot looks to the others against c*, how many robots each leads, the criterion's groups), explain.md
-(the lines printed, with the figure), and the run made again: summary.json, trajectory.npz. Of a study: table.md
-and table.csv, a row per run (default --out STUDY/explain).
+outputs in --out: explain.png (four panels over time: in whose chain of leaders each robot is, or a loop of
+leaders; how excited each stimulated robot looks to the others against c*; how many robots each leads; the
+criterion's groups), explain.md (the lines printed, with the figure), and the run made again: summary.json,
+trajectory.npz. Of a study: table.md and table.csv, a row per run (default --out STUDY/explain).
 exit status: 0 explained (whether or not the run split), 1 the run failed, 2 bad input, 130 interrupted.
 """
 

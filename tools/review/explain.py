@@ -244,7 +244,8 @@ def row(st: Story | None) -> dict[str, Any]:
 
 
 def figure(vr: ViewedRun, out: Path, window: tuple[float, float] | None = None, heading: str | None = None) -> Path:
-    """Four panels over `window` (default: t_on - 5 s to the end): in whose chain of leaders each robot is; how
+    """Four panels over `window` (default: t_on - 5 s to the end): in whose chain of leaders each robot is (or a
+    loop of leaders); how
     excited each stimulated robot looks to the robots that hear it, against c*; how many robots each leads; and the
     number of the criterion's groups, with the ticks when the two stimulated robots share one."""
     import matplotlib
@@ -264,18 +265,17 @@ def figure(vr: ViewedRun, out: Path, window: tuple[float, float] | None = None, 
     fig, axes = plt.subplots(4, 1, figsize=(10, 10), sharex=True, height_ratios=(3, 2, 1.4, 1.2))
     # panel 1: the stimulated robot each robot's chain of leaders reaches first (world/metrics.py: recruits)
     stop = set(stim)
-    colours = np.zeros(partners.shape)
+    colours = np.zeros(partners.shape)  # 0: at a robot that follows no one; -1: in a loop (CHAIN_ENDS)
     for row in range(len(ticks)):
         for i in range(n):
-            j, _ = chain_end(partners[row], stop, i)
-            if j in stop:
-                colours[row, i] = stim.index(j) + 1
+            j, looped = chain_end(partners[row], stop, i)
+            colours[row, i] = stim.index(j) + 1 if j in stop else -1 if looped else 0
     axes[0].imshow(
         colours.T,
         aspect="auto",
         interpolation="nearest",
-        cmap=ListedColormap(["0.85", *[f"C{idx}" for idx in range(len(stim))]]),
-        vmin=-0.5,
+        cmap=ListedColormap(["0.45", "0.85", *[f"C{idx}" for idx in range(len(stim))]]),
+        vmin=-1.5,
         vmax=len(stim) + 0.5,
         extent=(t[0], t[-1] + dt, n - 0.5, -0.5),
     )
@@ -286,7 +286,7 @@ def figure(vr: ViewedRun, out: Path, window: tuple[float, float] | None = None, 
     axes[0].set_title(
         "in whose chain of leaders each robot is: "
         + ", ".join(f"{name} robot {st}'s" for name, st in zip(names, stim, strict=False))
-        + "; grey neither",
+        + "; light grey no leader at its end, dark grey a loop of leaders",
         fontsize=9,
     )
     # panel 2: how excited the stimulated robots look to the others, against the most excited other neighbour
