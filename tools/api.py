@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, Any
 from swarmsplit.agents.config import CONTROL_PRESETS, load_preset, split_sets
 from swarmsplit.agents.interface import BUILTIN, DEFAULT_CONTROLLER, controller_spec
 from swarmsplit.runtime.options import defaults_of, make, signature_of
-from swarmsplit.runtime.processes import default_jobs
+from swarmsplit.runtime.processes import Exit, default_jobs
 from swarmsplit.runtime.typed_toml import ConfigError, output_dir
 from swarmsplit.tools.options import (
     STUDY_RUNS,
@@ -439,6 +439,7 @@ class Explanation:
     figure: Path | None  # None when the run did not complete
     warnings: tuple[str, ...] = ()
     title: str = ""  # the run in a few words: preset (and the fields set on it), scenario, seed, robots
+    exit_code: int = Exit.OK  # the run's, when it did not complete: 130 interrupted, 1 failed
 
     @property
     def text(self) -> str:
@@ -493,10 +494,7 @@ def explain(*, check: bool = False, **options: Any) -> Explanation | StudyExplan
             plan = dataclasses.replace(plan, options=dataclasses.replace(plan.options, out=out))
     plan = dataclasses.replace(plan, options=dataclasses.replace(plan.options, progress=o.progress))
     sc = plan.scenario
-    if sc.run.robots > EXPLAIN_MAX_ROBOTS:
-        raise ConfigError(
-            f"explain: {sc.run.robots} robots: it keeps every robot's view of every tick, up to {EXPLAIN_MAX_ROBOTS}"
-        )
+    _views_fit("explain:", sc.run.robots)
     if o.window is not None and o.window[0] >= sc.run.duration_s:
         raise ConfigError(f"explain: window {o.window[0]:g},{o.window[1]:g}: starts after the run's end")
     check_plan(plan, quick=not check)
@@ -505,11 +503,12 @@ def explain(*, check: bool = False, **options: Any) -> Explanation | StudyExplan
     try:
         vr = review.run_with_views(plan, **({"preset_label": made.preset} if made is not None else {}))
     except review.Incomplete as exc:  # what it had run is in its summary.json, too little to draw
-        return Explanation(plan.out, exc.summary, (f"{exc}: nothing to explain",), None, plan.warnings)
+        lines = (f"{exc}: nothing to explain",)
+        return Explanation(plan.out, exc.summary, lines, None, plan.warnings, exit_code=exc.exit_code)
     warnings = list(plan.warnings)
     if made is not None:
         again = vr.summary
-        if (made.outcome, made.final_groups) != (again.outcome, again.final_groups):
+        if not _ends_as_made(made, again):
             warnings.append(
                 f"made again, the run ends {again.outcome} in {again.final_groups}, not {made.outcome} in "
                 f"{made.final_groups} as it did: this explains the run made again"
@@ -540,11 +539,8 @@ def _explain_study(o: Any, *, check: bool) -> StudyExplanation | None:
     chosen = [(p, s) for p, s in made if o.all_runs or not s.split]
     if not made:
         raise ConfigError(f"explain {o.run}: no run in its cells/ yet")
-    big = [s.robots for _, s in chosen if s.robots > EXPLAIN_MAX_ROBOTS]
-    if big:
-        raise ConfigError(
-            f"explain {o.run}: runs of {big[0]} robots: it keeps every robot's view, up to {EXPLAIN_MAX_ROBOTS}"
-        )
+    for _, s in chosen:
+        _views_fit(f"explain {o.run}: a run of", s.robots)
     out = o.out or o.run / "explain"
     output_dir(out, create=False)
     if check:
@@ -563,10 +559,10 @@ def _explain_study(o: Any, *, check: bool) -> StudyExplanation | None:
                 while pending:
                     finished, _ = wait(pending, return_when=FIRST_COMPLETED)
                     for fut in finished:
-                        row, warned = fut.result()
+                        row, warned, code = fut.result()
                         done[pending.pop(fut)] = row
                         said += [w for w in warned if w not in said]
-                        interrupted = interrupted or "interrupted" in row.get("made_again", "")
+                        interrupted = interrupted or code == Exit.INTERRUPTED
                         bar.update(1)
                     if interrupted:  # a run caught Ctrl-C: the rows so far, the workers stopped
                         raise KeyboardInterrupt
@@ -594,9 +590,22 @@ def _explain_study(o: Any, *, check: bool) -> StudyExplanation | None:
     return StudyExplanation(out, table, "\n".join(lines), tuple(said))
 
 
-def _explain_cell(path: Path) -> tuple[dict[str, Any], list[str]]:
-    """One run of a study made again with its robots' view (on a worker of `explain`): its row of the table, and
-    what its replay warns of."""
+def _views_fit(where: str, robots: int) -> None:
+    """Refuse a run too large for `explain`, which keeps every robot's View of every tick in memory."""
+    if robots > EXPLAIN_MAX_ROBOTS:
+        raise ConfigError(
+            f"{where} {robots} robots: it keeps every robot's view of every tick, up to {EXPLAIN_MAX_ROBOTS}"
+        )
+
+
+def _ends_as_made(made: RunSummary, again: RunSummary) -> bool:
+    """Does a run made again end as the run it was made from (its outcome and final groups)?"""
+    return (made.outcome, made.final_groups) == (again.outcome, again.final_groups)
+
+
+def _explain_cell(path: Path) -> tuple[dict[str, Any], list[str], int]:
+    """One run of a study made again with its robots' view (on a worker of `explain`): its row of the table, what
+    its replay warns of, and its exit code (130 when Ctrl-C reached it)."""
     import tempfile
 
     from swarmsplit.tools.review import explain as review
@@ -609,10 +618,10 @@ def _explain_cell(path: Path) -> tuple[dict[str, Any], list[str]]:
         try:
             vr = review.run_with_views(plan, preset_label=s.preset)
         except review.Incomplete as exc:
-            return {**head, "made_again": str(exc)}, list(plan.warnings)
-    again = vr.summary.outcome == s.outcome and vr.summary.final_groups == s.final_groups
-    row = {**head, **review.row(review.story(vr)), "made_again": "same" if again else "differs"}
-    return row, list(plan.warnings)
+            return {**head, "made_again": str(exc)}, list(plan.warnings), exc.exit_code
+    same = _ends_as_made(s, vr.summary)
+    row = {**head, **review.row(review.story(vr)), "made_again": "same" if same else "differs"}
+    return row, list(plan.warnings), Exit.OK
 
 
 def measured_rate(summary: RunSummary) -> dict[str, Any] | None:

@@ -76,7 +76,7 @@ def cmd_explain(args: argparse.Namespace) -> int:
     s = e.summary
     if e.figure is None:  # the run did not complete: its summary.json in --out says how far it came
         print(f"swarmsplit explain: {e.text} (what it ran: {e.out / 'summary.json'})", file=sys.stderr)
-        return Exit.INTERRUPTED if "interrupted" in s.reason else Exit.FAILED
+        return e.exit_code
     print(f"{e.title}: {verdict_line(s)}")
     print("\n".join(e.lines))
     print(f"figure: {e.figure}\nreport: {e.out / 'explain.md'}")

@@ -31,9 +31,9 @@ CHAIN_ENDS = ("a stimulated robot", "a loop", "no leader")  # where a robot's ch
 class Incomplete(Exception):
     """The run did not complete (interrupted, or it failed): its summary says how far it came and why."""
 
-    def __init__(self, summary: RunSummary) -> None:
+    def __init__(self, summary: RunSummary, exit_code: int) -> None:
         super().__init__(f"the run did not complete ({summary.reason})")
-        self.summary = summary
+        self.summary, self.exit_code = summary, exit_code  # the launcher's: 130 interrupted, 1 failed
 
 
 @dataclass
@@ -71,7 +71,7 @@ def run_with_views(plan: Any, **request: Any) -> ViewedRun:
 
     run = plan.run(view_sink=sink, batched=False, **request)
     if not run.summary.completed or not seen:
-        raise Incomplete(run.summary)
+        raise Incomplete(run.summary, run.exit_code)
     pairing = run.summary.controller_config.get("pairing") or {}
     c_star = pairing.get("c_star")
     return ViewedRun(run.summary, seen[0], per_tick, None if c_star is None else float(c_star), run.out)
@@ -133,9 +133,7 @@ class Story:
 def story(vr: ViewedRun) -> Story | None:
     """The run's Story; None when no robot sensed the stimulus (none chosen, or the run ended before t_on)."""
     w, s, stim = vr.world, vr.summary, vr.stimulated
-    window = s.stimulus_window or {}
-    t_on = float(window.get("t_on", w.scenario.stimulus.t_on))
-    t_off = float(window.get("t_off", 0.0)) or float(w.scenario.stimulus.t_off)
+    t_on, t_off = float(w.scenario.stimulus.t_on), float(w.scenario.stimulus.t_off)
     if not stim or t_on >= s.duration_s:
         return None
     partners = w.history_partner[: w.tick]  # the ticks run (an interrupted run has fewer)
@@ -265,7 +263,7 @@ def figure(vr: ViewedRun, out: Path, window: tuple[float, float] | None = None, 
     fig, axes = plt.subplots(4, 1, figsize=(10, 10), sharex=True, height_ratios=(3, 2, 1.4, 1.2))
     # panel 1: the stimulated robot each robot's chain of leaders reaches first (world/metrics.py: recruits)
     stop = set(stim)
-    colours = np.zeros(partners.shape)  # 0: at a robot that follows no one; -1: in a loop (CHAIN_ENDS)
+    colours = np.zeros(partners.shape)  # k + 1: stim[k]'s chain; 0: at a robot that follows no one; -1: in a loop
     for row in range(len(ticks)):
         for i in range(n):
             j, looped = chain_end(partners[row], stop, i)
@@ -304,8 +302,8 @@ def figure(vr: ViewedRun, out: Path, window: tuple[float, float] | None = None, 
         warnings.filterwarnings("ignore", "All-NaN slice")  # a tick where no one hears a stimulated robot: a gap
         for st in stim:
             axes[1].semilogy(t, np.clip(np.nanmedian(seen[st], axis=1), 1e-3, None), lw=1.4, label=f"c_j of robot {st}")
-            led = [recruits(partners[row], stim)[stim.index(st)] - 1 for row in range(len(ticks))]
-            axes[2].plot(t, led, label=f"led by robot {st}")
+            # panel 1's chains: the robots in st's, itself not counted (world/metrics.py: recruits, less one)
+            axes[2].plot(t, (colours == stim.index(st) + 1).sum(axis=1) - 1, label=f"led by robot {st}")
         axes[1].semilogy(
             t,
             np.clip(np.nanmedian(others, axis=1), 1e-3, None),
