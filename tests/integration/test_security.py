@@ -161,10 +161,15 @@ def test_secrets_never_appear_in_outputs_logs_recordings_command_lines_or_enviro
 def test_a_runs_own_credentials_stay_in_a_private_directory_that_goes_with_the_run(cli, tmp_path):
     out = tmp_path / "run"
     run = cli.start("run", "--robots", "3", "--duration", "200", "--out", str(out), "--quiet")
-    assert wait_until(lambda: len(descendants(run.pid)) == 3, timeout=60)
+
+    def started() -> bool:  # three robots, each past its exec (until then a child shows its parent's command line)
+        kids = descendants(run.pid)
+        return len(kids) == 3 and all(b"--credentials" in _cmdline(pid) for pid in kids)
+
+    assert wait_until(started, timeout=60)
     robots = descendants(run.pid)
     cli.extra_pids.extend(robots)
-    args = [Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0") for pid in robots]
+    args = [_cmdline(pid).split(b"\0") for pid in robots]
     files = [Path(a[a.index(b"--credentials") + 1].decode()) for a in args]  # a path, never the password
     where = files[0].parent
     assert {f.parent for f in files} == {where} and where.name.startswith("swarmsplit-credentials-")
@@ -180,3 +185,11 @@ def test_a_runs_own_credentials_stay_in_a_private_directory_that_goes_with_the_r
     blobs += [p.read_bytes() for p in out.iterdir() if p.is_file()]
     for secret in secrets:
         assert all(secret.encode() not in b for b in blobs)
+
+
+def _cmdline(pid: int) -> bytes:
+    """A process's command line (Linux: /proc/PID/cmdline), empty once it is gone."""
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return b""
