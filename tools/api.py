@@ -463,30 +463,54 @@ def explain(*, check: bool = False, **options: Any) -> Explanation | StudyExplan
     """`swarmsplit explain`: a run made again in this process with every robot's View of every tick (a run's
     directory `run`, as it was made; or the run the other keywords describe, as `run` takes them), and why it split
     or did not, in lines and in a figure (explain.png and explain.md in `out`, beside the run's summary.json and
-    trajectory.npz). With a study's directory as `run`, each of its runs that did not split (`all_runs`: every one)
-    made again so, a row each of a StudyExplanation. The keywords are ExplainOptions'; `check`: refuse every bad
-    option and run nothing."""
+    trajectory.npz). With a study's directory as `run` (a sweep's: its cells/, or its sweep.json and results.csv
+    alone, as a committed study keeps them), each of its runs that did not split (`all_runs`: every one) made again
+    so, a row each of a StudyExplanation; `STUDY/cells/NAME` is one of its runs, made again from sweep.json when
+    its directory is not there. The keywords are ExplainOptions'; `check`: refuse every bad option and run
+    nothing."""
     from swarmsplit.tools.review import explain as review
 
     o = make(ExplainOptions, options, where="explain")
     kw: dict[str, Any] = {k: getattr(o, k) for k in AS_MADE}
-    made: RunSummary | None = None
+    made: _Made | None = None
+    label: dict[str, Any] = {}  # how the summary names the preset (a run made from files names its own)
     if o.run is not None:
         given = [k for k in AS_MADE if kw[k] != RUN_DEFAULTS[k]] + (["set"] if o.set else [])
         if given:
             raise ConfigError(f"explain {o.run}: a run is made again as it was: it takes no {', '.join(given)}")
-        if (o.run / "cells").is_dir():
+        if (o.run / "cells").is_dir() or (o.run / "sweep.json").is_file():
             return _explain_study(o, check=check)
-    for name, given in (("all_runs", o.all_runs), ("jobs", o.jobs is not None)):
+    for name, given in (("all_runs", o.all_runs), ("jobs", o.jobs is not None), ("where", bool(o.where))):
         if given:
             raise ConfigError(f"explain: {name} (--{name.replace('_', '-')}) is for a study's directory")
-    if o.run is not None:
+    overrides: dict[str, Any] | None = None  # the fields set on the preset, for the title (default the summary's)
+    found = None if o.run is None else _study_cell(o.run)
+    if found is not None:  # a study's run that is not kept: made from its sweep.json
+        from swarmsplit.tools.studies.sweep import cell_run
+
+        req, cell, row = found
+
+        run_kw = cell_run(req, cell)
+        overrides = controller_overrides(run_kw["set"])
+        out = o.out or req.out / "explain" / cell.name
+        plan = plan_run(**run_kw, out=out, transport="inproc", record=False)
+        warned = [] if row is None else _commit_warnings([row.get("commit", "")])
+        if row is None:
+            warned.append(f"{req.out / 'results.csv'} has no row of {cell.name}: nothing to check the run against")
+        plan = dataclasses.replace(plan, warnings=plan.warnings + tuple(warned))
+        made = None if row is None else _Made.of_row(row)
+    elif o.run is not None:
         path = o.run / "summary.json" if o.run.is_dir() else o.run
         try:
-            made = read_summary(path)
+            summary = read_summary(path)
         except (OSError, ValueError) as exc:
             raise ConfigError(f"explain {o.run}: expected a run's directory or its summary.json ({exc})") from None
         plan = plan_run(from_summary=path, out=o.out or path.parent / "explain", transport="inproc", record=False)
+        made, overrides, label = (
+            _Made.of_summary(summary),
+            summary.controller_overrides,
+            {"preset_label": summary.preset},
+        )
     else:
         plan = plan_run(**kw, set=o.set, out=o.out, transport="inproc", record=False)
         if o.out is None:
@@ -501,20 +525,15 @@ def explain(*, check: bool = False, **options: Any) -> Explanation | StudyExplan
     if check:
         return None
     try:
-        vr = review.run_with_views(plan, **({"preset_label": made.preset} if made is not None else {}))
+        vr = review.run_with_views(plan, **label)
     except review.Incomplete as exc:  # what it had run is in its summary.json, too little to draw
         lines = (f"{exc}: nothing to explain",)
         return Explanation(plan.out, exc.summary, lines, None, plan.warnings, exit_code=exc.exit_code)
     warnings = list(plan.warnings)
-    if made is not None:
-        again = vr.summary
-        if not _ends_as_made(made, again):
-            warnings.append(
-                f"made again, the run ends {again.outcome} in {again.final_groups}, not {made.outcome} in "
-                f"{made.final_groups} as it did: this explains the run made again"
-            )
+    if made is not None and (differs := made.differs(vr.summary)):
+        warnings.append(differs)
     s = vr.summary
-    heading = review.title(s, made.controller_overrides if made is not None else None)
+    heading = review.title(s, overrides)
     lines = tuple(review.report(vr))
     figure = review.figure(vr, plan.out / "explain.png", o.window, heading)
     head = f"# {heading}: {s.outcome}"
@@ -524,8 +543,73 @@ def explain(*, check: bool = False, **options: Any) -> Explanation | StudyExplan
     return Explanation(plan.out, s, lines, figure, tuple(warnings), heading)
 
 
+@dataclasses.dataclass(frozen=True)
+class _Made:
+    """How a run ended as it was made, to check the run made again against: its summary's outcome and final
+    groups, or a study's results.csv row's outcome and group sizes (an older row may lack the outcome)."""
+
+    outcome: str | None
+    groups: list[list[int]] | None = None
+    sizes: str | None = None
+
+    @classmethod
+    def of_summary(cls, s: RunSummary) -> _Made:
+        return cls(s.outcome, groups=s.final_groups)
+
+    @classmethod
+    def of_row(cls, row: Mapping[str, str]) -> _Made:
+        return cls(row.get("outcome") or None, sizes=row.get("final_group_sizes") or None)
+
+    def differs(self, again: RunSummary) -> str | None:
+        """What the run made again ends in, when it is not how this run ended; None when it ends as it did."""
+        from swarmsplit.tools.studies.sweep import group_sizes
+
+        was = [] if self.outcome is None else [(self.outcome, again.outcome)]
+        if self.groups is not None:
+            was.append((self.groups, again.final_groups))
+        if self.sizes is not None:
+            was.append((self.sizes, group_sizes(again.final_groups)))
+        if all(a == b for a, b in was):
+            return None
+        ended = self.groups if self.groups is not None else f"groups of {self.sizes}"
+        return (
+            f"made again, the run ends {again.outcome} in {again.final_groups}, not {self.outcome or ''} in "
+            f"{ended} as it did: this explains the run made again"
+        )
+
+
+def _commit_warnings(commits: Sequence[str]) -> list[str]:
+    """What a study's runs made again from its sweep.json may differ by: the commits its rows name, when this
+    code is not one of them (the warning a run made again from its summary gives, `replay_of`, which reads the
+    commit alone)."""
+    from swarmsplit.tools.experiment.provenance import commit
+
+    now = commit()["commit"] or ""
+    made = sorted({c.removesuffix("+dirty") for c in commits if c})
+    other = [c for c in made if not now.startswith(c)]
+    if not other:
+        return []
+    return [f"its runs were made at commit {', '.join(other)}, this code is another: a run may differ"]
+
+
+def _study_cell(path: Path) -> tuple[Any, Any, dict[str, str] | None] | None:
+    """`STUDY/cells/NAME` with no run kept there but a sweep.json in STUDY: the sweep's request, the cell, and its
+    results.csv row (None if it has none); None for any other path."""
+    from swarmsplit.tools.studies.sweep import cell_named, read_rows, request_of
+
+    study = path.parent.parent
+    if (path / "summary.json").exists() or path.parent.name != "cells" or not (study / "sweep.json").is_file():
+        return None
+    req = request_of(study)
+    cell = cell_named(req, path.name)
+    rows = read_rows(study / "results.csv") if (study / "results.csv").is_file() else []
+    return req, cell, next((r for r in rows if f"{r.get('combo_id')}-s{r.get('seed')}" == cell.name), None)
+
+
 def _explain_study(o: Any, *, check: bool) -> StudyExplanation | None:
-    """`explain` of a study: its runs made again on `jobs` worker processes (`_explain_cell`), a row each."""
+    """`explain` of a study: its runs made again on `jobs` worker processes (`_explain_cell`), a row each. The
+    runs are those kept in its cells/, or, where it keeps none (a committed study), its results.csv's rows, each
+    made again from its sweep.json."""
     import pandas as pd
 
     from swarmsplit.runtime.progress import progress
@@ -534,13 +618,11 @@ def _explain_study(o: Any, *, check: bool) -> StudyExplanation | None:
     assert o.run is not None
     if o.window is not None:
         raise ConfigError(f"explain {o.run}: window: a study's table has no figure (explain one of its runs)")
-    paths = sorted((o.run / "cells").glob("*/summary.json"))
-    made = [(p, read_summary(p)) for p in paths]
-    chosen = [(p, s) for p, s in made if o.all_runs or not s.split]
-    if not made:
-        raise ConfigError(f"explain {o.run}: no run in its cells/ yet")
-    for _, s in chosen:
-        _views_fit(f"explain {o.run}: a run of", s.robots)
+    made, said = _study_runs(o.run)
+    made = _where(made, o.where or {}, o.run)
+    chosen = [m for m in made if o.all_runs or not m[1]]
+    for *_, robots in chosen:
+        _views_fit(f"explain {o.run}: a run of", robots)
     out = o.out or o.run / "explain"
     output_dir(out, create=False)
     if check:
@@ -550,12 +632,11 @@ def _explain_study(o: Any, *, check: bool) -> StudyExplanation | None:
     from swarmsplit.tools.studies.sweep import CellRunner
 
     done: dict[int, dict[str, Any]] = {}
-    said: list[str] = []
     interrupted = False
     with progress(total=len(chosen), desc="explain", unit="run", enabled=o.progress) as bar:
         try:
             with CellRunner(min(o.jobs or default_jobs(), len(chosen) or 1)) as runner:
-                pending = {runner.submit(_explain_cell, path): i for i, (path, _) in enumerate(chosen)}
+                pending = {runner.submit(_explain_cell, *work): i for i, (work, *_) in enumerate(chosen)}
                 while pending:
                     finished, _ = wait(pending, return_when=FIRST_COMPLETED)
                     for fut in finished:
@@ -570,9 +651,10 @@ def _explain_study(o: Any, *, check: bool) -> StudyExplanation | None:
             interrupted = True
     rows = [done[i] for i in sorted(done)]
     table = pd.DataFrame(rows)
+    having = "".join(f" with {k}={v}" for k, v in (o.where or {}).items())
     which = "" if o.all_runs else ", those that did not split"
     lines = [
-        f"# {o.run}: {len(rows)} of its {len(made)} runs made again{which}"
+        f"# {o.run}: {len(rows)} of its {len(made)} runs{having} made again{which}"
         + (f" (interrupted: {len(chosen) - len(rows)} not made)" if interrupted else ""),
         "",
         *(f"- warning: {w}" for w in said),
@@ -590,6 +672,63 @@ def _explain_study(o: Any, *, check: bool) -> StudyExplanation | None:
     return StudyExplanation(out, table, "\n".join(lines), tuple(said))
 
 
+def _study_runs(study: Path) -> tuple[list[tuple[tuple[Any, ...], bool, int]], list[str]]:
+    """A study's runs, in its cells' order, each as (the arguments of `_explain_cell`, whether it split, its
+    robots), and what making them again warns of: the runs in its cells/, or else its results.csv's rows, made
+    from its sweep.json (ConfigError when it has neither, or a row is no cell of the sweep)."""
+    from swarmsplit.tools.studies.sweep import _true, cell_run, cells_of, read_rows, request_of
+
+    paths = sorted((study / "cells").glob("*/summary.json"))
+    if paths:
+        runs = []
+        for p in paths:
+            s = read_summary(p)
+            head = {"run": p.parent.name, **dict((s.sweep_cell or {}).get("combo") or {}), "seed": s.seed}
+            work = ({"from_summary": p}, {**head, "outcome": s.outcome}, _Made.of_summary(s), s.preset)
+            runs.append((work, s.split, s.robots))
+        return runs, []
+    if not (study / "results.csv").is_file():
+        what = "no run in its cells/ yet" if (study / "cells").is_dir() else "neither cells/ nor results.csv"
+        raise ConfigError(f"explain {study}: {what}")
+    req = request_of(study)
+    rows = read_rows(study / "results.csv")
+    cells = {c.name: c for c in cells_of(req)}
+    runs = []
+    for r in sorted(rows, key=lambda r: f"{r.get('combo_id')}-s{r.get('seed')}"):
+        cell = cells.get(f"{r.get('combo_id')}-s{r.get('seed')}")
+        if cell is None:
+            raise ConfigError(
+                f"explain {study}: results.csv's row of combo_id {r.get('combo_id')}, seed {r.get('seed')} is no "
+                "cell of its sweep.json"
+            )
+        kw = cell_run(req, cell)
+        robots = scenario_of(kw["scenario"], set=kw["set"]).run.robots
+        head = {"run": cell.name, **dict(cell.combo), "seed": cell.seed, "outcome": r.get("outcome") or None}
+        runs.append(((kw, head, _Made.of_row(r), None), _true(r.get("split")), robots))
+    return runs, _commit_warnings([r.get("commit", "") for r in rows])
+
+
+def _where(runs: list[Any], where: Mapping[str, Any], study: Path) -> list[Any]:
+    """The runs of `_study_runs` whose table columns hold `where`'s values (a value as its column reads, or as
+    its text); ConfigError naming a key no run has or a value none holds, with those they have."""
+    for key, value in where.items():
+        heads = [work[1] for work, *_ in runs]
+        if not any(key in h for h in heads):
+            columns = sorted({k for h in heads for k in h})
+            raise ConfigError(f"explain {study}: --where {key}: no such column (its runs have: {', '.join(columns)})")
+        kept = [r for r in runs if key in r[0][1] and _holds(r[0][1][key], value)]
+        if not kept:
+            seen = sorted({str(h.get(key)) for h in heads})
+            some = ", ".join(seen[:10]) + (f", ... ({len(seen)} values)" if len(seen) > 10 else "")
+            raise ConfigError(f"explain {study}: --where {key}={value}: no run has it ({key} is {some})")
+        runs = kept
+    return runs
+
+
+def _holds(have: Any, want: Any) -> bool:
+    return have == want or str(have) == str(want)
+
+
 def _views_fit(where: str, robots: int) -> None:
     """Refuse a run too large for `explain`, which keeps every robot's View of every tick in memory."""
     if robots > EXPLAIN_MAX_ROBOTS:
@@ -598,28 +737,24 @@ def _views_fit(where: str, robots: int) -> None:
         )
 
 
-def _ends_as_made(made: RunSummary, again: RunSummary) -> bool:
-    """Does a run made again end as the run it was made from (its outcome and final groups)?"""
-    return (made.outcome, made.final_groups) == (again.outcome, again.final_groups)
-
-
-def _explain_cell(path: Path) -> tuple[dict[str, Any], list[str], int]:
-    """One run of a study made again with its robots' view (on a worker of `explain`): its row of the table, what
-    its replay warns of, and its exit code (130 when Ctrl-C reached it)."""
+def _explain_cell(
+    run: dict[str, Any], head: dict[str, Any], made: _Made, preset_label: str | None
+) -> tuple[dict[str, Any], list[str], int]:
+    """One run of a study made again with its robots' view (on a worker of `explain`): `run` is `plan_run`'s
+    keywords (a kept run's summary, or a cell's run from sweep.json); its row of the table (`head` and what its
+    Story says), what its replay warns of, and its exit code (130 when Ctrl-C reached it)."""
     import tempfile
 
     from swarmsplit.tools.review import explain as review
 
-    s = read_summary(path)
-    combo = dict((s.sweep_cell or {}).get("combo") or {})
-    head = {"run": path.parent.name, **combo, "seed": s.seed, "outcome": s.outcome}
+    label = {} if preset_label is None else {"preset_label": preset_label}
     with tempfile.TemporaryDirectory() as tmp:
-        plan = plan_run(from_summary=path, out=Path(tmp) / "run", transport="inproc", record=False)
+        plan = plan_run(**run, out=Path(tmp) / "run", transport="inproc", record=False)
         try:
-            vr = review.run_with_views(plan, preset_label=s.preset)
+            vr = review.run_with_views(plan, **label)
         except review.Incomplete as exc:
             return {**head, "made_again": str(exc)}, list(plan.warnings), exc.exit_code
-    same = _ends_as_made(s, vr.summary)
+    same = made.differs(vr.summary) is None
     row = {**head, **review.row(review.story(vr)), "made_again": "same" if same else "differs"}
     return row, list(plan.warnings), Exit.OK
 

@@ -613,6 +613,14 @@ class ExplainOptions:
         flag=NO_FLAG,
     )
     all_runs: bool = option(False, "with a study: every run of it, not only those that did not split")
+    where: Mapping[str, Any] | None = option(
+        None,
+        "with a study: only its runs whose column KEY (a field its grid varies, seed, outcome) is VALUE "
+        "(--where scenario=real_board); repeatable, each must hold",
+        metavar="KEY=VALUE",
+        repeat=True,
+        convert=key_values,
+    )
     jobs: int | None = like(StudyOptions, "jobs", help="with a study: runs made again in parallel (default: the cores)")
     scenario: str | Path | None = like(RunOptions, "scenario")
     preset: str | Path = like(RunOptions, "preset")

@@ -86,7 +86,9 @@ READS_EARLIER = ("view", "table", "agent", "world")
 
 @pytest.mark.parametrize(("where", "argv"), commands(), ids=[w for w, _ in commands()])
 def test_every_command_in_the_docs_is_accepted_at_this_code(where, argv, capsys, monkeypatch, tmp_path):
-    reads_a_run = argv[0] == "explain" and len(argv) > 1 and not argv[1].startswith("-")  # explain RUN
+    # explain RUN of a run made before it; a committed study, or one of its runs, is checked as any command
+    given = ROOT / argv[1] if argv[0] == "explain" and len(argv) > 1 and not argv[1].startswith("-") else None
+    reads_a_run = given is not None and not given.exists() and not (given.parent.parent / "sweep.json").exists()
     if argv[0] in READS_EARLIER or "--viewer-load" in argv or reads_a_run:
         pytest.skip("reads the output of the command before it in the page")
     monkeypatch.chdir(ROOT)

@@ -104,3 +104,48 @@ def test_a_study_is_explained_a_row_per_run_that_did_not_split(tmp_path):
         swarmsplit.explain(all_runs=True)
     with pytest.raises(ConfigError, match=r"jobs \(--jobs\) is for a study's directory"):
         swarmsplit.explain(jobs=2)
+
+
+def test_a_committed_study_without_its_runs_is_explained_from_its_sweep_json_and_results_csv(tmp_path):
+    import shutil
+
+    import swarmsplit
+
+    short = {"run.duration_s": 30, "stimulus.t_on": 3, "stimulus.t_off": 9}
+    grid = {"preset": ["announced"], "channel.loss": [0.0, 0.3]}
+    swarmsplit.sweep(out=tmp_path / "s", grid=grid, fix=short, seeds=2, jobs=1)
+    kept = swarmsplit.explain(run=tmp_path / "s", all_runs=True, out=tmp_path / "kept", jobs=1)
+    one = kept.table["run"][0]
+    drawn = swarmsplit.explain(run=tmp_path / "s" / "cells" / one, out=tmp_path / "one-kept")
+    # what a study commits: its tables and sweep.json, not its runs
+    committed = tmp_path / "committed"
+    committed.mkdir()
+    for name in ("sweep.json", "results.csv", "aggregate.csv"):
+        shutil.copy(tmp_path / "s" / name, committed / name)
+    again = swarmsplit.explain(run=committed, all_runs=True, out=tmp_path / "again", jobs=2)
+    assert again.table.equals(kept.table)  # the same runs, the same rows, in the cells' order
+    assert set(again.table["made_again"]) == {"same"} and not again.warnings  # made at this code
+    redrawn = swarmsplit.explain(run=committed / "cells" / one)
+    assert redrawn.out == committed / "explain" / one and not (committed / "cells").exists()
+    assert redrawn.lines == drawn.lines and redrawn.title == drawn.title
+    assert redrawn.summary.final_groups == drawn.summary.final_groups and not redrawn.warnings
+
+    lossy = swarmsplit.explain(run=committed, all_runs=True, where={"channel.loss": 0.3}, out=tmp_path / "w")
+    assert lossy.table["channel.loss"].tolist() == [0.3, 0.3]
+    assert lossy.table.equals(kept.table[kept.table["channel.loss"] == 0.3].reset_index(drop=True))
+    assert "2 of its 2 runs with channel.loss=0.3 made again" in lossy.markdown
+    with pytest.raises(ConfigError, match=r"--where nope: no such column \(its runs have: channel.loss, outcome"):
+        swarmsplit.explain(run=committed, where={"nope": 1})
+    with pytest.raises(ConfigError, match=r"--where channel.loss=0.5: no run has it \(channel.loss is 0.0, 0.3\)"):
+        swarmsplit.explain(run=committed, where={"channel.loss": 0.5})
+    with pytest.raises(ConfigError, match=r"is no cell of its sweep\.json"):
+        swarmsplit.explain(run=committed / "cells" / "0123456789-s7")
+
+    # a row its sweep.json does not make, and a study with neither runs nor rows, are refused by name
+    rows = (committed / "results.csv").read_text().splitlines()
+    (committed / "results.csv").write_text("\n".join([rows[0], rows[1].replace(rows[1].split(",")[3], "ffffffffff")]))
+    with pytest.raises(ConfigError, match=r"results\.csv.s row of combo_id ffffffffff, seed .* is no cell"):
+        swarmsplit.explain(run=committed)
+    (committed / "results.csv").unlink()
+    with pytest.raises(ConfigError, match=r"neither cells/ nor results\.csv"):
+        swarmsplit.explain(run=committed)

@@ -19,11 +19,16 @@ examples:
   swarmsplit explain --preset robust --scenario real_board --seed 1403
   swarmsplit explain --preset calibrated --seed 900 --window 35,60 --set channel.loss=0.1
   swarmsplit explain studies/loss                                  every run of a study that did not split, a row each
+  swarmsplit explain studies/results/robust-t40 --where scenario=real_board
+                                                                   a committed study's, made again from its sweep.json
+  swarmsplit explain studies/results/robust-t40/cells/RUN          one of them, drawn (RUN: the table's run column)
 
 outputs in --out: explain.png (four panels over time: in whose chain of leaders each robot is, or a loop of
 leaders; how excited each stimulated robot looks to the others against c*; how many robots each leads; the
 criterion's groups), explain.md (the lines printed, with the figure), and the run made again: summary.json,
-trajectory.npz. Of a study: table.md and table.csv, a row per run (default --out STUDY/explain).
+trajectory.npz. Of a study: table.md and table.csv, a row per run (default --out STUDY/explain). A study's runs
+are those in its cells/, or, where it keeps none (a committed study: sweep.json and results.csv), each of its
+results.csv's rows made again from its sweep.json and checked against the row; STUDY/cells/RUN is one of them.
 exit status: 0 explained (whether or not the run split), 1 the run failed, 2 bad input, 130 interrupted.
 """
 
@@ -39,8 +44,9 @@ def add(sub: Any) -> None:
             "view of every tick, and say why it split or did not: who followed each stimulated robot after t_on and "
             "when each left it, where the chains of leaders end at t_off, when the stimulated robots' groups parted "
             "and met again; and draw it. The run is a run's directory, made again as it was, or the one the flags "
-            "describe, as `swarmsplit run` takes them. A study's directory (a sweep's) gives a table instead: a row "
-            "for each of its runs that did not split, each made again so.",
+            "describe, as `swarmsplit run` takes them. A study's directory (a sweep's, with its runs or only its "
+            "sweep.json and results.csv) gives a table instead: a row for each of its runs that did not split, each "
+            "made again so.",
             width=100,
         ),
         epilog=EPILOG,

@@ -138,6 +138,28 @@ def _overrides(req: SweepRequest, cell: Cell) -> tuple[dict[str, Any], dict[str,
     return scen, ctl
 
 
+def cell_named(req: SweepRequest, name: str) -> Cell:
+    """The cell of a sweep by its name (`combo_id-sSEED`, its directory under cells/ and its results.csv row);
+    ConfigError when the sweep has no such cell."""
+    for cell in cells_of(req):
+        if cell.name == name:
+            return cell
+    raise ConfigError(f"{req.out}: {name} is no cell of its sweep.json (a cell is named COMBO_ID-sSEED)")
+
+
+def cell_run(req: SweepRequest, cell: Cell) -> dict[str, Any]:
+    """A cell's run as `swarmsplit.run` takes it (its preset, scenario, controller, and every field it sets, its
+    seed among them): the run `run_cell` makes, made again anywhere from the sweep's sweep.json alone."""
+    preset, scenario = _run_choice(req, cell)
+    values = {k: v for k, v in _values(req, cell).items() if k not in RUN_KEYS}
+    return {
+        "preset": preset,
+        "scenario": scenario,
+        "controller": req.controller,
+        "set": {**values, "run.seed": cell.seed},
+    }
+
+
 def validate(req: SweepRequest) -> None:
     """Load every combination's scenario and preset once, so a bad value fails before any run starts."""
     from swarmsplit.agents.interface import controller_factory
@@ -304,7 +326,7 @@ def row_of(summary: RunSummary, keys: list[str]) -> dict[str, Any]:
     row["outcome"] = summary.outcome
     row["commit"] = run_commit(summary)
     row["final_groups"] = len(summary.final_groups)
-    row["final_group_sizes"] = "-".join(str(len(g)) for g in sorted(summary.final_groups, key=len, reverse=True))
+    row["final_group_sizes"] = group_sizes(summary.final_groups)
     row["min_group_polarization"] = min(summary.final_group_polarization, default=None)
     # the last instant alone, as the criterion read it before it looked over the window (docs/reproduction.md)
     heads = summary.final_group_headings_deg
@@ -317,6 +339,11 @@ def row_of(summary: RunSummary, keys: list[str]) -> dict[str, Any]:
     for k, v in summary.split_checks.items():
         row[f"check_{k}"] = v
     return row
+
+
+def group_sizes(groups: list[list[int]]) -> str:
+    """Groups as results.csv's final_group_sizes holds them: their sizes, largest first ("14-6")."""
+    return "-".join(str(len(g)) for g in sorted(groups, key=len, reverse=True))
 
 
 def run_commit(summary: RunSummary) -> str:
