@@ -316,6 +316,7 @@ def step_all(
     hold_after = cfg.pairing_hold_after_s
     alpha, beta, gamma, eta = cfg.weights_alpha, cfg.weights_beta, cfg.weights_gamma, cfg.weights_eta
     alpha_led = alpha * cfg.weights_follower_alignment  # controller.py: step (x 1.0 is exact: off)
+    near = cfg.weights_alignment_m  # controller.py: _terms, eq. 10 over the neighbours this near
     control_filter, v_max = cfg.motion_control_filter, cfg.motion_v_max
     min_gap, k_f, radius = cfg.force_min_gap_m, cfg.force_k_f, cfg.perception_neighborhood_m
     wheel_base, wheel_radius, contact = platform[0], platform[1], 2.0 * platform[2]
@@ -513,7 +514,7 @@ def step_all(
         # ---------------------------------------------------------- the four terms (controller.py: _terms)
         sx = sy = 0.0
         for j in range(m):
-            if tick - si[me, seen_slot[j], I_ARRIVED] > recent:
+            if tick - si[me, seen_slot[j], I_ARRIVED] > recent or seen_range[j] > near:
                 continue
             if not math.isnan(seen_phi[j]):
                 sx += _cos(seen_phi[j])

@@ -35,6 +35,7 @@ ADDED_FIELDS = {
     "perception.flock_memory_ticks": 1000,
     "weights.follower_alignment": 1.0,
     "pairing.hold_after_s": 0.0,
+    "weights.alignment_m": 100.0,
 }
 
 
@@ -97,6 +98,13 @@ class Weights:
         doc="beyond the paper: a robot that follows a leader weighs eq. 10's alignment by alpha times this, so that "
         "it heads with its leader more than with the flock it is leaving (1: alpha whatever; docs/method.md, "
         "'A follower's alignment')",
+    )
+    alignment_m: float = bounded(
+        min=0.01,
+        max=100.0,
+        doc="beyond the paper: eq. 10 sums only the neighbours whose range I estimate at most this, so that a robot "
+        "between two parting subgroups aligns with the nearer (100, or R and more: every neighbour; docs/method.md, "
+        "'A nearer alignment')",
     )
 
 

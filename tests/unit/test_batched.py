@@ -83,6 +83,11 @@ def test_a_follower_s_weaker_alignment_answers_the_same_bits(scenario):
 
 
 @pytest.mark.parametrize("scenario", [None, "real_board"])
+def test_a_nearer_alignment_answers_the_same_bits(scenario):
+    _same_run("pairing", "robust", {"weights.alignment_m": 0.3}, scenario, BURSTY if scenario is None else {})
+
+
+@pytest.mark.parametrize("scenario", [None, "real_board"])
 def test_a_hold_past_the_stimulus_answers_the_same_bits(scenario):
     _same_run("pairing", "robust", {"pairing.hold_after_s": 8.0}, scenario, BURSTY if scenario is None else {})
 

@@ -451,3 +451,17 @@ def test_a_follower_weighs_its_alignment_by_follower_alignment_and_a_robot_witho
     assert weak.last.a != full.last.a
     calm = (_packet(1, 0.0, 0.5), _packet(2, 0.0, 2.0))  # no one above c*: no leader, alpha whatever the weight
     assert step(0.25, *calm).last.leader is None and step(0.25, *calm).last.a == step(1.0, *calm).last.a
+
+
+def test_a_nearer_alignment_sums_eq_10_over_the_neighbours_within_alignment_m_alone():
+    def step(near: float) -> PairingController:
+        ctl = PairingController(0, load_preset("paper", {"weights.alignment_m": near}))
+        ctl.step(_rx(0, _packet(1, 0.0, 2.0, range_m=0.1), _packet(2, 0.0, -1.0, range_m=0.3)))
+        return ctl
+
+    every, near = step(100.0), step(0.2)
+    assert [n.id for n in near.last.seen] == [n.id for n in every.last.seen] == [1, 2]  # both still neighbours
+    phi = {n.id: n.phi for n in every.last.seen}
+    assert near.last.h == pytest.approx((math.cos(phi[1]), math.sin(phi[1])))  # eq. 10 of 1 alone
+    assert every.last.h == cm.alignment([phi[1], phi[2]]) != near.last.h  # eq. 10 of both
+    assert near.last.p == every.last.p  # eq. 11-12 still read every neighbour
