@@ -451,12 +451,15 @@ class StudyExplanation:
     """`explain` of a study's directory: a row per run made again (`table`: the run's directory under cells/, its
     combination, seed and outcome, and what its Story says: the robots each stimulated robot leads 1 s after t_on
     and at t_off, the robots in no chain of leaders or in a loop at t_off, the groups' sizes at t_off and at the
-    end, when the stimulated robots' groups parted and met again), as markdown too (`markdown`, table.md in `out`)."""
+    end, when the stimulated robots' groups parted and met again), as markdown too (`markdown`, table.md in `out`),
+    and counted by combination (`by_combination`: the runs, their outcomes, how many were one group at t_off, the
+    robots in no chain of leaders or in a loop then, the runs that ended with a robot alone)."""
 
     out: Path
     table: pd.DataFrame
     markdown: str
     warnings: tuple[str, ...] = ()
+    by_combination: pd.DataFrame | None = None  # the rows counted by combination (by_combination.csv in `out`)
 
 
 def explain(*, check: bool = False, **options: Any) -> Explanation | StudyExplanation | None:
@@ -651,6 +654,8 @@ def _explain_study(o: Any, *, check: bool) -> StudyExplanation | None:
             interrupted = True
     rows = [done[i] for i in sorted(done)]
     table = pd.DataFrame(rows)
+    keys = [k for k in (chosen[0][0][1] if chosen else {}) if k not in ("run", "seed", "outcome")]
+    counted = pd.DataFrame(review.by_combination(rows, keys))
     having = "".join(f" with {k}={v}" for k, v in (o.where or {}).items())
     which = "" if o.all_runs else ", those that did not split"
     lines = [
@@ -659,6 +664,7 @@ def _explain_study(o: Any, *, check: bool) -> StudyExplanation | None:
         "",
         *(f"- warning: {w}" for w in said),
         "",
+        *(["## By combination", "", review.markdown(counted), "", "## Each run", ""] if len(table) else []),
         review.markdown(table) if len(table) else "(no run was made again)",
         "",
         f"One of them, drawn: `swarmsplit explain {o.run}/cells/RUN`.",
@@ -666,10 +672,11 @@ def _explain_study(o: Any, *, check: bool) -> StudyExplanation | None:
     ]
     output_dir(out)
     table.to_csv(out / "table.csv", index=False)
+    counted.to_csv(out / "by_combination.csv", index=False)
     (out / "table.md").write_text("\n".join(lines))
     if interrupted:
         raise KeyboardInterrupt  # the table of the runs made before it is written
-    return StudyExplanation(out, table, "\n".join(lines), tuple(said))
+    return StudyExplanation(out, table, "\n".join(lines), tuple(said), counted)
 
 
 def _study_runs(study: Path) -> tuple[list[tuple[tuple[Any, ...], bool, int]], list[str]]:

@@ -125,6 +125,12 @@ def test_a_committed_study_without_its_runs_is_explained_from_its_sweep_json_and
     again = swarmsplit.explain(run=committed, all_runs=True, out=tmp_path / "again", jobs=2)
     assert again.table.equals(kept.table)  # the same runs, the same rows, in the cells' order
     assert set(again.table["made_again"]) == {"same"} and not again.warnings  # made at this code
+    counted = again.by_combination.set_index("channel.loss")
+    assert counted["runs"].tolist() == [2, 2] and (again.out / "by_combination.csv").exists()
+    for loss, rows in again.table.groupby("channel.loss"):  # each combination's counts, from its rows
+        assert counted.loc[loss, "one_group_at_t_off"] == sum("+" not in str(g) for g in rows["groups_at_t_off"])
+        assert counted.loc[loss, "a_robot_alone_at_end"] == sum(bool(a) for a in rows["alone_at_end"])
+        assert counted.loc[loss, "outcomes"].count(" ") >= 1  # "2 split", "1 split, 1 one flock", ...
     redrawn = swarmsplit.explain(run=committed / "cells" / one)
     assert redrawn.out == committed / "explain" / one and not (committed / "cells").exists()
     assert redrawn.lines == drawn.lines and redrawn.title == drawn.title

@@ -241,6 +241,41 @@ def row(st: Story | None) -> dict[str, Any]:
     }
 
 
+def by_combination(rows: list[dict[str, Any]], keys: list[str]) -> list[dict[str, Any]]:
+    """A study's rows (`row`, with its combination's `keys`) counted by combination: the runs and their outcomes,
+    how many were still one group at t_off, the range of robots in no chain of leaders and in a loop at t_off, and
+    the runs that ended with a robot alone (of them, with a stimulated robot alone)."""
+    from swarmsplit.tools.studies.sweep import failure_counts
+
+    groups: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
+    for r in rows:
+        groups.setdefault(tuple(r.get(k) for k in keys), []).append(r)
+
+    def spread(rs: list[dict[str, Any]], column: str) -> str:
+        vs = [int(r[column]) for r in rs if r.get(column) is not None]
+        return "" if not vs else f"{min(vs)}" if min(vs) == max(vs) else f"{min(vs)}-{max(vs)}"
+
+    out = []
+    for combo, rs in groups.items():
+        told = [r for r in rs if "groups_at_t_off" in r]  # a run that did not complete tells nothing
+        alone = [r for r in told if r.get("alone_at_end")]
+        splits = sum(r.get("outcome") == "split" for r in rs)
+        fails = failure_counts(r.get("outcome") for r in rs)
+        out.append(
+            {
+                **dict(zip(keys, combo, strict=True)),
+                "runs": len(rs),
+                "outcomes": ", ".join(x for x in (f"{splits} split" if splits else "-", fails) if x != "-") or "-",
+                "one_group_at_t_off": sum("+" not in str(r["groups_at_t_off"]) for r in told),
+                "no_leader_at_t_off": spread(told, "no_leader_at_t_off"),
+                "in_a_loop_at_t_off": spread(told, "in_a_loop_at_t_off"),
+                "a_robot_alone_at_end": len(alone),
+                "a_stimulated_robot_alone": sum("*" in str(r["alone_at_end"]) for r in alone),
+            }
+        )
+    return out
+
+
 def figure(vr: ViewedRun, out: Path, window: tuple[float, float] | None = None, heading: str | None = None) -> Path:
     """Four panels over `window` (default: t_on - 5 s to the end): in whose chain of leaders each robot is (or a
     loop of leaders); how
