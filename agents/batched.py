@@ -172,6 +172,12 @@ def _normalize(x, y):
 
 
 @njit(cache=True, inline="always")
+def _aligns(j, tick, recent, near, si_me, seen_slot, seen_range, seen_phi):
+    """Does eq. 10 read my neighbour j (controller.py: _terms): heard lately, this near, with a heading."""
+    return not (tick - si_me[seen_slot[j], I_ARRIVED] > recent or seen_range[j] > near or math.isnan(seen_phi[j]))
+
+
+@njit(cache=True, inline="always")
 def _rotate(x, y, angle):
     c, s = _cos(angle), _sin(angle)
     return c * x - s * y, s * x + c * y
@@ -317,6 +323,7 @@ def step_all(
     alpha, beta, gamma, eta = cfg.weights_alpha, cfg.weights_beta, cfg.weights_gamma, cfg.weights_eta
     alpha_led = alpha * cfg.weights_follower_alignment  # controller.py: step (x 1.0 is exact: off)
     near = cfg.weights_alignment_m  # controller.py: _terms, eq. 10 over the neighbours this near
+    nearest = cfg.weights_alignment_nearest  # and of those, this many, the nearest (0: every one)
     control_filter, v_max = cfg.motion_control_filter, cfg.motion_v_max
     min_gap, k_f, radius = cfg.force_min_gap_m, cfg.force_k_f, cfg.perception_neighborhood_m
     wheel_base, wheel_radius, contact = platform[0], platform[1], 2.0 * platform[2]
@@ -514,11 +521,18 @@ def step_all(
         # ---------------------------------------------------------- the four terms (controller.py: _terms)
         sx = sy = 0.0
         for j in range(m):
-            if tick - si[me, seen_slot[j], I_ARRIVED] > recent or seen_range[j] > near:
+            if not _aligns(j, tick, recent, near, si[me], seen_slot, seen_range, seen_phi):
                 continue
-            if not math.isnan(seen_phi[j]):
-                sx += _cos(seen_phi[j])
-                sy += _sin(seen_phi[j])
+            if nearest > 0:  # control_math.nearest: j's rank among those eq. 10 reads, a tie to the earlier
+                rank = 0
+                for i in range(m):
+                    before = seen_range[i] < seen_range[j] or (seen_range[i] == seen_range[j] and i < j)
+                    if before and _aligns(i, tick, recent, near, si[me], seen_slot, seen_range, seen_phi):
+                        rank += 1
+                if rank >= nearest:
+                    continue
+            sx += _cos(seen_phi[j])
+            sy += _sin(seen_phi[j])
         hx, hy = _normalize(sx, sy)  # eq. 10
         px = py = 0.0
         for j in range(m):

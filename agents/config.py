@@ -36,6 +36,7 @@ ADDED_FIELDS = {
     "weights.follower_alignment": 1.0,
     "pairing.hold_after_s": 0.0,
     "weights.alignment_m": 100.0,
+    "weights.alignment_nearest": 0,
 }
 
 
@@ -105,6 +106,12 @@ class Weights:
         doc="beyond the paper: eq. 10 sums only the neighbours whose range I estimate at most this, so that a robot "
         "between two parting subgroups aligns with the nearer (100, or R and more: every neighbour; docs/method.md, "
         "'A nearer alignment')",
+    )
+    alignment_nearest: int = bounded(
+        min=0,
+        max=1000,
+        doc="beyond the paper: eq. 10 sums only this many of those neighbours, the nearest by my range estimate (0: "
+        "every one; docs/method.md, 'A nearer alignment')",
     )
 
 

@@ -59,6 +59,14 @@ def select_leader(candidates: Iterable[tuple[int, float]], c_star: float) -> int
     return best
 
 
+def nearest(ranges: Sequence[float], k: int) -> list[int]:
+    """The indices of the k smallest ranges, in their own order (a tie goes to the earlier); every index for k 0
+    or k at least their number (docs/method.md, "A nearer alignment")."""
+    if k <= 0 or k >= len(ranges):
+        return list(range(len(ranges)))
+    return sorted(sorted(range(len(ranges)), key=lambda i: ranges[i])[:k])  # sorted() is stable
+
+
 def alignment(relative_headings: Sequence[float]) -> Vec:
     # eq. 10: h_i = normalize(sum_j e^{i phi_ij})
     sx = sy = 0.0  # summed in order (Python 3.12's sum() of floats compensates, so its last bit differs)

@@ -656,7 +656,8 @@ def _explain_study(o: Any, *, check: bool) -> StudyExplanation | None:
     table = pd.DataFrame(rows)
     keys = [k for k in (chosen[0][0][1] if chosen else {}) if k not in ("run", "seed", "outcome")]
     counted = pd.DataFrame(review.by_combination(rows, keys))
-    having = "".join(f" with {k}={v}" for k, v in (o.where or {}).items())
+    having = ", ".join(f"{k}={v}" for k, v in (o.where or {}).items())
+    having = f" with {having}" if having else ""
     which = "" if o.all_runs else ", those that did not split"
     lines = [
         f"# {o.run}: {len(rows)} of its {len(made)} runs{having} made again{which}"

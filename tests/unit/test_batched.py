@@ -88,6 +88,12 @@ def test_a_nearer_alignment_answers_the_same_bits(scenario):
 
 
 @pytest.mark.parametrize("scenario", [None, "real_board"])
+def test_an_alignment_with_the_nearest_answers_the_same_bits(scenario):
+    fields = {"weights.alignment_nearest": 3, "weights.alignment_m": 0.6}
+    _same_run("pairing", "robust", fields, scenario, BURSTY if scenario is None else {})
+
+
+@pytest.mark.parametrize("scenario", [None, "real_board"])
 def test_a_hold_past_the_stimulus_answers_the_same_bits(scenario):
     _same_run("pairing", "robust", {"pairing.hold_after_s": 8.0}, scenario, BURSTY if scenario is None else {})
 

@@ -465,3 +465,25 @@ def test_a_nearer_alignment_sums_eq_10_over_the_neighbours_within_alignment_m_al
     assert near.last.h == pytest.approx((math.cos(phi[1]), math.sin(phi[1])))  # eq. 10 of 1 alone
     assert every.last.h == cm.alignment([phi[1], phi[2]]) != near.last.h  # eq. 10 of both
     assert near.last.p == every.last.p  # eq. 11-12 still read every neighbour
+
+
+def test_the_nearest_are_the_k_smallest_ranges_in_their_own_order_a_tie_to_the_earlier():
+    assert cm.nearest([0.3, 0.1, 0.2, 0.1], 2) == [1, 3]
+    assert cm.nearest([0.3, 0.1, 0.2, 0.1], 3) == [1, 2, 3]
+    assert cm.nearest([0.2, 0.2, 0.2], 1) == [0]
+    assert cm.nearest([0.3, 0.1], 0) == cm.nearest([0.3, 0.1], 5) == [0, 1]
+
+
+def test_an_alignment_with_the_nearest_sums_eq_10_over_that_many_of_the_neighbours_nearest_first():
+    def step(k: int) -> PairingController:
+        ctl = PairingController(0, load_preset("paper", {"weights.alignment_nearest": k}))
+        packets = (_packet(1, 0.0, 2.0, range_m=0.3), _packet(2, 0.0, -1.0, range_m=0.1), _packet(3, 0.0, 0.5))
+        ctl.step(_rx(0, *packets[:2], _packet(3, 0.0, 0.5, range_m=0.2)))
+        return ctl
+
+    every, two, one = step(0), step(2), step(1)
+    phi = {n.id: n.phi for n in every.last.seen}
+    assert one.last.h == pytest.approx((math.cos(phi[2]), math.sin(phi[2])))  # 2 is the nearest
+    assert two.last.h == cm.alignment([phi[2], phi[3]])  # 2 and 3, in the table's order
+    assert every.last.h == cm.alignment([phi[1], phi[2], phi[3]]) and step(3).last.h == every.last.h
+    assert one.last.p == every.last.p  # eq. 11-12 still read every neighbour
