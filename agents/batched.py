@@ -323,7 +323,7 @@ def step_all(
     alpha, beta, gamma, eta = cfg.weights_alpha, cfg.weights_beta, cfg.weights_gamma, cfg.weights_eta
     alpha_led = alpha * cfg.weights_follower_alignment  # controller.py: step (x 1.0 is exact: off)
     near = cfg.weights_alignment_m  # controller.py: _terms, eq. 10 over the neighbours this near
-    nearest = cfg.weights_alignment_nearest  # and of those, this many, the nearest (0: every one)
+    at_least = cfg.weights_alignment_at_least  # with fewer within it, this many, the nearest (0: off)
     control_filter, v_max = cfg.motion_control_filter, cfg.motion_v_max
     min_gap, k_f, radius = cfg.force_min_gap_m, cfg.force_k_f, cfg.perception_neighborhood_m
     wheel_base, wheel_radius, contact = platform[0], platform[1], 2.0 * platform[2]
@@ -520,16 +520,24 @@ def step_all(
                     chosen = best
         # ---------------------------------------------------------- the four terms (controller.py: _terms)
         sx = sy = 0.0
+        reach = near  # controller.py: _terms, fewer than at_least within it: the at_least nearest of any range
+        if at_least > 0:
+            within = 0
+            for j in range(m):
+                if _aligns(j, tick, recent, near, si[me], seen_slot, seen_range, seen_phi):
+                    within += 1
+            if within < at_least:
+                reach = math.inf
         for j in range(m):
-            if not _aligns(j, tick, recent, near, si[me], seen_slot, seen_range, seen_phi):
+            if not _aligns(j, tick, recent, reach, si[me], seen_slot, seen_range, seen_phi):
                 continue
-            if nearest > 0:  # control_math.nearest: j's rank among those eq. 10 reads, a tie to the earlier
+            if reach != near:  # control_math.aligned_with: j's rank among those eq. 10 can read, a tie to the earlier
                 rank = 0
                 for i in range(m):
                     before = seen_range[i] < seen_range[j] or (seen_range[i] == seen_range[j] and i < j)
-                    if before and _aligns(i, tick, recent, near, si[me], seen_slot, seen_range, seen_phi):
+                    if before and _aligns(i, tick, recent, reach, si[me], seen_slot, seen_range, seen_phi):
                         rank += 1
-                if rank >= nearest:
+                if rank >= at_least:
                     continue
             sx += _cos(seen_phi[j])
             sy += _sin(seen_phi[j])

@@ -36,7 +36,7 @@ ADDED_FIELDS = {
     "weights.follower_alignment": 1.0,
     "pairing.hold_after_s": 0.0,
     "weights.alignment_m": 100.0,
-    "weights.alignment_nearest": 0,
+    "weights.alignment_at_least": 0,
 }
 
 
@@ -107,11 +107,11 @@ class Weights:
         "between two parting subgroups aligns with the nearer (100, or R and more: every neighbour; docs/method.md, "
         "'A nearer alignment')",
     )
-    alignment_nearest: int = bounded(
+    alignment_at_least: int = bounded(
         min=0,
         max=1000,
-        doc="beyond the paper: eq. 10 sums only this many of those neighbours, the nearest by my range estimate (0: "
-        "every one; docs/method.md, 'A nearer alignment')",
+        doc="beyond the paper: with fewer than this many neighbours within alignment_m, eq. 10 sums this many, the "
+        "nearest by my range estimate, whatever their range (0: off; docs/method.md, 'A nearer alignment')",
     )
 
 

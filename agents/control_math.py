@@ -59,12 +59,16 @@ def select_leader(candidates: Iterable[tuple[int, float]], c_star: float) -> int
     return best
 
 
-def nearest(ranges: Sequence[float], k: int) -> list[int]:
-    """The indices of the k smallest ranges, in their own order (a tie goes to the earlier); every index for k 0
-    or k at least their number (docs/method.md, "A nearer alignment")."""
-    if k <= 0 or k >= len(ranges):
+def aligned_with(ranges: Sequence[float], near: float, at_least: int) -> list[int]:
+    """The neighbours eq. 10 reads, as indices in their own order (docs/method.md, "A nearer alignment"): those
+    whose range is at most `near`; where fewer than `at_least` are, the `at_least` nearest of any range (a tie goes
+    to the earlier)."""
+    within = [i for i, r in enumerate(ranges) if r <= near]
+    if len(within) >= at_least:
+        return within
+    if len(ranges) <= at_least:
         return list(range(len(ranges)))
-    return sorted(sorted(range(len(ranges)), key=lambda i: ranges[i])[:k])  # sorted() is stable
+    return sorted(sorted(range(len(ranges)), key=lambda i: ranges[i])[:at_least])  # sorted() is stable
 
 
 def alignment(relative_headings: Sequence[float]) -> Vec:

@@ -133,9 +133,9 @@ class PairingController:
         recent = self.config.perception.flock_memory_ticks
         flock = seen if recent >= self.table.memory_ticks else [n for n in seen if n.silent <= recent]
         near = self.config.weights.alignment_m  # at R or more every neighbour (docs/method.md, "A nearer alignment")
-        aligned = [(n.range_m, n.phi) for n in flock if n.phi is not None and n.range_m <= near]
-        chosen = cm.nearest([r for r, _ in aligned], self.config.weights.alignment_nearest)
-        h = cm.alignment([aligned[i][1] for i in chosen])  # eq. 10
+        headed = [(n.range_m, n.phi) for n in flock if n.phi is not None]
+        chosen = cm.aligned_with([r for r, _ in headed], near, self.config.weights.alignment_at_least)
+        h = cm.alignment([headed[i][1] for i in chosen])  # eq. 10
         if self.config.force.direction == "bearing":
             p = cm.position_term([(n.range_m, n.bearing) for n in flock], self._force)  # eq. 11-12
         else:  # eq. 11 as printed: along theta_j, the relative heading of eq. 10

@@ -88,8 +88,8 @@ def test_a_nearer_alignment_answers_the_same_bits(scenario):
 
 
 @pytest.mark.parametrize("scenario", [None, "real_board"])
-def test_an_alignment_with_the_nearest_answers_the_same_bits(scenario):
-    fields = {"weights.alignment_nearest": 3, "weights.alignment_m": 0.6}
+def test_a_nearer_alignment_with_at_least_some_neighbours_answers_the_same_bits(scenario):
+    fields = {"weights.alignment_at_least": 2, "weights.alignment_m": 0.3}
     _same_run("pairing", "robust", fields, scenario, BURSTY if scenario is None else {})
 
 

@@ -467,23 +467,31 @@ def test_a_nearer_alignment_sums_eq_10_over_the_neighbours_within_alignment_m_al
     assert near.last.p == every.last.p  # eq. 11-12 still read every neighbour
 
 
-def test_the_nearest_are_the_k_smallest_ranges_in_their_own_order_a_tie_to_the_earlier():
-    assert cm.nearest([0.3, 0.1, 0.2, 0.1], 2) == [1, 3]
-    assert cm.nearest([0.3, 0.1, 0.2, 0.1], 3) == [1, 2, 3]
-    assert cm.nearest([0.2, 0.2, 0.2], 1) == [0]
-    assert cm.nearest([0.3, 0.1], 0) == cm.nearest([0.3, 0.1], 5) == [0, 1]
+def test_eq_10_reads_the_neighbours_within_alignment_m_or_else_at_least_that_many_of_the_nearest():
+    ranges = [0.3, 0.1, 0.6, 0.1]
+    assert cm.aligned_with(ranges, 100.0, 0) == [0, 1, 2, 3] and cm.aligned_with(ranges, 100.0, 9) == [0, 1, 2, 3]
+    assert cm.aligned_with(ranges, 0.35, 2) == cm.aligned_with(ranges, 0.35, 0) == [0, 1, 3]  # enough within
+    assert cm.aligned_with(ranges, 0.2, 3) == [0, 1, 3]  # two within: the three nearest, in their own order
+    assert cm.aligned_with(ranges, 0.05, 1) == [1] and cm.aligned_with([0.2, 0.2, 0.2], 0.1, 1) == [0]  # a tie
+    assert cm.aligned_with(ranges, 0.05, 0) == [] and cm.aligned_with(ranges, 0.05, 9) == [0, 1, 2, 3]
 
 
-def test_an_alignment_with_the_nearest_sums_eq_10_over_that_many_of_the_neighbours_nearest_first():
-    def step(k: int) -> PairingController:
-        ctl = PairingController(0, load_preset("paper", {"weights.alignment_nearest": k}))
-        packets = (_packet(1, 0.0, 2.0, range_m=0.3), _packet(2, 0.0, -1.0, range_m=0.1), _packet(3, 0.0, 0.5))
-        ctl.step(_rx(0, *packets[:2], _packet(3, 0.0, 0.5, range_m=0.2)))
+def test_a_nearer_alignment_sums_eq_10_over_the_nearest_when_too_few_are_within_alignment_m():
+    def step(at_least: int) -> PairingController:
+        cfg = {"weights.alignment_m": 0.15, "weights.alignment_at_least": at_least}
+        ctl = PairingController(0, load_preset("paper", cfg))
+        ctl.step(
+            _rx(
+                0,
+                _packet(1, 0.0, 2.0, range_m=0.3),
+                _packet(2, 0.0, -1.0, range_m=0.1),
+                _packet(3, 0.0, 0.5, range_m=0.2),
+            )
+        )
         return ctl
 
-    every, two, one = step(0), step(2), step(1)
+    one, two, every = step(1), step(2), step(3)
     phi = {n.id: n.phi for n in every.last.seen}
-    assert one.last.h == pytest.approx((math.cos(phi[2]), math.sin(phi[2])))  # 2 is the nearest
-    assert two.last.h == cm.alignment([phi[2], phi[3]])  # 2 and 3, in the table's order
-    assert every.last.h == cm.alignment([phi[1], phi[2], phi[3]]) and step(3).last.h == every.last.h
-    assert one.last.p == every.last.p  # eq. 11-12 still read every neighbour
+    assert one.last.h == pytest.approx((math.cos(phi[2]), math.sin(phi[2])))  # 2 alone is within 0.15 m
+    assert two.last.h == cm.alignment([phi[2], phi[3]])  # too few within: the two nearest, in the table's order
+    assert every.last.h == cm.alignment([phi[1], phi[2], phi[3]]) and one.last.p == every.last.p  # eq. 11-12: all
