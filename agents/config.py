@@ -83,6 +83,7 @@ for _name in _REMOVED_PAIRING:
     REMOVED[f"pairing.{_name}"] = _GONE
 for _name in ("range_filter", "alignment_radius_m", "heading_lag_compensation", "alignment_weight"):
     REMOVED[f"perception.{_name}"] = _GONE
+REMOVED["weights.alignment_nearest"] = "replaced by weights.alignment_at_least (docs/changelog.md)"
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
