@@ -529,7 +529,8 @@ class ResultsOptions:
     only: list[str] = option([], "only this study (repeatable)", metavar="NAME", repeat=True, convert=strings)
     presets: list[str] = option(
         [],
-        "with --run: only this preset of each study (repeatable); the rest keep their finished runs",
+        "with --run: only this preset of each study (repeatable); the rest keep their finished runs, or, where "
+        "none is kept (a clone), their rows of the committed tables",
         flag="--preset",
         metavar="NAME",
         repeat=True,

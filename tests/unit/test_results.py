@@ -341,3 +341,36 @@ def test_a_curve_of_named_conditions_finds_each_by_its_label_even_one_that_reads
     )
     table = res.curve_table(plan.curves[0], tmp_path)
     assert "| 1 (independent) | 100%" in table and "| 2 | 50%" in table and "not run" not in table
+
+
+def test_a_preset_run_again_in_a_clone_without_the_runs_keeps_the_other_presets_committed_rows(tmp_path: Path) -> None:
+    import shutil
+
+    plan_text = """
+seeds = 2
+seed_start = 500
+rates_column = "t_on 40 s"
+
+[[study]]
+name = "p40"
+controller = "pairing"
+column = "t_on 40 s"
+grid = {preset = ["paper", "announced"]}
+fix = {"run.duration_s" = 30.0, "stimulus.t_on" = 3.0, "stimulus.t_off" = 9.0}
+"""
+    (tmp_path / "plan.toml").write_text(plan_text)
+    plan = res.load_plan(tmp_path / "plan.toml")
+    res.run_plan(plan, tmp_path / "out", jobs=1)
+    study = tmp_path / "out" / "p40"
+    clock = ("wall_s", "ticks_per_s")  # how fast a run went, the one thing a run made again does not repeat
+
+    def table(name: str) -> list[dict]:
+        return [{k: v for k, v in r.items() if k not in clock} for r in csv.DictReader((study / name).open())]
+
+    made = {name: table(name) for name in ("results.csv", "aggregate.csv")}
+    shutil.rmtree(study / "cells")  # what a clone has: the committed tables, none of the runs
+    res.run_plan(plan, tmp_path / "out", jobs=1, presets=["announced"])
+    again = [r["combo_id"] + "-s" + r["seed"] for r in made["results.csv"] if r["preset"] == "announced"]
+    assert sorted(p.name for p in (study / "cells").iterdir()) == sorted(again)  # only announced was run again
+    assert {name: table(name) for name in made} == made  # paper's rows kept, announced's made the same
+    assert {r["preset"] for r in made["results.csv"]} == {"paper", "announced"}

@@ -23,7 +23,7 @@ from typing import Any
 
 from swarmsplit.agents.config import DEFAULT_PRESET
 from swarmsplit.runtime.typed_toml import ConfigError, parse_value
-from swarmsplit.tools.studies.sweep import SweepRequest, collect, read_rows, sweep, write_request
+from swarmsplit.tools.studies.sweep import SweepRequest, collect, committed_rows, read_rows, sweep, write_request
 
 RATES = Path(__file__).resolve().parent.parent / "experiment" / "rates.json"
 CONTROLLERS = {"pairing": "pairing", "flocking": "flocking"}
@@ -273,20 +273,21 @@ def run_plan(
             progress=progress,
             conditions=dict(s.conditions or {}),
         )
+        full = SweepRequest(
+            out=req.out,
+            grid=s.grid,
+            seeds=s.seeds,
+            seed_start=s.seed_start,
+            fixed=s.fix,
+            controller=CONTROLLERS[s.controller],
+            progress=False,
+            conditions=dict(s.conditions or {}),
+        )
+        kept = committed_rows(full) if grid != s.grid else {}  # read before the sweep rewrites the table
         sweep(req)
         if grid != s.grid:  # the study's own tables and sweep.json, over every preset that has finished
-            full = SweepRequest(
-                out=req.out,
-                grid=s.grid,
-                seeds=s.seeds,
-                seed_start=s.seed_start,
-                fixed=s.fix,
-                controller=CONTROLLERS[s.controller],
-                progress=False,
-                conditions=dict(s.conditions or {}),
-            )
             write_request(full)
-            collect(full)
+            collect(full, kept=kept)  # in a clone without their runs the other presets keep their rows
 
 
 def cells(plan: Plan, out: Path) -> dict[tuple[str, str, str, str], dict[str, Any]]:

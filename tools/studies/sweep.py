@@ -447,10 +447,22 @@ def format_table(agg: list[dict[str, Any]], keys: list[str]) -> str:
     return "\n".join(lines)
 
 
-def collect(req: SweepRequest) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
-    """Rebuild results.csv, aggregate.csv and aggregate.md from the finished cells."""
+def collect(
+    req: SweepRequest, *, kept: dict[str, dict[str, Any]] | None = None
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """Rebuild results.csv, aggregate.csv and aggregate.md from the finished cells. `kept`: rows by cell name
+    (`committed_rows`, read before a sweep rewrote the table) for the cells with no finished run: with
+    `swarmsplit results --run --preset`, the presets not run again keep their committed rows in a clone that has
+    none of their runs."""
     keys = list(req.grid)
-    rows = [row_of(s, keys) for c in cells_of(req) if (s := _done(req, c)) is not None]
+    kept = kept or {}
+    rows = []
+    for c in cells_of(req):
+        s = _done(req, c)
+        if s is not None:
+            rows.append(row_of(s, keys))
+        elif c.name in kept:
+            rows.append(kept[c.name])
     if not rows:
         return [], []
     agg = aggregate(rows, keys)
@@ -525,6 +537,41 @@ def read_rows(path: Path) -> list[dict[str, str]]:
     """The rows of a sweep's CSV table (aggregate.csv or results.csv), as `_write_csv` wrote them."""
     with path.open(newline="") as f:
         return list(csv.DictReader(f))
+
+
+def committed_rows(req: SweepRequest) -> dict[str, dict[str, Any]]:
+    """The rows of the results.csv in the sweep's directory, by the name of the cell each is (rows of cells the
+    request does not make are left out), typed again as `row_of` makes them where the tables read them: the
+    varied fields as the cell holds them, the seed, and every scalar metric."""
+    path = req.out / "results.csv"
+    if not path.exists():
+        return {}
+    keys = list(req.grid)
+    cells = {c.name: c for c in cells_of(req)}
+    out: dict[str, dict[str, Any]] = {}
+    for r in read_rows(path):
+        cell = cells.get(f"{r.get('combo_id')}-s{r.get('seed')}")
+        if cell is None:
+            continue
+        row: dict[str, Any] = dict(r)
+        combo = dict(cell.combo)
+        row.update({k: json.dumps(combo[k]) if isinstance(combo[k], list) else combo[k] for k in keys})
+        row["seed"] = cell.seed
+        row.update({k: _scalar(r.get(k)) for k in SCALARS if k in r})
+        out[cell.name] = row
+    return out
+
+
+def _scalar(text: str | None) -> Any:
+    """A scalar metric as results.csv holds it, read back: True/False, an int, a float, or None for empty."""
+    if text in (None, ""):
+        return None
+    if text in ("True", "False"):
+        return text == "True"
+    try:
+        return int(text)  # type: ignore[arg-type]
+    except ValueError:
+        return float(text)  # type: ignore[arg-type]
 
 
 def committed_aggregate(out: Path) -> list[dict[str, Any]]:
