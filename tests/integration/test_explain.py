@@ -76,8 +76,11 @@ def test_explain_refuses_bad_input_in_one_line_and_runs_nothing(cli, tmp_path, a
 def test_an_interrupted_explanation_says_so_and_exits_130(cli, tmp_path):
     out = tmp_path / "e"
     p = cli.start("explain", "--preset", "robust", "--out", str(out), "--quiet")
-    # the run writes nothing until it ends: wait for its process to be under way (the bar is off), then interrupt it
-    assert wait_until(lambda: p.poll() is None and cpu_seconds(p.pid) > 2.0, timeout=60)
+    # the run writes nothing but its directory until it ends: wait for that (the launch has begun), then for a second
+    # of its CPU more (past its world's build, into the ticks; the bar is off), then interrupt it
+    assert wait_until(lambda: p.poll() is None and out.is_dir(), timeout=60)
+    began = cpu_seconds(p.pid)
+    assert wait_until(lambda: p.poll() is None and cpu_seconds(p.pid) > began + 1.0, timeout=60)
     os.kill(p.pid, signal.SIGINT)
     _, err = p.communicate(timeout=30)
     assert p.returncode == 130, err
