@@ -15,6 +15,7 @@ further apart at the end than at the window's start.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
 
@@ -108,6 +109,16 @@ RENAMED_OUTCOMES = {"a lone robot (9-1)": "a lone robot"}
 def outcome_named_now(name: str) -> str:
     """An outcome as this version names it, whatever version wrote it (RENAMED_OUTCOMES)."""
     return RENAMED_OUTCOMES.get(name, name)
+
+
+def failure_counts(outcomes: Iterable[str | None]) -> str:
+    """'3 not settled, 1 a lone robot': the runs that did not split, by outcome, an older name of one read as it
+    is named now ("-" for none)."""
+    counts: dict[str, int] = {}
+    for o in (outcome_named_now(o) if o else o for o in outcomes):
+        if o != "split":
+            counts[o or "unknown"] = counts.get(o or "unknown", 0) + 1
+    return ", ".join(f"{n} {o}" for o, n in sorted(counts.items(), key=lambda kv: (-kv[1], kv[0]))) or "-"
 
 
 HEADLINE = tuple(key for key, _ in OUTCOMES)  # the paper's four claims: `split`

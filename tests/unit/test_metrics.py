@@ -225,8 +225,7 @@ def test_a_run_that_did_not_split_is_named_by_the_first_criterion_it_fails():
 
 
 def test_an_outcome_under_its_older_name_is_read_as_it_is_named_now():
-    from swarmsplit.tools.studies.sweep import failure_counts
-    from swarmsplit.world.metrics import OUTCOMES, RENAMED_OUTCOMES, outcome_named_now
+    from swarmsplit.world.metrics import OUTCOMES, RENAMED_OUTCOMES, failure_counts, outcome_named_now
     from swarmsplit.world.summary import RunSummary
 
     (old,) = RENAMED_OUTCOMES  # "... (9-1)": the sizes held only at 10 robots

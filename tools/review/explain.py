@@ -245,7 +245,7 @@ def by_combination(rows: list[dict[str, Any]], keys: list[str]) -> list[dict[str
     """A study's rows (`row`, with its combination's `keys`) counted by combination: the runs and their outcomes,
     how many were still one group at t_off, the range of robots in no chain of leaders and in a loop at t_off, and
     the runs that ended with a robot alone (of them, with a stimulated robot alone)."""
-    from swarmsplit.tools.studies.sweep import failure_counts
+    from swarmsplit.world.metrics import failure_counts
 
     groups: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
     for r in rows:

@@ -21,7 +21,8 @@ from typing import Any
 
 from swarmsplit.agents.config import DEFAULT_PRESET, load_preset
 from swarmsplit.runtime.typed_toml import ConfigError, output_dir, to_dict, to_toml
-from swarmsplit.tools.studies.sweep import CONDITION, SweepRequest, failure_counts, sweep, wilson
+from swarmsplit.tools.studies.sweep import CONDITION, SweepRequest, sweep, wilson
+from swarmsplit.world.metrics import failure_counts
 
 IGNORED = ("name", "description")  # what a preset says of itself, not what it does
 

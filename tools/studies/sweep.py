@@ -34,7 +34,7 @@ from swarmsplit.runtime.options import defaults_of
 from swarmsplit.runtime.progress import progress
 from swarmsplit.runtime.typed_toml import ConfigError, output_dir
 from swarmsplit.tools.options import SweepOptions
-from swarmsplit.world.metrics import min_separation_deg
+from swarmsplit.world.metrics import failure_counts, min_separation_deg
 from swarmsplit.world.summary import RunSummary, read_summary
 
 
@@ -385,18 +385,6 @@ def aggregate(rows: list[dict[str, Any]], keys: list[str]) -> list[dict[str, Any
 def _true(v: Any) -> bool:
     """A boolean cell, as a row holds it: True, or "True" as the CSV reads back (empty in an older table)."""
     return v is True or v == "True"
-
-
-def failure_counts(outcomes: Iterable[str | None]) -> str:
-    """'3 not settled, 1 a lone robot': the runs that did not split, by outcome (world/metrics.py), an older
-    name of one read as it is named now."""
-    from swarmsplit.world.metrics import outcome_named_now
-
-    counts: dict[str, int] = {}
-    for o in (outcome_named_now(o) if o else o for o in outcomes):
-        if o != "split":
-            counts[o or "unknown"] = counts.get(o or "unknown", 0) + 1
-    return ", ".join(f"{n} {o}" for o, n in sorted(counts.items(), key=lambda kv: (-kv[1], kv[0]))) or "-"
 
 
 def _mean(values: Iterable[Any]) -> float | None:
