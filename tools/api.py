@@ -453,7 +453,8 @@ class StudyExplanation:
     and at t_off, the robots in no chain of leaders or in a loop at t_off, the groups' sizes at t_off and at the
     end, when the stimulated robots' groups parted and met again), as markdown too (`markdown`, table.md in `out`),
     and counted by combination (`by_combination`: the runs, their outcomes, how many were one group at t_off, the
-    robots in no chain of leaders or in a loop then, the runs that ended with a robot alone)."""
+    robots in no chain of leaders or in a loop then, the runs that ended with a robot alone); parted.png in `out`
+    draws when each run's stimulated robots' groups first parted, against t_off."""
 
     out: Path
     table: pd.DataFrame
@@ -659,21 +660,23 @@ def _explain_study(o: Any, *, check: bool) -> StudyExplanation | None:
     having = ", ".join(f"{k}={v}" for k, v in (o.where or {}).items())
     having = f" with {having}" if having else ""
     which = "" if o.all_runs else ", those that did not split"
+    output_dir(out)
+    table.to_csv(out / "table.csv", index=False)
+    counted.to_csv(out / "by_combination.csv", index=False)
+    drawn = review.parted_figure(rows, keys, out)  # parted.png
+    parted = [f"![when the stimulated robots' groups parted]({drawn.name})", ""] if drawn is not None else []
     lines = [
         f"# {o.run}: {len(rows)} of its {len(made)} runs{having} made again{which}"
         + (f" (interrupted: {len(chosen) - len(rows)} not made)" if interrupted else ""),
         "",
         *(f"- warning: {w}" for w in said),
         "",
-        *(["## By combination", "", review.markdown(counted), "", "## Each run", ""] if len(table) else []),
+        *(["## By combination", "", review.markdown(counted), "", *parted, "## Each run", ""] if len(table) else []),
         review.markdown(table) if len(table) else "(no run was made again)",
         "",
         f"One of them, drawn: `swarmsplit explain {o.run}/cells/RUN`.",
         "",
     ]
-    output_dir(out)
-    table.to_csv(out / "table.csv", index=False)
-    counted.to_csv(out / "by_combination.csv", index=False)
     (out / "table.md").write_text("\n".join(lines))
     if interrupted:
         raise KeyboardInterrupt  # the table of the runs made before it is written

@@ -127,6 +127,8 @@ def test_a_committed_study_without_its_runs_is_explained_from_its_sweep_json_and
     assert set(again.table["made_again"]) == {"same"} and not again.warnings  # made at this code
     counted = again.by_combination.set_index("channel.loss")
     assert counted["runs"].tolist() == [2, 2] and (again.out / "by_combination.csv").exists()
+    assert "![when the stimulated robots' groups parted](parted.png)" in again.markdown
+    assert (again.out / "parted.png").stat().st_size > 0 and set(again.table["t_off_s"]) == {9.0}
     for loss, rows in again.table.groupby("channel.loss"):  # each combination's counts, from its rows
         assert counted.loc[loss, "one_group_at_t_off"] == sum("+" not in str(g) for g in rows["groups_at_t_off"])
         assert counted.loc[loss, "a_robot_alone_at_end"] == sum(bool(a) for a in rows["alone_at_end"])

@@ -236,6 +236,7 @@ def row(st: Story | None) -> dict[str, Any]:
         "alone_at_end": " ".join(
             f"{g[0]}*" if g[0] in st.stimulated else str(g[0]) for g in st.groups_at_end if len(g) == 1
         ),
+        "t_off_s": st.t_off,
         "parted_s": None if st.parted_s is None else round(st.parted_s, 1),
         "met_again_s": None if st.met_again_s is None else round(st.met_again_s, 1),
     }
@@ -274,6 +275,49 @@ def by_combination(rows: list[dict[str, Any]], keys: list[str]) -> list[dict[str
             }
         )
     return out
+
+
+def parted_figure(rows: list[dict[str, Any]], keys: list[str], out: Path) -> Path | None:
+    """When each run's stimulated robots' groups first parted, against t_off, a row of points per combination of
+    a study's table (`by_combination`'s): a run that split filled, one that did not hollow, one whose groups met
+    again marked with a cross, and one whose groups never parted at the right edge. None when no run says."""
+    told = [r for r in rows if r.get("t_off_s") is not None]
+    if not told:
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    combos = list(dict.fromkeys(tuple(r.get(k) for k in keys) for r in told))
+    rel = [r["parted_s"] - r["t_off_s"] for r in told if r.get("parted_s") is not None]
+    lo, hi = min([-20.0, *rel]), max([20.0, *rel])
+    never = hi + 0.08 * (hi - lo)  # where a run whose groups never parted is drawn
+    fig, ax = plt.subplots(figsize=(9, 1.2 + 0.45 * len(combos)))
+    rng = np.random.default_rng(0)  # a fixed jitter: the same table, the same figure
+    for y, combo in enumerate(combos):
+        mine = [r for r in told if tuple(r.get(k) for k in keys) == combo]
+        for r in mine:
+            x = never if r.get("parted_s") is None else r["parted_s"] - r["t_off_s"]
+            yy = y + rng.uniform(-0.25, 0.25)
+            split = r.get("outcome") == "split"
+            ax.plot(x, yy, "o", ms=5, color="tab:green" if split else "tab:red", mfc=None if split else "none")
+            if r.get("met_again_s") is not None:
+                ax.plot(x, yy, "x", ms=4, color="black")
+    ax.axvline(0.0, color="grey", lw=1, ls="--")
+    ax.axvline(never, color="grey", lw=0.5)
+    ax.annotate("never", (never, -0.5), ha="center", va="bottom", fontsize=8, annotation_clip=False)
+    ax.set_yticks(
+        range(len(combos)), [", ".join(f"{k}={v}" for k, v in zip(keys, c, strict=True)) or "all" for c in combos]
+    )
+    ax.set_ylim(len(combos) - 0.5, -0.5)
+    ax.set_xlabel("the stimulated robots' groups first parted, s after t_off (right edge: never)")
+    ax.set_title("filled: split; hollow: did not; x: the groups met again", fontsize=9)
+    fig.tight_layout()
+    path = out / "parted.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def figure(vr: ViewedRun, out: Path, window: tuple[float, float] | None = None, heading: str | None = None) -> Path:
