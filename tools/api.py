@@ -493,7 +493,6 @@ def explain(*, check: bool = False, **options: Any) -> Explanation | StudyExplan
         from swarmsplit.tools.studies.sweep import cell_run
 
         req, cell, row = found
-
         run_kw = cell_run(req, cell)
         overrides = controller_overrides(run_kw["set"])
         out = o.out or req.out / "explain" / cell.name

@@ -283,7 +283,10 @@ def run_plan(
             progress=False,
             conditions=dict(s.conditions or {}),
         )
-        kept = committed_rows(full) if grid != s.grid else {}  # read before the sweep rewrites the table
+        # the other presets' committed rows, read before the sweep rewrites the table (never the rerun presets':
+        # an interrupted rerun must not fill its gaps with rows of the code before)
+        rerun = set(grid.get("preset", []))
+        kept = {} if grid == s.grid else {k: r for k, r in committed_rows(full).items() if r.get("preset") not in rerun}
         sweep(req)
         if grid != s.grid:  # the study's own tables and sweep.json, over every preset that has finished
             write_request(full)
