@@ -172,9 +172,9 @@ def _normalize(x, y):
 
 
 @njit(cache=True, inline="always")
-def _aligns(j, tick, recent, near, si_me, seen_slot, seen_range, seen_phi):
+def _aligns(j, tick, recent, near, si, me, seen_slot, seen_range, seen_phi):
     """Does eq. 10 read my neighbour j (controller.py: _terms): heard lately, this near, with a heading."""
-    return not (tick - si_me[seen_slot[j], I_ARRIVED] > recent or seen_range[j] > near or math.isnan(seen_phi[j]))
+    return not (tick - si[me, seen_slot[j], I_ARRIVED] > recent or seen_range[j] > near or math.isnan(seen_phi[j]))
 
 
 @njit(cache=True, inline="always")
@@ -524,18 +524,18 @@ def step_all(
         if at_least > 0:
             within = 0
             for j in range(m):
-                if _aligns(j, tick, recent, near, si[me], seen_slot, seen_range, seen_phi):
+                if _aligns(j, tick, recent, near, si, me, seen_slot, seen_range, seen_phi):
                     within += 1
             if within < at_least:
                 reach = math.inf
         for j in range(m):
-            if not _aligns(j, tick, recent, reach, si[me], seen_slot, seen_range, seen_phi):
+            if not _aligns(j, tick, recent, reach, si, me, seen_slot, seen_range, seen_phi):
                 continue
             if reach != near:  # control_math.aligned_with: j's rank among those eq. 10 can read, a tie to the earlier
                 rank = 0
                 for i in range(m):
                     before = seen_range[i] < seen_range[j] or (seen_range[i] == seen_range[j] and i < j)
-                    if before and _aligns(i, tick, recent, reach, si[me], seen_slot, seen_range, seen_phi):
+                    if before and _aligns(i, tick, recent, reach, si, me, seen_slot, seen_range, seen_phi):
                         rank += 1
                 if rank >= at_least:
                     continue
