@@ -70,8 +70,16 @@ def test_robust_and_robust_epuck_are_the_old_robust_changed_only_in_fields_of_th
     # the searches ran around `robust` as it was, announced with k_w 3 and a control filter of 0.2
     root = Path(__file__).resolve().parents[2] / "studies/search"
     old = flat(load_preset("announced", {"motion.k_w": 3.0, "motion.control_filter": 0.2}))
-    # and a field no search drew, set since by a rule of its own (studies/ablate/robust_flock_memory/README.md)
-    by_rule = {"robust": {"perception.flock_memory_ticks"}}
+    # and the fields no search drew, set since by rules of their own (studies/ablate/robust_flock_memory/ and
+    # studies/ablate/robust_alignment_near/, their READMEs)
+    by_rule = {
+        "robust": {
+            "perception.flock_memory_ticks",
+            "weights.alignment_m",
+            "weights.alignment_at_least",
+            "pairing.hold_after_s",
+        }
+    }
     for search, preset in (("robust_both", "robust"), ("robust_epuck", str(root / "robust_epuck/best.toml"))):
         space = tomllib.loads((root / search / "space.toml").read_text())["params"]
         searched = {k.removeprefix("controller.") for k in space}
