@@ -114,7 +114,9 @@ def test_an_interrupted_study_explanation_keeps_the_rows_it_made_and_exits_130(c
     import swarmsplit
 
     short = {"run.duration_s": 30, "stimulus.t_on": 3, "stimulus.t_off": 9}
-    swarmsplit.sweep(out=tmp_path / "s", grid={"preset": ["paper"]}, fix=short, seeds=8, jobs=1)  # none splits
+    # none splits; 16 runs, so that the interrupt below lands while the workers have some left (with 8, 4 s of their
+    # CPU was once all of them: the explanation had ended and exited 0)
+    swarmsplit.sweep(out=tmp_path / "s", grid={"preset": ["paper"]}, fix=short, seeds=16, jobs=1)
     p = cli.start("explain", str(tmp_path / "s"), "--quiet", "--jobs", "2")
     # its two workers at work: their CPU time, not its own (it waits on them)
     assert wait_until(lambda: p.poll() is None and sum(map(cpu_seconds, children(p.pid))) > 4.0, timeout=60)
