@@ -598,7 +598,7 @@ def _commit_warnings(commits: Sequence[str]) -> list[str]:
 def _study_cell(path: Path) -> tuple[Any, Any, dict[str, str] | None] | None:
     """`STUDY/cells/NAME` with no run kept there but a sweep.json in STUDY: the sweep's request, the cell, and its
     results.csv row (None if it has none); None for any other path."""
-    from swarmsplit.tools.studies.sweep import cell_named, read_rows, request_of
+    from swarmsplit.tools.studies.sweep import cell_named, read_rows, request_of, row_cell
 
     study = path.parent.parent
     if (path / "summary.json").exists() or path.parent.name != "cells" or not (study / "sweep.json").is_file():
@@ -606,7 +606,7 @@ def _study_cell(path: Path) -> tuple[Any, Any, dict[str, str] | None] | None:
     req = request_of(study)
     cell = cell_named(req, path.name)
     rows = read_rows(study / "results.csv") if (study / "results.csv").is_file() else []
-    return req, cell, next((r for r in rows if f"{r.get('combo_id')}-s{r.get('seed')}" == cell.name), None)
+    return req, cell, next((r for r in rows if row_cell(r) == cell.name), None)
 
 
 def _explain_study(o: Any, *, check: bool) -> StudyExplanation | None:
@@ -686,7 +686,7 @@ def _study_runs(study: Path) -> tuple[list[tuple[tuple[Any, ...], bool, int]], l
     """A study's runs, in its cells' order, each as (the arguments of `_explain_cell`, whether it split, its
     robots), and what making them again warns of: the runs in its cells/, or else its results.csv's rows, made
     from its sweep.json (ConfigError when it has neither, or a row is no cell of the sweep)."""
-    from swarmsplit.tools.studies.sweep import _true, cell_run, cells_of, read_rows, request_of
+    from swarmsplit.tools.studies.sweep import _true, cell_run, cells_of, read_rows, request_of, row_cell
 
     paths = sorted((study / "cells").glob("*/summary.json"))
     if paths:
@@ -704,8 +704,8 @@ def _study_runs(study: Path) -> tuple[list[tuple[tuple[Any, ...], bool, int]], l
     rows = read_rows(study / "results.csv")
     cells = {c.name: c for c in cells_of(req)}
     runs = []
-    for r in sorted(rows, key=lambda r: f"{r.get('combo_id')}-s{r.get('seed')}"):
-        cell = cells.get(f"{r.get('combo_id')}-s{r.get('seed')}")
+    for r in sorted(rows, key=row_cell):
+        cell = cells.get(row_cell(r))
         if cell is None:
             raise ConfigError(
                 f"explain {study}: results.csv's row of combo_id {r.get('combo_id')}, seed {r.get('seed')} is no "

@@ -346,6 +346,8 @@ def test_a_curve_of_named_conditions_finds_each_by_its_label_even_one_that_reads
 def test_a_preset_run_again_in_a_clone_without_the_runs_keeps_the_other_presets_committed_rows(tmp_path: Path) -> None:
     import shutil
 
+    from swarmsplit.tools.studies.sweep import row_cell
+
     plan_text = """
 seeds = 2
 seed_start = 500
@@ -370,7 +372,7 @@ fix = {"run.duration_s" = 30.0, "stimulus.t_on" = 3.0, "stimulus.t_off" = 9.0}
     made = {name: table(name) for name in ("results.csv", "aggregate.csv")}
     shutil.rmtree(study / "cells")  # what a clone has: the committed tables, none of the runs
     res.run_plan(plan, tmp_path / "out", jobs=1, presets=["announced"])
-    again = [r["combo_id"] + "-s" + r["seed"] for r in made["results.csv"] if r["preset"] == "announced"]
+    again = [row_cell(r) for r in made["results.csv"] if r["preset"] == "announced"]
     assert sorted(p.name for p in (study / "cells").iterdir()) == sorted(again)  # only announced was run again
     assert {name: table(name) for name in made} == made  # paper's rows kept, announced's made the same
     assert {r["preset"] for r in made["results.csv"]} == {"paper", "announced"}

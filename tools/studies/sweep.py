@@ -64,11 +64,21 @@ class Cell:
 
     @property
     def name(self) -> str:
-        return f"{self.combo_id}-s{self.seed}"
+        return cell_name(self.combo_id, self.seed)
 
     def tag(self) -> dict[str, Any]:
         """What a run's summary says of the cell it is."""
         return {"combo": dict(self.combo), "seed": self.seed, "combo_id": self.combo_id}
+
+
+def cell_name(combo_id: Any, seed: Any) -> str:
+    """A cell's name, `combo_id-sSEED`: its directory under cells/, and how a results.csv row names its cell."""
+    return f"{combo_id}-s{seed}"
+
+
+def row_cell(row: dict[str, Any]) -> str:
+    """The name of the cell a results.csv row is of."""
+    return cell_name(row.get("combo_id"), row.get("seed"))
 
 
 SWEEP = defaults_of(SweepOptions)  # the defaults, SweepOptions' (tools/options.py)
@@ -538,7 +548,7 @@ def committed_rows(req: SweepRequest) -> dict[str, dict[str, Any]]:
     cells = {c.name: c for c in cells_of(req)}
     out: dict[str, dict[str, Any]] = {}
     for r in read_rows(path):
-        cell = cells.get(f"{r.get('combo_id')}-s{r.get('seed')}")
+        cell = cells.get(row_cell(r))
         if cell is None:
             continue
         row: dict[str, Any] = dict(r)
