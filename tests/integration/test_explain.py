@@ -113,9 +113,9 @@ def cpu_seconds(pid: int) -> float:
 def test_an_interrupted_study_explanation_keeps_the_rows_it_made_and_exits_130(cli, tmp_path):
     import swarmsplit
 
-    short = {"run.duration_s": 30, "stimulus.t_on": 3, "stimulus.t_off": 9}
-    # none splits; 16 runs, so that the interrupt below lands while the workers have some left (with 8, 4 s of their
-    # CPU was once all of them: the explanation had ended and exited 0)
+    # none splits; 16 runs of 120 s, so that the interrupt below lands while the workers have runs left (with 8 or
+    # 16 runs of 30 s, 4 s of their CPU was at times all of them, imports included: it had ended and exited 0)
+    short = {"run.duration_s": 120, "stimulus.t_on": 3, "stimulus.t_off": 9}
     swarmsplit.sweep(out=tmp_path / "s", grid={"preset": ["paper"]}, fix=short, seeds=16, jobs=1)
     p = cli.start("explain", str(tmp_path / "s"), "--quiet", "--jobs", "2")
     # its two workers at work: their CPU time, not its own (it waits on them)
