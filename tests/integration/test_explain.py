@@ -110,14 +110,17 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def test_an_interrupted_study_explanation_keeps_the_rows_it_made_and_exits_130(cli, tmp_path):
+@pytest.mark.parametrize("inherited", ["default", "ignored"])
+def test_an_interrupted_study_explanation_keeps_the_rows_it_made_and_exits_130(cli, tmp_path, inherited):
     import swarmsplit
 
-    # none splits; 16 runs of 120 s, so that the interrupt below lands while the workers have runs left (with 8 or
-    # 16 runs of 30 s, 4 s of their CPU was at times all of them, imports included: it had ended and exited 0)
+    # none splits; 16 runs of 120 s, so that the interrupt below lands while the workers have runs left. "ignored":
+    # started as a shell without job control starts `cmd &`, with SIGINT ignored; Python then raises no
+    # KeyboardInterrupt, and the explanation went on to its end and exited 0 with nothing on stderr, as CI saw it
     short = {"run.duration_s": 120, "stimulus.t_on": 3, "stimulus.t_off": 9}
     swarmsplit.sweep(out=tmp_path / "s", grid={"preset": ["paper"]}, fix=short, seeds=16, jobs=1)
-    p = cli.start("explain", str(tmp_path / "s"), "--quiet", "--jobs", "2")
+    ignore = (lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)) if inherited == "ignored" else None
+    p = cli.start("explain", str(tmp_path / "s"), "--quiet", "--jobs", "2", preexec_fn=ignore)
     # its two workers at work: their CPU time, not its own (it waits on them)
     assert wait_until(lambda: p.poll() is None and sum(map(cpu_seconds, children(p.pid))) > 4.0, timeout=60)
     workers = children(p.pid)

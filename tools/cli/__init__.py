@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import signal
 import sys
 
 from swarmsplit.runtime.processes import Exit
@@ -44,6 +45,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    # Ctrl-C (SIGINT) stops a command and keeps what it made, exit 130, whatever this process inherited: a shell
+    # without job control starts a background `&` command with SIGINT ignored, and Python then raises nothing
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     parser = build_parser()
     args = parser.parse_args(argv)
     args.check = args.check or getattr(args, "check_here", False)  # `swarmsplit --check run` or `run --check`
