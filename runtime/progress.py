@@ -40,7 +40,7 @@ class Lines:
         left = (self.total - self.n) / rate if rate > 0 else float("nan")
         eta = f", {left:.0f} s left" if left == left else ""
         note = f"; {self._note}" if self._note else ""
-        self.stream.write(f"{self.desc}: {self.n}/{self.total} {self.unit}s, {rate:.1f}/s{eta}{note}\n")
+        self.stream.write(f"{self.desc}: {self.n}/{self.total} {self.unit}s, {speed(rate, self.unit)}{eta}{note}\n")
         self.stream.flush()
 
     def close(self) -> None:
@@ -51,6 +51,14 @@ class Lines:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def speed(rate: float, unit: str) -> str:
+    """How fast, as tqdm says it: units a second, or seconds a unit when that is below one (a search's trials take
+    minutes each, and "0.0/s" says nothing)."""
+    if rate <= 0 or rate >= 1:
+        return f"{rate:.1f}/s"
+    return f"{1 / rate:.1f} s/{unit}"
 
 
 class Nothing:
