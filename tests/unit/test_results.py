@@ -317,12 +317,15 @@ def test_a_search_table_counts_trials_and_names_the_chosen_one(tmp_path: Path) -
 def test_a_search_that_made_no_preset_reports_its_best_trials_and_names_none(tmp_path: Path) -> None:
     (tmp_path / "s").mkdir()
     head = "trial,state,controller.pairing.c_star,splits,runs,splits:a,splits:b,score,mean_abs_omega_final\n"
-    (tmp_path / "s/trials.csv").write_text(head + "0,complete,1.0,10,20,4,6,0.3,0.1\n1,pruned,2.0,0,4,0,0,,\n")
+    (tmp_path / "s/trials.csv").write_text(
+        head + "0,complete,1.0,10,20,4,6,0.3,0.1\n1,pruned,2.0,0,4,0,0,,\n2,complete,0.5,14,20,7,7,0.45,0.1\n"
+    )
     (tmp_path / "plan.toml").write_text(PLAN + '\n[[search]]\ndir = "s"\ntrials = 10\n')
     search = res.load_plan(tmp_path / "plan.toml").searches[0]
     assert search.preset is None and search.trial is None
     text = res.search_table(search, tmp_path)
-    assert "| best 1 | 0 | 10 / 20 (4 / 6) | 0.300 |" in text
+    assert "| best 1 | 2 | 14 / 20 (7 / 7) | 0.450 |" in text
+    assert "| the base | 0 | 10 / 20 (4 / 6) | 0.300 |" in text  # what its best is measured against
     assert not any(line.startswith("| `") for line in text.splitlines())  # no row names a preset
     assert res.plot_search(search, tmp_path / "f.png", tmp_path).stat().st_size > 0
 

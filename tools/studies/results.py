@@ -584,7 +584,7 @@ def best_so_far(trials: list[dict[str, Any]]) -> list[float]:
 def search_table(search: Search, root: Path = Path()) -> str:
     """The search's account: trials run of those planned, complete and pruned, the best score after each
     quarter of the trials run (a plateau says where the ceiling lies), the three best trials and the one the
-    preset is (where one is)."""
+    preset is (where one is; where none is, trial 0, the base `swarmsplit optimize` starts from)."""
     trials = read_trials(search, root)
     complete = [t for t in trials if t["score"] is not None]
     ranked = sorted(complete, key=lambda t: -t["score"])
@@ -616,6 +616,8 @@ def search_table(search: Search, root: Path = Path()) -> str:
         notes += [f"{k.rsplit('.', 1)[-1]} {v} by a later rule" for k, v in search.changed]
         back = f" ({'; '.join(notes)})" if notes else ""
         lines.append(row(f"`{search.preset}`{back}", chosen_trial(search, trials)))
+    elif (base := next((t for t in complete if t["trial"] == 0), None)) is not None:
+        lines.append(row("the base", base))  # what a search that made no preset is measured against
     return "\n".join(lines)
 
 
