@@ -6,7 +6,7 @@ import io
 
 import pytest
 
-from runtime.progress import Lines, progress, speed
+from swarmsplit.runtime.progress import Lines, progress, speed
 
 
 @pytest.mark.parametrize(
