@@ -71,7 +71,7 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--preset", default="calibrated")
     p.add_argument("--scenario", default="paper")
-    p.add_argument("--studies", nargs="+", default=["pairing-t30", "pairing-t40", "pairing-t50"])
+    p.add_argument("--studies", nargs="+", default=["calibrated-t30", "calibrated-t40", "calibrated-t50"])
     p.add_argument("--root", type=Path, default=Path("studies/results"))
     args = p.parse_args()
     try:
