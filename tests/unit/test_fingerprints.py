@@ -53,6 +53,10 @@ CASES |= {f"{preset}-real_board": (preset, "real_board", {}) for preset in ("cal
 # the preset robust_epuck was, folded into robust and kept as its search's best (its pins unchanged by the move)
 EPUCK = Path(__file__).resolve().parents[2] / "studies/search/robust_epuck/best.toml"
 CASES["robust_epuck-real_board"] = (str(EPUCK), "real_board", {})
+# calibrated as it was before its announcement, whose runs docs/results.md's "Why the paper's method fails" reads
+# (studies/ablate/calibrated_announce/without.toml: it pins every field calibrated took since, so its runs stay)
+WITHOUT = EPUCK.parents[3] / "studies/ablate/calibrated_announce/without.toml"
+CASES["calibrated_without_announcement-clean"] = (str(WITHOUT), None, CHANNELS["clean"])
 
 
 def cpu_model() -> str:
