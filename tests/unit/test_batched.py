@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from swarmsplit.agents.batched import RECORD, BatchedControllers, _hypot, config_record
+from swarmsplit.agents.batched import MAX_STATE_BYTES, RECORD, BatchedControllers, _hypot, config_record
 from swarmsplit.agents.config import PRESETS, load_preset
 from swarmsplit.agents.interface import BUILTIN, controller_factory
 from swarmsplit.agents.process import Agent
@@ -146,4 +146,6 @@ def test_the_fast_path_is_refused_where_it_does_not_apply():
     assert BatchedControllers.supports(BUILTIN["pairing"], cfg, 10) is None
     assert "neither" in BatchedControllers.supports("tests.integration.plain_controller:StraightAhead", cfg, 10)
     assert "MB" in BatchedControllers.supports(BUILTIN["pairing"], cfg, 400_000)
-    assert BatchedControllers.state_bytes(10_000, cfg) < 400 << 20  # a table of slots, not n x n (8 GB of them)
+    ten_thousand = BatchedControllers.state_bytes(10_000, cfg)
+    assert ten_thousand == 10 * BatchedControllers.state_bytes(1_000, cfg)  # a table of slots a robot, not n x n
+    assert ten_thousand < MAX_STATE_BYTES  # so 10 000 robots keep the fast path (as n x n: 8 GB)
