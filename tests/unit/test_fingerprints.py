@@ -50,12 +50,13 @@ CHANNELS = {
 PRESETS = ("paper", "calibrated", "announced", "robust")
 CASES = {f"{preset}-{ch}": (preset, None, CHANNELS[ch]) for preset in PRESETS for ch in CHANNELS}
 CASES |= {f"{preset}-real_board": (preset, "real_board", {}) for preset in ("calibrated", "robust")}
+ROOT = Path(__file__).resolve().parents[2]
 # the preset robust_epuck was, folded into robust and kept as its search's best (its pins unchanged by the move)
-EPUCK = Path(__file__).resolve().parents[2] / "studies/search/robust_epuck/best.toml"
+EPUCK = ROOT / "studies/search/robust_epuck/best.toml"
 CASES["robust_epuck-real_board"] = (str(EPUCK), "real_board", {})
 # calibrated as it was before its announcement, whose runs docs/results.md's "Why the paper's method fails" reads
 # (studies/ablate/calibrated_announce/without.toml: it pins every field calibrated took since, so its runs stay)
-WITHOUT = EPUCK.parents[3] / "studies/ablate/calibrated_announce/without.toml"
+WITHOUT = ROOT / "studies/ablate/calibrated_announce/without.toml"
 CASES["calibrated_without_announcement-clean"] = (str(WITHOUT), None, CHANNELS["clean"])
 
 
@@ -148,7 +149,7 @@ def test_the_fingerprints_hold_with_the_cpus_features_turned_down_to_x86_64_v2(l
         capture_output=True,
         text=True,
         timeout=240,
-        cwd=Path(__file__).parents[2],
+        cwd=ROOT,
     )
     assert r.returncode == 0, r.stderr[-3000:]
     got = json.loads(r.stdout.splitlines()[-1])
